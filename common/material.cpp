@@ -331,6 +331,61 @@ class ScaledMaterial final : public Material {
 };
 
 // ---------------------------------------------------------------------------
+// BruggemanMix
+// ---------------------------------------------------------------------------
+class BruggemanMaterial final : public Material {
+ public:
+  BruggemanMaterial(std::shared_ptr<const Material> base, double void_fraction, double void_index)
+      : base_(std::move(base)), void_fraction_(void_fraction), void_index_(void_index) {}
+
+  // Two-phase Bruggeman EMA (Bruggeman 1935, Ann. Phys. 416, 636, eq. for
+  // spherical inclusions in a self-consistent host):
+  //   f (ε_v − ε)/(ε_v + 2ε) + (1 − f)(ε_b − ε)/(ε_b + 2ε) = 0,
+  // ε_b = N_base², ε_v = void_index², f = void fraction.  Clearing the
+  // denominators gives 2ε² − bε − ε_b ε_v = 0 with
+  //   b = (3f − 1) ε_v + (2 − 3f) ε_b,   ε = (b ± √(b² + 8 ε_b ε_v)) / 4.
+  // Root choice: the physical root is the one with Im ε ≥ 0 (a mixture of
+  // passive media is passive).  Since ε₊ − ε₋ = √(…)/2, taking the square root
+  // in the upper half-plane (Im √ ≥ 0, and √ ≥ 0 when it is real) picks the
+  // root with the larger Im ε; for lossless phases (all real) it is the
+  // positive root.  The principal root alone would be wrong for metals: at
+  // f = 0 it can give −ε_v/2 instead of ε_b when Re(2ε_b + ε_v) < 0.  For
+  // Im ε_b ≥ 0 and real ε_v the product of the roots, −ε_b ε_v / 2, has
+  // Im ≤ 0; the other root was found in the lower half-plane in a scan of
+  // n ∈ (0, 10], k ∈ [0, 10], void_index ∈ [1, 3], f ∈ [0, 1], and this branch
+  // is the root continuous in f from ε_b (f = 0) to ε_v (f = 1).  Re N ≥ 0
+  // follows from Im ε ≥ 0 and the principal √ε.
+  ComplexIndex Index(double lambda_nm) const override {
+    const ComplexIndex N_base = base_->Index(lambda_nm);
+    if (void_fraction_ == 0.0) return N_base;  // exact limit, no round-off
+    const double f = void_fraction_;
+    const ComplexIndex eps_b = N_base * N_base;
+    const double eps_v = void_index_ * void_index_;
+    const ComplexIndex b = (3.0 * f - 1.0) * eps_v + (2.0 - 3.0 * f) * eps_b;
+    ComplexIndex root = std::sqrt(b * b + 8.0 * eps_b * eps_v);
+    if (root.imag() < 0.0 || (root.imag() == 0.0 && root.real() < 0.0)) root = -root;
+    ComplexIndex eps = (b + root) / 4.0;
+    // Im ε < 0 can only be round-off here (a few ulp); clamp it so that
+    // N = √ε lands on the branch Im N ≥ 0, Re N ≥ 0 (principal square root).
+    if (eps.imag() < 0.0) eps.imag(0.0);
+    return std::sqrt(eps);
+  }
+  std::string Id() const override {
+    std::string id = base_->Id() + "*bruggeman(void=" + FormatNumber(void_fraction_);
+    if (void_index_ != 1.0) id += ",void_index=" + FormatNumber(void_index_);
+    return id + ")";
+  }
+  std::string SourceHash() const override { return base_->SourceHash(); }
+  double MinWavelengthNm() const override { return base_->MinWavelengthNm(); }
+  double MaxWavelengthNm() const override { return base_->MaxWavelengthNm(); }
+
+ private:
+  std::shared_ptr<const Material> base_;
+  double void_fraction_;
+  double void_index_;
+};
+
+// ---------------------------------------------------------------------------
 // File materials (YAML and CSV): an n part and an optional k part.
 // ---------------------------------------------------------------------------
 struct IndexPart {
@@ -725,6 +780,18 @@ std::shared_ptr<const Material> ScaleIndex(std::shared_ptr<const Material> base,
     throw InputError("index scale factor for " + base->Id() + " must be a finite number > 0, got " +
                      FormatNumber(scale));
   return std::make_shared<ScaledMaterial>(std::move(base), scale);
+}
+
+std::shared_ptr<const Material> BruggemanMix(std::shared_ptr<const Material> base, double void_fraction,
+                                             double void_index) {
+  FILMCOLOR_CHECK(base != nullptr);
+  if (!std::isfinite(void_fraction) || !(void_fraction >= 0.0 && void_fraction < 1.0))
+    throw InputError("Bruggeman void fraction for " + base->Id() + " must be a finite fraction in [0, 1), got " +
+                     FormatNumber(void_fraction));
+  if (!std::isfinite(void_index) || !(void_index >= 1.0))
+    throw InputError("Bruggeman void index for " + base->Id() + " must be a finite real index >= 1, got " +
+                     FormatNumber(void_index));
+  return std::make_shared<BruggemanMaterial>(std::move(base), void_fraction, void_index);
 }
 
 std::vector<std::string> BuiltinMaterialNames() {

@@ -42,6 +42,15 @@ class Material {
 // the reference data; MODEL.md §2, "Materials").  scale must be finite and > 0.
 std::shared_ptr<const Material> ScaleIndex(std::shared_ptr<const Material> base, double scale);
 
+// Porous film: `base` mixed with voids of a real index `void_index` (the
+// ambient medium) by the two-phase Bruggeman effective-medium approximation
+// (Bruggeman 1935, Ann. Phys. 416, 636; formula and root choice in
+// material.cpp).  void_fraction f is the volume fraction of voids: f = 0 gives
+// the base index, f → 1 tends to void_index.  f must be finite and in [0, 1),
+// void_index finite and ≥ 1; otherwise InputError.
+std::shared_ptr<const Material> BruggemanMix(std::shared_ptr<const Material> base, double void_fraction,
+                                             double void_index = 1.0);
+
 // Built-in names (case-sensitive), listed by BuiltinMaterialNames():
 //   "Ti-Rakic1998-LD"  Rakić et al. 1998 Lorentz–Drude Ti (default substrate)
 //   "Ti-Rakic1998-BB"  Rakić et al. 1998 Brendel–Bormann Ti

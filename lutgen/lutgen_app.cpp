@@ -43,7 +43,8 @@ const std::vector<std::string> kSignedValueOptions = {
     "--slope-fraction", "--slope-tilt", "--slope-tilt-sd", "--terrace-tilt",   "--pit-fraction",
     "--pit-radius",    "--pit-tilt",    "--pit-tilt-sd", "--height-step", "--tilt-centre-weight", "--tilt-centre-sd",
     "--tilt-side-mean", "--tilt-side-sd", "--cutoff-margin", "--thickness-sd", "--pixel-tilt-jitter",
-    "--shadow-tilt",   "--shadow-factor", "--saturate",    "--saturate-level",  "--max-memory"};
+    "--shadow-tilt",   "--shadow-factor", "--saturate",    "--saturate-level",  "--max-memory",
+    "--film-void-fraction"};
 
 std::string UtcNow() {
   const std::time_t t = std::time(nullptr);
@@ -71,6 +72,7 @@ void CheckOutputFolder(const std::string& path, const std::string& option) {
 struct ModelOptions {
   std::string film = "TiO2-Bodurov2016";
   double film_index_scale = 1.0;
+  double film_void_fraction = 0.0;
   std::string substrate = "Ti-Rakic1998-LD";
   double ambient_index = 1.0;
   double facet_length_nm = 200.0;
@@ -83,6 +85,10 @@ struct ModelOptions {
         ->capture_default_str();
     app->add_option("--film-index-scale", film_index_scale,
                     "Multiply the film's N = n + ik by this factor (anodic films are less dense)")
+        ->capture_default_str();
+    app->add_option("--film-void-fraction", film_void_fraction,
+                    "Bruggeman void fraction of the film (porous anodic oxide), mixed with the ambient medium; "
+                    "0 = dense")
         ->capture_default_str();
     app->add_option("--substrate", substrate, "Substrate material: a built-in name or a .yml / .csv file")
         ->capture_default_str();
@@ -102,6 +108,11 @@ struct ModelOptions {
     if (!(film_index_scale > 0) || !std::isfinite(film_index_scale))
       throw InputError("--film-index-scale: expected a finite factor > 0, got " + std::to_string(film_index_scale));
     if (film_index_scale != 1.0) c.film = ScaleIndex(c.film, film_index_scale);
+    if (!(film_void_fraction >= 0.0 && film_void_fraction < 1.0) || !std::isfinite(film_void_fraction))
+      throw InputError("--film-void-fraction: expected a fraction in [0, 1), got " +
+                       std::to_string(film_void_fraction));
+    // The pores hold the ambient medium: Bruggeman EMA of film and ambient (BruggemanMix).
+    if (film_void_fraction != 0.0) c.film = BruggemanMix(c.film, film_void_fraction, ambient_index);
     c.substrate = MaterialFromSpec(substrate, "--substrate");
     c.ambient_index = ambient_index;
     c.facet_length_nm = facet_length_nm;
@@ -247,6 +258,7 @@ int RunTable(const TableOptions& o, const std::vector<std::string>& args, const 
   table.text_attrs["config"] = resolved_config;
   table.text_attrs["created_utc"] = UtcNow();
   table.number_attrs["film_index_scale"] = o.model.film_index_scale;
+  table.number_attrs["film_void_fraction"] = o.model.film_void_fraction;
   table.number_attrs["min_lightness"] = o.min_lightness;
   table.number_attrs["allow_trapped"] = o.model.allow_trapped ? 1.0 : 0.0;
   table.number_attrs["step_check_max_delta_e00"] = check.max_delta_e00;
@@ -450,6 +462,7 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
   prov.text["config"] = resolved_config;
   prov.number["facet_length_nm"] = config.facet_length_nm;
   prov.number["film_index_scale"] = c.model.film_index_scale;
+  prov.number["film_void_fraction"] = c.model.film_void_fraction;
   prov.number["ambient_index"] = config.ambient_index;
   prov.number["allow_trapped"] = config.allow_trapped ? 1.0 : 0.0;
 

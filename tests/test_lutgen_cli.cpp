@@ -144,6 +144,8 @@ TEST_F(LutgenCli, BadInputIsOneLineNonZeroAndWritesNothing) {
       {"--voltage", "80"},                           // incomplete voltage spec
       {"--d0", "118", "--voltage", "80", "--nm-per-volt", "1.4", "--d0-span", "10", "--d0-step", "1"},
       {"--film-index-scale", "0"},
+      {"--film-void-fraction", "1"},
+      {"--film-void-fraction", "-0.1"},
       {"--threads", "-2"},
   };
   for (const auto& extra : cases) {

@@ -608,6 +608,138 @@ TEST(ScaleIndexTest, RejectsNonPositiveAndNonFiniteScales) {
     EXPECT_THROW(ScaleIndex(base, scale), InputError) << scale;
 }
 
+// ---------------------------------------------------------------------------
+// BruggemanMix
+// ---------------------------------------------------------------------------
+
+// Residual of the two-phase Bruggeman equation (Bruggeman 1935) for the mixed
+// permittivity eps: f (ε_v − ε)/(ε_v + 2ε) + (1 − f)(ε_b − ε)/(ε_b + 2ε).
+ComplexIndex BruggemanResidual(ComplexIndex eps_b, double eps_v, double f, ComplexIndex eps) {
+  return f * (eps_v - eps) / (eps_v + 2.0 * eps) + (1.0 - f) * (eps_b - eps) / (eps_b + 2.0 * eps);
+}
+
+// Tolerances: the mixed N solves the Bruggeman equation to round-off; the
+// second-order one-sided difference at h = 1e-3 is exact to O(h²) ≈ 1e-6,
+// far below the 1e-4 asked of the dilute (Maxwell Garnett) limit.
+constexpr double kBruggemanResidualAbs = 1e-12;
+constexpr double kDiluteSlopeRel = 1e-4;
+const std::vector<double> kMixWavelengthsNm = {380.0, 450.0, 550.0, 650.0, 780.0};
+
+TEST(BruggemanMixTest, ZeroVoidFractionIsTheBase) {
+  for (const char* name : {"TiO2-Bodurov2016", "Ti-Rakic1998-LD"}) {
+    auto base = MaterialFromSpec(name);
+    auto mixed = BruggemanMix(base, 0.0);
+    for (double lambda_nm : kMixWavelengthsNm) {
+      const ComplexIndex a = base->Index(lambda_nm), b = mixed->Index(lambda_nm);
+      EXPECT_NEAR(b.real(), a.real(), 1e-12) << name << " " << lambda_nm;
+      EXPECT_NEAR(b.imag(), a.imag(), 1e-12) << name << " " << lambda_nm;
+    }
+  }
+}
+
+TEST(BruggemanMixTest, NearlyAllVoidTendsToTheVoidIndex) {
+  for (double void_index : {1.0, 1.33}) {
+    for (const char* name : {"TiO2-Bodurov2016", "Ti-Rakic1998-LD"}) {
+      auto mixed = BruggemanMix(MaterialFromSpec(name), 0.999999, void_index);
+      for (double lambda_nm : kMixWavelengthsNm) {
+        const ComplexIndex N = mixed->Index(lambda_nm);
+        EXPECT_NEAR(N.real(), void_index, 1e-5) << name << " " << lambda_nm;
+        EXPECT_NEAR(N.imag(), 0.0, 1e-5) << name << " " << lambda_nm;
+      }
+    }
+  }
+}
+
+TEST(BruggemanMixTest, SolvesTheBruggemanEquation) {
+  for (const char* name : {"TiO2-Bodurov2016", "Ti-Rakic1998-LD"}) {
+    auto base = MaterialFromSpec(name);
+    for (double void_index : {1.0, 1.33}) {
+      for (double f : {0.1, 0.3, 0.6}) {
+        auto mixed = BruggemanMix(base, f, void_index);
+        for (double lambda_nm : kMixWavelengthsNm) {
+          const ComplexIndex N_base = base->Index(lambda_nm), N = mixed->Index(lambda_nm);
+          const ComplexIndex r = BruggemanResidual(N_base * N_base, void_index * void_index, f, N * N);
+          EXPECT_LT(std::abs(r), kBruggemanResidualAbs) << name << " f=" << f << " " << lambda_nm;
+          EXPECT_GE(N.imag(), 0.0) << name << " f=" << f << " " << lambda_nm;
+          EXPECT_GT(N.real(), 0.0) << name << " f=" << f << " " << lambda_nm;
+        }
+      }
+    }
+  }
+  // The absorbing base really absorbs, and so does the mix (k between 0 and k_base).
+  auto ti = MaterialFromSpec("Ti-Rakic1998-LD");
+  const double k_base = ti->Index(550.0).imag();
+  const double k_mix = BruggemanMix(ti, 0.3)->Index(550.0).imag();
+  EXPECT_GT(k_base, 0.5);
+  EXPECT_GT(k_mix, 0.0);
+  EXPECT_LT(k_mix, k_base);
+}
+
+TEST(BruggemanMixTest, TiO2IndexFallsMonotonicallyWithVoidFraction) {
+  auto base = MaterialFromSpec("TiO2-Bodurov2016");
+  for (double lambda_nm : kMixWavelengthsNm) {
+    double previous_n = base->Index(lambda_nm).real();
+    for (int i = 1; i < 100; ++i) {
+      const double f = 0.01 * i;
+      const ComplexIndex N = BruggemanMix(base, f)->Index(lambda_nm);
+      EXPECT_LT(N.real(), previous_n) << "f=" << f << " " << lambda_nm;
+      EXPECT_GE(N.imag(), 0.0) << "f=" << f << " " << lambda_nm;
+      EXPECT_GT(N.real(), 1.0) << "f=" << f << " " << lambda_nm;
+      previous_n = N.real();
+    }
+  }
+}
+
+// Independent check: for dilute voids Bruggeman and Maxwell Garnett agree to
+// first order in f, dε/df(0) = 3 ε_b (ε_v − ε_b)/(ε_v + 2 ε_b).  The slope is
+// taken numerically from the mixed material alone.
+TEST(BruggemanMixTest, DiluteLimitMatchesMaxwellGarnettSlope) {
+  constexpr double h = 1e-3;
+  for (const char* name : {"TiO2-Bodurov2016", "Ti-Rakic1998-LD"}) {
+    auto base = MaterialFromSpec(name);
+    for (double void_index : {1.0, 1.33}) {
+      auto eps_at = [&](double f, double lambda_nm) {
+        const ComplexIndex N = BruggemanMix(base, f, void_index)->Index(lambda_nm);
+        return N * N;
+      };
+      for (double lambda_nm : kMixWavelengthsNm) {
+        // Second-order one-sided difference (f < 0 is not allowed).
+        const ComplexIndex slope =
+            (-3.0 * eps_at(0.0, lambda_nm) + 4.0 * eps_at(h, lambda_nm) - eps_at(2.0 * h, lambda_nm)) / (2.0 * h);
+        const ComplexIndex N_base = base->Index(lambda_nm);
+        const ComplexIndex eps_b = N_base * N_base;
+        const double eps_v = void_index * void_index;
+        const ComplexIndex expected = 3.0 * eps_b * (eps_v - eps_b) / (eps_v + 2.0 * eps_b);
+        EXPECT_LE(std::abs(slope - expected), kDiluteSlopeRel * std::abs(expected))
+            << name << " void_index=" << void_index << " " << lambda_nm << ": " << slope << " vs " << expected;
+      }
+    }
+  }
+}
+
+TEST(BruggemanMixTest, IdAndRangeFollowTheBase) {
+  auto base = MaterialFromSpec("TiO2-Bodurov2016");
+  auto mixed = BruggemanMix(base, 0.3);
+  EXPECT_EQ(mixed->Id(), "builtin:TiO2-Bodurov2016*bruggeman(void=0.3)");
+  EXPECT_EQ(BruggemanMix(ScaleIndex(base, 1.05), 0.25)->Id(),
+            "builtin:TiO2-Bodurov2016*scale=1.05*bruggeman(void=0.25)");
+  EXPECT_EQ(BruggemanMix(base, 0.3, 1.33)->Id(), "builtin:TiO2-Bodurov2016*bruggeman(void=0.3,void_index=1.33)");
+  EXPECT_EQ(mixed->MinWavelengthNm(), base->MinWavelengthNm());
+  EXPECT_EQ(mixed->MaxWavelengthNm(), base->MaxWavelengthNm());
+  EXPECT_EQ(mixed->SourceHash(), base->SourceHash());
+  ExpectInputError([&] { mixed->Index(359.0); }, {"builtin:TiO2-Bodurov2016", "359 nm", "360-830 nm"});
+}
+
+TEST(BruggemanMixTest, RejectsBadFractionsAndVoidIndices) {
+  auto base = MaterialFromSpec("TiO2-Bodurov2016");
+  for (double f : {-0.1, 1.0, std::nan(""), HUGE_VAL})
+    EXPECT_THROW(BruggemanMix(base, f), InputError) << f;
+  ExpectInputError([&] { BruggemanMix(base, -0.1); }, {"builtin:TiO2-Bodurov2016", "void fraction", "[0, 1)", "-0.1"});
+  ExpectInputError([&] { BruggemanMix(base, 1.0); }, {"void fraction", "got 1"});
+  ExpectInputError([&] { BruggemanMix(base, 0.3, 0.5); }, {"void index", ">= 1", "got 0.5"});
+  EXPECT_THROW(BruggemanMix(base, 0.3, std::nan("")), InputError);
+}
+
 TEST(SampleIndexTest, SamplesEveryGridWavelength) {
   auto m = MaterialFromSpec("Ti-Rakic1998-BB");
   const WavelengthGrid grid = WavelengthGrid::Make(380, 5, 780);
