@@ -1,8 +1,11 @@
 # The solver: camera model, kd-tree search, global fits, height-map analysis,
 # result files; a thin main.
 add_library(invert_lib
+  ambiguity.cpp
   camera.cpp
   global_fit.cpp
+  grain.cpp
+  grain_fit.cpp
   height_analysis.cpp
   inversion.cpp
   invert_app.cpp

@@ -72,6 +72,7 @@ const char* MaskCodeName(std::uint8_t code) {
     case kMaskNonFiniteHeight: return "non_finite_height";
     case kMaskOutsideRegion: return "outside_region";
     case kMaskBeyondMaxDe: return "beyond_max_de";
+    case kMaskAmbiguous: return "ambiguous";
     default: return "unknown";
   }
 }

@@ -27,8 +27,11 @@ enum MaskCode : std::uint8_t {
   kMaskNonFiniteHeight = 3, // the height map has no finite height here
   kMaskOutsideRegion = 4,   // outside the ROI / flat region
   kMaskBeyondMaxDe = 5,     // no valid table node within --max-de
-  kMaskCount = 6,
+  kMaskAmbiguous = 6,       // inverted, but another answer outside its neighbourhood is within --ambiguity-de
+  kMaskCount = 7,
 };
+// Codes whose pixels carry an answer in the maps (valid and ambiguous).
+inline bool HasAnswer(std::uint8_t code) { return code == kMaskValid || code == kMaskAmbiguous; }
 const char* MaskCodeName(std::uint8_t code);  // "valid", "shadow", ...
 
 // XYZ_image (Y = 1 for white) of one pixel.

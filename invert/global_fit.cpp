@@ -172,7 +172,7 @@ D0Sweep SweepD0(const Table& table, std::size_t theta0_index, const FitSample& s
   return sweep;
 }
 
-RoughnessGainFit FitRoughnessAndGain(const Table& table, std::size_t d0_index, const FitSample& sample,
+RoughnessGainFit FitRoughnessAndGain(const Table& table, std::optional<std::size_t> d0_index, const FitSample& sample,
                                      std::optional<std::size_t> alpha_index, std::optional<double> gain,
                                      const SearchOptions& search, std::optional<double> gain_hint) {
   const TableAxes& ax = table.axes;

@@ -78,13 +78,14 @@ struct RoughnessGainFit {
   bool alpha_at_edge = false, gain_at_bound = false;
   std::vector<double> roughness, objective_per_alpha, gain_per_alpha;
 };
-// Step 2 in the slice at D0 index `d0_index`.  alpha_index / gain fix either.
+// Step 2 in the slice at D0 index `d0_index` (unset: every D0, as grain mode
+// fits α and g over the whole table).  alpha_index / gain fix either.
 // α is searched coarse to fine: every k-th α of the axis (k = ceil(nα / 10)),
 // then every α within k of the best coarse one, so about 10 + 2k slices are
 // fitted instead of nα.  `gain_hint` (e.g. the D0 sweep's gain) narrows the
 // gain search to [hint/8, hint·8]; without it the search spans
 // [kGainSearchLo, kGainSearchHi].
-RoughnessGainFit FitRoughnessAndGain(const Table& table, std::size_t d0_index, const FitSample& sample,
+RoughnessGainFit FitRoughnessAndGain(const Table& table, std::optional<std::size_t> d0_index, const FitSample& sample,
                                      std::optional<std::size_t> alpha_index, std::optional<double> gain,
                                      const SearchOptions& search, std::optional<double> gain_hint = std::nullopt);
 

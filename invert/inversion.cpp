@@ -89,7 +89,11 @@ std::string MaskSummary(const std::vector<std::uint8_t>& mask) {
 InversionResult RunInversion(const InversionOptions& o) {
   InversionResult result;
   StageTimer timer(result, o.quiet);
-  result.mode_name = o.mode == InversionMode::kPaper ? "paper" : "free";
+  result.mode_name = o.mode == InversionMode::kPaper ? "paper" : o.mode == InversionMode::kFree ? "free" : "grain";
+  const bool grain_mode = o.mode == InversionMode::kGrain;
+  if (grain_mode && o.d0_nm) throw InputError("--d0: not with --mode grain (every grain fits its own thickness)");
+  if (grain_mode && o.order_check == InversionOptions::OrderCheck::kOn)
+    throw InputError("--order-check on: not with --mode grain (the ambiguity maps cover the grain slices)");
 
   // Inputs: the image, the optional height map, the region.
   RgbImage image = LoadRgbImage(o.image_path);
@@ -138,6 +142,9 @@ InversionResult RunInversion(const InversionOptions& o) {
   result.table_number_attrs = table.number_attrs;
   result.table_nodes_read = table.axes.NodeCount();
   const Vec3 white = {table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
+  if (grain_mode && table.facet_length_nm != 0)
+    throw InputError("--mode grain: needs a table made at --facet-length 0 (D = D0 per node); " + o.table_path +
+                     " has L = " + std::to_string(table.facet_length_nm) + " nm");
   timer.Done("read_table");
 
   // Masks: saturated, shadow, non-finite height.
@@ -229,6 +236,16 @@ InversionResult RunInversion(const InversionOptions& o) {
     result.roughness_at_table_edge = result.roughness_gain->alpha_at_edge;
     result.gain_at_search_bound = !o.gain && result.roughness_gain->gain_at_bound;
   }
+  if (grain_mode) {
+    // α and g global (as in paper mode), fitted over every D0: with α free
+    // per pixel, the brightness that tells |θm| at L = 0 would be absorbed.
+    result.roughness_gain = FitRoughnessAndGain(table, std::nullopt, sample, alpha_index, o.gain, o.search);
+    alpha_index = result.roughness_gain->best_alpha;
+    gain = result.roughness_gain->gain;
+    result.roughness_at_table_edge = result.roughness_gain->alpha_at_edge;
+    result.gain_at_search_bound = !o.gain && result.roughness_gain->gain_at_bound;
+    timer.Done("fit_roughness_gain");
+  }
   const SliceNodes slice = CollectValidNodes(table, d0_index, alpha_index);
   if (slice.nodes.empty())
     throw InputError(o.table_path + ": no valid node in the selected slice; regenerate the table or choose other --d0/--roughness");
@@ -299,23 +316,26 @@ InversionResult RunInversion(const InversionOptions& o) {
   }
   timer.Done("solve_pixels");
 
-  // Continuous θm refinement (paper mode).
-  if (o.refine) {
-    if (o.mode != InversionMode::kPaper || !d0_index || !alpha_index)
-      throw InputError("--refine: needs --mode paper (θm is refined at the fitted D0 and roughness)");
-    const FacetFilmModel model = ModelFromTable(table, LoadCieData());
+  // Continuous refinement (invert/refine.h): θm in paper mode, D0 and θm
+  // jointly in free mode (grain mode refines per grain, below).
+  std::optional<FacetFilmModel> model;
+  if (o.refine) model.emplace(ModelFromTable(table, LoadCieData()));
+  if (o.refine && !grain_mode) {
+    const bool free_d0 = o.mode == InversionMode::kFree;
     std::size_t improved = 0, tried = 0;
 #pragma omp parallel for schedule(dynamic, 64) reduction(+ : improved, tried)
     for (std::size_t q = 0; q < matches.size(); ++q) {
       if (answers[q].mask != kMaskValid) continue;
-      const std::uint32_t node = matches[q].node;
-      const std::size_t it = table.Coords(node).iTheta;
-      const RefinedTilt r = RefineTilt(model, table, *d0_index, it, *alpha_index, matches[q].delta_e00, query_lab[q]);
+      const auto [id, it, ia] = table.Coords(matches[q].node);
+      const RefineBox box = NeighbourBox(table, id, it, ia, free_d0);
+      const RefinedAnswer r =
+          RefineInBox(*model, box, ax.d0_nm[id], ax.theta_m_deg[it], matches[q].delta_e00, query_lab[q]);
       ++tried;
       if (!r.improved) continue;
       ++improved;
       answers[q].theta_m_deg = static_cast<float>(r.theta_m_deg);
-      answers[q].thickness_nm = static_cast<float>(LocalThicknessNm(ax.d0_nm[*d0_index], DegToRad(r.theta_m_deg), L));
+      answers[q].d0_nm = static_cast<float>(r.d0_nm);
+      answers[q].thickness_nm = static_cast<float>(LocalThicknessNm(r.d0_nm, DegToRad(r.theta_m_deg), L));
       answers[q].delta_e00 = static_cast<float>(r.delta_e00);
     }
     result.refined_colours = improved;
@@ -337,25 +357,59 @@ InversionResult RunInversion(const InversionOptions& o) {
     d_max = std::max(d_max, d);
   }
   result.order_checked = o.order_check == InversionOptions::OrderCheck::kOn ||
-                         (o.order_check == InversionOptions::OrderCheck::kAuto && result.order_period_nm > 0 &&
-                          d_max - d_min > 2 * result.order_period_nm);
+                         (o.order_check == InversionOptions::OrderCheck::kAuto && !grain_mode &&
+                          result.order_period_nm > 0 && d_max - d_min > 2 * result.order_period_nm);
+  // The order check and the ambiguity search share one finder (exact over
+  // small slices, kd-tree candidates over large ones).
+  const std::size_t finder_candidates = std::max(o.order_candidates, o.ambiguity_candidates);
+  const AlternativeFinder finder(table, slice, search, finder_candidates);
+  double theta_step = 0;
+  for (std::size_t i = 1; i < ax.nTheta(); ++i)
+    theta_step = std::max(theta_step, ax.theta_m_deg[i] - ax.theta_m_deg[i - 1]);
+  result.ambiguity_checked = o.ambiguity;
+  result.ambiguity_exact = finder.exact();
+  result.ambiguity_hood = Neighbourhood{result.order_gap_nm, std::max(o.ambiguity_theta_deg, theta_step)};
+  const Neighbourhood order_hood{result.order_gap_nm, std::numeric_limits<double>::infinity()};
   std::vector<float> query_order_gap(matches.size(), nan);
-  if (result.order_checked) {
+  struct QueryAlternative {
+    float gap_de00, theta_m_deg, thickness_nm;
+  };
+  std::vector<QueryAlternative> query_alternative(matches.size(), QueryAlternative{nan, nan, nan});
+  if (result.order_checked || result.ambiguity_checked) {
 #pragma omp parallel for schedule(dynamic, 64)
     for (std::size_t q = 0; q < matches.size(); ++q) {
-      if (answers[q].mask != kMaskValid) continue;
-      const double d_best = answers[q].thickness_nm;
-      for (const NodeMatch& c : search.Candidates(query_lab[q], o.order_candidates)) {
-        const auto [id, it, ia] = table.Coords(c.node);
-        (void)ia;
-        const double d = LocalThicknessNm(ax.d0_nm[id], DegToRad(ax.theta_m_deg[it]), table.facet_length_nm);
-        if (std::abs(d - d_best) >= result.order_gap_nm) {  // candidates are sorted by ΔE00
-          query_order_gap[q] = static_cast<float>(c.delta_e00 - matches[q].delta_e00);
-          break;
-        }
+      const Answer& a = answers[q];
+      if (a.mask != kMaskValid) continue;
+      if (result.order_checked) {
+        const Alternative alt = finder.Find(query_lab[q], a.theta_m_deg, a.thickness_nm, order_hood);
+        if (alt.node != NodeMatch::kNone) query_order_gap[q] = static_cast<float>(alt.delta_e00 - a.delta_e00);
+      }
+      if (result.ambiguity_checked) {
+        const Alternative alt = finder.Find(query_lab[q], a.theta_m_deg, a.thickness_nm, result.ambiguity_hood);
+        if (alt.node != NodeMatch::kNone)
+          query_alternative[q] = QueryAlternative{static_cast<float>(alt.delta_e00 - a.delta_e00),
+                                                  static_cast<float>(alt.theta_m_deg),
+                                                  static_cast<float>(alt.thickness_nm)};
       }
     }
-    timer.Done("order_check");
+    timer.Done("ambiguity");
+  }
+
+  // Grain mode: grains from the per-pixel estimates, one thickness each.
+  if (grain_mode) {
+    std::vector<float> estimate(n, nan);
+    for (std::size_t i = 0; i < n; ++i)
+      if (pixel_query[i] != DistinctColours::kNone && answers[pixel_query[i]].mask == kMaskValid)
+        estimate[i] = answers[pixel_query[i]].thickness_nm;
+    GrainFitOptions go;
+    go.grouping = o.grain_grouping;
+    go.window_nm = o.grain_window_nm;
+    go.refine = o.refine;
+    go.ambiguity = o.ambiguity;
+    go.ambiguity_hood = result.ambiguity_hood;
+    result.grains = FitGrains(table, image.width, image.height, pixel_query, query_lab, estimate, alpha_index, go,
+                              o.search, model ? &*model : nullptr);
+    timer.Done("grains");
   }
 
   // Maps: every pixel copies its answer.
@@ -404,20 +458,69 @@ InversionResult RunInversion(const InversionOptions& o) {
       }
     }
   }
+  if (result.ambiguity_checked) {
+    result.ambiguity_gap_de00.assign(n, nan);
+    result.alternative_theta_m_deg.assign(n, nan);
+    result.alternative_thickness_nm.assign(n, nan);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (pixel_query[i] == DistinctColours::kNone || answers[pixel_query[i]].mask != kMaskValid) continue;
+      const QueryAlternative& alt = query_alternative[pixel_query[i]];
+      result.ambiguity_gap_de00[i] = alt.gap_de00;
+      result.alternative_theta_m_deg[i] = alt.theta_m_deg;
+      result.alternative_thickness_nm[i] = alt.thickness_nm;
+      if (alt.gap_de00 <= o.ambiguity_de) {  // false for NaN (no alternative)
+        mask[i] = kMaskAmbiguous;
+        ++result.ambiguous_pixels;
+      }
+    }
+  }
+  if (result.grains) {
+    // Grain pixels: the grain's thickness, their own θm and α at it.
+    for (std::size_t i = 0; i < n; ++i) {
+      const GrainPixelAnswer& a = result.grains->pixel[i];
+      if (a.node == NodeMatch::kNone) continue;
+      ++result.pixels_in_grains;
+      const auto [id, it, ia] = table.Coords(a.node);
+      result.theta_m_deg[i] = a.theta_m_deg;
+      result.d0_nm[i] = a.d0_nm;
+      result.thickness_nm[i] = static_cast<float>(LocalThicknessNm(a.d0_nm, DegToRad(a.theta_m_deg), L));
+      result.roughness[i] = a.roughness;
+      result.delta_e00[i] = a.delta_e00;
+      result.node_index[i] = static_cast<std::int64_t>(((id + d0_offset) * all_axes.nTheta() + it) * all_axes.nAlpha() +
+                                                       (ia + alpha_offset));
+      if (result.ambiguity_checked) {
+        if (mask[i] == kMaskAmbiguous) --result.ambiguous_pixels;
+        mask[i] = kMaskValid;
+        result.ambiguity_gap_de00[i] = a.gap_de00;
+        result.alternative_theta_m_deg[i] = a.alternative_theta_m_deg;
+        result.alternative_thickness_nm[i] = a.alternative_thickness_nm;
+        if (a.gap_de00 <= o.ambiguity_de) {
+          mask[i] = kMaskAmbiguous;
+          ++result.ambiguous_pixels;
+        }
+      }
+    }
+  }
   std::size_t code_count[kMaskCount] = {};
   for (std::uint8_t m : mask) ++code_count[m < kMaskCount ? m : 0];
   for (std::uint8_t c = 1; c < kMaskCount; ++c) result.masked_by_reason[MaskCodeName(c)] = code_count[c];
   result.mask = std::move(mask);
   // Mean and median residual over valid pixels, from the answers weighted by
   // their pixel counts (no pass over the pixels).
+  // (Grain mode: pixels of one colour differ by grain, so from the pixel map.)
   std::vector<std::pair<double, double>> residual_weight;  // (ΔE00, pixels)
   double sum = 0, pixels = 0;
-  for (std::size_t q = 0; q < answers.size(); ++q)
-    if (answers[q].mask == kMaskValid) {
-      residual_weight.emplace_back(answers[q].delta_e00, query_weight[q]);
-      sum += answers[q].delta_e00 * query_weight[q];
-      pixels += query_weight[q];
-    }
+  if (result.grains) {
+    for (std::size_t i = 0; i < n; ++i)
+      if (HasAnswer(result.mask[i])) residual_weight.emplace_back(result.delta_e00[i], 1.0);
+  } else {
+    for (std::size_t q = 0; q < answers.size(); ++q)
+      if (answers[q].mask == kMaskValid) residual_weight.emplace_back(answers[q].delta_e00, query_weight[q]);
+  }
+  for (const auto& [de, w] : residual_weight) {
+    sum += de * w;
+    pixels += w;
+  }
   result.valid_pixels = static_cast<std::size_t>(pixels);
   if (residual_weight.empty())
     throw InputError("every pixel is masked (" + MaskSummary(result.mask) + "); check --max-de");

@@ -13,14 +13,16 @@
 
 #include "common/image_io.h"
 #include "common/table.h"
+#include "invert/ambiguity.h"
 #include "invert/global_fit.h"
+#include "invert/grain_fit.h"
 #include "invert/height_analysis.h"
 #include "invert/node_search.h"
 #include "invert/truth_compare.h"
 
 namespace filmcolor {
 
-enum class InversionMode { kPaper, kFree };
+enum class InversionMode { kPaper, kFree, kGrain };
 
 struct InversionOptions {
   std::string image_path, table_path;
@@ -46,8 +48,9 @@ struct InversionOptions {
   // Paper mode: refine D0 after the sweep by the per-pixel-fit objective
   // within ±d0_refine_window_nm (global_fit.h RefineD0); off = the paper.
   bool d0_refine = false;
-  // Paper mode: refine each pixel's θm continuously with the forward model
-  // between the neighbouring θm nodes (invert/refine.h); never worse.
+  // Refine each pixel's answer continuously with the forward model between
+  // the neighbouring nodes (invert/refine.h): θm in paper mode, D0 and θm in
+  // free mode, θm at the grain's thickness in grain mode; never worse.
   bool refine = false;
   double d0_refine_window_nm = 2.0;
   // Interference-order check: for each pixel, is a node of another order
@@ -58,6 +61,17 @@ struct InversionOptions {
   enum class OrderCheck { kAuto, kOn, kOff } order_check = OrderCheck::kAuto;
   double order_de = 1.0;
   std::size_t order_candidates = 64;
+  // Ambiguity (invert/ambiguity.h): the best answer outside the answer's
+  // neighbourhood (|ΔD| < half an order period and |Δθm| ≤
+  // max(ambiguity_theta_deg, the table's θm step)); pixels whose gap is at
+  // most ambiguity_de get mask code kMaskAmbiguous (their answer is kept).
+  bool ambiguity = true;
+  double ambiguity_de = 1.0;
+  double ambiguity_theta_deg = 1.0;
+  std::size_t ambiguity_candidates = 64;  // kd-tree candidates on slices above 4096 nodes
+  // Grain mode (invert/grain_fit.h): grouping rule and D0 window.
+  GrainGroupingOptions grain_grouping;
+  double grain_window_nm = 3.0;
 };
 
 struct InversionResult {
@@ -100,6 +114,15 @@ struct InversionResult {
   std::size_t order_ambiguous_pixels = 0;
   std::vector<std::uint8_t> order_ambiguous;
   std::vector<float> order_gap_de00;
+  // Ambiguity (when it ran): per pixel the gap ΔE00(alternative) − ΔE00(answer)
+  // and the alternative's θm and D (NaN: no alternative found / masked).
+  bool ambiguity_checked = false, ambiguity_exact = false;
+  Neighbourhood ambiguity_hood;
+  std::size_t ambiguous_pixels = 0;
+  std::vector<float> ambiguity_gap_de00, alternative_theta_m_deg, alternative_thickness_nm;
+  // Grain mode: the grains, their thicknesses and per-grain mean ΔE00.
+  std::optional<GrainFit> grains;
+  std::size_t pixels_in_grains = 0;
 };
 
 // Runs everything; throws InputError for bad input (one line naming the file

@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <filesystem>
 #include <iomanip>
 #include <ostream>
@@ -28,7 +29,7 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, std::os
   out << "mode            " << r.mode_name << "\n"
       << "region          " << r.region.x << "," << r.region.y << " " << r.width << " x " << r.height << " px\n";
   if (r.d0_sweep || r.mode_name == "paper") out << "D0              " << r.d0_fit_nm << " nm" << (r.d0_at_table_edge ? "  (AT THE TABLE EDGE)" : "") << "\n";
-  if (r.mode_name == "paper") out << "roughness       " << r.roughness_fit << (r.roughness_at_table_edge ? "  (AT THE TABLE EDGE)" : "") << "\n";
+  if (r.mode_name != "free") out << "roughness       " << r.roughness_fit << (r.roughness_at_table_edge ? "  (AT THE TABLE EDGE)" : "") << "\n";
   out << "gain            " << r.gain_fit << (r.gain_at_search_bound ? "  (AT THE SEARCH BOUND)" : "") << "\n"
       << "mean dE00       " << r.mean_delta_e00 << "\n"
       << "median dE00     " << r.median_delta_e00 << "\n"
@@ -45,6 +46,13 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, std::os
   if (r.order_checked)
     out << "order check     " << r.order_ambiguous_pixels << " px with another interference order within "
         << "the dE00 margin (thickness gap >= " << r.order_gap_nm << " nm)\n";
+  if (r.ambiguity_checked)
+    out << "ambiguous       " << r.ambiguous_pixels << " px with another answer within the dE00 margin outside "
+        << "|dtheta_m| <= " << r.ambiguity_hood.theta_m_deg << " deg, |dD| < " << r.ambiguity_hood.thickness_nm
+        << " nm" << (r.ambiguity_exact ? "" : " (kd-tree candidates: a lower bound)") << "\n";
+  if (r.grains)
+    out << "grains          " << r.grains->map.grains() << " grains covering " << r.pixels_in_grains << " px"
+        << (r.grains->refined_grains ? ", " + std::to_string(r.grains->refined_grains) + " refined" : "") << "\n";
   if (r.truth)
     out << "truth           theta_m RMS " << r.truth->theta_rms_deg << " deg (p95 " << r.truth->theta_p95_deg
         << "), D RMS " << r.truth->d_rms_nm << " nm, noise floor " << r.truth->noise_floor_de00 << " dE00 over "
@@ -67,8 +75,10 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
   app.add_option("--image", o.image_path, "Microscope image (PNG/TIFF/BMP/JPEG, 8/16-bit RGB)")->required();
   app.add_option("--table", o.table_path, "Table from `lutgen table` (.h5)")->required();
   app.add_option("--out", out_dir, "Output folder (must exist)")->required();
-  app.add_option("--mode", mode, "paper: global D0, roughness, gain; free: every pixel over all axes")
-      ->check(CLI::IsMember({"paper", "free"}))
+  app.add_option("--mode", mode,
+                 "paper: global D0, roughness, gain; free: every pixel over all axes; grain: one thickness per "
+                 "grain, theta_m per pixel (a table made at --facet-length 0)")
+      ->check(CLI::IsMember({"paper", "free", "grain"}))
       ->capture_default_str();
   app.add_option("--roi", roi, "Crop x,y,w,h before any work, or 'flat' for the largest flat square");
   app.add_option("--height", o.height_spec, "Height map: float TIFF, 16-bit PNG/TIFF, CSV, or file.h5:/dataset");
@@ -101,8 +111,9 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
   app.add_option("--d0-refine-window", o.d0_refine_window_nm, "Half-width of the D0 refinement (nm)")
       ->capture_default_str();
   app.add_flag("--refine", o.refine,
-               "Paper mode: refine each pixel's theta_m continuously with the forward model between the "
-               "neighbouring table nodes (never worse than the node)");
+               "Refine each pixel's answer continuously with the forward model between the neighbouring table "
+               "nodes: theta_m (paper), D0 and theta_m (free), the grain thickness and theta_m (grain); never "
+               "worse than the node");
   std::string order_check = "auto";
   app.add_option("--order-check", order_check,
                  "Report pixels where a node of another interference order is within --order-de (auto: when the "
@@ -110,6 +121,28 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
   app.add_option("--order-de", o.order_de, "dE00 margin of the order check")->capture_default_str();
+  bool no_ambiguity = false;
+  app.add_flag("--no-ambiguity", no_ambiguity, "Skip the ambiguity search (no ambiguity maps, no 'ambiguous' code)");
+  app.add_option("--ambiguity-de", o.ambiguity_de,
+                 "Pixels whose best answer outside the neighbourhood is within this dE00 of the answer are marked "
+                 "'ambiguous' (mask 6; the answer is kept)")
+      ->capture_default_str();
+  app.add_option("--ambiguity-theta", o.ambiguity_theta_deg,
+                 "Neighbourhood half-width in theta_m (deg; at least the table's theta_m step)")
+      ->capture_default_str();
+  app.add_option("--ambiguity-candidates", o.ambiguity_candidates,
+                 "kd-tree candidates for the ambiguity search on slices above 4096 nodes")
+      ->capture_default_str();
+  app.add_option("--grain-tolerance", o.grain_grouping.tolerance_nm,
+                 "Grain mode: neighbours join a grain when their thickness estimates differ by at most this (nm)")
+      ->capture_default_str();
+  app.add_option("--grain-min-px", o.grain_grouping.min_pixels,
+                 "Grain mode: smaller connected regions are not grains (their pixels keep per-pixel answers)")
+      ->capture_default_str();
+  app.add_flag("--grain-8-connected", o.grain_grouping.eight_connected, "Grain mode: join diagonal neighbours too");
+  app.add_option("--grain-window", o.grain_window_nm,
+                 "Grain mode: table D0 values tried beyond a grain's range of per-pixel estimates (nm)")
+      ->capture_default_str();
   app.add_option("--truth", o.truth_path, "Compare with a synthetic scene's truth.h5 (lutgen scene); adds \"truth\" to summary.json");
 
   const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
@@ -128,7 +161,7 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     if (threads > 0) omp_set_num_threads(threads);
     if (!std::filesystem::is_directory(out_dir))
       throw InputError("--out: the output folder '" + out_dir + "' does not exist");
-    o.mode = mode == "free" ? InversionMode::kFree : InversionMode::kPaper;
+    o.mode = mode == "free" ? InversionMode::kFree : mode == "grain" ? InversionMode::kGrain : InversionMode::kPaper;
     if (roi == "flat")
       o.roi_flat = true;
     else if (!roi.empty())
@@ -143,6 +176,12 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
                     : order_check == "off" ? InversionOptions::OrderCheck::kOff
                                            : InversionOptions::OrderCheck::kAuto;
     if (!(o.shadow_l >= 0 && o.shadow_l < 100)) throw InputError("--shadow-l: expected 0 <= L* < 100");
+    o.ambiguity = !no_ambiguity;
+    if (!(o.ambiguity_de >= 0) || !std::isfinite(o.ambiguity_de))
+      throw InputError("--ambiguity-de: expected a finite dE00 >= 0");
+    if (!(o.ambiguity_theta_deg >= 0) || !std::isfinite(o.ambiguity_theta_deg))
+      throw InputError("--ambiguity-theta: expected a finite angle >= 0 deg");
+    if (o.ambiguity_candidates == 0) throw InputError("--ambiguity-candidates: expected at least 1");
     if (o.fit_sample_pixels == 0) throw InputError("--fit-sample: expected at least 1 pixel");
     const InversionResult r = RunInversion(o);
     WriteInversionOutputs(r, o, JoinArgs(args), out_dir);

@@ -236,9 +236,10 @@ NodeMatch NodeSearch::Nearest(const Vec3& lab) const {
   return r.node != NodeMatch::kNone ? r : ScanNearest(m.lab.data(), m.node.data(), m.point_count(), lab);
 }
 
-std::vector<NodeMatch> NodeSearch::Candidates(const Vec3& lab, std::size_t k) const {
+std::vector<NodeMatch> NodeSearch::Candidates(const Vec3& lab, std::size_t k, std::vector<std::uint32_t>* points) const {
   const Impl& m = *impl_;
   std::vector<NodeMatch> out;
+  if (points) points->clear();
   if (m.point_count() == 0 || !IsFinite(lab) || k == 0) return out;
   k = std::min(k, m.point_count());
   std::array<float, 3> q = {static_cast<float>(lab[0]), static_cast<float>(lab[1]), static_cast<float>(lab[2])};
@@ -248,16 +249,29 @@ std::vector<NodeMatch> NodeSearch::Candidates(const Vec3& lab, std::size_t k) co
   flann::Matrix<std::size_t> indices(cand.data(), 1, k);
   flann::Matrix<float> dists(dist.data(), 1, k);
   m.index->knnSearch(queries, indices, dists, k, m.Params(1));
+  std::vector<std::pair<NodeMatch, std::uint32_t>> found;
   for (std::size_t c : cand) {
     if (c == kNoCandidate) continue;
     const Vec3 p = PointLab(m.lab.data(), c);
     const double de = DeltaE2000(lab, p);
-    if (!std::isnan(de)) out.push_back(NodeMatch{m.node[c], de, DeltaE76Sq(lab, p)});
+    if (!std::isnan(de)) found.emplace_back(NodeMatch{m.node[c], de, DeltaE76Sq(lab, p)}, static_cast<std::uint32_t>(c));
   }
-  std::sort(out.begin(), out.end(), [](const NodeMatch& a, const NodeMatch& b) {
-    return a.delta_e00 < b.delta_e00 || (a.delta_e00 == b.delta_e00 && a.node < b.node);
+  std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
+    return a.first.delta_e00 < b.first.delta_e00 ||
+           (a.first.delta_e00 == b.first.delta_e00 && a.first.node < b.first.node);
   });
+  out.reserve(found.size());
+  for (const auto& [match, point] : found) {
+    out.push_back(match);
+    if (points) points->push_back(point);
+  }
   return out;
+}
+
+std::pair<const std::uint32_t*, const std::uint32_t*> NodeSearch::Members(std::uint32_t point) const {
+  const Impl& m = *impl_;
+  FILMCOLOR_CHECK(point < m.point_count());
+  return {m.group_members.data() + m.group_offsets[point], m.group_members.data() + m.group_offsets[point + 1]};
 }
 
 std::vector<NodeMatch> NodeSearch::Nearest(const std::vector<Vec3>& labs) const {

@@ -51,7 +51,11 @@ class NodeSearch {
   // The k nearest search points by ΔE*ab (each as its representative node),
   // sorted by CIEDE2000 then node: the material for checks beyond the best
   // answer (e.g. another interference order).  Empty for a non-finite query.
-  std::vector<NodeMatch> Candidates(const Vec3& lab, std::size_t k) const;
+  // `points`, if given, receives each candidate's search point (for Members).
+  std::vector<NodeMatch> Candidates(const Vec3& lab, std::size_t k, std::vector<std::uint32_t>* points = nullptr) const;
+  // Every node merged into search point `point` (identical Lab), ascending;
+  // the first is the representative.
+  std::pair<const std::uint32_t*, const std::uint32_t*> Members(std::uint32_t point) const;
   // Batch form, parallel over queries.
   std::vector<NodeMatch> Nearest(const std::vector<Vec3>& labs) const;
 

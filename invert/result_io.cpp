@@ -86,12 +86,52 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
     j["order_check"]["ambiguous_fraction"] =
         r.valid_pixels ? static_cast<double>(r.order_ambiguous_pixels) / static_cast<double>(r.valid_pixels) : 0.0;
   }
+  j["ambiguity"] = {{"enabled", r.ambiguity_checked}};
+  if (r.ambiguity_checked) {
+    j["ambiguity"]["delta_e00"] = o.ambiguity_de;
+    j["ambiguity"]["neighbourhood_theta_m_deg"] = r.ambiguity_hood.theta_m_deg;
+    j["ambiguity"]["neighbourhood_thickness_nm"] = r.ambiguity_hood.thickness_nm;
+    j["ambiguity"]["exact"] = r.ambiguity_exact;
+    j["ambiguity"]["ambiguous_pixels"] = r.ambiguous_pixels;
+    j["ambiguity"]["ambiguous_fraction"] =
+        r.valid_pixels ? static_cast<double>(r.ambiguous_pixels) / static_cast<double>(r.valid_pixels) : 0.0;
+  }
+  if (r.grains) {
+    const GrainFit& g = *r.grains;
+    const GrainHistogram h = MakeGrainHistogram(g.thickness_nm, 1.0);
+    double sum = 0, sq = 0;
+    std::size_t fitted = 0;
+    for (double d : g.thickness_nm)
+      if (std::isfinite(d)) {
+        sum += d;
+        sq += d * d;
+        ++fitted;
+      }
+    const double mean = fitted ? sum / static_cast<double>(fitted) : 0;
+    j["grains"] = {{"count", g.map.grains()},
+                   {"pixels_in_grains", r.pixels_in_grains},
+                   {"tolerance_nm", o.grain_grouping.tolerance_nm},
+                   {"min_pixels", o.grain_grouping.min_pixels},
+                   {"eight_connected", o.grain_grouping.eight_connected},
+                   {"window_nm", o.grain_window_nm},
+                   {"refined_grains", g.refined_grains},
+                   {"thickness_mean_nm", mean},
+                   {"thickness_sd_nm", fitted > 1 ? std::sqrt(std::max(0.0, (sq - static_cast<double>(fitted) * mean * mean) /
+                                                                                static_cast<double>(fitted - 1)))
+                                                  : 0.0},
+                   {"thickness_histogram",
+                    {{"bin_nm", h.bin_nm}, {"first_edge_nm", h.first_edge_nm}, {"grains", h.count}}}};
+  }
   if (r.truth) {
     const TruthComparison& t = *r.truth;
     j["truth"] = {{"compared_pixels", t.compared_pixels}, {"theta_rms_deg", t.theta_rms_deg},
                   {"theta_p95_deg", t.theta_p95_deg},     {"theta_max_deg", t.theta_max_deg},
                   {"d_rms_nm", t.d_rms_nm},               {"d_p95_nm", t.d_p95_nm},
-                  {"noise_floor_de00", NumberOrNull(t.noise_floor_de00)}};
+                  {"noise_floor_de00", NumberOrNull(t.noise_floor_de00)},
+                  {"abs_theta_rms_deg", t.abs_theta_rms_deg},
+                  {"unambiguous_pixels", t.unambiguous_pixels},
+                  {"theta_rms_unambiguous_deg", NumberOrNull(t.unambiguous_pixels ? t.theta_rms_unambiguous_deg : NAN)},
+                  {"d_rms_unambiguous_nm", NumberOrNull(t.unambiguous_pixels ? t.d_rms_unambiguous_nm : NAN)}};
   }
   if (r.has_height) {
     const TwoGaussianFit& t = r.tilt_fit;
@@ -130,6 +170,22 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
       w.Dataset(f, "order_ambiguous", H5T_STD_U8LE, H5T_NATIVE_UINT8, 1, dims, r.order_ambiguous.data());
       w.Dataset(f, "order_gap_de00", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.order_gap_de00.data());
     }
+    if (r.ambiguity_checked) {
+      w.Dataset(f, "ambiguity_gap_de00", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.ambiguity_gap_de00.data());
+      w.Dataset(f, "alternative_theta_m_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims,
+                r.alternative_theta_m_deg.data());
+      w.Dataset(f, "alternative_thickness_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims,
+                r.alternative_thickness_nm.data());
+    }
+    if (r.grains) {
+      const GrainFit& g = *r.grains;
+      const hsize_t ng = static_cast<hsize_t>(g.map.grains());
+      w.Dataset(f, "grain_id", H5T_STD_I32LE, H5T_NATIVE_INT32, 4, dims, g.map.grain_id.data());
+      w.Dataset(f, "grain_thickness_nm", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, {ng}, g.thickness_nm.data());
+      w.Dataset(f, "grain_mean_delta_e00", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, {ng}, g.mean_delta_e00.data());
+      const std::vector<std::uint64_t> counts(g.map.pixel_count.begin(), g.map.pixel_count.end());
+      w.Dataset(f, "grain_pixel_count", H5T_STD_U64LE, H5T_NATIVE_UINT64, 8, {ng}, counts.data());
+    }
     std::vector<double> sweep;
     if (r.d0_sweep)
       for (std::size_t i = 0; i < r.d0_sweep->d0_nm.size(); ++i) {
@@ -149,7 +205,9 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     w.Attr(f, "pixel_size_nm", o.pixel_size_nm);
     w.Attr(f, "region_w", r.region.w);
     w.Attr(f, "region_h", r.region.h);
-    w.Attr(f, "mask_codes", "0 valid, 1 shadow, 2 saturated, 3 non_finite_height, 4 outside_region, 5 beyond_max_de");
+    w.Attr(f, "mask_codes",
+           "0 valid, 1 shadow, 2 saturated, 3 non_finite_height, 4 outside_region, 5 beyond_max_de, "
+           "6 ambiguous (answered; another answer within --ambiguity-de)");
     w.Attr(f, "d0_nm", r.d0_fit_nm);
     w.Attr(f, "roughness", r.roughness_fit);
     w.Attr(f, "gain", r.gain_fit);
@@ -182,11 +240,16 @@ void WriteQuickLooks(const InversionResult& r, const std::string& dir) {
   for (float t : r.theta_m_deg)
     if (std::isfinite(t)) values.push_back(t);
   std::sort(values.begin(), values.end());
+  // Continuous (refined) values are binned at 0.1°.
   std::vector<double> x, y;
+  std::size_t distinct = 0;
+  for (std::size_t i = 0; i < values.size(); ++i) distinct += i == 0 || values[i] != values[i - 1];
+  const double bin = distinct > 400 ? 0.1 : 0.0;
   for (std::size_t i = 0; i < values.size();) {
+    const double key = bin > 0 ? std::floor(values[i] / bin) : values[i];
     std::size_t j = i;
-    while (j < values.size() && values[j] == values[i]) ++j;
-    x.push_back(values[i]);
+    while (j < values.size() && (bin > 0 ? std::floor(values[j] / bin) == key : values[j] == values[i])) ++j;
+    x.push_back(bin > 0 ? (key + 0.5) * bin : values[i]);
     y.push_back(static_cast<double>(j - i));
     i = j;
   }
@@ -196,6 +259,23 @@ void WriteQuickLooks(const InversionResult& r, const std::string& dir) {
   hist.y_label = "pixels";
   hist.bars = true;
   if (!x.empty()) WriteCurvePng(p("theta_m_histogram.png"), x, y, hist);
+  if (r.ambiguity_checked)
+    WriteMapPng(p("ambiguity_gap.png"), r.width, r.height, r.ambiguity_gap_de00,
+                MapPlot{"dE00 gap to the best answer outside the neighbourhood", "dE00", ColourMap::kViridis, 0, 0});
+  if (r.grains && r.grains->map.grains() > 0) {
+    const GrainHistogram h = MakeGrainHistogram(r.grains->thickness_nm, 1.0);
+    std::vector<double> gx, gy;
+    for (std::size_t b = 0; b < h.count.size(); ++b) {
+      gx.push_back(h.first_edge_nm + (static_cast<double>(b) + 0.5) * h.bin_nm);
+      gy.push_back(static_cast<double>(h.count[b]));
+    }
+    CurvePlot gh;
+    gh.title = "grain thickness histogram";
+    gh.x_label = "grain thickness (nm)";
+    gh.y_label = "grains";
+    gh.bars = true;
+    if (!gx.empty()) WriteCurvePng(p("grain_thickness_histogram.png"), gx, gy, gh);
+  }
   if (r.d0_sweep) {
     CurvePlot sw;
     sw.title = "D0 sweep at theta_m = 0";

@@ -71,14 +71,21 @@ TruthComparison CompareWithTruth(const std::string& truth_path, int full_width, 
 
   TruthComparison c;
   std::vector<double> theta_err, d_err;
-  double floor_sum = 0;
+  double floor_sum = 0, abs_sq = 0, unamb_theta_sq = 0, unamb_d_sq = 0;
   for (int y = 0; y < result.height; ++y)
     for (int x = 0; x < result.width; ++x) {
       const std::size_t i = static_cast<std::size_t>(y) * result.width + x;
       const std::size_t t = static_cast<std::size_t>(y + result.region.y) * full_width + (x + result.region.x);
-      if (result.mask[i] != kMaskValid || mask[t] != 0) continue;
+      if (!HasAnswer(result.mask[i]) || mask[t] != 0) continue;
       theta_err.push_back(std::abs(static_cast<double>(result.theta_m_deg[i]) - theta[t]));
       d_err.push_back(std::abs(static_cast<double>(result.thickness_nm[i]) - thickness[t]));
+      const double abs_err = std::abs(std::abs(static_cast<double>(result.theta_m_deg[i])) - std::abs(theta[t]));
+      abs_sq += abs_err * abs_err;
+      if (result.mask[i] == kMaskValid) {
+        ++c.unambiguous_pixels;
+        unamb_theta_sq += theta_err.back() * theta_err.back();
+        unamb_d_sq += d_err.back() * d_err.back();
+      }
       if (has_xyz) {
         const Vec3 truth_lab = XyzToLab({xyz[t * 3], xyz[t * 3 + 1], xyz[t * 3 + 2]}, white);
         const Vec3 pixel_lab = XyzImageToLab(
@@ -98,6 +105,11 @@ TruthComparison CompareWithTruth(const std::string& truth_path, int full_width, 
   const double n = static_cast<double>(c.compared_pixels);
   c.theta_rms_deg = std::sqrt(st / n);
   c.d_rms_nm = std::sqrt(sd / n);
+  c.abs_theta_rms_deg = std::sqrt(abs_sq / n);
+  if (c.unambiguous_pixels) {
+    c.theta_rms_unambiguous_deg = std::sqrt(unamb_theta_sq / static_cast<double>(c.unambiguous_pixels));
+    c.d_rms_unambiguous_nm = std::sqrt(unamb_d_sq / static_cast<double>(c.unambiguous_pixels));
+  }
   c.theta_p95_deg = Percentile(theta_err, 0.95);
   c.d_p95_nm = Percentile(d_err, 0.95);
   c.noise_floor_de00 = has_xyz ? floor_sum / n : std::numeric_limits<double>::quiet_NaN();

@@ -19,6 +19,13 @@ struct TruthComparison {
   std::size_t compared_pixels = 0;  // valid in the result and in the truth
   double theta_rms_deg = 0, theta_p95_deg = 0, theta_max_deg = 0;
   double d_rms_nm = 0, d_p95_nm = 0;
+  // |θm| error RMS: what a model in which θm and −θm look alike (L = 0, the
+  // grain model) can recover.
+  double abs_theta_rms_deg = 0;
+  // The same θm / D RMS over the unambiguous pixels only (mask valid, not
+  // ambiguous) and their count: does the ambiguity flag pick the bad ones?
+  std::size_t unambiguous_pixels = 0;
+  double theta_rms_unambiguous_deg = 0, d_rms_unambiguous_nm = 0;
   // Mean ΔE00 between the truth colour (truth.h5 `xyz_model`, the forward
   // model before the camera) and the pixel's Lab at the truth gain; NaN
   // when the truth has no `xyz_model`.

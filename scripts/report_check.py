@@ -70,7 +70,7 @@ def check(d):
         mask = f["mask"][...]
         thk = f["thickness_nm"][...]
         rx, ry = int(f.attrs["region_x"]), int(f.attrs["region_y"])
-    valid = (mask == 0) & np.isfinite(th) & np.isfinite(xy[..., 0]) & np.isfinite(xy[..., 1])
+    valid = np.isin(mask, (0, 6)) & np.isfinite(th) & np.isfinite(xy[..., 0]) & np.isfinite(xy[..., 1])
 
     def near(name, got, want, tol=1e-6):
         if got is None or abs(got - want) > tol:

@@ -26,6 +26,8 @@ set(FILMCOLOR_TESTS
   test_camera
   test_node_search
   test_height_analysis
+  test_grain
+  test_ambiguity
   test_quicklook
   test_global_fit
   test_invert_cli

@@ -307,6 +307,7 @@ TEST(MaskCodeName, NamesEveryCode) {
   EXPECT_STREQ(MaskCodeName(kMaskNonFiniteHeight), "non_finite_height");
   EXPECT_STREQ(MaskCodeName(kMaskOutsideRegion), "outside_region");
   EXPECT_STREQ(MaskCodeName(kMaskBeyondMaxDe), "beyond_max_de");
+  EXPECT_STREQ(MaskCodeName(kMaskAmbiguous), "ambiguous");
   EXPECT_STREQ(MaskCodeName(kMaskCount), "unknown");
 }
 

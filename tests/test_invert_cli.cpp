@@ -12,6 +12,7 @@
 
 #include "common/ciede2000.h"
 #include "common/table_io.h"
+#include "invert/camera.h"
 #include "invert/invert_app.h"
 #include "lutgen/lutgen_app.h"
 #include "tests/invert_test_util.h"
@@ -203,7 +204,9 @@ TEST_F(InvertCli, MasksEachReason) {
   h[2] = NAN;  // pixel 2 has no height
   WriteFloatTiff(dir_ / "h.tiff", 8, 4, h);
   auto args = Base(dir_ / "img.png");
-  args.insert(args.end(), {"--mode", "free", "--gain", "1", "--height", dir_ / "h.tiff"});
+  // No ambiguity search: this test is about the other codes (free mode marks
+  // most pixels of this table ambiguous, see tests/test_ambiguity.cpp).
+  args.insert(args.end(), {"--mode", "free", "--gain", "1", "--height", dir_ / "h.tiff", "--no-ambiguity"});
   ASSERT_EQ(Run(args), 0) << err_.str();
   const auto mask = ReadMap<std::uint8_t>("mask", H5T_NATIVE_UINT8);
   EXPECT_EQ(mask[0], 2);  // saturated
@@ -215,6 +218,46 @@ TEST_F(InvertCli, MasksEachReason) {
   EXPECT_EQ(j["masked_pixels"]["shadow"], 1);
   EXPECT_EQ(j["masked_pixels"]["non_finite_height"], 1);
   EXPECT_TRUE(j.contains("tilt_fit"));
+}
+
+TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {
+  // Free mode on the fixture table: many pixels have another (D0, θm) split
+  // of nearly their colour.  The mask code, the gap map and summary.json
+  // must tell the same story, and the threshold must order the counts.
+  Scene s = Render(16, 8, NAN, NAN, 1.0, 21);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  std::size_t previous = 0;
+  for (const char* de : {"0", "0.5", "3"}) {
+    auto args = Base(dir_ / "img.png");
+    args.insert(args.end(), {"--mode", "free", "--gain", "1", "--ambiguity-de", de});
+    ASSERT_EQ(Run(args), 0) << err_.str();
+    const auto mask = ReadMap<std::uint8_t>("mask", H5T_NATIVE_UINT8);
+    const auto gap = ReadMap<float>("ambiguity_gap_de00", H5T_NATIVE_FLOAT);
+    const auto alt = ReadMap<float>("alternative_theta_m_deg", H5T_NATIVE_FLOAT);
+    std::size_t ambiguous = 0, answered = 0;
+    for (std::size_t i = 0; i < mask.size(); ++i) {
+      if (!HasAnswer(mask[i])) continue;
+      ++answered;
+      ambiguous += mask[i] == kMaskAmbiguous;
+      EXPECT_EQ(mask[i] == kMaskAmbiguous, gap[i] <= std::stod(de)) << i;
+      EXPECT_EQ(std::isfinite(gap[i]), std::isfinite(alt[i])) << i;
+    }
+    const auto j = Summary();
+    ASSERT_TRUE(j["ambiguity"]["enabled"].get<bool>());
+    EXPECT_EQ(j["ambiguity"]["ambiguous_pixels"].get<std::size_t>(), ambiguous);
+    EXPECT_DOUBLE_EQ(j["ambiguity"]["ambiguous_fraction"].get<double>(),
+                     static_cast<double>(ambiguous) / static_cast<double>(answered));
+    EXPECT_EQ(j["masked_pixels"]["ambiguous"].get<std::size_t>(), ambiguous);
+    EXPECT_GE(ambiguous, previous) << de;
+    previous = ambiguous;
+  }
+  EXPECT_GT(previous, 0u);
+  // Switched off: no ambiguity maps and no code 6.
+  auto args = Base(dir_ / "img.png");
+  args.insert(args.end(), {"--mode", "free", "--gain", "1", "--no-ambiguity"});
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  for (std::uint8_t m : ReadMap<std::uint8_t>("mask", H5T_NATIVE_UINT8)) EXPECT_NE(m, kMaskAmbiguous);
+  EXPECT_FALSE(Summary()["ambiguity"]["enabled"].get<bool>());
 }
 
 TEST_F(InvertCli, MaxDeMasksColoursTheTableCannotReach) {
@@ -231,7 +274,7 @@ TEST_F(InvertCli, MaxDeMasksColoursTheTableCannotReach) {
   args.insert(args.end(), {"--mode", "free", "--gain", "1", "--max-de", "2"});
   ASSERT_EQ(Run(args), 0) << err_.str();
   const auto mask = ReadMap<std::uint8_t>("mask", H5T_NATIVE_UINT8);
-  for (int i = 0; i < 16; ++i) EXPECT_EQ(mask[i], 0) << i;
+  for (int i = 0; i < 16; ++i) EXPECT_TRUE(HasAnswer(mask[i])) << i;  // valid or ambiguous
   for (int i = 16; i < 32; ++i) EXPECT_EQ(mask[i], 5) << i;
   EXPECT_EQ(Summary()["masked_pixels"]["beyond_max_de"], 16);
   // Below every residual: everything is masked, which is an error naming the mask.
@@ -434,7 +477,9 @@ TEST_F(InvertCli, BadInputIsOneLineNonZeroAndNoResult) {
   ExpectFailsCleanly(with({"--roughness", "33"}), "--roughness");
   ExpectFailsCleanly(with({"--gain", "-1"}), "--gain");
   ExpectFailsCleanly(with({"--roi", "flat"}), "--roi flat");
-  ExpectFailsCleanly(with({"--mode", "free", "--gain", "1", "--refine"}), "--refine");
+  ExpectFailsCleanly(with({"--ambiguity-de", "-1"}), "--ambiguity-de");
+  ExpectFailsCleanly(with({"--ambiguity-theta", "nan"}), "--ambiguity-theta");
+  ExpectFailsCleanly(with({"--ambiguity-candidates", "0"}), "--ambiguity-candidates");
   {
     auto a = Base(img);
     a[3] = dir_ / "img.png";  // the image given as the table

@@ -317,6 +317,40 @@ TEST_F(Validation, RefinementBeatsTheGridAndIsNeverWorse) {
   EXPECT_LT(refined.result.mean_delta_e00, plain.result.mean_delta_e00);
 }
 
+TEST_F(Validation, FreeModeRefinementOfD0AndThetaIsNeverWorse) {
+  // Free mode on a coarse table (1 nm in D0, 1° in θm): the node's colour
+  // error is set by the grid; refining D0 and θm jointly with the forward
+  // model brings each pixel's ΔE00 towards the noise floor (0 here) and the
+  // thickness D = D0 + L tan θm (what the colour fixes) towards the truth.
+  const std::string coarse = dir_ / "coarse_free.h5";
+  WriteTable(coarse, Range(110, 126, 1.0), Range(30, 30, 1), 1.0);
+  SceneOptions so;
+  so.width = so.height = 40;
+  so.bits = 16;
+  so.noise_dn = 0;
+  const auto free_mode = [](InversionOptions& o) {
+    o.mode = InversionMode::kFree;
+    o.gain = 0.8;
+  };
+  const SceneRun plain = RenderAndInvert(dir_, coarse, so, free_mode);
+  const SceneRun refined = RenderAndInvert(dir_, coarse, so, [&](InversionOptions& o) {
+    free_mode(o);
+    o.refine = true;
+  });
+  ASSERT_TRUE(plain.result.truth && refined.result.truth);
+  EXPECT_GT(refined.result.refined_colours, refined.result.refine_queries * 9 / 10);
+  for (std::size_t i = 0; i < plain.result.delta_e00.size(); ++i) {
+    if (!std::isfinite(plain.result.delta_e00[i])) continue;
+    ASSERT_LE(refined.result.delta_e00[i], plain.result.delta_e00[i] + 1e-5) << i;  // never worse
+    // Inside the neighbouring cells of the node.
+    ASSERT_LE(std::abs(refined.result.d0_nm[i] - plain.result.d0_nm[i]), 1.0 + 1e-4) << i;
+    ASSERT_LE(std::abs(refined.result.theta_m_deg[i] - plain.result.theta_m_deg[i]), 1.0 + 1e-4) << i;
+  }
+  EXPECT_GT(plain.result.mean_delta_e00, 0.1);
+  EXPECT_LT(refined.result.mean_delta_e00, plain.result.mean_delta_e00 / 5);
+  EXPECT_LT(refined.result.truth->d_rms_nm, plain.result.truth->d_rms_nm / 2);
+}
+
 TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
   // The L = 0 hypothesis: one thickness per grain; a table at L = 0 has
   // D = D0 per node, so free mode recovers each pixel's D0 = the grain's D.
@@ -350,13 +384,33 @@ TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
   double sq = 0;
   std::size_t n = 0;
   for (std::size_t i = 0; i < r.result.mask.size(); ++i) {
-    if (r.result.mask[i] != kMaskValid || r.scene.mask[i] != kSceneMaskValid) continue;
+    if (!HasAnswer(r.result.mask[i]) || r.scene.mask[i] != kSceneMaskValid) continue;
     const double e = std::abs(r.result.theta_m_deg[i]) - std::abs(r.scene.theta_m_deg[i]);
     sq += e * e;
     ++n;
   }
   ASSERT_GT(n, 1000u);
   EXPECT_LT(std::sqrt(sq / static_cast<double>(n)), 1.0);
+  // The ambiguity search sees the flank symmetry: a pixel answered at θm with
+  // 2|θm| beyond the neighbourhood has −θm's node (the same colour) outside
+  // its neighbourhood, so its gap is at most 0 and it is marked ambiguous;
+  // mostly that node is the alternative itself (a negative gap: among the 64
+  // candidates a node beat the k = 8 answer).
+  ASSERT_TRUE(r.result.ambiguity_checked);
+  const double hood = r.result.ambiguity_hood.theta_m_deg;
+  EXPECT_DOUBLE_EQ(hood, 1.0);
+  std::size_t flanked = 0, mirrored = 0;
+  for (std::size_t i = 0; i < r.result.mask.size(); ++i) {
+    if (!HasAnswer(r.result.mask[i])) continue;
+    const double th = r.result.theta_m_deg[i];
+    if (!(2 * std::abs(th) > hood + 1e-9)) continue;
+    ++flanked;
+    EXPECT_EQ(r.result.mask[i], kMaskAmbiguous) << i;
+    EXPECT_LE(r.result.ambiguity_gap_de00[i], 1e-6) << i;
+    mirrored += std::abs(r.result.alternative_theta_m_deg[i] + th) < 1e-6;
+  }
+  EXPECT_GT(flanked, 1000u);
+  EXPECT_GT(mirrored, flanked * 9 / 10);
 }
 
 }  // namespace

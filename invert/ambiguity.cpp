@@ -1,0 +1,78 @@
+#include "invert/ambiguity.h"
+
+#include <cmath>
+
+#include "common/ciede2000.h"
+#include "common/facet_model.h"
+#include "common/units.h"
+
+namespace filmcolor {
+namespace {
+
+bool OutsideOf(double theta_deg, double thickness_nm, double theta_star_deg, double thickness_star_nm,
+               const Neighbourhood& hood) {
+  return std::abs(thickness_nm - thickness_star_nm) >= hood.thickness_nm ||
+         std::abs(theta_deg - theta_star_deg) > hood.theta_m_deg;
+}
+
+}  // namespace
+
+AlternativeFinder::AlternativeFinder(const Table& table, const SliceNodes& slice, const NodeSearch& search,
+                                     std::size_t candidates, std::size_t exhaustive_limit)
+    : table_(table), slice_(slice), search_(search), candidates_(candidates),
+      exact_(slice.nodes.size() <= exhaustive_limit) {
+  if (!exact_) return;
+  theta_deg_.resize(slice.nodes.size());
+  thickness_nm_.resize(slice.nodes.size());
+  for (std::size_t i = 0; i < slice.nodes.size(); ++i) {
+    double d0 = 0;
+    NodeGeometry(slice.nodes[i], theta_deg_[i], thickness_nm_[i], d0);
+  }
+}
+
+void AlternativeFinder::NodeGeometry(std::uint32_t node, double& theta_m_deg, double& thickness_nm,
+                                     double& d0_nm) const {
+  const auto [id, it, ia] = table_.Coords(node);
+  (void)ia;
+  theta_m_deg = table_.axes.theta_m_deg[it];
+  d0_nm = table_.axes.d0_nm[id];
+  thickness_nm = LocalThicknessNm(d0_nm, DegToRad(theta_m_deg), table_.facet_length_nm);
+}
+
+Alternative AlternativeFinder::Find(const Vec3& lab, double theta_m_deg, double thickness_nm,
+                                    const Neighbourhood& hood) const {
+  Alternative best;
+  if (exact_) {
+    // Every node of the slice; ties → the lower node (nodes are ascending).
+    for (std::size_t i = 0; i < slice_.nodes.size(); ++i) {
+      if (!OutsideOf(theta_deg_[i], thickness_nm_[i], theta_m_deg, thickness_nm, hood)) continue;
+      const Vec3 p = {slice_.lab[3 * i], slice_.lab[3 * i + 1], slice_.lab[3 * i + 2]};
+      const double de = DeltaE2000(lab, p);
+      if (!(de < best.delta_e00) && best.node != NodeMatch::kNone) continue;
+      if (std::isnan(de)) continue;
+      best.node = slice_.nodes[i];
+      best.delta_e00 = de;
+    }
+  } else {
+    // Candidates are sorted by ΔE00: the first node outside is the best of
+    // them.  A merged search point stands for every node of identical Lab
+    // (e.g. θm and −θm at L = 0), so its members are looked at one by one.
+    std::vector<std::uint32_t> points;
+    const std::vector<NodeMatch> cands = search_.Candidates(lab, candidates_, &points);
+    for (std::size_t c = 0; c < cands.size() && best.node == NodeMatch::kNone; ++c) {
+      const auto [first, last] = search_.Members(points[c]);
+      for (const std::uint32_t* m = first; m != last; ++m) {
+        double th = 0, d = 0, d0 = 0;
+        NodeGeometry(*m, th, d, d0);
+        if (!OutsideOf(th, d, theta_m_deg, thickness_nm, hood)) continue;
+        best.node = *m;
+        best.delta_e00 = cands[c].delta_e00;
+        break;
+      }
+    }
+  }
+  if (best.node != NodeMatch::kNone) NodeGeometry(best.node, best.theta_m_deg, best.thickness_nm, best.d0_nm);
+  return best;
+}
+
+}  // namespace filmcolor
