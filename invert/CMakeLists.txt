@@ -3,6 +3,7 @@
 add_library(invert_lib
   ambiguity.cpp
   camera.cpp
+  film_index_fit.cpp
   global_fit.cpp
   grain.cpp
   grain_fit.cpp

@@ -122,6 +122,43 @@ GainFit FitGain(const std::function<double(double)>& objective, double lo, doubl
   return fit;
 }
 
+GainFit GainAtValleyEdge(const std::function<double(double)>& objective, const GainFit& valley, double hi,
+                         double margin) {
+  FILMCOLOR_CHECK(valley.gain > 0 && hi >= valley.gain && margin >= 0);
+  GainFit fit = valley;
+  const double level = valley.objective + margin;
+  double below = std::log(valley.gain), above = below;
+  double f_below = valley.objective;
+  for (;;) {  // step up until above the level (or at hi)
+    above = std::min(above + std::log(1.02), std::log(hi));
+    const double f = objective(std::exp(above));
+    ++fit.evaluations;
+    if (f > level) break;
+    below = above;
+    f_below = f;
+    if (above >= std::log(hi)) {
+      fit.gain = hi;
+      fit.objective = f;
+      fit.at_bound = true;
+      return fit;
+    }
+  }
+  while (above - below > 1e-4) {  // bisection: objective(below) ≤ level < objective(above)
+    const double mid = 0.5 * (below + above);
+    const double f = objective(std::exp(mid));
+    ++fit.evaluations;
+    if (f > level) {
+      above = mid;
+    } else {
+      below = mid;
+      f_below = f;
+    }
+  }
+  fit.gain = std::exp(below);
+  fit.objective = f_below;
+  return fit;
+}
+
 D0Sweep SweepD0(const Table& table, std::size_t theta0_index, const FitSample& sample, std::optional<double> gain,
                 double threshold) {
   const TableAxes& ax = table.axes;

@@ -59,6 +59,19 @@ GainFit FitGain(const std::function<double(double)>& objective, double lo, doubl
 
 inline constexpr double kGainSearchLo = 0.01, kGainSearchHi = 100.0;
 
+// Grain mode's gain (invert/grain_fit.h): at L = 0 the model colour is
+// w(θm)·XYZ(D) with w = cos^α θm ≤ 1, so every gain below the true one fits
+// as well (the pixels' θm grow to darken the model); only gains above it
+// fail, where the brightest pixels would need w > 1.  The objective is flat
+// below the true gain and rises above it.  Assuming the brightest facets are
+// flat (w = 1), the gain is the upper edge of the flat valley: the largest g
+// in [`valley.gain`, hi] with objective(g) ≤ valley.objective + margin,
+// found by stepping up by 2 % until the objective exceeds the level and then
+// bisecting (in log g, to 1e-4).  `valley` is FitGain's minimum.
+GainFit GainAtValleyEdge(const std::function<double(double)>& objective, const GainFit& valley, double hi,
+                         double margin);
+inline constexpr double kGrainGainMargin = 0.05;  // ΔE00
+
 struct D0Sweep {
   std::vector<double> d0_nm, mean_delta_e00, gain;  // one entry per table D0
   std::size_t best = 0;

@@ -2,9 +2,12 @@
 // work): one film thickness per grain, one facet tilt per pixel, from a table
 // made at facet length L = 0 (D = D0 per node).
 //
-//  0. α and the gain g are global, fitted as in paper mode's step 2 but over
-//     every D0 (global_fit.h FitRoughnessAndGain): at L = 0 the brightness
-//     w = cos^α θm is what tells |θm|, and a per-pixel α would absorb it.
+//  0. α and the gain g are global.  At L = 0 the model colour is
+//     w(θm)·XYZ(D) with w = cos^α θm, so α and |θm| are seen only together
+//     (α θm² for small θm): α must be given (--roughness, e.g. the
+//     paper-mode fit of the same image).  The gain is the upper edge of the
+//     objective's flat valley (global_fit.h GainAtValleyEdge: the brightest
+//     facets are assumed flat), unless given.
 //  1. Per-pixel estimates: every pixel's nearest node over every D0 and θm
 //     at that α (free mode's search), so each pixel has an estimate of D.
 //  2. Grains: GroupGrains (invert/grain.h) on the estimated D map.

@@ -91,6 +91,8 @@ InversionResult RunInversion(const InversionOptions& o) {
   StageTimer timer(result, o.quiet);
   result.mode_name = o.mode == InversionMode::kPaper ? "paper" : o.mode == InversionMode::kFree ? "free" : "grain";
   const bool grain_mode = o.mode == InversionMode::kGrain;
+  if (o.fit_film_index && o.mode != InversionMode::kPaper)
+    throw InputError("--fit film-index: needs --mode paper (the index is a global of the paper fit)");
   if (grain_mode && o.d0_nm) throw InputError("--d0: not with --mode grain (every grain fits its own thickness)");
   if (grain_mode && o.order_check == InversionOptions::OrderCheck::kOn)
     throw InputError("--order-check on: not with --mode grain (the ambiguity maps cover the grain slices)");
@@ -124,7 +126,7 @@ InversionResult RunInversion(const InversionOptions& o) {
   timer.Done("read_image");
 
   // The table: only the slices the run needs (fixed D0 / α → one slice each).
-  const TableAxes all_axes = ReadTableAxes(o.table_path);
+  TableAxes all_axes = ReadTableAxes(o.table_path);
   TableSelection sel;
   sel.read_xyz = false;
   std::size_t d0_offset = 0, alpha_offset = 0;
@@ -137,7 +139,7 @@ InversionResult RunInversion(const InversionOptions& o) {
     sel.alpha_range = std::make_pair(alpha_offset, alpha_offset + 1);
   }
   if (o.gain && !(*o.gain > 0 && std::isfinite(*o.gain))) throw InputError("--gain: expected a gain > 0 or 'auto'");
-  const Table table = ReadTableHdf5(o.table_path, sel);
+  Table table = ReadTableHdf5(o.table_path, sel);
   result.table_text_attrs = table.text_attrs;
   result.table_number_attrs = table.number_attrs;
   result.table_nodes_read = table.axes.NodeCount();
@@ -235,16 +237,44 @@ InversionResult RunInversion(const InversionOptions& o) {
     }
     result.roughness_at_table_edge = result.roughness_gain->alpha_at_edge;
     result.gain_at_search_bound = !o.gain && result.roughness_gain->gain_at_bound;
+    if (o.fit_film_index) {
+      // The film index with D0 and g; then the solve runs on the θm column
+      // regenerated with the fitted film (node indices refer to it).
+      const CieData cie = LoadCieData();
+      const FacetFilmModel base = ModelFromTable(table, cie);
+      FilmIndexFitOptions fo = o.film_index;
+      fo.fixed_gain = o.gain.has_value();
+      const double alpha = ax.roughness[*alpha_index];
+      result.film_index = FitFilmIndex(base, cie, ax.theta_m_deg, alpha, ax.d0_nm[*d0_index], gain, sample, fo,
+                                       o.search);
+      table = FilmIndexColumn(base, cie, *result.film_index, ax.theta_m_deg, alpha);
+      all_axes = table.axes;
+      d0_offset = alpha_offset = 0;
+      d0_index = alpha_index = 0;
+      gain = result.film_index->gain;
+      result.d0_at_table_edge = false;
+      timer.Done("fit_film_index");
+    }
   }
+
   if (grain_mode) {
-    // α and g global (as in paper mode), fitted over every D0: with α free
-    // per pixel, the brightness that tells |θm| at L = 0 would be absorbed.
-    result.roughness_gain = FitRoughnessAndGain(table, std::nullopt, sample, alpha_index, o.gain, o.search);
-    alpha_index = result.roughness_gain->best_alpha;
-    gain = result.roughness_gain->gain;
-    result.roughness_at_table_edge = result.roughness_gain->alpha_at_edge;
-    result.gain_at_search_bound = !o.gain && result.roughness_gain->gain_at_bound;
-    timer.Done("fit_roughness_gain");
+    // α is global and given: at L = 0 the colour is w·XYZ(D) with
+    // w = cos^α θm, so α and |θm| are seen only together (α θm² for small
+    // θm).  The gain is the edge of its flat valley (GainAtValleyEdge).
+    if (!alpha_index && ax.nAlpha() > 1)
+      throw InputError("--mode grain: give --roughness (at L = 0 the lobe exponent and |theta_m| are degenerate: "
+                       "only cos(theta_m)^alpha is seen), e.g. the paper-mode fit's value");
+    if (!alpha_index) alpha_index = 0;
+    if (!o.gain) {
+      const SliceNodes all_d0 = CollectValidNodes(table, std::nullopt, alpha_index);
+      const NodeSearch fit_search(all_d0.lab, all_d0.nodes, o.search);
+      const auto objective = [&](double gg) { return MeanBestDeltaE00(sample, gg, fit_search, white); };
+      const GainFit valley = FitGain(objective, kGainSearchLo, kGainSearchHi);
+      const GainFit edge = GainAtValleyEdge(objective, valley, kGainSearchHi, kGrainGainMargin);
+      gain = edge.gain;
+      result.gain_at_search_bound = valley.at_bound || edge.at_bound;
+      timer.Done("fit_gain");
+    }
   }
   const SliceNodes slice = CollectValidNodes(table, d0_index, alpha_index);
   if (slice.nodes.empty())

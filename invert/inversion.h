@@ -14,6 +14,7 @@
 #include "common/image_io.h"
 #include "common/table.h"
 #include "invert/ambiguity.h"
+#include "invert/film_index_fit.h"
 #include "invert/global_fit.h"
 #include "invert/grain_fit.h"
 #include "invert/height_analysis.h"
@@ -69,6 +70,10 @@ struct InversionOptions {
   double ambiguity_de = 1.0;
   double ambiguity_theta_deg = 1.0;
   std::size_t ambiguity_candidates = 64;  // kd-tree candidates on slices above 4096 nodes
+  // Paper mode: fit the film index (invert/film_index_fit.h) after the
+  // global fit; the per-pixel solve then runs on the regenerated column.
+  bool fit_film_index = false;
+  FilmIndexFitOptions film_index;
   // Grain mode (invert/grain_fit.h): grouping rule and D0 window.
   GrainGroupingOptions grain_grouping;
   double grain_window_nm = 3.0;
@@ -120,6 +125,9 @@ struct InversionResult {
   Neighbourhood ambiguity_hood;
   std::size_t ambiguous_pixels = 0;
   std::vector<float> ambiguity_gap_de00, alternative_theta_m_deg, alternative_thickness_nm;
+  // With fit_film_index: the fit (node_index then refers to the regenerated
+  // θm column, not to the table file).
+  std::optional<FilmIndexFit> film_index;
   // Grain mode: the grains, their thicknesses and per-grain mean ΔE00.
   std::optional<GrainFit> grains;
   std::size_t pixels_in_grains = 0;

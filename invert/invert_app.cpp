@@ -50,6 +50,11 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, std::os
     out << "ambiguous       " << r.ambiguous_pixels << " px with another answer within the dE00 margin outside "
         << "|dtheta_m| <= " << r.ambiguity_hood.theta_m_deg << " deg, |dD| < " << r.ambiguity_hood.thickness_nm
         << " nm" << (r.ambiguity_exact ? "" : " (kd-tree candidates: a lower bound)") << "\n";
+  if (r.film_index)
+    out << "film index      " << FilmIndexModelName(r.film_index->model) << " " << r.film_index->parameter
+        << " (n(550 nm) = " << r.film_index->index_550 << ", D0 " << r.film_index->d0_nm << " nm; mean dE00 "
+        << r.film_index->objective << " vs " << r.film_index->start_objective << " at the table's index)"
+        << (r.film_index->at_bound ? "  (AT THE RANGE BOUND)" : "") << "\n";
   if (r.grains)
     out << "grains          " << r.grains->map.grains() << " grains covering " << r.pixels_in_grains << " px"
         << (r.grains->refined_grains ? ", " + std::to_string(r.grains->refined_grains) + " refined" : "") << "\n";
@@ -143,6 +148,17 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
   app.add_option("--grain-window", o.grain_window_nm,
                  "Grain mode: table D0 values tried beyond a grain's range of per-pixel estimates (nm)")
       ->capture_default_str();
+  std::string fit_extra, film_index_model = "scale", film_index_range;
+  app.add_option("--fit", fit_extra,
+                 "Extra global to fit in paper mode: 'film-index' (the film's index scale or void fraction, see "
+                 "--film-index-model)")
+      ->check(CLI::IsMember({"film-index"}));
+  app.add_option("--film-index-model", film_index_model,
+                 "scale: N -> s N; void: Bruggeman mixture with a void fraction of the ambient")
+      ->check(CLI::IsMember({"scale", "void"}))
+      ->capture_default_str();
+  app.add_option("--film-index-range", film_index_range,
+                 "LO:HI of the fitted parameter (default 0.8:1.1 for scale, 0:0.6 for void)");
   app.add_option("--truth", o.truth_path, "Compare with a synthetic scene's truth.h5 (lutgen scene); adds \"truth\" to summary.json");
 
   const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
@@ -177,6 +193,18 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
                                            : InversionOptions::OrderCheck::kAuto;
     if (!(o.shadow_l >= 0 && o.shadow_l < 100)) throw InputError("--shadow-l: expected 0 <= L* < 100");
     o.ambiguity = !no_ambiguity;
+    o.fit_film_index = fit_extra == "film-index";
+    o.film_index.model = film_index_model == "void" ? FilmIndexModel::kVoidFraction : FilmIndexModel::kScale;
+    if (o.film_index.model == FilmIndexModel::kVoidFraction) {
+      o.film_index.lo = 0.0;
+      o.film_index.hi = 0.6;
+    }
+    if (!film_index_range.empty()) {
+      const auto colon = film_index_range.find(':');
+      if (colon == std::string::npos) throw InputError("--film-index-range: expected LO:HI, got " + film_index_range);
+      o.film_index.lo = ParseNumber(film_index_range.substr(0, colon), "--film-index-range");
+      o.film_index.hi = ParseNumber(film_index_range.substr(colon + 1), "--film-index-range");
+    }
     if (!(o.ambiguity_de >= 0) || !std::isfinite(o.ambiguity_de))
       throw InputError("--ambiguity-de: expected a finite dE00 >= 0");
     if (!(o.ambiguity_theta_deg >= 0) || !std::isfinite(o.ambiguity_theta_deg))

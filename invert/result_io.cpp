@@ -86,6 +86,22 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
     j["order_check"]["ambiguous_fraction"] =
         r.valid_pixels ? static_cast<double>(r.order_ambiguous_pixels) / static_cast<double>(r.valid_pixels) : 0.0;
   }
+  if (r.film_index) {
+    const FilmIndexFit& f = *r.film_index;
+    j["film_index"] = {{"model", FilmIndexModelName(f.model)},
+                       {"parameter", f.parameter},
+                       {"range", {o.film_index.lo, o.film_index.hi}},
+                       {"at_bound", f.at_bound},
+                       {"d0_nm", f.d0_nm},
+                       {"gain", f.gain},
+                       {"index_550nm", f.index_550},
+                       {"mean_delta_e00", f.objective},
+                       {"mean_delta_e00_reference_index", f.start_objective},
+                       {"cycles", f.cycles},
+                       {"evaluations", f.evaluations},
+                       {"profile", {{"parameter", f.profile_parameter}, {"mean_delta_e00", f.profile_objective}}},
+                       {"node_index", "refers to the regenerated theta_m column at the fitted index"}};
+  }
   j["ambiguity"] = {{"enabled", r.ambiguity_checked}};
   if (r.ambiguity_checked) {
     j["ambiguity"]["delta_e00"] = o.ambiguity_de;

@@ -478,6 +478,12 @@ TEST_F(InvertCli, BadInputIsOneLineNonZeroAndNoResult) {
   ExpectFailsCleanly(with({"--gain", "-1"}), "--gain");
   ExpectFailsCleanly(with({"--roi", "flat"}), "--roi flat");
   ExpectFailsCleanly(with({"--ambiguity-de", "-1"}), "--ambiguity-de");
+  ExpectFailsCleanly(with({"--mode", "free", "--gain", "1", "--fit", "film-index"}), "--fit film-index");
+  ExpectFailsCleanly(with({"--fit", "film-index", "--film-index-range", "1.1:0.9"}), "--film-index-range");
+  ExpectFailsCleanly(with({"--fit", "film-index", "--film-index-range", "0.9"}), "--film-index-range");
+  ExpectFailsCleanly(with({"--fit", "film-index", "--film-index-model", "void", "--film-index-range", "0:1"}),
+                     "--film-index-range");
+  ExpectFailsCleanly(with({"--mode", "grain"}), "--facet-length 0");
   ExpectFailsCleanly(with({"--ambiguity-theta", "nan"}), "--ambiguity-theta");
   ExpectFailsCleanly(with({"--ambiguity-candidates", "0"}), "--ambiguity-candidates");
   {

@@ -3,7 +3,9 @@
 // asks for, and the stiff and extreme cases.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <fstream>
 
 #include "common/errors.h"
@@ -52,6 +54,20 @@ void WriteTable(const std::string& path, std::vector<double> d0, std::vector<dou
   WriteTableHdf5(t, path);
 }
 
+// A grain-model table (facet length L = 0: D = D0 per node).
+void WriteGrainTable(const std::string& path, std::vector<double> d0, std::vector<double> alpha) {
+  FacetModelConfig c;
+  c.film = MaterialFromSpec("TiO2-Bodurov2016");
+  c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
+  c.grid = WavelengthGrid::Make(380, 5, 780);
+  c.facet_length_nm = 0;
+  TableSpec spec;
+  spec.axes.d0_nm = std::move(d0);
+  spec.axes.theta_m_deg = Range(-10.5, 10.5, 0.25);
+  spec.axes.roughness = std::move(alpha);
+  WriteTableHdf5(GenerateTable(FacetFilmModel(c, Cie()), spec), path);
+}
+
 // Renders a scene into `dir` and returns the inversion of it (paper mode,
 // globals fitted unless set in `adjust`).
 struct SceneRun {
@@ -60,9 +76,10 @@ struct SceneRun {
 };
 
 SceneRun RenderAndInvert(const TempDir& dir, const std::string& table, const SceneOptions& so,
-                    const std::function<void(InversionOptions&)>& adjust = {}) {
+                         const std::function<void(InversionOptions&)>& adjust = {},
+                         const FacetFilmModel& model = DefaultModel()) {
   SceneRun r;
-  r.scene = RenderScene(DefaultModel(), so);
+  r.scene = RenderScene(model, so);
   WriteSceneFiles(r.scene, so, SceneProvenance{}, dir.str());
   InversionOptions o;
   o.image_path = dir / "image.png";
@@ -349,6 +366,154 @@ TEST_F(Validation, FreeModeRefinementOfD0AndThetaIsNeverWorse) {
   EXPECT_GT(plain.result.mean_delta_e00, 0.1);
   EXPECT_LT(refined.result.mean_delta_e00, plain.result.mean_delta_e00 / 5);
   EXPECT_LT(refined.result.truth->d_rms_nm, plain.result.truth->d_rms_nm / 2);
+}
+
+TEST_F(Validation, GrainModeRecoversEachGrainsThickness) {
+  // A noiseless grain-model scene: every grain has one D (D0 + N(0, 5 nm)),
+  // its pixels θm of their own.  Grain mode fits α and g globally, groups
+  // the per-pixel estimates and gives each grain the D0 node of least summed
+  // ΔE00: the truth D within the 0.5 nm node spacing.
+  const std::string table = dir_ / "grain_table.h5";
+  WriteGrainTable(table, Range(90, 146, 0.5), {20, 30, 40});
+  SceneOptions so;
+  so.width = so.height = 64;
+  so.model = SceneModel::kGrain;
+  so.bits = 16;
+  so.noise_dn = 0;
+  const SceneRun r = RenderAndInvert(dir_, table, so, [](InversionOptions& o) {
+    o.mode = InversionMode::kGrain;
+    o.roughness = 30;  // α must be given at L = 0; the gain is fitted
+  });
+  ASSERT_TRUE(r.result.grains && r.result.truth);
+  const GrainFit& g = *r.result.grains;
+  EXPECT_NEAR(r.result.gain_fit, 0.8, 0.8 * 0.02);
+  EXPECT_GT(g.map.grains(), 50u);
+  EXPECT_GT(r.result.pixels_in_grains, r.result.valid_pixels * 9 / 10);
+  // Per grain: the truth D of its pixels (their majority) against its thickness.
+  std::size_t good = 0;
+  for (std::size_t k = 0; k < g.map.grains(); ++k) {
+    std::map<float, std::size_t> votes;
+    for (std::size_t i = 0; i < g.map.grain_id.size(); ++i)
+      if (g.map.grain_id[i] == static_cast<std::int32_t>(k)) ++votes[r.scene.thickness_nm[i]];
+    const auto majority = std::max_element(votes.begin(), votes.end(),
+                                           [](const auto& a, const auto& b) { return a.second < b.second; });
+    good += std::abs(g.thickness_nm[k] - majority->first) <= 0.25 + 1e-6;
+  }
+  EXPECT_GT(good, g.map.grains() * 90 / 100);  // the rest straddle two truth grains
+  // Every pixel of a grain carries the grain's thickness (D = D0 at L = 0).
+  for (std::size_t i = 0; i < g.map.grain_id.size(); ++i) {
+    if (g.map.grain_id[i] < 0) continue;
+    ASSERT_FLOAT_EQ(r.result.thickness_nm[i], static_cast<float>(g.thickness_nm[g.map.grain_id[i]])) << i;
+  }
+  EXPECT_LT(r.result.truth->d_rms_nm, 0.5);
+  EXPECT_LT(r.result.truth->abs_theta_rms_deg, 1.0);
+}
+
+TEST_F(Validation, ModelComparisonFavoursTheHypothesisThatMadeTheScene) {
+  // The paper's future work, tested: a V-groove scene is fitted better by the
+  // V-groove model (paper mode, L = 200 nm) than by the grain model (L = 0,
+  // one thickness per grain), and a grain scene the other way round — with
+  // --refine on both, so that neither is limited by its table's grid.
+  const std::string grain_table = dir_ / "grain_wide.h5";
+  WriteGrainTable(grain_table, Range(80, 160, 0.5), {20, 30, 40});
+  double mean[2][2] = {};  // [scene: vgroove, grain][hypothesis: vgroove, grain]
+  for (int scene = 0; scene < 2; ++scene) {
+    SceneOptions so;
+    so.width = so.height = 64;
+    so.model = scene == 0 ? SceneModel::kVGroove : SceneModel::kGrain;
+    const SceneRun vgroove = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) {
+      o.d0_refine = true;
+      o.refine = true;
+    });
+    mean[scene][0] = vgroove.result.mean_delta_e00;
+    // Grain mode takes α from the paper-mode fit of the same image.
+    mean[scene][1] = RenderAndInvert(dir_, grain_table, so, [&](InversionOptions& o) {
+                       o.mode = InversionMode::kGrain;
+                       o.roughness = vgroove.result.roughness_fit;
+                       o.refine = true;
+                     }).result.mean_delta_e00;
+  }
+  EXPECT_LT(mean[0][0], mean[0][1]) << "V-groove scene";
+  EXPECT_LT(mean[1][1], mean[1][0]) << "grain scene";
+}
+
+TEST_F(Validation, GrainModeNeedsAFacetLengthZeroTableAndAGivenRoughness) {
+  SceneOptions so;
+  so.width = so.height = 8;
+  try {
+    RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.mode = InversionMode::kGrain; });
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--facet-length 0"), std::string::npos) << e.what();
+  }
+  const std::string grain_table = dir_ / "grain_small.h5";
+  WriteGrainTable(grain_table, Range(110, 126, 1), {20, 30});
+  try {
+    RenderAndInvert(dir_, grain_table, so, [](InversionOptions& o) { o.mode = InversionMode::kGrain; });
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--roughness"), std::string::npos) << e.what();
+  }
+}
+
+// The default model with the film's index changed (the scene's truth).
+FacetFilmModel ModelWithFilm(FilmIndexModel m, double p) {
+  FacetModelConfig c = DefaultModel().config();
+  c.film = FilmVariant(c.film, m, p, c.ambient_index);
+  return FacetFilmModel(c, Cie());
+}
+
+TEST_F(Validation, FilmIndexFitRecoversAScaledIndexWithinOnePercent) {
+  // A scene rendered with the film's N scaled by 0.95 (an anodic film less
+  // dense than the reference data), 8-bit with 1 DN noise, inverted with a
+  // table at the reference index: the paper fit alone lands on a wrong D0
+  // (the optical thickness n·D0 is what the colour fixes); --fit film-index
+  // recovers the scale within 1 %, D0 within 1 nm, and θm.
+  SceneOptions so;
+  so.width = so.height = 96;
+  for (const double truth : {0.95, 1.0}) {
+    const SceneRun r = RenderAndInvert(
+        dir_, base_table_, so,
+        [](InversionOptions& o) {
+          o.fit_film_index = true;
+          o.fit_sample_pixels = 2048;
+        },
+        ModelWithFilm(FilmIndexModel::kScale, truth));
+    ASSERT_TRUE(r.result.film_index && r.result.truth);
+    const FilmIndexFit& f = *r.result.film_index;
+    EXPECT_NEAR(f.parameter, truth, 0.01 * truth) << truth;
+    EXPECT_FALSE(f.at_bound);
+    EXPECT_NEAR(f.d0_nm, 118.0, 1.0) << truth;
+    EXPECT_NEAR(r.result.d0_fit_nm, f.d0_nm, 1e-9);
+    EXPECT_NEAR(f.gain, 0.8, 0.8 * 0.02) << truth;
+    EXPECT_LE(f.objective, f.start_objective);
+    EXPECT_LT(r.result.truth->theta_rms_deg, 0.25) << truth;
+    // The profile has its minimum next to the fitted scale.
+    const auto best = std::min_element(f.profile_objective.begin(), f.profile_objective.end());
+    EXPECT_NEAR(f.profile_parameter[static_cast<std::size_t>(best - f.profile_objective.begin())], f.parameter,
+                0.3 / 8 + 1e-9);
+    if (truth != 1.0) {
+      EXPECT_LT(f.objective, 0.8 * f.start_objective);
+    }
+  }
+}
+
+TEST_F(Validation, FilmIndexFitRecoversABruggemanVoidFraction) {
+  SceneOptions so;
+  so.width = so.height = 96;
+  const SceneRun r = RenderAndInvert(
+      dir_, base_table_, so,
+      [](InversionOptions& o) {
+        o.fit_film_index = true;
+        o.fit_sample_pixels = 2048;
+        o.film_index.model = FilmIndexModel::kVoidFraction;
+        o.film_index.lo = 0;
+        o.film_index.hi = 0.6;
+      },
+      ModelWithFilm(FilmIndexModel::kVoidFraction, 0.2));
+  ASSERT_TRUE(r.result.film_index);
+  EXPECT_NEAR(r.result.film_index->parameter, 0.2, 0.02);
+  EXPECT_NEAR(r.result.film_index->d0_nm, 118.0, 1.5);
 }
 
 TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
