@@ -214,7 +214,9 @@ int main(int argc, char** argv) {
       << mpx / (Stage(paper, "colours") + Stage(paper, "build_index") + Stage(paper, "solve_pixels") +
                 Stage(paper, "maps"))
       << " Mpx/s\n"
-      << "whole run: " << Total(paper) << " s = " << mpx / Total(paper) << " Mpx/s\n";
+      << "whole run: " << Total(paper) << " s = " << mpx / Total(paper) << " Mpx/s\n"
+      << "ambiguity search (on by default; --no-ambiguity skips it): " << Stage(paper, "ambiguity") << " s, "
+      << paper.ambiguous_pixels << " ambiguous pixels\n";
 
   // Paper mode with the globals fixed (what a known sample needs).
   InversionOptions fixed = o;
@@ -236,7 +238,9 @@ int main(int argc, char** argv) {
   rep << "\n## free mode (gain fixed 0.8), kd-tree k = 8 + colour cache\n";
   for (const auto& [stage, s] : fr.timings_s) rep << "  " << stage << ": " << s << " s\n";
   rep << "search points " << fr.search_points << " (valid nodes merged by identical Lab)\n"
-      << "solve: " << mpx / fr_solve << " Mpx/s; whole run " << mpx / Total(fr) << " Mpx/s\n";
+      << "solve: " << mpx / fr_solve << " Mpx/s; whole run " << mpx / Total(fr) << " Mpx/s\n"
+      << "ambiguity search (kd-tree candidates, 64): " << Stage(fr, "ambiguity") << " s, " << fr.ambiguous_pixels
+      << " ambiguous pixels\n";
 
   // Free mode without the colour cache (every pixel queried).
   InversionOptions nocache = free;

@@ -14,7 +14,8 @@ namespace filmcolor {
 namespace {
 
 // Disjoint-set forest over pixel indices: path compression in Find, union by
-// size in Unite.  Indices fit in 32 bits (GroupGrains refuses larger maps).
+// size in Unite (Tarjan 1975, docs/REFERENCES.md).  Indices fit in 32 bits
+// (GroupGrains refuses larger maps).
 class UnionFind {
  public:
   explicit UnionFind(std::size_t n) : parent_(n), size_(n, 1) {

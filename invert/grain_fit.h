@@ -4,10 +4,11 @@
 //
 //  0. α and the gain g are global.  At L = 0 the model colour is
 //     w(θm)·XYZ(D) with w = cos^α θm, so α and |θm| are seen only together
-//     (α θm² for small θm): α must be given (--roughness, e.g. the
-//     paper-mode fit of the same image).  The gain is the upper edge of the
-//     objective's flat valley (global_fit.h GainAtValleyEdge: the brightest
-//     facets are assumed flat), unless given.
+//     (α θm² for small θm): α is given (--roughness, e.g. from a calibration)
+//     or fitted as the α of least residual over every D0 — a fit of the
+//     colour, not a measurement of the facets.  The gain is the upper edge of
+//     the objective's flat valley (global_fit.h GainAtValleyEdge: the
+//     brightest facets are assumed flat), unless given.
 //  1. Per-pixel estimates: every pixel's nearest node over every D0 and θm
 //     at that α (free mode's search), so each pixel has an estimate of D.
 //  2. Grains: GroupGrains (invert/grain.h) on the estimated D map.

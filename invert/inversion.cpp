@@ -5,6 +5,7 @@
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <memory>
 #include <sstream>
 
 #include "common/errors.h"
@@ -84,477 +85,699 @@ std::string MaskSummary(const std::vector<std::uint8_t>& mask) {
   return os.str();
 }
 
-}  // namespace
+constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
 
-InversionResult RunInversion(const InversionOptions& o) {
-  InversionResult result;
-  StageTimer timer(result, o.quiet);
-  result.mode_name = o.mode == InversionMode::kPaper ? "paper" : o.mode == InversionMode::kFree ? "free" : "grain";
-  const bool grain_mode = o.mode == InversionMode::kGrain;
-  if (o.fit_film_index && o.mode != InversionMode::kPaper)
-    throw InputError("--fit film-index: needs --mode paper (the index is a global of the paper fit)");
-  if (grain_mode && o.d0_nm) throw InputError("--d0: not with --mode grain (every grain fits its own thickness)");
-  if (grain_mode && o.order_check == InversionOptions::OrderCheck::kOn)
-    throw InputError("--order-check on: not with --mode grain (the ambiguity maps cover the grain slices)");
+// One run of the inversion (RunInversion), one method per stage in the
+// order Run() calls them; each stage leaves its products in the members for
+// the stages after it.  Not copyable or movable: the AlternativeFinder keeps
+// references to table_, slice_ and *search_.
+class InversionRun {
+ public:
+  explicit InversionRun(const InversionOptions& o);
+  InversionRun(const InversionRun&) = delete;
+  InversionRun& operator=(const InversionRun&) = delete;
+  InversionResult Run();  // every stage in order; the result
 
-  // Inputs: the image, the optional height map, the region.
-  RgbImage image = LoadRgbImage(o.image_path);
-  const int full_width = image.width, full_height = image.height;
-  std::optional<HeightMap> heights;
-  if (!o.height_spec.empty()) heights = LoadHeightMap(o.height_spec, o.height_options);
-  if (o.roi_flat && !heights) throw InputError("--roi flat: needs a height map (--height)");
-  Roi region{0, 0, image.width, image.height};
-  if (o.roi) {
-    CheckRoi(*o.roi, image.width, image.height, "--roi");
-    region = *o.roi;
-  }
-  if (heights) {
-    const bool full = heights->width == image.width && heights->height == image.height;
-    const bool roi_sized = o.roi && heights->width == region.w && heights->height == region.h;
-    if (!full && !roi_sized) {
-      std::ostringstream os;
-      os << "--height: the height map is " << heights->width << " x " << heights->height << " but the image is "
-         << image.width << " x " << image.height << (o.roi ? " (ROI " + std::to_string(region.w) + " x " +
-                                                               std::to_string(region.h) + ")" : "")
-         << "; they must match pixel for pixel";
-      throw InputError(os.str());
-    }
-    if (full && o.roi) *heights = CropHeightMap(*heights, region);
-  }
-  if (o.roi) image = CropImage(image, region);
-  if (!(o.pixel_size_nm > 0)) throw InputError("--pixel-size: expected a pixel pitch > 0 nm");
-  timer.Done("read_image");
-
-  // The table: only the slices the run needs (fixed D0 / α → one slice each).
-  TableAxes all_axes = ReadTableAxes(o.table_path);
-  TableSelection sel;
-  sel.read_xyz = false;
-  std::size_t d0_offset = 0, alpha_offset = 0;
-  if (o.d0_nm) {
-    d0_offset = AxisIndexOf(all_axes.d0_nm, *o.d0_nm, "--d0", o.table_path);
-    sel.d0_range = std::make_pair(d0_offset, d0_offset + 1);
-  }
-  if (o.roughness) {
-    alpha_offset = AxisIndexOf(all_axes.roughness, *o.roughness, "--roughness", o.table_path);
-    sel.alpha_range = std::make_pair(alpha_offset, alpha_offset + 1);
-  }
-  if (o.gain && !(*o.gain > 0 && std::isfinite(*o.gain))) throw InputError("--gain: expected a gain > 0 or 'auto'");
-  Table table = ReadTableHdf5(o.table_path, sel);
-  result.table_text_attrs = table.text_attrs;
-  result.table_number_attrs = table.number_attrs;
-  result.table_nodes_read = table.axes.NodeCount();
-  const Vec3 white = {table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
-  if (grain_mode && table.facet_length_nm != 0)
-    throw InputError("--mode grain: needs a table made at --facet-length 0 (D = D0 per node); " + o.table_path +
-                     " has L = " + std::to_string(table.facet_length_nm) + " nm");
-  timer.Done("read_table");
-
-  // Masks: saturated, shadow, non-finite height.
-  std::vector<std::uint8_t> mask(image.pixel_count(), kMaskValid);
-  ApplyColourMasks(image, white, o.shadow_l, mask);
-  if (heights)
-    for (std::size_t i = 0; i < mask.size(); ++i)
-      if (mask[i] == kMaskValid && !std::isfinite(heights->height_nm[i])) mask[i] = kMaskNonFiniteHeight;
-
-  // Height-map analysis (MODEL.md §5), only with a height map.
-  if (heights) {
-    result.has_height = true;
-    const NormalMap normals = ComputeNormals(*heights, o.pixel_size_nm);
-    std::vector<std::uint8_t> shadow(mask.size());
-    for (std::size_t i = 0; i < mask.size(); ++i) shadow[i] = mask[i] == kMaskShadow;
-    result.tilt_histogram = MakeTiltHistogram(normals, o.tilt_bin_deg, shadow);
-    std::vector<double> tilts;
-    tilts.reserve(normals.tilt_deg.size());
-    for (std::size_t i = 0; i < normals.tilt_deg.size(); ++i)
-      if (!shadow[i] && std::isfinite(normals.tilt_deg[i])) tilts.push_back(normals.tilt_deg[i]);
-    result.tilt_fit = FitTwoGaussians(tilts);
-    result.tilt_deg = normals.tilt_deg;
-    if (o.roi_flat) {
-      const FlatRegion flat = FindLargestFlatSquare(normals, *heights, shadow, o.flat_max_tilt_deg, o.pixel_size_nm);
-      if (!flat.found)
-        throw InputError("--roi flat: no pixel has a tilt <= " + std::to_string(o.flat_max_tilt_deg) +
-                         " deg outside shadow; raise --flat-max-tilt");
-      result.flat_region = flat;
-      const Roi square{flat.x, flat.y, flat.side_px, flat.side_px};
-      const int w = image.width;
-      image = CropImage(image, square);
-      mask = CropVector(mask, w, square);
-      result.tilt_deg = CropVector(result.tilt_deg, w, square);
-      *heights = CropHeightMap(*heights, square);
-      region = Roi{region.x + flat.x, region.y + flat.y, flat.side_px, flat.side_px};
-    }
-    timer.Done("height_analysis");
-  }
-  result.width = image.width;
-  result.height = image.height;
-  result.region = region;
-  if (heights) result.height_nm = heights->height_nm;
-
-
-  const DistinctColours colours = CompactColours(image, mask);
-  result.distinct_colours = colours.count.size();
-  if (colours.valid_pixels == 0)
-    throw InputError("every pixel is masked (" + MaskSummary(mask) + "); check --shadow-l, --roi and the image");
-  timer.Done("colours");
-
-  // Global fits and the search set.
-  const TableAxes& ax = table.axes;
-  std::optional<std::size_t> d0_index = o.d0_nm ? std::optional<std::size_t>(0) : std::nullopt;
-  std::optional<std::size_t> alpha_index = o.roughness ? std::optional<std::size_t>(0) : std::nullopt;
-  double gain = o.gain.value_or(1.0);
-  const FitSample sample = MakeFitSample(colours, o.fit_sample_pixels, o.seed);
-  if (o.mode == InversionMode::kPaper) {
-    if (!d0_index) {
-      const std::size_t theta0 = NearestIndex(ax.theta_m_deg, 0.0);
-      if (std::abs(ax.theta_m_deg[theta0]) > 1e-9)
-        throw InputError(o.table_path + ": the paper mode's D0 sweep needs theta_m = 0 on the table's axis (nearest: " +
-                         std::to_string(ax.theta_m_deg[theta0]) + " deg); regenerate with a theta axis through 0");
-      result.d0_sweep = SweepD0(table, theta0, sample, o.gain);
-      d0_index = result.d0_sweep->best;
-      result.d0_at_table_edge = result.d0_sweep->best_at_edge;
-      timer.Done("fit_d0_sweep");
-    }
-    std::optional<double> gain_hint;
-    if (result.d0_sweep && !o.gain) gain_hint = result.d0_sweep->gain[*d0_index];
-    result.roughness_gain =
-        FitRoughnessAndGain(table, *d0_index, sample, alpha_index, o.gain, o.search, gain_hint);
-    alpha_index = result.roughness_gain->best_alpha;
-    gain = result.roughness_gain->gain;
-    timer.Done("fit_roughness_gain");
-    if (o.d0_refine && result.d0_sweep) {
-      result.d0_refinement = RefineD0(table, *d0_index, *alpha_index, sample, o.gain, result.roughness_gain->gain,
-                                      o.search, o.d0_refine_window_nm);
-      if (result.d0_refinement->best != *d0_index) {
-        d0_index = result.d0_refinement->best;
-        result.d0_at_table_edge = result.d0_refinement->best_at_edge;
-        // α and the gain again at the refined D0.
-        result.roughness_gain = FitRoughnessAndGain(table, *d0_index, sample, o.roughness ? alpha_index : std::nullopt,
-                                                    o.gain, o.search, result.roughness_gain->gain);
-        alpha_index = result.roughness_gain->best_alpha;
-        gain = result.roughness_gain->gain;
-      }
-      timer.Done("fit_d0_refine");
-    }
-    result.roughness_at_table_edge = result.roughness_gain->alpha_at_edge;
-    result.gain_at_search_bound = !o.gain && result.roughness_gain->gain_at_bound;
-    if (o.fit_film_index) {
-      // The film index with D0 and g; then the solve runs on the θm column
-      // regenerated with the fitted film (node indices refer to it).
-      const CieData cie = LoadCieData();
-      const FacetFilmModel base = ModelFromTable(table, cie);
-      FilmIndexFitOptions fo = o.film_index;
-      fo.fixed_gain = o.gain.has_value();
-      const double alpha = ax.roughness[*alpha_index];
-      result.film_index = FitFilmIndex(base, cie, ax.theta_m_deg, alpha, ax.d0_nm[*d0_index], gain, sample, fo,
-                                       o.search);
-      table = FilmIndexColumn(base, cie, *result.film_index, ax.theta_m_deg, alpha);
-      all_axes = table.axes;
-      d0_offset = alpha_offset = 0;
-      d0_index = alpha_index = 0;
-      gain = result.film_index->gain;
-      result.d0_at_table_edge = false;
-      timer.Done("fit_film_index");
-    }
-  }
-
-  if (grain_mode) {
-    // α is global and given: at L = 0 the colour is w·XYZ(D) with
-    // w = cos^α θm, so α and |θm| are seen only together (α θm² for small
-    // θm).  The gain is the edge of its flat valley (GainAtValleyEdge).
-    if (!alpha_index && ax.nAlpha() > 1)
-      throw InputError("--mode grain: give --roughness (at L = 0 the lobe exponent and |theta_m| are degenerate: "
-                       "only cos(theta_m)^alpha is seen), e.g. the paper-mode fit's value");
-    if (!alpha_index) alpha_index = 0;
-    if (!o.gain) {
-      const SliceNodes all_d0 = CollectValidNodes(table, std::nullopt, alpha_index);
-      const NodeSearch fit_search(all_d0.lab, all_d0.nodes, o.search);
-      const auto objective = [&](double gg) { return MeanBestDeltaE00(sample, gg, fit_search, white); };
-      const GainFit valley = FitGain(objective, kGainSearchLo, kGainSearchHi);
-      const GainFit edge = GainAtValleyEdge(objective, valley, kGainSearchHi, kGrainGainMargin);
-      gain = edge.gain;
-      result.gain_at_search_bound = valley.at_bound || edge.at_bound;
-      timer.Done("fit_gain");
-    }
-  }
-  const SliceNodes slice = CollectValidNodes(table, d0_index, alpha_index);
-  if (slice.nodes.empty())
-    throw InputError(o.table_path + ": no valid node in the selected slice; regenerate the table or choose other --d0/--roughness");
-  const NodeSearch search(slice.lab, slice.nodes, o.search);
-  result.search_points = search.point_count();
-  timer.Done("build_index");
-  if (o.mode == InversionMode::kFree && !o.gain) {
-    const GainFit g =
-        FitGain([&](double gg) { return MeanBestDeltaE00(sample, gg, search, white); }, kGainSearchLo, kGainSearchHi);
-    gain = g.gain;
-    result.gain_at_search_bound = g.at_bound;
-    timer.Done("fit_gain");
-  }
-  result.gain_fit = gain;
-
-  // Per-pixel solve: each distinct colour once (or, without the cache, each
-  // pixel), giving one Answer per query; pixels then copy their query's answer.
-  const std::size_t n = image.pixel_count();
-  std::vector<Vec3> query_lab;
-  std::vector<std::uint32_t> pixel_query(n, DistinctColours::kNone);
-  std::vector<double> query_weight;  // pixels per query
-  if (o.colour_cache) {
-    query_lab = DistinctLab(colours, gain, white);
-    pixel_query = colours.pixel_colour;
-    query_weight.assign(colours.count.begin(), colours.count.end());
-  } else {
-    for (std::size_t i = 0; i < n; ++i)
-      if (colours.pixel_colour[i] != DistinctColours::kNone) {
-        pixel_query[i] = static_cast<std::uint32_t>(query_lab.size());
-        query_lab.push_back(XyzImageToLab(
-            PixelToXyzImage(image.rgb[i * 3], image.rgb[i * 3 + 1], image.rgb[i * 3 + 2], image.max_code()), gain,
-            white));
-      }
-    query_weight.assign(query_lab.size(), 1.0);
-  }
-  const std::vector<NodeMatch> matches = search.Nearest(query_lab);
-
+ private:
+  // The answer for one query (a distinct colour, or a pixel without the cache).
   struct Answer {
     float theta_m_deg, thickness_nm, d0_nm, roughness, delta_e00, x, y;  // x, y: CIE 1931 chromaticity
     std::int64_t node;  // in the whole table file, not the slice read
     std::uint8_t mask;
   };
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  const double L = table.facet_length_nm;
-  std::vector<Answer> answers(matches.size());
-#pragma omp parallel for schedule(static)
-  for (std::size_t q = 0; q < matches.size(); ++q) {
-    const NodeMatch& m = matches[q];
-    // The query's chromaticity (from its Lab: xy does not depend on the gain).
-    const auto xy = XyzToXy(LabToXyz(query_lab[q], white));
-    if (m.node == NodeMatch::kNone || (o.max_de && m.delta_e00 > *o.max_de)) {
-      answers[q] = Answer{nan, nan, nan, nan, nan, static_cast<float>(xy[0]), static_cast<float>(xy[1]), -1,
-                          kMaskBeyondMaxDe};
-      continue;
-    }
-    const auto [id, it, ia] = table.Coords(m.node);
-    const double theta = ax.theta_m_deg[it], d0 = ax.d0_nm[id];
-    answers[q] = Answer{static_cast<float>(theta),
-                        static_cast<float>(LocalThicknessNm(d0, DegToRad(theta), L)),
-                        static_cast<float>(d0),
-                        static_cast<float>(ax.roughness[ia]),
-                        static_cast<float>(m.delta_e00),
-                        static_cast<float>(xy[0]),
-                        static_cast<float>(xy[1]),
-                        static_cast<std::int64_t>(((id + d0_offset) * all_axes.nTheta() + it) * all_axes.nAlpha() +
-                                                  (ia + alpha_offset)),
-                        kMaskValid};
-  }
-  timer.Done("solve_pixels");
-
-  // Continuous refinement (invert/refine.h): θm in paper mode, D0 and θm
-  // jointly in free mode (grain mode refines per grain, below).
-  std::optional<FacetFilmModel> model;
-  if (o.refine) model.emplace(ModelFromTable(table, LoadCieData()));
-  if (o.refine && !grain_mode) {
-    const bool free_d0 = o.mode == InversionMode::kFree;
-    std::size_t improved = 0, tried = 0;
-#pragma omp parallel for schedule(dynamic, 64) reduction(+ : improved, tried)
-    for (std::size_t q = 0; q < matches.size(); ++q) {
-      if (answers[q].mask != kMaskValid) continue;
-      const auto [id, it, ia] = table.Coords(matches[q].node);
-      const RefineBox box = NeighbourBox(table, id, it, ia, free_d0);
-      const RefinedAnswer r =
-          RefineInBox(*model, box, ax.d0_nm[id], ax.theta_m_deg[it], matches[q].delta_e00, query_lab[q]);
-      ++tried;
-      if (!r.improved) continue;
-      ++improved;
-      answers[q].theta_m_deg = static_cast<float>(r.theta_m_deg);
-      answers[q].d0_nm = static_cast<float>(r.d0_nm);
-      answers[q].thickness_nm = static_cast<float>(LocalThicknessNm(r.d0_nm, DegToRad(r.theta_m_deg), L));
-      answers[q].delta_e00 = static_cast<float>(r.delta_e00);
-    }
-    result.refined_colours = improved;
-    result.refine_queries = tried;
-    timer.Done("refine");
-  }
-
-  // Interference-order check (see InversionOptions::order_check).
-  double max_film_n = 0;
-  for (double nf : table.film.n) max_film_n = std::max(max_film_n, nf);
-  result.order_period_nm = max_film_n > 0 ? 550.0 / (2.0 * max_film_n) : 0;
-  result.order_gap_nm = result.order_period_nm / 2;
-  double d_min = std::numeric_limits<double>::infinity(), d_max = -d_min;
-  for (std::uint32_t node : slice.nodes) {
-    const auto [id, it, ia] = table.Coords(node);
-    (void)ia;
-    const double d = LocalThicknessNm(ax.d0_nm[id], DegToRad(ax.theta_m_deg[it]), table.facet_length_nm);
-    d_min = std::min(d_min, d);
-    d_max = std::max(d_max, d);
-  }
-  result.order_checked = o.order_check == InversionOptions::OrderCheck::kOn ||
-                         (o.order_check == InversionOptions::OrderCheck::kAuto && !grain_mode &&
-                          result.order_period_nm > 0 && d_max - d_min > 2 * result.order_period_nm);
-  // The order check and the ambiguity search share one finder (exact over
-  // small slices, kd-tree candidates over large ones).
-  const std::size_t finder_candidates = std::max(o.order_candidates, o.ambiguity_candidates);
-  const AlternativeFinder finder(table, slice, search, finder_candidates);
-  double theta_step = 0;
-  for (std::size_t i = 1; i < ax.nTheta(); ++i)
-    theta_step = std::max(theta_step, ax.theta_m_deg[i] - ax.theta_m_deg[i - 1]);
-  result.ambiguity_checked = o.ambiguity;
-  result.ambiguity_exact = finder.exact();
-  result.ambiguity_hood = Neighbourhood{result.order_gap_nm, std::max(o.ambiguity_theta_deg, theta_step)};
-  const Neighbourhood order_hood{result.order_gap_nm, std::numeric_limits<double>::infinity()};
-  std::vector<float> query_order_gap(matches.size(), nan);
+  // The best answer outside the ambiguity neighbourhood of one query's answer.
   struct QueryAlternative {
     float gap_de00, theta_m_deg, thickness_nm;
   };
-  std::vector<QueryAlternative> query_alternative(matches.size(), QueryAlternative{nan, nan, nan});
-  if (result.order_checked || result.ambiguity_checked) {
-#pragma omp parallel for schedule(dynamic, 64)
-    for (std::size_t q = 0; q < matches.size(); ++q) {
-      const Answer& a = answers[q];
-      if (a.mask != kMaskValid) continue;
-      if (result.order_checked) {
-        const Alternative alt = finder.Find(query_lab[q], a.theta_m_deg, a.thickness_nm, order_hood);
-        if (alt.node != NodeMatch::kNone) query_order_gap[q] = static_cast<float>(alt.delta_e00 - a.delta_e00);
-      }
-      if (result.ambiguity_checked) {
-        const Alternative alt = finder.Find(query_lab[q], a.theta_m_deg, a.thickness_nm, result.ambiguity_hood);
-        if (alt.node != NodeMatch::kNone)
-          query_alternative[q] = QueryAlternative{static_cast<float>(alt.delta_e00 - a.delta_e00),
-                                                  static_cast<float>(alt.theta_m_deg),
-                                                  static_cast<float>(alt.thickness_nm)};
-      }
+
+  void CheckModeOptions();       // options that do not go with the mode
+  void ReadInputs();             // the image, the optional height map, the region
+  void ReadTable();              // the slices needed, the white, grain mode's L = 0 check
+  void InitialMasks();           // saturated, shadow, non-finite height
+  void AnalyseHeights();         // normals, tilt histogram and fit, --roi flat crop
+  void CompactPixelColours();    // the distinct colours of the valid pixels
+  void FitGlobals();             // every global fit and the search index
+  void FitPaperGlobals();        // paper mode: D0 sweep, α/g, D0 refinement, film index
+  void SweepPaperD0();           // paper mode: the D0 sweep at θm = 0
+  void FitPaperRoughnessGain();  // paper mode: α and the gain at the swept D0
+  void RefinePaperD0();          // paper mode: --d0-refine, then α and g again
+  void FitPaperFilmIndex();      // paper mode: --fit film-index and its θm column
+  void FitGrainGain();           // grain mode: the α check and the gain's valley edge
+  void BuildSearch();            // the searched slice and its index
+  void FitFreeGain();            // free mode: the gain over the searched slice
+  void BuildQueries();           // the Lab of each query and each pixel's query
+  void SolvePixels();            // nearest node and Answer per query
+  void RefineAnswers();          // --refine outside grain mode
+  void DecideOrderCheck();       // the order period and whether the order check runs
+  void BuildFinder();            // the alternative finder and the ambiguity neighbourhood
+  void FindAlternatives();       // order check and ambiguity per query
+  void FitGrainsIfAny();         // grain mode: the grains and their thicknesses
+  void FillMaps();               // every per-pixel map and the mask counts
+  void FillAnswerMaps();         // every pixel copies its query's answer
+  void FillOrderMap();           // the order check per pixel
+  void FillAmbiguityMap();       // the ambiguity per pixel
+  void ApplyGrainAnswers();      // grain pixels: the grain's answer overrides
+  void CountMasks();             // masked_by_reason; the mask into the result
+  void Statistics();             // mean/median residual, truth, fitted globals
+
+  // The node's index in the whole table file (the slice read is offset).
+  std::int64_t FileNode(std::size_t id, std::size_t it, std::size_t ia) const {
+    return static_cast<std::int64_t>(((id + d0_offset_) * all_axes_.nTheta() + it) * all_axes_.nAlpha() +
+                                     (ia + alpha_offset_));
+  }
+
+  const InversionOptions& o_;
+  InversionResult result_;
+  StageTimer timer_;
+  const bool grain_mode_;
+  // Inputs (ReadInputs, AnalyseHeights).
+  RgbImage image_;
+  int full_width_ = 0, full_height_ = 0;
+  std::optional<HeightMap> heights_;
+  Roi region_;
+  // The table (ReadTable; replaced by FitPaperFilmIndex).
+  TableAxes all_axes_;
+  std::size_t d0_offset_ = 0, alpha_offset_ = 0;
+  Table table_;
+  Vec3 white_{};
+  // Masks and colours.
+  std::vector<std::uint8_t> mask_;
+  DistinctColours colours_;
+  // Globals (FitGlobals).
+  std::optional<std::size_t> d0_index_, alpha_index_;
+  double gain_ = 1.0;
+  FitSample sample_;
+  SliceNodes slice_;
+  std::unique_ptr<NodeSearch> search_;
+  // The per-pixel solve.
+  std::vector<Vec3> query_lab_;
+  std::vector<std::uint32_t> pixel_query_;
+  std::vector<double> query_weight_;  // pixels per query
+  std::vector<NodeMatch> matches_;
+  std::vector<Answer> answers_;
+  std::optional<FacetFilmModel> model_;  // with --refine
+  // Alternatives (after table_, slice_ and search_: destroyed before them).
+  std::unique_ptr<AlternativeFinder> finder_;
+  std::vector<float> query_order_gap_;
+  std::vector<QueryAlternative> query_alternative_;
+};
+
+InversionRun::InversionRun(const InversionOptions& o)
+    : o_(o), timer_(result_, o.quiet), grain_mode_(o.mode == InversionMode::kGrain) {}
+
+InversionResult InversionRun::Run() {
+  result_.mode_name =
+      o_.mode == InversionMode::kPaper ? "paper" : o_.mode == InversionMode::kFree ? "free" : "grain";
+  CheckModeOptions();
+  ReadInputs();
+  ReadTable();
+  InitialMasks();
+  AnalyseHeights();
+  CompactPixelColours();
+  FitGlobals();
+  BuildQueries();
+  SolvePixels();
+  RefineAnswers();
+  DecideOrderCheck();
+  BuildFinder();
+  FindAlternatives();
+  FitGrainsIfAny();
+  FillMaps();
+  Statistics();
+  return std::move(result_);
+}
+
+void InversionRun::CheckModeOptions() {
+  if (o_.fit_film_index && o_.mode != InversionMode::kPaper)
+    throw InputError("--fit film-index: needs --mode paper (the index is a global of the paper fit)");
+  if (grain_mode_ && o_.d0_nm) throw InputError("--d0: not with --mode grain (every grain fits its own thickness)");
+  if (grain_mode_ && o_.order_check == InversionOptions::OrderCheck::kOn)
+    throw InputError("--order-check on: not with --mode grain (the ambiguity maps cover the grain slices)");
+}
+
+// Inputs: the image, the optional height map, the region.
+void InversionRun::ReadInputs() {
+  image_ = LoadRgbImage(o_.image_path);
+  full_width_ = image_.width;
+  full_height_ = image_.height;
+  if (!o_.height_spec.empty()) heights_ = LoadHeightMap(o_.height_spec, o_.height_options);
+  if (o_.roi_flat && !heights_) throw InputError("--roi flat: needs a height map (--height)");
+  region_ = Roi{0, 0, image_.width, image_.height};
+  if (o_.roi) {
+    CheckRoi(*o_.roi, image_.width, image_.height, "--roi");
+    region_ = *o_.roi;
+  }
+  if (heights_) {
+    const bool full = heights_->width == image_.width && heights_->height == image_.height;
+    const bool roi_sized = o_.roi && heights_->width == region_.w && heights_->height == region_.h;
+    if (!full && !roi_sized) {
+      std::ostringstream os;
+      os << "--height: the height map is " << heights_->width << " x " << heights_->height << " but the image is "
+         << image_.width << " x " << image_.height << (o_.roi ? " (ROI " + std::to_string(region_.w) + " x " +
+                                                                  std::to_string(region_.h) + ")" : "")
+         << "; they must match pixel for pixel";
+      throw InputError(os.str());
     }
-    timer.Done("ambiguity");
+    if (full && o_.roi) *heights_ = CropHeightMap(*heights_, region_);
   }
+  if (o_.roi) image_ = CropImage(image_, region_);
+  if (!(o_.pixel_size_nm > 0)) throw InputError("--pixel-size: expected a pixel pitch > 0 nm");
+  timer_.Done("read_image");
+}
 
-  // Grain mode: grains from the per-pixel estimates, one thickness each.
-  if (grain_mode) {
-    std::vector<float> estimate(n, nan);
+// The table: only the slices the run needs (fixed D0 / α → one slice each).
+void InversionRun::ReadTable() {
+  all_axes_ = ReadTableAxes(o_.table_path);
+  TableSelection sel;
+  sel.read_xyz = false;
+  if (o_.d0_nm) {
+    d0_offset_ = AxisIndexOf(all_axes_.d0_nm, *o_.d0_nm, "--d0", o_.table_path);
+    sel.d0_range = std::make_pair(d0_offset_, d0_offset_ + 1);
+  }
+  if (o_.roughness) {
+    alpha_offset_ = AxisIndexOf(all_axes_.roughness, *o_.roughness, "--roughness", o_.table_path);
+    sel.alpha_range = std::make_pair(alpha_offset_, alpha_offset_ + 1);
+  }
+  if (o_.gain && !(*o_.gain > 0 && std::isfinite(*o_.gain)))
+    throw InputError("--gain: expected a gain > 0 or 'auto'");
+  table_ = ReadTableHdf5(o_.table_path, sel);
+  result_.table_text_attrs = table_.text_attrs;
+  result_.table_number_attrs = table_.number_attrs;
+  result_.table_nodes_read = table_.axes.NodeCount();
+  white_ = {table_.white_xyz[0], table_.white_xyz[1], table_.white_xyz[2]};
+  if (grain_mode_ && table_.facet_length_nm != 0)
+    throw InputError("--mode grain: needs a table made at --facet-length 0 (D = D0 per node); " + o_.table_path +
+                     " has L = " + std::to_string(table_.facet_length_nm) + " nm");
+  timer_.Done("read_table");
+}
+
+// Masks: saturated, shadow, non-finite height.
+void InversionRun::InitialMasks() {
+  mask_.assign(image_.pixel_count(), kMaskValid);
+  ApplyColourMasks(image_, white_, o_.shadow_l, mask_);
+  if (heights_)
+    for (std::size_t i = 0; i < mask_.size(); ++i)
+      if (mask_[i] == kMaskValid && !std::isfinite(heights_->height_nm[i])) mask_[i] = kMaskNonFiniteHeight;
+}
+
+// Height-map analysis (MODEL.md §5), only with a height map; then the
+// region's size and heights into the result.
+void InversionRun::AnalyseHeights() {
+  if (heights_) {
+    result_.has_height = true;
+    const NormalMap normals = ComputeNormals(*heights_, o_.pixel_size_nm);
+    std::vector<std::uint8_t> shadow(mask_.size());
+    for (std::size_t i = 0; i < mask_.size(); ++i) shadow[i] = mask_[i] == kMaskShadow;
+    result_.tilt_histogram = MakeTiltHistogram(normals, o_.tilt_bin_deg, shadow);
+    std::vector<double> tilts;
+    tilts.reserve(normals.tilt_deg.size());
+    for (std::size_t i = 0; i < normals.tilt_deg.size(); ++i)
+      if (!shadow[i] && std::isfinite(normals.tilt_deg[i])) tilts.push_back(normals.tilt_deg[i]);
+    result_.tilt_fit = FitTwoGaussians(tilts);
+    result_.tilt_deg = normals.tilt_deg;
+    if (o_.roi_flat) {
+      const FlatRegion flat =
+          FindLargestFlatSquare(normals, *heights_, shadow, o_.flat_max_tilt_deg, o_.pixel_size_nm);
+      if (!flat.found)
+        throw InputError("--roi flat: no pixel has a tilt <= " + std::to_string(o_.flat_max_tilt_deg) +
+                         " deg outside shadow; raise --flat-max-tilt");
+      result_.flat_region = flat;
+      const Roi square{flat.x, flat.y, flat.side_px, flat.side_px};
+      const int w = image_.width;
+      image_ = CropImage(image_, square);
+      mask_ = CropVector(mask_, w, square);
+      result_.tilt_deg = CropVector(result_.tilt_deg, w, square);
+      *heights_ = CropHeightMap(*heights_, square);
+      region_ = Roi{region_.x + flat.x, region_.y + flat.y, flat.side_px, flat.side_px};
+    }
+    timer_.Done("height_analysis");
+  }
+  result_.width = image_.width;
+  result_.height = image_.height;
+  result_.region = region_;
+  if (heights_) result_.height_nm = heights_->height_nm;
+}
+
+// The distinct colours of the valid pixels; InputError when none is left.
+void InversionRun::CompactPixelColours() {
+  colours_ = CompactColours(image_, mask_);
+  result_.distinct_colours = colours_.count.size();
+  if (colours_.valid_pixels == 0)
+    throw InputError("every pixel is masked (" + MaskSummary(mask_) + "); check --shadow-l, --roi and the image");
+  timer_.Done("colours");
+}
+
+// Global fits and the search set: the mode's fits of D0, α, the gain (and
+// the film index), the searched slice and its index.
+void InversionRun::FitGlobals() {
+  d0_index_ = o_.d0_nm ? std::optional<std::size_t>(0) : std::nullopt;
+  alpha_index_ = o_.roughness ? std::optional<std::size_t>(0) : std::nullopt;
+  gain_ = o_.gain.value_or(1.0);
+  sample_ = MakeFitSample(colours_, o_.fit_sample_pixels, o_.seed);
+  if (o_.mode == InversionMode::kPaper) FitPaperGlobals();
+  if (grain_mode_) FitGrainGain();
+  BuildSearch();
+  if (o_.mode == InversionMode::kFree && !o_.gain) FitFreeGain();
+  result_.gain_fit = gain_;
+}
+
+// Paper mode: D0 (sweep, optional refinement), α and the gain, optionally
+// the film index.
+void InversionRun::FitPaperGlobals() {
+  if (!d0_index_) SweepPaperD0();
+  FitPaperRoughnessGain();
+  if (o_.d0_refine && result_.d0_sweep) RefinePaperD0();
+  result_.roughness_at_table_edge = result_.roughness_gain->alpha_at_edge;
+  result_.gain_at_search_bound = !o_.gain && result_.roughness_gain->gain_at_bound;
+  if (o_.fit_film_index) FitPaperFilmIndex();
+}
+
+// The D0 sweep at θm = 0 (needs θm = 0 on the table's axis).
+void InversionRun::SweepPaperD0() {
+  const TableAxes& ax = table_.axes;
+  const std::size_t theta0 = NearestIndex(ax.theta_m_deg, 0.0);
+  if (std::abs(ax.theta_m_deg[theta0]) > 1e-9)
+    throw InputError(o_.table_path + ": the paper mode's D0 sweep needs theta_m = 0 on the table's axis (nearest: " +
+                     std::to_string(ax.theta_m_deg[theta0]) + " deg); regenerate with a theta axis through 0");
+  result_.d0_sweep = SweepD0(table_, theta0, sample_, o_.gain);
+  d0_index_ = result_.d0_sweep->best;
+  result_.d0_at_table_edge = result_.d0_sweep->best_at_edge;
+  timer_.Done("fit_d0_sweep");
+}
+
+// α and the gain at the D0 (starting from the sweep's gain there).
+void InversionRun::FitPaperRoughnessGain() {
+  std::optional<double> gain_hint;
+  if (result_.d0_sweep && !o_.gain) gain_hint = result_.d0_sweep->gain[*d0_index_];
+  result_.roughness_gain =
+      FitRoughnessAndGain(table_, *d0_index_, sample_, alpha_index_, o_.gain, o_.search, gain_hint);
+  alpha_index_ = result_.roughness_gain->best_alpha;
+  gain_ = result_.roughness_gain->gain;
+  timer_.Done("fit_roughness_gain");
+}
+
+// --d0-refine: D0 by the per-pixel-fit objective near the sweep's.
+void InversionRun::RefinePaperD0() {
+  result_.d0_refinement = RefineD0(table_, *d0_index_, *alpha_index_, sample_, o_.gain, result_.roughness_gain->gain,
+                                   o_.search, o_.d0_refine_window_nm);
+  if (result_.d0_refinement->best != *d0_index_) {
+    d0_index_ = result_.d0_refinement->best;
+    result_.d0_at_table_edge = result_.d0_refinement->best_at_edge;
+    // α and the gain again at the refined D0.
+    result_.roughness_gain = FitRoughnessAndGain(table_, *d0_index_, sample_,
+                                                 o_.roughness ? alpha_index_ : std::nullopt, o_.gain, o_.search,
+                                                 result_.roughness_gain->gain);
+    alpha_index_ = result_.roughness_gain->best_alpha;
+    gain_ = result_.roughness_gain->gain;
+  }
+  timer_.Done("fit_d0_refine");
+}
+
+// --fit film-index: the film index with D0 and g; then the solve runs on the
+// θm column regenerated with the fitted film (node indices refer to it).
+void InversionRun::FitPaperFilmIndex() {
+  const TableAxes& ax = table_.axes;
+  const CieData cie = LoadCieData();
+  const FacetFilmModel base = ModelFromTable(table_, cie);
+  FilmIndexFitOptions fo = o_.film_index;
+  fo.fixed_gain = o_.gain.has_value();
+  const double alpha = ax.roughness[*alpha_index_];
+  result_.film_index =
+      FitFilmIndex(base, cie, ax.theta_m_deg, alpha, ax.d0_nm[*d0_index_], gain_, sample_, fo, o_.search);
+  table_ = FilmIndexColumn(base, cie, *result_.film_index, ax.theta_m_deg, alpha);
+  all_axes_ = table_.axes;
+  d0_offset_ = alpha_offset_ = 0;
+  d0_index_ = alpha_index_ = 0;
+  gain_ = result_.film_index->gain;
+  result_.d0_at_table_edge = false;
+  timer_.Done("fit_film_index");
+}
+
+// Grain mode: α is global, given or fitted: at L = 0 the colour is w·XYZ(D)
+// with w = cos^α θm, so α and |θm| are seen only together (α θm² for small
+// θm).  The gain is the edge of its flat valley (GainAtValleyEdge).
+void InversionRun::FitGrainGain() {
+  if (!alpha_index_ && table_.axes.nAlpha() > 1) {
+    // α not given: the one whose colour residual is least over every D0
+    // (step 2 of the paper fit, global_fit.h; each α with its valley's gain).
+    // It is a fit of the residual, not a measurement of the facets: at L = 0
+    // α and |θm| trade (summary.json grains.roughness_fitted).
+    result_.roughness_gain = FitRoughnessAndGain(table_, std::nullopt, sample_, std::nullopt, o_.gain, o_.search);
+    alpha_index_ = result_.roughness_gain->best_alpha;
+    result_.roughness_at_table_edge = result_.roughness_gain->alpha_at_edge;
+    timer_.Done("fit_roughness");
+  }
+  if (!alpha_index_) alpha_index_ = 0;
+  if (!o_.gain) {
+    const SliceNodes all_d0 = CollectValidNodes(table_, std::nullopt, alpha_index_);
+    const NodeSearch fit_search(all_d0.lab, all_d0.nodes, o_.search);
+    const auto objective = [&](double gg) { return MeanBestDeltaE00(sample_, gg, fit_search, white_); };
+    const GainFit valley = FitGain(objective, kGainSearchLo, kGainSearchHi);
+    const GainFit edge = GainAtValleyEdge(objective, valley, kGainSearchHi, kGrainGainMargin);
+    gain_ = edge.gain;
+    result_.gain_at_search_bound = valley.at_bound || edge.at_bound;
+    timer_.Done("fit_gain");
+  }
+}
+
+// The searched slice (the fitted / fixed D0 and α, or all) and its index.
+void InversionRun::BuildSearch() {
+  slice_ = CollectValidNodes(table_, d0_index_, alpha_index_);
+  if (slice_.nodes.empty())
+    throw InputError(o_.table_path +
+                     ": no valid node in the selected slice; regenerate the table or choose other --d0/--roughness");
+  search_ = std::make_unique<NodeSearch>(slice_.lab, slice_.nodes, o_.search);
+  result_.search_points = search_->point_count();
+  timer_.Done("build_index");
+}
+
+// Free mode without --gain: the gain minimising the sample's mean best ΔE00.
+void InversionRun::FitFreeGain() {
+  const GainFit g = FitGain([&](double gg) { return MeanBestDeltaE00(sample_, gg, *search_, white_); },
+                            kGainSearchLo, kGainSearchHi);
+  gain_ = g.gain;
+  result_.gain_at_search_bound = g.at_bound;
+  timer_.Done("fit_gain");
+}
+
+// Per-pixel solve: each distinct colour once (or, without the cache, each
+// pixel), giving one Answer per query; pixels then copy their query's answer.
+void InversionRun::BuildQueries() {
+  const std::size_t n = image_.pixel_count();
+  pixel_query_.assign(n, DistinctColours::kNone);
+  if (o_.colour_cache) {
+    query_lab_ = DistinctLab(colours_, gain_, white_);
+    pixel_query_ = colours_.pixel_colour;
+    query_weight_.assign(colours_.count.begin(), colours_.count.end());
+  } else {
     for (std::size_t i = 0; i < n; ++i)
-      if (pixel_query[i] != DistinctColours::kNone && answers[pixel_query[i]].mask == kMaskValid)
-        estimate[i] = answers[pixel_query[i]].thickness_nm;
-    GrainFitOptions go;
-    go.grouping = o.grain_grouping;
-    go.window_nm = o.grain_window_nm;
-    go.refine = o.refine;
-    go.ambiguity = o.ambiguity;
-    go.ambiguity_hood = result.ambiguity_hood;
-    result.grains = FitGrains(table, image.width, image.height, pixel_query, query_lab, estimate, alpha_index, go,
-                              o.search, model ? &*model : nullptr);
-    timer.Done("grains");
+      if (colours_.pixel_colour[i] != DistinctColours::kNone) {
+        pixel_query_[i] = static_cast<std::uint32_t>(query_lab_.size());
+        query_lab_.push_back(XyzImageToLab(PixelToXyzImage(image_.rgb[i * 3], image_.rgb[i * 3 + 1],
+                                                           image_.rgb[i * 3 + 2], image_.max_code()),
+                                           gain_, white_));
+      }
+    query_weight_.assign(query_lab_.size(), 1.0);
   }
+}
 
-  // Maps: every pixel copies its answer.
+// The nearest node of each query, and its Answer (masked beyond --max-de).
+void InversionRun::SolvePixels() {
+  matches_ = search_->Nearest(query_lab_);
+  const TableAxes& ax = table_.axes;
+  const double L = table_.facet_length_nm;
+  answers_.resize(matches_.size());
+#pragma omp parallel for schedule(static)
+  for (std::size_t q = 0; q < matches_.size(); ++q) {
+    const NodeMatch& m = matches_[q];
+    // The query's chromaticity (from its Lab: xy does not depend on the gain).
+    const auto xy = XyzToXy(LabToXyz(query_lab_[q], white_));
+    if (m.node == NodeMatch::kNone || (o_.max_de && m.delta_e00 > *o_.max_de)) {
+      answers_[q] = Answer{kNan, kNan, kNan, kNan, kNan, static_cast<float>(xy[0]), static_cast<float>(xy[1]), -1,
+                           kMaskBeyondMaxDe};
+      continue;
+    }
+    const auto [id, it, ia] = table_.Coords(m.node);
+    const double theta = ax.theta_m_deg[it], d0 = ax.d0_nm[id];
+    answers_[q] = Answer{static_cast<float>(theta),
+                         static_cast<float>(LocalThicknessNm(d0, DegToRad(theta), L)),
+                         static_cast<float>(d0),
+                         static_cast<float>(ax.roughness[ia]),
+                         static_cast<float>(m.delta_e00),
+                         static_cast<float>(xy[0]),
+                         static_cast<float>(xy[1]),
+                         FileNode(id, it, ia),
+                         kMaskValid};
+  }
+  timer_.Done("solve_pixels");
+}
+
+// Continuous refinement (invert/refine.h): θm in paper mode, D0 and θm
+// jointly in free mode (grain mode refines per grain, in FitGrainsIfAny).
+void InversionRun::RefineAnswers() {
+  if (o_.refine) model_.emplace(ModelFromTable(table_, LoadCieData()));
+  if (!o_.refine || grain_mode_) return;
+  const TableAxes& ax = table_.axes;
+  const double L = table_.facet_length_nm;
+  const bool free_d0 = o_.mode == InversionMode::kFree;
+  std::size_t improved = 0, tried = 0;
+#pragma omp parallel for schedule(dynamic, 64) reduction(+ : improved, tried)
+  for (std::size_t q = 0; q < matches_.size(); ++q) {
+    if (answers_[q].mask != kMaskValid) continue;
+    const auto [id, it, ia] = table_.Coords(matches_[q].node);
+    const RefineBox box = NeighbourBox(table_, id, it, ia, free_d0);
+    const RefinedAnswer r =
+        RefineInBox(*model_, box, ax.d0_nm[id], ax.theta_m_deg[it], matches_[q].delta_e00, query_lab_[q]);
+    ++tried;
+    if (!r.improved) continue;
+    ++improved;
+    answers_[q].theta_m_deg = static_cast<float>(r.theta_m_deg);
+    answers_[q].d0_nm = static_cast<float>(r.d0_nm);
+    answers_[q].thickness_nm = static_cast<float>(LocalThicknessNm(r.d0_nm, DegToRad(r.theta_m_deg), L));
+    answers_[q].delta_e00 = static_cast<float>(r.delta_e00);
+  }
+  result_.refined_colours = improved;
+  result_.refine_queries = tried;
+  timer_.Done("refine");
+}
+
+// Interference-order check (see InversionOptions::order_check): the order
+// period and whether the check runs (auto: the searched nodes span more than
+// two periods).
+void InversionRun::DecideOrderCheck() {
+  const TableAxes& ax = table_.axes;
+  double max_film_n = 0;
+  for (double nf : table_.film.n) max_film_n = std::max(max_film_n, nf);
+  result_.order_period_nm = max_film_n > 0 ? 550.0 / (2.0 * max_film_n) : 0;
+  result_.order_gap_nm = result_.order_period_nm / 2;
+  double d_min = std::numeric_limits<double>::infinity(), d_max = -d_min;
+  for (std::uint32_t node : slice_.nodes) {
+    const auto [id, it, ia] = table_.Coords(node);
+    (void)ia;
+    const double d = LocalThicknessNm(ax.d0_nm[id], DegToRad(ax.theta_m_deg[it]), table_.facet_length_nm);
+    d_min = std::min(d_min, d);
+    d_max = std::max(d_max, d);
+  }
+  result_.order_checked = o_.order_check == InversionOptions::OrderCheck::kOn ||
+                          (o_.order_check == InversionOptions::OrderCheck::kAuto && !grain_mode_ &&
+                           result_.order_period_nm > 0 && d_max - d_min > 2 * result_.order_period_nm);
+}
+
+// The order check and the ambiguity search share one finder (exact over
+// small slices, kd-tree candidates over large ones); the ambiguity
+// neighbourhood is at least the table's θm step wide.
+void InversionRun::BuildFinder() {
+  const TableAxes& ax = table_.axes;
+  const std::size_t finder_candidates = std::max(o_.order_candidates, o_.ambiguity_candidates);
+  finder_ = std::make_unique<AlternativeFinder>(table_, slice_, *search_, finder_candidates);
+  double theta_step = 0;
+  for (std::size_t i = 1; i < ax.nTheta(); ++i)
+    theta_step = std::max(theta_step, ax.theta_m_deg[i] - ax.theta_m_deg[i - 1]);
+  result_.ambiguity_checked = o_.ambiguity;
+  result_.ambiguity_exact = finder_->exact();
+  result_.ambiguity_hood = Neighbourhood{result_.order_gap_nm, std::max(o_.ambiguity_theta_deg, theta_step)};
+}
+
+// Per query: the ΔE00 gap to the best answer of another order, and the best
+// answer outside the ambiguity neighbourhood.
+void InversionRun::FindAlternatives() {
+  const Neighbourhood order_hood{result_.order_gap_nm, std::numeric_limits<double>::infinity()};
+  query_order_gap_.assign(matches_.size(), kNan);
+  query_alternative_.assign(matches_.size(), QueryAlternative{kNan, kNan, kNan});
+  if (!result_.order_checked && !result_.ambiguity_checked) return;
+#pragma omp parallel for schedule(dynamic, 64)
+  for (std::size_t q = 0; q < matches_.size(); ++q) {
+    const Answer& a = answers_[q];
+    if (a.mask != kMaskValid) continue;
+    if (result_.order_checked) {
+      const Alternative alt = finder_->Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, order_hood);
+      if (alt.node != NodeMatch::kNone) query_order_gap_[q] = static_cast<float>(alt.delta_e00 - a.delta_e00);
+    }
+    if (result_.ambiguity_checked) {
+      const Alternative alt = finder_->Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, result_.ambiguity_hood);
+      if (alt.node != NodeMatch::kNone)
+        query_alternative_[q] = QueryAlternative{static_cast<float>(alt.delta_e00 - a.delta_e00),
+                                                 static_cast<float>(alt.theta_m_deg),
+                                                 static_cast<float>(alt.thickness_nm)};
+    }
+  }
+  timer_.Done("ambiguity");
+}
+
+// Grain mode: grains from the per-pixel estimates, one thickness each.
+void InversionRun::FitGrainsIfAny() {
+  if (!grain_mode_) return;
+  const std::size_t n = image_.pixel_count();
+  std::vector<float> estimate(n, kNan);
+  for (std::size_t i = 0; i < n; ++i)
+    if (pixel_query_[i] != DistinctColours::kNone && answers_[pixel_query_[i]].mask == kMaskValid)
+      estimate[i] = answers_[pixel_query_[i]].thickness_nm;
+  GrainFitOptions go;
+  go.grouping = o_.grain_grouping;
+  go.window_nm = o_.grain_window_nm;
+  go.refine = o_.refine;
+  go.ambiguity = o_.ambiguity;
+  go.ambiguity_hood = result_.ambiguity_hood;
+  result_.grains = FitGrains(table_, image_.width, image_.height, pixel_query_, query_lab_, estimate, alpha_index_,
+                             go, o_.search, model_ ? &*model_ : nullptr);
+  timer_.Done("grains");
+}
+
+// Maps: every pixel copies its answer, then the order and ambiguity maps,
+// the grain pixels' answers, and the mask counts.
+void InversionRun::FillMaps() {
+  FillAnswerMaps();
+  if (result_.order_checked) FillOrderMap();
+  if (result_.ambiguity_checked) FillAmbiguityMap();
+  if (result_.grains) ApplyGrainAnswers();
+  CountMasks();
+}
+
+// Every pixel copies its query's answer (NaN / -1 where masked).
+void InversionRun::FillAnswerMaps() {
+  const std::size_t n = image_.pixel_count();
   // The NaN fills are memory-bound and independent: one thread each.
 #pragma omp parallel sections
   {
 #pragma omp section
-    result.theta_m_deg.assign(n, nan);
+    result_.theta_m_deg.assign(n, kNan);
 #pragma omp section
-    result.thickness_nm.assign(n, nan);
+    result_.thickness_nm.assign(n, kNan);
 #pragma omp section
-    result.d0_nm.assign(n, nan);
+    result_.d0_nm.assign(n, kNan);
 #pragma omp section
-    result.roughness.assign(n, nan);
+    result_.roughness.assign(n, kNan);
 #pragma omp section
-    result.delta_e00.assign(n, nan);
+    result_.delta_e00.assign(n, kNan);
 #pragma omp section
-    result.node_index.assign(n, -1);
+    result_.node_index.assign(n, -1);
 #pragma omp section
-    result.pixel_xy.assign(2 * n, nan);  // NaN for masked pixels
+    result_.pixel_xy.assign(2 * n, kNan);  // NaN for masked pixels
   }
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
-    if (pixel_query[i] == DistinctColours::kNone) continue;
-    const Answer& a = answers[pixel_query[i]];
-    result.pixel_xy[2 * i] = a.x;
-    result.pixel_xy[2 * i + 1] = a.y;
-    mask[i] = a.mask;
-    result.theta_m_deg[i] = a.theta_m_deg;
-    result.thickness_nm[i] = a.thickness_nm;
-    result.d0_nm[i] = a.d0_nm;
-    result.roughness[i] = a.roughness;
-    result.delta_e00[i] = a.delta_e00;
-    result.node_index[i] = a.node;
+    if (pixel_query_[i] == DistinctColours::kNone) continue;
+    const Answer& a = answers_[pixel_query_[i]];
+    result_.pixel_xy[2 * i] = a.x;
+    result_.pixel_xy[2 * i + 1] = a.y;
+    mask_[i] = a.mask;
+    result_.theta_m_deg[i] = a.theta_m_deg;
+    result_.thickness_nm[i] = a.thickness_nm;
+    result_.d0_nm[i] = a.d0_nm;
+    result_.roughness[i] = a.roughness;
+    result_.delta_e00[i] = a.delta_e00;
+    result_.node_index[i] = a.node;
   }
-  if (result.order_checked) {
-    result.order_ambiguous.assign(n, 0);
-    result.order_gap_de00.assign(n, nan);
-    for (std::size_t i = 0; i < n; ++i) {
-      if (pixel_query[i] == DistinctColours::kNone || answers[pixel_query[i]].mask != kMaskValid) continue;
-      const float gap = query_order_gap[pixel_query[i]];
-      result.order_gap_de00[i] = gap;
-      if (gap <= o.order_de) {  // false for NaN (no other order among the candidates)
-        result.order_ambiguous[i] = 1;
-        ++result.order_ambiguous_pixels;
+}
+
+// The order check per pixel: the gap, and 1 where another order is within
+// --order-de.
+void InversionRun::FillOrderMap() {
+  const std::size_t n = image_.pixel_count();
+  result_.order_ambiguous.assign(n, 0);
+  result_.order_gap_de00.assign(n, kNan);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (pixel_query_[i] == DistinctColours::kNone || answers_[pixel_query_[i]].mask != kMaskValid) continue;
+    const float gap = query_order_gap_[pixel_query_[i]];
+    result_.order_gap_de00[i] = gap;
+    if (gap <= o_.order_de) {  // false for NaN (no other order among the candidates)
+      result_.order_ambiguous[i] = 1;
+      ++result_.order_ambiguous_pixels;
+    }
+  }
+}
+
+// The ambiguity per pixel: the gap and the alternative; mask code
+// kMaskAmbiguous within --ambiguity-de.
+void InversionRun::FillAmbiguityMap() {
+  const std::size_t n = image_.pixel_count();
+  result_.ambiguity_gap_de00.assign(n, kNan);
+  result_.alternative_theta_m_deg.assign(n, kNan);
+  result_.alternative_thickness_nm.assign(n, kNan);
+  std::size_t ambiguous = 0;
+#pragma omp parallel for schedule(static) reduction(+ : ambiguous)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (pixel_query_[i] == DistinctColours::kNone || answers_[pixel_query_[i]].mask != kMaskValid) continue;
+    const QueryAlternative& alt = query_alternative_[pixel_query_[i]];
+    result_.ambiguity_gap_de00[i] = alt.gap_de00;
+    result_.alternative_theta_m_deg[i] = alt.theta_m_deg;
+    result_.alternative_thickness_nm[i] = alt.thickness_nm;
+    if (alt.gap_de00 <= o_.ambiguity_de) {  // false for NaN (no alternative)
+      mask_[i] = kMaskAmbiguous;
+      ++ambiguous;
+    }
+  }
+  result_.ambiguous_pixels = ambiguous;
+}
+
+// Grain pixels: the grain's thickness, their own θm and α at it.  Their
+// ambiguity comes from the grain's D0 slice (exact); pixels outside
+// grains keep the whole-table search's.
+void InversionRun::ApplyGrainAnswers() {
+  const std::size_t n = image_.pixel_count();
+  const double L = table_.facet_length_nm;
+  std::size_t answered_outside = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const GrainPixelAnswer& a = result_.grains->pixel[i];
+    if (a.node == NodeMatch::kNone) {
+      answered_outside += HasAnswer(mask_[i]) && pixel_query_[i] != DistinctColours::kNone;
+      continue;
+    }
+    ++result_.pixels_in_grains;
+    const auto [id, it, ia] = table_.Coords(a.node);
+    result_.theta_m_deg[i] = a.theta_m_deg;
+    result_.d0_nm[i] = a.d0_nm;
+    result_.thickness_nm[i] = static_cast<float>(LocalThicknessNm(a.d0_nm, DegToRad(a.theta_m_deg), L));
+    result_.roughness[i] = a.roughness;
+    result_.delta_e00[i] = a.delta_e00;
+    result_.node_index[i] = FileNode(id, it, ia);
+    if (result_.ambiguity_checked) {
+      if (mask_[i] == kMaskAmbiguous) --result_.ambiguous_pixels;
+      mask_[i] = kMaskValid;
+      result_.ambiguity_gap_de00[i] = a.gap_de00;
+      result_.alternative_theta_m_deg[i] = a.alternative_theta_m_deg;
+      result_.alternative_thickness_nm[i] = a.alternative_thickness_nm;
+      if (a.gap_de00 <= o_.ambiguity_de) {
+        mask_[i] = kMaskAmbiguous;
+        ++result_.ambiguous_pixels;
       }
     }
   }
-  if (result.ambiguity_checked) {
-    result.ambiguity_gap_de00.assign(n, nan);
-    result.alternative_theta_m_deg.assign(n, nan);
-    result.alternative_thickness_nm.assign(n, nan);
-    for (std::size_t i = 0; i < n; ++i) {
-      if (pixel_query[i] == DistinctColours::kNone || answers[pixel_query[i]].mask != kMaskValid) continue;
-      const QueryAlternative& alt = query_alternative[pixel_query[i]];
-      result.ambiguity_gap_de00[i] = alt.gap_de00;
-      result.alternative_theta_m_deg[i] = alt.theta_m_deg;
-      result.alternative_thickness_nm[i] = alt.thickness_nm;
-      if (alt.gap_de00 <= o.ambiguity_de) {  // false for NaN (no alternative)
-        mask[i] = kMaskAmbiguous;
-        ++result.ambiguous_pixels;
-      }
-    }
-  }
-  if (result.grains) {
-    // Grain pixels: the grain's thickness, their own θm and α at it.
-    for (std::size_t i = 0; i < n; ++i) {
-      const GrainPixelAnswer& a = result.grains->pixel[i];
-      if (a.node == NodeMatch::kNone) continue;
-      ++result.pixels_in_grains;
-      const auto [id, it, ia] = table.Coords(a.node);
-      result.theta_m_deg[i] = a.theta_m_deg;
-      result.d0_nm[i] = a.d0_nm;
-      result.thickness_nm[i] = static_cast<float>(LocalThicknessNm(a.d0_nm, DegToRad(a.theta_m_deg), L));
-      result.roughness[i] = a.roughness;
-      result.delta_e00[i] = a.delta_e00;
-      result.node_index[i] = static_cast<std::int64_t>(((id + d0_offset) * all_axes.nTheta() + it) * all_axes.nAlpha() +
-                                                       (ia + alpha_offset));
-      if (result.ambiguity_checked) {
-        if (mask[i] == kMaskAmbiguous) --result.ambiguous_pixels;
-        mask[i] = kMaskValid;
-        result.ambiguity_gap_de00[i] = a.gap_de00;
-        result.alternative_theta_m_deg[i] = a.alternative_theta_m_deg;
-        result.alternative_thickness_nm[i] = a.alternative_thickness_nm;
-        if (a.gap_de00 <= o.ambiguity_de) {
-          mask[i] = kMaskAmbiguous;
-          ++result.ambiguous_pixels;
-        }
-      }
-    }
-  }
+  result_.ambiguity_exact = finder_->exact() || answered_outside == 0;
+}
+
+// Pixels per mask code; the final mask into the result.
+void InversionRun::CountMasks() {
   std::size_t code_count[kMaskCount] = {};
-  for (std::uint8_t m : mask) ++code_count[m < kMaskCount ? m : 0];
-  for (std::uint8_t c = 1; c < kMaskCount; ++c) result.masked_by_reason[MaskCodeName(c)] = code_count[c];
-  result.mask = std::move(mask);
+  for (std::uint8_t m : mask_) ++code_count[m < kMaskCount ? m : 0];
+  for (std::uint8_t c = 1; c < kMaskCount; ++c) result_.masked_by_reason[MaskCodeName(c)] = code_count[c];
+  result_.mask = std::move(mask_);
+}
+
+// Mean and median residual over valid pixels (InputError when none is
+// left), the truth comparison, the fitted globals.
+void InversionRun::Statistics() {
+  const std::size_t n = image_.pixel_count();
   // Mean and median residual over valid pixels, from the answers weighted by
   // their pixel counts (no pass over the pixels).
   // (Grain mode: pixels of one colour differ by grain, so from the pixel map.)
   std::vector<std::pair<double, double>> residual_weight;  // (ΔE00, pixels)
   double sum = 0, pixels = 0;
-  if (result.grains) {
+  if (result_.grains) {
     for (std::size_t i = 0; i < n; ++i)
-      if (HasAnswer(result.mask[i])) residual_weight.emplace_back(result.delta_e00[i], 1.0);
+      if (HasAnswer(result_.mask[i])) residual_weight.emplace_back(result_.delta_e00[i], 1.0);
   } else {
-    for (std::size_t q = 0; q < answers.size(); ++q)
-      if (answers[q].mask == kMaskValid) residual_weight.emplace_back(answers[q].delta_e00, query_weight[q]);
+    for (std::size_t q = 0; q < answers_.size(); ++q)
+      if (answers_[q].mask == kMaskValid) residual_weight.emplace_back(answers_[q].delta_e00, query_weight_[q]);
   }
   for (const auto& [de, w] : residual_weight) {
     sum += de * w;
     pixels += w;
   }
-  result.valid_pixels = static_cast<std::size_t>(pixels);
+  result_.valid_pixels = static_cast<std::size_t>(pixels);
   if (residual_weight.empty())
-    throw InputError("every pixel is masked (" + MaskSummary(result.mask) + "); check --max-de");
-  result.mean_delta_e00 = sum / pixels;
+    throw InputError("every pixel is masked (" + MaskSummary(result_.mask) + "); check --max-de");
+  result_.mean_delta_e00 = sum / pixels;
   std::sort(residual_weight.begin(), residual_weight.end());
   // The residual at 0-based rank floor(N/2) of the sorted valid pixels (the
   // upper median for even N).
@@ -563,16 +786,20 @@ InversionResult RunInversion(const InversionOptions& o) {
   for (const auto& [de, w] : residual_weight) {
     seen += w;
     if (seen > half) {
-      result.median_delta_e00 = de;
+      result_.median_delta_e00 = de;
       break;
     }
   }
-  if (!o.truth_path.empty())
-    result.truth = CompareWithTruth(o.truth_path, full_width, full_height, image, result, white);
-  if (d0_index) result.d0_fit_nm = ax.d0_nm[*d0_index];
-  if (alpha_index) result.roughness_fit = ax.roughness[*alpha_index];
-  timer.Done("maps");
-  return result;
+  if (!o_.truth_path.empty())
+    result_.truth = CompareWithTruth(o_.truth_path, full_width_, full_height_, image_, result_, white_);
+  const TableAxes& ax = table_.axes;
+  if (d0_index_) result_.d0_fit_nm = ax.d0_nm[*d0_index_];
+  if (alpha_index_) result_.roughness_fit = ax.roughness[*alpha_index_];
+  timer_.Done("maps");
 }
+
+}  // namespace
+
+InversionResult RunInversion(const InversionOptions& o) { return InversionRun(o).Run(); }
 
 }  // namespace filmcolor

@@ -131,6 +131,7 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
                    {"eight_connected", o.grain_grouping.eight_connected},
                    {"window_nm", o.grain_window_nm},
                    {"refined_grains", g.refined_grains},
+                   {"roughness_fitted", r.roughness_gain.has_value()},
                    {"thickness_mean_nm", mean},
                    {"thickness_sd_nm", fitted > 1 ? std::sqrt(std::max(0.0, (sq - static_cast<double>(fitted) * mean * mean) /
                                                                                 static_cast<double>(fitted - 1)))

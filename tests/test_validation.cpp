@@ -426,10 +426,9 @@ TEST_F(Validation, ModelComparisonFavoursTheHypothesisThatMadeTheScene) {
       o.refine = true;
     });
     mean[scene][0] = vgroove.result.mean_delta_e00;
-    // Grain mode takes α from the paper-mode fit of the same image.
+    // Each hypothesis fits its own globals (grain mode: α and the gain).
     mean[scene][1] = RenderAndInvert(dir_, grain_table, so, [&](InversionOptions& o) {
                        o.mode = InversionMode::kGrain;
-                       o.roughness = vgroove.result.roughness_fit;
                        o.refine = true;
                      }).result.mean_delta_e00;
   }
@@ -437,7 +436,7 @@ TEST_F(Validation, ModelComparisonFavoursTheHypothesisThatMadeTheScene) {
   EXPECT_LT(mean[1][1], mean[1][0]) << "grain scene";
 }
 
-TEST_F(Validation, GrainModeNeedsAFacetLengthZeroTableAndAGivenRoughness) {
+TEST_F(Validation, GrainModeNeedsAFacetLengthZeroTable) {
   SceneOptions so;
   so.width = so.height = 8;
   try {
@@ -445,14 +444,6 @@ TEST_F(Validation, GrainModeNeedsAFacetLengthZeroTableAndAGivenRoughness) {
     FAIL() << "expected an InputError";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("--facet-length 0"), std::string::npos) << e.what();
-  }
-  const std::string grain_table = dir_ / "grain_small.h5";
-  WriteGrainTable(grain_table, Range(110, 126, 1), {20, 30});
-  try {
-    RenderAndInvert(dir_, grain_table, so, [](InversionOptions& o) { o.mode = InversionMode::kGrain; });
-    FAIL() << "expected an InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--roughness"), std::string::npos) << e.what();
   }
 }
 
