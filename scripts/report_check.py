@@ -9,14 +9,31 @@ numbers in that block match those recomputed from ``DIR/result.h5`` (valid
 pixels, mean x, y, θm mean and skewness to 1e-6, each region's variance
 fraction and white-point distance from its pixels).
 
+The newer sections are checked when their data exist: **ambiguity** (when
+``result.h5`` has ``ambiguity_gap_de00``): ambiguous fraction = count(mask 6)
+/ count(mask 0 or 6), equal to the report's and to invert's
+``summary.json["ambiguity"]``, the pixels with an alternative and the median
+gap; **grains** (when it has ``grain_id``): count = length of
+``grain_thickness_nm`` (= invert's ``grains.count``), pixels in grains =
+count(grain_id >= 0), thickness mean and sample SD, and the thickness
+histogram (bins ``[first + k·bin, first + (k+1)·bin)``) recomputed from
+``grain_thickness_nm`` and equal to invert's; **model comparison** (when the
+block has ``model_comparison``): each run's mean ΔE00 over mask 0 or 6 from
+its own ``result.h5``, its table's facet length L and so its hypothesis, the
+favoured one (lower mean) and the margin, and the ``--refine`` caution. Each
+section's PNG must be listed, embedded and decodable (PIL, when installed).
+
 ``scripts/report_check.py --make-scene --lutgen L --invert I [--report R]``
 renders a 128 × 128 ``lutgen scene``, tabulates a small table, inverts it with
-the height map (whole frame and ``--roi flat``), runs the report on both and
-checks each (the CTest ``report_on_scene``). Exits non-zero with one line per
-failure.
+the height map (whole frame and ``--roi flat``) and once more in grain mode on
+a small L = 0 table, runs the report on each (the grain run with given
+regions, the whole frame with ``--compare`` the grain run) and checks each; ``--compare`` with a
+missing folder must fail with one line and leave the report untouched (the
+CTest ``report_on_scene``). Exits non-zero with one line per failure.
 """
 
 import argparse
+import html
 import json
 import os
 import re
@@ -25,6 +42,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 import h5py
@@ -117,28 +135,211 @@ def check(d):
             near(f"region {i + 1} thickness std", r["thickness_std_nm"], float(thk[m].astype(np.float64).std()))
         if not (0.5 <= r["variance_fraction"] <= 1.0 + 1e-12):
             errs.append(f"region {i + 1}: variance fraction {r['variance_fraction']} outside [0.5, 1]")
+    check_new_sections(d, rep, json.load(open(os.path.join(d, "summary.json"))), text, errs)
     return errs
 
 
+def png_decodes(path):
+    """Full decode of a PNG (PIL, when installed); None = fine or PIL absent, else the error."""
+    try:
+        from PIL import Image
+    except ImportError:
+        return None
+    try:
+        with Image.open(path) as im:
+            im.load()
+            if im.format != "PNG":
+                return f"not a PNG ({im.format})"
+    except Exception as e:  # truncated or corrupt
+        return str(e)
+    return None
+
+
+def facet_length(attrs, d):
+    """L of a run's table, as scripts/report finds it: result.h5 table_facet_length_nm, the stored
+    table config, or the table file's facet_length_nm."""
+    if "table_facet_length_nm" in attrs:
+        return float(attrs["table_facet_length_nm"])
+    cfg = attrs.get("table_config", "")
+    cfg = cfg.decode() if isinstance(cfg, bytes) else str(cfg)
+    m = re.search(r"^facet-length=\"?([^\"\n]+)\"?\s*$", cfg, re.M)
+    if m:
+        return float(m.group(1))
+    t = attrs.get("table", "")
+    t = t.decode() if isinstance(t, bytes) else str(t)
+    for c in ([t] if os.path.isabs(t) else [t, os.path.join(d, "..", t), os.path.join(d, t)]):
+        if t and os.path.exists(c):
+            with h5py.File(c, "r") as f:
+                return float(f.attrs["facet_length_nm"])
+    return None
+
+
+def mean_de(d):
+    with h5py.File(os.path.join(d, "result.h5"), "r") as f:
+        m = np.isin(f["mask"][...], (0, 6))
+        de = f["delta_e00"][...].astype(np.float64)
+        attrs = dict(f.attrs)
+    ok = m & np.isfinite(de)
+    return float(de[ok].mean()), attrs
+
+
+def check_new_sections(d, rep, summ, text, errs):
+    """Ambiguity, grains and model comparison: recomputed from result.h5 (see the module doc)."""
+    def near(name, got, want, tol=1e-6):
+        if got is None or want is None or abs(got - want) > tol:
+            errs.append(f"{name}: report {got}, recomputed {want}")
+
+    def figure(fname):
+        rel = os.path.join("report", fname)
+        if rel not in rep["figures"]:
+            errs.append(f"{rel} not listed in the report's figures")
+            return
+        e = png_decodes(os.path.join(d, rel))
+        if e:
+            errs.append(f"{rel}: does not decode ({e})")
+
+    with h5py.File(os.path.join(d, "result.h5"), "r") as f:
+        mask = f["mask"][...]
+        gap = f["ambiguity_gap_de00"][...].astype(np.float64) if "ambiguity_gap_de00" in f else None
+        gid = f["grain_id"][...] if "grain_id" in f else None
+        gthk = f["grain_thickness_nm"][...].astype(np.float64) if "grain_thickness_nm" in f else None
+    answered = np.isin(mask, (0, 6))
+    if gap is not None:
+        ra = rep.get("ambiguity")
+        if ra is None:
+            errs.append("result.h5 has ambiguity maps but the report has no 'ambiguity' block")
+        else:
+            figure("ambiguity.png")
+            n_amb, n_ans = int((mask == 6).sum()), int(answered.sum())
+            want = n_amb / n_ans if n_ans else None
+            if ra["ambiguous_pixels"] != n_amb or ra["answered_pixels"] != n_ans:
+                errs.append(f"ambiguous / answered pixels: report {ra['ambiguous_pixels']} / "
+                            f"{ra['answered_pixels']}, recomputed {n_amb} / {n_ans}")
+            near("ambiguous fraction", ra["ambiguous_fraction"], want, 1e-12)
+            inv = (summ.get("ambiguity") or {}).get("ambiguous_fraction")
+            near("ambiguous fraction against invert's summary", inv, want, 1e-9)
+            g = gap[answered & np.isfinite(gap)]
+            if ra["pixels_with_alternative"] != int(g.size):
+                errs.append(f"pixels with an alternative: report {ra['pixels_with_alternative']}, recomputed {g.size}")
+            if g.size:
+                near("median gap", ra["gap_median_de00"], float(np.median(g)))
+            if "Ambiguity" not in text:
+                errs.append("report.html has no Ambiguity section")
+    if gid is not None:
+        rg = rep.get("grains")
+        if rg is None:
+            errs.append("result.h5 has grain_id but the report has no 'grains' block")
+        else:
+            figure("grains.png")
+            inv = summ.get("grains") or {}
+            if rg["count"] != len(gthk) or inv.get("count") != len(gthk):
+                errs.append(f"grain count: report {rg['count']}, invert {inv.get('count')}, recomputed {len(gthk)}")
+            if gid.size and len(gthk) and int(gid.max()) != len(gthk) - 1:
+                errs.append(f"grain_id max {int(gid.max())} but {len(gthk)} grain thicknesses")
+            if rg["pixels_in_grains"] != int((gid >= 0).sum()):
+                errs.append(f"pixels in grains: report {rg['pixels_in_grains']}, recomputed {int((gid >= 0).sum())}")
+            if len(gthk):
+                near("grain thickness mean", rg["thickness_mean_nm"], float(gthk.mean()))
+            if len(gthk) > 1:
+                near("grain thickness sd", rg["thickness_sd_nm"], float(gthk.std(ddof=1)))
+            h = rg["thickness_histogram"]
+            k = np.floor((gthk - h["first_edge_nm"]) / h["bin_nm"]).astype(np.int64)
+            want = [] if k.size == 0 else ([int(c) for c in np.bincount(k)] if k.min() >= 0 else None)
+            if want is None or h["grains"] != want:
+                errs.append(f"grain thickness histogram: report {h['grains']}, recomputed {want}")
+            ih = inv.get("thickness_histogram")
+            if ih and (ih.get("bin_nm") == h["bin_nm"] and ih.get("first_edge_nm") == h["first_edge_nm"]
+                       and ih.get("grains") != want):
+                errs.append(f"grain thickness histogram: invert {ih.get('grains')}, recomputed {want}")
+            if sum(h["grains"]) != len(gthk):
+                errs.append(f"grain histogram sums to {sum(h['grains'])}, {len(gthk)} grains")
+            if "Grains" not in text:
+                errs.append("report.html has no Grains section")
+    mc = rep.get("model_comparison")
+    if mc is not None:
+        figure("model_comparison.png")
+        dirs = [d, mc["compare_dir"]]
+        means, hyps, unrefined = [], [], []
+        for i, dd in enumerate(dirs):
+            try:
+                m, attrs = mean_de(dd)
+                s2 = json.load(open(os.path.join(dd, "summary.json")))
+            except (OSError, ValueError, KeyError) as e:
+                errs.append(f"model comparison: run {dd}: {e}")
+                return
+            L = facet_length(attrs, dd)
+            hyp = "unknown L" if L is None else ("V-groove (L > 0)" if L > 0 else "grain (L = 0)")
+            means.append(m)
+            hyps.append(hyp)
+            unrefined.append("refine" not in s2)
+            near(f"model comparison mean ΔE00 of run {i + 1}", mc["mean_delta_e00"][i], m)
+            near(f"model comparison L of run {i + 1}", mc["runs"][i]["facet_length_nm"], L, 1e-9)
+        if mc["hypotheses"] != hyps:
+            errs.append(f"model comparison hypotheses: report {mc['hypotheses']}, recomputed {hyps}")
+        i = int(np.argmin(means))
+        if means[0] != means[1] and (mc["favoured"] != hyps[i] or mc["favoured_run"] != ("this", "compare")[i]):
+            errs.append(f"model comparison favours {mc['favoured']} ({mc['favoured_run']}), recomputed {hyps[i]}")
+        near("model comparison margin", mc["margin_de00"], abs(means[0] - means[1]))
+        if bool(mc["caution"]) != any(unrefined):
+            errs.append(f"model comparison caution '{mc['caution']}' but runs without --refine: {unrefined}")
+        if mc["verdict"] and html.escape(mc["verdict"]) not in text:
+            errs.append("report.html lacks the verdict sentence")
+
+
 def make_scene(a):
+    t0 = time.time()
     tmp = tempfile.mkdtemp(prefix="report_check.")
     run = lambda *c: subprocess.run(list(c), check=True, stdout=subprocess.DEVNULL)
-    s, t = os.path.join(tmp, "S"), os.path.join(tmp, "T.h5")
+    s, t, tg = os.path.join(tmp, "S"), os.path.join(tmp, "T.h5"), os.path.join(tmp, "Tgrain.h5")
     os.makedirs(s)
     run(a.lutgen, "scene", "--out", s, "--width", "128", "--height", "128", "--seed", "1", "--height-step", "0.01")
     run(a.lutgen, "table", "--out", t, "--d0", "108:128:0.5", "--theta=-10.5:10.5:0.1", "--roughness",
         "20:40:2", "--quiet")
+    # L = 0 table for the grain-mode run (the scene's D spans about 88–149 nm); coarse, no --refine:
+    # the model comparison's caution line is then exercised too.
+    run(a.lutgen, "table", "--out", tg, "--d0", "84:154:1", "--theta=-10.5:10.5:0.5", "--roughness",
+        "20:40:10", "--facet-length", "0", "--quiet", "--step-check-pairs", "0")
     failures = []
-    for name, extra, rep_extra in (("whole", [], []), ("flat", ["--roi", "flat"], []),
-                                   ("given", [], ["--region", "10,10,20,20", "--region", "60,60,16,16"])):
+    # grain mode (L = 0: α must be given) also carries the given regions; the whole frame is compared with it
+    cases = (("grain_given", tg, ["--mode", "grain", "--roughness", "30"],
+              ["--region", "10,10,20,20", "--region", "60,60,16,16"]),
+             ("whole", t, [], ["--compare", os.path.join(tmp, "grain_given")]),
+             ("flat", t, ["--roi", "flat"], []))
+    for name, table, extra, _ in cases:
         o = os.path.join(tmp, name)
         os.makedirs(o)
-        run(a.invert, "--image", os.path.join(s, "image.png"), "--table", t, "--out", o,
+        run(a.invert, "--image", os.path.join(s, "image.png"), "--table", table, "--out", o,
             "--height", os.path.join(s, "height.tiff"), "--height-unit", "um", "--quiet", *extra)
-        run("/usr/bin/python3", a.report, o, "--lutgen", a.lutgen, *rep_extra)
+    t1 = time.time()
+    # the reports are single-threaded (matplotlib): run them side by side, one per core (at least 2)
+    pending, running = list(cases), []
+    width = max(2, os.cpu_count() or 1)
+    while pending or running:
+        while pending and len(running) < width:
+            name, _, _, rep_extra = pending.pop(0)
+            o = os.path.join(tmp, name)
+            running.append((name, o, subprocess.Popen(["/usr/bin/python3", a.report, o, "--lutgen", a.lutgen,
+                                                       *rep_extra], stdout=subprocess.DEVNULL)))
+        name, o, p = running.pop(0)
+        if p.wait() != 0:
+            failures.append(f"{name}: scripts/report exited {p.returncode}")
+            continue
         e = check(o)
         failures += [f"{name}: {x}" for x in e]
         print(f"{name}: {'ok' if not e else 'FAILED'} ({o})")
+    t2 = time.time()
+    # a bad --compare folder: one line on stderr, non-zero exit, the existing report untouched
+    o = os.path.join(tmp, "whole")
+    before = {f: os.stat(os.path.join(o, f)).st_mtime_ns for f in ("report.html", "summary.json")}
+    p = subprocess.run(["/usr/bin/python3", a.report, o, "--lutgen", a.lutgen, "--compare",
+                        os.path.join(tmp, "missing")], capture_output=True, text=True)
+    after = {f: os.stat(os.path.join(o, f)).st_mtime_ns for f in ("report.html", "summary.json")}
+    if p.returncode == 0 or len(p.stderr.strip().splitlines()) != 1 or before != after:
+        failures.append(f"bad --compare: exit {p.returncode}, stderr {p.stderr.strip()!r}, "
+                        f"outputs {'untouched' if before == after else 'rewritten'}")
+    print(f"bad --compare: {'ok' if p.returncode != 0 and before == after else 'FAILED'}")
+    print(f"times: scene, tables, inverts {t1 - t0:.1f} s; reports and checks {t2 - t1:.1f} s; "
+          f"bad --compare {time.time() - t2:.1f} s")
     if not failures:
         shutil.rmtree(tmp)
     return failures

@@ -62,10 +62,26 @@ set_tests_properties(error_vs_runtime_quick_check PROPERTIES TIMEOUT 60 DEPENDS 
                      FIXTURES_REQUIRED error_vs_runtime_csv)
 
 # The paper's report (scripts/report, Debian's python3 with numpy, matplotlib,
-# h5py, PIL): a 128 x 128 scene inverted whole, with --roi flat and with given
-# regions; each report.html and summary.json "report" block checked.
+# h5py, PIL): a 128 x 128 scene inverted whole, with --roi flat and in grain
+# mode (given regions); the whole run reported with --compare the grain run, a
+# bad --compare refused; each report.html and summary.json "report" block checked.
 add_test(NAME report_on_scene
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/report_check.py --make-scene
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
                  --report ${CMAKE_SOURCE_DIR}/scripts/report)
 set_tests_properties(report_on_scene PROPERTIES TIMEOUT 300)
+
+# Which hypothesis do the data favour (scripts/model_comparison, Debian's python3
+# with numpy, matplotlib, h5py, PIL): the --quick study (96 x 96 V-groove and
+# grain scenes, each inverted under both hypotheses), then its CSV checked for
+# the two verdicts.
+add_test(NAME model_comparison_quick
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/model_comparison --quick
+                 --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
+                 --report ${CMAKE_SOURCE_DIR}/scripts/report --out ${CMAKE_CURRENT_BINARY_DIR}/model_comparison_quick)
+add_test(NAME model_comparison_quick_check
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/model_comparison_check.py
+                 ${CMAKE_CURRENT_BINARY_DIR}/model_comparison_quick/model_comparison.csv)
+set_tests_properties(model_comparison_quick PROPERTIES TIMEOUT 300 FIXTURES_SETUP model_comparison_csv)
+set_tests_properties(model_comparison_quick_check PROPERTIES TIMEOUT 60 DEPENDS model_comparison_quick
+                     FIXTURES_REQUIRED model_comparison_csv)
