@@ -64,7 +64,8 @@ GrainFit FitGrains(const Table& table, int width, int height, const std::vector<
   {
     std::vector<std::size_t> fill(offsets.begin(), offsets.end() - 1);
     for (std::size_t i = 0; i < n; ++i)
-      if (fit.map.grain_id[i] >= 0) members[fill[static_cast<std::size_t>(fit.map.grain_id[i])]++] = static_cast<std::uint32_t>(i);
+      if (fit.map.grain_id[i] >= 0)
+        members[fill[static_cast<std::size_t>(fit.map.grain_id[i])]++] = static_cast<std::uint32_t>(i);
   }
 
   // One kd-tree (and alternative finder) per D0 slice.

@@ -236,7 +236,8 @@ NodeMatch NodeSearch::Nearest(const Vec3& lab) const {
   return r.node != NodeMatch::kNone ? r : ScanNearest(m.lab.data(), m.node.data(), m.point_count(), lab);
 }
 
-std::vector<NodeMatch> NodeSearch::Candidates(const Vec3& lab, std::size_t k, std::vector<std::uint32_t>* points) const {
+std::vector<NodeMatch> NodeSearch::Candidates(const Vec3& lab, std::size_t k,
+                                              std::vector<std::uint32_t>* points) const {
   const Impl& m = *impl_;
   std::vector<NodeMatch> out;
   if (points) points->clear();

@@ -407,6 +407,23 @@ TEST_F(Validation, GrainModeRecoversEachGrainsThickness) {
   }
   EXPECT_LT(r.result.truth->d_rms_nm, 0.5);
   EXPECT_LT(r.result.truth->abs_theta_rms_deg, 1.0);
+  // With --refine: the same grains, each with a continuous thickness within
+  // its neighbouring D0 cells and a summed ΔE00 never above the node's.
+  const SceneRun rr = RenderAndInvert(dir_, table, so, [](InversionOptions& o) {
+    o.mode = InversionMode::kGrain;
+    o.roughness = 30;
+    o.refine = true;
+  });
+  ASSERT_TRUE(rr.result.grains);
+  const GrainFit& gr = *rr.result.grains;
+  ASSERT_EQ(gr.map.grain_id, g.map.grain_id);
+  EXPECT_GT(gr.refined_grains, g.map.grains() / 2);
+  for (std::size_t k = 0; k < g.map.grains(); ++k) {
+    EXPECT_LE(gr.mean_delta_e00[k], g.mean_delta_e00[k] + 1e-9) << k;
+    EXPECT_LE(std::abs(gr.thickness_nm[k] - g.thickness_nm[k]), 0.5 + 1e-9) << k;
+  }
+  EXPECT_LT(rr.result.mean_delta_e00, r.result.mean_delta_e00);
+  EXPECT_LE(rr.result.truth->d_rms_nm, r.result.truth->d_rms_nm);
 }
 
 TEST_F(Validation, ModelComparisonFavoursTheHypothesisThatMadeTheScene) {
