@@ -9,12 +9,15 @@ Checks, each failure printed with what was found and what was expected:
 
 1. The header is exactly ``error_vs_runtime.COLUMNS``.
 2. At least one row per family: theta_step, d0_step, alpha_step, knn,
-   search, colour_cache (other families, e.g. ``combined``, are allowed).
+   search, colour_cache, free_coarse, free_coarse_refined, film_index,
+   ambiguity (other families, e.g. ``combined``, are allowed).
 3. Numbers parse: every cell but ``family`` / ``setting`` is a finite number
-   or, for ``noise_floor_de00`` and ``agreement_exhaustive`` only, empty;
-   times, sizes and errors are ≥ 0 and ``invert_s`` > 0; agreements lie in
-   [0, 1] and are present on every ``knn`` row; table-family settings are
-   numbers (the step).
+   or, for ``noise_floor_de00``, ``agreement_exhaustive``, ``ambiguity_s``,
+   ``ambiguous_fraction`` and ``fitted_parameter`` only, empty; times, sizes
+   and errors are ≥ 0 and ``invert_s`` > 0; agreements and ambiguous
+   fractions lie in [0, 1]; agreements are present on every ``knn`` row;
+   table-family settings (including the free_coarse families) are numbers
+   (the step).
 4. The θm-step trend, for family ``theta_step`` and, when present,
    ``theta_step_truth`` (the same tables, globals fixed to the truth). Rows
    sorted from the coarsest step to the finest give θm RMS r_1, r_2, ...;
@@ -26,6 +29,21 @@ Checks, each failure printed with what was found and what was expected:
    where the noise floor dominates and a finer grid only moves the error by
    the noise's sampling. Steps 1° and 0.1° must both be present and
    quantisation must dominate at 1°: r(1°) > r(0.1°).
+5. Free-mode refinement (``free_coarse_refined`` against the
+   ``free_coarse`` row of the same D0 step, at least one pair): the refined
+   mean residual ΔE00 is lower (``--refine`` is never worse than the node,
+   and a continuous answer fits the noisy colour closer); the refined D RMS
+   is at most the plain one on the coarsest D0 step (quantisation dominates
+   there) and at most ``FREE_D_TOLERANCE`` (5 %) above it on the finer steps,
+   where the plain D error is already at the noise floor and the refinement
+   only redistributes the noise (measured: +1.5 % at D0 step 1 nm, 96 px).
+6. Film index: the ``film_index`` row ``--fit film-index`` has a fitted
+   scale within ``FILM_INDEX_TOLERANCE`` (1 %) of ``FILM_INDEX_SCALE``
+   (0.95, the scene's; as in ``scripts/error_vs_runtime``) and a lower θm
+   RMS than the ``plain`` row.
+7. Ambiguity: the ``ambiguity`` row ``off`` (``--no-ambiguity``) has no
+   ambiguity stage time (``ambiguity_s`` empty) and the row ``on`` has one
+   (> 0).
 
 Exit status 0 when every check passes, 1 otherwise (with one line per failure).
 """
@@ -37,18 +55,24 @@ import sys
 COLUMNS = [
     "family", "setting", "table_nodes", "table_file_bytes", "lutgen_s", "index_build_s", "invert_s",
     "mpx_per_s", "theta_rms_deg", "theta_p95_deg", "d_rms_nm", "mean_residual_de00", "noise_floor_de00",
-    "agreement_exhaustive",
+    "agreement_exhaustive", "ambiguity_s", "ambiguous_fraction", "fitted_parameter",
 ]
-REQUIRED_FAMILIES = ("theta_step", "d0_step", "alpha_step", "knn", "search", "colour_cache")
-TABLE_FAMILIES = ("theta_step", "d0_step", "alpha_step", "theta_step_truth")
+REQUIRED_FAMILIES = ("theta_step", "d0_step", "alpha_step", "knn", "search", "colour_cache",
+                     "free_coarse", "free_coarse_refined", "film_index", "ambiguity")
+TABLE_FAMILIES = ("theta_step", "d0_step", "alpha_step", "theta_step_truth", "free_coarse", "free_coarse_refined")
 # Families whose θm RMS must fall with the θm step (theta_step_truth: the same
 # tables with D0, α and gain fixed to the truth; checked when present).
 TREND_FAMILIES = ("theta_step", "theta_step_truth")
-OPTIONAL_COLUMNS = ("noise_floor_de00", "agreement_exhaustive")
+OPTIONAL_COLUMNS = ("noise_floor_de00", "agreement_exhaustive", "ambiguity_s", "ambiguous_fraction",
+                    "fitted_parameter")
+FRACTION_COLUMNS = ("agreement_exhaustive", "ambiguous_fraction")
 
 QUANTISATION_TOLERANCE = 0.02  # relative rise allowed while r > NOISE_FLOOR_FACTOR * r_min
 NOISE_TOLERANCE = 0.10         # relative rise allowed once r <= NOISE_FLOOR_FACTOR * r_min
 NOISE_FLOOR_FACTOR = 2.0
+FREE_D_TOLERANCE = 0.05        # refined D RMS may exceed the plain one by this on the finer D0 steps
+FILM_INDEX_SCALE = 0.95        # the film_index scene's --film-index-scale (scripts/error_vs_runtime)
+FILM_INDEX_TOLERANCE = 0.01    # relative
 
 
 def check_rows(header, rows):
@@ -84,9 +108,11 @@ def check_rows(header, rows):
             v[c] = x
         if v.get("invert_s") == 0:
             fails.append(f"{where}: invert_s = 0, expected > 0")
+        for c in FRACTION_COLUMNS:
+            a = v.get(c)
+            if a is not None and not 0 <= a <= 1:
+                fails.append(f"{where}: {c} = {a}, expected in [0, 1]")
         a = v.get("agreement_exhaustive")
-        if a is not None and not 0 <= a <= 1:
-            fails.append(f"{where}: agreement_exhaustive = {a}, expected in [0, 1]")
         if r["family"] == "knn" and a is None:
             fails.append(f"{where}: agreement_exhaustive is empty, expected a fraction on every knn row")
         if r["family"] in TABLE_FAMILIES:
@@ -100,6 +126,71 @@ def check_rows(header, rows):
             fails += check_theta_trend([(v["step"], v["theta_rms_deg"]) for r, v in values
                                         if r["family"] == fam and "step" in v and v["theta_rms_deg"] is not None],
                                        fam)
+    fails += check_free_refinement(values)
+    fails += check_film_index(values)
+    fails += check_ambiguity(values)
+    return fails
+
+
+def check_free_refinement(values):
+    """Failures of the free-mode refinement check (``values``: (row, parsed) pairs)."""
+    fails = []
+    plain = {v["step"]: v for r, v in values if r["family"] == "free_coarse" and "step" in v}
+    refined = {v["step"]: v for r, v in values if r["family"] == "free_coarse_refined" and "step" in v}
+    pairs = sorted(set(plain) & set(refined), reverse=True)  # coarse -> fine
+    if not pairs:
+        return [f"free_coarse_refined: no D0 step with both a plain and a refined row "
+                f"(plain {sorted(plain)}, refined {sorted(refined)})"]
+    for i, step in enumerate(pairs):
+        p, q = plain[step], refined[step]
+        if None in (p["d_rms_nm"], q["d_rms_nm"], p["mean_residual_de00"], q["mean_residual_de00"]):
+            fails.append(f"free_coarse(_refined) D0 step {step:g}: D RMS or mean residual missing")
+            continue
+        if not q["mean_residual_de00"] < p["mean_residual_de00"]:
+            fails.append(f"free_coarse_refined D0 step {step:g}: mean residual {q['mean_residual_de00']:.5g} dE00 "
+                         f"is not below the plain run's {p['mean_residual_de00']:.5g}")
+        tol = 0.0 if i == 0 else FREE_D_TOLERANCE
+        if q["d_rms_nm"] > p["d_rms_nm"] * (1 + tol):
+            where = "the coarsest step" if i == 0 else "a finer step"
+            fails.append(f"free_coarse_refined D0 step {step:g}: D RMS {q['d_rms_nm']:.5g} nm is above the plain "
+                         f"run's {p['d_rms_nm']:.5g} nm (+{100 * (q['d_rms_nm'] / p['d_rms_nm'] - 1):.1f} %), "
+                         f"expected at most +{100 * tol:g} % on {where}")
+    return fails
+
+
+def check_film_index(values):
+    """Failures of the film-index check."""
+    rows = {r["setting"]: v for r, v in values if r["family"] == "film_index"}
+    fit, plain = rows.get("--fit film-index"), rows.get("plain")
+    if fit is None or plain is None:
+        return [f"film_index: rows 'plain' and '--fit film-index' are both required, found {sorted(rows)}"]
+    fails = []
+    scale = fit.get("fitted_parameter")
+    if scale is None:
+        fails.append("film_index --fit film-index: fitted_parameter is empty, expected the fitted index scale")
+    elif abs(scale / FILM_INDEX_SCALE - 1) > FILM_INDEX_TOLERANCE:
+        fails.append(f"film_index --fit film-index: fitted scale {scale:.5g}, expected {FILM_INDEX_SCALE:g} within "
+                     f"{100 * FILM_INDEX_TOLERANCE:g} %")
+    if fit["theta_rms_deg"] is None or plain["theta_rms_deg"] is None:
+        fails.append("film_index: theta_rms_deg missing")
+    elif not fit["theta_rms_deg"] < plain["theta_rms_deg"]:
+        fails.append(f"film_index: theta_m RMS with the index fitted ({fit['theta_rms_deg']:.5g} deg) is not below "
+                     f"the plain paper run's ({plain['theta_rms_deg']:.5g} deg)")
+    return fails
+
+
+def check_ambiguity(values):
+    """Failures of the ambiguity-stage check."""
+    rows = {r["setting"]: v for r, v in values if r["family"] == "ambiguity"}
+    on, off = rows.get("on"), rows.get("off")
+    if on is None or off is None:
+        return [f"ambiguity: rows 'on' and 'off' are both required, found {sorted(rows)}"]
+    fails = []
+    if off.get("ambiguity_s") is not None:
+        fails.append(f"ambiguity off (--no-ambiguity): ambiguity_s = {off['ambiguity_s']:g}, expected empty "
+                     f"(no ambiguity stage)")
+    if not (on.get("ambiguity_s") or 0) > 0:
+        fails.append(f"ambiguity on: ambiguity_s = {on.get('ambiguity_s')}, expected the stage's time (> 0)")
     return fails
 
 
@@ -153,6 +244,18 @@ def main(argv):
                     reverse=True)
         if th:
             print(f"  {fam}: theta_m RMS by step " + ", ".join(f"{s:g} deg: {v:.4f}" for s, v in th))
+    by = {(r["family"], r["setting"]): r for r in rows}
+    for r in rows:
+        if r["family"] == "free_coarse" and ("free_coarse_refined", r["setting"]) in by:
+            q = by[("free_coarse_refined", r["setting"])]
+            print(f"  free mode D0 step {r['setting']} nm: D RMS {float(r['d_rms_nm']):.4f} -> "
+                  f"{float(q['d_rms_nm']):.4f} nm, dE00 {float(r['mean_residual_de00']):.4f} -> "
+                  f"{float(q['mean_residual_de00']):.4f} with --refine")
+    fit, plain = by.get(("film_index", "--fit film-index")), by.get(("film_index", "plain"))
+    print(f"  film index: fitted scale {float(fit['fitted_parameter']):.4f}, theta_m RMS plain "
+          f"{float(plain['theta_rms_deg']):.4f} -> fitted {float(fit['theta_rms_deg']):.4f} deg")
+    on = by[("ambiguity", "on")]
+    print(f"  ambiguity stage: {float(on['ambiguity_s']):.4f} s of {float(on['invert_s']):.4f} s")
     return 0
 
 
