@@ -215,7 +215,8 @@ int main(int argc, char** argv) {
                 Stage(paper, "maps"))
       << " Mpx/s\n"
       << "whole run: " << Total(paper) << " s = " << mpx / Total(paper) << " Mpx/s\n"
-      << "ambiguity search (on by default; --no-ambiguity skips it): " << Stage(paper, "ambiguity") << " s, "
+      << "ambiguity search and maps (on by default; --no-ambiguity skips it): "
+      << Stage(paper, "ambiguity") + Stage(paper, "ambiguity_maps") << " s, "
       << paper.ambiguous_pixels << " ambiguous pixels\n";
 
   // Paper mode with the globals fixed (what a known sample needs).
@@ -239,7 +240,8 @@ int main(int argc, char** argv) {
   for (const auto& [stage, s] : fr.timings_s) rep << "  " << stage << ": " << s << " s\n";
   rep << "search points " << fr.search_points << " (valid nodes merged by identical Lab)\n"
       << "solve: " << mpx / fr_solve << " Mpx/s; whole run " << mpx / Total(fr) << " Mpx/s\n"
-      << "ambiguity search (kd-tree candidates, 64): " << Stage(fr, "ambiguity") << " s, " << fr.ambiguous_pixels
+      << "ambiguity search and maps (kd-tree candidates, 64): "
+      << Stage(fr, "ambiguity") + Stage(fr, "ambiguity_maps") << " s, " << fr.ambiguous_pixels
       << " ambiguous pixels\n";
 
   // Free mode without the colour cache (every pixel queried).

@@ -625,10 +625,17 @@ void InversionRun::FitGrainsIfAny() {
 
 // Maps: every pixel copies its answer, then the order and ambiguity maps,
 // the grain pixels' answers, and the mask counts.
+// Stages "maps" (the answers, the order check), "ambiguity_maps" (part of the
+// ambiguity search's cost, so that --no-ambiguity's saving is one sum); the
+// grain answers and the mask counts go with the statistics.
 void InversionRun::FillMaps() {
   FillAnswerMaps();
   if (result_.order_checked) FillOrderMap();
-  if (result_.ambiguity_checked) FillAmbiguityMap();
+  timer_.Done("maps");
+  if (result_.ambiguity_checked) {
+    FillAmbiguityMap();
+    timer_.Done("ambiguity_maps");
+  }
   if (result_.grains) ApplyGrainAnswers();
   CountMasks();
 }
@@ -795,7 +802,7 @@ void InversionRun::Statistics() {
   const TableAxes& ax = table_.axes;
   if (d0_index_) result_.d0_fit_nm = ax.d0_nm[*d0_index_];
   if (alpha_index_) result_.roughness_fit = ax.roughness[*alpha_index_];
-  timer_.Done("maps");
+  timer_.Done("statistics");
 }
 
 }  // namespace
