@@ -304,6 +304,33 @@ TEST_F(Validation, ModelFromTableReproducesTheTable) {
   }
 }
 
+// The same scene inverted with `adjust` and with `adjust` plus --refine;
+// checks that refinement is never worse pixel by pixel and stays inside the
+// node's neighbouring cells (cell_d0_nm, cell_theta_deg).
+struct RefinePair {
+  SceneRun plain, refined;
+};
+RefinePair RunWithAndWithoutRefine(const TempDir& dir, const std::string& table, const SceneOptions& so,
+                                   const std::function<void(InversionOptions&)>& adjust, double cell_d0_nm,
+                                   double cell_theta_deg) {
+  RefinePair p;
+  p.plain = RenderAndInvert(dir, table, so, adjust);
+  p.refined = RenderAndInvert(dir, table, so, [&](InversionOptions& o) {
+    adjust(o);
+    o.refine = true;
+  });
+  EXPECT_TRUE(p.plain.result.truth && p.refined.result.truth);
+  const InversionResult &a = p.plain.result, &b = p.refined.result;
+  for (std::size_t i = 0; i < a.delta_e00.size(); ++i) {
+    if (!std::isfinite(a.delta_e00[i])) continue;
+    EXPECT_LE(b.delta_e00[i], a.delta_e00[i] + 1e-5) << i;  // never worse
+    EXPECT_LE(std::abs(b.d0_nm[i] - a.d0_nm[i]), cell_d0_nm + 1e-4) << i;
+    EXPECT_LE(std::abs(b.theta_m_deg[i] - a.theta_m_deg[i]), cell_theta_deg + 1e-4) << i;
+  }
+  EXPECT_LT(b.mean_delta_e00, a.mean_delta_e00);
+  return p;
+}
+
 TEST_F(Validation, RefinementBeatsTheGridAndIsNeverWorse) {
   // A coarse 1° θm table: the node answer's θm error is ~step/√12 = 0.29°;
   // the continuous refinement with the forward model removes it.
@@ -318,20 +345,11 @@ TEST_F(Validation, RefinementBeatsTheGridAndIsNeverWorse) {
     o.roughness = 30;
     o.gain = 0.8;
   };
-  const SceneRun plain = RenderAndInvert(dir_, coarse, so, fixed);
-  const SceneRun refined = RenderAndInvert(dir_, coarse, so, [&](InversionOptions& o) {
-    fixed(o);
-    o.refine = true;
-  });
-  ASSERT_TRUE(plain.result.truth && refined.result.truth);
-  EXPECT_GT(plain.result.truth->theta_rms_deg, 0.2);
-  EXPECT_LT(refined.result.truth->theta_rms_deg, 0.02);
-  EXPECT_GT(refined.result.refined_colours, refined.result.refine_queries / 2);
-  for (std::size_t i = 0; i < plain.result.delta_e00.size(); ++i) {
-    if (!std::isfinite(plain.result.delta_e00[i])) continue;
-    ASSERT_LE(refined.result.delta_e00[i], plain.result.delta_e00[i] + 1e-5) << i;  // never worse
-  }
-  EXPECT_LT(refined.result.mean_delta_e00, plain.result.mean_delta_e00);
+  const RefinePair r = RunWithAndWithoutRefine(dir_, coarse, so, fixed, 0.0, 1.0);
+  ASSERT_TRUE(r.plain.result.truth && r.refined.result.truth);
+  EXPECT_GT(r.plain.result.truth->theta_rms_deg, 0.2);
+  EXPECT_LT(r.refined.result.truth->theta_rms_deg, 0.02);
+  EXPECT_GT(r.refined.result.refined_colours, r.refined.result.refine_queries / 2);
 }
 
 TEST_F(Validation, FreeModeRefinementOfD0AndThetaIsNeverWorse) {
@@ -349,23 +367,12 @@ TEST_F(Validation, FreeModeRefinementOfD0AndThetaIsNeverWorse) {
     o.mode = InversionMode::kFree;
     o.gain = 0.8;
   };
-  const SceneRun plain = RenderAndInvert(dir_, coarse, so, free_mode);
-  const SceneRun refined = RenderAndInvert(dir_, coarse, so, [&](InversionOptions& o) {
-    free_mode(o);
-    o.refine = true;
-  });
-  ASSERT_TRUE(plain.result.truth && refined.result.truth);
-  EXPECT_GT(refined.result.refined_colours, refined.result.refine_queries * 9 / 10);
-  for (std::size_t i = 0; i < plain.result.delta_e00.size(); ++i) {
-    if (!std::isfinite(plain.result.delta_e00[i])) continue;
-    ASSERT_LE(refined.result.delta_e00[i], plain.result.delta_e00[i] + 1e-5) << i;  // never worse
-    // Inside the neighbouring cells of the node.
-    ASSERT_LE(std::abs(refined.result.d0_nm[i] - plain.result.d0_nm[i]), 1.0 + 1e-4) << i;
-    ASSERT_LE(std::abs(refined.result.theta_m_deg[i] - plain.result.theta_m_deg[i]), 1.0 + 1e-4) << i;
-  }
-  EXPECT_GT(plain.result.mean_delta_e00, 0.1);
-  EXPECT_LT(refined.result.mean_delta_e00, plain.result.mean_delta_e00 / 5);
-  EXPECT_LT(refined.result.truth->d_rms_nm, plain.result.truth->d_rms_nm / 2);
+  const RefinePair r = RunWithAndWithoutRefine(dir_, coarse, so, free_mode, 1.0, 1.0);
+  ASSERT_TRUE(r.plain.result.truth && r.refined.result.truth);
+  EXPECT_GT(r.refined.result.refined_colours, r.refined.result.refine_queries * 9 / 10);
+  EXPECT_GT(r.plain.result.mean_delta_e00, 0.1);
+  EXPECT_LT(r.refined.result.mean_delta_e00, r.plain.result.mean_delta_e00 / 5);
+  EXPECT_LT(r.refined.result.truth->d_rms_nm, r.plain.result.truth->d_rms_nm / 2);
 }
 
 TEST_F(Validation, GrainModeRecoversEachGrainsThickness) {
