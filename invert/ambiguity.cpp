@@ -1,5 +1,6 @@
 #include "invert/ambiguity.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/ciede2000.h"
@@ -28,6 +29,12 @@ AlternativeFinder::AlternativeFinder(const Table& table, const SliceNodes& slice
     double d0 = 0;
     NodeGeometry(slice.nodes[i], theta_deg_[i], thickness_nm_[i], d0);
   }
+  // The nodes by L* (ties by position), for the bounded scan in Find.
+  for (std::size_t i = 0; i < slice.nodes.size(); ++i)
+    if (std::isfinite(slice.lab[3 * i])) order_.push_back(i);
+  std::stable_sort(order_.begin(), order_.end(),
+                   [&](std::size_t a, std::size_t b) { return slice.lab[3 * a] < slice.lab[3 * b]; });
+  for (std::size_t i : order_) sorted_l_.push_back(slice.lab[3 * i]);
 }
 
 void AlternativeFinder::NodeGeometry(std::uint32_t node, double& theta_m_deg, double& thickness_nm,
@@ -43,15 +50,37 @@ Alternative AlternativeFinder::Find(const Vec3& lab, double theta_m_deg, double 
                                     const Neighbourhood& hood) const {
   Alternative best;
   if (exact_) {
-    // Every node of the slice; ties → the lower node (nodes are ascending).
-    for (std::size_t i = 0; i < slice_.nodes.size(); ++i) {
+    // Every node of the slice, visited outward from the query's L* and cut
+    // off by a lower bound: CIEDE2000² = (ΔL'/S_L)² + a positive semidefinite
+    // form in (ΔC'/S_C, ΔH'/S_H) (|R_T| ≤ 2; Sharma et al. 2005 eqs. 16–22),
+    // and L' = L*, so ΔE00 ≥ |ΔL*| / S_L ≥ |ΔL*| / S_max with S_max the
+    // largest S_L over the pairs.  Once the nearer unvisited L* is farther
+    // than S_max · best, no node left can beat the best (ties → lower node).
+    const double lq = lab[0];
+    if (!std::isfinite(lq) || order_.empty()) return best;
+    const auto s_l = [](double l_mean) {
+      const double d2 = (l_mean - 50) * (l_mean - 50);
+      return 1 + 0.015 * d2 / std::sqrt(20 + d2);
+    };
+    const double s_max = std::max(s_l(0.5 * (lq + sorted_l_.front())), s_l(0.5 * (lq + sorted_l_.back())));
+    std::size_t up = static_cast<std::size_t>(std::lower_bound(sorted_l_.begin(), sorted_l_.end(), lq) -
+                                              sorted_l_.begin());
+    std::size_t down = up;  // the next below is down − 1
+    while (down > 0 || up < order_.size()) {
+      const bool take_up =
+          down == 0 || (up < order_.size() && sorted_l_[up] - lq <= lq - sorted_l_[down - 1]);
+      const std::size_t k = take_up ? up++ : --down;
+      if (best.node != NodeMatch::kNone && std::abs(sorted_l_[k] - lq) > s_max * best.delta_e00) break;
+      const std::size_t i = order_[k];
       if (!OutsideOf(theta_deg_[i], thickness_nm_[i], theta_m_deg, thickness_nm, hood)) continue;
       const Vec3 p = {slice_.lab[3 * i], slice_.lab[3 * i + 1], slice_.lab[3 * i + 2]};
       const double de = DeltaE2000(lab, p);
-      if (!(de < best.delta_e00) && best.node != NodeMatch::kNone) continue;
       if (std::isnan(de)) continue;
-      best.node = slice_.nodes[i];
-      best.delta_e00 = de;
+      if (best.node == NodeMatch::kNone || de < best.delta_e00 ||
+          (de == best.delta_e00 && slice_.nodes[i] < best.node)) {
+        best.node = slice_.nodes[i];
+        best.delta_e00 = de;
+      }
     }
   } else {
     // Candidates are sorted by ΔE00: the first node outside is the best of

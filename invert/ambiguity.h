@@ -14,9 +14,10 @@
 // theta_m_deg = ∞.
 //
 // The alternative is the node of least ΔE00 outside the neighbourhood, found
-//   - exactly, by scanning every node of the searched slice, when the slice
-//     has at most `exhaustive_limit` nodes (paper mode: one θm column; grain
-//     mode: one D0 slice), or
+//   - exactly, over every node of the searched slice, when the slice has at
+//     most `exhaustive_limit` nodes (paper mode: one θm column; grain mode:
+//     one D0 slice) — visited outward in L* and cut off by the bound
+//     ΔE00 ≥ |ΔL*| / S_L, so the answer is the full scan's — or
 //   - among the `candidates` nearest nodes by ΔE*ab from the kd-tree (free
 //     mode's whole table), re-ranked by ΔE00; when none of them is outside
 //     the neighbourhood the pixel has no alternative (gap NaN, not
@@ -66,6 +67,8 @@ class AlternativeFinder {
   std::size_t candidates_;
   bool exact_;
   std::vector<double> theta_deg_, thickness_nm_;  // per slice node (exact scan)
+  std::vector<std::size_t> order_;                // slice positions sorted by L*
+  std::vector<double> sorted_l_;                  // their L*
 };
 
 }  // namespace filmcolor

@@ -71,6 +71,24 @@ TEST(AlternativeFinder, ExactScanEqualsTheDefinitionOnAPaperSlice) {
     }
   }
   EXPECT_GT(found, 600);
+  // Colours anywhere (dark, brighter than white, saturated): the L*-ordered
+  // scan with its lower-bound cut-off must still be the full scan.
+  std::uniform_real_distribution<double> l(0, 110), ab(-60, 60);
+  for (int q = 0; q < 300; ++q) {
+    const Vec3 lab = {l(rng), ab(rng), ab(rng)};
+    const std::size_t i = rng() % slice.nodes.size();
+    const auto c = t.Coords(slice.nodes[i]);
+    const double th = t.axes.theta_m_deg[c.iTheta];
+    const double d = LocalThicknessNm(t.axes.d0_nm[c.iD0], DegToRad(th), t.facet_length_nm);
+    for (const Neighbourhood& h : hoods) {
+      const Alternative a = finder.Find(lab, th, d, h);
+      const Brute b = BruteForce(t, slice, lab, th, d, h);
+      ASSERT_EQ(a.node, b.node) << q;
+      if (b.node != NodeMatch::kNone) {
+        EXPECT_DOUBLE_EQ(a.delta_e00, b.de) << q;
+      }
+    }
+  }
 }
 
 TEST(AlternativeFinder, KdCandidatesAreABoundAndExactWithEveryPoint) {
