@@ -90,8 +90,19 @@ RefinedAnswer RefineInBox(const FacetFilmModel& model, const RefineBox& box, dou
       // D at fixed θm: D0 = D − L tan θm in [d0_lo, d0_hi].
       const double shift = L * std::tan(DegToRad(best.theta_m_deg));
       const double theta_now = best.theta_m_deg;
-      const double d = GoldenSectionMinimum([&](double dd) { return at(dd - shift, theta_now); },
-                                            box.d0_lo_nm + shift, box.d0_hi_nm + shift, kThicknessTolNm, &evals);
+      // Along D at fixed θm the Fresnel coefficients are fixed: one prepared
+      // column (FacetFilmModel's fast path) serves the whole search.
+      const FacetColumn column = model.PrepareColumn(DegToRad(theta_now));
+      const double w = LobeWeight(DegToRad(theta_now), box.alpha);
+      const auto along_d = [&](double dd) {
+        ++evals;
+        if (!(dd >= 0)) return std::numeric_limits<double>::infinity();
+        scratch.resize(model.grid().size());
+        model.ColumnReflectance(column, dd, scratch.data());
+        return DeltaE2000(lab, XyzToLab(model.ReflectanceToXyzScaled(scratch.data(), w), model.white_xyz()));
+      };
+      const double d = GoldenSectionMinimum(along_d, box.d0_lo_nm + shift, box.d0_hi_nm + shift, kThicknessTolNm,
+                                            &evals);
       try_point(d - shift, theta_now);
       theta_step(best.d0_nm + L * std::tan(DegToRad(best.theta_m_deg)), true);
       if (before - best.delta_e00 < kCycleGain) break;
