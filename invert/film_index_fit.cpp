@@ -28,6 +28,14 @@ double Re550(const Material& film) { return film.Index(550.0).real(); }
 
 }  // namespace
 
+void CheckFilmIndexRange(const FilmIndexFitOptions& options) {
+  const bool scale = options.model == FilmIndexModel::kScale;
+  if (!(options.lo < options.hi) || !std::isfinite(options.lo) || !std::isfinite(options.hi) ||
+      (scale && !(options.lo > 0)) || (!scale && !(options.lo >= 0 && options.hi < 1)))
+    throw InputError(std::string("--film-index-range: expected LO:HI with LO < HI and ") +
+                     (scale ? "LO > 0 (index scale)" : "0 <= LO, HI < 1 (void fraction)"));
+}
+
 const char* FilmIndexModelName(FilmIndexModel m) { return m == FilmIndexModel::kScale ? "scale" : "void_fraction"; }
 
 std::shared_ptr<const Material> FilmVariant(std::shared_ptr<const Material> base, FilmIndexModel model, double p,
@@ -40,11 +48,8 @@ FilmIndexFit FitFilmIndex(const FacetFilmModel& base, const CieData& cie, const 
                           double alpha,
                           double d0_start_nm, double gain_start, const FitSample& sample,
                           const FilmIndexFitOptions& options, const SearchOptions& search) {
+  CheckFilmIndexRange(options);
   const bool scale = options.model == FilmIndexModel::kScale;
-  if (!(options.lo < options.hi) || !std::isfinite(options.lo) || !std::isfinite(options.hi) ||
-      (scale && !(options.lo > 0)) || (!scale && !(options.lo >= 0 && options.hi < 1)))
-    throw InputError(std::string("--film-index-range: expected LO:HI with LO < HI and ") +
-                     (scale ? "LO > 0 (index scale)" : "0 <= LO, HI < 1 (void fraction)"));
   const double identity = scale ? 1.0 : 0.0;
   FilmIndexFit fit;
   fit.model = options.model;

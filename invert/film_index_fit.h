@@ -53,6 +53,9 @@ struct FilmIndexFit {
   std::vector<double> profile_parameter, profile_objective;
 };
 
+// InputError (naming --film-index-range) unless lo < hi within the model's domain.
+void CheckFilmIndexRange(const FilmIndexFitOptions& options);
+
 // The film material for parameter p (identity: p = 1 for scale, 0 for void).
 std::shared_ptr<const Material> FilmVariant(std::shared_ptr<const Material> base, FilmIndexModel model, double p,
                                             double ambient_index);

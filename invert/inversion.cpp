@@ -213,6 +213,16 @@ void InversionRun::CheckModeOptions() {
   if (grain_mode_ && o_.d0_nm) throw InputError("--d0: not with --mode grain (every grain fits its own thickness)");
   if (grain_mode_ && o_.order_check == InversionOptions::OrderCheck::kOn)
     throw InputError("--order-check on: not with --mode grain (the ambiguity maps cover the grain slices)");
+  // Checked before any work (they are used only at the end of the run).
+  if (o_.fit_film_index) CheckFilmIndexRange(o_.film_index);
+  if (grain_mode_) {
+    const GrainGroupingOptions& g = o_.grain_grouping;
+    if (!(g.tolerance_nm >= 0) || !std::isfinite(g.tolerance_nm))
+      throw InputError("--grain-tolerance: expected a finite thickness >= 0 nm");
+    if (g.min_pixels < 1) throw InputError("--grain-min-px: expected at least 1 pixel");
+    if (!(o_.grain_window_nm >= 0) || !std::isfinite(o_.grain_window_nm))
+      throw InputError("--grain-window: expected a finite thickness >= 0 nm");
+  }
 }
 
 // Inputs: the image, the optional height map, the region.
@@ -757,7 +767,10 @@ void InversionRun::ApplyGrainAnswers() {
 void InversionRun::CountMasks() {
   std::size_t code_count[kMaskCount] = {};
   for (std::uint8_t m : mask_) ++code_count[m < kMaskCount ? m : 0];
-  for (std::uint8_t c = 1; c < kMaskCount; ++c) result_.masked_by_reason[MaskCodeName(c)] = code_count[c];
+  // Ambiguous pixels are answered, not masked: they are counted under
+  // "ambiguity", not here.
+  for (std::uint8_t c = 1; c < kMaskCount; ++c)
+    if (c != kMaskAmbiguous) result_.masked_by_reason[MaskCodeName(c)] = code_count[c];
   result_.mask = std::move(mask_);
 }
 

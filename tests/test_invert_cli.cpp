@@ -247,7 +247,7 @@ TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {
     EXPECT_EQ(j["ambiguity"]["ambiguous_pixels"].get<std::size_t>(), ambiguous);
     EXPECT_DOUBLE_EQ(j["ambiguity"]["ambiguous_fraction"].get<double>(),
                      static_cast<double>(ambiguous) / static_cast<double>(answered));
-    EXPECT_EQ(j["masked_pixels"]["ambiguous"].get<std::size_t>(), ambiguous);
+    EXPECT_FALSE(j["masked_pixels"].contains("ambiguous"));  // answered, not masked
     EXPECT_GE(ambiguous, previous) << de;
     previous = ambiguous;
   }
@@ -484,6 +484,9 @@ TEST_F(InvertCli, BadInputIsOneLineNonZeroAndNoResult) {
   ExpectFailsCleanly(with({"--fit", "film-index", "--film-index-model", "void", "--film-index-range", "0:1"}),
                      "--film-index-range");
   ExpectFailsCleanly(with({"--mode", "grain"}), "--facet-length 0");
+  ExpectFailsCleanly(with({"--mode", "grain", "--grain-tolerance", "-1"}), "--grain-tolerance");
+  ExpectFailsCleanly(with({"--mode", "grain", "--grain-min-px", "0"}), "--grain-min-px");
+  ExpectFailsCleanly(with({"--mode", "grain", "--grain-window", "nan"}), "--grain-window");
   ExpectFailsCleanly(with({"--ambiguity-theta", "nan"}), "--ambiguity-theta");
   ExpectFailsCleanly(with({"--ambiguity-candidates", "0"}), "--ambiguity-candidates");
   {
