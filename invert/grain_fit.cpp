@@ -49,7 +49,7 @@ GrainFit FitGrains(const Table& table, int width, int height, const std::vector<
   const std::size_t n_grains = fit.map.grains();
   const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  fit.pixel.assign(n, GrainPixelAnswer{NodeMatch::kNone, nan, nan, nan, nan, nan, nan, nan});
+  fit.pixel.assign(n, GrainPixelAnswer{NodeMatch::kNone, nan, nan, nan, nan, nan, nan, nan, nan});
   fit.thickness_nm.assign(n_grains, std::numeric_limits<double>::quiet_NaN());
   fit.mean_delta_e00.assign(n_grains, std::numeric_limits<double>::quiet_NaN());
   fit.d0_index.assign(n_grains, 0);
@@ -168,7 +168,7 @@ GrainFit FitGrains(const Table& table, int width, int height, const std::vector<
       (void)it;
       GrainPixelAnswer& a = answer[c];
       a = GrainPixelAnswer{best_matches[c].node, static_cast<float>(theta[c]), static_cast<float>(thickness),
-                           static_cast<float>(ax.roughness[ia]), static_cast<float>(de[c]), nan, nan, nan};
+                           static_cast<float>(ax.roughness[ia]), static_cast<float>(de[c]), nan, nan, nan, nan};
       if (options.ambiguity) {
         const Alternative alt = finders[best_id]->Find(query_lab[colours.query[c]], theta[c],
                                                        LocalThicknessNm(thickness, DegToRad(theta[c]), L),
@@ -177,6 +177,7 @@ GrainFit FitGrains(const Table& table, int width, int height, const std::vector<
           a.gap_de00 = static_cast<float>(alt.delta_e00 - de[c]);
           a.alternative_theta_m_deg = static_cast<float>(alt.theta_m_deg);
           a.alternative_thickness_nm = static_cast<float>(alt.thickness_nm);
+          a.alternative_d0_nm = static_cast<float>(alt.d0_nm);
         }
       }
     }

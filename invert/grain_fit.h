@@ -52,7 +52,7 @@ struct GrainFitOptions {
 struct GrainPixelAnswer {
   std::uint32_t node = NodeMatch::kNone;  // table node (of the table as read)
   float theta_m_deg = 0, d0_nm = 0, roughness = 0, delta_e00 = 0;
-  float gap_de00, alternative_theta_m_deg, alternative_thickness_nm;  // NaN: none
+  float gap_de00, alternative_theta_m_deg, alternative_thickness_nm, alternative_d0_nm;  // NaN: none
 };
 
 struct GrainFit {

@@ -107,7 +107,7 @@ class InversionRun {
   };
   // The best answer outside the ambiguity neighbourhood of one query's answer.
   struct QueryAlternative {
-    float gap_de00, theta_m_deg, thickness_nm;
+    float gap_de00, theta_m_deg, thickness_nm, d0_nm;
   };
 
   void CheckModeOptions();       // options that do not go with the mode
@@ -593,7 +593,7 @@ void InversionRun::BuildFinder() {
 void InversionRun::FindAlternatives() {
   const Neighbourhood order_hood{result_.order_gap_nm, std::numeric_limits<double>::infinity()};
   query_order_gap_.assign(matches_.size(), kNan);
-  query_alternative_.assign(matches_.size(), QueryAlternative{kNan, kNan, kNan});
+  query_alternative_.assign(matches_.size(), QueryAlternative{kNan, kNan, kNan, kNan});
   if (!result_.order_checked && !result_.ambiguity_checked) return;
 #pragma omp parallel for schedule(dynamic, 64)
   for (std::size_t q = 0; q < matches_.size(); ++q) {
@@ -608,7 +608,8 @@ void InversionRun::FindAlternatives() {
       if (alt.node != NodeMatch::kNone)
         query_alternative_[q] = QueryAlternative{static_cast<float>(alt.delta_e00 - a.delta_e00),
                                                  static_cast<float>(alt.theta_m_deg),
-                                                 static_cast<float>(alt.thickness_nm)};
+                                                 static_cast<float>(alt.thickness_nm),
+                                                 static_cast<float>(alt.d0_nm)};
     }
   }
   timer_.Done("ambiguity");
@@ -711,6 +712,7 @@ void InversionRun::FillAmbiguityMap() {
   result_.ambiguity_gap_de00.assign(n, kNan);
   result_.alternative_theta_m_deg.assign(n, kNan);
   result_.alternative_thickness_nm.assign(n, kNan);
+  result_.alternative_d0_nm.assign(n, kNan);
   std::size_t ambiguous = 0;
 #pragma omp parallel for schedule(static) reduction(+ : ambiguous)
   for (std::size_t i = 0; i < n; ++i) {
@@ -719,6 +721,7 @@ void InversionRun::FillAmbiguityMap() {
     result_.ambiguity_gap_de00[i] = alt.gap_de00;
     result_.alternative_theta_m_deg[i] = alt.theta_m_deg;
     result_.alternative_thickness_nm[i] = alt.thickness_nm;
+    result_.alternative_d0_nm[i] = alt.d0_nm;
     if (alt.gap_de00 <= o_.ambiguity_de) {  // false for NaN (no alternative)
       mask_[i] = kMaskAmbiguous;
       ++ambiguous;
@@ -754,6 +757,7 @@ void InversionRun::ApplyGrainAnswers() {
       result_.ambiguity_gap_de00[i] = a.gap_de00;
       result_.alternative_theta_m_deg[i] = a.alternative_theta_m_deg;
       result_.alternative_thickness_nm[i] = a.alternative_thickness_nm;
+      result_.alternative_d0_nm[i] = a.alternative_d0_nm;
       if (a.gap_de00 <= o_.ambiguity_de) {
         mask_[i] = kMaskAmbiguous;
         ++result_.ambiguous_pixels;

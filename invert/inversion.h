@@ -120,11 +120,11 @@ struct InversionResult {
   std::vector<std::uint8_t> order_ambiguous;
   std::vector<float> order_gap_de00;
   // Ambiguity (when it ran): per pixel the gap ΔE00(alternative) − ΔE00(answer)
-  // and the alternative's θm and D (NaN: no alternative found / masked).
+  // and the alternative's θm, D and D0 (NaN: no alternative found / masked).
   bool ambiguity_checked = false, ambiguity_exact = false;
   Neighbourhood ambiguity_hood;
   std::size_t ambiguous_pixels = 0;
-  std::vector<float> ambiguity_gap_de00, alternative_theta_m_deg, alternative_thickness_nm;
+  std::vector<float> ambiguity_gap_de00, alternative_theta_m_deg, alternative_thickness_nm, alternative_d0_nm;
   // With fit_film_index: the fit (node_index then refers to the regenerated
   // θm column, not to the table file).
   std::optional<FilmIndexFit> film_index;

@@ -193,6 +193,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
                 r.alternative_theta_m_deg.data());
       w.Dataset(f, "alternative_thickness_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims,
                 r.alternative_thickness_nm.data());
+      w.Dataset(f, "alternative_d0_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.alternative_d0_nm.data());
     }
     if (r.grains) {
       const GrainFit& g = *r.grains;

@@ -234,6 +234,7 @@ TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {
     const auto mask = ReadMap<std::uint8_t>("mask", H5T_NATIVE_UINT8);
     const auto gap = ReadMap<float>("ambiguity_gap_de00", H5T_NATIVE_FLOAT);
     const auto alt = ReadMap<float>("alternative_theta_m_deg", H5T_NATIVE_FLOAT);
+    const auto alt_d0 = ReadMap<float>("alternative_d0_nm", H5T_NATIVE_FLOAT);
     std::size_t ambiguous = 0, answered = 0;
     for (std::size_t i = 0; i < mask.size(); ++i) {
       if (!HasAnswer(mask[i])) continue;
@@ -241,6 +242,13 @@ TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {
       ambiguous += mask[i] == kMaskAmbiguous;
       EXPECT_EQ(mask[i] == kMaskAmbiguous, gap[i] <= std::stod(de)) << i;
       EXPECT_EQ(std::isfinite(gap[i]), std::isfinite(alt[i])) << i;
+      EXPECT_EQ(std::isfinite(gap[i]), std::isfinite(alt_d0[i])) << i;
+      // An alternative is a node of the fixture table's D0 axis (100:136:2).
+      if (std::isfinite(alt_d0[i])) {
+        EXPECT_GE(alt_d0[i], 100.0f) << i;
+        EXPECT_LE(alt_d0[i], 136.0f) << i;
+        EXPECT_FLOAT_EQ(std::fmod(alt_d0[i] - 100.0f, 2.0f), 0.0f) << i;
+      }
     }
     const auto j = Summary();
     ASSERT_TRUE(j["ambiguity"]["enabled"].get<bool>());
