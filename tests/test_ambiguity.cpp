@@ -38,6 +38,16 @@ Brute BruteForce(const Table& t, const SliceNodes& s, const Vec3& lab, double th
   return b;
 }
 
+// θm and D = D0 + L tan θm of a table node (the "answer" a query came from).
+struct NodeAnswer {
+  double theta_m_deg, thickness_nm;
+};
+NodeAnswer GeometryOf(const Table& t, std::uint32_t node) {
+  const auto c = t.Coords(node);
+  const double th = t.axes.theta_m_deg[c.iTheta];
+  return {th, LocalThicknessNm(t.axes.d0_nm[c.iD0], DegToRad(th), t.facet_length_nm)};
+}
+
 Vec3 NodeLab(const Table& t, std::size_t node) { return {t.lab[3 * node], t.lab[3 * node + 1], t.lab[3 * node + 2]}; }
 
 TEST(AlternativeFinder, ExactScanEqualsTheDefinitionOnAPaperSlice) {
@@ -54,9 +64,7 @@ TEST(AlternativeFinder, ExactScanEqualsTheDefinitionOnAPaperSlice) {
     // A slice colour plus noise; the "answer" is the node it came from.
     const std::size_t i = rng() % slice.nodes.size();
     const Vec3 lab = {slice.lab[3 * i] + u(rng), slice.lab[3 * i + 1] + u(rng), slice.lab[3 * i + 2] + u(rng)};
-    const auto c = t.Coords(slice.nodes[i]);
-    const double th = t.axes.theta_m_deg[c.iTheta];
-    const double d = LocalThicknessNm(t.axes.d0_nm[c.iD0], DegToRad(th), t.facet_length_nm);
+    const auto [th, d] = GeometryOf(t, slice.nodes[i]);
     for (const Neighbourhood& h : hoods) {
       const Alternative a = finder.Find(lab, th, d, h);
       const Brute b = BruteForce(t, slice, lab, th, d, h);
@@ -76,10 +84,7 @@ TEST(AlternativeFinder, ExactScanEqualsTheDefinitionOnAPaperSlice) {
   std::uniform_real_distribution<double> l(0, 110), ab(-60, 60);
   for (int q = 0; q < 300; ++q) {
     const Vec3 lab = {l(rng), ab(rng), ab(rng)};
-    const std::size_t i = rng() % slice.nodes.size();
-    const auto c = t.Coords(slice.nodes[i]);
-    const double th = t.axes.theta_m_deg[c.iTheta];
-    const double d = LocalThicknessNm(t.axes.d0_nm[c.iD0], DegToRad(th), t.facet_length_nm);
+    const auto [th, d] = GeometryOf(t, slice.nodes[rng() % slice.nodes.size()]);
     for (const Neighbourhood& h : hoods) {
       const Alternative a = finder.Find(lab, th, d, h);
       const Brute b = BruteForce(t, slice, lab, th, d, h);
@@ -103,9 +108,7 @@ TEST(AlternativeFinder, KdCandidatesAreABoundAndExactWithEveryPoint) {
   for (int q = 0; q < 40; ++q) {
     const std::size_t i = rng() % all.nodes.size();
     const Vec3 lab = {all.lab[3 * i], all.lab[3 * i + 1], all.lab[3 * i + 2]};
-    const auto c = t.Coords(all.nodes[i]);
-    const double th = t.axes.theta_m_deg[c.iTheta];
-    const double d = LocalThicknessNm(t.axes.d0_nm[c.iD0], DegToRad(th), t.facet_length_nm);
+    const auto [th, d] = GeometryOf(t, all.nodes[i]);
     const Brute b = BruteForce(t, all, lab, th, d, h);
     // With every point as a candidate the kd path is the definition (merged
     // duplicates carry the lowest node, as the brute force's "<" does).
@@ -191,9 +194,7 @@ TEST(AlternativeFinder, AMidpointBetweenTwoDistinctNodesHasASmallGap) {
       ++pairs;
       const Vec3 mid = {(a[0] + b[0]) / 2, (a[1] + b[1]) / 2, (a[2] + b[2]) / 2};
       const NodeMatch m = ExhaustiveNearest(s.lab, s.nodes, mid);
-      const auto mc = t.Coords(m.node);
-      const double th = t.axes.theta_m_deg[mc.iTheta];
-      const double d = LocalThicknessNm(t.axes.d0_nm[mc.iD0], DegToRad(th), t.facet_length_nm);
+      const auto [th, d] = GeometryOf(t, m.node);
       const Alternative alt = f.Find(mid, th, d, Neighbourhood{50, 1});
       ASSERT_NE(alt.node, NodeMatch::kNone);
       // The other end of the pair is outside the answer's neighbourhood, so

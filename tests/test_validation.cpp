@@ -42,6 +42,15 @@ std::vector<double> Range(double a, double b, double step) {
   return v;
 }
 
+// A noiseless 16-bit square scene (the other options at their defaults).
+SceneOptions NoiselessScene(int side_px) {
+  SceneOptions so;
+  so.width = so.height = side_px;
+  so.bits = 16;
+  so.noise_dn = 0;
+  return so;
+}
+
 // A table written to `path`: D0 a:b at d0_step, θm ±10.5° at 0.1°, α list.
 void WriteTable(const std::string& path, std::vector<double> d0, std::vector<double> alpha,
                 double theta_step = 0.1) {
@@ -110,10 +119,7 @@ std::filesystem::path Validation::table_dir_;
 std::string Validation::base_table_;
 
 TEST_F(Validation, NoiselessSixteenBitRecoversThetaAndDWithinTheGridStep) {
-  SceneOptions so;
-  so.width = so.height = 64;
-  so.bits = 16;
-  so.noise_dn = 0;
+  const SceneOptions so = NoiselessScene(64);
   const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.d0_refine = true; });
   EXPECT_DOUBLE_EQ(r.result.d0_fit_nm, 118.0);
   EXPECT_DOUBLE_EQ(r.result.roughness_fit, 30.0);
@@ -336,10 +342,7 @@ TEST_F(Validation, RefinementBeatsTheGridAndIsNeverWorse) {
   // the continuous refinement with the forward model removes it.
   const std::string coarse = dir_ / "coarse.h5";
   WriteTable(coarse, Range(108, 128, 0.5), Range(20, 40, 2), 1.0);
-  SceneOptions so;
-  so.width = so.height = 48;
-  so.bits = 16;
-  so.noise_dn = 0;
+  const SceneOptions so = NoiselessScene(48);
   const auto fixed = [](InversionOptions& o) {
     o.d0_nm = 118;
     o.roughness = 30;
@@ -359,10 +362,7 @@ TEST_F(Validation, FreeModeRefinementOfD0AndThetaIsNeverWorse) {
   // thickness D = D0 + L tan θm (what the colour fixes) towards the truth.
   const std::string coarse = dir_ / "coarse_free.h5";
   WriteTable(coarse, Range(110, 126, 1.0), Range(30, 30, 1), 1.0);
-  SceneOptions so;
-  so.width = so.height = 40;
-  so.bits = 16;
-  so.noise_dn = 0;
+  const SceneOptions so = NoiselessScene(40);
   const auto free_mode = [](InversionOptions& o) {
     o.mode = InversionMode::kFree;
     o.gain = 0.8;
@@ -382,11 +382,8 @@ TEST_F(Validation, GrainModeRecoversEachGrainsThickness) {
   // ΔE00: the truth D within the 0.5 nm node spacing.
   const std::string table = dir_ / "grain_table.h5";
   WriteGrainTable(table, Range(90, 146, 0.5), {20, 30, 40});
-  SceneOptions so;
-  so.width = so.height = 64;
+  SceneOptions so = NoiselessScene(64);
   so.model = SceneModel::kGrain;
-  so.bits = 16;
-  so.noise_dn = 0;
   const SceneRun r = RenderAndInvert(dir_, table, so, [](InversionOptions& o) {
     o.mode = InversionMode::kGrain;
     o.roughness = 30;  // α must be given at L = 0; the gain is fitted
@@ -548,11 +545,8 @@ TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
     Table t = GenerateTable(FacetFilmModel(c, Cie()), spec);
     WriteTableHdf5(t, flat);
   }
-  SceneOptions so;
-  so.width = so.height = 48;
+  SceneOptions so = NoiselessScene(48);
   so.model = SceneModel::kGrain;
-  so.bits = 16;
-  so.noise_dn = 0;
   const SceneRun r = RenderAndInvert(dir_, flat, so, [](InversionOptions& o) {
     o.mode = InversionMode::kFree;
     o.gain = 0.8;
