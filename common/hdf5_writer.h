@@ -14,6 +14,22 @@
 namespace filmcolor {
 
 // `where` names the destination in messages ("--out DIR/result.h5").
+// HDF5 file and memory types of the element types the writers store.
+template <typename T> hid_t FileType();
+template <typename T> hid_t MemType();
+template <> inline hid_t FileType<float>() { return H5T_IEEE_F32LE; }
+template <> inline hid_t MemType<float>() { return H5T_NATIVE_FLOAT; }
+template <> inline hid_t FileType<double>() { return H5T_IEEE_F64LE; }
+template <> inline hid_t MemType<double>() { return H5T_NATIVE_DOUBLE; }
+template <> inline hid_t FileType<std::uint8_t>() { return H5T_STD_U8LE; }
+template <> inline hid_t MemType<std::uint8_t>() { return H5T_NATIVE_UINT8; }
+template <> inline hid_t FileType<std::int32_t>() { return H5T_STD_I32LE; }
+template <> inline hid_t MemType<std::int32_t>() { return H5T_NATIVE_INT32; }
+template <> inline hid_t FileType<std::int64_t>() { return H5T_STD_I64LE; }
+template <> inline hid_t MemType<std::int64_t>() { return H5T_NATIVE_INT64; }
+template <> inline hid_t FileType<std::uint64_t>() { return H5T_STD_U64LE; }
+template <> inline hid_t MemType<std::uint64_t>() { return H5T_NATIVE_UINT64; }
+
 class Hdf5Writer {
  public:
   explicit Hdf5Writer(std::string where) : where_(std::move(where)) {}
@@ -24,6 +40,12 @@ class Hdf5Writer {
   H5Id Check(hid_t id, H5Id::Closer closer, const std::string& step) const {
     if (id < 0) Fail(step);
     return H5Id(id, closer);
+  }
+  // The same for a vector whose element type names the HDF5 types
+  // (little-endian file types): Write(file, name, dims, values).
+  template <typename T>
+  void Write(hid_t file, const std::string& name, const std::vector<hsize_t>& dims, const std::vector<T>& values) const {
+    Dataset(file, name, FileType<T>(), MemType<T>(), sizeof(T), dims, values.data());
   }
   // A 1-D or 2-D dataset; 2-D ones in row-block chunks of ~256 KiB, shuffled
   // and deflated.  No object time stamps (bit-identical reruns).

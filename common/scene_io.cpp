@@ -147,16 +147,16 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
     const hid_t f = file.get();
     const std::vector<hsize_t> dims = {static_cast<hsize_t>(s.height), static_cast<hsize_t>(s.width)};
     const std::vector<hsize_t> grain_dims = {static_cast<hsize_t>(s.grain_theta_m_deg.size())};
-    w.Dataset(f, "theta_m_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, s.theta_m_deg.data());
-    w.Dataset(f, "thickness_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, s.thickness_nm.data());
-    w.Dataset(f, "grain_id", H5T_STD_I32LE, H5T_NATIVE_INT32, 4, dims, s.grain_id.data());
-    w.Dataset(f, "mask", H5T_STD_U8LE, H5T_NATIVE_UINT8, 1, dims, s.mask.data());
-    w.Dataset(f, "macro_height_um", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, s.macro_height_um.data());
-    w.Dataset(f, "macro_tilt_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, s.macro_tilt_deg.data());
+    w.Write(f, "theta_m_deg", dims, s.theta_m_deg);
+    w.Write(f, "thickness_nm", dims, s.thickness_nm);
+    w.Write(f, "grain_id", dims, s.grain_id);
+    w.Write(f, "mask", dims, s.mask);
+    w.Write(f, "macro_height_um", dims, s.macro_height_um);
+    w.Write(f, "macro_tilt_deg", dims, s.macro_tilt_deg);
     if (!s.xyz_model.empty())
-      w.Dataset(f, "xyz_model", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, {dims[0], dims[1], 3}, s.xyz_model.data());
-    w.Dataset(f, "grain_theta_m_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, grain_dims, s.grain_theta_m_deg.data());
-    w.Dataset(f, "grain_thickness_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, grain_dims, s.grain_thickness_nm.data());
+      w.Write(f, "xyz_model", {dims[0], dims[1], 3}, s.xyz_model);
+    w.Write(f, "grain_theta_m_deg", grain_dims, s.grain_theta_m_deg);
+    w.Write(f, "grain_thickness_nm", grain_dims, s.grain_thickness_nm);
 
     w.Attr(f, "format", kTruthFormatName);
     w.Attr(f, "format_version", kTruthFormatVersion);

@@ -77,14 +77,17 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
                         {"side_px", f.side_px}, {"side_um", f.side_um},
                         {"height_range_nm", f.height_range_nm}, {"max_tilt_deg", o.flat_max_tilt_deg}};
   }
+  // Fractions of the answered pixels.
+  const auto fraction = [&](std::size_t pixels) {
+    return r.valid_pixels ? static_cast<double>(pixels) / static_cast<double>(r.valid_pixels) : 0.0;
+  };
   j["order_check"] = {{"enabled", r.order_checked}};
   if (r.order_checked) {
     j["order_check"]["period_nm"] = r.order_period_nm;
     j["order_check"]["thickness_gap_nm"] = r.order_gap_nm;
     j["order_check"]["delta_e00"] = o.order_de;
     j["order_check"]["ambiguous_pixels"] = r.order_ambiguous_pixels;
-    j["order_check"]["ambiguous_fraction"] =
-        r.valid_pixels ? static_cast<double>(r.order_ambiguous_pixels) / static_cast<double>(r.valid_pixels) : 0.0;
+    j["order_check"]["ambiguous_fraction"] = fraction(r.order_ambiguous_pixels);
   }
   if (r.film_index) {
     const FilmIndexFit& f = *r.film_index;
@@ -109,8 +112,7 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
     j["ambiguity"]["neighbourhood_thickness_nm"] = r.ambiguity_hood.thickness_nm;
     j["ambiguity"]["exact"] = r.ambiguity_exact;
     j["ambiguity"]["ambiguous_pixels"] = r.ambiguous_pixels;
-    j["ambiguity"]["ambiguous_fraction"] =
-        r.valid_pixels ? static_cast<double>(r.ambiguous_pixels) / static_cast<double>(r.valid_pixels) : 0.0;
+    j["ambiguity"]["ambiguous_fraction"] = fraction(r.ambiguous_pixels);
   }
   if (r.grains) {
     const GrainFit& g = *r.grains;
@@ -171,38 +173,36 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
                               "the file");
     const hid_t f = file.get();
     const std::vector<hsize_t> dims = {static_cast<hsize_t>(r.height), static_cast<hsize_t>(r.width)};
-    w.Dataset(f, "theta_m_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.theta_m_deg.data());
-    w.Dataset(f, "thickness_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.thickness_nm.data());
-    w.Dataset(f, "d0_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.d0_nm.data());
-    w.Dataset(f, "roughness", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.roughness.data());
-    w.Dataset(f, "delta_e00", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.delta_e00.data());
-    w.Dataset(f, "node_index", H5T_STD_I64LE, H5T_NATIVE_INT64, 8, dims, r.node_index.data());
-    w.Dataset(f, "mask", H5T_STD_U8LE, H5T_NATIVE_UINT8, 1, dims, r.mask.data());
-    w.Dataset(f, "pixel_xy", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, {dims[0], dims[1], 2}, r.pixel_xy.data());
+    w.Write(f, "theta_m_deg", dims, r.theta_m_deg);
+    w.Write(f, "thickness_nm", dims, r.thickness_nm);
+    w.Write(f, "d0_nm", dims, r.d0_nm);
+    w.Write(f, "roughness", dims, r.roughness);
+    w.Write(f, "delta_e00", dims, r.delta_e00);
+    w.Write(f, "node_index", dims, r.node_index);
+    w.Write(f, "mask", dims, r.mask);
+    w.Write(f, "pixel_xy", {dims[0], dims[1], 2}, r.pixel_xy);
     if (r.has_height) {
-      w.Dataset(f, "tilt_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.tilt_deg.data());
-      w.Dataset(f, "height_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.height_nm.data());
+      w.Write(f, "tilt_deg", dims, r.tilt_deg);
+      w.Write(f, "height_nm", dims, r.height_nm);
     }
     if (r.order_checked) {
-      w.Dataset(f, "order_ambiguous", H5T_STD_U8LE, H5T_NATIVE_UINT8, 1, dims, r.order_ambiguous.data());
-      w.Dataset(f, "order_gap_de00", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.order_gap_de00.data());
+      w.Write(f, "order_ambiguous", dims, r.order_ambiguous);
+      w.Write(f, "order_gap_de00", dims, r.order_gap_de00);
     }
     if (r.ambiguity_checked) {
-      w.Dataset(f, "ambiguity_gap_de00", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.ambiguity_gap_de00.data());
-      w.Dataset(f, "alternative_theta_m_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims,
-                r.alternative_theta_m_deg.data());
-      w.Dataset(f, "alternative_thickness_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims,
-                r.alternative_thickness_nm.data());
-      w.Dataset(f, "alternative_d0_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, 4, dims, r.alternative_d0_nm.data());
+      w.Write(f, "ambiguity_gap_de00", dims, r.ambiguity_gap_de00);
+      w.Write(f, "alternative_theta_m_deg", dims, r.alternative_theta_m_deg);
+      w.Write(f, "alternative_thickness_nm", dims, r.alternative_thickness_nm);
+      w.Write(f, "alternative_d0_nm", dims, r.alternative_d0_nm);
     }
     if (r.grains) {
       const GrainFit& g = *r.grains;
       const hsize_t ng = static_cast<hsize_t>(g.map.grains());
-      w.Dataset(f, "grain_id", H5T_STD_I32LE, H5T_NATIVE_INT32, 4, dims, g.map.grain_id.data());
-      w.Dataset(f, "grain_thickness_nm", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, {ng}, g.thickness_nm.data());
-      w.Dataset(f, "grain_mean_delta_e00", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, {ng}, g.mean_delta_e00.data());
+      w.Write(f, "grain_id", dims, g.map.grain_id);
+      w.Write(f, "grain_thickness_nm", {ng}, g.thickness_nm);
+      w.Write(f, "grain_mean_delta_e00", {ng}, g.mean_delta_e00);
       const std::vector<std::uint64_t> counts(g.map.pixel_count.begin(), g.map.pixel_count.end());
-      w.Dataset(f, "grain_pixel_count", H5T_STD_U64LE, H5T_NATIVE_UINT64, 8, {ng}, counts.data());
+      w.Write(f, "grain_pixel_count", {ng}, counts);
     }
     std::vector<double> sweep;
     if (r.d0_sweep)
@@ -211,8 +211,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
         sweep.push_back(r.d0_sweep->mean_delta_e00[i]);
         sweep.push_back(r.d0_sweep->gain[i]);
       }
-    w.Dataset(f, "d0_sweep", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, 8, {static_cast<hsize_t>(sweep.size() / 3), 3},
-              sweep.data());
+    w.Write(f, "d0_sweep", {static_cast<hsize_t>(sweep.size() / 3), 3}, sweep);
     w.Attr(f, "format", "filmcolor-result");
     w.Attr(f, "format_version", 1.0);
     w.Attr(f, "mode", r.mode_name);
