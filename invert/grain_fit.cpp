@@ -76,7 +76,8 @@ GrainFit FitGrains(const Table& table, int width, int height, const std::vector<
   for (std::size_t id = 0; id < ax.nD0(); ++id) {
     slices[id] = CollectValidNodes(table, id, alpha_index);
     searches[id] = std::make_unique<NodeSearch>(slices[id].lab, slices[id].nodes, search);
-    finders[id] = std::make_unique<AlternativeFinder>(table, slices[id], *searches[id], 64);
+    if (options.ambiguity)
+      finders[id] = std::make_unique<AlternativeFinder>(table, slices[id], *searches[id], 64);
   }
   const double L = table.facet_length_nm;
   std::size_t refined = 0;

@@ -122,7 +122,7 @@ class InversionRun {
   void FitPaperRoughnessGain();  // paper mode: α and the gain at the swept D0
   void RefinePaperD0();          // paper mode: --d0-refine, then α and g again
   void FitPaperFilmIndex();      // paper mode: --fit film-index and its θm column
-  void FitGrainGain();           // grain mode: the α check and the gain's valley edge
+  void FitGrainGain();           // grain mode: α (given or fitted) and the gain's valley edge
   void BuildSearch();            // the searched slice and its index
   void FitFreeGain();            // free mode: the gain over the searched slice
   void BuildQueries();           // the Lab of each query and each pixel's query
@@ -140,6 +140,11 @@ class InversionRun {
   void CountMasks();             // masked_by_reason; the mask into the result
   void Statistics();             // mean/median residual, truth, fitted globals
 
+  // The CIE tables, read once and only by the stages that evaluate the model.
+  const CieData& Cie() {
+    if (!cie_) cie_ = LoadCieData();
+    return *cie_;
+  }
   // The node's index in the whole table file (the slice read is offset).
   std::int64_t FileNode(std::size_t id, std::size_t it, std::size_t ia) const {
     return static_cast<std::int64_t>(((id + d0_offset_) * all_axes_.nTheta() + it) * all_axes_.nAlpha() +
@@ -175,6 +180,7 @@ class InversionRun {
   std::vector<double> query_weight_;  // pixels per query
   std::vector<NodeMatch> matches_;
   std::vector<Answer> answers_;
+  std::optional<CieData> cie_;           // see Cie()
   std::optional<FacetFilmModel> model_;  // with --refine
   // Alternatives (after table_, slice_ and search_: destroyed before them).
   std::unique_ptr<AlternativeFinder> finder_;
@@ -407,7 +413,7 @@ void InversionRun::RefinePaperD0() {
 // θm column regenerated with the fitted film (node indices refer to it).
 void InversionRun::FitPaperFilmIndex() {
   const TableAxes& ax = table_.axes;
-  const CieData cie = LoadCieData();
+  const CieData& cie = Cie();
   const FacetFilmModel base = ModelFromTable(table_, cie);
   FilmIndexFitOptions fo = o_.film_index;
   fo.fixed_gain = o_.gain.has_value();
@@ -525,7 +531,7 @@ void InversionRun::SolvePixels() {
 // Continuous refinement (invert/refine.h): θm in paper mode, D0 and θm
 // jointly in free mode (grain mode refines per grain, in FitGrainsIfAny).
 void InversionRun::RefineAnswers() {
-  if (o_.refine) model_.emplace(ModelFromTable(table_, LoadCieData()));
+  if (o_.refine) model_.emplace(ModelFromTable(table_, Cie()));
   if (!o_.refine || grain_mode_) return;
   const TableAxes& ax = table_.axes;
   const double L = table_.facet_length_nm;
@@ -578,13 +584,13 @@ void InversionRun::DecideOrderCheck() {
 // neighbourhood is at least the table's θm step wide.
 void InversionRun::BuildFinder() {
   const TableAxes& ax = table_.axes;
-  const std::size_t finder_candidates = std::max(o_.order_candidates, o_.ambiguity_candidates);
-  finder_ = std::make_unique<AlternativeFinder>(table_, slice_, *search_, finder_candidates);
+  if (o_.ambiguity || result_.order_checked)
+    finder_ = std::make_unique<AlternativeFinder>(table_, slice_, *search_, o_.ambiguity_candidates);
   double theta_step = 0;
   for (std::size_t i = 1; i < ax.nTheta(); ++i)
     theta_step = std::max(theta_step, ax.theta_m_deg[i] - ax.theta_m_deg[i - 1]);
   result_.ambiguity_checked = o_.ambiguity;
-  result_.ambiguity_exact = finder_->exact();
+  result_.ambiguity_exact = finder_ && finder_->exact();
   result_.ambiguity_hood = Neighbourhood{result_.order_gap_nm, std::max(o_.ambiguity_theta_deg, theta_step)};
 }
 
@@ -764,7 +770,7 @@ void InversionRun::ApplyGrainAnswers() {
       }
     }
   }
-  result_.ambiguity_exact = finder_->exact() || answered_outside == 0;
+  result_.ambiguity_exact = (finder_ && finder_->exact()) || answered_outside == 0;
 }
 
 // Pixels per mask code; the final mask into the result.

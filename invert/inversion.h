@@ -56,12 +56,13 @@ struct InversionOptions {
   double d0_refine_window_nm = 2.0;
   // Interference-order check: for each pixel, is a node of another order
   // (thickness differing by at least half the order period λ/2n, λ = 550 nm)
-  // within order_de ΔE00 of the answer, among the order_candidates nearest by
-  // ΔE*ab?  auto = only when the searched nodes span more than two periods
-  // (thick films; the ND-sheet tables span about one).
+  // within order_de ΔE00 of the answer?  The same search as the ambiguity's
+  // with an unbounded θm window (invert/ambiguity.h: exact over small
+  // slices, ambiguity_candidates kd-tree candidates over large ones).
+  // auto = only when the searched nodes span more than two periods (thick
+  // films; the ND-sheet tables span about one).
   enum class OrderCheck { kAuto, kOn, kOff } order_check = OrderCheck::kAuto;
   double order_de = 1.0;
-  std::size_t order_candidates = 64;
   // Ambiguity (invert/ambiguity.h): the best answer outside the answer's
   // neighbourhood (|ΔD| < half an order period and |Δθm| ≤
   // max(ambiguity_theta_deg, the table's θm step)); pixels whose gap is at
@@ -113,7 +114,7 @@ struct InversionResult {
   std::optional<TruthComparison> truth;  // with options.truth_path
   // The order check (when it ran): per pixel 1 = another order within
   // order_de, and the ΔE00 gap to the best answer of another order (NaN: none
-  // among the candidates).
+  // found).
   bool order_checked = false;
   double order_period_nm = 0, order_gap_nm = 0;
   std::size_t order_ambiguous_pixels = 0;
