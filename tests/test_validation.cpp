@@ -65,10 +65,7 @@ void WriteTable(const std::string& path, std::vector<double> d0, std::vector<dou
 
 // A grain-model table (facet length L = 0: D = D0 per node).
 void WriteGrainTable(const std::string& path, std::vector<double> d0, std::vector<double> alpha) {
-  FacetModelConfig c;
-  c.film = MaterialFromSpec("TiO2-Bodurov2016");
-  c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
-  c.grid = WavelengthGrid::Make(380, 5, 780);
+  FacetModelConfig c = DefaultModel().config();
   c.facet_length_nm = 0;
   TableSpec spec;
   spec.axes.d0_nm = std::move(d0);
@@ -532,19 +529,7 @@ TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
   // The L = 0 hypothesis: one thickness per grain; a table at L = 0 has
   // D = D0 per node, so free mode recovers each pixel's D0 = the grain's D.
   const std::string flat = dir_ / "l0.h5";
-  {
-    FacetModelConfig c;
-    c.film = MaterialFromSpec("TiO2-Bodurov2016");
-    c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
-    c.grid = WavelengthGrid::Make(380, 5, 780);
-    c.facet_length_nm = 0;
-    TableSpec spec;
-    spec.axes.d0_nm = Range(100, 136, 0.5);
-    spec.axes.theta_m_deg = Range(-10.5, 10.5, 0.25);
-    spec.axes.roughness = {30};
-    Table t = GenerateTable(FacetFilmModel(c, Cie()), spec);
-    WriteTableHdf5(t, flat);
-  }
+  WriteGrainTable(flat, Range(100, 136, 0.5), {30});
   SceneOptions so = NoiselessScene(48);
   so.model = SceneModel::kGrain;
   const SceneRun r = RenderAndInvert(dir_, flat, so, [](InversionOptions& o) {
