@@ -48,10 +48,7 @@ std::vector<double> Range(double a, double b, double step) {
 }
 
 Table MakeTable() {
-  FacetModelConfig c;
-  c.film = MaterialFromSpec("TiO2-Bodurov2016");
-  c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
-  c.grid = WavelengthGrid::Make(380, 5, 780);
+  const FacetModelConfig c = DefaultFacetModelConfig();
   const FacetFilmModel model(c, LoadCieData());
   TableSpec s;
   s.axes.d0_nm = Range(98, 138, 0.5);          // 81

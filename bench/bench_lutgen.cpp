@@ -21,10 +21,7 @@ const CieData& Cie() {
 }
 
 FacetFilmModel Model(const char* grid) {
-  FacetModelConfig c;
-  c.film = MaterialFromSpec("TiO2-Bodurov2016");
-  c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
-  c.grid = WavelengthGrid::Parse(grid, "--wavelengths");
+  FacetModelConfig c = DefaultFacetModelConfig(WavelengthGrid::Parse(grid, "--wavelengths"));
   return FacetFilmModel(c, Cie());
 }
 

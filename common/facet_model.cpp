@@ -8,6 +8,14 @@
 
 namespace filmcolor {
 
+FacetModelConfig DefaultFacetModelConfig(const WavelengthGrid& grid) {
+  FacetModelConfig c;
+  c.film = MaterialFromSpec("TiO2-Bodurov2016");
+  c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
+  c.grid = grid;
+  return c;
+}
+
 double LobeWeight(double theta_m_rad, double alpha) {
   // w = cos(θm)^α; pow(c, 0) = 1 covers α = 0 and underflow to 0 is harmless.
   return std::pow(std::cos(theta_m_rad), alpha);

@@ -51,6 +51,11 @@ struct FacetModelConfig {
   bool allow_trapped = false;
 };
 
+// The toolkit's default model, the one `lutgen` uses without options:
+// Bodurov 2016 TiO2 on Rakić 1998 Lorentz–Drude Ti, in air, L = 200 nm, on
+// `grid` (380–780 nm at 5 nm by default).
+FacetModelConfig DefaultFacetModelConfig(const WavelengthGrid& grid = WavelengthGrid::Make(380, 5, 780));
+
 // Per-θm quantities that do not depend on D: Fresnel coefficients and the
 // phase rate, one entry per wavelength.  Lets a generator evaluate a whole
 // θm column of D0 values with one complex exponential per wavelength.

@@ -69,10 +69,7 @@ const CieData& Cie() {
 }
 
 FacetModelConfig DefaultConfig(const WavelengthGrid& grid = WavelengthGrid{}) {
-  FacetModelConfig c;
-  c.film = MaterialFromSpec("TiO2-Bodurov2016");
-  c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
-  c.grid = grid;
+  FacetModelConfig c = DefaultFacetModelConfig(grid);
   return c;
 }
 

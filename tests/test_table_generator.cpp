@@ -17,10 +17,7 @@ namespace {
 constexpr double kFloatStorageTol = 2e-5;
 
 FacetModelConfig DefaultConfig(const std::string& grid = "380:780:5") {
-  FacetModelConfig c;
-  c.film = MaterialFromSpec("TiO2-Bodurov2016");
-  c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
-  c.grid = WavelengthGrid::Parse(grid, "--wavelengths");
+  FacetModelConfig c = DefaultFacetModelConfig(WavelengthGrid::Parse(grid, "--wavelengths"));
   return c;
 }
 

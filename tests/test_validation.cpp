@@ -29,10 +29,7 @@ const CieData& Cie() {
 }
 
 FacetFilmModel DefaultModel() {
-  FacetModelConfig c;
-  c.film = MaterialFromSpec("TiO2-Bodurov2016");
-  c.substrate = MaterialFromSpec("Ti-Rakic1998-LD");
-  c.grid = WavelengthGrid::Make(380, 5, 780);
+  const FacetModelConfig c = DefaultFacetModelConfig();
   return FacetFilmModel(c, Cie());
 }
 
