@@ -245,21 +245,31 @@ std::vector<double> MacroHeightNm(const SceneOptions& o, SerialRandom& rng, Scen
   return h;
 }
 
-// A facet tilt from the three-Gaussian mixture (radians), redrawn while
-// outside [lo, hi], clamped after 64 attempts.
-double DrawGrainTilt(const SceneOptions& o, SerialRandom& rng, double lo, double hi) {
+// A facet tilt (radians) from o.tilt_distribution (scene.h step 2), redrawn
+// while outside [lo, hi], clamped after 64 attempts.  uniform_m_rad: the
+// uniform's half-width m.
+double DrawGrainTilt(const SceneOptions& o, SerialRandom& rng, double lo, double hi, double uniform_m_rad) {
   double theta = 0;
   for (int attempt = 0; attempt < 64; ++attempt) {
-    const double u = rng.Uniform(), z = rng.Normal();
-    const double side_weight = 0.5 * (1.0 - o.tilt_centre_weight);
-    double deg = 0;
-    if (u < o.tilt_centre_weight)
-      deg = o.tilt_centre_sd_deg * z;
-    else if (u < o.tilt_centre_weight + side_weight)
-      deg = o.tilt_side_mean_deg + o.tilt_side_sd_deg * z;
-    else
-      deg = -o.tilt_side_mean_deg + o.tilt_side_sd_deg * z;
-    theta = DegToRad(deg);
+    if (o.tilt_distribution == TiltDistribution::kUniform) {
+      // θg = −m + 2m · u, u ~ U(0, 1): uniform on (−m, m).
+      theta = -uniform_m_rad + 2.0 * uniform_m_rad * rng.Uniform();
+    } else {
+      // Mixture w · N(0, sd_c) + (1 − w) · [f · N(+μ_s, sd_s) + (1 − f) · N(−μ_s, sd_s)]:
+      // u picks the component (+ iff w ≤ u < w + (1 − w) · f), z its deviate.
+      // (1 − w) · f at f = ½ has the bits of the former ½ · (1 − w), so the
+      // default draws are unchanged.
+      const double u = rng.Uniform(), z = rng.Normal();
+      const double positive_weight = (1.0 - o.tilt_centre_weight) * o.tilt_positive_fraction;
+      double deg = 0;
+      if (u < o.tilt_centre_weight)
+        deg = o.tilt_centre_sd_deg * z;
+      else if (u < o.tilt_centre_weight + positive_weight)
+        deg = o.tilt_side_mean_deg + o.tilt_side_sd_deg * z;
+      else
+        deg = -o.tilt_side_mean_deg + o.tilt_side_sd_deg * z;
+      theta = DegToRad(deg);
+    }
     if (theta >= lo && theta <= hi) return theta;
   }
   return std::clamp(theta, lo, hi);
@@ -273,6 +283,16 @@ SceneModel ParseSceneModel(const std::string& text, const std::string& option) {
   if (text == "vgroove") return SceneModel::kVGroove;
   if (text == "grain") return SceneModel::kGrain;
   throw InputError(option + ": expected 'vgroove' or 'grain', got '" + text + "'");
+}
+
+const char* TiltDistributionName(TiltDistribution distribution) {
+  return distribution == TiltDistribution::kMixture ? "mixture" : "uniform";
+}
+
+TiltDistribution ParseTiltDistribution(const std::string& text, const std::string& option) {
+  if (text == "mixture") return TiltDistribution::kMixture;
+  if (text == "uniform") return TiltDistribution::kUniform;
+  throw InputError(option + ": expected 'mixture' or 'uniform', got '" + text + "'");
 }
 
 void ValidateSceneOptions(const SceneOptions& o) {
@@ -308,6 +328,10 @@ void ValidateSceneOptions(const SceneOptions& o) {
           o.tilt_side_mean_deg);
   Require(o.tilt_side_sd_deg >= 0 && o.tilt_side_sd_deg <= 45, "--tilt-side-sd", "a spread in [0, 45] deg",
           o.tilt_side_sd_deg);
+  Require(o.tilt_positive_fraction >= 0 && o.tilt_positive_fraction <= 1, "--tilt-positive-fraction",
+          "a fraction in [0, 1]", o.tilt_positive_fraction);
+  Require(o.tilt_uniform_max_deg >= 0 && o.tilt_uniform_max_deg <= 89, "--tilt-uniform-max",
+          "a tilt in [0, 89] deg (0 = up to the escape cutoff less the margin)", o.tilt_uniform_max_deg);
   Require(o.cutoff_margin_deg >= 0 && o.cutoff_margin_deg <= 45, "--cutoff-margin", "a margin in [0, 45] deg",
           o.cutoff_margin_deg);
   Require(Finite(o.thickness_sd_nm) && o.thickness_sd_nm >= 0, "--thickness-sd", "a finite spread >= 0 nm",
@@ -539,6 +563,13 @@ Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressBa
   const double tilt_lo_any = -tilt_hi;
   double tilt_lo_vgroove = tilt_lo_any;
   if (L > 0) tilt_lo_vgroove = std::max(tilt_lo_any, std::atan(-o.d0_nm / L));
+  stats.grain_tilt_max_deg = RadToDeg(tilt_hi);
+  // The uniform's half-width m: the bound itself, or the option if smaller.
+  double uniform_m_rad = 0;
+  if (o.tilt_distribution == TiltDistribution::kUniform) {
+    uniform_m_rad = o.tilt_uniform_max_deg > 0 ? std::min(tilt_hi, DegToRad(o.tilt_uniform_max_deg)) : tilt_hi;
+    stats.tilt_uniform_half_width_deg = RadToDeg(uniform_m_rad);
+  }
 
   SerialRandom rng(o.seed);
 
@@ -641,7 +672,7 @@ Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressBa
   const bool vgroove = o.model == SceneModel::kVGroove;
   std::vector<double> grain_theta(G), grain_D(G);
   for (std::size_t k = 0; k < G; ++k)
-    grain_theta[k] = DrawGrainTilt(o, rng, vgroove ? tilt_lo_vgroove : tilt_lo_any, tilt_hi);
+    grain_theta[k] = DrawGrainTilt(o, rng, vgroove ? tilt_lo_vgroove : tilt_lo_any, tilt_hi, uniform_m_rad);
   for (std::size_t k = 0; k < G; ++k)
     grain_D[k] = vgroove ? LocalThicknessNm(o.d0_nm, grain_theta[k], L)
                          : std::max(0.0, o.d0_nm + o.thickness_sd_nm * rng.Normal());

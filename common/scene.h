@@ -49,15 +49,32 @@
 //    (grain_size_px = 4: mean cell area 16 px), pixel centres (x + ½, y + ½)
 //    assigned to the nearest seed (ties → the lower seed index); cells that
 //    own no pixel are dropped and the rest numbered 0.. in raster order of
-//    their first pixel (grain_id).  Each grain draws a facet tilt θg from the
-//    mixture  tilt_centre_weight · N(0°, tilt_centre_sd_deg)
-//           + (1 − tilt_centre_weight)/2 · N(±tilt_side_mean_deg, tilt_side_sd_deg)
-//    = 0.5 · N(0°, 1.5°) + 0.25 · N(+5°, 1°) + 0.25 · N(−5°, 1°)
-//    (the paper's Fig. 4.2: symmetric about 0° with two side peaks), redrawn
-//    (up to 64 times, then clamped) while |θg| > θmax − cutoff_margin_deg
-//    (θmax = the model's escape cutoff, MODEL.md §2.3; margin 0.5°) or the
-//    film would be thinner than 0, so no pixel is trapped (unless the model
-//    allows trapped facets, then only D ≥ 0 is enforced).
+//    their first pixel (grain_id).  Each grain draws a facet tilt θg from
+//    tilt_distribution:
+//    - TiltDistribution::kMixture (the default): three Gaussians
+//        w · N(0°, sd_c) + (1 − w) · f · N(+μ_s, sd_s) + (1 − w) · (1 − f) · N(−μ_s, sd_s)
+//      with w = tilt_centre_weight, sd_c = tilt_centre_sd_deg, μ_s =
+//      tilt_side_mean_deg, sd_s = tilt_side_sd_deg, f = tilt_positive_fraction
+//      (the share of the side-peak mass on the + peak):
+//        0.5 · N(0°, 1.5°) + 0.25 · N(+5°, 1°) + 0.25 · N(−5°, 1°) at the
+//      defaults (the paper's Fig. 4.2: symmetric about 0° with two side
+//      peaks; f = ½ is the symmetric mixture).  Each attempt draws u ~ U(0, 1)
+//      then z ~ N(0, 1): θg = sd_c · z if u < w; +μ_s + sd_s · z if
+//      u < w + (1 − w) · f; else −μ_s + sd_s · z.  Worked example, 70 % of the
+//      facets on one flank N(+6°, 2°): w = 0.3, sd_c = 1.5°, μ_s = 6°,
+//      sd_s = 2°, f = 1.
+//    - TiltDistribution::kUniform: θg = −m + 2m · u, u ~ U(0, 1), so θg is
+//      uniform on (−m, m) with mean 0 and variance m²/3; m = the |θg| bound
+//      below (θmax − cutoff_margin_deg) if tilt_uniform_max_deg = 0, else
+//      min(that bound, tilt_uniform_max_deg).  Worked value: the default
+//      model (θmax ≈ 10.725°, margin 0.5°) gives m ≈ 10.225°.  The redraw
+//      below never fires unless D ≥ 0 cuts into (−m, m) (vgroove with
+//      D0 < L tan m), which leaves θg uniform on (−atan(D0/L), m).
+//    Either is redrawn (up to 64 times, then clamped) while
+//    |θg| > θmax − cutoff_margin_deg (θmax = the model's escape cutoff,
+//    MODEL.md §2.3; margin 0.5°) or the film would be thinner than 0, so no
+//    pixel is trapped (unless the model allows trapped facets, then the bound
+//    is 89° and only D ≥ 0 is enforced; the uniform's m is then ≤ 89°).
 //
 // 3. Thickness and tilt per pixel:
 //    - SceneModel::kVGroove (the paper's): every pixel of a grain has θm = θg
@@ -126,6 +143,15 @@ const char* SceneModelName(SceneModel model);  // "vgroove", "grain"
 // "vgroove" or "grain"; anything else is an InputError naming `option`.
 SceneModel ParseSceneModel(const std::string& text, const std::string& option);
 
+// The grains' facet-tilt distribution (step 2 above).
+enum class TiltDistribution {
+  kMixture,  // w · N(0, sd_c) + (1 − w) · [f · N(+μ_s, sd_s) + (1 − f) · N(−μ_s, sd_s)]
+  kUniform,  // U(−m, m)
+};
+const char* TiltDistributionName(TiltDistribution distribution);  // "mixture", "uniform"
+// "mixture" or "uniform"; anything else is an InputError naming `option`.
+TiltDistribution ParseTiltDistribution(const std::string& text, const std::string& option);
+
 struct SceneOptions {
   // Image.
   int width = 256, height = 256;  // pixels, 1..65536
@@ -149,10 +175,16 @@ struct SceneOptions {
 
   // Grains and facet tilts (steps 2–3).
   double grain_size_px = 4;             // mean cell area grain_size² px, ≥ 1
-  double tilt_centre_weight = 0.5;      // weight of N(0, centre sd), [0, 1]
-  double tilt_centre_sd_deg = 1.5;      // ≥ 0
-  double tilt_side_mean_deg = 5;        // side peaks at ±this, ≥ 0
-  double tilt_side_sd_deg = 1;          // ≥ 0
+  TiltDistribution tilt_distribution = TiltDistribution::kMixture;
+  // kMixture:
+  double tilt_centre_weight = 0.5;      // weight w of N(0, centre sd), [0, 1]
+  double tilt_centre_sd_deg = 1.5;      // [0, 45]
+  double tilt_side_mean_deg = 5;        // side peaks at ±this, [0, 45]
+  double tilt_side_sd_deg = 1;          // [0, 45]
+  double tilt_positive_fraction = 0.5;  // share f of the side mass on +side mean, [0, 1]
+  // kUniform: half-width m in deg, [0, 89]; 0 = the |θg| bound θmax − margin,
+  // else min(that bound, this).
+  double tilt_uniform_max_deg = 0;
   double cutoff_margin_deg = 0.5;       // keep |θm| ≤ θmax − margin, ≥ 0
   double thickness_sd_nm = 5;           // grain model: SD of D_g about D0, ≥ 0
   double pixel_tilt_jitter_deg = 1.5;   // grain model: SD of θm about θg, ≥ 0
@@ -190,6 +222,8 @@ struct SceneStats {
   double thickness_min_nm = 0, thickness_max_nm = 0;    // over pixels
   double macro_tilt_max_deg = 0;
   double escape_cutoff_deg = 0;  // the model's θmax
+  double grain_tilt_max_deg = 0;  // the |θg| bound of step 2 (θmax − margin, or 89° if trapped facets are allowed)
+  double tilt_uniform_half_width_deg = 0;  // kUniform: the m used (deg); kMixture: 0
   std::map<std::string, double> seconds;  // per stage: surface, grains, colour, camera
 };
 

@@ -162,6 +162,7 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
     w.Attr(f, "format_version", kTruthFormatVersion);
     w.Attr(f, "mask_codes", "0 valid, 1 shadow, 2 saturated (as invert's result.h5)");
     w.Attr(f, "model", SceneModelName(o.model));
+    w.Attr(f, "tilt_distribution", TiltDistributionName(o.tilt_distribution));
     w.AttrInt(f, "width", o.width);
     w.AttrInt(f, "height", o.height);
     w.AttrInt(f, "bits", o.bits);
@@ -188,6 +189,8 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
         {"tilt_centre_sd_deg", o.tilt_centre_sd_deg},
         {"tilt_side_mean_deg", o.tilt_side_mean_deg},
         {"tilt_side_sd_deg", o.tilt_side_sd_deg},
+        {"tilt_positive_fraction", o.tilt_positive_fraction},
+        {"tilt_uniform_max_deg", o.tilt_uniform_max_deg},
         {"cutoff_margin_deg", o.cutoff_margin_deg},
         {"thickness_sd_nm", o.thickness_sd_nm},
         {"pixel_tilt_jitter_deg", o.pixel_tilt_jitter_deg},
@@ -196,6 +199,8 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
         {"saturate_fraction", o.saturate_fraction},
         {"saturate_level", o.saturate_level},
         {"escape_cutoff_deg", s.stats.escape_cutoff_deg},
+        {"grain_tilt_max_deg", s.stats.grain_tilt_max_deg},
+        {"tilt_uniform_half_width_deg", s.stats.tilt_uniform_half_width_deg},
         {"grains", static_cast<double>(s.stats.grains)},
         {"sloped_regions", static_cast<double>(s.stats.sloped_regions)},
         {"pits", static_cast<double>(s.stats.pits)},

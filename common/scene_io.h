@@ -16,8 +16,10 @@
 //       mask_codes, every SceneOptions value under its command-line name
 //       with '_' for '-' and a unit suffix (d0_nm, roughness, gain, noise_dn,
 //       seed (uint64), bits, model, width, height, pixel_size_nm,
-//       grain_size_px, tilt_centre_weight, ...), the run's statistics
-//       (grains, escape_cutoff_deg, shadow_pixels, ...) and the caller's
+//       grain_size_px, tilt_distribution ("mixture" or "uniform"),
+//       tilt_centre_weight, tilt_positive_fraction, tilt_uniform_max_deg, ...),
+//       the run's statistics (grains, escape_cutoff_deg, grain_tilt_max_deg,
+//       tilt_uniform_half_width_deg, shadow_pixels, ...) and the caller's
 //       provenance (film, substrate, wavelengths, facet_length_nm,
 //       command_line, ...).
 // Datasets are chunked by row blocks, shuffled and deflated (level 1), with

@@ -42,7 +42,8 @@ const std::vector<std::string> kSignedValueOptions = {
     "--noise",         "--bits",       "--grain-size",     "--pixel-size",      "--correlation-length",
     "--slope-fraction", "--slope-tilt", "--slope-tilt-sd", "--terrace-tilt",   "--pit-fraction",
     "--pit-radius",    "--pit-tilt",    "--pit-tilt-sd", "--height-step", "--tilt-centre-weight", "--tilt-centre-sd",
-    "--tilt-side-mean", "--tilt-side-sd", "--cutoff-margin", "--thickness-sd", "--pixel-tilt-jitter",
+    "--tilt-side-mean", "--tilt-side-sd", "--tilt-positive-fraction", "--tilt-uniform-max", "--cutoff-margin",
+    "--thickness-sd",  "--pixel-tilt-jitter",
     "--shadow-tilt",   "--shadow-factor", "--saturate",    "--saturate-level",  "--max-memory",
     "--film-void-fraction"};
 
@@ -338,6 +339,7 @@ struct SceneCli {
   SceneOptions scene;
   std::string out;
   std::string model_name = "vgroove";
+  std::string tilt_distribution_name = "mixture";
   int threads = 0;
   bool quiet = false;
 };
@@ -376,6 +378,10 @@ void AddSceneOptions(CLI::App* app, SceneCli& c) {
   app->add_option("--pit-tilt-sd", s.pit_tilt_sd_deg, "Spread of the pits' wall tilt in deg")->capture_default_str();
   app->add_option("--height-step", s.height_step_um, "Height-map quantisation in um (0 = none)")
       ->capture_default_str();
+  app->add_option("--tilt-distribution", c.tilt_distribution_name,
+                  "Grain facet tilts: mixture (w N(0, centre sd) + (1-w) [f N(+side mean, side sd) + (1-f) "
+                  "N(-side mean, side sd)]) or uniform (U(-m, m), m = --tilt-uniform-max)")
+      ->capture_default_str();
   app->add_option("--tilt-centre-weight", s.tilt_centre_weight, "Weight of the N(0, centre sd) grain-tilt component")
       ->capture_default_str();
   app->add_option("--tilt-centre-sd", s.tilt_centre_sd_deg, "SD of the central grain-tilt component in deg")
@@ -383,6 +389,13 @@ void AddSceneOptions(CLI::App* app, SceneCli& c) {
   app->add_option("--tilt-side-mean", s.tilt_side_mean_deg, "Grain-tilt side peaks at +-this, in deg")
       ->capture_default_str();
   app->add_option("--tilt-side-sd", s.tilt_side_sd_deg, "SD of each side peak in deg")->capture_default_str();
+  app->add_option("--tilt-positive-fraction", s.tilt_positive_fraction,
+                  "mixture: share f of the side-peak mass on the +side-mean peak (the rest on -side-mean)")
+      ->capture_default_str();
+  app->add_option("--tilt-uniform-max", s.tilt_uniform_max_deg,
+                  "uniform: half-width m in deg (0 = up to the escape cutoff less --cutoff-margin; "
+                  "a larger value is limited to that)")
+      ->capture_default_str();
   app->add_option("--cutoff-margin", s.cutoff_margin_deg, "Keep |theta_m| at least this far inside the escape cutoff")
       ->capture_default_str();
   app->add_option("--thickness-sd", s.thickness_sd_nm, "grain model: SD of the grain thickness about D0 in nm")
@@ -417,6 +430,7 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
   if (c.threads < 0) throw InputError("--threads: expected a count >= 0 (0 = all cores)");
   if (c.threads > 0) omp_set_num_threads(c.threads);
   c.scene.model = ParseSceneModel(c.model_name, "--model");
+  c.scene.tilt_distribution = ParseTiltDistribution(c.tilt_distribution_name, "--tilt-distribution");
   ValidateSceneOptions(c.scene);
   const SceneOptions& s = c.scene;
 
@@ -479,6 +493,10 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
       << ", seed " << s.seed << "\n"
       << "grains: " << st.grains << " (mean area " << static_cast<double>(pixels) / static_cast<double>(st.grains)
       << " px)\n"
+      << "tilt_distribution: " << TiltDistributionName(s.tilt_distribution);
+  if (s.tilt_distribution == TiltDistribution::kUniform)
+    out << " (half-width " << st.tilt_uniform_half_width_deg << " deg)";
+  out << "\n"
       << "theta_m_deg: " << st.theta_m_min_deg << " .. " << st.theta_m_max_deg << " (escape cutoff "
       << st.escape_cutoff_deg << ")\n"
       << "thickness_nm: " << st.thickness_min_nm << " .. " << st.thickness_max_nm << "\n"

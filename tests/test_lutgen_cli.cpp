@@ -3,10 +3,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include "common/scene_io.h"
 #include "common/table_io.h"
 #include "lutgen/lutgen_app.h"
 
@@ -185,6 +187,29 @@ TEST_F(LutgenCli, ChartsAreWritten) {
       << err_.str();
   EXPECT_GT(fs::file_size(Path("p.png")), 1000u);
   EXPECT_NE(Run({"chart", "--out", Path("q.png")}), 0);  // neither a table nor --principle
+}
+
+TEST_F(LutgenCli, SceneWithUniformTiltsRunsAndWritesItsFiles) {
+  ASSERT_EQ(Run({"scene", "--out", dir_.string(), "--width", "48", "--height", "32", "--tilt-distribution", "uniform",
+                 "--tilt-uniform-max", "4", "--quiet"}),
+            0)
+      << err_.str();
+  EXPECT_EQ(FileCount(), 3u);
+  const SceneFilePaths files = SceneFiles(dir_.string());
+  for (const std::string& f : {files.image, files.height, files.truth}) EXPECT_GT(fs::file_size(f), 0u) << f;
+  const SceneTruth t = ReadSceneTruthHdf5(files.truth);
+  EXPECT_EQ(t.text_attrs.at("tilt_distribution"), "uniform");
+  EXPECT_EQ(t.number_attrs.at("tilt_uniform_max_deg"), 4.0);
+  ASSERT_FALSE(t.grain_theta_m_deg.empty());
+  for (float v : t.grain_theta_m_deg) EXPECT_LE(std::abs(v), 4.0f + 1e-5f);
+  EXPECT_NE(t.text_attrs.at("command_line").find("--tilt-distribution uniform"), std::string::npos)
+      << t.text_attrs.at("command_line");
+  EXPECT_NE(out_.str().find("tilt_distribution: uniform (half-width 4 deg)"), std::string::npos) << out_.str();
+  // The option is listed in the help, and an unknown distribution names it.
+  EXPECT_EQ(Run({"scene", "--help"}), 0);
+  EXPECT_NE(out_.str().find("--tilt-positive-fraction"), std::string::npos);
+  EXPECT_NE(Run({"scene", "--out", dir_.string(), "--tilt-distribution", "gauss", "--quiet"}), 0);
+  EXPECT_NE(err_.str().find("--tilt-distribution"), std::string::npos) << err_.str();
 }
 
 TEST_F(LutgenCli, HelpAndUnknownOptions) {

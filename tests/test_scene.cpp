@@ -171,6 +171,138 @@ TEST_F(SceneCli, VGrooveTruthFollowsEquationOneWithOneTiltPerGrain) {
             static_cast<long>(grains / 8));
 }
 
+// The scene renderer's grain tilts and (grain model) grain thicknesses for
+// `lutgen scene --width 64 --height 48` (seed 1, default model), printed with
+// h5dump -m %.9g from truth.h5 by the renderer before --tilt-distribution and
+// --tilt-positive-fraction existed: the defaults must keep the serial random
+// stream and its values bit for bit (float32 compared exactly).
+TEST_F(SceneCli, DefaultGrainTiltsAreThoseOfTheRendererBeforeTheTiltOptions) {
+  const std::vector<float> kTheta = {5.17036629f,   -1.41720808f, 4.94845247f, 2.50823355f,
+                                     -0.668938756f, -4.89045382f, 4.89176512f, 0.36720407f};
+  const float kTheta191 = 6.67000961f;
+  const std::vector<float> kGrainModelThickness = {116.562248f, 117.581207f, 126.275932f, 111.350952f};
+  const float kGrainModelThickness191 = 124.89846f;
+  ASSERT_EQ(Scene("v", {"--width", "64", "--height", "48"}), 0) << err_.str();
+  ASSERT_EQ(Scene("g", {"--width", "64", "--height", "48", "--model", "grain"}), 0) << err_.str();
+  for (const char* sub : {"v", "g"}) {
+    const SceneTruth t = Truth(sub);
+    ASSERT_EQ(t.grain_theta_m_deg.size(), 192u) << sub;
+    for (std::size_t k = 0; k < kTheta.size(); ++k)
+      EXPECT_EQ(t.grain_theta_m_deg[k], kTheta[k]) << sub << " grain " << k;
+    EXPECT_EQ(t.grain_theta_m_deg[191], kTheta191) << sub;
+    EXPECT_EQ(t.text_attrs.at("tilt_distribution"), "mixture") << sub;
+    EXPECT_EQ(t.number_attrs.at("tilt_positive_fraction"), 0.5) << sub;
+    EXPECT_EQ(t.number_attrs.at("tilt_uniform_max_deg"), 0.0) << sub;
+    EXPECT_EQ(t.number_attrs.at("tilt_uniform_half_width_deg"), 0.0) << sub;
+  }
+  // The draws after the tilts (the grain model's thicknesses) are unchanged too.
+  const SceneTruth g = Truth("g");
+  for (std::size_t k = 0; k < kGrainModelThickness.size(); ++k)
+    EXPECT_EQ(g.grain_thickness_nm[k], kGrainModelThickness[k]) << "grain " << k;
+  EXPECT_EQ(g.grain_thickness_nm[191], kGrainModelThickness191);
+}
+
+// Binomial tolerance: 4 standard deviations of a fraction p over n draws.
+double FourSigmaFraction(double p, std::size_t n) { return 4.0 * std::sqrt(p * (1.0 - p) / static_cast<double>(n)); }
+
+double FractionOf(const std::vector<float>& v, bool (*keep)(float)) {
+  return static_cast<double>(std::count_if(v.begin(), v.end(), keep)) / static_cast<double>(v.size());
+}
+
+TEST_F(SceneCli, PositiveFractionOnePutsEverySidePeakFacetOnThePlusFlank) {
+  // scene.h's worked example: 70 % of the facets on one flank N(+6°, 2°),
+  // 30 % in N(0°, 1.5°).
+  ASSERT_EQ(Scene("p", {"--width", "256", "--height", "192", "--tilt-centre-weight", "0.3", "--tilt-centre-sd", "1.5",
+                        "--tilt-side-mean", "6", "--tilt-side-sd", "2", "--tilt-positive-fraction", "1"}),
+            0)
+      << err_.str();
+  const SceneTruth t = Truth("p");
+  const std::size_t grains = t.grain_theta_m_deg.size();
+  ASSERT_GT(grains, 2500u);  // 256·192 / 4² = 3072 seeds
+  EXPECT_EQ(t.number_attrs.at("tilt_positive_fraction"), 1.0);
+  // The + flank holds 70 % of the draws; θg > 3° counts it less its tail
+  // below 3° (6.7 %) plus the centre's above 3° (2.3 %), among the draws the
+  // redraw keeps (|θg| ≤ b = θmax − margin = 10.225°: N(6, 2) loses its 1.8 %
+  // above b):
+  //   P(θg > 3° | kept) = [0.3 · P(3 < N(0, 1.5) ≤ b) + 0.7 · P(3 < N(6, 2) ≤ b)]
+  //                       / [0.3 · P(|N(0, 1.5)| ≤ b) + 0.7 · P(|N(6, 2)| ≤ b)] = 0.656.
+  const double b = t.number_attrs.at("grain_tilt_max_deg");
+  ASSERT_NEAR(b, 10.225, 0.01);
+  const auto normal_between = [](double mean, double sd, double lo, double hi) {
+    return 0.5 * (std::erfc((lo - mean) / (sd * std::sqrt(2.0))) - std::erfc((hi - mean) / (sd * std::sqrt(2.0))));
+  };
+  const double kept = 0.3 * normal_between(0, 1.5, -b, b) + 0.7 * normal_between(6, 2, -b, b);
+  const double expected_above3 = (0.3 * normal_between(0, 1.5, 3, b) + 0.7 * normal_between(6, 2, 3, b)) / kept;
+  EXPECT_NEAR(expected_above3, 0.656, 0.001);
+  const double above3 = FractionOf(t.grain_theta_m_deg, [](float v) { return v > 3.0f; });
+  EXPECT_NEAR(above3, expected_above3, FourSigmaFraction(expected_above3, grains));  // observed (seed 1): 0.661
+  // Below −3°: only the centre's tail, 0.3 · P(N(0, 1.5) < −3) / kept = 0.0069
+  // (N(6, 2) < −3 is 4.5 σ away: 2.4e-6); the symmetric f = ½ would put
+  // 0.35 · P(N(−6, 2) < −3) = 0.33 there.
+  const double below_minus3 = FractionOf(t.grain_theta_m_deg, [](float v) { return v < -3.0f; });
+  EXPECT_LT(below_minus3, 0.02);  // observed (seed 1): 0.0072
+  RecordProperty("fraction_above_3_deg", std::to_string(above3));
+  RecordProperty("fraction_below_minus_3_deg", std::to_string(below_minus3));
+}
+
+TEST_F(SceneCli, UniformTiltsHaveTheMomentsOfTheUniformDistribution) {
+  for (const double m_option : {0.0, 6.0}) {
+    const std::string sub = m_option > 0 ? "u6" : "u0";
+    ASSERT_EQ(Scene(sub, {"--width", "256", "--height", "192", "--tilt-distribution", "uniform", "--tilt-uniform-max",
+                          std::to_string(m_option)}),
+              0)
+        << err_.str();
+    const SceneTruth t = Truth(sub);
+    EXPECT_EQ(t.text_attrs.at("tilt_distribution"), "uniform");
+    EXPECT_EQ(t.number_attrs.at("tilt_uniform_max_deg"), m_option);
+    // m: the option, or the cutoff less the 0.5° margin at 0.
+    const double bound = t.number_attrs.at("escape_cutoff_deg") - 0.5;
+    EXPECT_NEAR(t.number_attrs.at("grain_tilt_max_deg"), bound, 1e-12);
+    const double m = m_option > 0 ? m_option : bound;
+    EXPECT_NEAR(t.number_attrs.at("tilt_uniform_half_width_deg"), m, 1e-12) << sub;
+    const std::size_t grains = t.grain_theta_m_deg.size();
+    ASSERT_GT(grains, 2500u);
+    double sum = 0, sum_sq = 0, max_abs = 0;
+    for (float v : t.grain_theta_m_deg) {
+      sum += v;
+      sum_sq += static_cast<double>(v) * v;
+      max_abs = std::max(max_abs, std::abs(static_cast<double>(v)));
+    }
+    const double n = static_cast<double>(grains);
+    const double mean = sum / n, var = sum_sq / n - mean * mean;
+    // U(−m, m): mean 0 with standard error sqrt(m²/3 / n), variance m²/3
+    // (its relative standard error sqrt(0.8 / n) = 1.6 % at n ≈ 3000; 10 %
+    // is ~6 of them).
+    EXPECT_NEAR(mean, 0.0, 4.0 * std::sqrt(m * m / 3.0 / n)) << sub;
+    EXPECT_NEAR(var, m * m / 3.0, 0.1 * m * m / 3.0) << sub;
+    EXPECT_LE(max_abs, m + 1e-5) << sub;  // float32 storage of θg in deg
+    EXPECT_GT(max_abs, 0.99 * m) << sub;   // and it reaches the edge: P(all |θg| < 0.99 m) = 0.99^n
+    // Each pixel carries its grain's tilt (vgroove), inside the cutoff.
+    for (std::size_t i = 0; i < t.theta_m_deg.size(); ++i)
+      ASSERT_EQ(t.theta_m_deg[i], t.grain_theta_m_deg[static_cast<std::size_t>(t.grain_id[i])]) << "pixel " << i;
+  }
+}
+
+TEST_F(SceneCli, UniformTiltsKeepTheFilmThicknessNonNegative) {
+  // D0 = 10 nm, L = 200 nm: D ≥ 0 needs θg ≥ −atan(10/200) = −2.862°, inside
+  // (−m, m) = (−8°, 8°), so the redraw leaves θg uniform on (−2.862°, 8°).
+  ASSERT_EQ(Scene("d", {"--width", "128", "--height", "96", "--d0", "10", "--tilt-distribution", "uniform",
+                        "--tilt-uniform-max", "8"}),
+            0)
+      << err_.str();
+  const SceneTruth t = Truth("d");
+  const double lo = -RadToDeg(std::atan(10.0 / 200.0));
+  double sum = 0;
+  for (std::size_t k = 0; k < t.grain_theta_m_deg.size(); ++k) {
+    ASSERT_GE(t.grain_theta_m_deg[k], lo - 1e-5) << "grain " << k;
+    ASSERT_GE(t.grain_thickness_nm[k], 0.0f) << "grain " << k;
+    sum += t.grain_theta_m_deg[k];
+  }
+  const double n = static_cast<double>(t.grain_theta_m_deg.size());
+  const double width = 8.0 - lo;
+  EXPECT_NEAR(sum / n, 0.5 * (lo + 8.0), 4.0 * width / std::sqrt(12.0 * n));
+}
+
 TEST_F(SceneCli, GrainModelHasOneThicknessPerGrainAndTiltsVaryWithin) {
   ASSERT_EQ(Scene("g", {"--width", "128", "--height", "96", "--model", "grain", "--grain-size", "6"}), 0)
       << err_.str();
@@ -368,10 +500,11 @@ TEST_F(SceneCli, WritesTheFilesTheAttributesAndASummary) {
   EXPECT_EQ(t.seed, 12345678901234567890ull);
   for (const char* name : {"d0_nm", "roughness", "gain", "noise_dn", "seed", "bits", "facet_length_nm",
                            "grain_size_px", "tilt_centre_weight", "tilt_centre_sd_deg", "tilt_side_mean_deg",
-                           "tilt_side_sd_deg", "thickness_sd_nm", "pixel_tilt_jitter_deg", "pixel_size_nm",
-                           "height_step_um", "escape_cutoff_deg", "grains"})
+                           "tilt_side_sd_deg", "tilt_positive_fraction", "tilt_uniform_max_deg",
+                           "grain_tilt_max_deg", "tilt_uniform_half_width_deg", "thickness_sd_nm",
+                           "pixel_tilt_jitter_deg", "pixel_size_nm", "height_step_um", "escape_cutoff_deg", "grains"})
     EXPECT_TRUE(t.number_attrs.count(name)) << name;
-  for (const char* name : {"model", "film", "substrate", "wavelengths", "command_line", "format"})
+  for (const char* name : {"model", "tilt_distribution", "film", "substrate", "wavelengths", "command_line", "format"})
     EXPECT_TRUE(t.text_attrs.count(name)) << name;
   EXPECT_EQ(t.number_attrs.at("d0_nm"), 118.0);
   EXPECT_EQ(t.number_attrs.at("roughness"), 30.0);
@@ -396,6 +529,10 @@ TEST_F(SceneCli, BadInputIsOneLineNonZeroAndWritesNothing) {
       {"--model", "flat"},
       {"--noise", "-1"},
       {"--grain-size", "0.5"},
+      {"--tilt-positive-fraction", "1.5"},
+      {"--tilt-positive-fraction", "-0.1"},
+      {"--tilt-distribution", "gauss"},
+      {"--tilt-uniform-max", "90"},
       {"--width", "4096", "--height", "4096", "--max-memory", "0.01"},
   };
   for (const auto& c : cases) {
@@ -408,6 +545,18 @@ TEST_F(SceneCli, BadInputIsOneLineNonZeroAndWritesNothing) {
     EXPECT_EQ(FileCount("bad"), 0u) << joined;
   }
   EXPECT_NE(err_.str().find("--max-memory"), std::string::npos) << err_.str();
+  // The tilt options' messages name their flag.
+  const std::vector<std::pair<std::vector<std::string>, std::string>> named = {
+      {{"--tilt-positive-fraction", "1.5"}, "--tilt-positive-fraction"},
+      {{"--tilt-distribution", "gauss"}, "--tilt-distribution"},
+      {{"--tilt-uniform-max", "-1"}, "--tilt-uniform-max"},
+  };
+  for (const auto& [args, flag] : named) {
+    EXPECT_NE(Scene("bad", args), 0) << flag;
+    EXPECT_NE(err_.str().find(flag), std::string::npos) << err_.str();
+    EXPECT_EQ(FileCount("bad"), 0u) << flag;
+  }
+  EXPECT_NE(err_.str().find("got -1"), std::string::npos) << err_.str();
   // A missing output folder.
   out_.str("");
   err_.str("");
@@ -484,6 +633,42 @@ TEST(SceneBuildingBlocks, LinearSrgbOfThePerfectWhiteIsOne) {
   for (int c = 0; c < 3; ++c) EXPECT_NEAR(lin[c], 1.0, 1e-12) << c;
   EXPECT_THROW(ParseSceneModel("flat", "--model"), InputError);
   EXPECT_EQ(ParseSceneModel("grain", "--model"), SceneModel::kGrain);
+}
+
+TEST(SceneBuildingBlocks, TiltOptionsAreValidatedWithTheirFlagNamed) {
+  EXPECT_EQ(ParseTiltDistribution("uniform", "--tilt-distribution"), TiltDistribution::kUniform);
+  EXPECT_EQ(ParseTiltDistribution("mixture", "--tilt-distribution"), TiltDistribution::kMixture);
+  EXPECT_STREQ(TiltDistributionName(TiltDistribution::kUniform), "uniform");
+  EXPECT_STREQ(TiltDistributionName(TiltDistribution::kMixture), "mixture");
+  const auto message = [](auto&& call) {
+    try {
+      call();
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string gauss = message([] { ParseTiltDistribution("gauss", "--tilt-distribution"); });
+  EXPECT_NE(gauss.find("--tilt-distribution"), std::string::npos) << gauss;
+  EXPECT_NE(gauss.find("'gauss'"), std::string::npos) << gauss;
+  for (const double f : {1.5, -0.01, std::numeric_limits<double>::quiet_NaN()}) {
+    SceneOptions o;
+    o.tilt_positive_fraction = f;
+    const std::string e = message([&] { ValidateSceneOptions(o); });
+    EXPECT_NE(e.find("--tilt-positive-fraction"), std::string::npos) << f << ": " << e;
+  }
+  for (const double m : {-1.0, 89.5, std::numeric_limits<double>::infinity()}) {
+    SceneOptions o;
+    o.tilt_uniform_max_deg = m;
+    const std::string e = message([&] { ValidateSceneOptions(o); });
+    EXPECT_NE(e.find("--tilt-uniform-max"), std::string::npos) << m << ": " << e;
+  }
+  SceneOptions ends;
+  ends.tilt_positive_fraction = 0;
+  EXPECT_NO_THROW(ValidateSceneOptions(ends));
+  ends.tilt_positive_fraction = 1;
+  ends.tilt_uniform_max_deg = 89;
+  EXPECT_NO_THROW(ValidateSceneOptions(ends));
 }
 
 }  // namespace
