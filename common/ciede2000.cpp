@@ -92,7 +92,7 @@ DeltaE2000Terms DeltaE2000Detailed(const Vec3& lab1, const Vec3& lab2) {
 // loop of every search and fit): x^7 by multiplication, the four cosines of T
 // from one sincos of h̄′ by multiple-angle identities, hypot → sqrt.  Tested
 // equal to DeltaE2000Detailed to 1e-12 on Sharma's pairs and random colours.
-double DeltaE2000(const Vec3& lab1, const Vec3& lab2) {
+static double DeltaE2000ByHueAngles(const Vec3& lab1, const Vec3& lab2) {
   const double L1 = lab1[0], a1 = lab1[1], b1 = lab1[2];
   const double L2 = lab2[0], a2 = lab2[1], b2 = lab2[2];
   const double Cab = 0.5 * (std::sqrt(a1 * a1 + b1 * b1) + std::sqrt(a2 * a2 + b2 * b2));
@@ -136,6 +136,63 @@ double DeltaE2000(const Vec3& lab1, const Vec3& lab2) {
   const double SC = 1.0 + 0.045 * Cbarp;
   const double SH = 1.0 + 0.015 * Cbarp * T;
   const double RT = -std::sin(DegToRad(2.0 * dTheta_deg)) * RC;
+  const double tL = dLp / SL, tC = dCp / SC, tH = dHp / SH;
+  return std::sqrt(tL * tL + tC * tC + tH * tH + RT * tC * tH);
+}
+
+
+// DeltaE2000 without the two hue angles where they are not needed: for
+// C′1 C′2 ≠ 0 and hues not nearly opposite, with unit hue vectors
+// u_i = (a′_i, b_i)/C′_i,
+//   sin(Δh′/2)·2 = |u1 − u2| (the chord), signed by u1 × u2 (eq. 10's
+//   Δh′ ∈ (−180°, 180°] is the signed shorter arc), so
+//   ΔH′ = sign(u1 × u2) · sqrt(C′1 C′2) · |u1 − u2|        (eq. 10)
+//   h̄′ is the direction of u1 + u2 (eq. 14 is the circular mean), so cos h̄′,
+//   sin h̄′ come without a sincos and h̄′ itself (for Δθ, eq. 18) from one
+//   atan2.
+// Achromatic and nearly opposite pairs (|u1 + u2| < 1e-3, within 0.06° of
+// 180°, where eq. 14's branch decides) take DeltaE2000ByHueAngles.  Equal
+// to DeltaE2000Detailed to 1e-12 (test_ciede2000).
+double DeltaE2000(const Vec3& lab1, const Vec3& lab2) {
+  const double L1 = lab1[0], a1 = lab1[1], b1 = lab1[2];
+  const double L2 = lab2[0], a2 = lab2[1], b2 = lab2[2];
+  const double Cab = 0.5 * (std::sqrt(a1 * a1 + b1 * b1) + std::sqrt(a2 * a2 + b2 * b2));
+  const double Cab2 = Cab * Cab, Cab7 = Cab2 * Cab2 * Cab2 * Cab;
+  const double G = 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));
+  const double a1p = (1.0 + G) * a1, a2p = (1.0 + G) * a2;
+  const double C1p = std::sqrt(a1p * a1p + b1 * b1), C2p = std::sqrt(a2p * a2p + b2 * b2);
+  if (!(C1p > 0 && C2p > 0)) return DeltaE2000ByHueAngles(lab1, lab2);  // also NaN
+  const double u1x = a1p / C1p, u1y = b1 / C1p, u2x = a2p / C2p, u2y = b2 / C2p;
+  const double sx = u1x + u2x, sy = u1y + u2y;
+  const double s_norm = std::sqrt(sx * sx + sy * sy);
+  if (s_norm < 1e-3) return DeltaE2000ByHueAngles(lab1, lab2);
+  const double dx = u1x - u2x, dy = u1y - u2y;
+  const double cross = u1x * u2y - u1y * u2x;
+  const double dHp = (cross < 0 ? -1.0 : 1.0) * std::sqrt(C1p * C2p) * std::sqrt(dx * dx + dy * dy);
+  const double dLp = L2 - L1, dCp = C2p - C1p;
+  const double Lbarp = 0.5 * (L1 + L2), Cbarp = 0.5 * (C1p + C2p);
+  const double c1 = sx / s_norm, s1 = sy / s_norm;  // cos h̄′, sin h̄′
+  double hbarp = RadToDeg(std::atan2(s1, c1));
+  if (hbarp < 0) hbarp += 360.0;
+  const double c2 = 2 * c1 * c1 - 1, s2 = 2 * s1 * c1;
+  const double c3 = c2 * c1 - s2 * s1, s3 = s2 * c1 + c2 * s1;
+  const double c4 = 2 * c2 * c2 - 1, s4 = 2 * s2 * c2;
+  static const double cos30 = std::cos(DegToRad(30.0)), sin30 = std::sin(DegToRad(30.0));
+  static const double cos6 = std::cos(DegToRad(6.0)), sin6 = std::sin(DegToRad(6.0));
+  static const double cos63 = std::cos(DegToRad(63.0)), sin63 = std::sin(DegToRad(63.0));
+  const double T = 1.0 - 0.17 * (c1 * cos30 + s1 * sin30) + 0.24 * c2 + 0.32 * (c3 * cos6 - s3 * sin6) -
+                   0.20 * (c4 * cos63 + s4 * sin63);
+  // Eq. 18: Δθ = 30 exp(−u²) is below 7e-15° for u² > 36 (h̄′ < 125°), where
+  // RT (< 3e-16) is left at 0.
+  const double u = (hbarp - 275.0) / 25.0;
+  const double Cbarp2 = Cbarp * Cbarp, Cbarp7 = Cbarp2 * Cbarp2 * Cbarp2 * Cbarp;
+  const double RT = u * u < 36.0 ? -std::sin(DegToRad(60.0 * std::exp(-u * u))) * 2.0 *
+                                       std::sqrt(Cbarp7 / (Cbarp7 + k25Pow7))
+                                 : 0.0;
+  const double Lm50sq = (Lbarp - 50.0) * (Lbarp - 50.0);
+  const double SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
+  const double SC = 1.0 + 0.045 * Cbarp;
+  const double SH = 1.0 + 0.015 * Cbarp * T;
   const double tL = dLp / SL, tC = dCp / SC, tH = dHp / SH;
   return std::sqrt(tL * tL + tC * tC + tH * tH + RT * tC * tH);
 }
