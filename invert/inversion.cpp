@@ -118,7 +118,8 @@ class InversionRun {
   void CompactPixelColours();    // the distinct colours of the valid pixels
   void FitGlobals();             // every global fit and the search index
   void FitPaperGlobals();        // paper mode: D0 sweep, α/g, D0 refinement, film index
-  void SweepPaperD0();           // paper mode: the D0 sweep at θm = 0
+  void SweepPaperD0(const FitSample& sample);  // paper mode: the D0 sweep at θm = 0
+  void FitPaperJoint();          // paper mode, --d0-method joint: every global at once
   void FitPaperRoughnessGain();  // paper mode: α and the gain at the swept D0
   void RefinePaperD0();          // paper mode: --d0-refine, then α and g again
   void FitPaperFilmIndex();      // paper mode: --fit film-index and its θm column
@@ -216,6 +217,12 @@ InversionResult InversionRun::Run() {
 void InversionRun::CheckModeOptions() {
   if (o_.fit_film_index && o_.mode != InversionMode::kPaper)
     throw InputError("--fit film-index: needs --mode paper (the index is a global of the paper fit)");
+  const bool joint = o_.mode == InversionMode::kPaper && o_.d0_method == InversionOptions::D0Method::kJoint;
+  if (o_.fit_film_index && !joint)
+    throw InputError("--fit film-index: needs --d0-method joint (the index is a coordinate of the joint fit)");
+  if (o_.d0_refine && joint)
+    throw InputError("--d0-refine: only with --d0-method sweep (the joint fit is continuous in D0 already)");
+  if (joint) CheckJointFitOptions(o_.joint);
   if (grain_mode_ && o_.d0_nm) throw InputError("--d0: not with --mode grain (every grain fits its own thickness)");
   if (grain_mode_ && o_.order_check == InversionOptions::OrderCheck::kOn)
     throw InputError("--order-check on: not with --mode grain (the ambiguity maps cover the grain slices)");
@@ -360,7 +367,11 @@ void InversionRun::FitGlobals() {
 // Paper mode: D0 (sweep, optional refinement), α and the gain, optionally
 // the film index.
 void InversionRun::FitPaperGlobals() {
-  if (!d0_index_) SweepPaperD0();
+  if (o_.d0_method == InversionOptions::D0Method::kJoint) {
+    FitPaperJoint();
+    return;
+  }
+  if (!d0_index_) SweepPaperD0(sample_);
   FitPaperRoughnessGain();
   if (o_.d0_refine && result_.d0_sweep) RefinePaperD0();
   result_.roughness_at_table_edge = result_.roughness_gain->alpha_at_edge;
@@ -368,17 +379,66 @@ void InversionRun::FitPaperGlobals() {
   if (o_.fit_film_index) FitPaperFilmIndex();
 }
 
-// The D0 sweep at θm = 0 (needs θm = 0 on the table's axis).
-void InversionRun::SweepPaperD0() {
+// The D0 sweep at θm = 0 (needs θm = 0 on the table's axis) on `sample`.
+void InversionRun::SweepPaperD0(const FitSample& sample) {
   const TableAxes& ax = table_.axes;
   const std::size_t theta0 = NearestIndex(ax.theta_m_deg, 0.0);
   if (std::abs(ax.theta_m_deg[theta0]) > 1e-9)
     throw InputError(o_.table_path + ": the paper mode's D0 sweep needs theta_m = 0 on the table's axis (nearest: " +
                      std::to_string(ax.theta_m_deg[theta0]) + " deg); regenerate with a theta axis through 0");
-  result_.d0_sweep = SweepD0(table_, theta0, sample_, o_.gain);
+  result_.d0_sweep = SweepD0(table_, theta0, sample, o_.gain);
   d0_index_ = result_.d0_sweep->best;
   result_.d0_at_table_edge = result_.d0_sweep->best_at_edge;
   timer_.Done("fit_d0_sweep");
+}
+
+// The joint fit (invert/joint_fit.h): the sweep's curve for the record (on
+// the coarse sample; skipped without θm = 0 on the axis), then D0, α, g
+// (and the film index) together; the per-pixel solve then runs on the θm
+// column regenerated at the fitted globals.
+void InversionRun::FitPaperJoint() {
+  JointFitOptions jo = o_.joint;
+  jo.d0_nm = o_.d0_nm;
+  jo.roughness = o_.roughness;
+  jo.gain = o_.gain;
+  jo.fit_film_index = o_.fit_film_index;
+  jo.film_index = o_.film_index;
+  const auto ml = table_.number_attrs.find("min_lightness");
+  jo.min_lightness = ml != table_.number_attrs.end() ? ml->second : 1.0;
+  const FitSample coarse = MakeFitSample(colours_, jo.coarse_pixels, o_.seed + 1);
+  const TableAxes& ax = table_.axes;
+  if (!o_.d0_nm && std::abs(ax.theta_m_deg[NearestIndex(ax.theta_m_deg, 0.0)]) <= 1e-9) SweepPaperD0(coarse);
+  const CieData& cie = Cie();
+  const FacetFilmModel base = ModelFromTable(table_, cie);
+  result_.joint_fit = FitJointGlobals(table_, base, cie, sample_, coarse, jo);
+  const JointFit& f = *result_.joint_fit;
+  result_.d0_at_table_edge = f.d0_at_edge;
+  result_.roughness_at_table_edge = f.roughness_at_edge;
+  result_.gain_at_search_bound = f.gain_at_bound;
+  if (f.film_model) {
+    FilmIndexFit fi;
+    fi.model = *f.film_model;
+    fi.parameter = f.film_parameter;
+    fi.d0_nm = f.d0_nm;
+    fi.gain = f.gain;
+    fi.objective = f.objective;
+    fi.index_550 = f.film_index_550;
+    fi.at_bound = f.film_at_bound;
+    fi.evaluations = f.evaluations;
+    fi.start_objective = std::numeric_limits<double>::quiet_NaN();
+    for (const GlobalProfile& p : f.profiles)
+      if (p.parameter == "film_index") {
+        fi.profile_parameter = p.value;
+        fi.profile_objective = p.objective;
+      }
+    result_.film_index = fi;
+  }
+  table_ = JointFitColumn(base, cie, f, ax.theta_m_deg, jo.min_lightness);
+  all_axes_ = table_.axes;
+  d0_offset_ = alpha_offset_ = 0;
+  d0_index_ = alpha_index_ = 0;
+  gain_ = f.gain;
+  timer_.Done("fit_joint");
 }
 
 // α and the gain at the D0 (starting from the sweep's gain there).

@@ -18,6 +18,7 @@
 #include "invert/global_fit.h"
 #include "invert/grain_fit.h"
 #include "invert/height_analysis.h"
+#include "invert/joint_fit.h"
 #include "invert/node_search.h"
 #include "invert/truth_compare.h"
 
@@ -46,7 +47,14 @@ struct InversionOptions {
   std::uint64_t seed = 1;
   bool quiet = false;
   std::string truth_path;       // lutgen scene's truth.h5: compare (validation)
-  // Paper mode: refine D0 after the sweep by the per-pixel-fit objective
+  // Paper mode: how D0, α and g are fitted.  joint (default): all together
+  // by the per-pixel objective (invert/joint_fit.h), continuous, with
+  // profiles and intervals; sweep: the paper's θm = 0 sweep for D0, then α
+  // and g on the table's nodes (global_fit.h).  The sweep's curve is
+  // reported either way (in joint mode on the coarse fit sample).
+  enum class D0Method { kJoint, kSweep } d0_method = D0Method::kJoint;
+  JointFitOptions joint;  // the fixed globals and film-index fields are filled in by the run
+  // Paper mode, --d0-method sweep: refine D0 after the sweep by the per-pixel-fit objective
   // within ±d0_refine_window_nm (global_fit.h RefineD0); off = the paper.
   bool d0_refine = false;
   // Refine each pixel's answer continuously with the forward model between
@@ -94,6 +102,7 @@ struct InversionResult {
   std::optional<D0Sweep> d0_sweep;
   std::optional<RoughnessGainFit> roughness_gain;
   std::optional<D0Refinement> d0_refinement;
+  std::optional<JointFit> joint_fit;  // paper mode, --d0-method joint
   std::size_t refined_colours = 0, refine_queries = 0;  // improved / tried (with options.refine)
   double mean_delta_e00 = 0, median_delta_e00 = 0;
   std::size_t distinct_colours = 0, search_points = 0, table_nodes_read = 0;

@@ -111,8 +111,34 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
   app.add_option("--seed", o.seed, "Seed of the fit sample")->capture_default_str();
   app.add_option("--threads", threads, "OpenMP threads (0 = all cores)")->capture_default_str();
   app.add_flag("--quiet", o.quiet, "No progress on stderr");
+  std::string d0_method = "joint", fit_objective = "trimmed";
+  app.add_option("--d0-method", d0_method,
+                 "Paper mode: joint (D0, roughness and gain together by the per-pixel fit, continuous, with "
+                 "profiles and intervals) or sweep (the paper's theta_m = 0 sweep for D0, then roughness and gain)")
+      ->check(CLI::IsMember({"joint", "sweep"}))
+      ->capture_default_str();
+  app.add_option("--fit-objective", fit_objective,
+                 "Joint fit: mean of the per-pixel dE00 (the paper's) or trimmed (the best 1 - --fit-trim of the "
+                 "sampled pixels, so that outliers do not drag the globals)")
+      ->check(CLI::IsMember({"mean", "trimmed"}))
+      ->capture_default_str();
+  app.add_option("--fit-trim", o.joint.trim_fraction, "Joint fit: share of the worst sampled pixels left out")
+      ->check(CLI::Range(0.0, 0.49))
+      ->capture_default_str();
+  app.add_option("--interval-z", o.joint.interval_z,
+                 "Joint fit: a global's interval holds the values whose paired objective difference to the optimum "
+                 "is within this many standard errors")
+      ->check(CLI::Range(0.1, 10.0))
+      ->capture_default_str();
+  app.add_option("--mismatch-de", o.joint.mismatch_de,
+                 "Joint fit: a fitted mean dE00 above this is flagged as model mismatch")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--profile-points", o.joint.profile_points, "Joint fit: points per global's profile (odd)")
+      ->check(CLI::Range(3, 41))
+      ->capture_default_str();
   app.add_flag("--d0-refine", o.d0_refine,
-               "Paper mode: refine D0 after the sweep by the per-pixel fit (not in the paper; see README)");
+               "Paper mode, --d0-method sweep: refine D0 after the sweep by the per-pixel fit (see README)");
   app.add_option("--d0-refine-window", o.d0_refine_window_nm, "Half-width of the D0 refinement (nm)")
       ->capture_default_str();
   app.add_flag("--refine", o.refine,
@@ -194,6 +220,8 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     if (!(o.shadow_l >= 0 && o.shadow_l < 100)) throw InputError("--shadow-l: expected 0 <= L* < 100");
     o.ambiguity = !no_ambiguity;
     o.fit_film_index = fit_extra == "film-index";
+    o.d0_method = d0_method == "sweep" ? InversionOptions::D0Method::kSweep : InversionOptions::D0Method::kJoint;
+    o.joint.objective = fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
     o.film_index.model = film_index_model == "void" ? FilmIndexModel::kVoidFraction : FilmIndexModel::kScale;
     if (o.film_index.model == FilmIndexModel::kVoidFraction) {
       o.film_index.lo = 0.0;

@@ -19,6 +19,62 @@ nlohmann::json NumberOrNull(double v) { return std::isfinite(v) ? nlohmann::json
 
 }  // namespace
 
+nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
+  nlohmann::json profiles = nlohmann::json::object();
+  bool identifiable = true;
+  for (const GlobalProfile& p : f.profiles) {
+    profiles[p.parameter] = {{"value", p.value},
+                             {"objective", p.objective},
+                             {"delta_mean", p.delta_mean},
+                             {"delta_se", p.delta_se},
+                             {"best", p.best},
+                             {"interval", {p.lo, p.hi}},
+                             {"interval_open", {p.lo_open, p.hi_open}},
+                             {"identifiable", p.identifiable}};
+    identifiable = identifiable && p.identifiable;
+  }
+  nlohmann::json coarse_objective = nlohmann::json::array();
+  for (double v : f.coarse_objective) coarse_objective.push_back(NumberOrNull(v));
+  nlohmann::json j = {{"method", "joint"},
+                      {"objective", FitObjectiveName(o.objective)},
+                      {"trim_fraction", o.objective == FitObjective::kTrimmed ? o.trim_fraction : 0.0},
+                      {"objective_value", f.objective},
+                      {"d0_nm", f.d0_nm},
+                      {"roughness", f.roughness},
+                      {"gain", f.gain},
+                      {"flags",
+                       {{"d0_at_table_edge", f.d0_at_edge},
+                        {"roughness_at_table_edge", f.roughness_at_edge},
+                        {"gain_at_search_bound", f.gain_at_bound},
+                        {"film_index_at_bound", f.film_at_bound},
+                        {"model_mismatch", f.model_mismatch},
+                        {"identifiable", identifiable}}},
+                      {"mismatch_de", o.mismatch_de},
+                      {"interval",
+                       {{"method", "paired"},
+                        {"z", o.interval_z},
+                        {"rule",
+                         "values whose objective exceeds the optimum's by at most z standard errors of the paired "
+                         "per-pixel difference over the fit sample"}}},
+                      {"profiles", profiles},
+                      {"coarse",
+                       {{"d0_nm", f.coarse_d0_nm},
+                        {"roughness", f.coarse_roughness},
+                        {"objective", coarse_objective},
+                        {"layout", "objective[i_d0 * n_roughness + i_roughness]"}}},
+                      {"sample_colours", f.sample_colours},
+                      {"coarse_colours", f.coarse_colours},
+                      {"evaluations", f.evaluations},
+                      {"seconds", {{"coarse", f.coarse_s}, {"local", f.local_s}, {"profiles", f.profile_s}}},
+                      {"node_index", "refers to the theta_m column regenerated at the fitted globals"}};
+  if (f.film_model) {
+    j["film_index"] = {{"model", FilmIndexModelName(*f.film_model)},
+                       {"parameter", f.film_parameter},
+                       {"index_550nm", f.film_index_550}};
+  }
+  return j;
+}
+
 nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) {
   nlohmann::json j;
   j["mode"] = r.mode_name;
@@ -27,17 +83,22 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
   j["width"] = r.width;
   j["height"] = r.height;
   j["region"] = {{"x", r.region.x}, {"y", r.region.y}, {"w", r.region.w}, {"h", r.region.h}};
-  const bool has_d0 = r.d0_sweep || o.d0_nm;
-  const bool has_alpha = r.roughness_gain || o.roughness;
+  const bool has_d0 = r.d0_sweep || o.d0_nm || r.joint_fit;
+  const bool has_alpha = r.roughness_gain || o.roughness || r.joint_fit;
   j["d0_nm"] = has_d0 ? nlohmann::json(r.d0_fit_nm) : nlohmann::json(nullptr);
   j["roughness"] = has_alpha ? nlohmann::json(r.roughness_fit) : nlohmann::json(nullptr);
   j["gain"] = r.gain_fit;
-  j["fitted"] = {{"d0", !o.d0_nm && r.d0_sweep.has_value()},
-                 {"roughness", !o.roughness && r.roughness_gain.has_value()},
+  j["fitted"] = {{"d0", !o.d0_nm && (r.d0_sweep.has_value() || r.joint_fit.has_value())},
+                 {"roughness", !o.roughness && (r.roughness_gain.has_value() || r.joint_fit.has_value())},
                  {"gain", !o.gain}};
   j["d0_at_table_edge"] = r.d0_at_table_edge;
   j["roughness_at_table_edge"] = r.roughness_at_table_edge;
   j["gain_at_search_bound"] = r.gain_at_search_bound;
+  if (r.joint_fit) {
+    j["global_fit"] = JointFitJson(*r.joint_fit, o.joint);
+  } else if (r.mode_name == "paper") {
+    j["global_fit"] = {{"method", "sweep"}};
+  }
   j["mean_delta_e00"] = r.mean_delta_e00;
   j["median_delta_e00"] = r.median_delta_e00;
   j["valid_pixels"] = r.valid_pixels;

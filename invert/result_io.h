@@ -21,6 +21,8 @@
 
 namespace filmcolor {
 
+// The joint global fit as summary.json's "global_fit" block.
+nlohmann::json JointFitJson(const JointFit& fit, const JointFitOptions& options);
 // summary.json's content.
 nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o);
 

@@ -1,0 +1,774 @@
+#include "invert/joint_fit.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <map>
+#include <tuple>
+#include <numeric>
+
+#include "common/ciede2000.h"
+#include "common/errors.h"
+#include "common/golden_section.h"
+#include "common/table_generator.h"
+#include "common/units.h"
+#include "invert/camera.h"
+#include "invert/nelder_mead.h"
+
+namespace filmcolor {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// CIEDE2000 linearised at one colour (the screen of BestResiduals, at each
+// model node, so that it is computed once per column): for a small
+// difference (dL, da, db) from lab,
+//   ΔE00² ≈ wL dL² + qaa da² + qab da db + qbb db²,
+// from Sharma, Wu & Dalal 2005 eqs. 2–22 with the pair's means taken at lab:
+// a′ = (1 + G) a, dC′ = (a′ da′ + b db)/C′, dH′ = C′ dh′ = (a′ db − b da′)/C′,
+// ΔE00² = (dL/SL)² + (dC′/SC)² + (dH′/SH)² + RT (dC′/SC)(dH′/SH).
+struct ScreenMetric {
+  float wL, qaa, qab, qbb;
+};
+
+ScreenMetric LinearisedDeltaE2000(const Vec3& lab) {
+  constexpr double k25Pow7 = 6103515625.0;  // 25^7
+  const double L = lab[0], a = lab[1], b = lab[2];
+  const double Cab = std::sqrt(a * a + b * b);
+  const double Cab7 = std::pow(Cab, 7.0);
+  const double u = 1.0 + 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));  // 1 + G
+  const double ap = u * a, Cp = std::sqrt(ap * ap + b * b);
+  const double c = Cp > 0 ? ap / Cp : 1.0, s = Cp > 0 ? b / Cp : 0.0;
+  double hp = RadToDeg(std::atan2(b, ap));
+  if (hp < 0) hp += 360.0;
+  const double h = DegToRad(hp);
+  const double T = 1.0 - 0.17 * std::cos(h - DegToRad(30.0)) + 0.24 * std::cos(2.0 * h) +
+                   0.32 * std::cos(3.0 * h + DegToRad(6.0)) - 0.20 * std::cos(4.0 * h - DegToRad(63.0));
+  const double dTheta = 30.0 * std::exp(-((hp - 275.0) / 25.0) * ((hp - 275.0) / 25.0));
+  const double Cp7 = std::pow(Cp, 7.0);
+  const double RT = -std::sin(DegToRad(2.0 * dTheta)) * 2.0 * std::sqrt(Cp7 / (Cp7 + k25Pow7));
+  const double Lm50sq = (L - 50.0) * (L - 50.0);
+  const double SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
+  const double SC = 1.0 + 0.045 * Cp, SH = 1.0 + 0.015 * Cp * T;
+  // X = dC′/SC = x1 da + x2 db, Y = dH′/SH = y1 da + y2 db.
+  const double x1 = c * u / SC, x2 = s / SC, y1 = -s * u / SH, y2 = c / SH;
+  return {static_cast<float>(1.0 / (SL * SL)), static_cast<float>(x1 * x1 + y1 * y1 + RT * x1 * y1),
+          static_cast<float>(2.0 * (x1 * x2 + y1 * y2) + RT * (x1 * y2 + x2 * y1)),
+          static_cast<float>(x2 * x2 + y2 * y2 + RT * x2 * y2)};
+}
+
+constexpr std::size_t kMaxScreenCandidates = 16;
+
+// Best ΔE00 of one pixel over the column: screen, then exact at the
+// candidates (every node when candidates = 0).
+std::pair<double, std::uint32_t> BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates,
+                                                std::vector<float>& q) {
+  const std::size_t n = column.size();
+  if (n == 0) return {kInf, 0};
+  double best = kInf;
+  std::uint32_t best_node = 0;
+  if (candidates <= 0 || static_cast<std::size_t>(candidates) >= n) {
+    for (std::size_t j = 0; j < n; ++j) {
+      const double e = DeltaE2000(lab, column.lab[j]);
+      if (e < best) {
+        best = e;
+        best_node = static_cast<std::uint32_t>(j);
+      }
+    }
+    return {best, best_node};
+  }
+  const float L = static_cast<float>(lab[0]), a = static_cast<float>(lab[1]), b = static_cast<float>(lab[2]);
+  q.resize(n);
+  const float* cL = column.L.data();
+  const float* ca = column.a.data();
+  const float* cb = column.b.data();
+  const float* wL = column.wL.data();
+  const float* qaa = column.qaa.data();
+  const float* qab = column.qab.data();
+  const float* qbb = column.qbb.data();
+  float* qq = q.data();
+#pragma omp simd
+  for (std::size_t j = 0; j < n; ++j) {
+    const float dL = cL[j] - L, da = ca[j] - a, db = cb[j] - b;
+    qq[j] = wL[j] * dL * dL + qaa[j] * da * da + qab[j] * da * db + qbb[j] * db * db;
+  }
+  // Candidates: every node whose screen value is within kScreenRatio of the
+  // smallest (ΔE00 within ~√2 of the best by the linearised metric), the
+  // `candidates` smallest of them when more pass.
+  float q_min = std::numeric_limits<float>::infinity();
+#pragma omp simd reduction(min : q_min)
+  for (std::size_t j = 0; j < n; ++j) q_min = std::min(q_min, qq[j]);
+  constexpr float kScreenRatio = 2.0f;
+  const float limit = q_min * kScreenRatio + 1e-6f;
+  std::array<std::uint32_t, kMaxScreenCandidates> pick;
+  std::size_t picked = 0;
+  bool overflow = false;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (qq[j] > limit) continue;
+    if (picked == pick.size()) {
+      overflow = true;
+      break;
+    }
+    pick[picked++] = static_cast<std::uint32_t>(j);
+  }
+  if (overflow) {  // rare: the smallest `candidates` by a partial sort of the indices
+    std::vector<std::uint32_t> all;
+    for (std::size_t j = 0; j < n; ++j)
+      if (qq[j] <= limit) all.push_back(static_cast<std::uint32_t>(j));
+    std::partial_sort(all.begin(), all.begin() + static_cast<long>(pick.size()), all.end(),
+                      [&](std::uint32_t x, std::uint32_t y) { return qq[x] < qq[y]; });
+    std::copy(all.begin(), all.begin() + static_cast<long>(pick.size()), pick.begin());
+    picked = pick.size();
+  }
+  const std::size_t keep = std::min<std::size_t>(picked, static_cast<std::size_t>(candidates));
+  if (keep < picked)
+    std::partial_sort(pick.begin(), pick.begin() + static_cast<long>(keep), pick.begin() + static_cast<long>(picked),
+                      [&](std::uint32_t x, std::uint32_t y) { return qq[x] < qq[y]; });
+  picked = keep;
+  for (std::size_t c = 0; c < picked; ++c) {
+    const double e = DeltaE2000(lab, column.lab[pick[c]]);
+    if (e < best) {
+      best = e;
+      best_node = pick[c];
+    }
+  }
+  return {best, best_node};
+}
+
+void AddNode(ColumnColours& c, const Vec3& lab, std::uint32_t theta_index) {
+  const ScreenMetric m = LinearisedDeltaE2000(lab);
+  c.wL.push_back(m.wL);
+  c.qaa.push_back(m.qaa);
+  c.qab.push_back(m.qab);
+  c.qbb.push_back(m.qbb);
+  c.lab.push_back(lab);
+  c.L.push_back(static_cast<float>(lab[0]));
+  c.a.push_back(static_cast<float>(lab[1]));
+  c.b.push_back(static_cast<float>(lab[2]));
+  c.theta_index.push_back(theta_index);
+}
+
+// The table's valid nodes of one (D0, α) column.
+ColumnColours TableColumn(const Table& t, std::size_t id, std::size_t ia) {
+  ColumnColours c;
+  for (std::size_t it = 0; it < t.axes.nTheta(); ++it) {
+    const std::size_t node = t.NodeIndex(id, it, ia);
+    if (!t.valid[node]) continue;
+    AddNode(c, {t.lab[node * 3], t.lab[node * 3 + 1], t.lab[node * 3 + 2]}, static_cast<std::uint32_t>(it));
+  }
+  return c;
+}
+
+// The forward model's columns at any (p, D0, α): one prepared FacetColumn
+// per θm of the axis (per film-index parameter p), the reflectance XYZ at
+// w = 1 cached for the last D0, the lobe weight applied per α.
+class ColumnSource {
+ public:
+  ColumnSource(const FacetFilmModel& base, const CieData& cie, const std::vector<double>& theta_m_deg,
+               std::optional<FilmIndexModel> film_model, double min_lightness)
+      : base_(base), cie_(cie), theta_m_deg_(theta_m_deg), film_model_(film_model), min_lightness_(min_lightness) {}
+
+  // Re n of the film at 550 nm for parameter p.
+  double FilmIndex550(double p) {
+    Select(p);
+    return model_->config().film->Index(550.0).real();
+  }
+
+  ColumnColours Colours(double p, double d0_nm, double alpha) {
+    Select(p);
+    if (!(d0_nm == d0_nm_)) {
+      if (film_model_) {
+        xyz_r_ = ExactXyz(d0_nm);  // p changes with every trial: no lattice to reuse
+      } else {
+        InterpolateXyz(d0_nm);
+      }
+      d0_nm_ = d0_nm;
+    }
+    ColumnColours c;
+    const Vec3& white = model_->white_xyz();
+    for (std::size_t it = 0; it < theta_m_deg_.size(); ++it) {
+      if (std::isnan(xyz_r_[it][0])) continue;
+      const double w = LobeWeight(DegToRad(theta_m_deg_[it]), alpha);
+      const Vec3 lab = XyzToLab({w * xyz_r_[it][0], w * xyz_r_[it][1], w * xyz_r_[it][2]}, white);
+      if (!(lab[0] >= min_lightness_) || !std::isfinite(lab[1]) || !std::isfinite(lab[2])) continue;
+      AddNode(c, lab, static_cast<std::uint32_t>(it));
+    }
+    return c;
+  }
+
+ private:
+  // X_R (w = 1) per θm of the axis at D0, NaN where the node is invalid
+  // (D < 0, or beyond the escape cutoff unless trapped facets are allowed).
+  std::vector<Vec3> ExactXyz(double d0_nm) const {
+    const double L = model_->config().facet_length_nm;
+    const bool allow_trapped = model_->config().allow_trapped;
+    const std::size_t nT = theta_m_deg_.size();
+    std::vector<Vec3> xyz(nT, Vec3{kNaN, kNaN, kNaN});
+#pragma omp parallel if (omp_get_level() == 0)
+    {
+      std::vector<double> R(model_->grid().size());
+#pragma omp for schedule(static)
+      for (std::size_t it = 0; it < nT; ++it) {
+        const FacetColumn& col = prepared_[it];
+        const double D_nm = d0_nm + L * col.tan_theta_m;  // paper eq. 1
+        if (D_nm < 0 || (col.beyond_cutoff && !allow_trapped)) continue;
+        model_->ColumnReflectance(col, D_nm, R.data());
+        xyz[it] = model_->ReflectanceToXyzScaled(R.data(), 1.0);
+      }
+    }
+    return xyz;
+  }
+
+  // X_R at D0 by 4-point Lagrange interpolation between exact columns on a
+  // lattice kLatticeNm apart (cached): X_R is smooth in D0, and at
+  // 0.25 nm the interpolation error is below 1e-4 ΔE00 (tested,
+  // test_joint_fit).  A θm whose four lattice columns are not all valid is
+  // computed exactly.
+  void InterpolateXyz(double d0_nm) {
+    const double u = d0_nm / kLatticeNm;
+    const long k0 = static_cast<long>(std::floor(u));
+    const double t = u - static_cast<double>(k0);
+    // Lagrange weights at nodes k0−1, k0, k0+1, k0+2.
+    const double w[4] = {-t * (t - 1) * (t - 2) / 6, (t + 1) * (t - 1) * (t - 2) / 2, -(t + 1) * t * (t - 2) / 2,
+                         (t + 1) * t * (t - 1) / 6};
+    const std::vector<Vec3>* nodes[4];
+    for (int m = 0; m < 4; ++m) {
+      const long k = k0 - 1 + m;
+      auto it = lattice_.find(k);
+      if (it == lattice_.end()) it = lattice_.emplace(k, ExactXyz(static_cast<double>(k) * kLatticeNm)).first;
+      nodes[m] = &it->second;
+    }
+    const std::size_t nT = theta_m_deg_.size();
+    xyz_r_.assign(nT, Vec3{kNaN, kNaN, kNaN});
+    std::vector<std::size_t> exact;
+    for (std::size_t it = 0; it < nT; ++it) {
+      bool all = true;
+      for (int m = 0; m < 4; ++m) all = all && !std::isnan((*nodes[m])[it][0]);
+      if (!all) {
+        exact.push_back(it);
+        continue;
+      }
+      for (int c = 0; c < 3; ++c)
+        xyz_r_[it][c] = w[0] * (*nodes[0])[it][c] + w[1] * (*nodes[1])[it][c] + w[2] * (*nodes[2])[it][c] +
+                        w[3] * (*nodes[3])[it][c];
+    }
+    if (!exact.empty()) {
+      const std::vector<Vec3> e = ExactXyz(d0_nm);
+      for (std::size_t it : exact) xyz_r_[it] = e[it];
+    }
+  }
+
+  void Select(double p) {
+    if (model_ && p == p_) return;
+    if (film_model_) {
+      FacetModelConfig c = base_.config();
+      c.film = FilmVariant(c.film, *film_model_, p, c.ambient_index);
+      owned_ = std::make_unique<FacetFilmModel>(c, cie_);
+      model_ = owned_.get();
+    } else {
+      model_ = &base_;
+    }
+    prepared_.resize(theta_m_deg_.size());
+#pragma omp parallel for schedule(static) if (omp_get_level() == 0)
+    for (std::size_t it = 0; it < theta_m_deg_.size(); ++it)
+      prepared_[it] = model_->PrepareColumn(DegToRad(theta_m_deg_[it]));
+    lattice_.clear();
+    p_ = p;
+    d0_nm_ = kNaN;
+  }
+
+  const FacetFilmModel& base_;
+  const CieData& cie_;
+  const std::vector<double>& theta_m_deg_;
+  std::optional<FilmIndexModel> film_model_;
+  double min_lightness_;
+  std::unique_ptr<FacetFilmModel> owned_;
+  const FacetFilmModel* model_ = nullptr;
+  double p_ = kNaN, d0_nm_ = kNaN;
+  std::vector<FacetColumn> prepared_;
+  std::vector<Vec3> xyz_r_;
+  std::map<long, std::vector<Vec3>> lattice_;  // exact X_R columns at D0 = k · kLatticeNm
+
+ public:
+  static constexpr double kLatticeNm = 0.25;
+};
+
+// The gain minimising objective(g) by golden-section search in log g on
+// [lo, hi] to 2e-3 (0.2 % in g), the probe ends checked.
+std::pair<double, double> ProfileGain(const std::function<double(double)>& objective, double lo, double hi) {
+  const double lg = GoldenSectionMinimum([&](double x) { return objective(std::exp(x)); }, std::log(lo), std::log(hi),
+                                         2e-3);
+  return {std::exp(lg), objective(std::exp(lg))};
+}
+
+// The fitted coordinates of the local search.
+struct Coordinates {
+  bool d0 = false, alpha = false, gain = false, film = false;
+  std::size_t Count() const { return d0 + alpha + gain + film; }
+};
+
+// Globals as a point of the search: with the film index, D0 is carried as
+// the optical thickness T = Re n_p(550)·D0 (see the file comment of joint_fit.h).
+struct Globals {
+  double p = 1, d0_nm = 0, alpha = 0, gain = 1;
+};
+
+struct PairedStats {
+  double mean = 0, se = 0;
+};
+
+// Paired difference of two residual vectors, each capped at `cap` (the trim
+// threshold at the optimum; +∞ for the plain mean).
+PairedStats PairedDifference(const std::vector<double>& e, const std::vector<double>& e_best,
+                             const std::vector<double>& weight, double cap) {
+  double sw = 0, sd = 0;
+  for (std::size_t i = 0; i < e.size(); ++i) {
+    const double d = std::min(e[i], cap) - std::min(e_best[i], cap);
+    sw += weight[i];
+    sd += weight[i] * d;
+  }
+  PairedStats s;
+  if (!(sw > 1)) return s;
+  s.mean = sd / sw;
+  double var = 0;
+  for (std::size_t i = 0; i < e.size(); ++i) {
+    const double d = std::min(e[i], cap) - std::min(e_best[i], cap) - s.mean;
+    var += weight[i] * d * d;
+  }
+  s.se = std::sqrt(var / sw / (sw - 1));
+  return s;
+}
+
+// The residual below which the (1 − trim) share of the weight lies.
+double TrimThreshold(const std::vector<double>& residual, const std::vector<double>& weight, double trim) {
+  if (trim <= 0) return kInf;
+  std::vector<std::size_t> order(residual.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return residual[a] < residual[b]; });
+  const double total = std::accumulate(weight.begin(), weight.end(), 0.0);
+  double seen = 0;
+  for (std::size_t i : order) {
+    seen += weight[i];
+    if (seen >= (1 - trim) * total) return residual[i];
+  }
+  return kInf;
+}
+
+}  // namespace
+
+const char* FitObjectiveName(FitObjective o) { return o == FitObjective::kMean ? "mean" : "trimmed"; }
+
+void CheckJointFitOptions(const JointFitOptions& o) {
+  if (!(o.trim_fraction >= 0 && o.trim_fraction < 0.5))
+    throw InputError("fit trim fraction: expected a share in [0, 0.5), got " + std::to_string(o.trim_fraction));
+  if (o.coarse_pixels < 16) throw InputError("coarse fit sample: expected at least 16 pixels");
+  if (o.coarse_d0_max < 2 || o.coarse_alpha_max < 2) throw InputError("coarse grid: expected at least 2 values per axis");
+  if (o.profile_points < 3 || o.profile_points % 2 == 0)
+    throw InputError("profile points: expected an odd count >= 3, got " + std::to_string(o.profile_points));
+  if (!(o.interval_z > 0) || !std::isfinite(o.interval_z))
+    throw InputError("interval z: expected a finite value > 0");
+  if (!(o.mismatch_de > 0)) throw InputError("model-mismatch level: expected a Delta E00 > 0");
+  if (o.screen_candidates < 0 || o.screen_candidates > 16)
+    throw InputError("screen candidates: expected 0 (exhaustive) to 16");
+  if (o.fit_film_index) CheckFilmIndexRange(o.film_index);
+}
+
+SampleResiduals BestResiduals(const FitSample& sample, const ColumnColours& column, double gain, const Vec3& white,
+                              int candidates, int threads) {
+  const std::size_t n = sample.xyz_image.size();
+  SampleResiduals r;
+  r.delta_e00.resize(n);
+  r.theta_index.resize(n);
+#pragma omp parallel num_threads(threads) if (threads > 1)
+  {
+    std::vector<float> q;
+#pragma omp for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto [e, j] = BestOverColumn(XyzImageToLab(sample.xyz_image[i], gain, white), column, candidates, q);
+      r.delta_e00[i] = e;
+      r.theta_index[i] = column.size() ? column.theta_index[j] : 0;
+    }
+  }
+  return r;
+}
+
+double RobustMean(const std::vector<double>& residual, const std::vector<double>& weight, FitObjective objective,
+                  double trim_fraction) {
+  double sum = 0, wsum = 0;
+  if (objective == FitObjective::kMean || trim_fraction <= 0) {
+    for (std::size_t i = 0; i < residual.size(); ++i) {
+      sum += weight[i] * residual[i];
+      wsum += weight[i];
+    }
+    return wsum > 0 ? sum / wsum : kInf;
+  }
+  // Trimmed: the best (1 − trim) share of the weight, the boundary pixel
+  // counted with the part of its weight that fits.
+  std::vector<std::size_t> order(residual.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return residual[a] < residual[b]; });
+  const double keep = (1 - trim_fraction) * std::accumulate(weight.begin(), weight.end(), 0.0);
+  for (std::size_t i : order) {
+    const double w = std::min(weight[i], keep - wsum);
+    if (w <= 0) break;
+    sum += w * residual[i];
+    wsum += w;
+  }
+  return wsum > 0 ? sum / wsum : kInf;
+}
+
+JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const CieData& cie,
+                         const FitSample& sample, const FitSample& coarse_sample, const JointFitOptions& o) {
+  CheckJointFitOptions(o);
+  const TableAxes& ax = table.axes;
+  const Vec3 white{table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
+  const int threads = omp_get_max_threads();
+  JointFit fit;
+  fit.sample_colours = sample.xyz_image.size();
+  fit.coarse_colours = coarse_sample.xyz_image.size();
+  const auto objective_of = [&](const FitSample& s, const ColumnColours& column, double g, int nthreads) {
+    const SampleResiduals r = BestResiduals(s, column, g, white, o.screen_candidates, nthreads);
+    return RobustMean(r.delta_e00, s.weight, o.objective, o.trim_fraction);
+  };
+
+  // ---- Step 1: the coarse grid on the table's nodes ------------------------
+  auto t0 = Clock::now();
+  const auto strided = [](std::size_t n, std::size_t max_values) {
+    std::vector<std::size_t> idx;
+    const std::size_t stride = std::max<std::size_t>(1, (n - 1 + max_values - 2) / (max_values - 1));
+    for (std::size_t i = 0; i < n; i += stride) idx.push_back(i);
+    if (idx.back() != n - 1) idx.push_back(n - 1);
+    return idx;
+  };
+  const auto nearest = [](const std::vector<double>& axis, double v) {
+    std::size_t best = 0;
+    for (std::size_t i = 1; i < axis.size(); ++i)
+      if (std::abs(axis[i] - v) < std::abs(axis[best] - v)) best = i;
+    return best;
+  };
+  const std::vector<std::size_t> cd0 = o.d0_nm ? std::vector<std::size_t>{nearest(ax.d0_nm, *o.d0_nm)}
+                                               : strided(ax.nD0(), o.coarse_d0_max);
+  const std::vector<std::size_t> ca = o.roughness ? std::vector<std::size_t>{nearest(ax.roughness, *o.roughness)}
+                                                  : strided(ax.nAlpha(), o.coarse_alpha_max);
+  for (std::size_t i : cd0) fit.coarse_d0_nm.push_back(ax.d0_nm[i]);
+  for (std::size_t k : ca) fit.coarse_roughness.push_back(ax.roughness[k]);
+  const std::size_t cells = cd0.size() * ca.size();
+  fit.coarse_objective.assign(cells, kNaN);
+  fit.coarse_gain.assign(cells, kNaN);
+  // The gain's bracket: a wide scan (global_fit.h FitGain) at the middle cell.
+  double g_lo = kGainSearchLo, g_hi = kGainSearchHi;
+  if (!o.gain) {
+    const ColumnColours mid = TableColumn(table, cd0[cd0.size() / 2], ca[ca.size() / 2]);
+    const GainFit g0 = FitGain([&](double g) { return objective_of(coarse_sample, mid, g, threads); }, kGainSearchLo,
+                               kGainSearchHi);
+    fit.evaluations += g0.evaluations;
+    g_lo = std::max(kGainSearchLo, g0.gain / 3);
+    g_hi = std::min(kGainSearchHi, g0.gain * 3);
+  }
+  int coarse_evals = 0;
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : coarse_evals)
+  for (std::size_t cell = 0; cell < cells; ++cell) {
+    const ColumnColours column = TableColumn(table, cd0[cell / ca.size()], ca[cell % ca.size()]);
+    if (column.size() == 0) continue;
+    const auto f = [&](double g) {
+      ++coarse_evals;
+      return objective_of(coarse_sample, column, g, 1);
+    };
+    if (o.gain) {
+      fit.coarse_objective[cell] = f(*o.gain);
+      fit.coarse_gain[cell] = *o.gain;
+    } else {
+      const auto [g, J] = ProfileGain(f, g_lo, g_hi);
+      fit.coarse_objective[cell] = J;
+      fit.coarse_gain[cell] = g;
+    }
+  }
+  fit.evaluations += coarse_evals;
+  // Starting cells: the best, and the best outside its neighbourhood when
+  // nearly as good (another basin).
+  std::vector<std::size_t> starts;
+  {
+    std::size_t best = cells;
+    for (std::size_t c = 0; c < cells; ++c)
+      if (!std::isnan(fit.coarse_objective[c]) && (best == cells || fit.coarse_objective[c] < fit.coarse_objective[best]))
+        best = c;
+    if (best == cells) throw InputError("no valid table node in any D0 and roughness cell: cannot fit the globals");
+    starts.push_back(best);
+    std::size_t second = cells;
+    for (std::size_t c = 0; c < cells; ++c) {
+      if (std::isnan(fit.coarse_objective[c])) continue;
+      const long di = static_cast<long>(c / ca.size()) - static_cast<long>(best / ca.size());
+      const long dk = static_cast<long>(c % ca.size()) - static_cast<long>(best % ca.size());
+      if (std::abs(di) <= 1 && std::abs(dk) <= 1) continue;
+      if (second == cells || fit.coarse_objective[c] < fit.coarse_objective[second]) second = c;
+    }
+    if (second != cells && fit.coarse_objective[second] < 1.15 * fit.coarse_objective[best]) starts.push_back(second);
+  }
+  fit.coarse_s = SecondsSince(t0);
+
+  // ---- Step 2: continuous local refinement ---------------------------------
+  t0 = Clock::now();
+  Coordinates fitted{!o.d0_nm, !o.roughness, !o.gain, o.fit_film_index};
+  std::optional<FilmIndexModel> film_model;
+  if (o.fit_film_index) film_model = o.film_index.model;
+  const double p_identity = film_model && *film_model == FilmIndexModel::kVoidFraction ? 0.0 : 1.0;
+  ColumnSource source(model, cie, ax.theta_m_deg, film_model, o.min_lightness);
+  const double d0_lo = ax.d0_nm.front(), d0_hi = ax.d0_nm.back();
+  const double a_lo = ax.roughness.front(), a_hi = ax.roughness.back();
+  const double p_lo = o.fit_film_index ? o.film_index.lo : p_identity, p_hi = o.fit_film_index ? o.film_index.hi : p_identity;
+  const double d0_cell = cd0.size() > 1 ? ax.d0_nm[cd0[1]] - ax.d0_nm[cd0[0]] : 1.0;
+  const double a_cell = ca.size() > 1 ? ax.roughness[ca[1]] - ax.roughness[ca[0]] : 1.0;
+  // Search vector ↔ globals.  Coordinates, in order when fitted: p, D0 (or
+  // T with the film index), α, log g.
+  const auto decode = [&](const std::vector<double>& x, const Globals& fixed) {
+    Globals g = fixed;
+    std::size_t j = 0;
+    if (fitted.film) g.p = x[j++];
+    if (fitted.d0) {
+      g.d0_nm = x[j++];
+      if (fitted.film) g.d0_nm /= source.FilmIndex550(g.p);
+    }
+    if (fitted.alpha) g.alpha = x[j++];
+    if (fitted.gain) g.gain = std::exp(x[j++]);
+    return g;
+  };
+  const auto encode = [&](const Globals& g) {
+    std::vector<double> x;
+    if (fitted.film) x.push_back(g.p);
+    if (fitted.d0) x.push_back(fitted.film ? g.d0_nm * source.FilmIndex550(g.p) : g.d0_nm);
+    if (fitted.alpha) x.push_back(g.alpha);
+    if (fitted.gain) x.push_back(std::log(g.gain));
+    return x;
+  };
+  const auto feasible = [&](const Globals& g) {
+    return g.p >= p_lo && g.p <= p_hi && g.d0_nm >= d0_lo && g.d0_nm <= d0_hi && g.alpha >= a_lo && g.alpha <= a_hi &&
+           g.gain >= kGainSearchLo && g.gain <= kGainSearchHi;
+  };
+  const auto residuals_at = [&](const Globals& g) {
+    ++fit.evaluations;
+    const ColumnColours column = source.Colours(g.p, g.d0_nm, g.alpha);
+    return BestResiduals(sample, column, g.gain, white, o.screen_candidates, threads);
+  };
+  const auto objective_at = [&](const Globals& g) {
+    if (!feasible(g)) return kInf;
+    return RobustMean(residuals_at(g).delta_e00, sample.weight, o.objective, o.trim_fraction);
+  };
+  const auto steps_for = [&](const Globals& g, double scale) {
+    std::vector<double> s, tol;
+    if (fitted.film) {
+      s.push_back(scale * 0.01);
+      tol.push_back(1e-4);
+    }
+    if (fitted.d0) {
+      const double n = fitted.film ? source.FilmIndex550(g.p) : 1.0;
+      s.push_back(scale * n * std::max(0.25, 0.5 * d0_cell));
+      tol.push_back(n * 0.01);
+    }
+    if (fitted.alpha) {
+      s.push_back(scale * std::max(0.5, 0.5 * a_cell));
+      tol.push_back(0.05);
+    }
+    if (fitted.gain) {
+      s.push_back(scale * 0.03);
+      tol.push_back(2e-4);
+    }
+    return std::make_pair(s, tol);
+  };
+  // loose: the tolerances × this (the profiles' re-optimisations).
+  const auto local_search = [&](const Globals& start, const Globals& fixed, double scale, int max_evals,
+                                double loose = 1.0) {
+    const auto [step, tol] = steps_for(start, scale);
+    NelderMeadOptions nm;
+    nm.x_tolerance = tol;
+    for (double& t : nm.x_tolerance) t *= loose;
+    nm.f_tolerance = 1e-6;
+    nm.max_evaluations = max_evals;
+    const NelderMeadResult r =
+        NelderMeadMinimum([&](const std::vector<double>& x) { return objective_at(decode(x, fixed)); }, encode(start),
+                          step, nm);
+    return std::make_pair(decode(r.x, fixed), r.f);
+  };
+  Globals fixed;
+  fixed.p = p_identity;
+  fixed.d0_nm = o.d0_nm.value_or(0);
+  fixed.alpha = o.roughness.value_or(0);
+  fixed.gain = o.gain.value_or(1);
+  Globals best = fixed;
+  double best_f = kInf;
+  const int max_evals = fitted.Count() >= 4 ? 500 : 300;
+  if (fitted.Count() == 0) {
+    best_f = objective_at(best);
+  }
+  for (std::size_t s : starts) {
+    if (fitted.Count() == 0) break;
+    Globals g = fixed;
+    g.d0_nm = o.d0_nm.value_or(ax.d0_nm[cd0[s / ca.size()]]);
+    g.alpha = o.roughness.value_or(ax.roughness[ca[s % ca.size()]]);
+    g.gain = o.gain.value_or(fit.coarse_gain[s]);
+    auto [g1, f1] = local_search(g, fixed, 1.0, max_evals);
+    auto [g2, f2] = local_search(g1, fixed, 0.25, max_evals);  // restart (Nelder–Mead can stall)
+    if (f2 > f1) {
+      g2 = g1;
+      f2 = f1;
+    }
+    if (f2 < best_f) {
+      best = g2;
+      best_f = f2;
+    }
+  }
+  fit.d0_nm = best.d0_nm;
+  fit.roughness = best.alpha;
+  fit.gain = best.gain;
+  fit.objective = best_f;
+  fit.film_model = film_model;
+  fit.film_parameter = best.p;
+  fit.film_index_550 = source.FilmIndex550(best.p);
+  const auto near = [](double v, double bound, double scale) { return std::abs(v - bound) <= 0.01 * scale; };
+  fit.d0_at_edge = fitted.d0 && ax.nD0() > 1 && (near(best.d0_nm, d0_lo, d0_cell) || near(best.d0_nm, d0_hi, d0_cell));
+  fit.roughness_at_edge =
+      fitted.alpha && ax.nAlpha() > 1 && (near(best.alpha, a_lo, a_cell) || near(best.alpha, a_hi, a_cell));
+  fit.gain_at_bound = fitted.gain && (best.gain < 1.01 * kGainSearchLo || best.gain > 0.99 * kGainSearchHi);
+  fit.film_at_bound = fitted.film && (near(best.p, p_lo, p_hi - p_lo) || near(best.p, p_hi, p_hi - p_lo));
+  fit.model_mismatch = !(best_f <= o.mismatch_de);
+  fit.local_s = SecondsSince(t0);
+
+  // ---- Step 3: profiles and intervals --------------------------------------
+  t0 = Clock::now();
+  const SampleResiduals at_best = residuals_at(best);
+  const double cap = o.objective == FitObjective::kTrimmed ? TrimThreshold(at_best.delta_e00, sample.weight, o.trim_fraction)
+                                                          : kInf;
+  struct Axis {
+    std::string name;
+    double step, lo, hi;
+    double Globals::*field;
+    bool log;  // the gain steps in log g
+  };
+  std::vector<Axis> axes;
+  if (fitted.d0) axes.push_back({"d0_nm", 0.25, d0_lo, d0_hi, &Globals::d0_nm, false});
+  if (fitted.alpha) axes.push_back({"roughness", std::max(0.5, 0.25 * a_cell), a_lo, a_hi, &Globals::alpha, false});
+  if (fitted.gain) axes.push_back({"gain", 0.005, kGainSearchLo, kGainSearchHi, &Globals::gain, true});
+  if (fitted.film)
+    axes.push_back({"film_index", film_model == FilmIndexModel::kScale ? 0.0025 : 0.01, p_lo, p_hi, &Globals::p, false});
+  const int half = o.profile_points / 2;
+  for (const Axis& a : axes) {
+    GlobalProfile prof;
+    prof.parameter = a.name;
+    prof.best = best.*a.field;
+    // The other fitted globals re-optimised with this one held.
+    Coordinates saved = fitted;
+    if (a.field == &Globals::d0_nm) fitted.d0 = false;
+    if (a.field == &Globals::alpha) fitted.alpha = false;
+    if (a.field == &Globals::gain) fitted.gain = false;
+    if (a.field == &Globals::p) fitted.film = false;
+    struct Point {
+      double value, objective;
+      PairedStats stats;
+    };
+    const auto profile_point = [&](double v, Globals& warm) {
+      Globals held = warm;
+      held.*a.field = v;
+      double f;
+      Globals g = held;
+      if (fitted.Count() > 0) {
+        std::tie(g, f) = local_search(held, held, 0.5, 80, 5.0);
+      } else {
+        f = objective_at(held);
+      }
+      warm = g;
+      const SampleResiduals r = residuals_at(g);
+      Point pt{v, f, PairedDifference(r.delta_e00, at_best.delta_e00, sample.weight, cap)};
+      pt.stats.mean = f - best_f;  // the objective's own difference (trimmed or mean)
+      return pt;
+    };
+    std::vector<Point> lower, upper;  // outward from the optimum
+    const auto value_at = [&](double k) {
+      const double v = a.log ? prof.best * std::exp(a.step * k) : prof.best + a.step * k;
+      return std::clamp(v, a.lo, a.hi);
+    };
+    const auto closed = [&](const Point& pt) { return pt.stats.mean > o.interval_z * pt.stats.se; };
+    for (int side : {-1, 1}) {
+      std::vector<Point>& pts = side < 0 ? lower : upper;
+      Globals warm = best;
+      double last = prof.best;
+      // The grid of profile_points, then up to 4 points at doubling
+      // distances while the interval is still open on this side.
+      const auto add = [&](double k) {
+        const double v = value_at(side * k);
+        if (v == last) return false;  // at the bound
+        pts.push_back(profile_point(v, warm));
+        last = v;
+        return true;
+      };
+      bool more = true;
+      for (int k = 1; k <= half && more; ++k) more = add(k);
+      double k = half;
+      for (int ext = 0; ext < 4 && more && !closed(pts.back()); ++ext) more = add(k *= 2);
+    }
+    fitted = saved;
+    // Assemble ascending; the interval by linear interpolation of
+    // c = mean − z·SE, which is 0 at the optimum.
+    for (auto it = lower.rbegin(); it != lower.rend(); ++it) {
+      prof.value.push_back(it->value);
+      prof.objective.push_back(it->objective);
+      prof.delta_mean.push_back(it->stats.mean);
+      prof.delta_se.push_back(it->stats.se);
+    }
+    prof.value.push_back(prof.best);
+    prof.objective.push_back(best_f);
+    prof.delta_mean.push_back(0);
+    prof.delta_se.push_back(0);
+    for (const Point& pt : upper) {
+      prof.value.push_back(pt.value);
+      prof.objective.push_back(pt.objective);
+      prof.delta_mean.push_back(pt.stats.mean);
+      prof.delta_se.push_back(pt.stats.se);
+    }
+    // r = mean / (z·SE) rises from 0 at the optimum (mean ∝ Δ², SE ∝ |Δ|
+    // there); the bound is where r crosses 1, interpolated linearly.
+    const auto bound = [&](const std::vector<Point>& pts, bool& open) {
+      double prev_v = prof.best, prev_r = 0;
+      for (const Point& pt : pts) {
+        const double r = pt.stats.se > 0 ? pt.stats.mean / (o.interval_z * pt.stats.se)
+                                         : (pt.stats.mean > 0 ? kInf : 0.0);
+        if (r > 1) {
+          open = false;
+          return std::isinf(r) ? prev_v : prev_v + (pt.value - prev_v) * (1 - prev_r) / (r - prev_r);
+        }
+        prev_v = pt.value;
+        prev_r = std::max(0.0, r);
+      }
+      open = true;
+      return prev_v;
+    };
+    prof.lo = bound(lower, prof.lo_open);
+    prof.hi = bound(upper, prof.hi_open);
+    prof.identifiable = !(prof.lo_open && prof.hi_open);
+    fit.profiles.push_back(std::move(prof));
+  }
+  fit.profile_s = SecondsSince(t0);
+  return fit;
+}
+
+Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
+                     const std::vector<double>& theta_m_deg, double min_lightness) {
+  TableSpec spec;
+  spec.axes.d0_nm = {fit.d0_nm};
+  spec.axes.theta_m_deg = theta_m_deg;
+  spec.axes.roughness = {fit.roughness};
+  spec.min_lightness = min_lightness;
+  if (!fit.film_model) return GenerateTable(model, spec);
+  FacetModelConfig c = model.config();
+  c.film = FilmVariant(c.film, *fit.film_model, fit.film_parameter, c.ambient_index);
+  return GenerateTable(FacetFilmModel(c, cie), spec);
+}
+
+}  // namespace filmcolor

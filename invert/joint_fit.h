@@ -1,0 +1,149 @@
+// The joint global fit of paper mode (MODEL.md §4; issue 10), the default
+// `--d0-method joint`: D0, α and the exposure gain g (and, with
+// `--fit film-index`, the film-index parameter p) minimise
+//
+//   F(D0, α, g[, p]) = robust mean over the fit sample of
+//                      min over θm of ΔE00(pixel at gain g, model(D0, θm, α[, p]))
+//
+// — the paper's own objective for α (its step 6), here for every global at
+// once, so that no assumption about the tilt distribution (the θm = 0 sweep
+// assumes most facets are flat) enters the answer.
+//
+// Algorithm (chosen by measurement; docs in the README "Global fit"):
+//  1. Coarse grid on the table's own nodes (global search): every k-th D0 of
+//     the axis (at most coarse_d0_max values) × every m-th α (at most
+//     coarse_alpha_max), each with the gain profiled out by a golden-section
+//     search in log g around a first wide scan, on a small pixel sample
+//     (coarse_pixels).  The best cell starts step 2.  Its objective table is
+//     returned (the coarse profiles over the whole axes).
+//  2. Local refinement, continuous: Nelder–Mead in (D0, α, log g) — with the
+//     film index in (p, T = Re n_p(550 nm)·D0, α, log g), T the optical
+//     thickness, which separates p from D0 — on the whole fit sample, with
+//     the model's colours computed by the forward model rebuilt from the
+//     table's stored optical constants (refine.h ModelFromTable): D0 and α are
+//     not confined to the table's nodes.  Restarted once from its optimum.
+//  3. Profiles and intervals: for each fitted global, the objective on a
+//     grid of values around the optimum with the other globals re-optimised
+//     (Nelder–Mead again, warm-started).  The interval is the set of values
+//     that a paired test over the fit sample cannot tell from the optimum:
+//     with d_i the difference of pixel i's residual at the profile point
+//     and at the optimum, the value is inside while mean(d) ≤ z·SE(mean d)
+//     (z = interval_z = 2, one-sided ≈ 98 %), interpolated linearly between
+//     profile points.  A paired test is used because the two objectives share
+//     their pixels: their difference is far less noisy than either (a
+//     bootstrap would cost a refit per replicate).  An interval that reaches
+//     the end of its profile is open there (the true interval is wider);
+//     a global whose interval is open on both sides is flagged not
+//     identifiable.
+//
+// The per-pixel minimum over θm screens every valid θm node with the
+// CIEDE2000 metric linearised at the node's colour (a quadratic form,
+// cheap and vectorisable) and evaluates the exact ΔE00 at the nodes whose
+// screen value is within a factor 2 of the smallest (at most
+// screen_candidates of them); screen_candidates = 0 evaluates every node
+// (exhaustive, the reference the screen is tested against).
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/facet_model.h"
+#include "common/table.h"
+#include "invert/film_index_fit.h"
+#include "invert/global_fit.h"
+
+namespace filmcolor {
+
+// How the per-pixel residuals are averaged.
+enum class FitObjective {
+  kMean,     // the weighted mean (the paper's)
+  kTrimmed,  // the weighted mean of the best (1 − trim) share of the sampled pixels
+};
+const char* FitObjectiveName(FitObjective o);  // "mean", "trimmed"
+
+struct JointFitOptions {
+  std::optional<double> d0_nm, roughness, gain;  // fixed globals (unset = fitted)
+  FitObjective objective = FitObjective::kTrimmed;
+  double trim_fraction = 0.05;  // [0, 0.5)
+  bool fit_film_index = false;
+  FilmIndexFitOptions film_index;
+  std::size_t coarse_pixels = 256;
+  std::size_t coarse_d0_max = 21, coarse_alpha_max = 6;
+  int profile_points = 7;  // per global, odd, ≥ 3
+  double interval_z = 2.0;
+  double mismatch_de = 2.0;  // objective above this: model_mismatch
+  int screen_candidates = 8;
+  double min_lightness = 1.0;  // model nodes darker than this L* are not candidates (the table's rule)
+};
+
+// One global's profile: the objective with the other fitted globals
+// re-optimised at each value, and its interval.
+struct GlobalProfile {
+  std::string parameter;  // "d0_nm", "roughness", "gain", "film_index"
+  std::vector<double> value, objective;
+  std::vector<double> delta_mean, delta_se;  // paired difference to the optimum and its standard error
+  double best = 0, lo = 0, hi = 0;           // the optimum and its interval
+  bool lo_open = false, hi_open = false;     // the interval reaches the profile's end there
+  bool identifiable = true;                  // not open on both sides
+};
+
+struct JointFit {
+  double d0_nm = 0, roughness = 0, gain = 1, objective = 0;
+  // With the film index: its model, parameter and Re n at 550 nm.
+  std::optional<FilmIndexModel> film_model;
+  double film_parameter = 0, film_index_550 = 0;
+  bool d0_at_edge = false, roughness_at_edge = false, gain_at_bound = false, film_at_bound = false;
+  bool model_mismatch = false;
+  std::vector<GlobalProfile> profiles;
+  // Step 1: the coarse grid, objective [iD0][iα] (NaN where not evaluated) and its gains.
+  std::vector<double> coarse_d0_nm, coarse_roughness, coarse_objective, coarse_gain;
+  std::size_t sample_colours = 0, coarse_colours = 0;
+  int evaluations = 0;
+  double coarse_s = 0, local_s = 0, profile_s = 0;  // wall time per step
+};
+
+// Throws InputError (naming the quantity) for options out of range.
+void CheckJointFitOptions(const JointFitOptions& options);
+
+// Fits.  `table` supplies the axes, the coarse grid's colours and the
+// bounds; `model` is the table's forward model (refine.h ModelFromTable);
+// `sample` the fit sample, `coarse_sample` a smaller one for step 1.
+JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const CieData& cie,
+                         const FitSample& sample, const FitSample& coarse_sample, const JointFitOptions& options);
+
+// The θm column (one D0, one α; the table's θm axis) of the fitted model:
+// what the per-pixel solve then searches.
+Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
+                     const std::vector<double>& theta_m_deg, double min_lightness);
+
+// ---- Building blocks (exposed for tests) -----------------------------------
+
+// The valid model colours of one θm column at one (D0, α): Lab per node, as
+// double and as float structure-of-arrays for the screen, with the
+// CIEDE2000 metric linearised at the node (ΔE00² ≈ wL dL² + qaa da² + qab
+// da db + qbb db²).
+struct ColumnColours {
+  std::vector<Vec3> lab;
+  std::vector<float> L, a, b, wL, qaa, qab, qbb;
+  std::vector<std::uint32_t> theta_index;  // into the θm axis
+  std::size_t size() const { return lab.size(); }
+};
+
+// Per-pixel residuals of a sample against one column at gain g: best ΔE00
+// over the column's nodes (screened, or exhaustive with candidates = 0) and
+// the θm index reached.  Infinity where the column is empty.
+struct SampleResiduals {
+  std::vector<double> delta_e00;
+  std::vector<std::uint32_t> theta_index;
+};
+SampleResiduals BestResiduals(const FitSample& sample, const ColumnColours& column, double gain, const Vec3& white,
+                              int candidates, int threads);
+
+// The robust mean of residuals with the sample's weights.
+double RobustMean(const std::vector<double>& residual, const std::vector<double>& weight, FitObjective objective,
+                  double trim_fraction);
+
+}  // namespace filmcolor
