@@ -425,7 +425,7 @@ void InversionRun::FitPaperJoint() {
     fi.index_550 = f.film_index_550;
     fi.at_bound = f.film_at_bound;
     fi.evaluations = f.evaluations;
-    fi.start_objective = std::numeric_limits<double>::quiet_NaN();
+    fi.start_objective = f.start_objective;
     for (const GlobalProfile& p : f.profiles)
       if (p.parameter == "film_index") {
         fi.profile_parameter = p.value;

@@ -130,6 +130,10 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
                  "is within this many standard errors")
       ->check(CLI::Range(0.1, 10.0))
       ->capture_default_str();
+  app.add_option("--interval-de", o.joint.interval_min_de,
+                 "Joint fit: ... or whose objective rise is at most this dE00 (the floor of the interval's test)")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
   app.add_option("--mismatch-de", o.joint.mismatch_de,
                  "Joint fit: a fitted mean dE00 above this is flagged as model mismatch")
       ->check(CLI::PositiveNumber)

@@ -71,12 +71,12 @@ constexpr std::size_t kMaxScreenCandidates = 16;
 // Best ΔE00 of one pixel over the column: screen, then exact at the
 // candidates (every node when candidates = 0).
 std::pair<double, std::uint32_t> BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates,
-                                                std::vector<float>& q) {
+                                                bool far_exhaustive, std::vector<float>& q) {
   const std::size_t n = column.size();
   if (n == 0) return {kInf, 0};
   double best = kInf;
   std::uint32_t best_node = 0;
-  if (candidates <= 0 || static_cast<std::size_t>(candidates) >= n) {
+  const auto exhaustive = [&]() -> std::pair<double, std::uint32_t> {
     for (std::size_t j = 0; j < n; ++j) {
       const double e = DeltaE2000(lab, column.lab[j]);
       if (e < best) {
@@ -85,7 +85,8 @@ std::pair<double, std::uint32_t> BestOverColumn(const Vec3& lab, const ColumnCol
       }
     }
     return {best, best_node};
-  }
+  };
+  if (candidates <= 0 || static_cast<std::size_t>(candidates) >= n) return exhaustive();
   const float L = static_cast<float>(lab[0]), a = static_cast<float>(lab[1]), b = static_cast<float>(lab[2]);
   q.resize(n);
   const float* cL = column.L.data();
@@ -107,6 +108,11 @@ std::pair<double, std::uint32_t> BestOverColumn(const Vec3& lab, const ColumnCol
   float q_min = std::numeric_limits<float>::infinity();
 #pragma omp simd reduction(min : q_min)
   for (std::size_t j = 0; j < n; ++j) q_min = std::min(q_min, qq[j]);
+  // Far from every node the linearisation fails (tested: the screen is
+  // exact for colours within a few ΔE00 of the column, not for arbitrary
+  // ones): beyond kFarScreen (ΔE00 ≈ 3) every node is evaluated.
+  constexpr float kFarScreen = 9.0f;
+  if (far_exhaustive && q_min > kFarScreen) return exhaustive();
   constexpr float kScreenRatio = 2.0f;
   const float limit = q_min * kScreenRatio + 1e-6f;
   std::array<std::uint32_t, kMaxScreenCandidates> pick;
@@ -157,8 +163,9 @@ void AddNode(ColumnColours& c, const Vec3& lab, std::uint32_t theta_index) {
   c.theta_index.push_back(theta_index);
 }
 
-// The table's valid nodes of one (D0, α) column.
-ColumnColours TableColumn(const Table& t, std::size_t id, std::size_t ia) {
+}  // namespace
+
+ColumnColours TableColumnColours(const Table& t, std::size_t id, std::size_t ia) {
   ColumnColours c;
   for (std::size_t it = 0; it < t.axes.nTheta(); ++it) {
     const std::size_t node = t.NodeIndex(id, it, ia);
@@ -167,6 +174,8 @@ ColumnColours TableColumn(const Table& t, std::size_t id, std::size_t ia) {
   }
   return c;
 }
+
+namespace {
 
 // The forward model's columns at any (p, D0, α): one prepared FacetColumn
 // per θm of the axis (per film-index parameter p), the reflectance XYZ at
@@ -376,6 +385,8 @@ void CheckJointFitOptions(const JointFitOptions& o) {
     throw InputError("profile points: expected an odd count >= 3, got " + std::to_string(o.profile_points));
   if (!(o.interval_z > 0) || !std::isfinite(o.interval_z))
     throw InputError("interval z: expected a finite value > 0");
+  if (!(o.interval_min_de >= 0) || !std::isfinite(o.interval_min_de))
+    throw InputError("interval floor: expected a finite Delta E00 >= 0");
   if (!(o.mismatch_de > 0)) throw InputError("model-mismatch level: expected a Delta E00 > 0");
   if (o.screen_candidates < 0 || o.screen_candidates > 16)
     throw InputError("screen candidates: expected 0 (exhaustive) to 16");
@@ -383,7 +394,7 @@ void CheckJointFitOptions(const JointFitOptions& o) {
 }
 
 SampleResiduals BestResiduals(const FitSample& sample, const ColumnColours& column, double gain, const Vec3& white,
-                              int candidates, int threads) {
+                              int candidates, int threads, bool far_exhaustive) {
   const std::size_t n = sample.xyz_image.size();
   SampleResiduals r;
   r.delta_e00.resize(n);
@@ -393,7 +404,7 @@ SampleResiduals BestResiduals(const FitSample& sample, const ColumnColours& colu
     std::vector<float> q;
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
-      const auto [e, j] = BestOverColumn(XyzImageToLab(sample.xyz_image[i], gain, white), column, candidates, q);
+      const auto [e, j] = BestOverColumn(XyzImageToLab(sample.xyz_image[i], gain, white), column, candidates, far_exhaustive, q);
       r.delta_e00[i] = e;
       r.theta_index[i] = column.size() ? column.theta_index[j] : 0;
     }
@@ -435,8 +446,10 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   JointFit fit;
   fit.sample_colours = sample.xyz_image.size();
   fit.coarse_colours = coarse_sample.xyz_image.size();
+  // Step 1 locates the basin only: far pixels keep the screen's (upper)
+  // value there instead of the exhaustive one (see BestResiduals).
   const auto objective_of = [&](const FitSample& s, const ColumnColours& column, double g, int nthreads) {
-    const SampleResiduals r = BestResiduals(s, column, g, white, o.screen_candidates, nthreads);
+    const SampleResiduals r = BestResiduals(s, column, g, white, o.screen_candidates, nthreads, false);
     return RobustMean(r.delta_e00, s.weight, o.objective, o.trim_fraction);
   };
 
@@ -467,7 +480,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   // The gain's bracket: a wide scan (global_fit.h FitGain) at the middle cell.
   double g_lo = kGainSearchLo, g_hi = kGainSearchHi;
   if (!o.gain) {
-    const ColumnColours mid = TableColumn(table, cd0[cd0.size() / 2], ca[ca.size() / 2]);
+    const ColumnColours mid = TableColumnColours(table, cd0[cd0.size() / 2], ca[ca.size() / 2]);
     const GainFit g0 = FitGain([&](double g) { return objective_of(coarse_sample, mid, g, threads); }, kGainSearchLo,
                                kGainSearchHi);
     fit.evaluations += g0.evaluations;
@@ -477,7 +490,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   int coarse_evals = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : coarse_evals)
   for (std::size_t cell = 0; cell < cells; ++cell) {
-    const ColumnColours column = TableColumn(table, cd0[cell / ca.size()], ca[cell % ca.size()]);
+    const ColumnColours column = TableColumnColours(table, cd0[cell / ca.size()], ca[cell % ca.size()]);
     if (column.size() == 0) continue;
     const auto f = [&](double g) {
       ++coarse_evals;
@@ -614,6 +627,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     g.d0_nm = o.d0_nm.value_or(ax.d0_nm[cd0[s / ca.size()]]);
     g.alpha = o.roughness.value_or(ax.roughness[ca[s % ca.size()]]);
     g.gain = o.gain.value_or(fit.coarse_gain[s]);
+    if (s == starts.front()) fit.start_objective = objective_at(g);
     auto [g1, f1] = local_search(g, fixed, 1.0, max_evals);
     auto [g2, f2] = local_search(g1, fixed, 0.25, max_evals);  // restart (Nelder–Mead can stall)
     if (f2 > f1) {
@@ -679,7 +693,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
       double f;
       Globals g = held;
       if (fitted.Count() > 0) {
-        std::tie(g, f) = local_search(held, held, 0.5, 80, 5.0);
+        std::tie(g, f) = local_search(held, held, 0.5, fitted.Count() >= 3 ? 40 : 60, 5.0);
       } else {
         f = objective_at(held);
       }
@@ -694,7 +708,9 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
       const double v = a.log ? prof.best * std::exp(a.step * k) : prof.best + a.step * k;
       return std::clamp(v, a.lo, a.hi);
     };
-    const auto closed = [&](const Point& pt) { return pt.stats.mean > o.interval_z * pt.stats.se; };
+    const auto closed = [&](const Point& pt) {
+      return pt.stats.mean > std::max(o.interval_z * pt.stats.se, o.interval_min_de);
+    };
     for (int side : {-1, 1}) {
       std::vector<Point>& pts = side < 0 ? lower : upper;
       Globals warm = best;
@@ -732,13 +748,14 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
       prof.delta_mean.push_back(pt.stats.mean);
       prof.delta_se.push_back(pt.stats.se);
     }
-    // r = mean / (z·SE) rises from 0 at the optimum (mean ∝ Δ², SE ∝ |Δ|
-    // there); the bound is where r crosses 1, interpolated linearly.
+    // r = mean / max(z·SE, interval_min_de) rises from 0 at the optimum
+    // (mean ∝ Δ², SE ∝ |Δ| there); the bound is where r crosses 1,
+    // interpolated linearly.
     const auto bound = [&](const std::vector<Point>& pts, bool& open) {
       double prev_v = prof.best, prev_r = 0;
       for (const Point& pt : pts) {
-        const double r = pt.stats.se > 0 ? pt.stats.mean / (o.interval_z * pt.stats.se)
-                                         : (pt.stats.mean > 0 ? kInf : 0.0);
+        const double level = std::max(o.interval_z * pt.stats.se, o.interval_min_de);
+        const double r = level > 0 ? pt.stats.mean / level : (pt.stats.mean > 0 ? kInf : 0.0);
         if (r > 1) {
           open = false;
           return std::isinf(r) ? prev_v : prev_v + (pt.value - prev_v) * (1 - prev_r) / (r - prev_r);
@@ -753,6 +770,15 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     prof.hi = bound(upper, prof.hi_open);
     prof.identifiable = !(prof.lo_open && prof.hi_open);
     fit.profiles.push_back(std::move(prof));
+  }
+  // A global is at the table's edge when its optimum is, or when its
+  // interval reaches the axis' end: the table may be cutting the answer.
+  for (const GlobalProfile& p : fit.profiles) {
+    const auto reaches = [&](double lo, double hi) { return p.lo <= lo + 1e-9 || p.hi >= hi - 1e-9; };
+    if (p.parameter == "d0_nm" && ax.nD0() > 1) fit.d0_at_edge = fit.d0_at_edge || reaches(d0_lo, d0_hi);
+    if (p.parameter == "roughness" && ax.nAlpha() > 1)
+      fit.roughness_at_edge = fit.roughness_at_edge || reaches(a_lo, a_hi);
+    if (p.parameter == "film_index") fit.film_at_bound = fit.film_at_bound || reaches(p_lo, p_hi);
   }
   fit.profile_s = SecondsSince(t0);
   return fit;

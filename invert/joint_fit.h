@@ -28,7 +28,8 @@
 //     that a paired test over the fit sample cannot tell from the optimum:
 //     with d_i the difference of pixel i's residual at the profile point
 //     and at the optimum, the value is inside while mean(d) ≤ z·SE(mean d)
-//     (z = interval_z = 2, one-sided ≈ 98 %), interpolated linearly between
+//     (z = interval_z = 2, one-sided ≈ 98 %) — or mean(d) ≤ interval_min_de
+//     (0.005 ΔE00), whichever is larger — interpolated linearly between
 //     profile points.  A paired test is used because the two objectives share
 //     their pixels: their difference is far less noisy than either (a
 //     bootstrap would cost a refit per replicate).  An interval that reaches
@@ -72,8 +73,14 @@ struct JointFitOptions {
   FilmIndexFitOptions film_index;
   std::size_t coarse_pixels = 256;
   std::size_t coarse_d0_max = 21, coarse_alpha_max = 6;
-  int profile_points = 7;  // per global, odd, ≥ 3
+  int profile_points = 5;  // per global, odd, ≥ 3 (more where the interval is still open)
   double interval_z = 2.0;
+  // A value is inside the interval while its objective rise is within
+  // max(z·SE, interval_min_de): the paired SE collapses when the pixels
+  // repeat one colour (every facet flat), where the data cannot tell the
+  // values apart however small the SE.  0.005 ΔE00 is far below what a
+  // camera resolves.
+  double interval_min_de = 0.005;
   double mismatch_de = 2.0;  // objective above this: model_mismatch
   int screen_candidates = 8;
   double min_lightness = 1.0;  // model nodes darker than this L* are not candidates (the table's rule)
@@ -92,9 +99,11 @@ struct GlobalProfile {
 
 struct JointFit {
   double d0_nm = 0, roughness = 0, gain = 1, objective = 0;
+  double start_objective = 0;  // at the best coarse cell (the table's index), on the whole sample
   // With the film index: its model, parameter and Re n at 550 nm.
   std::optional<FilmIndexModel> film_model;
   double film_parameter = 0, film_index_550 = 0;
+  // At the edge: the optimum at an axis end, or its interval reaching one.
   bool d0_at_edge = false, roughness_at_edge = false, gain_at_bound = false, film_at_bound = false;
   bool model_mismatch = false;
   std::vector<GlobalProfile> profiles;
@@ -132,15 +141,21 @@ struct ColumnColours {
   std::size_t size() const { return lab.size(); }
 };
 
+// The table's valid nodes of its (D0 index id, α index ia) column.
+ColumnColours TableColumnColours(const Table& table, std::size_t id, std::size_t ia);
+
 // Per-pixel residuals of a sample against one column at gain g: best ΔE00
 // over the column's nodes (screened, or exhaustive with candidates = 0) and
-// the θm index reached.  Infinity where the column is empty.
+// the θm index reached.  Infinity where the column is empty.  With
+// far_exhaustive, a pixel whose screen puts it more than ≈ 3 ΔE00 from every
+// node is evaluated against every node (the linearised metric is exact only
+// near the column); without, its screened value (an upper bound) is kept.
 struct SampleResiduals {
   std::vector<double> delta_e00;
   std::vector<std::uint32_t> theta_index;
 };
 SampleResiduals BestResiduals(const FitSample& sample, const ColumnColours& column, double gain, const Vec3& white,
-                              int candidates, int threads);
+                              int candidates, int threads, bool far_exhaustive = true);
 
 // The robust mean of residuals with the sample's weights.
 double RobustMean(const std::vector<double>& residual, const std::vector<double>& weight, FitObjective objective,

@@ -30,6 +30,7 @@ set(FILMCOLOR_TESTS
   test_ambiguity
   test_quicklook
   test_global_fit
+  test_joint_fit
   test_invert_cli
   test_scene
   test_validation

@@ -175,9 +175,11 @@ TEST_F(InvertCli, PaperModeRecoversTheGlobalsAndTheTilts) {
     std::sort(valid.begin(), valid.end());
     EXPECT_NEAR(j["median_delta_e00"].get<double>(), valid[valid.size() / 2], 1e-5);
   }
-  // With the globals fixed at the truth, every pixel gets its rendered node.
+  // With the globals fixed at the truth, every pixel gets its rendered node
+  // (node_index refers to the table file with --d0-method sweep; the joint
+  // fit's refers to its regenerated column).
   auto fixed = Base(dir_ / "img.png");
-  fixed.insert(fixed.end(), {"--d0", "118", "--roughness", "30", "--gain", "0.8"});
+  fixed.insert(fixed.end(), {"--d0", "118", "--roughness", "30", "--gain", "0.8", "--d0-method", "sweep"});
   ASSERT_EQ(Run(fixed), 0) << err_.str();
   const auto nodes = ReadMap<std::int64_t>("node_index", H5T_NATIVE_INT64);
   const auto theta = ReadMap<float>("theta_m_deg", H5T_NATIVE_FLOAT);

@@ -7,8 +7,12 @@
 #include <cmath>
 #include <map>
 #include <fstream>
+#include <functional>
+#include <iostream>
+#include <random>
 
 #include "common/errors.h"
+#include "common/material.h"
 #include "common/scene.h"
 #include "common/scene_io.h"
 #include "common/table_generator.h"
@@ -114,7 +118,8 @@ std::string Validation::base_table_;
 
 TEST_F(Validation, NoiselessSixteenBitRecoversThetaAndDWithinTheGridStep) {
   const SceneOptions so = NoiselessScene(64);
-  const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.d0_refine = true; });
+  const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.d0_method = InversionOptions::D0Method::kSweep;
+    o.d0_refine = true; });
   EXPECT_DOUBLE_EQ(r.result.d0_fit_nm, 118.0);
   EXPECT_DOUBLE_EQ(r.result.roughness_fit, 30.0);
   EXPECT_NEAR(r.result.gain_fit, 0.8, 0.8 * 0.005);
@@ -138,10 +143,12 @@ TEST_F(Validation, EightBitOneDnPaperModeMeetsTheIssueTargets) {
   so.width = so.height = 128;  // 8-bit, 1 DN noise, the defaults otherwise
   // The paper's θm = 0 sweep alone lands 0.5 nm high on this scene (θm RMS
   // 0.28°); --d0-refine moves it by the per-pixel objective.
-  const SceneRun sweep_only = RenderAndInvert(dir_, base_table_, so);
+  const SceneRun sweep_only = RenderAndInvert(
+      dir_, base_table_, so, [](InversionOptions& o) { o.d0_method = InversionOptions::D0Method::kSweep; });
   EXPECT_NEAR(sweep_only.result.d0_fit_nm, 118.0, 1.0);
   EXPECT_NEAR(sweep_only.result.gain_fit, 0.8, 0.02 * 0.8);
-  const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.d0_refine = true; });
+  const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.d0_method = InversionOptions::D0Method::kSweep;
+    o.d0_refine = true; });
   EXPECT_NEAR(r.result.d0_fit_nm, 118.0, 1.0);
   EXPECT_NEAR(r.result.roughness_fit, 30.0, 0.15 * 30.0);
   EXPECT_NEAR(r.result.gain_fit, 0.8, 0.02 * 0.8);
@@ -180,6 +187,7 @@ TEST_F(Validation, ThinFilmsNearZeroThicknessNeverPickInvalidNodes) {
   so.d0_nm = 20;
   const SceneRun r = RenderAndInvert(dir_, thin, so, [](InversionOptions& o) {
     o.gain = 0.8;
+    o.d0_method = InversionOptions::D0Method::kSweep;
     o.d0_refine = true;
   });
   std::size_t n = 0;
@@ -247,13 +255,21 @@ TEST_F(Validation, ASceneEntirelyInShadowIsAnErrorNamingTheMask) {
 }
 
 TEST_F(Validation, RoughnessAtTheEndsOfTheTableIsReportedAsTheEdge) {
+  // α at the table's first and last value: the continuous fit lands next to
+  // the end and its interval reaches it, which is the edge flag.
   for (const double alpha : {20.0, 40.0}) {
     SceneOptions so;
     so.width = so.height = 64;
     so.roughness = alpha;
     const SceneRun r = RenderAndInvert(dir_, base_table_, so);
-    EXPECT_DOUBLE_EQ(r.result.roughness_fit, alpha);
+    EXPECT_NEAR(r.result.roughness_fit, alpha, 0.5);
     EXPECT_TRUE(r.result.roughness_at_table_edge) << alpha;
+    // The paper's sweep path reports the node itself.
+    const SceneRun s = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) {
+      o.d0_method = InversionOptions::D0Method::kSweep;
+    });
+    EXPECT_DOUBLE_EQ(s.result.roughness_fit, alpha);
+    EXPECT_TRUE(s.result.roughness_at_table_edge) << alpha;
   }
 }
 
@@ -268,7 +284,8 @@ TEST_F(Validation, D0JustBeyondTheTableIsReportedAsTheEdge) {
     so.width = so.height = 64;
     so.d0_nm = d0;
     const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) {
-      o.d0_refine = true;
+      o.d0_method = InversionOptions::D0Method::kSweep;
+    o.d0_refine = true;
       o.d0_refine_window_nm = 1e9;  // the per-pixel objective over the whole D0 axis
     });
     EXPECT_TRUE(r.result.d0_at_table_edge) << d0;
@@ -437,7 +454,8 @@ TEST_F(Validation, ModelComparisonFavoursTheHypothesisThatMadeTheScene) {
     so.width = so.height = 64;
     so.model = scene == 0 ? SceneModel::kVGroove : SceneModel::kGrain;
     const SceneRun vgroove = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) {
-      o.d0_refine = true;
+      o.d0_method = InversionOptions::D0Method::kSweep;
+    o.d0_refine = true;
       o.refine = true;
     });
     mean[scene][0] = vgroove.result.mean_delta_e00;
@@ -567,6 +585,244 @@ TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
   }
   EXPECT_GT(flanked, 1000u);
   EXPECT_GT(mirrored, flanked * 9 / 10);
+}
+
+// ---- Issue 10: the joint global fit on scene families it was not designed
+// around (tilt distributions, gains with saturation, noise, bit depths, D0
+// near the table's edge, α across the axis, another material).  Each family
+// is inverted twice: with the joint fit, and with the true globals given
+// (the floor: what the table allows).
+
+namespace joint {
+
+// A table for the matrix: D0 100..140 nm at 1 nm, θm ±10.5° at 0.1°, α 4..62 at 2.
+void WriteMatrixTable(const std::string& path, const FacetFilmModel& model) {
+  TableSpec spec;
+  spec.axes.d0_nm = Range(100, 140, 1);
+  spec.axes.theta_m_deg = Range(-10.5, 10.5, 0.1);
+  spec.axes.roughness = Range(4, 62, 2);
+  WriteTableHdf5(GenerateTable(model, spec), path);
+}
+
+struct Family {
+  const char* name;
+  std::function<void(SceneOptions&)> scene;
+};
+
+SceneOptions Base(double d0, double alpha, double gain) {
+  SceneOptions so;
+  so.width = so.height = 128;
+  so.d0_nm = d0;
+  so.roughness = alpha;
+  so.gain = gain;
+  return so;
+}
+
+FacetFilmModel OtherMaterialModel() {
+  // Brendel–Bormann Ti under a film 10 % less dense than the Sellmeier TiO2.
+  FacetModelConfig c = DefaultModel().config();
+  c.substrate = MaterialFromSpec("Ti-Rakic1998-BB");
+  c.film = ScaleIndex(c.film, 0.9);
+  return FacetFilmModel(c, Cie());
+}
+
+}  // namespace joint
+
+class JointFitMatrix : public Validation {
+ protected:
+  void Check(const SceneOptions& so, const std::string& table, const FacetFilmModel& model = DefaultModel()) {
+    const SceneRun fit = RenderAndInvert(dir_, table, so, {}, model);
+    const SceneRun floor = RenderAndInvert(
+        dir_, table, so,
+        [&](InversionOptions& o) {
+          o.d0_nm = so.d0_nm;
+          o.roughness = so.roughness;
+          o.gain = so.gain;
+        },
+        model);
+    ASSERT_TRUE(fit.result.joint_fit && fit.result.truth && floor.result.truth);
+    const JointFit& f = *fit.result.joint_fit;
+    const double floor_rms = floor.result.truth->theta_rms_deg;
+    std::cout << "  fitted D0 " << f.d0_nm << " alpha " << f.roughness << " g " << f.gain << "; theta RMS "
+              << fit.result.truth->theta_rms_deg << " deg, floor " << floor_rms << " deg\n";
+    EXPECT_NEAR(f.d0_nm, so.d0_nm, 0.5);
+    EXPECT_NEAR(f.roughness, so.roughness, std::max(0.1 * so.roughness, 2.0));  // 10 % or one α step
+    EXPECT_NEAR(f.gain / so.gain, 1.0, 0.01);
+    EXPECT_LE(fit.result.truth->theta_rms_deg, 1.2 * floor_rms + 0.01);
+    EXPECT_FALSE(f.d0_at_edge);
+    EXPECT_FALSE(f.model_mismatch);
+    for (const GlobalProfile& p : f.profiles) {
+      EXPECT_TRUE(p.identifiable) << p.parameter;
+      EXPECT_LE(p.lo, p.best) << p.parameter;
+      EXPECT_GE(p.hi, p.best) << p.parameter;
+    }
+  }
+  static void SetUpTestSuite() {
+    Validation::SetUpTestSuite();
+    matrix_table_ = (table_dir_ / "matrix.h5").string();
+    joint::WriteMatrixTable(matrix_table_, DefaultModel());
+  }
+  static std::string matrix_table_;
+};
+std::string JointFitMatrix::matrix_table_;
+
+TEST_F(JointFitMatrix, PeakedAtZero) {
+  SceneOptions so = joint::Base(118, 30, 0.8);
+  so.tilt_centre_weight = 1;
+  so.tilt_centre_sd_deg = 1;
+  Check(so, matrix_table_);
+}
+
+TEST_F(JointFitMatrix, WideMixtureGain095) {
+  SceneOptions so = joint::Base(118, 30, 0.95);
+  so.tilt_centre_sd_deg = 2;
+  so.tilt_side_sd_deg = 1.5;
+  Check(so, matrix_table_);
+}
+
+TEST_F(JointFitMatrix, UniformTwoDnGain07Saturated) {
+  SceneOptions so = joint::Base(112, 20, 0.7);
+  so.tilt_distribution = TiltDistribution::kUniform;
+  so.tilt_uniform_max_deg = 10.2;
+  so.noise_dn = 2;
+  so.saturate_fraction = 0.21;
+  Check(so, matrix_table_);
+}
+
+TEST_F(JointFitMatrix, OneSidedSixteenBit) {
+  SceneOptions so = joint::Base(124, 40, 0.9);
+  so.tilt_centre_weight = 0.3;
+  so.tilt_side_mean_deg = 6;
+  so.tilt_side_sd_deg = 2;
+  so.tilt_positive_fraction = 1;
+  so.bits = 16;
+  so.noise_dn = 3;
+  Check(so, matrix_table_);
+}
+
+TEST_F(JointFitMatrix, BimodalWithoutAFlatPeakNearTheD0EdgeGain12) {
+  // D0 3 nm from the table's first value, α near the axis start, gain 1.2
+  // (many pixels saturate), 3 DN noise.
+  SceneOptions so = joint::Base(103, 6, 1.2);
+  so.tilt_centre_weight = 0;
+  so.tilt_side_mean_deg = 5;
+  so.tilt_side_sd_deg = 1.5;
+  so.noise_dn = 3;
+  Check(so, matrix_table_);
+}
+
+TEST_F(JointFitMatrix, HighRoughnessGain06) {
+  SceneOptions so = joint::Base(130, 56, 0.6);
+  so.tilt_centre_weight = 0.5;
+  so.tilt_side_mean_deg = 4;
+  Check(so, matrix_table_);
+}
+
+TEST_F(JointFitMatrix, AnotherMaterial) {
+  const FacetFilmModel model = joint::OtherMaterialModel();
+  const std::string table = dir_ / "other.h5";
+  joint::WriteMatrixTable(table, model);
+  SceneOptions so = joint::Base(121, 24, 0.85);
+  Check(so, table, model);
+}
+
+TEST_F(JointFitMatrix, AllFacetsFlatLeaveTheRoughnessUnidentified) {
+  // θm = 0 everywhere: every pixel has one colour (plus noise) and w =
+  // cos^α θm = 1 for every α, so α is not observable: the fit must flag it
+  // (its interval open on both sides) instead of reporting a confident α.
+  // Known open defect (issue 10's note): D0 also trades with a common θm
+  // here (D = D0 + L tan θm), and the D0 profile closes on the θm grid's
+  // ripple, so D0 is reported identifiable although it is not.
+  SceneOptions so = joint::Base(118, 30, 0.8);
+  so.tilt_centre_weight = 1;
+  so.tilt_centre_sd_deg = 0;
+  const SceneRun r = RenderAndInvert(dir_, matrix_table_, so);
+  ASSERT_TRUE(r.result.joint_fit);
+  bool saw_alpha = false;
+  for (const GlobalProfile& p : r.result.joint_fit->profiles) {
+    if (p.parameter != "roughness") continue;
+    saw_alpha = true;
+    EXPECT_FALSE(p.identifiable);
+    EXPECT_TRUE(p.lo_open && p.hi_open);
+  }
+  EXPECT_TRUE(saw_alpha);
+}
+
+TEST_F(JointFitMatrix, TrimmedObjectiveIsNotDraggedByOutlierPixels) {
+  // 6 % of the pixels replaced by random colours (dust, debris): the trimmed
+  // objective (the default) keeps the globals within the matrix's
+  // tolerances.
+  SceneOptions so = joint::Base(118, 30, 0.8);
+  so.tilt_centre_sd_deg = 2;
+  SceneRun r;
+  r.scene = RenderScene(DefaultModel(), so);
+  std::mt19937_64 rng(6);
+  std::uniform_int_distribution<int> code(20, 235);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (std::size_t i = 0; i < r.scene.image.pixel_count(); ++i)
+    if (u(rng) < 0.06)
+      for (int c = 0; c < 3; ++c) r.scene.image.rgb[i * 3 + c] = static_cast<std::uint16_t>(code(rng));
+  WriteSceneFiles(r.scene, so, SceneProvenance{}, dir_.str());
+  for (const FitObjective objective : {FitObjective::kTrimmed, FitObjective::kMean}) {
+    InversionOptions o;
+    o.image_path = dir_ / "image.png";
+    o.table_path = matrix_table_;
+    o.quiet = true;
+    o.joint.objective = objective;
+    const InversionResult res = RunInversion(o);
+    ASSERT_TRUE(res.joint_fit);
+    std::cout << "  " << FitObjectiveName(objective) << ": D0 " << res.joint_fit->d0_nm << " alpha "
+              << res.joint_fit->roughness << " g " << res.joint_fit->gain << "\n";
+    if (objective == FitObjective::kTrimmed) {
+      EXPECT_NEAR(res.joint_fit->d0_nm, 118, 0.5);
+      EXPECT_NEAR(res.joint_fit->roughness, 30, 3);
+      EXPECT_NEAR(res.joint_fit->gain, 0.8, 0.008);
+    }
+  }
+}
+
+TEST_F(JointFitMatrix, FilmIndexAsAFourthCoordinate) {
+  // A film 3 % less dense than the table's: --fit film-index recovers the
+  // scale within 0.005, D0 within 1 nm, α within 4, g within 1.5 %, and θm
+  // within 1.5× the floor of a table made at the true index with the true
+  // globals.
+  const FacetFilmModel truth_model = ModelWithFilm(FilmIndexModel::kScale, 0.97);
+  SceneOptions so = joint::Base(118, 30, 0.95);
+  const SceneRun r = RenderAndInvert(
+      dir_, matrix_table_, so, [](InversionOptions& o) { o.fit_film_index = true; }, truth_model);
+  ASSERT_TRUE(r.result.joint_fit && r.result.truth && r.result.film_index);
+  const JointFit& f = *r.result.joint_fit;
+  const std::string true_table = dir_ / "true_index.h5";
+  joint::WriteMatrixTable(true_table, truth_model);
+  const SceneRun floor = RenderAndInvert(
+      dir_, true_table, so,
+      [&](InversionOptions& o) {
+        o.d0_nm = so.d0_nm;
+        o.roughness = so.roughness;
+        o.gain = so.gain;
+      },
+      truth_model);
+  std::cout << "  scale " << f.film_parameter << " D0 " << f.d0_nm << " alpha " << f.roughness << " g " << f.gain
+            << "; theta RMS " << r.result.truth->theta_rms_deg << " floor " << floor.result.truth->theta_rms_deg
+            << "\n";
+  EXPECT_NEAR(f.film_parameter, 0.97, 0.005);
+  EXPECT_NEAR(f.d0_nm, 118, 1.0);
+  EXPECT_NEAR(f.roughness, 30, 4);
+  EXPECT_NEAR(f.gain / 0.95, 1.0, 0.015);
+  EXPECT_LE(r.result.truth->theta_rms_deg, 1.5 * floor.result.truth->theta_rms_deg);
+  EXPECT_NEAR(r.result.film_index->parameter, f.film_parameter, 1e-12);
+}
+
+TEST_F(Validation, SweepMethodStillReproducesThePaper) {
+  // --d0-method sweep: D0 is a table node from the θm = 0 sweep, α a node.
+  SceneOptions so;
+  so.width = so.height = 64;
+  const SceneRun r = RenderAndInvert(dir_, base_table_, so,
+                                     [](InversionOptions& o) { o.d0_method = InversionOptions::D0Method::kSweep; });
+  ASSERT_TRUE(r.result.d0_sweep);
+  EXPECT_FALSE(r.result.joint_fit);
+  EXPECT_DOUBLE_EQ(r.result.d0_fit_nm, r.result.d0_sweep->d0_nm[r.result.d0_sweep->best]);
+  EXPECT_DOUBLE_EQ(std::fmod(r.result.roughness_fit, 2.0), 0.0);  // a node of 20..40 at 2
 }
 
 }  // namespace
