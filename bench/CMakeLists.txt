@@ -6,3 +6,5 @@ target_link_libraries(bench_invert PRIVATE invert_lib filmcolor filmcolor_warnin
 add_executable(bench_node_search bench_node_search.cpp)
 target_link_libraries(bench_node_search PRIVATE invert_lib filmcolor filmcolor_warnings flann::flann_cpp ${FILMCOLOR_LZ4}
                                                 benchmark::benchmark)
+add_executable(bench_joint_fit bench_joint_fit.cpp)
+target_link_libraries(bench_joint_fit PRIVATE invert_lib filmcolor filmcolor_warnings)

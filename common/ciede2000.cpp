@@ -15,6 +15,34 @@ double HueAngleDeg(double b, double ap) {
   if (h < 0) h += 360.0;
   return h;
 }
+
+// Sharma eqs. 15–22 from the differences ΔL′, ΔC′, ΔH′, the means L̄′, C̄′
+// and the mean hue h̄′ (degrees, with its cosine and sine): T from cos h̄′ and
+// sin h̄′ by multiple-angle identities; Δθ = 30 exp(−u²) (eq. 18) is below
+// 7e-15° for u² > 36 (h̄′ < 125°), where RT (< 3e-16) is left at 0.
+double DeltaE2000FromTerms(double dLp, double dCp, double dHp, double Lbarp, double Cbarp, double hbarp_deg,
+                           double c1, double s1) {
+  // T = 1 − 0.17 cos(h − 30°) + 0.24 cos 2h + 0.32 cos(3h + 6°) − 0.20 cos(4h − 63°).
+  const double c2 = 2 * c1 * c1 - 1, s2 = 2 * s1 * c1;
+  const double c3 = c2 * c1 - s2 * s1, s3 = s2 * c1 + c2 * s1;
+  const double c4 = 2 * c2 * c2 - 1, s4 = 2 * s2 * c2;
+  static const double cos30 = std::cos(DegToRad(30.0)), sin30 = std::sin(DegToRad(30.0));
+  static const double cos6 = std::cos(DegToRad(6.0)), sin6 = std::sin(DegToRad(6.0));
+  static const double cos63 = std::cos(DegToRad(63.0)), sin63 = std::sin(DegToRad(63.0));
+  const double T = 1.0 - 0.17 * (c1 * cos30 + s1 * sin30) + 0.24 * c2 + 0.32 * (c3 * cos6 - s3 * sin6) -
+                   0.20 * (c4 * cos63 + s4 * sin63);
+  const double u = (hbarp_deg - 275.0) / 25.0;
+  const double Cbarp2 = Cbarp * Cbarp, Cbarp7 = Cbarp2 * Cbarp2 * Cbarp2 * Cbarp;
+  const double RT = u * u < 36.0 ? -std::sin(DegToRad(60.0 * std::exp(-u * u))) * 2.0 *
+                                       std::sqrt(Cbarp7 / (Cbarp7 + k25Pow7))
+                                 : 0.0;
+  const double Lm50sq = (Lbarp - 50.0) * (Lbarp - 50.0);
+  const double SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
+  const double SC = 1.0 + 0.045 * Cbarp;
+  const double SH = 1.0 + 0.015 * Cbarp * T;
+  const double tL = dLp / SL, tC = dCp / SC, tH = dHp / SH;
+  return std::sqrt(tL * tL + tC * tC + tH * tH + RT * tC * tH);
+}
 }  // namespace
 
 DeltaE2000Terms DeltaE2000Detailed(const Vec3& lab1, const Vec3& lab2) {
@@ -88,10 +116,9 @@ DeltaE2000Terms DeltaE2000Detailed(const Vec3& lab1, const Vec3& lab2) {
   return t;
 }
 
-// The same formula as DeltaE2000Detailed, arranged for speed (it is the inner
-// loop of every search and fit): x^7 by multiplication, the four cosines of T
-// from one sincos of h̄′ by multiple-angle identities, hypot → sqrt.  Tested
-// equal to DeltaE2000Detailed to 1e-12 on Sharma's pairs and random colours.
+// The same formula as DeltaE2000Detailed, arranged for speed: x^7 by
+// multiplication, hypot → sqrt, the hue angles by atan2 — DeltaE2000's path
+// for achromatic and nearly opposite pairs.
 static double DeltaE2000ByHueAngles(const Vec3& lab1, const Vec3& lab2) {
   const double L1 = lab1[0], a1 = lab1[1], b1 = lab1[2];
   const double L2 = lab2[0], a2 = lab2[1], b2 = lab2[2];
@@ -116,28 +143,8 @@ static double DeltaE2000ByHueAngles(const Vec3& lab1, const Vec3& lab2) {
     hbarp = 0.5 * hsum;
   else
     hbarp = hsum < 360.0 ? 0.5 * (hsum + 360.0) : 0.5 * (hsum - 360.0);
-  // T = 1 − 0.17 cos(h − 30°) + 0.24 cos 2h + 0.32 cos(3h + 6°) − 0.20 cos(4h − 63°).
   const double hb = DegToRad(hbarp);
-  const double c1 = std::cos(hb), s1 = std::sin(hb);
-  const double c2 = 2 * c1 * c1 - 1, s2 = 2 * s1 * c1;
-  const double c3 = c2 * c1 - s2 * s1, s3 = s2 * c1 + c2 * s1;
-  const double c4 = 2 * c2 * c2 - 1, s4 = 2 * s2 * c2;
-  static const double cos30 = std::cos(DegToRad(30.0)), sin30 = std::sin(DegToRad(30.0));
-  static const double cos6 = std::cos(DegToRad(6.0)), sin6 = std::sin(DegToRad(6.0));
-  static const double cos63 = std::cos(DegToRad(63.0)), sin63 = std::sin(DegToRad(63.0));
-  const double T = 1.0 - 0.17 * (c1 * cos30 + s1 * sin30) + 0.24 * c2 + 0.32 * (c3 * cos6 - s3 * sin6) -
-                   0.20 * (c4 * cos63 + s4 * sin63);
-  const double u = (hbarp - 275.0) / 25.0;
-  const double dTheta_deg = 30.0 * std::exp(-u * u);
-  const double Cbarp2 = Cbarp * Cbarp, Cbarp7 = Cbarp2 * Cbarp2 * Cbarp2 * Cbarp;
-  const double RC = 2.0 * std::sqrt(Cbarp7 / (Cbarp7 + k25Pow7));
-  const double Lm50sq = (Lbarp - 50.0) * (Lbarp - 50.0);
-  const double SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
-  const double SC = 1.0 + 0.045 * Cbarp;
-  const double SH = 1.0 + 0.015 * Cbarp * T;
-  const double RT = -std::sin(DegToRad(2.0 * dTheta_deg)) * RC;
-  const double tL = dLp / SL, tC = dCp / SC, tH = dHp / SH;
-  return std::sqrt(tL * tL + tC * tC + tH * tH + RT * tC * tH);
+  return DeltaE2000FromTerms(dLp, dCp, dHp, Lbarp, Cbarp, hbarp, std::cos(hb), std::sin(hb));
 }
 
 
@@ -174,27 +181,7 @@ double DeltaE2000(const Vec3& lab1, const Vec3& lab2) {
   const double c1 = sx / s_norm, s1 = sy / s_norm;  // cos h̄′, sin h̄′
   double hbarp = RadToDeg(std::atan2(s1, c1));
   if (hbarp < 0) hbarp += 360.0;
-  const double c2 = 2 * c1 * c1 - 1, s2 = 2 * s1 * c1;
-  const double c3 = c2 * c1 - s2 * s1, s3 = s2 * c1 + c2 * s1;
-  const double c4 = 2 * c2 * c2 - 1, s4 = 2 * s2 * c2;
-  static const double cos30 = std::cos(DegToRad(30.0)), sin30 = std::sin(DegToRad(30.0));
-  static const double cos6 = std::cos(DegToRad(6.0)), sin6 = std::sin(DegToRad(6.0));
-  static const double cos63 = std::cos(DegToRad(63.0)), sin63 = std::sin(DegToRad(63.0));
-  const double T = 1.0 - 0.17 * (c1 * cos30 + s1 * sin30) + 0.24 * c2 + 0.32 * (c3 * cos6 - s3 * sin6) -
-                   0.20 * (c4 * cos63 + s4 * sin63);
-  // Eq. 18: Δθ = 30 exp(−u²) is below 7e-15° for u² > 36 (h̄′ < 125°), where
-  // RT (< 3e-16) is left at 0.
-  const double u = (hbarp - 275.0) / 25.0;
-  const double Cbarp2 = Cbarp * Cbarp, Cbarp7 = Cbarp2 * Cbarp2 * Cbarp2 * Cbarp;
-  const double RT = u * u < 36.0 ? -std::sin(DegToRad(60.0 * std::exp(-u * u))) * 2.0 *
-                                       std::sqrt(Cbarp7 / (Cbarp7 + k25Pow7))
-                                 : 0.0;
-  const double Lm50sq = (Lbarp - 50.0) * (Lbarp - 50.0);
-  const double SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
-  const double SC = 1.0 + 0.045 * Cbarp;
-  const double SH = 1.0 + 0.015 * Cbarp * T;
-  const double tL = dLp / SL, tC = dCp / SC, tH = dHp / SH;
-  return std::sqrt(tL * tL + tC * tC + tH * tH + RT * tC * tH);
+  return DeltaE2000FromTerms(dLp, dCp, dHp, Lbarp, Cbarp, hbarp, c1, s1);
 }
 
 }  // namespace filmcolor

@@ -40,6 +40,24 @@ Mat3 ComputeSrgbNpm() {
 
 double CieLabF(double t) { return t > kEpsilon ? std::cbrt(t) : kSlope * t + kOffset; }
 
+ScalableXyz PrepareScalableXyz(const Vec3& xyz, const Vec3& white) {
+  ScalableXyz s;
+  for (int c = 0; c < 3; ++c) {
+    s.t[c] = xyz[c] / white[c];
+    s.cbrt_t[c] = std::cbrt(s.t[c]);
+  }
+  return s;
+}
+
+Vec3 ScaledXyzToLab(const ScalableXyz& s, double w, double cbrt_w) {
+  Vec3 f;
+  for (int c = 0; c < 3; ++c) {
+    const double wt = w * s.t[c];
+    f[c] = wt > kEpsilon ? cbrt_w * s.cbrt_t[c] : kSlope * wt + kOffset;
+  }
+  return {116.0 * f[1] - 16.0, 500.0 * (f[0] - f[1]), 200.0 * (f[1] - f[2])};
+}
+
 Vec3 XyzToLab(const Vec3& xyz, const Vec3& white) {
   const double fx = CieLabF(xyz[0] / white[0]);
   const double fy = CieLabF(xyz[1] / white[1]);

@@ -21,8 +21,19 @@ using Mat3 = std::array<std::array<double, 3>, 3>;
 Vec3 XyzToLab(const Vec3& xyz, const Vec3& white);
 // Inverse of XyzToLab.
 Vec3 LabToXyz(const Vec3& lab, const Vec3& white);
-// The CIE f(t) of XyzToLab, exposed for the table generator's separable path.
+// The CIE f(t) of XyzToLab.
 double CieLabF(double t);
+
+// XYZ whose scale w changes often (a lobe weight, an exposure gain): above
+// (6/29)³, f(w·t) = w^(1/3)·t^(1/3) (CIE 015:2018 eq. 8.4 is separable), so the
+// cube roots of t = XYZ/white are taken once and Lab(w·XYZ) costs one
+// cbrt(w).  ScaledXyzToLab(PrepareScalableXyz(xyz, white), w, cbrt(w)) equals
+// XyzToLab(w·xyz, white) to ~1e-13.
+struct ScalableXyz {
+  Vec3 t{}, cbrt_t{};  // XYZ/white and its cube roots
+};
+ScalableXyz PrepareScalableXyz(const Vec3& xyz, const Vec3& white);
+Vec3 ScaledXyzToLab(const ScalableXyz& s, double w, double cbrt_w);
 
 // Chromaticity (x, y) = (X, Y) / (X + Y + Z); (NaN, NaN) for X + Y + Z = 0.
 std::array<double, 2> XyzToXy(const Vec3& xyz);

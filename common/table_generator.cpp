@@ -12,9 +12,6 @@
 
 namespace filmcolor {
 namespace {
-constexpr double kLabEpsilon = (6.0 / 29.0) * (6.0 / 29.0) * (6.0 / 29.0);
-constexpr double kLabSlope = 841.0 / 108.0;
-constexpr double kLabOffset = 4.0 / 29.0;
 
 void CheckAxis(const std::vector<double>& axis, const std::string& name) {
   if (axis.empty()) throw InputError(name + ": the axis has no values");
@@ -37,33 +34,6 @@ MaterialTable SampledMaterial(const Material& m, const std::vector<ComplexIndex>
 }
 
 // Colour of one spectrum for every α: writes lab/xyz/flags of nα nodes.
-struct SpectrumColours {
-  Vec3 t{}, cbrt_t{};  // XYZ0/white and its cube roots (w = 1)
-  Vec3 xyz0{};
-};
-
-SpectrumColours PrepareSpectrumColours(const Vec3& xyz0, const Vec3& white) {
-  SpectrumColours s;
-  s.xyz0 = xyz0;
-  for (int c = 0; c < 3; ++c) {
-    s.t[c] = xyz0[c] / white[c];
-    s.cbrt_t[c] = std::cbrt(s.t[c]);
-  }
-  return s;
-}
-
-// f(w·t) for the separable path (CIE 015:2018 eq. 8.4).
-inline double ScaledLabF(double w, double cbrt_w, double t, double cbrt_t) {
-  const double wt = w * t;
-  return wt > kLabEpsilon ? cbrt_w * cbrt_t : kLabSlope * wt + kLabOffset;
-}
-
-inline Vec3 ScaledLab(const SpectrumColours& s, double w, double cbrt_w) {
-  const double fx = ScaledLabF(w, cbrt_w, s.t[0], s.cbrt_t[0]);
-  const double fy = ScaledLabF(w, cbrt_w, s.t[1], s.cbrt_t[1]);
-  const double fz = ScaledLabF(w, cbrt_w, s.t[2], s.cbrt_t[2]);
-  return {116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)};
-}
 }  // namespace
 
 void ValidateAxes(const TableAxes& axes) {
@@ -77,7 +47,7 @@ void ValidateAxes(const TableAxes& axes) {
 }
 
 Vec3 ScaledXyzToLab(const Vec3& xyz0, double w, const Vec3& white) {
-  return ScaledLab(PrepareSpectrumColours(xyz0, white), w, std::cbrt(w));
+  return ScaledXyzToLab(PrepareScalableXyz(xyz0, white), w, std::cbrt(w));
 }
 
 Table GenerateTable(const FacetFilmModel& model, const TableSpec& spec, ProgressBar* progress) {
@@ -143,11 +113,11 @@ Table GenerateTable(const FacetFilmModel& model, const TableSpec& spec, Progress
         if (spec.store_reflectance)
           for (std::size_t l = 0; l < nL; ++l) table.reflectance[(id * nT + it) * nL + l] = static_cast<float>(R[l]);
         const Vec3 xyz0 = model.ReflectanceToXyzScaled(R.data(), 1.0);
-        const SpectrumColours sc = PrepareSpectrumColours(xyz0, white);
+        const ScalableXyz sc = PrepareScalableXyz(xyz0, white);
         for (std::size_t ia = 0; ia < nA; ++ia) {
           const std::size_t node = node0 + ia;
           const double wi = w[it * nA + ia];
-          const Vec3 lab = ScaledLab(sc, wi, cbrt_w[it * nA + ia]);
+          const Vec3 lab = ScaledXyzToLab(sc, wi, cbrt_w[it * nA + ia]);
           std::uint8_t flags = base_flags;
           bool finite = true;
           for (int c = 0; c < 3; ++c) {

@@ -122,7 +122,6 @@ class InversionRun {
   void FitPaperJoint();          // paper mode, --d0-method joint: every global at once
   void FitPaperRoughnessGain();  // paper mode: α and the gain at the swept D0
   void RefinePaperD0();          // paper mode: --d0-refine, then α and g again
-  void FitPaperFilmIndex();      // paper mode: --fit film-index and its θm column
   void FitGrainGain();           // grain mode: α (given or fitted) and the gain's valley edge
   void BuildSearch();            // the searched slice and its index
   void FitFreeGain();            // free mode: the gain over the searched slice
@@ -376,7 +375,6 @@ void InversionRun::FitPaperGlobals() {
   if (o_.d0_refine && result_.d0_sweep) RefinePaperD0();
   result_.roughness_at_table_edge = result_.roughness_gain->alpha_at_edge;
   result_.gain_at_search_bound = !o_.gain && result_.roughness_gain->gain_at_bound;
-  if (o_.fit_film_index) FitPaperFilmIndex();
 }
 
 // The D0 sweep at θm = 0 (needs θm = 0 on the table's axis) on `sample`.
@@ -467,26 +465,6 @@ void InversionRun::RefinePaperD0() {
     gain_ = result_.roughness_gain->gain;
   }
   timer_.Done("fit_d0_refine");
-}
-
-// --fit film-index: the film index with D0 and g; then the solve runs on the
-// θm column regenerated with the fitted film (node indices refer to it).
-void InversionRun::FitPaperFilmIndex() {
-  const TableAxes& ax = table_.axes;
-  const CieData& cie = Cie();
-  const FacetFilmModel base = ModelFromTable(table_, cie);
-  FilmIndexFitOptions fo = o_.film_index;
-  fo.fixed_gain = o_.gain.has_value();
-  const double alpha = ax.roughness[*alpha_index_];
-  result_.film_index =
-      FitFilmIndex(base, cie, ax.theta_m_deg, alpha, ax.d0_nm[*d0_index_], gain_, sample_, fo, o_.search);
-  table_ = FilmIndexColumn(base, cie, *result_.film_index, ax.theta_m_deg, alpha);
-  all_axes_ = table_.axes;
-  d0_offset_ = alpha_offset_ = 0;
-  d0_index_ = alpha_index_ = 0;
-  gain_ = result_.film_index->gain;
-  result_.d0_at_table_edge = false;
-  timer_.Done("fit_film_index");
 }
 
 // Grain mode: α is global, given or fitted: at L = 0 the colour is w·XYZ(D)

@@ -14,9 +14,9 @@
 
 #include "common/ciede2000.h"
 #include "common/errors.h"
-#include "common/golden_section.h"
 #include "common/table_generator.h"
 #include "common/units.h"
+#include "invert/brent_minimum.h"
 #include "invert/camera.h"
 #include "invert/nelder_mead.h"
 
@@ -68,9 +68,9 @@ ScreenMetric LinearisedDeltaE2000(const Vec3& lab) {
 
 constexpr std::size_t kMaxScreenCandidates = 16;
 
-// Best ΔE00 of one pixel over the column: screen, then exact at the
+// Best ΔE00 of one pixel over the column's nodes: screen, then exact at the
 // candidates (every node when candidates = 0).
-std::pair<double, std::uint32_t> BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates,
+std::pair<double, std::uint32_t> BestNode(const Vec3& lab, const ColumnColours& column, int candidates,
                                                 bool far_exhaustive, std::vector<float>& q) {
   const std::size_t n = column.size();
   if (n == 0) return {kInf, 0};
@@ -103,28 +103,44 @@ std::pair<double, std::uint32_t> BestOverColumn(const Vec3& lab, const ColumnCol
     qq[j] = wL[j] * dL * dL + qaa[j] * da * da + qab[j] * da * db + qbb[j] * db * db;
   }
   // Candidates: every node whose screen value is within kScreenRatio of the
-  // smallest (ΔE00 within ~√2 of the best by the linearised metric), the
+  // smallest (ΔE00 within ~1.22× the best by the linearised metric), the
   // `candidates` smallest of them when more pass.
+  // The smallest screen value, in kLanes independent lanes (an exact
+  // select, so the compiler can keep them in vector registers; a single
+  // running minimum is a serial dependency chain).
+  constexpr std::size_t kLanes = 8;
+  float lane[kLanes];
+  for (float& l : lane) l = std::numeric_limits<float>::infinity();
+  std::size_t j0 = 0;
+  for (; j0 + kLanes <= n; j0 += kLanes)
+    for (std::size_t l = 0; l < kLanes; ++l) lane[l] = qq[j0 + l] < lane[l] ? qq[j0 + l] : lane[l];
   float q_min = std::numeric_limits<float>::infinity();
-#pragma omp simd reduction(min : q_min)
-  for (std::size_t j = 0; j < n; ++j) q_min = std::min(q_min, qq[j]);
-  // Far from every node the linearisation fails (tested: the screen is
-  // exact for colours within a few ΔE00 of the column, not for arbitrary
-  // ones): beyond kFarScreen (ΔE00 ≈ 3) every node is evaluated.
-  constexpr float kFarScreen = 9.0f;
-  if (far_exhaustive && q_min > kFarScreen) return exhaustive();
-  constexpr float kScreenRatio = 2.0f;
+  for (; j0 < n; ++j0) q_min = std::min(q_min, qq[j0]);
+  for (float l : lane) q_min = std::min(q_min, l);
+  constexpr float kScreenRatio = 1.5f;
   const float limit = q_min * kScreenRatio + 1e-6f;
   std::array<std::uint32_t, kMaxScreenCandidates> pick;
   std::size_t picked = 0;
   bool overflow = false;
-  for (std::size_t j = 0; j < n; ++j) {
-    if (qq[j] > limit) continue;
-    if (picked == pick.size()) {
-      overflow = true;
-      break;
+  // Blocks of kLanes tested at once (a vectorisable "any"), most of them
+  // holding no candidate.
+  for (std::size_t blk = 0; blk < n && !overflow; blk += kLanes) {
+    const std::size_t end = std::min(n, blk + kLanes);
+    int any = 0;
+    if (end - blk == kLanes) {
+      for (std::size_t l = 0; l < kLanes; ++l) any |= qq[blk + l] <= limit;
+    } else {
+      any = 1;
     }
-    pick[picked++] = static_cast<std::uint32_t>(j);
+    if (!any) continue;
+    for (std::size_t j = blk; j < end; ++j) {
+      if (qq[j] > limit) continue;
+      if (picked == pick.size()) {
+        overflow = true;
+        break;
+      }
+      pick[picked++] = static_cast<std::uint32_t>(j);
+    }
   }
   if (overflow) {  // rare: the smallest `candidates` by a partial sort of the indices
     std::vector<std::uint32_t> all;
@@ -147,7 +163,63 @@ std::pair<double, std::uint32_t> BestOverColumn(const Vec3& lab, const ColumnCol
       best_node = pick[c];
     }
   }
+  // Far from every node the linearisation fails (tested: the screen is exact
+  // for colours within a few ΔE00 of the column, not for arbitrary ones):
+  // beyond kFarScreen (ΔE00 ≈ 3) every other node is checked against the
+  // best so far, skipped where the lightness term alone rules it out
+  // (ΔE00 ≥ |ΔL′|/S_L, Sharma eqs. 8, 15, 22, since the other terms are a
+  // positive semi-definite form for |RT| < 2), so the answer is exact.
+  constexpr float kFarScreen = 9.0f;
+  if (far_exhaustive && q_min > kFarScreen) {
+    for (std::size_t j = 0; j < n; ++j) {
+      const double Lm = 0.5 * (column.lab[j][0] + lab[0]) - 50.0;
+      const double SL = 1.0 + 0.015 * Lm * Lm / std::sqrt(20.0 + Lm * Lm);
+      if (std::abs(column.lab[j][0] - lab[0]) >= best * SL) continue;
+      const double e = DeltaE2000(lab, column.lab[j]);
+      if (e < best) {
+        best = e;
+        best_node = static_cast<std::uint32_t>(j);
+      }
+    }
+  }
   return {best, best_node};
+}
+
+// Between the nodes: the column's colours joined by straight segments in
+// Lab (at the table's θm step the curve's sagitta is far below the
+// colours' noise), the pixel projected onto the two segments beside its best
+// node in the CIEDE2000 metric linearised there (Q, with B its bilinear
+// form: t* = B(p − m, s)/Q(s)), which lowers ΔE00² by B²/Q(s):
+//   ΔE00 ≈ sqrt(ΔE00(p, m)² − max over the two segments of B²/Q(s)),
+// anchored at the exact ΔE00 of the node.  This makes the minimum over θm
+// continuous, so that the objective has no ripple at the θm step when many
+// pixels share a colour (every facet flat), at no extra ΔE00 evaluation.
+double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates, bool far_exhaustive,
+                      std::vector<float>& q, std::uint32_t& node) {
+  const auto [e_node, j] = BestNode(lab, column, candidates, far_exhaustive, q);
+  node = j;
+  if (!std::isfinite(e_node)) return e_node;
+  const Vec3& m = column.lab[j];
+  const double wL = column.wL[j], qaa = column.qaa[j], qab = column.qab[j], qbb = column.qbb[j];
+  const auto bilinear = [&](const Vec3& u, const Vec3& v) {
+    return wL * u[0] * v[0] + qaa * u[1] * v[1] + 0.5 * qab * (u[1] * v[2] + u[2] * v[1]) + qbb * u[2] * v[2];
+  };
+  const Vec3 dp{lab[0] - m[0], lab[1] - m[1], lab[2] - m[2]};
+  double reduction = 0;
+  for (const long side : {-1L, 1L}) {
+    const long k = static_cast<long>(j) + side;
+    if (k < 0 || k >= static_cast<long>(column.size())) continue;
+    const std::size_t kk = static_cast<std::size_t>(k);
+    // Only a segment between neighbouring θm nodes (no invalid node between).
+    if (std::abs(static_cast<long>(column.theta_index[kk]) - static_cast<long>(column.theta_index[j])) != 1)
+      continue;
+    const Vec3 seg{column.lab[kk][0] - m[0], column.lab[kk][1] - m[1], column.lab[kk][2] - m[2]};
+    const double len2 = bilinear(seg, seg), b = bilinear(dp, seg);
+    if (!(len2 > 0) || !(b > 0)) continue;  // the projection falls outside this segment
+    const double t = std::min(1.0, b / len2);
+    reduction = std::max(reduction, t * (2 * b - t * len2));
+  }
+  return std::sqrt(std::max(0.0, e_node * e_node - reduction));
 }
 
 void AddNode(ColumnColours& c, const Vec3& lab, std::uint32_t theta_index) {
@@ -311,12 +383,33 @@ class ColumnSource {
   static constexpr double kLatticeNm = 0.25;
 };
 
-// The gain minimising objective(g) by golden-section search in log g on
-// [lo, hi] to 2e-3 (0.2 % in g), the probe ends checked.
-std::pair<double, double> ProfileGain(const std::function<double(double)>& objective, double lo, double hi) {
-  const double lg = GoldenSectionMinimum([&](double x) { return objective(std::exp(x)); }, std::log(lo), std::log(hi),
-                                         2e-3);
-  return {std::exp(lg), objective(std::exp(lg))};
+// In-place Cholesky factor L (lower, row-major n × n) of a symmetric
+// matrix; false unless it is positive definite.
+bool CholeskyInPlace(std::vector<double>& a, std::size_t n) {
+  for (std::size_t j = 0; j < n; ++j) {
+    double d = a[j * n + j];
+    for (std::size_t k = 0; k < j; ++k) d -= a[j * n + k] * a[j * n + k];
+    if (!(d > 0)) return false;
+    a[j * n + j] = std::sqrt(d);
+    for (std::size_t i = j + 1; i < n; ++i) {
+      double v = a[i * n + j];
+      for (std::size_t k = 0; k < j; ++k) v -= a[i * n + k] * a[j * n + k];
+      a[i * n + j] = v / a[j * n + j];
+    }
+  }
+  return true;
+}
+
+// Solves L Lᵀ x = b in place (L from CholeskyInPlace).
+void CholeskySolve(const std::vector<double>& l, std::size_t n, std::vector<double>& b) {
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < i; ++k) b[i] -= l[i * n + k] * b[k];
+    b[i] /= l[i * n + i];
+  }
+  for (std::size_t i = n; i-- > 0;) {
+    for (std::size_t k = i + 1; k < n; ++k) b[i] -= l[k * n + i] * b[k];
+    b[i] /= l[i * n + i];
+  }
 }
 
 // The fitted coordinates of the local search.
@@ -393,19 +486,30 @@ void CheckJointFitOptions(const JointFitOptions& o) {
   if (o.fit_film_index) CheckFilmIndexRange(o.film_index);
 }
 
-SampleResiduals BestResiduals(const FitSample& sample, const ColumnColours& column, double gain, const Vec3& white,
-                              int candidates, int threads, bool far_exhaustive) {
-  const std::size_t n = sample.xyz_image.size();
+PreparedSample PrepareSample(const FitSample& sample, const Vec3& white) {
+  PreparedSample p;
+  p.weight = sample.weight;
+  p.xyz.reserve(sample.xyz_image.size());
+  for (const Vec3& x : sample.xyz_image) p.xyz.push_back(PrepareScalableXyz({100 * x[0], 100 * x[1], 100 * x[2]}, white));
+  return p;
+}
+
+SampleResiduals BestResiduals(const PreparedSample& sample, const ColumnColours& column, double gain, int candidates,
+                              int threads, bool far_exhaustive) {
+  const std::size_t n = sample.xyz.size();
   SampleResiduals r;
   r.delta_e00.resize(n);
   r.theta_index.resize(n);
+  const double cbrt_gain = std::cbrt(gain);
 #pragma omp parallel num_threads(threads) if (threads > 1)
   {
     std::vector<float> q;
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
-      const auto [e, j] = BestOverColumn(XyzImageToLab(sample.xyz_image[i], gain, white), column, candidates, far_exhaustive, q);
-      r.delta_e00[i] = e;
+      std::uint32_t j = 0;
+      // XYZ_model = g · XYZ_image · 100 (camera.h XyzImageToLab).
+      r.delta_e00[i] =
+          BestOverColumn(ScaledXyzToLab(sample.xyz[i], gain, cbrt_gain), column, candidates, far_exhaustive, q, j);
       r.theta_index[i] = column.size() ? column.theta_index[j] : 0;
     }
   }
@@ -448,8 +552,9 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   fit.coarse_colours = coarse_sample.xyz_image.size();
   // Step 1 locates the basin only: far pixels keep the screen's (upper)
   // value there instead of the exhaustive one (see BestResiduals).
-  const auto objective_of = [&](const FitSample& s, const ColumnColours& column, double g, int nthreads) {
-    const SampleResiduals r = BestResiduals(s, column, g, white, o.screen_candidates, nthreads, false);
+  const PreparedSample prepared = PrepareSample(sample, white), coarse_prepared = PrepareSample(coarse_sample, white);
+  const auto objective_of = [&](const PreparedSample& s, const ColumnColours& column, double g, int nthreads) {
+    const SampleResiduals r = BestResiduals(s, column, g, o.screen_candidates, nthreads, false);
     return RobustMean(r.delta_e00, s.weight, o.objective, o.trim_fraction);
   };
 
@@ -481,28 +586,46 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   double g_lo = kGainSearchLo, g_hi = kGainSearchHi;
   if (!o.gain) {
     const ColumnColours mid = TableColumnColours(table, cd0[cd0.size() / 2], ca[ca.size() / 2]);
-    const GainFit g0 = FitGain([&](double g) { return objective_of(coarse_sample, mid, g, threads); }, kGainSearchLo,
+    const GainFit g0 = FitGain([&](double g) { return objective_of(coarse_prepared, mid, g, threads); }, kGainSearchLo,
                                kGainSearchHi);
     fit.evaluations += g0.evaluations;
     g_lo = std::max(kGainSearchLo, g0.gain / 3);
     g_hi = std::min(kGainSearchHi, g0.gain * 3);
   }
+  // Per α column, D0 ascending: each cell's gain by Brent's method in log g
+  // on ±15 % around the previous cell's (the gain varies smoothly with D0),
+  // on the whole bracket for the first cell and whenever the minimum lands
+  // at the narrow bracket's end.
   int coarse_evals = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : coarse_evals)
-  for (std::size_t cell = 0; cell < cells; ++cell) {
-    const ColumnColours column = TableColumnColours(table, cd0[cell / ca.size()], ca[cell % ca.size()]);
-    if (column.size() == 0) continue;
-    const auto f = [&](double g) {
-      ++coarse_evals;
-      return objective_of(coarse_sample, column, g, 1);
-    };
-    if (o.gain) {
-      fit.coarse_objective[cell] = f(*o.gain);
-      fit.coarse_gain[cell] = *o.gain;
-    } else {
-      const auto [g, J] = ProfileGain(f, g_lo, g_hi);
-      fit.coarse_objective[cell] = J;
-      fit.coarse_gain[cell] = g;
+  for (std::size_t k = 0; k < ca.size(); ++k) {
+    double g_prev = kNaN;
+    for (std::size_t i = 0; i < cd0.size(); ++i) {
+      const std::size_t cell = i * ca.size() + k;
+      const ColumnColours column = TableColumnColours(table, cd0[i], ca[k]);
+      if (column.size() == 0) continue;
+      const auto f = [&](double g) { return objective_of(coarse_prepared, column, g, 1); };
+      if (o.gain) {
+        fit.coarse_objective[cell] = f(*o.gain);
+        fit.coarse_gain[cell] = *o.gain;
+        ++coarse_evals;
+        continue;
+      }
+      const auto search = [&](double lo, double hi) {
+        return BrentMinimum([&](double lg) { return f(std::exp(lg)); }, std::log(lo), std::log(hi), 2e-3,
+                            &coarse_evals);
+      };
+      constexpr double kWarm = 1.15;
+      std::pair<double, double> r;
+      bool whole = std::isnan(g_prev);
+      if (!whole) {
+        const double lo = std::max(g_lo, g_prev / kWarm), hi = std::min(g_hi, g_prev * kWarm);
+        r = search(lo, hi);
+        whole = (r.first < std::log(lo) + 0.01 && lo > g_lo) || (r.first > std::log(hi) - 0.01 && hi < g_hi);
+      }
+      if (whole) r = search(g_lo, g_hi);
+      fit.coarse_objective[cell] = r.second;
+      fit.coarse_gain[cell] = g_prev = std::exp(r.first);
     }
   }
   fit.evaluations += coarse_evals;
@@ -527,6 +650,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     if (second != cells && fit.coarse_objective[second] < 1.15 * fit.coarse_objective[best]) starts.push_back(second);
   }
   fit.coarse_s = SecondsSince(t0);
+  fit.coarse_evaluations = fit.evaluations;
 
   // ---- Step 2: continuous local refinement ---------------------------------
   t0 = Clock::now();
@@ -542,26 +666,28 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   const double a_cell = ca.size() > 1 ? ax.roughness[ca[1]] - ax.roughness[ca[0]] : 1.0;
   // Search vector ↔ globals.  Coordinates, in order when fitted: p, D0 (or
   // T with the film index), α, log g.
-  const auto decode = [&](const std::vector<double>& x, const Globals& fixed) {
+  const auto decode_with = [&](const std::vector<double>& x, const Globals& fixed, const Coordinates& c) {
     Globals g = fixed;
     std::size_t j = 0;
-    if (fitted.film) g.p = x[j++];
-    if (fitted.d0) {
+    if (c.film) g.p = x[j++];
+    if (c.d0) {
       g.d0_nm = x[j++];
-      if (fitted.film) g.d0_nm /= source.FilmIndex550(g.p);
+      if (c.film) g.d0_nm /= source.FilmIndex550(g.p);
     }
-    if (fitted.alpha) g.alpha = x[j++];
-    if (fitted.gain) g.gain = std::exp(x[j++]);
+    if (c.alpha) g.alpha = x[j++];
+    if (c.gain) g.gain = std::exp(x[j++]);
     return g;
   };
-  const auto encode = [&](const Globals& g) {
+  const auto encode_with = [&](const Globals& g, const Coordinates& c) {
     std::vector<double> x;
-    if (fitted.film) x.push_back(g.p);
-    if (fitted.d0) x.push_back(fitted.film ? g.d0_nm * source.FilmIndex550(g.p) : g.d0_nm);
-    if (fitted.alpha) x.push_back(g.alpha);
-    if (fitted.gain) x.push_back(std::log(g.gain));
+    if (c.film) x.push_back(g.p);
+    if (c.d0) x.push_back(c.film ? g.d0_nm * source.FilmIndex550(g.p) : g.d0_nm);
+    if (c.alpha) x.push_back(g.alpha);
+    if (c.gain) x.push_back(std::log(g.gain));
     return x;
   };
+  const auto decode = [&](const std::vector<double>& x, const Globals& fixed) { return decode_with(x, fixed, fitted); };
+  const auto encode = [&](const Globals& g) { return encode_with(g, fitted); };
   const auto feasible = [&](const Globals& g) {
     return g.p >= p_lo && g.p <= p_hi && g.d0_nm >= d0_lo && g.d0_nm <= d0_hi && g.alpha >= a_lo && g.alpha <= a_hi &&
            g.gain >= kGainSearchLo && g.gain <= kGainSearchHi;
@@ -569,7 +695,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   const auto residuals_at = [&](const Globals& g) {
     ++fit.evaluations;
     const ColumnColours column = source.Colours(g.p, g.d0_nm, g.alpha);
-    return BestResiduals(sample, column, g.gain, white, o.screen_candidates, threads);
+    return BestResiduals(prepared, column, g.gain, o.screen_candidates, threads);
   };
   const auto objective_at = [&](const Globals& g) {
     if (!feasible(g)) return kInf;
@@ -579,21 +705,23 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     std::vector<double> s, tol;
     if (fitted.film) {
       s.push_back(scale * 0.01);
-      tol.push_back(1e-4);
+      tol.push_back(2e-4);
     }
     if (fitted.d0) {
       const double n = fitted.film ? source.FilmIndex550(g.p) : 1.0;
       s.push_back(scale * n * std::max(0.25, 0.5 * d0_cell));
-      tol.push_back(n * 0.01);
+      tol.push_back(n * 0.02);
     }
     if (fitted.alpha) {
       s.push_back(scale * std::max(0.5, 0.5 * a_cell));
-      tol.push_back(0.05);
+      tol.push_back(0.1);
     }
     if (fitted.gain) {
       s.push_back(scale * 0.03);
-      tol.push_back(2e-4);
+      tol.push_back(5e-4);
     }
+    // The tolerances are a tenth of the typical interval half-widths
+    // (0.25 nm, 1, 0.3 % on 256² scenes), so stopping there moves no answer.
     return std::make_pair(s, tol);
   };
   // loose: the tolerances × this (the profiles' re-optimisations).
@@ -603,7 +731,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     NelderMeadOptions nm;
     nm.x_tolerance = tol;
     for (double& t : nm.x_tolerance) t *= loose;
-    nm.f_tolerance = 1e-6;
+    nm.f_tolerance = 1e-5;
     nm.max_evaluations = max_evals;
     const NelderMeadResult r =
         NelderMeadMinimum([&](const std::vector<double>& x) { return objective_at(decode(x, fixed)); }, encode(start),
@@ -629,7 +757,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     g.gain = o.gain.value_or(fit.coarse_gain[s]);
     if (s == starts.front()) fit.start_objective = objective_at(g);
     auto [g1, f1] = local_search(g, fixed, 1.0, max_evals);
-    auto [g2, f2] = local_search(g1, fixed, 0.25, max_evals);  // restart (Nelder–Mead can stall)
+    auto [g2, f2] = local_search(g1, fixed, 0.25, 40);  // a short restart (Nelder–Mead can stall)
     if (f2 > f1) {
       g2 = g1;
       f2 = f1;
@@ -654,6 +782,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   fit.film_at_bound = fitted.film && (near(best.p, p_lo, p_hi - p_lo) || near(best.p, p_hi, p_hi - p_lo));
   fit.model_mismatch = !(best_f <= o.mismatch_de);
   fit.local_s = SecondsSince(t0);
+  fit.local_evaluations = fit.evaluations - fit.coarse_evaluations;
 
   // ---- Step 3: profiles and intervals --------------------------------------
   t0 = Clock::now();
@@ -672,6 +801,56 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   if (fitted.gain) axes.push_back({"gain", 0.005, kGainSearchLo, kGainSearchHi, &Globals::gain, true});
   if (fitted.film)
     axes.push_back({"film_index", film_model == FilmIndexModel::kScale ? 0.0025 : 0.01, p_lo, p_hi, &Globals::p, false});
+  // The local quadratic model of F at the optimum in the search coordinates
+  // (central differences, steps about the intervals' half-widths): the
+  // profiles' other globals are predicted by minimising it with the held
+  // one fixed, d_o = −H_oo⁻¹ (g_o + H_oc Δ), and F is evaluated there — one
+  // evaluation per profile point instead of a re-optimisation.  Where H_oo is
+  // not positive definite (a flat valley), and for D0 with the film index
+  // (D0 is not a search coordinate there), each point is re-optimised by
+  // Nelder–Mead instead; points beyond the profile's grid are polished by a
+  // short Nelder–Mead from the prediction.
+  const Coordinates all = fitted;
+  const std::vector<double> x_best = encode_with(best, all);
+  const std::size_t nx = x_best.size();
+  std::vector<double> hx;
+  if (all.film) hx.push_back(film_model == FilmIndexModel::kScale ? 0.0025 : 0.01);
+  if (all.d0) hx.push_back(0.25 * (all.film ? source.FilmIndex550(best.p) : 1.0));
+  if (all.alpha) hx.push_back(1.0);
+  if (all.gain) hx.push_back(0.005);
+  std::vector<double> grad(nx, 0.0), hess(nx * nx, 0.0);
+  {
+    const auto f_at = [&](std::vector<double> x) { return objective_at(decode_with(x, best, all)); };
+    std::vector<double> f_plus(nx), f_minus(nx);
+    for (std::size_t i = 0; i < nx; ++i) {
+      std::vector<double> x = x_best;
+      x[i] += hx[i];
+      f_plus[i] = f_at(x);
+      x[i] -= 2 * hx[i];
+      f_minus[i] = f_at(x);
+      grad[i] = (f_plus[i] - f_minus[i]) / (2 * hx[i]);
+      hess[i * nx + i] = (f_plus[i] - 2 * best_f + f_minus[i]) / (hx[i] * hx[i]);
+    }
+    for (std::size_t i = 0; i < nx; ++i)
+      for (std::size_t j = i + 1; j < nx; ++j) {
+        std::vector<double> x = x_best;
+        x[i] += hx[i];
+        x[j] += hx[j];
+        hess[i * nx + j] = hess[j * nx + i] =
+            (f_at(x) - f_plus[i] - f_plus[j] + best_f) / (hx[i] * hx[j]);
+      }
+  }
+  const auto search_index = [&](double Globals::*field) -> std::optional<std::size_t> {
+    std::size_t j = 0;
+    if (all.film && field == &Globals::p) return j;
+    j += all.film;
+    if (all.d0 && field == &Globals::d0_nm) return all.film ? std::nullopt : std::optional<std::size_t>(j);
+    j += all.d0;
+    if (all.alpha && field == &Globals::alpha) return j;
+    j += all.alpha;
+    if (all.gain && field == &Globals::gain) return j;
+    return std::nullopt;
+  };
   const int half = o.profile_points / 2;
   for (const Axis& a : axes) {
     GlobalProfile prof;
@@ -687,18 +866,38 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
       double value, objective;
       PairedStats stats;
     };
-    const auto profile_point = [&](double v, Globals& warm) {
+    // The prediction d_o for a step Δ of the held search coordinate jc, when
+    // H_oo is positive definite.
+    const std::optional<std::size_t> jc = search_index(a.field);
+    std::vector<std::size_t> others;
+    for (std::size_t j = 0; j < nx; ++j)
+      if (!jc || j != *jc) others.push_back(j);
+    std::vector<double> hoo(others.size() * others.size());
+    for (std::size_t r = 0; r < others.size(); ++r)
+      for (std::size_t c = 0; c < others.size(); ++c) hoo[r * others.size() + c] = hess[others[r] * nx + others[c]];
+    const bool quadratic = jc && CholeskyInPlace(hoo, others.size());
+    const auto profile_point = [&](double v, Globals& warm, bool beyond_grid) {
       Globals held = warm;
       held.*a.field = v;
-      double f;
       Globals g = held;
-      if (fitted.Count() > 0) {
-        std::tie(g, f) = local_search(held, held, 0.5, fitted.Count() >= 3 ? 40 : 60, 5.0);
-      } else {
-        f = objective_at(held);
+      if (quadratic) {
+        const double delta = (a.log ? std::log(v) : v) - x_best[*jc];
+        std::vector<double> rhs(others.size());
+        for (std::size_t r = 0; r < others.size(); ++r) rhs[r] = -(grad[others[r]] + hess[others[r] * nx + *jc] * delta);
+        CholeskySolve(hoo, others.size(), rhs);
+        std::vector<double> x = x_best;
+        x[*jc] += delta;
+        for (std::size_t r = 0; r < others.size(); ++r) x[others[r]] += rhs[r];
+        g = decode_with(x, best, all);
+        g.*a.field = v;  // exactly the profile's value
+        if (!feasible(g)) g = held;
+        if (beyond_grid && fitted.Count() > 0) g = local_search(g, g, 0.25, 15, 5.0).first;
+      } else if (fitted.Count() > 0) {
+        g = local_search(held, held, 0.5, fitted.Count() >= 3 ? 40 : 60, 5.0).first;
       }
       warm = g;
       const SampleResiduals r = residuals_at(g);
+      const double f = RobustMean(r.delta_e00, sample.weight, o.objective, o.trim_fraction);
       Point pt{v, f, PairedDifference(r.delta_e00, at_best.delta_e00, sample.weight, cap)};
       pt.stats.mean = f - best_f;  // the objective's own difference (trimmed or mean)
       return pt;
@@ -720,7 +919,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
       const auto add = [&](double k) {
         const double v = value_at(side * k);
         if (v == last) return false;  // at the bound
-        pts.push_back(profile_point(v, warm));
+        pts.push_back(profile_point(v, warm, k > half));
         last = v;
         return true;
       };
@@ -768,7 +967,12 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     };
     prof.lo = bound(lower, prof.lo_open);
     prof.hi = bound(upper, prof.hi_open);
-    prof.identifiable = !(prof.lo_open && prof.hi_open);
+    // Not identifiable: open on both sides, or open on a side short of the
+    // axis' end (the profile ran out of points before the data could tell
+    // the values apart).  Open only at an axis end is the edge flag's case.
+    const bool lo_short = prof.lo_open && prof.lo > a.lo + 1e-9 * std::max(1.0, std::abs(a.lo));
+    const bool hi_short = prof.hi_open && prof.hi < a.hi - 1e-9 * std::max(1.0, std::abs(a.hi));
+    prof.identifiable = !(prof.lo_open && prof.hi_open) && !lo_short && !hi_short;
     fit.profiles.push_back(std::move(prof));
   }
   // A global is at the table's edge when its optimum is, or when its

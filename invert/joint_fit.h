@@ -12,19 +12,27 @@
 // Algorithm (chosen by measurement; docs in the README "Global fit"):
 //  1. Coarse grid on the table's own nodes (global search): every k-th D0 of
 //     the axis (at most coarse_d0_max values) × every m-th α (at most
-//     coarse_alpha_max), each with the gain profiled out by a golden-section
-//     search in log g around a first wide scan, on a small pixel sample
-//     (coarse_pixels).  The best cell starts step 2.  Its objective table is
+//     coarse_alpha_max), each with the gain profiled out by Brent's method in
+//     log g (warm-started from the neighbouring D0's gain, the bracket from a
+//     first wide scan), on a small pixel sample (coarse_pixels).  The best cell starts step 2.  Its objective table is
 //     returned (the coarse profiles over the whole axes).
 //  2. Local refinement, continuous: Nelder–Mead in (D0, α, log g) — with the
 //     film index in (p, T = Re n_p(550 nm)·D0, α, log g), T the optical
 //     thickness, which separates p from D0 — on the whole fit sample, with
 //     the model's colours computed by the forward model rebuilt from the
 //     table's stored optical constants (refine.h ModelFromTable): D0 and α are
-//     not confined to the table's nodes.  Restarted once from its optimum.
+//     not confined to the table's nodes.  Restarted once from its optimum
+//     (a short search with a smaller simplex).
 //  3. Profiles and intervals: for each fitted global, the objective on a
-//     grid of values around the optimum with the other globals re-optimised
-//     (Nelder–Mead again, warm-started).  The interval is the set of values
+//     grid of values around the optimum with the other globals re-optimised.
+//     The re-optimisation uses the local quadratic model of F at the optimum
+//     (gradient and Hessian by central differences in the search
+//     coordinates): the others are set to the model's conditional minimum
+//     d_o = −H_oo⁻¹ (g_o + H_oc Δ) and F is evaluated there, one evaluation
+//     per point; where H_oo is not positive definite (a flat valley), or
+//     the held global is not a search coordinate (D0 with the film index),
+//     each point is re-optimised by Nelder–Mead, and points beyond the grid
+//     are polished by a short Nelder–Mead.  The interval is the set of values
 //     that a paired test over the fit sample cannot tell from the optimum:
 //     with d_i the difference of pixel i's residual at the profile point
 //     and at the optimum, the value is inside while mean(d) ≤ z·SE(mean d)
@@ -33,14 +41,15 @@
 //     profile points.  A paired test is used because the two objectives share
 //     their pixels: their difference is far less noisy than either (a
 //     bootstrap would cost a refit per replicate).  An interval that reaches
-//     the end of its profile is open there (the true interval is wider);
-//     a global whose interval is open on both sides is flagged not
-//     identifiable.
+//     the end of its profile is open there (the true interval is wider;
+//     the profile is extended by up to four doubling steps first); a global
+//     whose interval is open on both sides, or open on a side short of the
+//     axis' end, is flagged not identifiable.
 //
 // The per-pixel minimum over θm screens every valid θm node with the
 // CIEDE2000 metric linearised at the node's colour (a quadratic form,
 // cheap and vectorisable) and evaluates the exact ΔE00 at the nodes whose
-// screen value is within a factor 2 of the smallest (at most
+// screen value is within a factor 1.5 of the smallest (at most
 // screen_candidates of them); screen_candidates = 0 evaluates every node
 // (exhaustive, the reference the screen is tested against).
 #pragma once
@@ -72,7 +81,7 @@ struct JointFitOptions {
   bool fit_film_index = false;
   FilmIndexFitOptions film_index;
   std::size_t coarse_pixels = 256;
-  std::size_t coarse_d0_max = 21, coarse_alpha_max = 6;
+  std::size_t coarse_d0_max = 14, coarse_alpha_max = 5;
   int profile_points = 5;  // per global, odd, ≥ 3 (more where the interval is still open)
   double interval_z = 2.0;
   // A value is inside the interval while its objective rise is within
@@ -94,7 +103,7 @@ struct GlobalProfile {
   std::vector<double> delta_mean, delta_se;  // paired difference to the optimum and its standard error
   double best = 0, lo = 0, hi = 0;           // the optimum and its interval
   bool lo_open = false, hi_open = false;     // the interval reaches the profile's end there
-  bool identifiable = true;                  // not open on both sides
+  bool identifiable = true;                  // see the file comment, step 3
 };
 
 struct JointFit {
@@ -110,8 +119,8 @@ struct JointFit {
   // Step 1: the coarse grid, objective [iD0][iα] (NaN where not evaluated) and its gains.
   std::vector<double> coarse_d0_nm, coarse_roughness, coarse_objective, coarse_gain;
   std::size_t sample_colours = 0, coarse_colours = 0;
-  int evaluations = 0;
-  double coarse_s = 0, local_s = 0, profile_s = 0;  // wall time per step
+  int evaluations = 0, coarse_evaluations = 0, local_evaluations = 0;  // objective evaluations (all, steps 1, 2)
+  double coarse_s = 0, local_s = 0, profile_s = 0;                     // wall time per step
 };
 
 // Throws InputError (naming the quantity) for options out of range.
@@ -145,8 +154,9 @@ struct ColumnColours {
 ColumnColours TableColumnColours(const Table& table, std::size_t id, std::size_t ia);
 
 // Per-pixel residuals of a sample against one column at gain g: best ΔE00
-// over the column's nodes (screened, or exhaustive with candidates = 0) and
-// the θm index reached.  Infinity where the column is empty.  With
+// over the column (its best node, screened or exhaustive with candidates =
+// 0, then the segments to the neighbouring θm nodes, so that θm is
+// continuous) and the θm index of the best node.  Infinity where the column is empty.  With
 // far_exhaustive, a pixel whose screen puts it more than ≈ 3 ΔE00 from every
 // node is evaluated against every node (the linearised metric is exact only
 // near the column); without, its screened value (an upper bound) is kept.
@@ -154,8 +164,15 @@ struct SampleResiduals {
   std::vector<double> delta_e00;
   std::vector<std::uint32_t> theta_index;
 };
-SampleResiduals BestResiduals(const FitSample& sample, const ColumnColours& column, double gain, const Vec3& white,
-                              int candidates, int threads, bool far_exhaustive = true);
+// A fit sample with the cube roots of its XYZ (relative to the table's
+// white) taken once: Lab at any gain g is then ScaledXyzToLab(·, g, ∛g).
+struct PreparedSample {
+  std::vector<ScalableXyz> xyz;  // XYZ_model / white at g = 1
+  std::vector<double> weight;
+};
+PreparedSample PrepareSample(const FitSample& sample, const Vec3& white);
+SampleResiduals BestResiduals(const PreparedSample& sample, const ColumnColours& column, double gain, int candidates,
+                              int threads, bool far_exhaustive = true);
 
 // The robust mean of residuals with the sample's weights.
 double RobustMean(const std::vector<double>& residual, const std::vector<double>& weight, FitObjective objective,

@@ -65,6 +65,8 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                       {"sample_colours", f.sample_colours},
                       {"coarse_colours", f.coarse_colours},
                       {"evaluations", f.evaluations},
+                      {"evaluations_coarse", f.coarse_evaluations},
+                      {"evaluations_local", f.local_evaluations},
                       {"seconds", {{"coarse", f.coarse_s}, {"local", f.local_s}, {"profiles", f.profile_s}}},
                       {"node_index", "refers to the theta_m column regenerated at the fitted globals"}};
   if (f.film_model) {
@@ -161,7 +163,6 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
                        {"index_550nm", f.index_550},
                        {"mean_delta_e00", f.objective},
                        {"mean_delta_e00_reference_index", f.start_objective},
-                       {"cycles", f.cycles},
                        {"evaluations", f.evaluations},
                        {"profile", {{"parameter", f.profile_parameter}, {"mean_delta_e00", f.profile_objective}}},
                        {"node_index", "refers to the regenerated theta_m column at the fitted index"}};

@@ -10,10 +10,11 @@ Checks, each failure printed with what was found and what was expected:
 1. The header is exactly ``error_vs_runtime.COLUMNS``.
 2. At least one row per family: theta_step, d0_step, alpha_step, knn,
    search, colour_cache, free_coarse, free_coarse_refined, film_index,
-   ambiguity (other families, e.g. ``combined``, are allowed).
+   ambiguity, joint_fit (other families, e.g. ``combined``, are allowed).
 3. Numbers parse: every cell but ``family`` / ``setting`` is a finite number
    or, for ``noise_floor_de00``, ``agreement_exhaustive``, ``ambiguity_s``,
-   ``ambiguous_fraction`` and ``fitted_parameter`` only, empty; times, sizes
+   ``ambiguous_fraction``, ``fitted_parameter`` and the joint_fit columns
+   (``JOINT_COLUMNS``, required on joint_fit rows by check 8) only, empty; times, sizes
    and errors are ≥ 0 and ``invert_s`` > 0; agreements and ambiguous
    fractions lie in [0, 1]; agreements are present on every ``knn`` row;
    table-family settings (including the free_coarse families) are numbers
@@ -44,6 +45,15 @@ Checks, each failure printed with what was found and what was expected:
 7. Ambiguity: the ``ambiguity`` row ``off`` (``--no-ambiguity``) has no
    ambiguity stage time (``ambiguity_s`` empty) and the row ``on`` has one
    (> 0).
+8. Joint fit (family ``joint_fit``, issue 10): the rows of the quick plan's
+   scenes ``JOINT_FIT_QUICK_SETTINGS`` (as in ``scripts/error_vs_runtime``;
+   the full plan has them too) are present; every ``joint_fit`` row has all
+   of ``JOINT_COLUMNS``, flags of 0 or 1, intervals with lo <= fitted <= hi,
+   and ``joint_meets_targets`` / ``sweep_meets_targets`` agreeing with the
+   targets recomputed from its numbers; and every quick row's joint fit meets
+   the targets: |ΔD0| <= 0.5 nm, |Δα| <= max(10 % of α, 2), |Δg| / g <= 1 %,
+   θm RMS <= 1.2 × the floor's (the true globals given) + 0.01°. Other
+   ``joint_fit`` rows (the full plan's) that miss them are printed, not failed.
 
 Exit status 0 when every check passes, 1 otherwise (with one line per failure).
 """
@@ -57,14 +67,30 @@ COLUMNS = [
     "mpx_per_s", "theta_rms_deg", "theta_p95_deg", "d_rms_nm", "mean_residual_de00", "noise_floor_de00",
     "agreement_exhaustive", "ambiguity_s", "ambiguous_fraction", "fitted_parameter",
 ]
+# Family joint_fit only (as in scripts/error_vs_runtime).
+JOINT_COLUMNS = [
+    "true_d0_nm", "true_roughness", "true_gain", "saturated_fraction",
+    "joint_d0_nm", "joint_roughness", "joint_gain",
+    "sweep_d0_nm", "sweep_roughness", "sweep_gain", "sweep_theta_rms_deg", "sweep_invert_s",
+    "floor_theta_rms_deg",
+    "joint_d0_lo_nm", "joint_d0_hi_nm", "joint_roughness_lo", "joint_roughness_hi", "joint_gain_lo", "joint_gain_hi",
+    "joint_d0_identifiable", "joint_roughness_identifiable", "joint_gain_identifiable", "joint_identifiable",
+    "joint_d0_at_edge", "joint_roughness_at_edge", "joint_gain_at_bound", "joint_model_mismatch",
+    "joint_meets_targets", "sweep_meets_targets",
+    "joint_fit_s", "joint_coarse_s", "joint_local_s", "joint_profiles_s",
+]
+COLUMNS = COLUMNS + JOINT_COLUMNS
+JOINT_FLAG_COLUMNS = ("joint_d0_identifiable", "joint_roughness_identifiable", "joint_gain_identifiable",
+                      "joint_identifiable", "joint_d0_at_edge", "joint_roughness_at_edge", "joint_gain_at_bound",
+                      "joint_model_mismatch", "joint_meets_targets", "sweep_meets_targets")
 REQUIRED_FAMILIES = ("theta_step", "d0_step", "alpha_step", "knn", "search", "colour_cache",
-                     "free_coarse", "free_coarse_refined", "film_index", "ambiguity")
+                     "free_coarse", "free_coarse_refined", "film_index", "ambiguity", "joint_fit")
 TABLE_FAMILIES = ("theta_step", "d0_step", "alpha_step", "theta_step_truth", "free_coarse", "free_coarse_refined")
 # Families whose θm RMS must fall with the θm step (theta_step_truth: the same
 # tables with D0, α and gain fixed to the truth; checked when present).
 TREND_FAMILIES = ("theta_step", "theta_step_truth")
 OPTIONAL_COLUMNS = ("noise_floor_de00", "agreement_exhaustive", "ambiguity_s", "ambiguous_fraction",
-                    "fitted_parameter")
+                    "fitted_parameter") + tuple(JOINT_COLUMNS)  # the joint columns: required on joint_fit rows
 FRACTION_COLUMNS = ("agreement_exhaustive", "ambiguous_fraction")
 
 QUANTISATION_TOLERANCE = 0.02  # relative rise allowed while r > NOISE_FLOOR_FACTOR * r_min
@@ -73,6 +99,12 @@ NOISE_FLOOR_FACTOR = 2.0
 FREE_D_TOLERANCE = 0.05        # refined D RMS may exceed the plain one by this on the finer D0 steps
 FILM_INDEX_SCALE = 0.95        # the film_index scene's --film-index-scale (scripts/error_vs_runtime)
 FILM_INDEX_TOLERANCE = 0.01    # relative
+# Family joint_fit: the quick plan's scenes and the issue-10 targets (as in scripts/error_vs_runtime).
+JOINT_FIT_QUICK_SETTINGS = ("one-sided-16bit-3dn", "uniform-2dn-g0.7", "bimodal-d0-103-g1.2-sat")
+JOINT_D0_TOL_NM = 0.5
+JOINT_ALPHA_REL_TOL, JOINT_ALPHA_ABS_TOL = 0.10, 2.0
+JOINT_GAIN_REL_TOL = 0.01
+JOINT_FLOOR_FACTOR, JOINT_FLOOR_ADD_DEG = 1.2, 0.01
 
 
 def check_rows(header, rows):
@@ -129,6 +161,63 @@ def check_rows(header, rows):
     fails += check_free_refinement(values)
     fails += check_film_index(values)
     fails += check_ambiguity(values)
+    fails += check_joint_fit(values)
+    return fails
+
+
+def joint_target_misses(v, prefix):
+    """The issue-10 targets the fit ``prefix`` ("joint" or "sweep") of a parsed joint_fit row misses ([] = met)."""
+    d0, a, g = v["true_d0_nm"], v["true_roughness"], v["true_gain"]
+    fd0, fa, fg = v[f"{prefix}_d0_nm"], v[f"{prefix}_roughness"], v[f"{prefix}_gain"]
+    theta = v["theta_rms_deg"] if prefix == "joint" else v["sweep_theta_rms_deg"]
+    floor = v["floor_theta_rms_deg"]
+    eps = 1e-9
+    misses = []
+    if not abs(fd0 - d0) <= JOINT_D0_TOL_NM + eps:
+        misses.append(f"|dD0| = {abs(fd0 - d0):.4g} nm > {JOINT_D0_TOL_NM:g} (fitted {fd0:g}, truth {d0:g})")
+    tol_a = max(JOINT_ALPHA_REL_TOL * a, JOINT_ALPHA_ABS_TOL)
+    if not abs(fa - a) <= tol_a + eps:
+        misses.append(f"|dalpha| = {abs(fa - a):.4g} > {tol_a:g} (fitted {fa:g}, truth {a:g})")
+    if not abs(fg / g - 1) <= JOINT_GAIN_REL_TOL + eps:
+        misses.append(f"|dg|/g = {100 * abs(fg / g - 1):.3g} % > {100 * JOINT_GAIN_REL_TOL:g} % "
+                      f"(fitted {fg:g}, truth {g:g})")
+    limit = JOINT_FLOOR_FACTOR * floor + JOINT_FLOOR_ADD_DEG
+    if not theta <= limit + eps:
+        misses.append(f"theta_m RMS {theta:.4g} deg > {JOINT_FLOOR_FACTOR:g} x floor {floor:.4g} + "
+                      f"{JOINT_FLOOR_ADD_DEG:g} = {limit:.4g}")
+    return misses
+
+
+def check_joint_fit(values):
+    """Failures of the joint-fit check (the quick rows present and meeting the targets, every row consistent)."""
+    rows = {r["setting"]: v for r, v in values if r["family"] == "joint_fit"}
+    fails = []
+    missing = [s for s in JOINT_FIT_QUICK_SETTINGS if s not in rows]
+    if missing:
+        fails.append(f"joint_fit: no row for {missing} (expected the quick plan's {list(JOINT_FIT_QUICK_SETTINGS)}, "
+                     f"found {sorted(rows)})")
+    for setting, v in rows.items():
+        where = f"joint_fit {setting}"
+        empty = [c for c in JOINT_COLUMNS if v.get(c) is None]
+        if empty or v.get("theta_rms_deg") is None:
+            fails.append(f"{where}: {empty or ['theta_rms_deg']} empty, expected numbers")
+            continue
+        bad = [c for c in JOINT_FLAG_COLUMNS if v[c] not in (0, 1)]
+        if bad:
+            fails.append(f"{where}: {', '.join(f'{c} = {v[c]:g}' for c in bad)}, expected 0 or 1")
+        for name, lo, best, hi in (("D0", "joint_d0_lo_nm", "joint_d0_nm", "joint_d0_hi_nm"),
+                                   ("alpha", "joint_roughness_lo", "joint_roughness", "joint_roughness_hi"),
+                                   ("gain", "joint_gain_lo", "joint_gain", "joint_gain_hi")):
+            if not v[lo] <= v[best] <= v[hi]:
+                fails.append(f"{where}: {name} interval [{v[lo]:g}, {v[hi]:g}] does not hold the fitted {v[best]:g}")
+        for prefix in ("joint", "sweep"):
+            met = not joint_target_misses(v, prefix)
+            if int(met) != v[f"{prefix}_meets_targets"]:
+                fails.append(f"{where}: {prefix}_meets_targets = {v[f'{prefix}_meets_targets']:g}, but the targets "
+                             f"recomputed from the row are {'met' if met else 'missed'}")
+        misses = joint_target_misses(v, "joint")
+        if misses and setting in JOINT_FIT_QUICK_SETTINGS:
+            fails.append(f"{where}: the joint fit misses the targets: " + "; ".join(misses))
     return fails
 
 
@@ -256,6 +345,19 @@ def main(argv):
           f"{float(plain['theta_rms_deg']):.4f} -> fitted {float(fit['theta_rms_deg']):.4f} deg")
     on = by[("ambiguity", "on")]
     print(f"  ambiguity stage: {float(on['ambiguity_s']):.4f} s of {float(on['invert_s']):.4f} s")
+    joint = [(r, {c: float(r[c]) for c in JOINT_COLUMNS + ["theta_rms_deg"]})
+             for r in rows if r["family"] == "joint_fit"]
+    n_a = sum(1 for _, v in joint if not joint_target_misses(v, "joint"))
+    n_b = sum(1 for _, v in joint if not joint_target_misses(v, "sweep"))
+    print(f"  joint fit: {n_a} of {len(joint)} rows meet the targets; sweep: {n_b} of {len(joint)}")
+    for r, v in joint:
+        print(f"    {r['setting']}: D0 / alpha / g truth {v['true_d0_nm']:g} / {v['true_roughness']:g} / "
+              f"{v['true_gain']:g}, joint {v['joint_d0_nm']:.2f} / {v['joint_roughness']:.2f} / {v['joint_gain']:.4f}, "
+              f"sweep {v['sweep_d0_nm']:g} / {v['sweep_roughness']:g} / {v['sweep_gain']:.4f}; theta_m RMS joint "
+              f"{v['theta_rms_deg']:.4f}, sweep {v['sweep_theta_rms_deg']:.4f}, floor {v['floor_theta_rms_deg']:.4f} "
+              f"deg; fit {v['joint_fit_s']:.2f} s")
+        for m in joint_target_misses(v, "joint"):
+            print(f"      joint fit misses: {m}")
     return 0
 
 

@@ -20,14 +20,27 @@ histogram (bins ``[first + k·bin, first + (k+1)·bin)``) recomputed from
 ``grain_thickness_nm`` and equal to invert's; **model comparison** (when the
 block has ``model_comparison``): each run's mean ΔE00 over mask 0 or 6 from
 its own ``result.h5``, its table's facet length L and so its hypothesis, the
-favoured one (lower mean) and the margin, and the ``--refine`` caution. Each
-section's PNG must be listed, embedded and decodable (PIL, when installed).
+favoured one (lower mean) and the margin, and the ``--refine`` caution;
+**global fit** (when ``summary.json`` has ``global_fit``): method joint — the
+section is in the HTML, ``report/global_fit_profiles.png`` (when any global
+has a profile) and ``report/global_fit_coarse.png`` (when the coarse grid is
+whole) are listed in the report's figures and its ``global_fit`` block, exist
+and decode, the panels are the globals with a profile, the coarse best cell is
+the smallest non-null objective, and every cell of the HTML tables
+(``data-key``) shows summary.json's value (numbers to the 6 digits shown) as
+does the block's ``table``; method sweep — the one-line note and no global-fit
+figures; no ``global_fit`` — no section. Each section's PNG must be listed,
+embedded and decodable (PIL, when installed).
 
 ``scripts/report_check.py --make-scene --lutgen L --invert I [--report R]``
 renders a 128 × 128 ``lutgen scene``, tabulates a small table, inverts it with
-the height map (whole frame and ``--roi flat``) and once more in grain mode on
+the height map (whole frame, joint global fit; ``--roi flat`` with ``--gain``
+given, so no gain profile), once without it by the paper's sweep on a 64 × 64
+``--roi`` (``--d0-method sweep``) and once more in grain mode on
 a small L = 0 table, runs the report on each (the grain run with given
-regions, the whole frame with ``--compare`` the grain run) and checks each; ``--compare`` with a
+regions, the whole frame with ``--compare`` the grain run) and checks each,
+and that each run's Global fit section is the expected one (method, profiled
+globals); ``--compare`` with a
 missing folder must fail with one line and leave the report untouched (the
 CTest ``report_on_scene``). Exits non-zero with one line per failure.
 """
@@ -135,7 +148,9 @@ def check(d):
             near(f"region {i + 1} thickness std", r["thickness_std_nm"], float(thk[m].astype(np.float64).std()))
         if not (0.5 <= r["variance_fraction"] <= 1.0 + 1e-12):
             errs.append(f"region {i + 1}: variance fraction {r['variance_fraction']} outside [0.5, 1]")
-    check_new_sections(d, rep, json.load(open(os.path.join(d, "summary.json"))), text, errs)
+    summ = json.load(open(os.path.join(d, "summary.json")))
+    check_new_sections(d, rep, summ, text, errs)
+    check_global_fit(d, rep, summ, text, errs)
     return errs
 
 
@@ -286,6 +301,136 @@ def check_new_sections(d, rep, summ, text, errs):
             errs.append("report.html lacks the verdict sentence")
 
 
+GLOBAL_EDGE_FLAG = {"d0_nm": "d0_at_table_edge", "roughness": "roughness_at_table_edge",
+                    "gain": "gain_at_search_bound", "film_index": "film_index_at_bound"}
+OPEN_WORDS = {(False, False): "closed", (True, False): "open low", (False, True): "open high",
+              (True, True): "open both"}
+
+
+def html_cells(text, table_id):
+    """{data-key: shown text} of the cells of report.html's table with this id (None: no such table)."""
+    m = re.search(rf"<table id='{re.escape(table_id)}'>(.*?)</table>", text, re.S)
+    if m is None:
+        return None
+    return {k: html.unescape(v).strip() for k, v in re.findall(r"<td data-key='([^']+)'>(.*?)</td>", m.group(1), re.S)}
+
+
+def shown_matches(shown, want):
+    """Whether a global-fit table cell shows summary.json's value (numbers to the 6 digits shown)."""
+    if want is None:
+        return shown == "—"
+    if isinstance(want, bool):
+        return shown == ("yes" if want else "no")
+    if isinstance(want, list):
+        return shown == OPEN_WORDS.get(tuple(bool(x) for x in want))
+    if isinstance(want, int):
+        return shown == str(want)
+    if isinstance(want, float):
+        try:
+            return abs(float(shown) - want) <= 6e-6 * abs(want) + 1e-12
+        except ValueError:
+            return False
+    return shown == str(want)
+
+
+def check_global_fit(d, rep, summ, text, errs):
+    """The Global fit section against invert's summary.json["global_fit"] (see the module doc)."""
+    gf = summ.get("global_fit")
+    method = gf.get("method") if isinstance(gf, dict) else None
+    rg = rep.get("global_fit")
+    gfigs = [f for f in rep["figures"] if os.path.basename(f).startswith("global_fit")]
+    if method is None:
+        if rg is not None or gfigs or "<h2>Global fit" in text:
+            errs.append("summary.json has no global_fit but the report has a Global fit section")
+        return
+    if rg is None or rg.get("method") != method:
+        errs.append(f"global_fit method {method} but the report's block is {rg}")
+        return
+    if "<h2>Global fit" not in text:
+        errs.append("report.html has no Global fit section")
+    if method == "sweep":
+        if gfigs or rg.get("figures"):
+            errs.append(f"global_fit method sweep but the report lists global-fit figures {gfigs}")
+        if not re.search(r"<p id='global_fit_sweep'>[^<]*sweep[^<]*</p>", text):
+            errs.append("global_fit method sweep but report.html lacks the one-line sweep note")
+        return
+    if method != "joint":
+        errs.append(f"global_fit method '{method}' is neither joint nor sweep")
+        return
+    prof = gf.get("profiles") or {}
+    coarse = gf.get("coarse") or {}
+    n_d0, n_al = len(coarse.get("d0_nm") or []), len(coarse.get("roughness") or [])
+    obj = coarse.get("objective") or []
+    want_figs = ((["report/global_fit_profiles.png"] if prof else []) +
+                 (["report/global_fit_coarse.png"] if n_d0 and n_al and len(obj) == n_d0 * n_al else []))
+    if sorted(rg.get("figures", [])) != sorted(want_figs) or sorted(gfigs) != sorted(want_figs):
+        errs.append(f"global-fit figures: report block {rg.get('figures')}, figure list {gfigs}, expected {want_figs}")
+    for rel in want_figs:
+        if rel not in rep["figures"]:
+            errs.append(f"{rel} not listed in the report's figures")
+            continue
+        if not os.path.exists(os.path.join(d, rel)):
+            errs.append(f"{rel} missing")
+            continue
+        e = png_decodes(os.path.join(d, rel))
+        if e:
+            errs.append(f"{rel}: does not decode ({e})")
+    if sorted(rg.get("profiled") or []) != sorted(prof):
+        errs.append(f"profile panels: report {rg.get('profiled')}, summary.json profiles {sorted(prof)}")
+    # the coarse grid's best cell, from summary.json's layout objective[i_d0 * n_roughness + i_roughness]
+    if want_figs and want_figs[-1].endswith("coarse.png"):
+        cells = [(v, i) for i, v in enumerate(obj) if v is not None]
+        want = None
+        if cells:
+            v, i = min(cells)
+            want = {"d0_nm": coarse["d0_nm"][i // n_al], "roughness": coarse["roughness"][i % n_al], "objective": v}
+        if rg.get("coarse_best") != want:
+            errs.append(f"coarse best cell: report {rg.get('coarse_best')}, recomputed {want}")
+    # the table: each shown cell against summary.json (not against the report's own block)
+    flags = gf.get("flags") or {}
+    sec = gf.get("seconds") or {}
+    want = {}
+    names = [k for k in ("d0_nm", "roughness", "gain") if gf.get(k) is not None or k in prof]
+    names += [k for k in prof if k not in names]
+    if gf.get("film_index") and "film_index" not in names:
+        names.append("film_index")
+    for k in names:
+        p = prof.get(k)
+        v = (gf.get("film_index") or {}).get("parameter") if k == "film_index" else gf.get(k)
+        if v is None and p is not None:
+            v = p.get("best")
+        want.update({f"{k}.fitted": p is not None, f"{k}.value": None if v is None else float(v),
+                     f"{k}.lo": None if p is None else float(p["interval"][0]),
+                     f"{k}.hi": None if p is None else float(p["interval"][1]),
+                     f"{k}.open": None if p is None else list(p["interval_open"]),
+                     f"{k}.at_edge": flags.get(GLOBAL_EDGE_FLAG.get(k, "")),
+                     f"{k}.identifiable": None if p is None else p["identifiable"]})
+    want.update({"objective.kind": gf.get("objective"), "objective.trim_fraction": gf.get("trim_fraction"),
+                 "objective.value": gf.get("objective_value"), "model_mismatch": flags.get("model_mismatch"),
+                 "mismatch_de": gf.get("mismatch_de"), "identifiable": flags.get("identifiable"),
+                 "evaluations": gf.get("evaluations"), "sample_colours": gf.get("sample_colours"),
+                 "coarse_colours": gf.get("coarse_colours"), "seconds.coarse": sec.get("coarse"),
+                 "seconds.local": sec.get("local"), "seconds.profiles": sec.get("profiles")})
+    shown = {}
+    for tid in ("global_fit_table", "global_fit_numbers"):
+        cells = html_cells(text, tid)
+        if cells is None:
+            errs.append(f"report.html has no table '{tid}'")
+        else:
+            shown.update(cells)
+    if not shown:
+        return
+    if set(shown) != set(want):
+        errs.append(f"global-fit table cells {sorted(set(shown) ^ set(want))} differ between report.html and "
+                    f"summary.json's global_fit")
+    table = rg.get("table") or {}
+    for k in sorted(set(shown) & set(want)):
+        if not shown_matches(shown[k], want[k]):
+            errs.append(f"global-fit table {k}: report.html shows '{shown[k]}', summary.json has {want[k]}")
+        if k not in table or table[k] != want[k]:
+            errs.append(f"global-fit block {k}: report {table.get(k)}, summary.json {want[k]}")
+
+
 def make_scene(a):
     t0 = time.time()
     tmp = tempfile.mkdtemp(prefix="report_check.")
@@ -300,16 +445,23 @@ def make_scene(a):
     run(a.lutgen, "table", "--out", tg, "--d0", "84:154:1", "--theta=-10.5:10.5:0.5", "--roughness",
         "20:40:10", "--facet-length", "0", "--quiet", "--step-check-pairs", "0")
     failures = []
-    # grain mode (L = 0: α must be given) also carries the given regions; the whole frame is compared with it
+    # grain mode (L = 0: α must be given) also carries the given regions; the whole frame is compared with it.
+    # The paper-mode runs cover the Global fit section: whole (joint, D0, α and g profiled), flat (joint with
+    # the gain given: no gain profile) and sweep (--d0-method sweep, the one-line note; no height map).
     cases = (("grain_given", tg, ["--mode", "grain", "--roughness", "30"],
               ["--region", "10,10,20,20", "--region", "60,60,16,16"]),
              ("whole", t, [], ["--compare", os.path.join(tmp, "grain_given")]),
-             ("flat", t, ["--roi", "flat"], []))
+             ("flat", t, ["--roi", "flat", "--gain", "0.8"], []),
+             ("sweep", t, ["--d0-method", "sweep", "--roi", "32,32,64,64"], []))
+    # what each run's Global fit section must be: (method, the profiled globals)
+    expect_global = {"grain_given": (None, []), "whole": ("joint", ["d0_nm", "gain", "roughness"]),
+                     "flat": ("joint", ["d0_nm", "roughness"]), "sweep": ("sweep", [])}
     for name, table, extra, _ in cases:
         o = os.path.join(tmp, name)
         os.makedirs(o)
-        run(a.invert, "--image", os.path.join(s, "image.png"), "--table", table, "--out", o,
-            "--height", os.path.join(s, "height.tiff"), "--height-unit", "um", "--quiet", *extra)
+        height = [] if name == "sweep" else ["--height", os.path.join(s, "height.tiff"), "--height-unit", "um"]
+        run(a.invert, "--image", os.path.join(s, "image.png"), "--table", table, "--out", o, *height, "--quiet",
+            *extra)
     t1 = time.time()
     # the reports are single-threaded (matplotlib): run them side by side, one per core (at least 2)
     pending, running = list(cases), []
@@ -325,6 +477,10 @@ def make_scene(a):
             failures.append(f"{name}: scripts/report exited {p.returncode}")
             continue
         e = check(o)
+        rg = (json.load(open(os.path.join(o, "summary.json"))).get("report") or {}).get("global_fit") or {}
+        got = (rg.get("method"), sorted(rg.get("profiled") or []))
+        if got != expect_global[name]:
+            e.append(f"Global fit section {got} (method, profiled globals), expected {expect_global[name]}")
         failures += [f"{name}: {x}" for x in e]
         print(f"{name}: {'ok' if not e else 'FAILED'} ({o})")
     t2 = time.time()

@@ -1,5 +1,13 @@
 # One test program per module (STYLE.md), all registered with CTest.
 
+# CTest runs two tests at once (-j2) on 2 cores, each with 2 OpenMP threads:
+# with libgomp's default (active) wait policy, threads that wait at a barrier
+# spin and starve the ones still working; the joint global fit opens hundreds
+# of short parallel regions.  Passive waiting: two concurrent 256² inversions
+# 10.5 s -> 6.1 s each here.  (libgomp reads the variable when it loads, so a
+# program cannot set it for itself.)
+set(FILMCOLOR_TEST_ENV "OMP_WAIT_POLICY=PASSIVE")
+
 # A tiny fixture table for invert's tests, made by lutgen in the build itself
 # (STYLE.md: the build can run the generator).
 set(FILMCOLOR_FIXTURE_TABLE ${CMAKE_CURRENT_BINARY_DIR}/fixture_table.h5)
@@ -45,7 +53,7 @@ foreach(t IN LISTS FILMCOLOR_TESTS)
                                           FILMCOLOR_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                                           FILMCOLOR_FIXTURE_TABLE="${FILMCOLOR_FIXTURE_TABLE}")
   add_dependencies(${t} fixture_table)
-  gtest_discover_tests(${t} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  gtest_discover_tests(${t} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 endforeach()
 
 # The error-against-run-time study (scripts/error_vs_runtime, Debian's python3
@@ -58,7 +66,8 @@ add_test(NAME error_vs_runtime_quick
 add_test(NAME error_vs_runtime_quick_check
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/error_vs_runtime_check.py
                  ${CMAKE_CURRENT_BINARY_DIR}/evr_quick.csv)
-set_tests_properties(error_vs_runtime_quick PROPERTIES TIMEOUT 300 FIXTURES_SETUP error_vs_runtime_csv)
+set_tests_properties(error_vs_runtime_quick PROPERTIES TIMEOUT 600 FIXTURES_SETUP error_vs_runtime_csv
+                     ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 set_tests_properties(error_vs_runtime_quick_check PROPERTIES TIMEOUT 60 DEPENDS error_vs_runtime_quick
                      FIXTURES_REQUIRED error_vs_runtime_csv)
 
@@ -70,7 +79,7 @@ add_test(NAME report_on_scene
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/report_check.py --make-scene
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
                  --report ${CMAKE_SOURCE_DIR}/scripts/report)
-set_tests_properties(report_on_scene PROPERTIES TIMEOUT 300)
+set_tests_properties(report_on_scene PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 
 # Which hypothesis do the data favour (scripts/model_comparison, Debian's python3
 # with numpy, matplotlib, h5py, PIL): the --quick study (96 x 96 V-groove and
@@ -83,6 +92,7 @@ add_test(NAME model_comparison_quick
 add_test(NAME model_comparison_quick_check
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/model_comparison_check.py
                  ${CMAKE_CURRENT_BINARY_DIR}/model_comparison_quick/model_comparison.csv)
-set_tests_properties(model_comparison_quick PROPERTIES TIMEOUT 300 FIXTURES_SETUP model_comparison_csv)
+set_tests_properties(model_comparison_quick PROPERTIES TIMEOUT 300 FIXTURES_SETUP model_comparison_csv
+                     ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 set_tests_properties(model_comparison_quick_check PROPERTIES TIMEOUT 60 DEPENDS model_comparison_quick
                      FIXTURES_REQUIRED model_comparison_csv)

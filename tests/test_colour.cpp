@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "common/colour.h"
 
@@ -51,6 +52,20 @@ TEST(LabToXyz, RoundTripOverAGrid) {
         EXPECT_NEAR(back[1], a, kRoundTripTol * 100);
         EXPECT_NEAR(back[2], b, kRoundTripTol * 100);
       }
+}
+
+TEST(ScaledXyzToLab, EqualsXyzToLabOfTheScaledXyzOnBothBranches) {
+  // The separable path against the direct one, scales from 1e-4 (deep in
+  // the linear branch) to 3, colours from near black to beyond the white.
+  const Vec3 white = SrgbWhiteXyz();
+  for (const Vec3& xyz : std::vector<Vec3>{{20.654008, 12.197225, 5.136952}, {0.05, 0.04, 0.09}, {95, 100, 108}}) {
+    const ScalableXyz s = PrepareScalableXyz(xyz, white);
+    for (double w : {1e-4, 0.003, 0.2, 1.0, 3.0}) {
+      const Vec3 direct = XyzToLab({w * xyz[0], w * xyz[1], w * xyz[2]}, white);
+      const Vec3 scaled = ScaledXyzToLab(s, w, std::cbrt(w));
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(scaled[c], direct[c], 1e-11) << w << " " << c;
+    }
+  }
 }
 
 TEST(XyzToXy, D65WhiteAndBlack) {

@@ -91,8 +91,9 @@ TEST(BestResiduals, ScreenAgreesWithTheExhaustiveMinimum) {
       sample.xyz_image.push_back(xyz_image);
       sample.weight.push_back(1);
     }
-    const SampleResiduals screen = BestResiduals(sample, column, 1.0, white, 8, 1);
-    const SampleResiduals exact = BestResiduals(sample, column, 1.0, white, 0, 1);
+    const PreparedSample prepared = PrepareSample(sample, white);
+    const SampleResiduals screen = BestResiduals(prepared, column, 1.0, 8, 1);
+    const SampleResiduals exact = BestResiduals(prepared, column, 1.0, 0, 1);
     for (std::size_t i = 0; i < sample.weight.size(); ++i) {
       ++n;
       EXPECT_GE(screen.delta_e00[i], exact.delta_e00[i] - 1e-12);

@@ -666,84 +666,107 @@ class JointFitMatrix : public Validation {
 };
 std::string JointFitMatrix::matrix_table_;
 
-TEST_F(JointFitMatrix, PeakedAtZero) {
-  SceneOptions so = joint::Base(118, 30, 0.8);
-  so.tilt_centre_weight = 1;
-  so.tilt_centre_sd_deg = 1;
-  Check(so, matrix_table_);
-}
+// One row of the matrix: the scene's truth and how it differs from the
+// defaults.
+struct MatrixFamily {
+  const char* name;
+  double d0_nm, roughness, gain;
+  void (*adjust)(SceneOptions&);
+  bool other_material = false;
+};
 
-TEST_F(JointFitMatrix, WideMixtureGain095) {
-  SceneOptions so = joint::Base(118, 30, 0.95);
-  so.tilt_centre_sd_deg = 2;
-  so.tilt_side_sd_deg = 1.5;
-  Check(so, matrix_table_);
-}
+void PrintTo(const MatrixFamily& f, std::ostream* os) { *os << f.name; }
 
-TEST_F(JointFitMatrix, UniformTwoDnGain07Saturated) {
-  SceneOptions so = joint::Base(112, 20, 0.7);
-  so.tilt_distribution = TiltDistribution::kUniform;
-  so.tilt_uniform_max_deg = 10.2;
-  so.noise_dn = 2;
-  so.saturate_fraction = 0.21;
-  Check(so, matrix_table_);
-}
+class JointFitFamilies : public JointFitMatrix, public ::testing::WithParamInterface<MatrixFamily> {};
 
-TEST_F(JointFitMatrix, OneSidedSixteenBit) {
-  SceneOptions so = joint::Base(124, 40, 0.9);
-  so.tilt_centre_weight = 0.3;
-  so.tilt_side_mean_deg = 6;
-  so.tilt_side_sd_deg = 2;
-  so.tilt_positive_fraction = 1;
-  so.bits = 16;
-  so.noise_dn = 3;
-  Check(so, matrix_table_);
-}
-
-TEST_F(JointFitMatrix, BimodalWithoutAFlatPeakNearTheD0EdgeGain12) {
-  // D0 3 nm from the table's first value, α near the axis start, gain 1.2
-  // (many pixels saturate), 3 DN noise.
-  SceneOptions so = joint::Base(103, 6, 1.2);
-  so.tilt_centre_weight = 0;
-  so.tilt_side_mean_deg = 5;
-  so.tilt_side_sd_deg = 1.5;
-  so.noise_dn = 3;
-  Check(so, matrix_table_);
-}
-
-TEST_F(JointFitMatrix, HighRoughnessGain06) {
-  SceneOptions so = joint::Base(130, 56, 0.6);
-  so.tilt_centre_weight = 0.5;
-  so.tilt_side_mean_deg = 4;
-  Check(so, matrix_table_);
-}
-
-TEST_F(JointFitMatrix, AnotherMaterial) {
+TEST_P(JointFitFamilies, MeetTheTargets) {
+  const MatrixFamily& f = GetParam();
+  SceneOptions so = joint::Base(f.d0_nm, f.roughness, f.gain);
+  f.adjust(so);
+  if (!f.other_material) {
+    Check(so, matrix_table_);
+    return;
+  }
   const FacetFilmModel model = joint::OtherMaterialModel();
   const std::string table = dir_ / "other.h5";
   joint::WriteMatrixTable(table, model);
-  SceneOptions so = joint::Base(121, 24, 0.85);
   Check(so, table, model);
 }
 
-TEST_F(JointFitMatrix, AllFacetsFlatLeaveTheRoughnessUnidentified) {
-  // θm = 0 everywhere: every pixel has one colour (plus noise) and w =
-  // cos^α θm = 1 for every α, so α is not observable: the fit must flag it
-  // (its interval open on both sides) instead of reporting a confident α.
-  // Known open defect (issue 10's note): D0 also trades with a common θm
-  // here (D = D0 + L tan θm), and the D0 profile closes on the θm grid's
-  // ripple, so D0 is reported identifiable although it is not.
+INSTANTIATE_TEST_SUITE_P(
+    Families, JointFitFamilies,
+    ::testing::Values(
+        MatrixFamily{"PeakedAtZero", 118, 30, 0.8,
+                     [](SceneOptions& s) {
+                       s.tilt_centre_weight = 1;
+                       s.tilt_centre_sd_deg = 1;
+                     }},
+        MatrixFamily{"WideMixtureGain095", 118, 30, 0.95,
+                     [](SceneOptions& s) {
+                       s.tilt_centre_sd_deg = 2;
+                       s.tilt_side_sd_deg = 1.5;
+                     }},
+        MatrixFamily{"UniformTwoDnGain07Saturated", 112, 20, 0.7,
+                     [](SceneOptions& s) {
+                       s.tilt_distribution = TiltDistribution::kUniform;
+                       s.tilt_uniform_max_deg = 10.2;
+                       s.noise_dn = 2;
+                       s.saturate_fraction = 0.21;
+                     }},
+        MatrixFamily{"OneSidedSixteenBitThreeDn", 124, 40, 0.9,
+                     [](SceneOptions& s) {
+                       s.tilt_centre_weight = 0.3;
+                       s.tilt_side_mean_deg = 6;
+                       s.tilt_side_sd_deg = 2;
+                       s.tilt_positive_fraction = 1;
+                       s.bits = 16;
+                       s.noise_dn = 3;
+                     }},
+        // D0 3 nm from the table's first value, α near the axis start, gain
+        // 1.2 (many pixels saturate), 3 DN noise.
+        MatrixFamily{"BimodalNoFlatPeakNearTheD0EdgeGain12", 103, 6, 1.2,
+                     [](SceneOptions& s) {
+                       s.tilt_centre_weight = 0;
+                       s.tilt_side_mean_deg = 5;
+                       s.tilt_side_sd_deg = 1.5;
+                       s.noise_dn = 3;
+                     }},
+        MatrixFamily{"HighRoughnessGain06", 130, 56, 0.6,
+                     [](SceneOptions& s) {
+                       s.tilt_centre_weight = 0.5;
+                       s.tilt_side_mean_deg = 4;
+                     }},
+        MatrixFamily{"AnotherMaterial", 121, 24, 0.85, [](SceneOptions&) {}, true}),
+    [](const ::testing::TestParamInfo<MatrixFamily>& param) { return std::string(param.param.name); });
+
+TEST_F(JointFitMatrix, AllFacetsFlatAreReportedAsNotIdentifiable) {
+  // θm = 0 everywhere: every pixel has one colour (plus noise), w = cos^α θm
+  // = 1 for every α, and D0 trades with a common θm (D = D0 + L tan θm), the
+  // gain with the lobe weight of that θm: α, D0 and g are not observable.
+  // The fit must say so — every global it cannot pin down flagged not
+  // identifiable — instead of reporting a confident wrong number.
   SceneOptions so = joint::Base(118, 30, 0.8);
   so.tilt_centre_weight = 1;
   so.tilt_centre_sd_deg = 0;
   const SceneRun r = RenderAndInvert(dir_, matrix_table_, so);
   ASSERT_TRUE(r.result.joint_fit);
+  const JointFit& f = *r.result.joint_fit;
+  const std::map<std::string, std::pair<double, double>> truth_tol = {
+      {"d0_nm", {118, 0.5}}, {"roughness", {30, 3}}, {"gain", {0.8, 0.008}}};
   bool saw_alpha = false;
-  for (const GlobalProfile& p : r.result.joint_fit->profiles) {
-    if (p.parameter != "roughness") continue;
-    saw_alpha = true;
-    EXPECT_FALSE(p.identifiable);
-    EXPECT_TRUE(p.lo_open && p.hi_open);
+  for (const GlobalProfile& p : f.profiles) {
+    const auto [truth, tol] = truth_tol.at(p.parameter);
+    std::cout << "  " << p.parameter << " " << p.best << " [" << p.lo << ", " << p.hi << "] identifiable "
+              << p.identifiable << "\n";
+    if (p.parameter == "roughness") {
+      saw_alpha = true;
+      EXPECT_FALSE(p.identifiable);
+      EXPECT_TRUE(p.lo_open && p.hi_open);
+    }
+    // Never confidently wrong: off by more than the tolerance only when flagged.
+    if (std::abs(p.best - truth) > tol) {
+      EXPECT_FALSE(p.identifiable) << p.parameter;
+    }
   }
   EXPECT_TRUE(saw_alpha);
 }
