@@ -138,7 +138,7 @@ int Main(int argc, char** argv) {
       floor_text = std::to_string(floor.truth->theta_rms_deg).substr(0, 6) + "°";
     }
     const JointFit& jf = *joint.joint_fit;
-    md.precision(4);
+    md.precision(5);
     md << "| " << f.name << (f.film_scale != 1.0 ? " (fitted scale " + std::to_string(jf.film_parameter).substr(0, 6) + ")" : "")
        << " | " << jf.d0_nm << " / " << jf.roughness << " / " << jf.gain << " | " << joint.truth->theta_rms_deg
        << "° | " << sweep.d0_fit_nm << " / " << sweep.roughness_fit << " / " << sweep.gain_fit << " | "

@@ -1,5 +1,6 @@
 #include "common/ciede2000.h"
 
+#include <array>
 #include <cmath>
 
 #include "common/units.h"
@@ -14,6 +15,16 @@ double HueAngleDeg(double b, double ap) {
   double h = RadToDeg(std::atan2(b, ap));
   if (h < 0) h += 360.0;
   return h;
+}
+
+// Sharma eqs. 2–6: the chroma correction G from the mean C*ab, then a′ and
+// C′ of both colours (x^7 by multiplication, hypot → sqrt).
+std::array<double, 4> PrimedChroma(double a1, double b1, double a2, double b2) {
+  const double Cab = 0.5 * (std::sqrt(a1 * a1 + b1 * b1) + std::sqrt(a2 * a2 + b2 * b2));
+  const double Cab2 = Cab * Cab, Cab7 = Cab2 * Cab2 * Cab2 * Cab;
+  const double G = 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));
+  const double a1p = (1.0 + G) * a1, a2p = (1.0 + G) * a2;
+  return {a1p, a2p, std::sqrt(a1p * a1p + b1 * b1), std::sqrt(a2p * a2p + b2 * b2)};
 }
 
 // Sharma eqs. 15–22 from the differences ΔL′, ΔC′, ΔH′, the means L̄′, C̄′
@@ -122,11 +133,7 @@ DeltaE2000Terms DeltaE2000Detailed(const Vec3& lab1, const Vec3& lab2) {
 static double DeltaE2000ByHueAngles(const Vec3& lab1, const Vec3& lab2) {
   const double L1 = lab1[0], a1 = lab1[1], b1 = lab1[2];
   const double L2 = lab2[0], a2 = lab2[1], b2 = lab2[2];
-  const double Cab = 0.5 * (std::sqrt(a1 * a1 + b1 * b1) + std::sqrt(a2 * a2 + b2 * b2));
-  const double Cab2 = Cab * Cab, Cab7 = Cab2 * Cab2 * Cab2 * Cab;
-  const double G = 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));
-  const double a1p = (1.0 + G) * a1, a2p = (1.0 + G) * a2;
-  const double C1p = std::sqrt(a1p * a1p + b1 * b1), C2p = std::sqrt(a2p * a2p + b2 * b2);
+  const auto [a1p, a2p, C1p, C2p] = PrimedChroma(a1, b1, a2, b2);
   const double h1p = HueAngleDeg(b1, a1p), h2p = HueAngleDeg(b2, a2p);
   const double dLp = L2 - L1, dCp = C2p - C1p, CpProduct = C1p * C2p;
   const double dh = h2p - h1p;
@@ -163,11 +170,7 @@ static double DeltaE2000ByHueAngles(const Vec3& lab1, const Vec3& lab2) {
 double DeltaE2000(const Vec3& lab1, const Vec3& lab2) {
   const double L1 = lab1[0], a1 = lab1[1], b1 = lab1[2];
   const double L2 = lab2[0], a2 = lab2[1], b2 = lab2[2];
-  const double Cab = 0.5 * (std::sqrt(a1 * a1 + b1 * b1) + std::sqrt(a2 * a2 + b2 * b2));
-  const double Cab2 = Cab * Cab, Cab7 = Cab2 * Cab2 * Cab2 * Cab;
-  const double G = 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));
-  const double a1p = (1.0 + G) * a1, a2p = (1.0 + G) * a2;
-  const double C1p = std::sqrt(a1p * a1p + b1 * b1), C2p = std::sqrt(a2p * a2p + b2 * b2);
+  const auto [a1p, a2p, C1p, C2p] = PrimedChroma(a1, b1, a2, b2);
   if (!(C1p > 0 && C2p > 0)) return DeltaE2000ByHueAngles(lab1, lab2);  // also NaN
   const double u1x = a1p / C1p, u1y = b1 / C1p, u2x = a2p / C2p, u2y = b2 / C2p;
   const double sx = u1x + u2x, sy = u1y + u2y;

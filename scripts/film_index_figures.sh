@@ -20,7 +20,7 @@ import json, sys
 w = sys.argv[1]
 print("# Fitted film index (scripts/film_index_figures.sh)\n")
 print("Scenes 256² (8-bit, 1 DN; D0 118 nm, α 30, g 0.8), table D0 100..136/0.5 nm, θm ±10.5/0.25°, α 0..60/10.\n")
-print("| scene | model | fitted parameter | D0 (nm) | α | gain | mean ΔE00 | at the reference index | θm RMS | fit (s) |")
+print("| scene | model | fitted parameter | D0 (nm) | α | gain | objective (5 % trimmed mean ΔE00) | at the best coarse cell, reference index | θm RMS | fit (s) |")
 print("|---|---|---|---|---|---|---|---|---|---|")
 for scene, run in (("index × 0.95", "o1"), ("void fraction 0.2", "o2"), ("void fraction 0.2", "o3")):
     s = json.load(open(f"{w}/{run}/summary.json"))
