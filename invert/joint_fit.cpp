@@ -804,12 +804,13 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   // The local quadratic model of F at the optimum in the search coordinates
   // (central differences, steps about the intervals' half-widths): the
   // profiles' other globals are predicted by minimising it with the held
-  // one fixed, d_o = −H_oo⁻¹ (g_o + H_oc Δ), and F is evaluated there — one
-  // evaluation per profile point instead of a re-optimisation.  Where H_oo is
-  // not positive definite (a flat valley), and for D0 with the film index
-  // (D0 is not a search coordinate there), each point is re-optimised by
-  // Nelder–Mead instead; points beyond the profile's grid are polished by a
-  // short Nelder–Mead from the prediction.
+  // one fixed (d_o = −H_oo⁻¹ (g_o + H_oc Δ) for a held search coordinate;
+  // D0 with the film index, not a search coordinate there, through the
+  // linearised constraint below), and F is evaluated there — one evaluation
+  // per profile point instead of a re-optimisation.  Where the reduced
+  // Hessian is not positive definite (a flat valley), each point is
+  // re-optimised by Nelder–Mead instead; points beyond the profile's grid are
+  // polished by a short Nelder–Mead from the prediction.
   const Coordinates all = fitted;
   const std::vector<double> x_best = encode_with(best, all);
   const std::size_t nx = x_best.size();
@@ -866,28 +867,69 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
       double value, objective;
       PairedStats stats;
     };
-    // The prediction d_o for a step Δ of the held search coordinate jc, when
-    // H_oo is positive definite.
+    // The held global as a constraint on the search step d: d = A y + Δ·b
+    // with y the free directions.  A held search coordinate jc: A = the
+    // other unit vectors, b = e_jc.  D0 with the film index (search
+    // coordinates p and T = n(p)·D0): T − T* ≈ n*·ΔD0 + D0*·n′(p*)·Δp to first
+    // order, so p's direction carries c = D0*·n′ on T and b = n*·e_T.  The
+    // model's minimum: (AᵀHA) y = −Aᵀ(g + H b Δ).
     const std::optional<std::size_t> jc = search_index(a.field);
-    std::vector<std::size_t> others;
-    for (std::size_t j = 0; j < nx; ++j)
-      if (!jc || j != *jc) others.push_back(j);
-    std::vector<double> hoo(others.size() * others.size());
-    for (std::size_t r = 0; r < others.size(); ++r)
-      for (std::size_t c = 0; c < others.size(); ++c) hoo[r * others.size() + c] = hess[others[r] * nx + others[c]];
-    const bool quadratic = jc && CholeskyInPlace(hoo, others.size());
+    const bool d0_with_film = a.field == &Globals::d0_nm && all.film;
+    std::vector<std::vector<double>> A;  // columns, each of size nx
+    std::vector<double> b(nx, 0.0);
+    if (jc) {
+      b[*jc] = 1;
+      for (std::size_t j = 0; j < nx; ++j)
+        if (j != *jc) {
+          A.emplace_back(nx, 0.0);
+          A.back()[j] = 1;
+        }
+    } else if (d0_with_film) {
+      const std::size_t jp = 0, jt = 1;  // the search order: p, T, α, log g
+      const double h = 1e-4, n_star = source.FilmIndex550(best.p);
+      const double dn_dp = (source.FilmIndex550(best.p + h) - source.FilmIndex550(best.p - h)) / (2 * h);
+      b[jt] = n_star;
+      A.emplace_back(nx, 0.0);
+      A.back()[jp] = 1;
+      A.back()[jt] = best.d0_nm * dn_dp;
+      for (std::size_t j = 2; j < nx; ++j) {
+        A.emplace_back(nx, 0.0);
+        A.back()[j] = 1;
+      }
+    }
+    const std::size_t ny = A.size();
+    const auto quad = [&](const std::vector<double>& u, const std::vector<double>& w) {
+      double sum = 0;
+      for (std::size_t i = 0; i < nx; ++i)
+        for (std::size_t j = 0; j < nx; ++j) sum += u[i] * hess[i * nx + j] * w[j];
+      return sum;
+    };
+    std::vector<double> aha(ny * ny);
+    for (std::size_t r = 0; r < ny; ++r)
+      for (std::size_t c = 0; c < ny; ++c) aha[r * ny + c] = quad(A[r], A[c]);
+    // (Not at a bound: a difference step outside the box is +∞.)
+    const bool finite_model = std::all_of(hess.begin(), hess.end(), [](double v) { return std::isfinite(v); }) &&
+                              std::all_of(grad.begin(), grad.end(), [](double v) { return std::isfinite(v); });
+    const bool quadratic = (jc || d0_with_film) && finite_model && CholeskyInPlace(aha, ny);
+    const double held_best = a.log ? std::log(prof.best) : prof.best;
     const auto profile_point = [&](double v, Globals& warm, bool beyond_grid) {
       Globals held = warm;
       held.*a.field = v;
       Globals g = held;
       if (quadratic) {
-        const double delta = (a.log ? std::log(v) : v) - x_best[*jc];
-        std::vector<double> rhs(others.size());
-        for (std::size_t r = 0; r < others.size(); ++r) rhs[r] = -(grad[others[r]] + hess[others[r] * nx + *jc] * delta);
-        CholeskySolve(hoo, others.size(), rhs);
+        const double delta = (a.log ? std::log(v) : v) - held_best;
+        std::vector<double> rhs(ny);
+        for (std::size_t r = 0; r < ny; ++r) {
+          double gr = 0;
+          for (std::size_t i = 0; i < nx; ++i) gr += A[r][i] * grad[i];
+          rhs[r] = -(gr + quad(A[r], b) * delta);
+        }
+        CholeskySolve(aha, ny, rhs);
         std::vector<double> x = x_best;
-        x[*jc] += delta;
-        for (std::size_t r = 0; r < others.size(); ++r) x[others[r]] += rhs[r];
+        for (std::size_t i = 0; i < nx; ++i) {
+          x[i] += b[i] * delta;
+          for (std::size_t r = 0; r < ny; ++r) x[i] += A[r][i] * rhs[r];
+        }
         g = decode_with(x, best, all);
         g.*a.field = v;  // exactly the profile's value
         if (!feasible(g)) g = held;

@@ -29,10 +29,11 @@
 //     (gradient and Hessian by central differences in the search
 //     coordinates): the others are set to the model's conditional minimum
 //     d_o = −H_oo⁻¹ (g_o + H_oc Δ) and F is evaluated there, one evaluation
-//     per point; where H_oo is not positive definite (a flat valley), or
-//     the held global is not a search coordinate (D0 with the film index),
-//     each point is re-optimised by Nelder–Mead, and points beyond the grid
-//     are polished by a short Nelder–Mead.  The interval is the set of values
+//     per point (D0 with the film index, not a search coordinate there,
+//     through its constraint linearised in (p, T)); where the reduced Hessian
+//     is not positive definite (a flat valley) each point is re-optimised by
+//     Nelder–Mead, and points beyond the grid are polished by a short
+//     Nelder–Mead.  The interval is the set of values
 //     that a paired test over the fit sample cannot tell from the optimum:
 //     with d_i the difference of pixel i's residual at the profile point
 //     and at the optimum, the value is inside while mean(d) ≤ z·SE(mean d)
