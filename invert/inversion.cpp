@@ -117,7 +117,7 @@ class InversionRun {
   void AnalyseHeights();         // normals, tilt histogram and fit, --roi flat crop
   void CompactPixelColours();    // the distinct colours of the valid pixels
   void FitGlobals();             // every global fit and the search index
-  void FitPaperGlobals();        // paper mode: D0 sweep, α/g, D0 refinement, film index
+  void FitPaperGlobals();        // paper mode: the joint fit, or the sweep, α/g and D0 refinement
   void SweepPaperD0(const FitSample& sample);  // paper mode: the D0 sweep at θm = 0
   void FitPaperJoint();          // paper mode, --d0-method joint: every global at once
   void FitPaperRoughnessGain();  // paper mode: α and the gain at the swept D0
@@ -363,8 +363,8 @@ void InversionRun::FitGlobals() {
   result_.gain_fit = gain_;
 }
 
-// Paper mode: D0 (sweep, optional refinement), α and the gain, optionally
-// the film index.
+// Paper mode: the joint fit (default; with the film index when asked), or
+// the paper's sweep for D0 (optionally refined), then α and the gain.
 void InversionRun::FitPaperGlobals() {
   if (o_.d0_method == InversionOptions::D0Method::kJoint) {
     FitPaperJoint();

@@ -692,14 +692,28 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     return g.p >= p_lo && g.p <= p_hi && g.d0_nm >= d0_lo && g.d0_nm <= d0_hi && g.alpha >= a_lo && g.alpha <= a_hi &&
            g.gain >= kGainSearchLo && g.gain <= kGainSearchHi;
   };
+  // The local search first converges on a subsample of the fit sample's
+  // colours (every k-th, at most kLocalColours, weights kept), then the whole
+  // sample polishes from there: most evaluations at a fraction of the cost,
+  // the answer and everything after it from the whole sample.
+  constexpr std::size_t kLocalColours = 1024;
+  PreparedSample subsample;
+  {
+    const std::size_t stride = std::max<std::size_t>(1, (prepared.xyz.size() + kLocalColours - 1) / kLocalColours);
+    for (std::size_t i = 0; i < prepared.xyz.size(); i += stride) {
+      subsample.xyz.push_back(prepared.xyz[i]);
+      subsample.weight.push_back(prepared.weight[i]);
+    }
+  }
+  const PreparedSample* active = &prepared;
   const auto residuals_at = [&](const Globals& g) {
     ++fit.evaluations;
     const ColumnColours column = source.Colours(g.p, g.d0_nm, g.alpha);
-    return BestResiduals(prepared, column, g.gain, o.screen_candidates, threads);
+    return BestResiduals(*active, column, g.gain, o.screen_candidates, threads);
   };
   const auto objective_at = [&](const Globals& g) {
     if (!feasible(g)) return kInf;
-    return RobustMean(residuals_at(g).delta_e00, sample.weight, o.objective, o.trim_fraction);
+    return RobustMean(residuals_at(g).delta_e00, active->weight, o.objective, o.trim_fraction);
   };
   const auto steps_for = [&](const Globals& g, double scale) {
     std::vector<double> s, tol;
@@ -756,7 +770,10 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     g.alpha = o.roughness.value_or(ax.roughness[ca[s % ca.size()]]);
     g.gain = o.gain.value_or(fit.coarse_gain[s]);
     if (s == starts.front()) fit.start_objective = objective_at(g);
-    auto [g1, f1] = local_search(g, fixed, 1.0, max_evals);
+    active = &subsample;
+    const Globals g0 = local_search(g, fixed, 1.0, max_evals / 2).first;
+    active = &prepared;
+    auto [g1, f1] = local_search(g0, fixed, 0.25, 60);  // the whole sample, from the subsample's optimum
     auto [g2, f2] = local_search(g1, fixed, 0.25, 40);  // a short restart (Nelder–Mead can stall)
     if (f2 > f1) {
       g2 = g1;
@@ -819,26 +836,42 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   if (all.d0) hx.push_back(0.25 * (all.film ? source.FilmIndex550(best.p) : 1.0));
   if (all.alpha) hx.push_back(1.0);
   if (all.gain) hx.push_back(0.005);
+  // At a bound of the box (the optimum at a table edge) the differences are
+  // one-sided: three points on the feasible side (second-order accurate
+  // gradient, first-order curvature), and the cross terms on that side.
   std::vector<double> grad(nx, 0.0), hess(nx * nx, 0.0);
   {
     const auto f_at = [&](std::vector<double> x) { return objective_at(decode_with(x, best, all)); };
-    std::vector<double> f_plus(nx), f_minus(nx);
+    std::vector<double> f_side(nx);  // f(x* + side_i·h_i e_i)
+    std::vector<double> side(nx, 1.0);
     for (std::size_t i = 0; i < nx; ++i) {
       std::vector<double> x = x_best;
       x[i] += hx[i];
-      f_plus[i] = f_at(x);
+      const double fp = f_at(x);
       x[i] -= 2 * hx[i];
-      f_minus[i] = f_at(x);
-      grad[i] = (f_plus[i] - f_minus[i]) / (2 * hx[i]);
-      hess[i * nx + i] = (f_plus[i] - 2 * best_f + f_minus[i]) / (hx[i] * hx[i]);
+      const double fm = f_at(x);
+      if (std::isfinite(fp) && std::isfinite(fm)) {
+        grad[i] = (fp - fm) / (2 * hx[i]);
+        hess[i * nx + i] = (fp - 2 * best_f + fm) / (hx[i] * hx[i]);
+        f_side[i] = fp;
+        continue;
+      }
+      side[i] = std::isfinite(fp) ? 1.0 : -1.0;
+      const double f1 = side[i] > 0 ? fp : fm;
+      x = x_best;
+      x[i] += 2 * side[i] * hx[i];
+      const double f2 = f_at(x);
+      grad[i] = side[i] * (-3 * best_f + 4 * f1 - f2) / (2 * hx[i]);
+      hess[i * nx + i] = (best_f - 2 * f1 + f2) / (hx[i] * hx[i]);
+      f_side[i] = f1;
     }
     for (std::size_t i = 0; i < nx; ++i)
       for (std::size_t j = i + 1; j < nx; ++j) {
         std::vector<double> x = x_best;
-        x[i] += hx[i];
-        x[j] += hx[j];
+        x[i] += side[i] * hx[i];
+        x[j] += side[j] * hx[j];
         hess[i * nx + j] = hess[j * nx + i] =
-            (f_at(x) - f_plus[i] - f_plus[j] + best_f) / (hx[i] * hx[j]);
+            (f_at(x) - f_side[i] - f_side[j] + best_f) / (side[i] * hx[i] * side[j] * hx[j]);
       }
   }
   const auto search_index = [&](double Globals::*field) -> std::optional<std::size_t> {
@@ -907,7 +940,7 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     std::vector<double> aha(ny * ny);
     for (std::size_t r = 0; r < ny; ++r)
       for (std::size_t c = 0; c < ny; ++c) aha[r * ny + c] = quad(A[r], A[c]);
-    // (Not at a bound: a difference step outside the box is +∞.)
+    // (Not where a difference step left the box on both sides.)
     const bool finite_model = std::all_of(hess.begin(), hess.end(), [](double v) { return std::isfinite(v); }) &&
                               std::all_of(grad.begin(), grad.end(), [](double v) { return std::isfinite(v); });
     const bool quadratic = (jc || d0_with_film) && finite_model && CholeskyInPlace(aha, ny);

@@ -21,8 +21,10 @@
 //     thickness, which separates p from D0 — on the whole fit sample, with
 //     the model's colours computed by the forward model rebuilt from the
 //     table's stored optical constants (refine.h ModelFromTable): D0 and α are
-//     not confined to the table's nodes.  Restarted once from its optimum
-//     (a short search with a smaller simplex).
+//     not confined to the table's nodes.  It converges first on a subsample
+//     of ≤ 1024 of the sample's colours, then polishes on the whole sample
+//     and restarts once from that optimum (short searches with a smaller
+//     simplex).
 //  3. Profiles and intervals: for each fitted global, the objective on a
 //     grid of values around the optimum with the other globals re-optimised.
 //     The re-optimisation uses the local quadratic model of F at the optimum

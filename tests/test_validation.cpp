@@ -118,8 +118,10 @@ std::string Validation::base_table_;
 
 TEST_F(Validation, NoiselessSixteenBitRecoversThetaAndDWithinTheGridStep) {
   const SceneOptions so = NoiselessScene(64);
-  const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.d0_method = InversionOptions::D0Method::kSweep;
-    o.d0_refine = true; });
+  const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) {
+    o.d0_method = InversionOptions::D0Method::kSweep;
+    o.d0_refine = true;
+  });
   EXPECT_DOUBLE_EQ(r.result.d0_fit_nm, 118.0);
   EXPECT_DOUBLE_EQ(r.result.roughness_fit, 30.0);
   EXPECT_NEAR(r.result.gain_fit, 0.8, 0.8 * 0.005);
@@ -147,8 +149,10 @@ TEST_F(Validation, EightBitOneDnPaperModeMeetsTheIssueTargets) {
       dir_, base_table_, so, [](InversionOptions& o) { o.d0_method = InversionOptions::D0Method::kSweep; });
   EXPECT_NEAR(sweep_only.result.d0_fit_nm, 118.0, 1.0);
   EXPECT_NEAR(sweep_only.result.gain_fit, 0.8, 0.02 * 0.8);
-  const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.d0_method = InversionOptions::D0Method::kSweep;
-    o.d0_refine = true; });
+  const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) {
+    o.d0_method = InversionOptions::D0Method::kSweep;
+    o.d0_refine = true;
+  });
   EXPECT_NEAR(r.result.d0_fit_nm, 118.0, 1.0);
   EXPECT_NEAR(r.result.roughness_fit, 30.0, 0.15 * 30.0);
   EXPECT_NEAR(r.result.gain_fit, 0.8, 0.02 * 0.8);
@@ -285,7 +289,7 @@ TEST_F(Validation, D0JustBeyondTheTableIsReportedAsTheEdge) {
     so.d0_nm = d0;
     const SceneRun r = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) {
       o.d0_method = InversionOptions::D0Method::kSweep;
-    o.d0_refine = true;
+      o.d0_refine = true;
       o.d0_refine_window_nm = 1e9;  // the per-pixel objective over the whole D0 axis
     });
     EXPECT_TRUE(r.result.d0_at_table_edge) << d0;
@@ -455,7 +459,7 @@ TEST_F(Validation, ModelComparisonFavoursTheHypothesisThatMadeTheScene) {
     so.model = scene == 0 ? SceneModel::kVGroove : SceneModel::kGrain;
     const SceneRun vgroove = RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) {
       o.d0_method = InversionOptions::D0Method::kSweep;
-    o.d0_refine = true;
+      o.d0_refine = true;
       o.refine = true;
     });
     mean[scene][0] = vgroove.result.mean_delta_e00;
