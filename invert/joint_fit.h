@@ -9,13 +9,14 @@
 // once, so that no assumption about the tilt distribution (the θm = 0 sweep
 // assumes most facets are flat) enters the answer.
 //
-// Algorithm (chosen by measurement; docs in the README "Global fit"):
+// Algorithm (chosen by measurement; README "The joint global fit"):
 //  1. Coarse grid on the table's own nodes (global search): every k-th D0 of
 //     the axis (at most coarse_d0_max values) × every m-th α (at most
 //     coarse_alpha_max), each with the gain profiled out by Brent's method in
 //     log g (warm-started from the neighbouring D0's gain, the bracket from a
-//     first wide scan), on a small pixel sample (coarse_pixels).  The best cell starts step 2.  Its objective table is
-//     returned (the coarse profiles over the whole axes).
+//     first wide scan), on a small pixel sample (coarse_pixels).  The best
+//     cell (and the best distant one when within 15 %) starts step 2.  Its
+//     objective table is returned (the coarse view over the whole axes).
 //  2. Local refinement, continuous: Nelder–Mead in (D0, α, log g) — with the
 //     film index in (p, T = Re n_p(550 nm)·D0, α, log g), T the optical
 //     thickness, which separates p from D0 — on the whole fit sample, with
@@ -53,8 +54,11 @@
 // CIEDE2000 metric linearised at the node's colour (a quadratic form,
 // cheap and vectorisable) and evaluates the exact ΔE00 at the nodes whose
 // screen value is within a factor 1.5 of the smallest (at most
-// screen_candidates of them); screen_candidates = 0 evaluates every node
-// (exhaustive, the reference the screen is tested against).
+// screen_candidates of them); a pixel farther than ≈ 3 ΔE00 from every node
+// is compared with every node the lightness bound ΔE00 ≥ |ΔL′|/S_L does not
+// rule out (exact); screen_candidates = 0 evaluates every node (exhaustive,
+// the reference the screen is tested against).  The minimum is then made
+// continuous in θm along the segments to the best node's θm neighbours.
 #pragma once
 
 #include <cstddef>
