@@ -195,9 +195,8 @@ std::pair<double, std::uint32_t> BestNode(const Vec3& lab, const ColumnColours& 
 // continuous, so that the objective has no ripple at the θm step when many
 // pixels share a colour (every facet flat), at no extra ΔE00 evaluation.
 double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates, bool far_exhaustive,
-                      std::vector<float>& q, std::uint32_t& node) {
+                      std::vector<float>& q) {
   const auto [e_node, j] = BestNode(lab, column, candidates, far_exhaustive, q);
-  node = j;
   if (!std::isfinite(e_node)) return e_node;
   const Vec3& m = column.lab[j];
   const double wL = column.wL[j], qaa = column.qaa[j], qab = column.qab[j], qbb = column.qbb[j];
@@ -499,18 +498,15 @@ SampleResiduals BestResiduals(const PreparedSample& sample, const ColumnColours&
   const std::size_t n = sample.xyz.size();
   SampleResiduals r;
   r.delta_e00.resize(n);
-  r.theta_index.resize(n);
   const double cbrt_gain = std::cbrt(gain);
 #pragma omp parallel num_threads(threads) if (threads > 1)
   {
     std::vector<float> q;
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
-      std::uint32_t j = 0;
       // XYZ_model = g · XYZ_image · 100 (camera.h XyzImageToLab).
       r.delta_e00[i] =
-          BestOverColumn(ScaledXyzToLab(sample.xyz[i], gain, cbrt_gain), column, candidates, far_exhaustive, q, j);
-      r.theta_index[i] = column.size() ? column.theta_index[j] : 0;
+          BestOverColumn(ScaledXyzToLab(sample.xyz[i], gain, cbrt_gain), column, candidates, far_exhaustive, q);
     }
   }
   return r;

@@ -163,13 +163,13 @@ ColumnColours TableColumnColours(const Table& table, std::size_t id, std::size_t
 // Per-pixel residuals of a sample against one column at gain g: best ΔE00
 // over the column (its best node, screened or exhaustive with candidates =
 // 0, then the segments to the neighbouring θm nodes, so that θm is
-// continuous) and the θm index of the best node.  Infinity where the column is empty.  With
-// far_exhaustive, a pixel whose screen puts it more than ≈ 3 ΔE00 from every
-// node is evaluated against every node (the linearised metric is exact only
-// near the column); without, its screened value (an upper bound) is kept.
+// continuous); infinity where the column is empty.  With far_exhaustive, a
+// pixel whose screen puts it more than ≈ 3 ΔE00 from every node is compared
+// with every node the lightness bound does not rule out (the linearised
+// metric is exact only near the column); without, its screened value (an
+// upper bound) is kept.
 struct SampleResiduals {
   std::vector<double> delta_e00;
-  std::vector<std::uint32_t> theta_index;
 };
 // A fit sample with the cube roots of its XYZ (relative to the table's
 // white) taken once: Lab at any gain g is then ScaledXyzToLab(·, g, ∛g).
