@@ -44,17 +44,28 @@ ScreenMetric LinearisedDeltaE2000(const Vec3& lab) {
   constexpr double k25Pow7 = 6103515625.0;  // 25^7
   const double L = lab[0], a = lab[1], b = lab[2];
   const double Cab = std::sqrt(a * a + b * b);
-  const double Cab7 = std::pow(Cab, 7.0);
+  const auto pow7 = [](double x) {
+    const double x2 = x * x;
+    return x2 * x2 * x2 * x;
+  };
+  const double Cab7 = pow7(Cab);
   const double u = 1.0 + 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));  // 1 + G
   const double ap = u * a, Cp = std::sqrt(ap * ap + b * b);
-  const double c = Cp > 0 ? ap / Cp : 1.0, s = Cp > 0 ? b / Cp : 0.0;
+  const double c = Cp > 0 ? ap / Cp : 1.0, s = Cp > 0 ? b / Cp : 0.0;  // cos h′, sin h′
   double hp = RadToDeg(std::atan2(b, ap));
   if (hp < 0) hp += 360.0;
-  const double h = DegToRad(hp);
-  const double T = 1.0 - 0.17 * std::cos(h - DegToRad(30.0)) + 0.24 * std::cos(2.0 * h) +
-                   0.32 * std::cos(3.0 * h + DegToRad(6.0)) - 0.20 * std::cos(4.0 * h - DegToRad(63.0));
+  // T (Sharma eq. 15) with the multiple angles of h′ from (c, s) by the
+  // angle-sum identities: no trigonometric call.
+  const double c2 = c * c - s * s, s2 = 2 * c * s;
+  const double c3 = c * (4 * c * c - 3), s3 = s * (3 - 4 * s * s);
+  const double c4 = c2 * c2 - s2 * s2, s4 = 2 * s2 * c2;
+  const double cos30 = std::sqrt(3.0) / 2, sin30 = 0.5;
+  const double cos6 = std::cos(DegToRad(6.0)), sin6 = std::sin(DegToRad(6.0));
+  const double cos63 = std::cos(DegToRad(63.0)), sin63 = std::sin(DegToRad(63.0));
+  const double T = 1.0 - 0.17 * (c * cos30 + s * sin30) + 0.24 * c2 + 0.32 * (c3 * cos6 - s3 * sin6) -
+                   0.20 * (c4 * cos63 + s4 * sin63);
   const double dTheta = 30.0 * std::exp(-((hp - 275.0) / 25.0) * ((hp - 275.0) / 25.0));
-  const double Cp7 = std::pow(Cp, 7.0);
+  const double Cp7 = pow7(Cp);
   const double RT = -std::sin(DegToRad(2.0 * dTheta)) * 2.0 * std::sqrt(Cp7 / (Cp7 + k25Pow7));
   const double Lm50sq = (L - 50.0) * (L - 50.0);
   const double SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
@@ -67,6 +78,61 @@ ScreenMetric LinearisedDeltaE2000(const Vec3& lab) {
 }
 
 constexpr std::size_t kMaxScreenCandidates = 16;
+
+// The screen of one pixel (L, a, b) over a whole column: q[j] for every
+// node, returning the smallest.  The hottest loop of the joint fit, so it is
+// also compiled for AVX2 and the variant chosen at run time (GCC function
+// multi-versioning): the build stays portable, and both variants compute
+// the same single-precision expression.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+float ScreenColumn(const ColumnColours& column, float L, float a, float b, float* q) {
+  const std::size_t n = column.size();
+  const float* cL = column.L.data();
+  const float* ca = column.a.data();
+  const float* cb = column.b.data();
+  const float* wL = column.wL.data();
+  const float* qaa = column.qaa.data();
+  const float* qab = column.qab.data();
+  const float* qbb = column.qbb.data();
+  float q_min = std::numeric_limits<float>::infinity();
+#pragma omp simd reduction(min : q_min)
+  for (std::size_t j = 0; j < n; ++j) {
+    const float dL = cL[j] - L, da = ca[j] - a, db = cb[j] - b;
+    const float v = wL[j] * dL * dL + qaa[j] * da * da + qab[j] * da * db + qbb[j] * db * db;
+    q[j] = v;
+    q_min = v < q_min ? v : q_min;
+  }
+  return q_min;
+}
+
+// The nodes whose screen value is ≤ limit, in order, into pick; returns
+// their count, or pick.size() + 1 when more pass than pick holds.  Blocks of
+// 16 are tested at once (a vectorisable "any"): most hold no candidate.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+std::size_t SelectScreened(const float* q, std::size_t n, float limit,
+                           std::array<std::uint32_t, kMaxScreenCandidates>& pick) {
+  constexpr std::size_t kBlock = 16;
+  std::size_t picked = 0;
+  for (std::size_t blk = 0; blk < n; blk += kBlock) {
+    const std::size_t end = std::min(n, blk + kBlock);
+    if (end - blk == kBlock) {
+      int any = 0;
+#pragma omp simd reduction(| : any)
+      for (std::size_t l = 0; l < kBlock; ++l) any |= q[blk + l] <= limit ? 1 : 0;
+      if (!any) continue;
+    }
+    for (std::size_t j = blk; j < end; ++j) {
+      if (q[j] > limit) continue;
+      if (picked == pick.size()) return pick.size() + 1;
+      pick[picked++] = static_cast<std::uint32_t>(j);
+    }
+  }
+  return picked;
+}
 
 // Best ΔE00 of one pixel over the column's nodes: screen, then exact at the
 // candidates (every node when candidates = 0).
@@ -87,61 +153,20 @@ std::pair<double, std::uint32_t> BestNode(const Vec3& lab, const ColumnColours& 
     return {best, best_node};
   };
   if (candidates <= 0 || static_cast<std::size_t>(candidates) >= n) return exhaustive();
-  const float L = static_cast<float>(lab[0]), a = static_cast<float>(lab[1]), b = static_cast<float>(lab[2]);
   q.resize(n);
-  const float* cL = column.L.data();
-  const float* ca = column.a.data();
-  const float* cb = column.b.data();
-  const float* wL = column.wL.data();
-  const float* qaa = column.qaa.data();
-  const float* qab = column.qab.data();
-  const float* qbb = column.qbb.data();
   float* qq = q.data();
-#pragma omp simd
-  for (std::size_t j = 0; j < n; ++j) {
-    const float dL = cL[j] - L, da = ca[j] - a, db = cb[j] - b;
-    qq[j] = wL[j] * dL * dL + qaa[j] * da * da + qab[j] * da * db + qbb[j] * db * db;
-  }
-  // Candidates: every node whose screen value is within kScreenRatio of the
-  // smallest (ΔE00 within ~1.22× the best by the linearised metric), the
-  // `candidates` smallest of them when more pass.
-  // The smallest screen value, in kLanes independent lanes (an exact
-  // select, so the compiler can keep them in vector registers; a single
-  // running minimum is a serial dependency chain).
-  constexpr std::size_t kLanes = 8;
-  float lane[kLanes];
-  for (float& l : lane) l = std::numeric_limits<float>::infinity();
-  std::size_t j0 = 0;
-  for (; j0 + kLanes <= n; j0 += kLanes)
-    for (std::size_t l = 0; l < kLanes; ++l) lane[l] = qq[j0 + l] < lane[l] ? qq[j0 + l] : lane[l];
-  float q_min = std::numeric_limits<float>::infinity();
-  for (; j0 < n; ++j0) q_min = std::min(q_min, qq[j0]);
-  for (float l : lane) q_min = std::min(q_min, l);
-  constexpr float kScreenRatio = 1.5f;
+  const float q_min = ScreenColumn(column, static_cast<float>(lab[0]), static_cast<float>(lab[1]),
+                                   static_cast<float>(lab[2]), qq);
+  // Squared values: the exact ΔE00 within ≈ 1.14× of the screen's best.
+  // Measured on test_joint_fit's screen test (4500 pixels up to σ = 1.5 Lab
+  // units off the column, and anywhere): 1.0 misses the exact minimum on
+  // 2 % of them, 1.05 on 1 in 4500, 1.15 and above on none; 1.3 keeps a
+  // margin, with fewer exact evaluations per pixel than the former 1.5.
+  constexpr float kScreenRatio = 1.3f;
   const float limit = q_min * kScreenRatio + 1e-6f;
   std::array<std::uint32_t, kMaxScreenCandidates> pick;
-  std::size_t picked = 0;
-  bool overflow = false;
-  // Blocks of kLanes tested at once (a vectorisable "any"), most of them
-  // holding no candidate.
-  for (std::size_t blk = 0; blk < n && !overflow; blk += kLanes) {
-    const std::size_t end = std::min(n, blk + kLanes);
-    int any = 0;
-    if (end - blk == kLanes) {
-      for (std::size_t l = 0; l < kLanes; ++l) any |= qq[blk + l] <= limit;
-    } else {
-      any = 1;
-    }
-    if (!any) continue;
-    for (std::size_t j = blk; j < end; ++j) {
-      if (qq[j] > limit) continue;
-      if (picked == pick.size()) {
-        overflow = true;
-        break;
-      }
-      pick[picked++] = static_cast<std::uint32_t>(j);
-    }
-  }
+  std::size_t picked = SelectScreened(qq, n, limit, pick);
+  const bool overflow = picked > pick.size();
   if (overflow) {  // rare: the smallest `candidates` by a partial sort of the indices
     std::vector<std::uint32_t> all;
     for (std::size_t j = 0; j < n; ++j)
@@ -221,8 +246,7 @@ double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidat
   return std::sqrt(std::max(0.0, e_node * e_node - reduction));
 }
 
-void AddNode(ColumnColours& c, const Vec3& lab, std::uint32_t theta_index) {
-  const ScreenMetric m = LinearisedDeltaE2000(lab);
+void AddNode(ColumnColours& c, const Vec3& lab, std::uint32_t theta_index, const ScreenMetric& m) {
   c.wL.push_back(m.wL);
   c.qaa.push_back(m.qaa);
   c.qab.push_back(m.qab);
@@ -241,7 +265,8 @@ ColumnColours TableColumnColours(const Table& t, std::size_t id, std::size_t ia)
   for (std::size_t it = 0; it < t.axes.nTheta(); ++it) {
     const std::size_t node = t.NodeIndex(id, it, ia);
     if (!t.valid[node]) continue;
-    AddNode(c, {t.lab[node * 3], t.lab[node * 3 + 1], t.lab[node * 3 + 2]}, static_cast<std::uint32_t>(it));
+    const Vec3 lab{t.lab[node * 3], t.lab[node * 3 + 1], t.lab[node * 3 + 2]};
+    AddNode(c, lab, static_cast<std::uint32_t>(it), LinearisedDeltaE2000(lab));
   }
   return c;
 }
@@ -273,15 +298,25 @@ class ColumnSource {
       }
       d0_nm_ = d0_nm;
     }
-    ColumnColours c;
+    // Per node in parallel (the lobe weight, Lab and the screen's metric
+    // cost about a microsecond each), then gathered in θm order.
     const Vec3& white = model_->white_xyz();
-    for (std::size_t it = 0; it < theta_m_deg_.size(); ++it) {
+    const std::size_t nT = theta_m_deg_.size();
+    std::vector<Vec3> lab(nT);
+    std::vector<ScreenMetric> metric(nT);
+    std::vector<char> ok(nT, 0);
+#pragma omp parallel for schedule(static) if (omp_get_level() == 0)
+    for (std::size_t it = 0; it < nT; ++it) {
       if (std::isnan(xyz_r_[it][0])) continue;
       const double w = LobeWeight(DegToRad(theta_m_deg_[it]), alpha);
-      const Vec3 lab = XyzToLab({w * xyz_r_[it][0], w * xyz_r_[it][1], w * xyz_r_[it][2]}, white);
-      if (!(lab[0] >= min_lightness_) || !std::isfinite(lab[1]) || !std::isfinite(lab[2])) continue;
-      AddNode(c, lab, static_cast<std::uint32_t>(it));
+      lab[it] = XyzToLab({w * xyz_r_[it][0], w * xyz_r_[it][1], w * xyz_r_[it][2]}, white);
+      if (!(lab[it][0] >= min_lightness_) || !std::isfinite(lab[it][1]) || !std::isfinite(lab[it][2])) continue;
+      metric[it] = LinearisedDeltaE2000(lab[it]);
+      ok[it] = 1;
     }
+    ColumnColours c;
+    for (std::size_t it = 0; it < nT; ++it)
+      if (ok[it]) AddNode(c, lab[it], static_cast<std::uint32_t>(it), metric[it]);
     return c;
   }
 
@@ -524,15 +559,35 @@ double RobustMean(const std::vector<double>& residual, const std::vector<double>
   }
   // Trimmed: the best (1 − trim) share of the weight, the boundary pixel
   // counted with the part of its weight that fits.
-  std::vector<std::size_t> order(residual.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return residual[a] < residual[b]; });
+  // The boundary by a weighted quickselect (O(n); a sort was a tenth of
+  // the local search): [lo, hi) holds the boundary, everything before lo is
+  // kept whole.
+  std::vector<std::pair<double, double>> e_w(residual.size());  // (residual, weight)
+  for (std::size_t i = 0; i < residual.size(); ++i) e_w[i] = {residual[i], weight[i]};
   const double keep = (1 - trim_fraction) * std::accumulate(weight.begin(), weight.end(), 0.0);
-  for (std::size_t i : order) {
-    const double w = std::min(weight[i], keep - wsum);
-    if (w <= 0) break;
-    sum += w * residual[i];
-    wsum += w;
+  auto lo = e_w.begin(), hi = e_w.end();
+  while (hi - lo > 1) {
+    const auto mid = lo + (hi - lo) / 2;
+    std::nth_element(lo, mid, hi);
+    double w_low = 0, s_low = 0;  // [lo, mid)
+    for (auto it = lo; it != mid; ++it) {
+      w_low += it->second;
+      s_low += it->first * it->second;
+    }
+    if (wsum + w_low < keep) {  // [lo, mid) kept whole; the boundary is at mid or after
+      wsum += w_low;
+      sum += s_low;
+      lo = mid;
+    } else {
+      hi = mid;
+    }
+  }
+  if (lo != e_w.end()) {
+    const double w = std::min(lo->second, keep - wsum);
+    if (w > 0) {
+      sum += w * lo->first;
+      wsum += w;
+    }
   }
   return wsum > 0 ? sum / wsum : kInf;
 }
@@ -547,10 +602,15 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   fit.sample_colours = sample.xyz_image.size();
   fit.coarse_colours = coarse_sample.xyz_image.size();
   // Step 1 locates the basin only: far pixels keep the screen's (upper)
-  // value there instead of the exhaustive one (see BestResiduals).
+  // value there instead of the exhaustive one (see BestResiduals), and at
+  // most kCoarseCandidates nodes per pixel get the exact ΔE00 — away from
+  // the basin every pixel is far and passes many candidates, which made
+  // the exact evaluations most of the step's cost.
+  constexpr int kCoarseCandidates = 2;
   const PreparedSample prepared = PrepareSample(sample, white), coarse_prepared = PrepareSample(coarse_sample, white);
   const auto objective_of = [&](const PreparedSample& s, const ColumnColours& column, double g, int nthreads) {
-    const SampleResiduals r = BestResiduals(s, column, g, o.screen_candidates, nthreads, false);
+    const SampleResiduals r =
+        BestResiduals(s, column, g, std::min(o.screen_candidates, kCoarseCandidates), nthreads, false);
     return RobustMean(r.delta_e00, s.weight, o.objective, o.trim_fraction);
   };
 
@@ -592,11 +652,17 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   // on ±15 % around the previous cell's (the gain varies smoothly with D0),
   // on the whole bracket for the first cell and whenever the minimum lands
   // at the narrow bracket's end.
+  // Each α column is split into two runs of D0 (each warm-started within
+  // itself), so that the tasks outnumber the threads and balance: five
+  // columns on two threads left one idle for a fifth of the step.
   int coarse_evals = 0;
+  const std::size_t runs = cd0.size() >= 8 ? 2 : 1, run_length = (cd0.size() + runs - 1) / runs;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : coarse_evals)
-  for (std::size_t k = 0; k < ca.size(); ++k) {
+  for (std::size_t task = 0; task < ca.size() * runs; ++task) {
+    const std::size_t k = task / runs, i_begin = (task % runs) * run_length;
+    const std::size_t i_end = std::min(cd0.size(), i_begin + run_length);
     double g_prev = kNaN;
-    for (std::size_t i = 0; i < cd0.size(); ++i) {
+    for (std::size_t i = i_begin; i < i_end; ++i) {
       const std::size_t cell = i * ca.size() + k;
       const ColumnColours column = TableColumnColours(table, cd0[i], ca[k]);
       if (column.size() == 0) continue;
@@ -759,26 +825,38 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   if (fitted.Count() == 0) {
     best_f = objective_at(best);
   }
-  for (std::size_t s : starts) {
-    if (fitted.Count() == 0) break;
-    Globals g = fixed;
-    g.d0_nm = o.d0_nm.value_or(ax.d0_nm[cd0[s / ca.size()]]);
-    g.alpha = o.roughness.value_or(ax.roughness[ca[s % ca.size()]]);
-    g.gain = o.gain.value_or(fit.coarse_gain[s]);
-    if (s == starts.front()) fit.start_objective = objective_at(g);
+  // Every start converges on the subsample; only the best of them is
+  // polished on the whole sample (the subsample's objectives are comparable,
+  // and a second basin that loses there does not win by 0.25 of a step).
+  if (fitted.Count() > 0) {
     active = &subsample;
-    const Globals g0 = local_search(g, fixed, 1.0, max_evals / 2).first;
+    Globals sub_best = fixed;
+    double sub_best_f = kInf;
+    for (std::size_t s : starts) {
+      Globals g = fixed;
+      g.d0_nm = o.d0_nm.value_or(ax.d0_nm[cd0[s / ca.size()]]);
+      g.alpha = o.roughness.value_or(ax.roughness[ca[s % ca.size()]]);
+      g.gain = o.gain.value_or(fit.coarse_gain[s]);
+      if (s == starts.front()) {
+        active = &prepared;
+        fit.start_objective = objective_at(g);
+        active = &subsample;
+      }
+      const auto [g0, f0] = local_search(g, fixed, 1.0, max_evals / 2);
+      if (f0 < sub_best_f) {
+        sub_best = g0;
+        sub_best_f = f0;
+      }
+    }
     active = &prepared;
-    auto [g1, f1] = local_search(g0, fixed, 0.25, 60);  // the whole sample, from the subsample's optimum
-    auto [g2, f2] = local_search(g1, fixed, 0.25, 40);  // a short restart (Nelder–Mead can stall)
+    auto [g1, f1] = local_search(sub_best, fixed, 0.25, 60);  // the whole sample, from the subsample's optimum
+    auto [g2, f2] = local_search(g1, fixed, 0.25, 40);        // a short restart (Nelder–Mead can stall)
     if (f2 > f1) {
       g2 = g1;
       f2 = f1;
     }
-    if (f2 < best_f) {
-      best = g2;
-      best_f = f2;
-    }
+    best = g2;
+    best_f = f2;
   }
   fit.d0_nm = best.d0_nm;
   fit.roughness = best.alpha;

@@ -53,7 +53,7 @@
 // The per-pixel minimum over θm screens every valid θm node with the
 // CIEDE2000 metric linearised at the node's colour (a quadratic form,
 // cheap and vectorisable) and evaluates the exact ΔE00 at the nodes whose
-// screen value is within a factor 1.5 of the smallest (at most
+// screen value is within a factor 1.3 of the smallest (at most
 // screen_candidates of them); a pixel farther than ≈ 3 ΔE00 from every node
 // is compared with every node the lightness bound ΔE00 ≥ |ΔL′|/S_L does not
 // rule out (exact); screen_candidates = 0 evaluates every node (exhaustive,
