@@ -24,16 +24,17 @@
 #include <random>
 #include <sstream>
 
-#include "common/ciede2000.h"
-#include "common/table_generator.h"
-#include "common/table_io.h"
-#include "common/units.h"
+#include "common/colour/ciede2000.h"
+#include "common/table/table_generator.h"
+#include "common/io/table_io.h"
+#include "common/core/units.h"
 #include "invert/camera.h"
 #include "invert/global_fit.h"
 #include "invert/inversion.h"
 #include "invert/result_io.h"
 
-#include "common/flann_include.h"
+#include "invert/flann_include.h"
+#include "common/io/cie_files.h"
 
 namespace filmcolor {
 namespace {

@@ -22,12 +22,13 @@
 #include <string>
 #include <vector>
 
-#include "common/material.h"
-#include "common/scene.h"
-#include "common/scene_io.h"
-#include "common/table_generator.h"
-#include "common/table_io.h"
+#include "common/optics/material.h"
+#include "lutgen/scene.h"
+#include "lutgen/scene_io.h"
+#include "common/table/table_generator.h"
+#include "common/io/table_io.h"
 #include "invert/inversion.h"
+#include "common/io/cie_files.h"
 
 namespace filmcolor {
 namespace {

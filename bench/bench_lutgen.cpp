@@ -8,9 +8,10 @@
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
-#include "common/table_generator.h"
-#include "common/table_io.h"
-#include "common/units.h"
+#include "common/table/table_generator.h"
+#include "common/io/table_io.h"
+#include "common/core/units.h"
+#include "common/io/cie_files.h"
 
 namespace filmcolor {
 namespace {

@@ -1,28 +1,39 @@
-# The library: every physics, colour and I/O module of the toolkit.
-add_library(filmcolor
-  atomic_file.cpp
-  cgats.cpp
-  chart.cpp
-  cie_data.cpp
-  cli_util.cpp
-  ciede2000.cpp
-  colour.cpp
-  facet_model.cpp
-  grid_spec.cpp
-  image_io.cpp
-  material.cpp
-  plot_canvas.cpp
-  progress.cpp
-  table.cpp
-  table_generator.cpp
-  table_io.cpp
-  thin_film.cpp
-  wavelength_grid.cpp
-  scene.cpp
-  scene_io.cpp
-)
-target_include_directories(filmcolor PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(filmcolor
-  PUBLIC OpenMP::OpenMP_CXX
-  PRIVATE filmcolor_warnings yaml-cpp filmcolor_hdf5 filmcolor_opencv)
-target_compile_definitions(filmcolor PUBLIC FILMCOLOR_VERSION="${PROJECT_VERSION}")
+# The shared layers, one folder and one library each; a layer links only the
+# layers below it, so a layering mistake is a link error:
+#
+#   core    errors, units, text (number parsing/formatting), atomic files, progress sink
+#   cli     front-end helpers: command-line joins, the terminal progress bar
+#   colour  wavelength grids, CIE data and colorimetry, CIELAB, CIEDE2000
+#   optics  materials and dispersion formulas, the thin film, the facet model
+#   table   the in-memory colour table and its generator
+#   io      files: tables (HDF5), images (OpenCV), material files (yaml-cpp), CIE files
+#   plot    raster figures (OpenCV)
+#
+# optics and colour use the standard library only (and OpenMP).
+add_library(filmcolor_core core/atomic_file.cpp core/text.cpp)
+target_include_directories(filmcolor_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_link_libraries(filmcolor_core PUBLIC OpenMP::OpenMP_CXX PRIVATE filmcolor_warnings)
+target_compile_definitions(filmcolor_core PUBLIC FILMCOLOR_VERSION="${PROJECT_VERSION}")
+
+add_library(filmcolor_cli cli/cli_util.cpp cli/progress.cpp)
+target_link_libraries(filmcolor_cli PUBLIC filmcolor_core PRIVATE filmcolor_warnings)
+
+add_library(filmcolor_colour colour/wavelength_grid.cpp colour/cie_data.cpp colour/colour.cpp colour/ciede2000.cpp)
+target_link_libraries(filmcolor_colour PUBLIC filmcolor_core PRIVATE filmcolor_warnings)
+
+add_library(filmcolor_optics optics/material.cpp optics/thin_film.cpp optics/facet_model.cpp)
+target_link_libraries(filmcolor_optics PUBLIC filmcolor_colour PRIVATE filmcolor_warnings)
+
+add_library(filmcolor_table table/table.cpp table/table_generator.cpp)
+target_link_libraries(filmcolor_table PUBLIC filmcolor_optics PRIVATE filmcolor_warnings)
+
+add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/image_io.cpp io/material_file.cpp io/table_io.cpp)
+target_link_libraries(filmcolor_io PUBLIC filmcolor_table PRIVATE filmcolor_warnings yaml-cpp filmcolor_hdf5 filmcolor_opencv)
+
+add_library(filmcolor_plot plot/plot_canvas.cpp)
+target_link_libraries(filmcolor_plot PUBLIC filmcolor_io PRIVATE filmcolor_warnings filmcolor_opencv)
+
+# Everything, for the programs that use every layer.
+add_library(filmcolor INTERFACE)
+target_link_libraries(filmcolor INTERFACE filmcolor_core filmcolor_cli filmcolor_colour filmcolor_optics filmcolor_table
+                                          filmcolor_io filmcolor_plot)

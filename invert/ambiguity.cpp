@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "common/ciede2000.h"
-#include "common/facet_model.h"
-#include "common/units.h"
+#include "common/colour/ciede2000.h"
+#include "common/optics/facet_model.h"
+#include "common/core/units.h"
 
 namespace filmcolor {
 namespace {

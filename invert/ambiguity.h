@@ -30,8 +30,8 @@
 #include <limits>
 #include <vector>
 
-#include "common/colour.h"
-#include "common/table.h"
+#include "common/colour/colour.h"
+#include "common/table/table.h"
 #include "invert/global_fit.h"
 #include "invert/node_search.h"
 

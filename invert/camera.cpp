@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "common/errors.h"
+#include "common/core/errors.h"
 
 namespace filmcolor {
 namespace {

@@ -1,4 +1,4 @@
-// The camera model of MODEL.md §3: pixel → linear sRGB → XYZ → CIELAB.
+// The camera model of docs/model.md §3: pixel → linear sRGB → XYZ → CIELAB.
 //
 //   linear = SrgbDecode(code / max_code)           (IEC 61966-2-1)
 //   XYZ_image = M_sRGB · linear                      (Y = 1 for RGB = 1)
@@ -14,8 +14,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "common/colour.h"
-#include "common/image_io.h"
+#include "common/colour/colour.h"
+#include "common/io/image_io.h"
 
 namespace filmcolor {
 

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "common/errors.h"
+#include "common/core/errors.h"
 
 namespace filmcolor {
 

@@ -1,7 +1,7 @@
 // `invert --fit film-index`: the film's refractive index as a fourth global
 // of the paper mode's joint fit (invert/joint_fit.h, which fits it with D0,
 // α and g in the optical thickness T = Re n_p(550 nm)·D0).  Anodic films are
-// often less dense than the reference TiO2 data (MODEL.md §2, "Materials"),
+// often less dense than the reference TiO2 data (docs/model.md §2, "Materials"),
 // either
 //   - scale:  N1(λ) → s · N1(λ)                       (material.h ScaleIndex), or
 //   - void:   Bruggeman mixture of the film with a void fraction f of the
@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "common/material.h"
+#include "common/optics/material.h"
 
 namespace filmcolor {
 

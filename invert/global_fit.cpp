@@ -6,9 +6,9 @@
 #include <random>
 #include <unordered_map>
 
-#include "common/ciede2000.h"
-#include "common/errors.h"
-#include "common/golden_section.h"
+#include "common/colour/ciede2000.h"
+#include "common/core/errors.h"
+#include "invert/golden_section.h"
 
 namespace filmcolor {
 namespace {

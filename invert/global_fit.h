@@ -1,4 +1,4 @@
-// The paper's global fits (MODEL.md §4, "paper" mode; paper §0 steps 5–6):
+// The paper's global fits (docs/model.md §4, "paper" mode; paper §0 steps 5–6):
 //
 //  1. D0 by the θm = 0 sweep: for every D0 of the table, the mean ΔE00
 //     between the valid pixels and the θm = 0 colour (the same for every α);
@@ -18,7 +18,7 @@
 #include <optional>
 #include <vector>
 
-#include "common/table.h"
+#include "common/table/table.h"
 #include "invert/camera.h"
 #include "invert/node_search.h"
 

@@ -8,7 +8,7 @@
 #include <sstream>
 #include <string>
 
-#include "common/errors.h"
+#include "common/core/errors.h"
 
 namespace filmcolor {
 namespace {

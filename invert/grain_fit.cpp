@@ -5,9 +5,9 @@
 #include <limits>
 #include <memory>
 
-#include "common/errors.h"
-#include "common/golden_section.h"
-#include "common/units.h"
+#include "common/core/errors.h"
+#include "invert/golden_section.h"
+#include "common/core/units.h"
 #include "invert/camera.h"
 #include "invert/global_fit.h"
 #include "invert/refine.h"

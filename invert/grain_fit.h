@@ -1,4 +1,4 @@
-// `invert --mode grain` (issue 6; MODEL.md §4 "grain", the paper's future
+// `invert --mode grain` (issue 6; docs/model.md §4 "grain", the paper's future
 // work): one film thickness per grain, one facet tilt per pixel, from a table
 // made at facet length L = 0 (D = D0 per node).
 //
@@ -32,8 +32,8 @@
 #include <optional>
 #include <vector>
 
-#include "common/facet_model.h"
-#include "common/table.h"
+#include "common/optics/facet_model.h"
+#include "common/table/table.h"
 #include "invert/ambiguity.h"
 #include "invert/grain.h"
 #include "invert/node_search.h"

@@ -1,4 +1,4 @@
-// Height-map analysis (MODEL.md §5; the paper's steps 1–2, MODEL.md §0):
+// Height-map analysis (docs/model.md §5; the paper's steps 1–2, docs/model.md §0):
 // per-pixel normals and tilt from the height map, the tilt histogram with a
 // two-Gaussian fit, and the largest flat square.
 #include "invert/height_analysis.h"
@@ -9,8 +9,8 @@
 #include <sstream>
 #include <string>
 
-#include "common/errors.h"
-#include "common/units.h"
+#include "common/core/errors.h"
+#include "common/core/units.h"
 
 namespace filmcolor {
 namespace {
@@ -50,7 +50,7 @@ void CheckNormalMapShape(const NormalMap& normals) {
 }  // namespace
 
 // ---------------------------------------------------------------------------
-// Normals (MODEL.md §5; paper step 1, "5-pixel stencil").
+// Normals (docs/model.md §5; paper step 1, "5-pixel stencil").
 //
 // Heights h in nm, pixel pitch p in nm, so ∂h/∂x is dimensionless.
 // Interior: ∂h/∂x ≈ (h[x+1] − h[x−1]) / 2p, exact for polynomials up to
@@ -117,7 +117,7 @@ NormalMap ComputeNormals(const HeightMap& heights, double pixel_size_nm) {
 }
 
 // ---------------------------------------------------------------------------
-// Tilt histogram (MODEL.md §5).  Bin k is [k·w, (k+1)·w) in degrees,
+// Tilt histogram (docs/model.md §5).  Bin k is [k·w, (k+1)·w) in degrees,
 // k = 0 … floor(max tilt / w), so the largest finite tilt lies in the last
 // bin.  Placement is made consistent with the stored left edges k·w (the
 // quotient t / w can round across an edge).  No finite sample → no bins.
@@ -310,7 +310,7 @@ TwoGaussianFit FitTwoGaussians(const std::vector<double>& samples) {
 }
 
 // ---------------------------------------------------------------------------
-// Largest flat square (MODEL.md §5; paper step 2: every normal ≤ 3°, no
+// Largest flat square (docs/model.md §5; paper step 2: every normal ≤ 3°, no
 // shadowed pixels).
 //
 // Maximal-square dynamic programme (a standard technique, O(w·h) time, O(w)

@@ -1,11 +1,11 @@
-// Height-map analysis (MODEL.md §5): normals, the tilt histogram with a
+// Height-map analysis (docs/model.md §5): normals, the tilt histogram with a
 // two-Gaussian fit, and the largest flat square.
 #pragma once
 
 #include <cstdint>
 #include <vector>
 
-#include "common/image_io.h"
+#include "common/io/image_io.h"
 
 namespace filmcolor {
 

@@ -8,12 +8,13 @@
 #include <memory>
 #include <sstream>
 
-#include "common/errors.h"
-#include "common/facet_model.h"
-#include "common/table_io.h"
-#include "common/units.h"
+#include "common/core/errors.h"
+#include "common/optics/facet_model.h"
+#include "common/io/table_io.h"
+#include "common/core/units.h"
 #include "invert/camera.h"
 #include "invert/refine.h"
+#include "common/io/cie_files.h"
 
 namespace filmcolor {
 namespace {
@@ -302,7 +303,7 @@ void InversionRun::InitialMasks() {
       if (mask_[i] == kMaskValid && !std::isfinite(heights_->height_nm[i])) mask_[i] = kMaskNonFiniteHeight;
 }
 
-// Height-map analysis (MODEL.md §5), only with a height map; then the
+// Height-map analysis (docs/model.md §5), only with a height map; then the
 // region's size and heights into the result.
 void InversionRun::AnalyseHeights() {
   if (heights_) {

@@ -1,4 +1,4 @@
-// The whole inversion of one microscope image (MODEL.md §3–§5; issue 3):
+// The whole inversion of one microscope image (docs/model.md §3–§5; issue 3):
 // image → masks → distinct colours → global fits (paper mode) → per-pixel
 // nearest table node → maps, plus the height-map analysis when a height map
 // is given.  Nothing height-related is computed without one, and fixed
@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "common/image_io.h"
-#include "common/table.h"
+#include "common/io/image_io.h"
+#include "common/table/table.h"
 #include "invert/ambiguity.h"
 #include "invert/film_index_fit.h"
 #include "invert/global_fit.h"

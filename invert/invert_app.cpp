@@ -8,10 +8,11 @@
 #include <iomanip>
 #include <ostream>
 
-#include "common/cli_util.h"
-#include "common/errors.h"
+#include "common/cli/cli_util.h"
+#include "common/core/errors.h"
 #include "invert/inversion.h"
 #include "invert/result_io.h"
+#include "common/core/text.h"
 
 namespace filmcolor {
 namespace {

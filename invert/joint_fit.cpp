@@ -12,10 +12,10 @@
 #include <tuple>
 #include <numeric>
 
-#include "common/ciede2000.h"
-#include "common/errors.h"
-#include "common/table_generator.h"
-#include "common/units.h"
+#include "common/colour/ciede2000.h"
+#include "common/core/errors.h"
+#include "common/table/table_generator.h"
+#include "common/core/units.h"
 #include "invert/brent_minimum.h"
 #include "invert/camera.h"
 #include "invert/nelder_mead.h"

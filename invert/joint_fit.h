@@ -1,4 +1,4 @@
-// The joint global fit of paper mode (MODEL.md §4; issue 10), the default
+// The joint global fit of paper mode (docs/model.md §4; issue 10), the default
 // `--d0-method joint`: D0, α and the exposure gain g (and, with
 // `--fit film-index`, the film-index parameter p) minimise
 //
@@ -67,8 +67,8 @@
 #include <string>
 #include <vector>
 
-#include "common/facet_model.h"
-#include "common/table.h"
+#include "common/optics/facet_model.h"
+#include "common/table/table.h"
 #include "invert/film_index_fit.h"
 #include "invert/global_fit.h"
 

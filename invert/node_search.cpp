@@ -1,4 +1,4 @@
-// Nearest table node by CIEDE2000 (MODEL.md §4): FLANN kd-tree candidates by
+// Nearest table node by CIEDE2000 (docs/model.md §4): FLANN kd-tree candidates by
 // Euclidean ΔE*ab, re-ranked by CIEDE2000; the exhaustive scan as reference.
 //
 // Design choices (measured with bench/bench_node_search.cpp; the numbers are
@@ -42,10 +42,10 @@
 #include <cstddef>
 #include <limits>
 
-#include "common/ciede2000.h"
-#include "common/errors.h"
+#include "common/colour/ciede2000.h"
+#include "common/core/errors.h"
 
-#include "common/flann_include.h"
+#include "invert/flann_include.h"
 
 namespace filmcolor {
 namespace {

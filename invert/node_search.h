@@ -1,4 +1,4 @@
-// Nearest table node by CIEDE2000 (MODEL.md §4).
+// Nearest table node by CIEDE2000 (docs/model.md §4).
 //
 // Candidates come from a FLANN kd-tree over the nodes' CIELAB points
 // (`flann::KDTreeSingleIndexParams`, exact): the k nearest by Euclidean ΔE*ab,
@@ -16,7 +16,7 @@
 #include <memory>
 #include <vector>
 
-#include "common/colour.h"
+#include "common/colour/colour.h"
 
 namespace filmcolor {
 

@@ -23,8 +23,8 @@
 #include <string>
 #include <vector>
 
-#include "common/errors.h"
-#include "common/plot_canvas.h"
+#include "common/core/errors.h"
+#include "common/plot/plot_canvas.h"
 
 namespace filmcolor {
 namespace {

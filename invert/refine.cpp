@@ -3,10 +3,10 @@
 #include <cmath>
 #include <limits>
 
-#include "common/ciede2000.h"
-#include "common/errors.h"
-#include "common/golden_section.h"
-#include "common/units.h"
+#include "common/colour/ciede2000.h"
+#include "common/core/errors.h"
+#include "invert/golden_section.h"
+#include "common/core/units.h"
 
 namespace filmcolor {
 

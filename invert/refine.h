@@ -23,9 +23,9 @@
 
 #include <vector>
 
-#include "common/cie_data.h"
-#include "common/facet_model.h"
-#include "common/table.h"
+#include "common/colour/cie_data.h"
+#include "common/optics/facet_model.h"
+#include "common/table/table.h"
 
 namespace filmcolor {
 

@@ -5,10 +5,10 @@
 #include <filesystem>
 #include <fstream>
 
-#include "common/atomic_file.h"
-#include "common/errors.h"
-#include "common/hdf5_util.h"
-#include "common/hdf5_writer.h"
+#include "common/core/atomic_file.h"
+#include "common/core/errors.h"
+#include "common/io/hdf5_util.h"
+#include "common/io/hdf5_writer.h"
 #include "invert/camera.h"
 #include "invert/quicklook.h"
 

@@ -4,9 +4,9 @@
 #include <cmath>
 #include <limits>
 
-#include "common/ciede2000.h"
-#include "common/errors.h"
-#include "common/hdf5_util.h"
+#include "common/colour/ciede2000.h"
+#include "common/core/errors.h"
+#include "common/io/hdf5_util.h"
 #include "invert/camera.h"
 #include "invert/inversion.h"
 

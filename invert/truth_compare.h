@@ -8,8 +8,8 @@
 #include <cstddef>
 #include <string>
 
-#include "common/colour.h"
-#include "common/image_io.h"
+#include "common/colour/colour.h"
+#include "common/io/image_io.h"
 
 namespace filmcolor {
 

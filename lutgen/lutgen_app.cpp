@@ -11,19 +11,21 @@
 #include <ostream>
 #include <sstream>
 
-#include "common/chart.h"
-#include "common/cli_util.h"
-#include "common/cie_data.h"
-#include "common/errors.h"
-#include "common/facet_model.h"
-#include "common/grid_spec.h"
-#include "common/material.h"
-#include "common/progress.h"
-#include "common/scene.h"
-#include "common/scene_io.h"
-#include "common/table_generator.h"
-#include "common/table_io.h"
-#include "common/units.h"
+#include "lutgen/chart.h"
+#include "common/cli/cli_util.h"
+#include "common/colour/cie_data.h"
+#include "common/io/cie_files.h"
+#include "common/core/errors.h"
+#include "common/optics/facet_model.h"
+#include "lutgen/grid_spec.h"
+#include "common/io/material_file.h"
+#include "common/optics/material.h"
+#include "common/cli/progress.h"
+#include "lutgen/scene.h"
+#include "lutgen/scene_io.h"
+#include "common/table/table_generator.h"
+#include "common/io/table_io.h"
+#include "common/core/units.h"
 
 namespace filmcolor {
 namespace {
@@ -150,7 +152,7 @@ std::vector<double> BuildD0Axis(const TableOptions& o) {
       throw InputError("--voltage needs --nm-per-volt, --d0-span and --d0-step (and optionally --d0-offset)");
     if (!(o.voltage_V > 0)) throw InputError("--voltage: expected a voltage > 0 V");
     if (!(o.nm_per_volt > 0)) throw InputError("--nm-per-volt: expected a growth ratio > 0 nm/V");
-    // D0 centre = V · ratio + offset (MODEL.md §2, "Anodizing voltage").
+    // D0 centre = V · ratio + offset (docs/model.md §2, "Anodizing voltage").
     // The centre is snapped to a multiple of the step so that axis values are
     // round numbers (82.5 V × 1.4303 nm/V = 117.99975 → 118 at 0.5 nm).
     const double centre = o.voltage_V * o.nm_per_volt + o.d0_offset_nm;

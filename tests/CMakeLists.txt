@@ -17,40 +17,48 @@ add_custom_command(OUTPUT ${FILMCOLOR_FIXTURE_TABLE}
   DEPENDS lutgen
   COMMENT "lutgen: fixture table for the invert tests")
 add_custom_target(fixture_table ALL DEPENDS ${FILMCOLOR_FIXTURE_TABLE})
-set(FILMCOLOR_TESTS
-  test_colour
-  test_ciede2000
-  test_cie_data
-  test_wavelength_grid
-  test_grid_spec
-  test_material
-  test_thin_film
-  test_facet_model
-  test_table_generator
-  test_table_io
-  test_chart
-  test_lutgen_cli
-  test_image_io
-  test_camera
-  test_node_search
-  test_height_analysis
-  test_grain
-  test_ambiguity
-  test_quicklook
-  test_global_fit
-  test_joint_fit
-  test_invert_cli
-  test_scene
-  test_validation
+# Each test program links only the layer it tests (and what that layer
+# links), so that a test reaching past its layer is a link error.
+set(FILMCOLOR_TEST_LAYERS
+  "test_colour:filmcolor_colour"
+  "test_ciede2000:filmcolor_colour"
+  "test_wavelength_grid:filmcolor_colour"
+  "test_thin_film:filmcolor_optics"
+  "test_cie_data:filmcolor_io"
+  "test_facet_model:filmcolor_io"
+  "test_material:filmcolor_io"
+  "test_table_generator:filmcolor_io"
+  "test_table_io:filmcolor_io"
+  "test_image_io:filmcolor_io"
+  "test_grid_spec:lutgen_lib"
+  "test_chart:lutgen_lib"
+  "test_lutgen_cli:lutgen_lib"
+  "test_ambiguity:invert_lib"
+  "test_camera:invert_lib"
+  "test_grain:invert_lib"
+  "test_height_analysis:invert_lib"
+  "test_node_search:invert_lib"
+  "test_quicklook:invert_lib"
+  "test_joint_fit:invert_lib"
+  "test_global_fit:invert_lib,lutgen_lib"
+  "test_invert_cli:invert_lib,lutgen_lib"
+  "test_scene:invert_lib,lutgen_lib"
+  "test_validation:invert_lib,lutgen_lib"
 )
+set(FILMCOLOR_TESTS)
+foreach(entry IN LISTS FILMCOLOR_TEST_LAYERS)
+  string(REGEX REPLACE "[:,]" ";" parts "${entry}")
+  list(GET parts 0 t)
+  list(SUBLIST parts 1 -1 layers)
+  list(APPEND FILMCOLOR_TESTS ${t})
+  set(FILMCOLOR_LAYERS_${t} ${layers})
+endforeach()
 foreach(t IN LISTS FILMCOLOR_TESTS)
   add_executable(${t} ${t}.cpp)
-  target_link_libraries(${t} PRIVATE filmcolor lutgen_lib invert_lib filmcolor_warnings GTest::gtest GTest::gtest_main
+  target_link_libraries(${t} PRIVATE ${FILMCOLOR_LAYERS_${t}} filmcolor_warnings GTest::gtest GTest::gtest_main
                                      filmcolor_hdf5 filmcolor_opencv yaml-cpp)
-  # ../shared beside the checkout holds the reference data; tests skip with a
-  # message when it is absent.
-  target_compile_definitions(${t} PRIVATE FILMCOLOR_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
-                                          FILMCOLOR_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  # The reference data are in tests/data (test_paths.h).
+  target_compile_definitions(${t} PRIVATE FILMCOLOR_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                                           FILMCOLOR_FIXTURE_TABLE="${FILMCOLOR_FIXTURE_TABLE}")
   add_dependencies(${t} fixture_table)
   gtest_discover_tests(${t} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 ENVIRONMENT ${FILMCOLOR_TEST_ENV})

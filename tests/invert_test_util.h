@@ -1,5 +1,5 @@
 // Shared by the invert tests: render images from known table nodes (the
-// inverse of the camera model, MODEL.md §3) and a temporary folder.
+// inverse of the camera model, docs/model.md §3) and a temporary folder.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -9,10 +9,10 @@
 #include <filesystem>
 #include <string>
 
-#include "common/colour.h"
-#include "common/image_io.h"
-#include "common/table.h"
-#include "common/table_io.h"
+#include "common/colour/colour.h"
+#include "common/io/image_io.h"
+#include "common/table/table.h"
+#include "common/io/table_io.h"
 
 namespace filmcolor_test {
 

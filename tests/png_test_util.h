@@ -10,7 +10,7 @@
 #include <string>
 #include <utility>
 
-#include "common/opencv_include.h"
+#include "common/io/opencv_include.h"
 
 namespace filmcolor_test {
 

@@ -9,9 +9,9 @@
 #include <limits>
 #include <random>
 
-#include "common/ciede2000.h"
-#include "common/facet_model.h"
-#include "common/units.h"
+#include "common/colour/ciede2000.h"
+#include "common/optics/facet_model.h"
+#include "common/core/units.h"
 #include "invert_test_util.h"
 
 namespace filmcolor {

@@ -1,4 +1,4 @@
-// The camera model (invert/camera.h, MODEL.md §3) against the sRGB definition
+// The camera model (invert/camera.h, docs/model.md §3) against the sRGB definition
 // (IEC 61966-2-1 white and a colour-science worked value), 8/16-bit
 // consistency, and colour compaction against a brute-force oracle.
 #include <gtest/gtest.h>
@@ -9,8 +9,8 @@
 #include <random>
 #include <vector>
 
-#include "common/colour.h"
-#include "common/image_io.h"
+#include "common/colour/colour.h"
+#include "common/io/image_io.h"
 #include "invert/camera.h"
 
 namespace filmcolor {
@@ -61,7 +61,7 @@ TEST(PixelToXyzImage, BlackIsZero) {
 TEST(PixelToXyzImage, ColourScienceSrgbToXyz) {
   // colour-science: sRGB_to_XYZ([0.70573936, 0.19248266, 0.22354169]) →
   // (0.2065429, 0.1219794, 0.0513714), computed with the 4-decimal IEC matrix
-  // (../shared/reference/colour/README.md).
+  // (tests/data/colour/SOURCES.md).
   const double signal[3] = {0.70573936, 0.19248266, 0.22354169};
   const Vec3 expected = {0.2065429, 0.1219794, 0.0513714};
   const Vec3 linear = {SrgbDecode(signal[0]), SrgbDecode(signal[1]), SrgbDecode(signal[2])};

@@ -1,9 +1,9 @@
 // Tests of common/chart: the Lab → 8-bit sRGB conversion against an
 // independent computation with the sRGB matrix of
-// ../shared/reference/colour/README.md ("Derived here"), the microfacet chart
+// tests/data/colour/SOURCES.md ("Derived here"), the microfacet chart
 // (Fig. 4.1) of a synthetic table read back with cv::imread, and the principle
 // chart (Fig. 2.5) of a constant-index film.
-#include "common/chart.h"
+#include "lutgen/chart.h"
 
 #include <gtest/gtest.h>
 
@@ -14,11 +14,12 @@
 #include <string>
 #include <vector>
 
-#include "common/cie_data.h"
-#include "common/errors.h"
-#include "common/facet_model.h"
-#include "common/material.h"
-#include "common/table.h"
+#include "common/colour/cie_data.h"
+#include "common/io/cie_files.h"
+#include "common/core/errors.h"
+#include "common/optics/facet_model.h"
+#include "common/optics/material.h"
+#include "common/table/table.h"
 #include "tests/png_test_util.h"
 
 namespace filmcolor {
@@ -31,7 +32,7 @@ namespace fs = std::filesystem;
 constexpr int kCodeTol = 1;
 
 // D65 white as computed from the CIE tables at 380–780 nm, 5 nm
-// (../shared/reference/colour/README.md): the table white the library uses.
+// (tests/data/colour/SOURCES.md): the table white the library uses.
 const Vec3 kTableWhite = {95.0430, 100.0, 108.8801};
 
 // Independent XYZ (0–1) → 8-bit sRGB with the README's "Derived here"

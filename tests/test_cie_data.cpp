@@ -1,5 +1,5 @@
 // CIE data from Debian's colord-data against the CIE's published white point
-// and against the 1 nm CSV tables in ../shared/reference/colour.
+// and against the 1 nm CSV tables in tests/data/colour.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -7,16 +7,17 @@
 #include <fstream>
 #include <sstream>
 
-#include "common/cgats.h"
-#include "common/cie_data.h"
-#include "common/errors.h"
+#include "common/io/cgats.h"
+#include "common/colour/cie_data.h"
+#include "common/io/cie_files.h"
+#include "common/core/errors.h"
 #include "tests/test_paths.h"
 
 namespace filmcolor {
 namespace {
 
 TEST(CieData, D65WhiteAt5nmMatchesCie015) {
-  // MODEL.md §2.7 and the colour README: 380–780 nm at 5 nm gives
+  // docs/model.md §2.7 and the colour README: 380–780 nm at 5 nm gives
   // X = 95.0430, Y = 100, Z = 108.8801 (CIE 015: 95.04, 100.00, 108.88).
   const CieData cie = LoadCieData();
   const ColorimetricWeights w = MakeColorimetricWeights(cie, WavelengthGrid::Make(380, 5, 780));
@@ -37,9 +38,8 @@ TEST(CieData, OneNanometreGridInterpolatesLinearly) {
 }
 
 TEST(CieData, ColordTablesEqualTheCieCsvAt5nm) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   const CieData cie = LoadCieData();
-  std::ifstream in(filmcolor_test::SharedDir() + "/reference/colour/cie1931_2deg_xyz_cmf_1nm.csv");
+  std::ifstream in(filmcolor_test::DataDir() + "/colour/cie1931_2deg_xyz_cmf_1nm.csv");
   std::string line;
   std::getline(in, line);
   int compared = 0;
@@ -55,7 +55,7 @@ TEST(CieData, ColordTablesEqualTheCieCsvAt5nm) {
     ++compared;
   }
   EXPECT_EQ(compared, 95);
-  std::ifstream d65(filmcolor_test::SharedDir() + "/reference/colour/cie_d65_spd_5nm.csv");
+  std::ifstream d65(filmcolor_test::DataDir() + "/colour/cie_d65_spd_5nm.csv");
   std::getline(d65, line);
   compared = 0;
   while (std::getline(d65, line)) {

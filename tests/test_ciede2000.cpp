@@ -1,5 +1,5 @@
 // CIEDE2000 against Sharma, Wu & Dalal (2005) Table 1: all 34 pairs, every
-// intermediate term, from ../shared/reference/colour/ciede2000_sharma.csv.
+// intermediate term, from tests/data/colour/ciede2000_sharma.csv.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +7,7 @@
 #include <random>
 #include <sstream>
 
-#include "common/ciede2000.h"
+#include "common/colour/ciede2000.h"
 #include "tests/test_paths.h"
 
 namespace filmcolor {
@@ -34,8 +34,7 @@ std::vector<std::vector<double>> ReadCsv(const std::string& path) {
 }
 
 TEST(DeltaE2000, SharmaTable1AllPairsAndTerms) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
-  const auto rows = ReadCsv(filmcolor_test::SharedDir() + "/reference/colour/ciede2000_sharma.csv");
+  const auto rows = ReadCsv(filmcolor_test::DataDir() + "/colour/ciede2000_sharma.csv");
   ASSERT_EQ(rows.size(), 34u);
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const auto& r = rows[i];
@@ -63,9 +62,8 @@ TEST(DeltaE2000, SharmaTable1AllPairsAndTerms) {
 }
 
 TEST(DeltaE2000, SharmaPairs21To24FromFullPrecisionInputs) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   const auto rows =
-      ReadCsv(filmcolor_test::SharedDir() + "/reference/colour/ciede2000_sharma_pairs21-24_full_precision.csv");
+      ReadCsv(filmcolor_test::DataDir() + "/colour/ciede2000_sharma_pairs21-24_full_precision.csv");
   ASSERT_EQ(rows.size(), 4u);
   for (const auto& r : rows) {
     const DeltaE2000Terms t = DeltaE2000Detailed({r[1], r[2], r[3]}, {r[4], r[5], r[6]});

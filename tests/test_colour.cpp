@@ -1,11 +1,11 @@
 // Colorimetry against published values (CIE 015, IEC 61966-2-1, colour-science
-// worked examples quoted in ../shared/reference/colour/README.md).
+// worked examples quoted in tests/data/colour/SOURCES.md).
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <vector>
 
-#include "common/colour.h"
+#include "common/colour/colour.h"
 
 namespace filmcolor {
 namespace {
@@ -77,7 +77,7 @@ TEST(XyzToXy, D65WhiteAndBlack) {
 }
 
 TEST(SrgbMatrix, MatchesTheNormalisedPrimaryMatrix) {
-  // ../shared/reference/colour/README.md, "Derived here from the primaries".
+  // tests/data/colour/SOURCES.md, "Derived here from the primaries".
   const double expected[3][3] = {{0.4123907993, 0.3575843394, 0.1804807884},
                                  {0.2126390059, 0.7151686788, 0.0721923154},
                                  {0.0193308187, 0.1191947798, 0.9505321522}};

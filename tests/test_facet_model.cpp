@@ -1,14 +1,14 @@
 // Tests for common/facet_model: the microfacet thin-film forward model of
-// MODEL.md §2 (paper eq. 1, escape cutoff, Airy reflectance at film angle
+// docs/model.md §2 (paper eq. 1, escape cutoff, Airy reflectance at film angle
 // |θm|, the Neumann–Neumann lobe weight, XYZ and CIELAB).  Checked against:
 //   * worked values of eq. 1, the lobe and the cutoff;
 //   * the reference path Reflectance (AiryFilmAmplitudes per λ) for the fast
 //     column path and for EvaluateNode;
 //   * the bare Ti/air Fresnel reflectance at D = 0, θm = 0;
 //   * the principle model (same Airy formula entered from the ambient side);
-//   * the CIE D65 white point on 380:780:5 (../reference/colour/README.md);
+//   * the CIE D65 white point on 380:780:5 (tests/data/colour/SOURCES.md);
 //   * the paper's qualitative claims (hue follows thickness, not angle).
-#include "common/facet_model.h"
+#include "common/optics/facet_model.h"
 
 #include <gtest/gtest.h>
 
@@ -20,11 +20,13 @@
 #include <string>
 #include <vector>
 
-#include "common/cie_data.h"
-#include "common/colour.h"
-#include "common/errors.h"
-#include "common/material.h"
-#include "common/units.h"
+#include "common/colour/cie_data.h"
+#include "common/io/cie_files.h"
+#include "common/colour/colour.h"
+#include "common/core/errors.h"
+#include "common/io/material_file.h"
+#include "common/optics/material.h"
+#include "common/core/units.h"
 
 namespace filmcolor {
 namespace {
@@ -38,7 +40,7 @@ constexpr double kSamePhysicsAbs = 1e-12;
 constexpr double kFormulaAbs = 1e-12;
 // Separability: XYZ scaled by w vs XYZ computed with w folded in (relative).
 constexpr double kScaledRel = 1e-12;
-// CIE white point regression values (README gives 4 decimals; MODEL.md 3).
+// CIE white point regression values (README gives 4 decimals; docs/model.md 3).
 constexpr double kWhitePointAbs = 1e-3;
 // A printed worked value with 4–5 decimals.
 constexpr double kWorkedValueAbs = 1e-4;
@@ -56,7 +58,7 @@ class ConstantMaterial final : public Material {
   ComplexIndex n_;
 };
 
-// Bodurov 2016 anatase Sellmeier, written here from MODEL.md §2 "Materials"
+// Bodurov 2016 anatase Sellmeier, written here from docs/model.md §2 "Materials"
 // (n² = 1 + 4.6796 λ²/(λ² − 0.2002148²), λ in µm) as an independent check.
 double BodurovN(double lambda_nm) {
   const double l2 = (lambda_nm / 1000) * (lambda_nm / 1000);
@@ -149,7 +151,7 @@ TEST(FacetFilmModel, DefaultFilmCutoff) {
   const double n380 = BodurovN(380);
   EXPECT_NEAR(m.max_film_n(), n380, 1e-9) << "max n1 on 380:780:5";
   EXPECT_NEAR(m.cutoff_rad(), 0.5 * std::asin(1 / n380), kFormulaAbs);
-  // MODEL.md §2.3 says "≈ 11–12° for TiO2".  With this Sellmeier formula the
+  // docs/model.md §2.3 says "≈ 11–12° for TiO2".  With this Sellmeier formula the
   // cutoff is 10.72° (n1 = 2.735 at 380 nm); 11–12° corresponds to
   // n1 = 2.46–2.67 (Bodurov n1 between ~412 nm and ~760 nm).  The exact value
   // is asserted; the "≈ 11–12°" band holds for the mid-visible index
@@ -187,7 +189,7 @@ TEST(FacetFilmModel, RejectsBadConfiguration) {
 
 TEST(FacetFilmModel, WhitePointOnDefaultGrid) {
   // Perfect reflector (R = 1, w = 1) on 380:780:5: X = 95.0430, Y = 100,
-  // Z = 108.8801 (../reference/colour/README.md §2; MODEL.md §2.7).
+  // Z = 108.8801 (tests/data/colour/SOURCES.md §2; docs/model.md §2.7).
   const FacetFilmModel m = DefaultModel();
   EXPECT_NEAR(m.weights().white_xyz[0], 95.043, kWhitePointAbs);
   EXPECT_NEAR(m.weights().white_xyz[1], 100.0, kWhitePointAbs);
@@ -393,7 +395,7 @@ TEST(FacetFilmModel, EvaluateNodeIsReflectanceWeightXyzLab) {
 }
 
 TEST(FacetFilmModel, LobeOnlyScalesXyz) {
-  // Separability (MODEL.md §2): xyz(D0, θm, α) = w(θm, α) · xyz(D0, θm, 0).
+  // Separability (docs/model.md §2): xyz(D0, θm, α) = w(θm, α) · xyz(D0, θm, 0).
   const FacetFilmModel m = DefaultModel();
   for (double deg : {-10.0, -3.0, 0.0, 2.5, 10.0})
     for (double alpha : {1.0, 30.0, 100.0}) {

@@ -3,9 +3,9 @@
 
 #include <cmath>
 
-#include "common/golden_section.h"
-#include "common/table_io.h"
-#include "common/units.h"
+#include "invert/golden_section.h"
+#include "common/io/table_io.h"
+#include "common/core/units.h"
 #include "invert/global_fit.h"
 #include "tests/invert_test_util.h"
 

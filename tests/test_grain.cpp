@@ -13,7 +13,7 @@
 #include <utility>
 #include <vector>
 
-#include "common/errors.h"
+#include "common/core/errors.h"
 #include "invert/grain.h"
 
 namespace filmcolor {

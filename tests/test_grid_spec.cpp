@@ -1,7 +1,7 @@
 #include <gtest/gtest.h>
 
-#include "common/errors.h"
-#include "common/grid_spec.h"
+#include "common/core/errors.h"
+#include "lutgen/grid_spec.h"
 
 namespace filmcolor {
 namespace {

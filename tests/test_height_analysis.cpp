@@ -1,4 +1,4 @@
-// Height-map analysis (MODEL.md §5) against constructed height maps with
+// Height-map analysis (docs/model.md §5) against constructed height maps with
 // known answers: planes and a paraboloid (central differences are exact for
 // quadratics), NaN holes, hand-placed histogram values, EM on seeded samples
 // from a known two-Gaussian mixture, and the maximal-square DP against an
@@ -11,14 +11,14 @@
 #include <string>
 #include <vector>
 
-#include "common/errors.h"
-#include "common/units.h"
+#include "common/core/errors.h"
+#include "common/core/units.h"
 #include "invert/height_analysis.h"
 
 namespace filmcolor {
 namespace {
 
-constexpr double kPixelNm = 200.0;  // the paper's pixel pitch (MODEL.md §0, eq. 1)
+constexpr double kPixelNm = 200.0;  // the paper's pixel pitch (docs/model.md §0, eq. 1)
 // Normals and tilts are stored as float: a value computed exactly in double is
 // within one float ulp (relative 2^-23) after storage.
 constexpr double kFloatStorageRel = 1.0 / 8388608.0;

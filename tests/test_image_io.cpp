@@ -16,10 +16,10 @@
 #include <string>
 #include <vector>
 
-#include "common/opencv_include.h"
+#include "common/io/opencv_include.h"
 
-#include "common/errors.h"
-#include "common/image_io.h"
+#include "common/core/errors.h"
+#include "common/io/image_io.h"
 
 namespace filmcolor {
 namespace {

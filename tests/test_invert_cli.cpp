@@ -3,15 +3,15 @@
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
-#include "common/opencv_include.h"
+#include "common/io/opencv_include.h"
 
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 
-#include "common/ciede2000.h"
-#include "common/table_io.h"
+#include "common/colour/ciede2000.h"
+#include "common/io/table_io.h"
 #include "invert/camera.h"
 #include "invert/invert_app.h"
 #include "lutgen/lutgen_app.h"

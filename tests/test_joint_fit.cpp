@@ -6,12 +6,13 @@
 #include <cmath>
 #include <random>
 
-#include "common/ciede2000.h"
-#include "common/errors.h"
+#include "common/colour/ciede2000.h"
+#include "common/core/errors.h"
 #include "invert/camera.h"
 #include "invert/joint_fit.h"
 #include "invert/nelder_mead.h"
 #include "tests/invert_test_util.h"
+#include "common/io/cie_files.h"
 
 namespace filmcolor {
 namespace {

@@ -8,8 +8,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "common/scene_io.h"
-#include "common/table_io.h"
+#include "lutgen/scene_io.h"
+#include "common/io/table_io.h"
 #include "lutgen/lutgen_app.h"
 
 namespace filmcolor {

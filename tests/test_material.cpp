@@ -1,8 +1,10 @@
 // Tests for common/material: built-in dispersion formulas checked against the
 // refractiveindex.info tables of the same models, the YAML and CSV loaders
-// checked against the CSV companions in ../shared/reference/optics (made by
+// checked against the CSV companions in tests/data/optics (made by
 // to_csv.py, an independent parser), and the error messages of bad input.
-#include "common/material.h"
+#include "common/core/text.h"
+#include "common/io/material_file.h"
+#include "common/optics/material.h"
 
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
@@ -17,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "common/errors.h"
+#include "common/core/errors.h"
 #include "tests/test_paths.h"
 
 namespace filmcolor {
@@ -43,7 +45,7 @@ constexpr double kCsvRel = 1e-5;
 // Two evaluations of the same closed formula (built-in vs YAML formula).
 constexpr double kSameFormulaAbs = 1e-9;
 
-std::string OpticsDir() { return filmcolor_test::SharedDir() + "/reference/optics"; }
+std::string OpticsDir() { return filmcolor_test::DataDir() + "/optics"; }
 
 bool CloseRel(double a, double b, double rel) {
   return std::abs(a - b) <= rel * std::max(std::abs(a), std::abs(b)) + 1e-300;
@@ -195,7 +197,7 @@ TEST(BuiltinMaterialTest, RangesAreTheDocumentedOnes) {
   EXPECT_EQ(air->Index(1e6), ComplexIndex(1.0, 0.0));
 }
 
-// Worked values from ../reference/optics/README.md (550 nm).
+// Worked values from tests/data/optics/SOURCES.md (550 nm).
 TEST(BuiltinMaterialTest, WorkedValuesAt550nm) {
   const ComplexIndex ld = MaterialFromSpec("Ti-Rakic1998-LD")->Index(550.0);
   EXPECT_NEAR(ld.real(), 1.7897, 2e-4);
@@ -221,12 +223,10 @@ void ExpectModelMatchesTableInVisible(const std::string& builtin, const std::str
 }
 
 TEST(BuiltinMaterialTest, RakicLorentzDrudeMatchesTableInVisible) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   ExpectModelMatchesTableInVisible("Ti-Rakic1998-LD", "Ti_Rakic1998_LD.yml", kModelVsDenseTableAbs);
 }
 
 TEST(BuiltinMaterialTest, RakicBrendelBormannMatchesTableInVisible) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   ExpectModelMatchesTableInVisible("Ti-Rakic1998-BB", "Ti_Rakic1998_BB.yml", kModelVsCoarseTableAbs);
 }
 
@@ -249,18 +249,15 @@ void ExpectModelMatchesTableAtNodes(const std::string& builtin, const std::strin
 }
 
 TEST(BuiltinMaterialTest, RakicLorentzDrudeMatchesTableAtEveryNode) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   ExpectModelMatchesTableAtNodes("Ti-Rakic1998-LD", "Ti_Rakic1998_LD.yml");
 }
 
 TEST(BuiltinMaterialTest, RakicBrendelBormannMatchesTableAtEveryNode) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   ExpectModelMatchesTableAtNodes("Ti-Rakic1998-BB", "Ti_Rakic1998_BB.yml");
 }
 
 // Built-in Bodurov Sellmeier vs the YAML's formula 1 with the same coefficients.
 TEST(BuiltinMaterialTest, BodurovMatchesYamlFormula) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   auto builtin = MaterialFromSpec("TiO2-Bodurov2016");
   auto yaml = LoadRefractiveIndexInfoYaml(OpticsDir() + "/TiO2_Bodurov2016_anatase_nanoparticles.yml");
   EXPECT_NEAR(yaml->MinWavelengthNm(), 405.0, 1e-9);
@@ -275,7 +272,6 @@ TEST(BuiltinMaterialTest, BodurovMatchesYamlFormula) {
 
 // Built-in Devore ordinary ray vs the YAML's formula 4 with the same coefficients.
 TEST(BuiltinMaterialTest, DevoreOrdinaryMatchesYamlFormula) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   auto builtin = MaterialFromSpec("TiO2-Devore1951-o");
   auto yaml = LoadRefractiveIndexInfoYaml(OpticsDir() + "/TiO2_Devore1951_rutile_o.yml");
   EXPECT_NEAR(yaml->MinWavelengthNm(), builtin->MinWavelengthNm(), 1e-9);
@@ -322,7 +318,6 @@ std::size_t ExpectMaterialMatchesReferenceRows(const Material& m, const std::vec
 }
 
 TEST(SharedOpticsTest, EveryYamlMatchesItsCsvCompanion) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   const std::vector<std::string> files = SharedYamlFiles();
   ASSERT_EQ(files.size(), 19u);
   for (const std::string& yml : files) {
@@ -342,7 +337,6 @@ TEST(SharedOpticsTest, EveryYamlMatchesItsCsvCompanion) {
 
 // Kischkat 2012 covers 1.54–14.3 µm only: the visible is out of range.
 TEST(SharedOpticsTest, KischkatHasNoVisibleData) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   const std::string yml = OpticsDir() + "/TiO2_Kischkat2012_sputtered_film_MIR.yml";
   auto m = LoadRefractiveIndexInfoYaml(yml);
   EXPECT_NEAR(m->MinWavelengthNm(), 1538.46, 1e-6);
@@ -353,7 +347,6 @@ TEST(SharedOpticsTest, KischkatHasNoVisibleData) {
 }
 
 TEST(SharedOpticsTest, EveryCsvCompanionLoadsAndMatchesTheYaml) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   for (const std::string& yml : SharedYamlFiles()) {
     if (yml.find("Kischkat") != std::string::npos) continue;  // CSV has no data (test above)
     SCOPED_TRACE(yml);
@@ -382,7 +375,6 @@ TEST(SharedOpticsTest, EveryCsvCompanionLoadsAndMatchesTheYaml) {
 }
 
 TEST(SharedOpticsTest, MaterialFromSpecLoadsFilesByExtension) {
-  FILMCOLOR_SKIP_WITHOUT_SHARED_DIR();
   const std::string yml = OpticsDir() + "/Ti_Johnson1974.yml";
   auto from_yaml = MaterialFromSpec(yml, "--substrate");
   EXPECT_EQ(from_yaml->Id(), "file:" + yml);

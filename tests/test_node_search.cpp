@@ -1,4 +1,4 @@
-// NodeSearch (MODEL.md §4) against its oracles:
+// NodeSearch (docs/model.md §4) against its oracles:
 //   - ExhaustiveNearest, the exact CIEDE2000 minimum over every point: the
 //     kd-tree path with knn = point count must give the same node;
 //   - a brute-force ΔE*ab sort (nanoflann's `L2_vs_bruteforce`): with knn = k
@@ -22,8 +22,8 @@
 #include <utility>
 #include <vector>
 
-#include "common/ciede2000.h"
-#include "common/colour.h"
+#include "common/colour/ciede2000.h"
+#include "common/colour/colour.h"
 #include "invert/node_search.h"
 
 namespace filmcolor {

@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "common/errors.h"
+#include "common/core/errors.h"
 #include "tests/png_test_util.h"
 
 namespace filmcolor {

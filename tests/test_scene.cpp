@@ -1,6 +1,6 @@
 // `lutgen scene` (issue 4): synthetic images, height maps and truth, run
 // in-process with temporary folders.  Checked against: the paper's eq. 1 for
-// the truth, the forward model and the inverse camera (MODEL.md §3) for the
+// the truth, the forward model and the inverse camera (docs/model.md §3) for the
 // pixels, the 5-point-stencil arithmetic for the height map, brute force for
 // the distance transform, and the same bits for the same seed at any thread
 // count.
@@ -17,15 +17,17 @@
 #include <set>
 #include <sstream>
 
-#include "common/cie_data.h"
-#include "common/colour.h"
-#include "common/errors.h"
-#include "common/facet_model.h"
-#include "common/image_io.h"
-#include "common/material.h"
-#include "common/scene.h"
-#include "common/scene_io.h"
-#include "common/units.h"
+#include "common/colour/cie_data.h"
+#include "common/io/cie_files.h"
+#include "common/colour/colour.h"
+#include "common/core/errors.h"
+#include "common/optics/facet_model.h"
+#include "common/io/image_io.h"
+#include "common/io/material_file.h"
+#include "common/optics/material.h"
+#include "lutgen/scene.h"
+#include "lutgen/scene_io.h"
+#include "common/core/units.h"
 #include "invert/camera.h"
 #include "invert/height_analysis.h"
 #include "lutgen/lutgen_app.h"

@@ -5,10 +5,11 @@
 
 #include <cmath>
 
-#include "common/ciede2000.h"
-#include "common/errors.h"
-#include "common/table_generator.h"
-#include "common/units.h"
+#include "common/colour/ciede2000.h"
+#include "common/core/errors.h"
+#include "common/table/table_generator.h"
+#include "common/core/units.h"
+#include "common/io/cie_files.h"
 
 namespace filmcolor {
 namespace {

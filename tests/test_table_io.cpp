@@ -19,10 +19,10 @@
 #include <string>
 #include <vector>
 
-#include "common/atomic_file.h"
-#include "common/errors.h"
-#include "common/table.h"
-#include "common/table_io.h"
+#include "common/core/atomic_file.h"
+#include "common/core/errors.h"
+#include "common/table/table.h"
+#include "common/io/table_io.h"
 
 namespace filmcolor {
 namespace {

@@ -12,7 +12,7 @@
 //   * NormalComponent's branch rule; NaN in, NaN out.
 // The substrate of the dispersive tests is a Drude metal written here, so
 // these tests do not depend on material.cpp.
-#include "common/thin_film.h"
+#include "common/optics/thin_film.h"
 
 #include <gtest/gtest.h>
 
@@ -25,14 +25,14 @@
 #include <string>
 #include <vector>
 
-#include "common/units.h"
+#include "common/core/units.h"
 
 namespace filmcolor {
 namespace {
 
 // Tolerances, one per comparison kind.
 // Two exact rearrangements of the same algebra (Airy vs transfer matrix,
-// recursive Airy vs matrix product): only rounding differs.  MODEL.md §2.4
+// recursive Airy vs matrix product): only rounding differs.  docs/model.md §2.4
 // asks for 1e-12.
 constexpr double kFormulaAgreementAbs = 1e-12;
 // An analytic closed form (bare Fresnel, quarter-wave, half-wave, R + T = 1)
@@ -69,7 +69,7 @@ std::string Str(Complex z) {
 }
 
 // Bare-interface reflectance from the angles, written with cosines as in
-// MODEL.md §2.4 and independent of NormalComponent: real indices, real angle
+// docs/model.md §2.4 and independent of NormalComponent: real indices, real angle
 // θi in medium i, θj by Snell (must propagate).
 struct BareFresnel {
   double r_s, r_p;
@@ -146,7 +146,7 @@ TEST(NormalComponent, NanInNanOut) {
 // ---------------------------------------------------------------------------
 
 TEST(Fresnel, MatchesCosineFormulasOfModel) {
-  // MODEL.md §2.4 written with cos θ (BareFromAngles) vs the q-based routines.
+  // docs/model.md §2.4 written with cos θ (BareFromAngles) vs the q-based routines.
   // Catches: r_p with the opposite sign convention, Ni/Nj swapped in r_p.
   for (double ni : {1.0, 1.5})
     for (double nj : {1.33, 1.5, 2.3})
@@ -368,7 +368,7 @@ TEST(AiryLimits, QuarterWaveLayerOnDielectric) {
 }
 
 TEST(AiryLimits, SEqualsPAtNormalIncidence) {
-  // At s = 0: R_s = R_p, |r_s| = |r_p|, and with MODEL.md's p sign
+  // At s = 0: R_s = R_p, |r_s| = |r_p|, and with docs/model.md's p sign
   // convention r_p = −r_s.
   for (const ComplexIndex N1 : {ComplexIndex(2.3, 0.0), ComplexIndex(2.3, 0.03)})
     for (double D : kThicknessesNm)

@@ -11,16 +11,18 @@
 #include <iostream>
 #include <random>
 
-#include "common/errors.h"
-#include "common/material.h"
-#include "common/scene.h"
-#include "common/scene_io.h"
-#include "common/table_generator.h"
-#include "common/table_io.h"
-#include "common/units.h"
+#include "common/core/errors.h"
+#include "common/io/material_file.h"
+#include "common/optics/material.h"
+#include "lutgen/scene.h"
+#include "lutgen/scene_io.h"
+#include "common/table/table_generator.h"
+#include "common/io/table_io.h"
+#include "common/core/units.h"
 #include "invert/inversion.h"
 #include "invert/refine.h"
 #include "tests/invert_test_util.h"
+#include "common/io/cie_files.h"
 
 namespace filmcolor {
 namespace {

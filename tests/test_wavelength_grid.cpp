@@ -2,8 +2,8 @@
 
 #include <cmath>
 
-#include "common/errors.h"
-#include "common/wavelength_grid.h"
+#include "common/core/errors.h"
+#include "common/colour/wavelength_grid.h"
 
 namespace filmcolor {
 namespace {

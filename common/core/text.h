@@ -1,0 +1,37 @@
+// Text helpers shared by the file readers: one locale-independent number
+// parser and formatter, line and field splitting, and a byte-string hash.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace filmcolor {
+
+// Up to 10 significant digits, as a message or provenance shows a value.
+std::string FormatNumber(double v);
+// "405-635 nm"
+std::string FormatRangeNm(double min_nm, double max_nm);
+
+std::string Trim(const std::string& s);
+std::vector<std::string> SplitWhitespace(const std::string& s);
+// Splits on '\n', dropping a trailing '\r' from each line (CRLF files).
+std::vector<std::string> SplitLines(const std::string& text);
+
+enum class NumberParse { kOk, kNotANumber, kNotFinite };
+
+// Parses the whole token as a double (std::from_chars: locale-independent; a
+// leading '+' allowed).  NaN and ±inf are reported as kNotFinite, anything
+// else that is not a number as kNotANumber.
+NumberParse ParseNumber(const std::string& token, double* value);
+
+// The whole text as a number, surrounding whitespace allowed (as typed on
+// a command line or in a recipe); nullopt for anything else, also for a
+// value beyond double's range.  "nan" and "inf" parse (to NaN, ±inf): the
+// caller says which values it accepts.
+std::optional<double> ParseWholeNumber(const std::string& text);
+
+// FNV-1a 64-bit hash of a byte string, as 16 lowercase hex digits.
+std::string Fnv1a64Hex(const std::string& bytes);
+
+}  // namespace filmcolor

@@ -1,0 +1,608 @@
+#include "common/io/image_io.h"
+
+#include <hdf5.h>
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <sstream>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include "common/io/opencv_include.h"
+
+#include "common/core/atomic_file.h"
+#include "common/core/errors.h"
+#include "common/io/hdf5_util.h"
+
+namespace filmcolor {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr float kMissingHeight = std::numeric_limits<float>::quiet_NaN();
+
+std::string ToLower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+std::string ExtensionOf(const std::string& path) { return ToLower(fs::path(path).extension().string()); }
+
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// Refuses a path that does not name an existing regular file.
+void RequireExistingFile(const std::string& path, const std::string& what) {
+  std::error_code ec;
+  const fs::file_status status = fs::status(path, ec);
+  if (!fs::exists(status)) throw InputError(path + ": " + what + " does not exist");
+  if (fs::is_directory(status)) throw InputError(path + ": is a folder, expected the " + what + " file");
+}
+
+// cv::imread(IMREAD_UNCHANGED) of an existing file; InputError "PATH: failure"
+// when it cannot be decoded (a corrupt file can make a decoder throw).
+cv::Mat ReadUnchanged(const std::string& path, const char* what, const std::string& failure) {
+  RequireExistingFile(path, what);
+  cv::Mat mat;
+  try {
+    mat = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    mat.release();
+  }
+  if (mat.empty()) throw InputError(path + ": " + failure);
+  return mat;
+}
+
+std::string OpenCvDepthName(int depth) {
+  switch (depth) {
+    case CV_8U: return "8-bit unsigned";
+    case CV_8S: return "8-bit signed";
+    case CV_16U: return "16-bit unsigned";
+    case CV_16S: return "16-bit signed";
+    case CV_32S: return "32-bit signed integer";
+    case CV_32F: return "32-bit float";
+    case CV_64F: return "64-bit float";
+    default: return "depth code " + std::to_string(depth);
+  }
+}
+
+std::string SizeText(int width, int height) { return std::to_string(width) + "x" + std::to_string(height); }
+
+std::string RoiText(const Roi& roi) {
+  return std::to_string(roi.x) + "," + std::to_string(roi.y) + "," + std::to_string(roi.w) + "," +
+         std::to_string(roi.h);
+}
+
+// Unit factor from the stored height unit to nanometres.
+double HeightUnitToNm(const std::string& unit) {
+  if (unit == "um") return 1000.0;
+  if (unit == "nm") return 1.0;
+  throw InputError("--height-unit: '" + unit + "' is not a height unit; expected um or nm");
+}
+
+// Stores one height (in the file's unit) as nm; anything non-finite is missing.
+float HeightToNm(double value, double unit_to_nm) {
+  const double height_nm = value * unit_to_nm;
+  if (!std::isfinite(height_nm) || std::fabs(height_nm) > std::numeric_limits<float>::max()) return kMissingHeight;
+  return static_cast<float>(height_nm);
+}
+
+// ---------------------------------------------------------------------------
+// Height maps from images (float TIFF, 16-bit PNG/TIFF)
+
+HeightMap LoadHeightMapImage(const std::string& path, const HeightMapOptions& options, double unit_to_nm) {
+  const cv::Mat mat = ReadUnchanged(path, "height map", "cannot read height map image (unreadable or not a PNG/TIFF image)");
+  if (mat.channels() != 1)
+    throw InputError(path + ": height map has " + std::to_string(mat.channels()) +
+                     " channels; expected a single-channel (grey) 16-bit or float image");
+  const int depth = mat.depth();
+  if (depth == CV_8U)
+    throw InputError(path + ": 8-bit height maps have too little resolution; export 16-bit or float");
+  if (depth != CV_16U && depth != CV_32F && depth != CV_64F)
+    throw InputError(path + ": height map is " + OpenCvDepthName(depth) +
+                     "; expected 16-bit unsigned (code · scale) or 32-bit float");
+  double code_scale = 1.0;
+  if (depth == CV_16U) {
+    if (!std::isfinite(options.scale) || options.scale <= 0.0) {
+      std::ostringstream os;
+      os << "--height-scale: " << options.scale << " is not a valid scale for the 16-bit height map " << path
+         << "; expected a finite value > 0 (" << options.unit << " per code)";
+      throw InputError(os.str());
+    }
+    code_scale = options.scale;
+  }
+
+  HeightMap map;
+  map.width = mat.cols;
+  map.height = mat.rows;
+  map.height_nm.resize(static_cast<std::size_t>(mat.cols) * static_cast<std::size_t>(mat.rows));
+  for (int y = 0; y < mat.rows; ++y) {
+    float* out = map.height_nm.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(mat.cols);
+    for (int x = 0; x < mat.cols; ++x) {
+      double value = 0.0;
+      if (depth == CV_16U) value = mat.at<std::uint16_t>(y, x) * code_scale;
+      else if (depth == CV_32F) value = mat.at<float>(y, x);
+      else value = mat.at<double>(y, x);
+      out[x] = HeightToNm(value, unit_to_nm);
+    }
+  }
+  return map;
+}
+
+// ---------------------------------------------------------------------------
+// Height maps from CSV matrices
+
+std::string TrimSpaces(const std::string& s) {
+  std::size_t begin = 0, end = s.size();
+  while (begin < end && (s[begin] == ' ' || s[begin] == '\t')) ++begin;
+  while (end > begin && (s[end - 1] == ' ' || s[end - 1] == '\t')) --end;
+  return s.substr(begin, end - begin);
+}
+
+// Removes one pair of surrounding double quotes, as spreadsheet exports write them.
+std::string Unquote(const std::string& s) {
+  if (s.size() >= 2 && s.front() == '"' && s.back() == '"') return TrimSpaces(s.substr(1, s.size() - 2));
+  return s;
+}
+
+enum class CellKind { kNumber, kEmpty, kText };
+
+// Parses one trimmed, unquoted cell.  Empty cells and "nan" (any case) are
+// missing; "inf" parses but is non-finite and so becomes missing later.
+CellKind ParseCell(const std::string& cell, double& value) {
+  if (cell.empty()) {
+    value = std::numeric_limits<double>::quiet_NaN();
+    return CellKind::kEmpty;
+  }
+  // std::from_chars is locale-independent; it refuses a leading '+', which
+  // some exporters write.
+  const char* first = cell.data();
+  const char* last = cell.data() + cell.size();
+  if (*first == '+') ++first;
+  const auto result = std::from_chars(first, last, value, std::chars_format::general);
+  if (result.ec == std::errc() && result.ptr == last) return CellKind::kNumber;
+  if (result.ec == std::errc::result_out_of_range && result.ptr == last) {
+    value = std::numeric_limits<double>::quiet_NaN();  // beyond double: no usable height
+    return CellKind::kNumber;
+  }
+  return CellKind::kText;
+}
+
+struct CsvRow {
+  int line = 0;                 // 1-based line number in the file
+  std::vector<std::string> cells;  // trimmed, unquoted
+  bool ended_with_separator = false;
+};
+
+std::vector<std::string> SplitCells(const std::string& line, char separator) {
+  std::vector<std::string> cells;
+  if (separator == '\0') {
+    cells.push_back(Unquote(TrimSpaces(line)));
+    return cells;
+  }
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t pos = line.find(separator, start);
+    const std::string cell = line.substr(start, pos == std::string::npos ? std::string::npos : pos - start);
+    // A tab separator must not be trimmed away; TrimSpaces only sees the cell.
+    cells.push_back(Unquote(TrimSpaces(cell)));
+    if (pos == std::string::npos) break;
+    start = pos + 1;
+  }
+  return cells;
+}
+
+HeightMap LoadHeightMapCsv(const std::string& path, double unit_to_nm) {
+  RequireExistingFile(path, "height map");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path + ": cannot open the height map CSV for reading");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw InputError(path + ": error while reading the height map CSV");
+  // A UTF-8 byte-order mark (spreadsheet exports) is not part of the data.
+  if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);
+
+  // Split into lines, tolerating CRLF; blank lines are skipped.
+  std::vector<std::pair<int, std::string>> lines;
+  {
+    std::size_t start = 0;
+    int line_number = 0;
+    while (start <= text.size()) {
+      std::size_t end = text.find('\n', start);
+      if (end == std::string::npos) end = text.size();
+      ++line_number;
+      std::string line = text.substr(start, end - start);
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      if (!TrimSpaces(line).empty()) lines.emplace_back(line_number, line);
+      start = end + 1;
+    }
+  }
+  if (lines.empty()) throw InputError(path + ": the height map CSV has no data rows");
+
+  // The separator is taken from the first line that contains any candidate.
+  // Preference when a line has several: tab, then semicolon (whose exports
+  // may also contain decimal commas), then comma.  No candidate at all means
+  // a single-column matrix.
+  char separator = '\0';
+  for (const auto& numbered : lines) {
+    const std::string& line = numbered.second;
+    if (line.find('\t') != std::string::npos) separator = '\t';
+    else if (line.find(';') != std::string::npos) separator = ';';
+    else if (line.find(',') != std::string::npos) separator = ',';
+    if (separator != '\0') break;
+  }
+
+  std::vector<CsvRow> rows;
+  rows.reserve(lines.size());
+  for (const auto& numbered : lines) {
+    CsvRow row;
+    row.line = numbered.first;
+    row.cells = SplitCells(numbered.second, separator);
+    // A separator at the end of a line is usually a terminator ("1,2,3,");
+    // drop the empty cell it makes and restore it below if the row is then
+    // one value short (a missing last value).
+    if (separator != '\0' && row.cells.size() > 1 && row.cells.back().empty()) {
+      row.cells.pop_back();
+      row.ended_with_separator = true;
+    }
+    rows.push_back(std::move(row));
+  }
+
+  // A header row that is entirely non-numeric (no cell parses as a number,
+  // at least one holds text) is skipped; only the first row can be a header.
+  {
+    bool any_number = false, any_text = false;
+    for (const std::string& cell : rows.front().cells) {
+      double value = 0.0;
+      const CellKind kind = ParseCell(cell, value);
+      any_number = any_number || kind == CellKind::kNumber;
+      any_text = any_text || kind == CellKind::kText;
+    }
+    if (!any_number && any_text) rows.erase(rows.begin());
+  }
+  if (rows.empty()) throw InputError(path + ": the height map CSV has a header row but no data rows");
+
+  // The widest row fixes the column count.
+  std::size_t columns = 0;
+  int widest_line = 0;
+  for (const CsvRow& row : rows)
+    if (row.cells.size() > columns) {
+      columns = row.cells.size();
+      widest_line = row.line;
+    }
+  const std::size_t row_count = rows.size();
+  if (columns > static_cast<std::size_t>(std::numeric_limits<int>::max()) ||
+      row_count > static_cast<std::size_t>(std::numeric_limits<int>::max()))
+    throw InputError(path + ": the height map CSV is too large");
+
+  HeightMap map;
+  map.width = static_cast<int>(columns);
+  map.height = static_cast<int>(row_count);
+  map.height_nm.reserve(columns * row_count);
+  for (CsvRow& row : rows) {
+    if (row.cells.size() + 1 == columns && row.ended_with_separator) row.cells.emplace_back();
+    if (row.cells.size() != columns) {
+      std::ostringstream os;
+      os << path << " line " << row.line << ": " << row.cells.size() << " values, expected " << columns
+         << " as on line " << widest_line << " (ragged rows; every row of the height matrix needs the same length)";
+      throw InputError(os.str());
+    }
+    for (std::size_t c = 0; c < columns; ++c) {
+      const std::string& cell = row.cells[c];
+      double value = 0.0;
+      if (ParseCell(cell, value) == CellKind::kText) {
+        std::ostringstream os;
+        os << path << " line " << row.line << ", column " << (c + 1) << ": '" << cell
+           << "' is not a number; expected a height, an empty cell or nan";
+        if (cell.find(',') != std::string::npos) os << " (decimal commas are not supported)";
+        throw InputError(os.str());
+      }
+      map.height_nm.push_back(HeightToNm(value, unit_to_nm));
+    }
+  }
+  return map;
+}
+
+// ---------------------------------------------------------------------------
+// Height maps from HDF5 datasets
+
+HeightMap LoadHeightMapHdf5(const std::string& file, const std::string& dataset, double unit_to_nm) {
+  const std::string where = file + ":" + dataset;
+  RequireExistingFile(file, "height map");
+  Hdf5ErrorSilencer silencer;
+  if (H5Fis_hdf5(file.c_str()) <= 0) throw InputError(file + ": is not an HDF5 file");
+  H5Id f(H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (!f.valid()) throw InputError(file + ": cannot open the HDF5 file: " + TakeHdf5ErrorDetail());
+
+  // H5Oexists_by_name fails when an intermediate group is missing, so check
+  // every path component with H5Lexists first.
+  {
+    std::size_t start = dataset.front() == '/' ? 1 : 0;
+    std::string prefix = dataset.front() == '/' ? "/" : "";
+    while (start <= dataset.size()) {
+      std::size_t end = dataset.find('/', start);
+      if (end == std::string::npos) end = dataset.size();
+      const std::string component = dataset.substr(start, end - start);
+      if (!component.empty()) {
+        prefix += (prefix.empty() || prefix.back() == '/' ? "" : "/") + component;
+        if (H5Lexists(f.get(), prefix.c_str(), H5P_DEFAULT) <= 0)
+          throw InputError(where + ": dataset not found ('" + prefix + "' does not exist in " + file + ")");
+      }
+      start = end + 1;
+    }
+  }
+  H5Id d(H5Dopen2(f.get(), dataset.c_str(), H5P_DEFAULT), H5Dclose);
+  if (!d.valid()) throw InputError(where + ": is not a dataset: " + TakeHdf5ErrorDetail());
+
+  H5Id type(H5Dget_type(d.get()), H5Tclose);
+  const H5T_class_t type_class = type.valid() ? H5Tget_class(type.get()) : H5T_NO_CLASS;
+  if (type_class != H5T_FLOAT && type_class != H5T_INTEGER)
+    throw InputError(where + ": height dataset is not numeric; expected a 2-D float or integer dataset");
+
+  H5Id space(H5Dget_space(d.get()), H5Sclose);
+  const int rank = space.valid() ? H5Sget_simple_extent_ndims(space.get()) : -1;
+  if (rank != 2)
+    throw InputError(where + ": height dataset has rank " + std::to_string(rank) +
+                     "; expected a 2-D dataset [rows][columns] = [y][x]");
+  hsize_t dims[2] = {0, 0};
+  H5Sget_simple_extent_dims(space.get(), dims, nullptr);
+  const auto int_max = static_cast<hsize_t>(std::numeric_limits<int>::max());
+  if (dims[0] == 0 || dims[1] == 0 || dims[0] > int_max || dims[1] > int_max)
+    throw InputError(where + ": height dataset has shape [" + std::to_string(dims[0]) + ", " +
+                     std::to_string(dims[1]) + "]; expected a non-empty 2-D matrix");
+
+  // HDF5 converts any float or integer type to double on read.
+  std::vector<double> values(static_cast<std::size_t>(dims[0]) * static_cast<std::size_t>(dims[1]));
+  if (H5Dread(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0)
+    throw InputError(where + ": cannot read the height dataset: " + TakeHdf5ErrorDetail());
+
+  HeightMap map;
+  map.height = static_cast<int>(dims[0]);
+  map.width = static_cast<int>(dims[1]);
+  map.height_nm.resize(values.size());
+  for (std::size_t i = 0; i < values.size(); ++i) map.height_nm[i] = HeightToNm(values[i], unit_to_nm);
+  return map;
+}
+
+// Splits "file.h5:/dataset" at the colon after an HDF5 extension; false if
+// `spec` does not name an HDF5 file.
+bool SplitHdf5Spec(const std::string& spec, std::string& file, std::string& dataset) {
+  const std::string lower = ToLower(spec);
+  for (const std::string ext : {".h5", ".hdf5", ".he5", ".hdf"}) {
+    std::size_t pos = lower.find(ext + ":");
+    if (pos != std::string::npos) {
+      file = spec.substr(0, pos + ext.size());
+      dataset = spec.substr(pos + ext.size() + 1);
+      return true;
+    }
+    if (EndsWith(lower, ext)) {
+      file = spec;
+      dataset.clear();
+      return true;
+    }
+  }
+  return false;
+}
+
+// ---------------------------------------------------------------------------
+// Writing
+
+// Encodes `mat` with the codec of `extension` and writes it atomically.
+void WriteEncoded(const std::string& path, const cv::Mat& mat, const std::string& extension,
+                  const std::string& option) {
+  AtomicOutput out(path, option);
+  std::vector<unsigned char> bytes;
+  bool encoded = false;
+  try {
+    encoded = cv::imencode(extension, mat, bytes);
+  } catch (const cv::Exception& e) {
+    throw InputError(option + " " + path + ": cannot encode the image as " + extension + ": " + e.what());
+  }
+  if (!encoded) throw InputError(option + " " + path + ": cannot encode the image as " + extension);
+  {
+    std::ofstream file(out.temp_path(), std::ios::binary | std::ios::trunc);
+    if (!file) throw InputError(option + " " + path + ": cannot create '" + out.temp_path() + "'");
+    file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    file.close();
+    if (!file) throw InputError(option + " " + path + ": error while writing '" + out.temp_path() + "'");
+  }
+  out.Commit();
+}
+
+}  // namespace
+
+RgbImage LoadRgbImage(const std::string& path) {
+  const cv::Mat mat = ReadUnchanged(path, "image", "cannot read image (missing, unreadable or not PNG/TIFF/BMP/JPEG)");
+  const int channels = mat.channels();
+  if (channels == 1)
+    throw InputError(path + ": grey image (1 channel); the inversion needs a colour (RGB) image");
+  if (channels == 2)
+    throw InputError(path + ": grey image with alpha (2 channels); the inversion needs a colour (RGB) image");
+  if (channels != 3 && channels != 4)
+    throw InputError(path + ": image has " + std::to_string(channels) + " channels; expected RGB or RGBA");
+  const int depth = mat.depth();
+  if (depth != CV_8U && depth != CV_16U)
+    throw InputError(path + ": image is " + OpenCvDepthName(depth) + "; expected 8- or 16-bit unsigned");
+
+  RgbImage image;
+  image.width = mat.cols;
+  image.height = mat.rows;
+  image.bits = depth == CV_8U ? 8 : 16;
+  image.rgb.resize(image.pixel_count() * 3);
+  // OpenCV stores B, G, R(, A); reorder to R, G, B and drop alpha.
+  for (int y = 0; y < mat.rows; ++y) {
+    std::uint16_t* out = image.rgb.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(mat.cols) * 3;
+    if (depth == CV_8U) {
+      const std::uint8_t* in = mat.ptr<std::uint8_t>(y);
+      for (int x = 0; x < mat.cols; ++x, in += channels, out += 3) {
+        out[0] = in[2];
+        out[1] = in[1];
+        out[2] = in[0];
+      }
+    } else {
+      const std::uint16_t* in = mat.ptr<std::uint16_t>(y);
+      for (int x = 0; x < mat.cols; ++x, in += channels, out += 3) {
+        out[0] = in[2];
+        out[1] = in[1];
+        out[2] = in[0];
+      }
+    }
+  }
+  return image;
+}
+
+Roi ParseRoi(const std::string& text, const std::string& option) {
+  const auto fail = [&]() -> InputError {
+    return InputError(option + ": '" + text + "' is not a region; expected x,y,w,h (non-negative integers, w and h > 0)");
+  };
+  std::vector<int> values;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t pos = text.find(',', start);
+    const std::string field = TrimSpaces(text.substr(start, pos == std::string::npos ? std::string::npos : pos - start));
+    if (field.empty()) throw fail();
+    for (char c : field)
+      if (c < '0' || c > '9') throw fail();
+    int value = 0;
+    const auto result = std::from_chars(field.data(), field.data() + field.size(), value);
+    if (result.ec != std::errc() || result.ptr != field.data() + field.size()) throw fail();
+    values.push_back(value);
+    if (pos == std::string::npos) break;
+    start = pos + 1;
+  }
+  if (values.size() != 4) throw fail();
+  Roi roi{values[0], values[1], values[2], values[3]};
+  if (roi.w <= 0 || roi.h <= 0) throw fail();
+  return roi;
+}
+
+void CheckRoi(const Roi& roi, int width, int height, const std::string& option) {
+  const std::string both = " (region " + RoiText(roi) + " as x,y,w,h; image " + SizeText(width, height) + ")";
+  if (roi.w <= 0 || roi.h <= 0) throw InputError(option + ": the region is empty" + both);
+  if (roi.x < 0 || roi.y < 0) throw InputError(option + ": the region starts at a negative position" + both);
+  // 64-bit sums: x + w cannot overflow.
+  if (static_cast<long long>(roi.x) + roi.w > width || static_cast<long long>(roi.y) + roi.h > height)
+    throw InputError(option + ": the region leaves the image" + both);
+}
+
+RgbImage CropImage(const RgbImage& image, const Roi& roi) {
+  // The caller validates the ROI with CheckRoi; here it is a programming error.
+  FILMCOLOR_CHECK(roi.x >= 0 && roi.y >= 0 && roi.w > 0 && roi.h > 0);
+  FILMCOLOR_CHECK_LE(static_cast<long long>(roi.x) + roi.w, static_cast<long long>(image.width));
+  FILMCOLOR_CHECK_LE(static_cast<long long>(roi.y) + roi.h, static_cast<long long>(image.height));
+  FILMCOLOR_CHECK_EQ(image.rgb.size(), image.pixel_count() * 3);
+  RgbImage out;
+  out.width = roi.w;
+  out.height = roi.h;
+  out.bits = image.bits;
+  out.rgb.resize(out.pixel_count() * 3);
+  const std::size_t row_values = static_cast<std::size_t>(roi.w) * 3;
+  for (int y = 0; y < roi.h; ++y) {
+    const std::size_t src = (static_cast<std::size_t>(roi.y + y) * static_cast<std::size_t>(image.width) +
+                             static_cast<std::size_t>(roi.x)) * 3;
+    std::copy_n(image.rgb.begin() + static_cast<std::ptrdiff_t>(src), row_values,
+                out.rgb.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * row_values));
+  }
+  return out;
+}
+
+HeightMap LoadHeightMap(const std::string& spec, const HeightMapOptions& options) {
+  const double unit_to_nm = HeightUnitToNm(options.unit);
+  if (spec.empty()) throw InputError("height map: the path is empty");
+  std::string file, dataset;
+  if (SplitHdf5Spec(spec, file, dataset)) {
+    if (dataset.empty())
+      throw InputError(spec + ": name the height dataset inside the HDF5 file as FILE.h5:/dataset");
+    return LoadHeightMapHdf5(file, dataset, unit_to_nm);
+  }
+  const std::string ext = ExtensionOf(spec);
+  if (ext == ".csv") return LoadHeightMapCsv(spec, unit_to_nm);
+  if (ext == ".tif" || ext == ".tiff" || ext == ".png") return LoadHeightMapImage(spec, options, unit_to_nm);
+  throw InputError(spec + ": unsupported height map format '" + ext +
+                   "'; expected .tif, .tiff, .png, .csv or FILE.h5:/dataset");
+}
+
+HeightMap CropHeightMap(const HeightMap& map, const Roi& roi) {
+  FILMCOLOR_CHECK(roi.x >= 0 && roi.y >= 0 && roi.w > 0 && roi.h > 0);
+  FILMCOLOR_CHECK_LE(static_cast<long long>(roi.x) + roi.w, static_cast<long long>(map.width));
+  FILMCOLOR_CHECK_LE(static_cast<long long>(roi.y) + roi.h, static_cast<long long>(map.height));
+  FILMCOLOR_CHECK_EQ(map.height_nm.size(), static_cast<std::size_t>(map.width) * static_cast<std::size_t>(map.height));
+  HeightMap out;
+  out.width = roi.w;
+  out.height = roi.h;
+  out.height_nm.resize(static_cast<std::size_t>(roi.w) * static_cast<std::size_t>(roi.h));
+  for (int y = 0; y < roi.h; ++y) {
+    const std::size_t src = static_cast<std::size_t>(roi.y + y) * static_cast<std::size_t>(map.width) +
+                            static_cast<std::size_t>(roi.x);
+    std::copy_n(map.height_nm.begin() + static_cast<std::ptrdiff_t>(src), static_cast<std::size_t>(roi.w),
+                out.height_nm.begin() +
+                    static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * static_cast<std::size_t>(roi.w)));
+  }
+  return out;
+}
+
+void WriteRgb8Png(const std::string& path, int width, int height, const std::vector<std::uint8_t>& rgb,
+                  const std::string& option) {
+  FILMCOLOR_CHECK(width > 0 && height > 0);
+  FILMCOLOR_CHECK_EQ(rgb.size(), static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 3);
+  cv::Mat bgr(height, width, CV_8UC3);
+  for (int y = 0; y < height; ++y) {
+    const std::uint8_t* in = rgb.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(width) * 3;
+    std::uint8_t* out = bgr.ptr<std::uint8_t>(y);
+    for (int x = 0; x < width; ++x, in += 3, out += 3) {
+      out[0] = in[2];
+      out[1] = in[1];
+      out[2] = in[0];
+    }
+  }
+  WriteEncoded(path, bgr, ".png", option);
+}
+
+void WriteFloatTiff(const std::string& path, int width, int height, const std::vector<float>& values,
+                    const std::string& option) {
+  FILMCOLOR_CHECK(width > 0 && height > 0);
+  FILMCOLOR_CHECK_EQ(values.size(), static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+  cv::Mat mat(height, width, CV_32FC1);
+  for (int y = 0; y < height; ++y)
+    std::copy_n(values.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(width),
+                static_cast<std::size_t>(width), mat.ptr<float>(y));
+  WriteEncoded(path, mat, ".tiff", option);
+}
+
+void WriteRgbPng(const std::string& path, const RgbImage& image, const std::string& option) {
+  FILMCOLOR_CHECK(image.bits == 8 || image.bits == 16);
+  FILMCOLOR_CHECK(image.width > 0 && image.height > 0);
+  FILMCOLOR_CHECK_EQ(image.rgb.size(), image.pixel_count() * 3);
+  cv::Mat bgr(image.height, image.width, image.bits == 8 ? CV_8UC3 : CV_16UC3);
+  for (int y = 0; y < image.height; ++y) {
+    const std::uint16_t* in =
+        image.rgb.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) * 3;
+    if (image.bits == 8) {
+      std::uint8_t* out = bgr.ptr<std::uint8_t>(y);
+      for (int x = 0; x < image.width; ++x, in += 3, out += 3) {
+        FILMCOLOR_CHECK(in[0] <= 255 && in[1] <= 255 && in[2] <= 255);
+        out[0] = static_cast<std::uint8_t>(in[2]);
+        out[1] = static_cast<std::uint8_t>(in[1]);
+        out[2] = static_cast<std::uint8_t>(in[0]);
+      }
+    } else {
+      std::uint16_t* out = bgr.ptr<std::uint16_t>(y);
+      for (int x = 0; x < image.width; ++x, in += 3, out += 3) {
+        out[0] = in[2];
+        out[1] = in[1];
+        out[2] = in[0];
+      }
+    }
+  }
+  WriteEncoded(path, bgr, ".png", option);
+}
+
+}  // namespace filmcolor

@@ -1,0 +1,829 @@
+// Synthetic microscope scenes: the generative surface model, the grains, the
+// forward model per grain or pixel and the camera (see scene.h for the model
+// and its defaults).
+#include "lutgen/scene.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <sstream>
+
+#include "common/core/errors.h"
+#include "common/core/units.h"
+
+namespace filmcolor {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+std::size_t PixelCount(int width, int height) {
+  return static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+}
+
+// Keys of the counter-based streams (per-pixel randomness), one per use.
+constexpr std::uint64_t kJitterStream = 0x6a69747465720001ull;  // grain model: per-pixel θm jitter
+constexpr std::uint64_t kNoiseStream = 0x6e6f697365000002ull;   // camera noise
+std::uint64_t StreamKey(std::uint64_t seed, std::uint64_t stream) { return SplitMix64(seed ^ SplitMix64(stream)); }
+
+std::string Num(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
+// InputError "OPTION: expected WHAT, got VALUE" unless ok.
+void Require(bool ok, const char* option, const char* expected, double got) {
+  if (!ok) throw InputError(std::string(option) + ": expected " + expected + ", got " + Num(got));
+}
+bool Finite(double v) { return std::isfinite(v); }
+
+// Upper bound on |θ| that keeps every wavelength escaping (and its tie-break
+// at the cutoff itself, where IsBeyondCutoff already answers true).
+constexpr double kMaxTiltRad = DegToRad(89.0);
+
+// Serial sum of per-row partial sums: the same bits for any thread count.
+template <typename RowSum>
+double SumRows(int height, RowSum&& row_sum) {
+  std::vector<double> partial(static_cast<std::size_t>(height), 0.0);
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < height; ++y) partial[static_cast<std::size_t>(y)] = row_sum(y);
+  double total = 0;
+  for (double v : partial) total += v;
+  return total;
+}
+
+// 1-D squared distance transform of f (Felzenszwalb & Huttenlocher 2012,
+// "Distance Transforms of Sampled Functions", Algorithm 1): d[q] =
+// min_p ((q − p)² + f[p]).  v, z are scratch of n and n + 1 entries.
+void DistanceTransform1D(const double* f, std::size_t n, double* d, std::vector<std::size_t>& v,
+                         std::vector<double>& z) {
+  const double inf = std::numeric_limits<double>::infinity();
+  // Intersection abscissa of the parabolas rooted at q and p.
+  const auto intersect = [&](std::size_t q, std::size_t p) {
+    const double dq = static_cast<double>(q), dp = static_cast<double>(p);
+    return ((f[q] + dq * dq) - (f[p] + dp * dp)) / (2.0 * dq - 2.0 * dp);
+  };
+  // Lower envelope of the parabolas (z[0] = −inf stops the pops at k = 0).
+  std::size_t k = 0;
+  v[0] = 0;
+  z[0] = -inf;
+  z[1] = inf;
+  for (std::size_t q = 1; q < n; ++q) {
+    double s = intersect(q, v[k]);
+    while (s <= z[k]) s = intersect(q, v[--k]);
+    ++k;
+    v[k] = q;
+    z[k] = s;
+    z[k + 1] = inf;
+  }
+  // Fill in the values of the envelope.
+  k = 0;
+  for (std::size_t q = 0; q < n; ++q) {
+    const double dq = static_cast<double>(q);
+    while (z[k + 1] < dq) ++k;
+    const double dv = static_cast<double>(v[k]);
+    d[q] = (dq - dv) * (dq - dv) + f[v[k]];
+  }
+}
+
+// 8-connected components of `inside`: label per pixel (−1 outside), labels
+// numbered in raster order of their first pixel.  Returns the count.
+std::size_t LabelRegions(int width, int height, const std::vector<std::uint8_t>& inside,
+                         std::vector<std::int32_t>& label) {
+  const std::size_t n = PixelCount(width, height);
+  label.assign(n, -1);
+  std::vector<std::size_t> stack;
+  std::int32_t next = 0;
+  for (std::size_t start = 0; start < n; ++start) {
+    if (!inside[start] || label[start] >= 0) continue;
+    label[start] = next;
+    stack.push_back(start);
+    while (!stack.empty()) {
+      const std::size_t i = stack.back();
+      stack.pop_back();
+      const int x = static_cast<int>(i % static_cast<std::size_t>(width));
+      const int y = static_cast<int>(i / static_cast<std::size_t>(width));
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if ((dx == 0 && dy == 0) || xx < 0 || yy < 0 || xx >= width || yy >= height) continue;
+          const std::size_t j = static_cast<std::size_t>(yy) * static_cast<std::size_t>(width) +
+                                static_cast<std::size_t>(xx);
+          if (inside[j] && label[j] < 0) {
+            label[j] = next;
+            stack.push_back(j);
+          }
+        }
+    }
+    ++next;
+  }
+  return static_cast<std::size_t>(next);
+}
+
+// Step 1 of scene.h: the macro height field in nm ([y][x]).
+std::vector<double> MacroHeightNm(const SceneOptions& o, SerialRandom& rng, SceneStats& stats) {
+  const int W = o.width, H = o.height;
+  const std::size_t n = PixelCount(W, H);
+  const double p = o.pixel_size_nm;
+
+  // Terraces versus sloped regions: threshold P at its (1 − f) quantile.
+  std::vector<std::uint8_t> sloped(n, 0);
+  {
+    const std::vector<float> P = SmoothRandomField(W, H, o.correlation_length_px, rng);
+    if (o.slope_fraction > 0) {
+      std::vector<float> sorted(P);
+      const std::size_t k = std::min(n - 1, static_cast<std::size_t>(std::floor((1.0 - o.slope_fraction) *
+                                                                                  static_cast<double>(n))));
+      std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end());
+      const float threshold = sorted[k];
+      std::size_t terrace = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        sloped[i] = P[i] >= threshold ? 1 : 0;
+        terrace += sloped[i] ? 0 : 1;
+      }
+      if (terrace == 0) std::fill(sloped.begin(), sloped.end(), 0);  // a 1-pixel image: no terrace to slope from
+    }
+  }
+  const std::vector<float> distance = DistanceToOutside(W, H, sloped);
+
+  // Each sloped region: a hill or a hollow.
+  std::vector<std::int32_t> region;
+  const std::size_t regions = LabelRegions(W, H, sloped, region);
+  std::vector<std::int8_t> sign(regions, 1);
+  for (std::size_t r = 0; r < regions; ++r) sign[r] = static_cast<std::int8_t>(rng.Uniform() < 0.5 ? -1 : 1);
+  stats.sloped_regions = regions;
+
+  // Steep pits: inverted cones, centre uniform, radius uniform in [½, 1½] R,
+  // so the mean area is π R² (1 + 1/12); as many as cover pit_fraction.
+  struct Pit {
+    double x, y, radius, tan_wall;
+  };
+  std::vector<Pit> pits;
+  {
+    const double R = o.pit_radius_px;
+    const double mean_area = kPi * R * R * (1.0 + 1.0 / 12.0);
+    const std::size_t count =
+        static_cast<std::size_t>(std::llround(o.pit_fraction * static_cast<double>(n) / mean_area));
+    pits.reserve(count);
+    for (std::size_t k = 0; k < count; ++k) {
+      Pit pit{};
+      pit.x = W * rng.Uniform();
+      pit.y = H * rng.Uniform();
+      pit.radius = R * (0.5 + rng.Uniform());
+      pit.tan_wall = std::tan(std::clamp(DegToRad(o.pit_tilt_deg + o.pit_tilt_sd_deg * rng.Normal()), 0.0,
+                                         DegToRad(80.0)));
+      pits.push_back(pit);
+    }
+    stats.pits = count;
+  }
+
+  const std::vector<float> A = SmoothRandomField(W, H, o.correlation_length_px, rng);
+  std::vector<float> B = SmoothRandomField(W, H, 2.0 * o.correlation_length_px, rng);
+  // Scale B (unit variance, px units) so that its RMS stencil tilt is the
+  // terrace tilt: RMS |∇B| from central differences, in height per pixel.
+  const double grad_sq_sum = SumRows(H, [&](int y) {
+    double s = 0;
+    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(W);
+    const std::size_t up = y > 0 ? row - static_cast<std::size_t>(W) : row;
+    const std::size_t down = y < H - 1 ? row + static_cast<std::size_t>(W) : row;
+    const double sy = (y > 0 && y < H - 1) ? 0.5 : 1.0;
+    for (int x = 0; x < W; ++x) {
+      const std::size_t i = row + static_cast<std::size_t>(x);
+      const std::size_t l = x > 0 ? i - 1 : i, r = x < W - 1 ? i + 1 : i;
+      const double sx = (x > 0 && x < W - 1) ? 0.5 : 1.0;
+      const double gx = sx * (static_cast<double>(B[r]) - B[l]);
+      const double gy = sy * (static_cast<double>(B[down + static_cast<std::size_t>(x)]) -
+                              B[up + static_cast<std::size_t>(x)]);
+      s += gx * gx + gy * gy;
+    }
+    return s;
+  });
+  const double rms_grad = std::sqrt(grad_sq_sum / static_cast<double>(n));
+  const double b_scale_nm = rms_grad > 0 ? std::tan(DegToRad(o.terrace_tilt_deg)) * p / rms_grad : 0.0;
+
+  std::vector<double> h(n);
+  const double max_flank = DegToRad(80.0);
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < H; ++y) {
+    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(W);
+    for (int x = 0; x < W; ++x) {
+      const std::size_t i = row + static_cast<std::size_t>(x);
+      double v = b_scale_nm * B[i];
+      if (sloped[i]) {
+        const std::size_t r = static_cast<std::size_t>(region[i]);
+        const double flank = std::clamp(DegToRad(o.slope_tilt_deg + o.slope_tilt_sd_deg * A[i]), 0.0, max_flank);
+        v += sign[r] * std::tan(flank) * static_cast<double>(distance[i]) * p;
+      }
+      h[i] = v;
+    }
+  }
+  // Pits: the deepest cone at each pixel centre (serial, a small area).
+  std::vector<double> pit_depth;
+  if (!pits.empty()) {
+    pit_depth.assign(n, 0.0);
+    for (const Pit& pit : pits) {
+      const int x0 = std::max(0, static_cast<int>(std::floor(pit.x - pit.radius)));
+      const int x1 = std::min(W - 1, static_cast<int>(std::ceil(pit.x + pit.radius)));
+      const int y0 = std::max(0, static_cast<int>(std::floor(pit.y - pit.radius)));
+      const int y1 = std::min(H - 1, static_cast<int>(std::ceil(pit.y + pit.radius)));
+      for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) {
+          const double r = std::hypot(x + 0.5 - pit.x, y + 0.5 - pit.y);
+          if (r >= pit.radius) continue;
+          double& depth = pit_depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) +
+                                    static_cast<std::size_t>(x)];
+          depth = std::min(depth, -pit.tan_wall * (pit.radius - r) * p);
+        }
+    }
+    for (std::size_t i = 0; i < n; ++i) h[i] += pit_depth[i];
+  }
+  return h;
+}
+
+// A facet tilt (radians) from o.tilt_distribution (scene.h step 2), redrawn
+// while outside [lo, hi], clamped after 64 attempts.  uniform_m_rad: the
+// uniform's half-width m.
+double DrawGrainTilt(const SceneOptions& o, SerialRandom& rng, double lo, double hi, double uniform_m_rad) {
+  double theta = 0;
+  for (int attempt = 0; attempt < 64; ++attempt) {
+    if (o.tilt_distribution == TiltDistribution::kUniform) {
+      // θg = −m + 2m · u, u ~ U(0, 1): uniform on (−m, m).
+      theta = -uniform_m_rad + 2.0 * uniform_m_rad * rng.Uniform();
+    } else {
+      // Mixture w · N(0, sd_c) + (1 − w) · [f · N(+μ_s, sd_s) + (1 − f) · N(−μ_s, sd_s)]:
+      // u picks the component (+ iff w ≤ u < w + (1 − w) · f), z its deviate.
+      // (1 − w) · f at f = ½ has the bits of the former ½ · (1 − w), so the
+      // default draws are unchanged.
+      const double u = rng.Uniform(), z = rng.Normal();
+      const double positive_weight = (1.0 - o.tilt_centre_weight) * o.tilt_positive_fraction;
+      double deg = 0;
+      if (u < o.tilt_centre_weight)
+        deg = o.tilt_centre_sd_deg * z;
+      else if (u < o.tilt_centre_weight + positive_weight)
+        deg = o.tilt_side_mean_deg + o.tilt_side_sd_deg * z;
+      else
+        deg = -o.tilt_side_mean_deg + o.tilt_side_sd_deg * z;
+      theta = DegToRad(deg);
+    }
+    if (theta >= lo && theta <= hi) return theta;
+  }
+  return std::clamp(theta, lo, hi);
+}
+
+}  // namespace
+
+const char* SceneModelName(SceneModel model) { return model == SceneModel::kVGroove ? "vgroove" : "grain"; }
+
+SceneModel ParseSceneModel(const std::string& text, const std::string& option) {
+  if (text == "vgroove") return SceneModel::kVGroove;
+  if (text == "grain") return SceneModel::kGrain;
+  throw InputError(option + ": expected 'vgroove' or 'grain', got '" + text + "'");
+}
+
+const char* TiltDistributionName(TiltDistribution distribution) {
+  return distribution == TiltDistribution::kMixture ? "mixture" : "uniform";
+}
+
+TiltDistribution ParseTiltDistribution(const std::string& text, const std::string& option) {
+  if (text == "mixture") return TiltDistribution::kMixture;
+  if (text == "uniform") return TiltDistribution::kUniform;
+  throw InputError(option + ": expected 'mixture' or 'uniform', got '" + text + "'");
+}
+
+void ValidateSceneOptions(const SceneOptions& o) {
+  Require(o.width >= 1 && o.width <= 65536, "--width", "a width of 1..65536 pixels", o.width);
+  Require(o.height >= 1 && o.height <= 65536, "--height", "a height of 1..65536 pixels", o.height);
+  Require(Finite(o.d0_nm) && o.d0_nm >= 0, "--d0", "a finite thickness >= 0 nm", o.d0_nm);
+  Require(Finite(o.roughness) && o.roughness >= 0, "--roughness", "a finite lobe exponent >= 0", o.roughness);
+  Require(Finite(o.pixel_size_nm) && o.pixel_size_nm > 0, "--pixel-size", "a finite pitch > 0 nm", o.pixel_size_nm);
+  Require(Finite(o.correlation_length_px) && o.correlation_length_px > 0 && o.correlation_length_px <= 1024,
+          "--correlation-length", "a length in (0, 1024] px", o.correlation_length_px);
+  Require(o.slope_fraction >= 0 && o.slope_fraction < 1, "--slope-fraction", "a fraction in [0, 1)",
+          o.slope_fraction);
+  Require(o.slope_tilt_deg >= 0 && o.slope_tilt_deg <= 80, "--slope-tilt", "a tilt in [0, 80] deg", o.slope_tilt_deg);
+  Require(o.slope_tilt_sd_deg >= 0 && o.slope_tilt_sd_deg <= 45, "--slope-tilt-sd", "a spread in [0, 45] deg",
+          o.slope_tilt_sd_deg);
+  Require(o.terrace_tilt_deg >= 0 && o.terrace_tilt_deg <= 45, "--terrace-tilt", "a tilt in [0, 45] deg",
+          o.terrace_tilt_deg);
+  Require(o.pit_fraction >= 0 && o.pit_fraction <= 1, "--pit-fraction", "a fraction in [0, 1]", o.pit_fraction);
+  Require(o.pit_radius_px >= 1 && o.pit_radius_px <= 1024, "--pit-radius", "a radius in [1, 1024] px",
+          o.pit_radius_px);
+  Require(o.pit_tilt_deg >= 0 && o.pit_tilt_deg <= 80, "--pit-tilt", "a tilt in [0, 80] deg", o.pit_tilt_deg);
+  Require(o.pit_tilt_sd_deg >= 0 && o.pit_tilt_sd_deg <= 45, "--pit-tilt-sd", "a spread in [0, 45] deg",
+          o.pit_tilt_sd_deg);
+  Require(Finite(o.height_step_um) && o.height_step_um >= 0, "--height-step", "a finite step >= 0 um (0 = none)",
+          o.height_step_um);
+  Require(Finite(o.grain_size_px) && o.grain_size_px >= 1, "--grain-size", "a finite grain size >= 1 px",
+          o.grain_size_px);
+  Require(o.tilt_centre_weight >= 0 && o.tilt_centre_weight <= 1, "--tilt-centre-weight", "a weight in [0, 1]",
+          o.tilt_centre_weight);
+  Require(o.tilt_centre_sd_deg >= 0 && o.tilt_centre_sd_deg <= 45, "--tilt-centre-sd", "a spread in [0, 45] deg",
+          o.tilt_centre_sd_deg);
+  Require(o.tilt_side_mean_deg >= 0 && o.tilt_side_mean_deg <= 45, "--tilt-side-mean", "a tilt in [0, 45] deg",
+          o.tilt_side_mean_deg);
+  Require(o.tilt_side_sd_deg >= 0 && o.tilt_side_sd_deg <= 45, "--tilt-side-sd", "a spread in [0, 45] deg",
+          o.tilt_side_sd_deg);
+  Require(o.tilt_positive_fraction >= 0 && o.tilt_positive_fraction <= 1, "--tilt-positive-fraction",
+          "a fraction in [0, 1]", o.tilt_positive_fraction);
+  Require(o.tilt_uniform_max_deg >= 0 && o.tilt_uniform_max_deg <= 89, "--tilt-uniform-max",
+          "a tilt in [0, 89] deg (0 = up to the escape cutoff less the margin)", o.tilt_uniform_max_deg);
+  Require(o.cutoff_margin_deg >= 0 && o.cutoff_margin_deg <= 45, "--cutoff-margin", "a margin in [0, 45] deg",
+          o.cutoff_margin_deg);
+  Require(Finite(o.thickness_sd_nm) && o.thickness_sd_nm >= 0, "--thickness-sd", "a finite spread >= 0 nm",
+          o.thickness_sd_nm);
+  Require(o.pixel_tilt_jitter_deg >= 0 && o.pixel_tilt_jitter_deg <= 45, "--pixel-tilt-jitter",
+          "a spread in [0, 45] deg", o.pixel_tilt_jitter_deg);
+  Require(Finite(o.gain) && o.gain > 0, "--gain", "a finite exposure gain > 0", o.gain);
+  Require(Finite(o.noise_dn) && o.noise_dn >= 0, "--noise", "a finite noise SD >= 0 code values", o.noise_dn);
+  Require(o.bits == 8 || o.bits == 16, "--bits", "8 or 16", o.bits);
+  Require(o.shadow_tilt_deg > 0 && o.shadow_tilt_deg < 90, "--shadow-tilt", "a tilt in (0, 90) deg",
+          o.shadow_tilt_deg);
+  Require(o.shadow_factor >= 0 && o.shadow_factor <= 1, "--shadow-factor", "a factor in [0, 1]", o.shadow_factor);
+  Require(o.saturate_fraction >= 0 && o.saturate_fraction < 1, "--saturate", "a fraction in [0, 1)",
+          o.saturate_fraction);
+  Require(o.saturate_level > 1 && o.saturate_level <= 100, "--saturate-level", "a level in (1, 100] x full scale",
+          o.saturate_level);
+  Require(Finite(o.max_memory_gib) && o.max_memory_gib > 0, "--max-memory", "a finite size > 0 GiB",
+          o.max_memory_gib);
+}
+
+std::size_t EstimateSceneBytes(const SceneOptions& o, std::size_t n_lambda) {
+  const double n = static_cast<double>(PixelCount(o.width, o.height));
+  // The Scene's own arrays: rgb (3 × uint16), five float maps, grain_id, mask.
+  const double persistent = n * (6 + 5 * 4 + 4 + 1);
+  // Surface, the largest of: making field B (sloped flags, distance, region
+  // labels and A alive, plus B's padded noise, its half-filtered copy and the
+  // result; σ = 2 × correlation length); the distance transform (flags, P,
+  // its double work array and result); h with the pit depths (both double)
+  // beside the flags, distance, labels, A and B.
+  const double r = std::ceil(3.0 * 2.0 * o.correlation_length_px);
+  const double padded = (o.width + 2 * r) * (o.height + 2 * r);
+  const double half = o.width * (o.height + 2 * r);
+  const double surface = std::max({n * (1 + 4 + 4 + 4 + 4) + 4 * (padded + half), n * (1 + 4 + 8 + 4),
+                                   n * (1 + 4 + 4 + 4 + 4 + 8 + 8)});
+  // Grains: seeds (x, y, bucket order, relabel map) and per grain θ, D, XYZ.
+  const double seeds = std::max(1.0, std::round(n / (o.grain_size_px * o.grain_size_px)));
+  const double grains = seeds * (8 + 8 + 4 + 4 + 4 + 4 + 8 + 8 + 3 * 8);
+  // Colour: the grain model's per-pixel θm (double) and XYZ (float); the Y
+  // copy for --saturate.
+  const double colour = (o.model == SceneModel::kGrain ? n * (8 + 12) : 0) + (o.saturate_fraction > 0 ? n * 4 : 0);
+  // Writing: OpenCV's TIFF encoder holds the float image three times over
+  // plus its output (measured: +200 MiB at 4096²); the PNG's BGR copy and
+  // encoding are smaller.
+  const double write = std::max(n * (o.bits == 8 ? 3 : 6) * 2.0, n * 4 * 4.0);
+  // Per-thread spectra and the fixed part (libraries, model, CIE data,
+  // HDF5's chunk cache: ~48 MiB resident before any work).
+  const double fixed = 64.0 * 1024 * 1024 + 16.0 * static_cast<double>(n_lambda) * omp_get_max_threads();
+  const double peak = std::max({surface, persistent + grains + colour, persistent + write}) + fixed;
+  return static_cast<std::size_t>(peak);
+}
+
+Vec3 ModelXyzToLinearSrgb(const Vec3& xyz, double gain) {
+  const double s = 1.0 / (100.0 * gain);
+  return Multiply(XyzToLinearSrgbMatrix(), {xyz[0] * s, xyz[1] * s, xyz[2] * s});
+}
+
+double CounterUniform(std::uint64_t key, std::uint64_t n) {
+  const std::uint64_t bits = SplitMix64(key + n * 0x9E3779B97F4A7C15ull);
+  return (static_cast<double>(bits >> 11) + 0.5) * 0x1.0p-53;
+}
+
+double CounterNormal(std::uint64_t key, std::uint64_t n) {
+  // Box–Muller (Box & Muller 1958): z = sqrt(−2 ln u1) cos(2π u2).
+  const double u1 = CounterUniform(key, 2 * n), u2 = CounterUniform(key, 2 * n + 1);
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
+}
+
+double SerialRandom::Uniform() { return (static_cast<double>(engine_() >> 11) + 0.5) * 0x1.0p-53; }
+
+double SerialRandom::Normal() {
+  if (have_spare_) {
+    have_spare_ = false;
+    return spare_;
+  }
+  const double u1 = Uniform(), u2 = Uniform();
+  const double radius = std::sqrt(-2.0 * std::log(u1)), phi = 2.0 * kPi * u2;
+  spare_ = radius * std::sin(phi);
+  have_spare_ = true;
+  return radius * std::cos(phi);
+}
+
+std::vector<float> SmoothRandomField(int width, int height, double sigma_px, SerialRandom& rng) {
+  FILMCOLOR_CHECK(width > 0 && height > 0 && sigma_px >= 0);
+  const std::size_t W = static_cast<std::size_t>(width), H = static_cast<std::size_t>(height);
+  const std::size_t r = sigma_px > 0 ? static_cast<std::size_t>(std::ceil(3.0 * sigma_px)) : 0;
+  const std::size_t pw = W + 2 * r, ph = H + 2 * r;
+  // White noise, serially in raster order of the padded grid.  Uniform values
+  // on (−½, ½) rather than normal ones: the filter averages ~4πσ² of them, so
+  // the field is Gaussian by the central limit theorem, at a tenth of the cost.
+  std::vector<float> noise(pw * ph);
+  for (float& v : noise) v = static_cast<float>(rng.Uniform() - 0.5);
+  std::vector<float> out(W * H);
+  if (r == 0) {
+    out = std::move(noise);
+  } else {
+    std::vector<float> kernel(2 * r + 1);
+    for (std::size_t j = 0; j < kernel.size(); ++j) {
+      const double t = (static_cast<double>(j) - static_cast<double>(r)) / sigma_px;
+      kernel[j] = static_cast<float>(std::exp(-0.5 * t * t));
+    }
+    // Horizontal pass over every padded row, then vertical, each output a
+    // fixed-order sum (vectorisable over x).
+    std::vector<float> half(W * ph);
+    const long long rows_padded = static_cast<long long>(ph);
+#pragma omp parallel for schedule(static)
+    for (long long y = 0; y < rows_padded; ++y) {
+      float* acc = half.data() + static_cast<std::size_t>(y) * W;
+      std::fill(acc, acc + W, 0.0f);
+      const float* in = noise.data() + static_cast<std::size_t>(y) * pw;
+      for (std::size_t j = 0; j < kernel.size(); ++j) {
+        const float k = kernel[j];
+        const float* src = in + j;
+        for (std::size_t x = 0; x < W; ++x) acc[x] += k * src[x];
+      }
+    }
+    noise.clear();
+    noise.shrink_to_fit();
+#pragma omp parallel for schedule(static)
+    for (int y = 0; y < height; ++y) {
+      float* acc = out.data() + static_cast<std::size_t>(y) * W;
+      std::fill(acc, acc + W, 0.0f);
+      for (std::size_t j = 0; j < kernel.size(); ++j) {
+        const float k = kernel[j];
+        const float* src = half.data() + (static_cast<std::size_t>(y) + j) * W;
+        for (std::size_t x = 0; x < W; ++x) acc[x] += k * src[x];
+      }
+    }
+  }
+  // Zero mean, unit variance (row partial sums, reduced in order).
+  const double count = static_cast<double>(W * H);
+  const double mean = SumRows(height, [&](int y) {
+                        double s = 0;
+                        const float* row = out.data() + static_cast<std::size_t>(y) * W;
+                        for (std::size_t x = 0; x < W; ++x) s += static_cast<double>(row[x]);
+                        return s;
+                      }) /
+                      count;
+  const double var = SumRows(height, [&](int y) {
+                       double s = 0;
+                       const float* row = out.data() + static_cast<std::size_t>(y) * W;
+                       for (std::size_t x = 0; x < W; ++x) {
+                         const double dev = static_cast<double>(row[x]) - mean;
+                         s += dev * dev;
+                       }
+                       return s;
+                     }) /
+                     count;
+  const double inv_sd = var > 0 ? 1.0 / std::sqrt(var) : 0.0;
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < height; ++y) {
+    float* row = out.data() + static_cast<std::size_t>(y) * W;
+    for (std::size_t x = 0; x < W; ++x) row[x] = static_cast<float>((static_cast<double>(row[x]) - mean) * inv_sd);
+  }
+  return out;
+}
+
+std::vector<float> DistanceToOutside(int width, int height, const std::vector<std::uint8_t>& inside) {
+  const std::size_t W = static_cast<std::size_t>(width), H = static_cast<std::size_t>(height);
+  FILMCOLOR_CHECK_EQ(inside.size(), W * H);
+  // "Infinite" but finite, so that parabola intersections never see inf − inf.
+  const double kFar = 1e30;
+  std::vector<double> sq(W * H);
+  for (std::size_t i = 0; i < W * H; ++i) sq[i] = inside[i] ? kFar : 0.0;
+  // Columns, then rows (the transform is separable).
+#pragma omp parallel
+  {
+    std::vector<double> f(std::max(W, H)), d(std::max(W, H)), z(std::max(W, H) + 1);
+    std::vector<std::size_t> v(std::max(W, H));
+#pragma omp for schedule(static)
+    for (long long xl = 0; xl < static_cast<long long>(W); ++xl) {
+      const std::size_t x = static_cast<std::size_t>(xl);
+      for (std::size_t y = 0; y < H; ++y) f[y] = sq[y * W + x];
+      DistanceTransform1D(f.data(), H, d.data(), v, z);
+      for (std::size_t y = 0; y < H; ++y) sq[y * W + x] = d[y];
+    }
+#pragma omp for schedule(static)
+    for (long long yl = 0; yl < static_cast<long long>(H); ++yl) {
+      const std::size_t y = static_cast<std::size_t>(yl);
+      std::copy_n(sq.data() + y * W, W, f.data());
+      DistanceTransform1D(f.data(), W, sq.data() + y * W, v, z);
+    }
+  }
+  std::vector<float> out(W * H);
+  for (std::size_t i = 0; i < W * H; ++i)
+    out[i] = sq[i] >= 0.5 * kFar ? std::numeric_limits<float>::infinity() : static_cast<float>(std::sqrt(sq[i]));
+  return out;
+}
+
+std::vector<float> StencilTiltDeg(int width, int height, const std::vector<double>& h, double p) {
+  const std::size_t W = static_cast<std::size_t>(width);
+  FILMCOLOR_CHECK_EQ(h.size(), PixelCount(width, height));
+  std::vector<float> tilt(h.size());
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < height; ++y) {
+    const std::size_t row = static_cast<std::size_t>(y) * W;
+    const std::size_t up = y > 0 ? row - W : row, down = y < height - 1 ? row + W : row;
+    const double dy = (y > 0 && y < height - 1) ? 2.0 * p : p;
+    for (int x = 0; x < width; ++x) {
+      const std::size_t i = row + static_cast<std::size_t>(x);
+      const std::size_t l = x > 0 ? i - 1 : i, r = x < width - 1 ? i + 1 : i;
+      const double dx = (x > 0 && x < width - 1) ? 2.0 * p : p;
+      const double gx = (h[r] - h[l]) / dx;
+      const double gy = (h[down + static_cast<std::size_t>(x)] - h[up + static_cast<std::size_t>(x)]) / dy;
+      tilt[i] = static_cast<float>(RadToDeg(std::atan(std::hypot(gx, gy))));
+    }
+  }
+  return tilt;
+}
+
+Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSink* progress) {
+  ValidateSceneOptions(o);
+  const int W = o.width, H = o.height;
+  const std::size_t n = PixelCount(W, H);
+  const double L = model.config().facet_length_nm;
+  Scene scene;
+  scene.width = W;
+  scene.height = H;
+  SceneStats& stats = scene.stats;
+  stats.escape_cutoff_deg = RadToDeg(model.cutoff_rad());
+
+  // Allowed facet tilts: inside the escape cutoff by the margin (unless the
+  // model keeps trapped facets), and D = D0 + L tan θm ≥ 0 for vgroove.
+  const bool allow_trapped = model.config().allow_trapped;
+  double tilt_hi = allow_trapped ? kMaxTiltRad : model.cutoff_rad() - DegToRad(o.cutoff_margin_deg);
+  if (!allow_trapped) tilt_hi = std::min(tilt_hi, std::nextafter(model.cutoff_rad(), 0.0));
+  if (tilt_hi < 0)
+    throw InputError("--cutoff-margin: " + Num(o.cutoff_margin_deg) + " deg leaves no tilt inside the escape cutoff " +
+                     Num(stats.escape_cutoff_deg) + " deg");
+  const double tilt_lo_any = -tilt_hi;
+  double tilt_lo_vgroove = tilt_lo_any;
+  if (L > 0) tilt_lo_vgroove = std::max(tilt_lo_any, std::atan(-o.d0_nm / L));
+  stats.grain_tilt_max_deg = RadToDeg(tilt_hi);
+  // The uniform's half-width m: the bound itself, or the option if smaller.
+  double uniform_m_rad = 0;
+  if (o.tilt_distribution == TiltDistribution::kUniform) {
+    uniform_m_rad = o.tilt_uniform_max_deg > 0 ? std::min(tilt_hi, DegToRad(o.tilt_uniform_max_deg)) : tilt_hi;
+    stats.tilt_uniform_half_width_deg = RadToDeg(uniform_m_rad);
+  }
+
+  SerialRandom rng(o.seed);
+
+  // 1. Macro height field, its tilt and the quantised height map.
+  auto t0 = Clock::now();
+  {
+    const std::vector<double> h_nm = MacroHeightNm(o, rng, stats);
+    scene.macro_tilt_deg = StencilTiltDeg(W, H, h_nm, o.pixel_size_nm);
+    scene.macro_height_um.resize(n);
+    scene.height_um.resize(n);
+    const double step_nm = o.height_step_um * 1000.0;
+#pragma omp parallel for schedule(static)
+    for (long long il = 0; il < static_cast<long long>(n); ++il) {
+      const std::size_t i = static_cast<std::size_t>(il);
+      scene.macro_height_um[i] = static_cast<float>(h_nm[i] / 1000.0);
+      scene.height_um[i] = step_nm > 0 ? static_cast<float>(std::round(h_nm[i] / step_nm) * o.height_step_um)
+                                       : scene.macro_height_um[i];
+    }
+  }
+  for (float t : scene.macro_tilt_deg) stats.macro_tilt_max_deg = std::max(stats.macro_tilt_max_deg, double(t));
+  stats.seconds["surface"] = SecondsSince(t0);
+
+  // 2. Grains: Poisson seeds, nearest seed per pixel centre via buckets of
+  // side grain_size (about one seed each).
+  t0 = Clock::now();
+  const double g = o.grain_size_px;
+  const std::size_t n_seeds = static_cast<std::size_t>(
+      std::max(1.0, std::round(static_cast<double>(n) / (g * g))));
+  std::vector<double> seed_x(n_seeds), seed_y(n_seeds);
+  for (std::size_t s = 0; s < n_seeds; ++s) {
+    seed_x[s] = W * rng.Uniform();
+    seed_y[s] = H * rng.Uniform();
+  }
+  const int nbx = std::max(1, static_cast<int>(std::ceil(W / g))), nby = std::max(1, static_cast<int>(std::ceil(H / g)));
+  const auto bucket_of = [&](double x, double y) {
+    const int bx = std::min(nbx - 1, static_cast<int>(x / g)), by = std::min(nby - 1, static_cast<int>(y / g));
+    return static_cast<std::size_t>(by) * static_cast<std::size_t>(nbx) + static_cast<std::size_t>(bx);
+  };
+  // Counting sort of the seeds by bucket (stable: ascending seed index).
+  const std::size_t n_buckets = static_cast<std::size_t>(nbx) * static_cast<std::size_t>(nby);
+  std::vector<std::uint32_t> bucket_start(n_buckets + 1, 0), bucket_seeds(n_seeds);
+  for (std::size_t s = 0; s < n_seeds; ++s) ++bucket_start[bucket_of(seed_x[s], seed_y[s]) + 1];
+  for (std::size_t b = 0; b < n_buckets; ++b) bucket_start[b + 1] += bucket_start[b];
+  {
+    std::vector<std::uint32_t> fill(bucket_start.begin(), bucket_start.end() - 1);
+    for (std::size_t s = 0; s < n_seeds; ++s)
+      bucket_seeds[fill[bucket_of(seed_x[s], seed_y[s])]++] = static_cast<std::uint32_t>(s);
+  }
+  scene.grain_id.assign(n, 0);
+  const int max_ring = std::max(nbx, nby);
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < H; ++y) {
+    const double py = y + 0.5;
+    const int by = std::min(nby - 1, static_cast<int>(py / g));
+    for (int x = 0; x < W; ++x) {
+      const double px = x + 0.5;
+      const int bx = std::min(nbx - 1, static_cast<int>(px / g));
+      double best_d2 = std::numeric_limits<double>::infinity();
+      std::uint32_t best = 0;
+      for (int ring = 0; ring <= max_ring; ++ring) {
+        for (int cy = by - ring; cy <= by + ring; ++cy) {
+          if (cy < 0 || cy >= nby) continue;
+          const bool edge_row = cy == by - ring || cy == by + ring;
+          for (int cx = bx - ring; cx <= bx + ring; cx += (edge_row || ring == 0) ? 1 : 2 * ring) {
+            if (cx < 0 || cx >= nbx) continue;
+            const std::size_t b = static_cast<std::size_t>(cy) * static_cast<std::size_t>(nbx) +
+                                  static_cast<std::size_t>(cx);
+            for (std::uint32_t k = bucket_start[b]; k < bucket_start[b + 1]; ++k) {
+              const std::uint32_t s = bucket_seeds[k];
+              const double ddx = seed_x[s] - px, ddy = seed_y[s] - py;
+              const double d2 = ddx * ddx + ddy * ddy;
+              if (d2 < best_d2 || (d2 == best_d2 && s < best)) {
+                best_d2 = d2;
+                best = s;
+              }
+            }
+          }
+        }
+        // Every seed outside the rings searched is ≥ ring · g away.
+        const double reach = ring * g;
+        if (best_d2 < reach * reach) break;
+      }
+      scene.grain_id[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x)] =
+          static_cast<std::int32_t>(best);
+    }
+  }
+  // Number the non-empty cells in raster order of their first pixel.
+  {
+    std::vector<std::int32_t> compact(n_seeds, -1);
+    std::int32_t next = 0;
+    for (std::int32_t& id : scene.grain_id) {
+      std::int32_t& c = compact[static_cast<std::size_t>(id)];
+      if (c < 0) c = next++;
+      id = c;
+    }
+    stats.grains = static_cast<std::size_t>(next);
+  }
+  const std::size_t G = stats.grains;
+  // Grain tilts, then (grain model) grain thicknesses, serially.
+  const bool vgroove = o.model == SceneModel::kVGroove;
+  std::vector<double> grain_theta(G), grain_D(G);
+  for (std::size_t k = 0; k < G; ++k)
+    grain_theta[k] = DrawGrainTilt(o, rng, vgroove ? tilt_lo_vgroove : tilt_lo_any, tilt_hi, uniform_m_rad);
+  for (std::size_t k = 0; k < G; ++k)
+    grain_D[k] = vgroove ? LocalThicknessNm(o.d0_nm, grain_theta[k], L)
+                         : std::max(0.0, o.d0_nm + o.thickness_sd_nm * rng.Normal());
+  if (vgroove)  // tan of a clamped tilt can still round below zero
+    for (double& D : grain_D) D = std::max(0.0, D);
+  scene.grain_theta_m_deg.resize(G);
+  scene.grain_thickness_nm.resize(G);
+  for (std::size_t k = 0; k < G; ++k) {
+    scene.grain_theta_m_deg[k] = static_cast<float>(RadToDeg(grain_theta[k]));
+    scene.grain_thickness_nm[k] = static_cast<float>(grain_D[k]);
+  }
+  // Per-pixel truth.
+  scene.theta_m_deg.resize(n);
+  scene.thickness_nm.resize(n);
+  std::vector<double> pixel_theta;  // grain model only (radians)
+  if (!vgroove) pixel_theta.resize(n);
+  const std::uint64_t jitter_key = StreamKey(o.seed, kJitterStream);
+  const double jitter_rad = DegToRad(o.pixel_tilt_jitter_deg);
+#pragma omp parallel for schedule(static)
+  for (long long il = 0; il < static_cast<long long>(n); ++il) {
+    const std::size_t i = static_cast<std::size_t>(il);
+    const std::size_t k = static_cast<std::size_t>(scene.grain_id[i]);
+    double theta = grain_theta[k];
+    if (!vgroove) {
+      if (jitter_rad > 0) {
+        double t = theta;
+        bool ok = false;
+        for (std::uint64_t attempt = 0; attempt < 16 && !ok; ++attempt) {
+          t = grain_theta[k] + jitter_rad * CounterNormal(jitter_key, 16 * static_cast<std::uint64_t>(i) + attempt);
+          ok = t >= tilt_lo_any && t <= tilt_hi;
+        }
+        theta = std::clamp(t, tilt_lo_any, tilt_hi);
+      }
+      pixel_theta[i] = theta;
+    }
+    scene.theta_m_deg[i] = static_cast<float>(RadToDeg(theta));
+    scene.thickness_nm[i] = static_cast<float>(grain_D[k]);
+  }
+  stats.seconds["grains"] = SecondsSince(t0);
+
+  // 3. Colour at the exact (D, θm, α): one spectrum per grain (vgroove) or
+  // per pixel (grain model).
+  t0 = Clock::now();
+  const std::size_t n_lambda = model.grid().size();
+  std::vector<Vec3> grain_xyz;
+  std::vector<float> pixel_xyz;  // grain model: [y][x][3]
+  if (vgroove) {
+    grain_xyz.resize(G);
+#pragma omp parallel
+    {
+      std::vector<double> R(n_lambda);
+#pragma omp for schedule(dynamic, 256)
+      for (long long kl = 0; kl < static_cast<long long>(G); ++kl) {
+        const std::size_t k = static_cast<std::size_t>(kl);
+        model.Reflectance(grain_D[k], grain_theta[k], R.data());
+        grain_xyz[k] = model.ReflectanceToXyzScaled(R.data(), LobeWeight(grain_theta[k], o.roughness));
+        if (progress) progress->Add(1);
+      }
+    }
+    stats.spectra = G;
+  } else {
+    pixel_xyz.resize(3 * n);
+#pragma omp parallel
+    {
+      std::vector<double> R(n_lambda);
+#pragma omp for schedule(dynamic, 4)
+      for (int y = 0; y < H; ++y) {
+        for (int x = 0; x < W; ++x) {
+          const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
+          const double D = grain_D[static_cast<std::size_t>(scene.grain_id[i])];
+          model.Reflectance(D, pixel_theta[i], R.data());
+          const Vec3 xyz = model.ReflectanceToXyzScaled(R.data(), LobeWeight(pixel_theta[i], o.roughness));
+          for (int c = 0; c < 3; ++c) pixel_xyz[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(xyz[c]);
+        }
+        if (progress) progress->Add(static_cast<std::size_t>(W));
+      }
+    }
+    stats.spectra = n;
+  }
+  pixel_theta.clear();
+  pixel_theta.shrink_to_fit();
+  if (progress) progress->Finish();
+  stats.seconds["colour"] = SecondsSince(t0);
+
+  // 4. Camera: shadows, saturation, sRGB encoding, noise, masks.
+  t0 = Clock::now();
+  const auto shadowed = [&](std::size_t i) { return o.shadows && scene.macro_tilt_deg[i] > o.shadow_tilt_deg; };
+  const auto radiance = [&](std::size_t i) -> Vec3 {
+    Vec3 xyz = vgroove ? grain_xyz[static_cast<std::size_t>(scene.grain_id[i])]
+                       : Vec3{pixel_xyz[3 * i], pixel_xyz[3 * i + 1], pixel_xyz[3 * i + 2]};
+    if (shadowed(i))
+      for (double& v : xyz) v *= o.shadow_factor;
+    return xyz;
+  };
+  // The brightest fraction by Y: threshold at the k-th largest Y.
+  double saturate_threshold = std::numeric_limits<double>::infinity();
+  if (o.saturate_fraction > 0) {
+    std::vector<float> Y(n);
+#pragma omp parallel for schedule(static)
+    for (long long il = 0; il < static_cast<long long>(n); ++il)
+      Y[static_cast<std::size_t>(il)] = static_cast<float>(radiance(static_cast<std::size_t>(il))[1]);
+    const std::size_t k = std::clamp<std::size_t>(
+        static_cast<std::size_t>(std::llround(o.saturate_fraction * static_cast<double>(n))), 1, n);
+    std::nth_element(Y.begin(), Y.begin() + static_cast<std::ptrdiff_t>(k - 1), Y.end(), std::greater<float>());
+    saturate_threshold = std::max(static_cast<double>(Y[k - 1]), std::numeric_limits<double>::min());
+  }
+  scene.image.width = W;
+  scene.image.height = H;
+  scene.image.bits = o.bits;
+  scene.image.rgb.assign(3 * n, 0);
+  scene.mask.assign(n, kSceneMaskValid);
+  scene.xyz_model.assign(3 * n, 0.0f);
+  const int max_code = scene.image.max_code();
+  const std::uint64_t noise_key = StreamKey(o.seed, kNoiseStream);
+#pragma omp parallel for schedule(static)
+  for (long long il = 0; il < static_cast<long long>(n); ++il) {
+    const std::size_t i = static_cast<std::size_t>(il);
+    Vec3 xyz = radiance(i);
+    for (int c = 0; c < 3; ++c) scene.xyz_model[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(xyz[c]);
+    Vec3 linear = ModelXyzToLinearSrgb(xyz, o.gain);
+    if (static_cast<double>(static_cast<float>(xyz[1])) >= saturate_threshold) {
+      const double top = std::max({linear[0], linear[1], linear[2]});
+      if (top > 0)
+        for (double& v : linear) v *= o.saturate_level / top;
+    }
+    bool saturated = false;
+    for (int c = 0; c < 3; ++c) {
+      // Negative (out-of-gamut) linear values clip before encoding; values
+      // above 1 run on the continued curve and clip after the noise.
+      double code = SrgbEncode(std::max(0.0, linear[static_cast<std::size_t>(c)])) * max_code;
+      if (o.noise_dn > 0) code += o.noise_dn * CounterNormal(noise_key, 3 * static_cast<std::uint64_t>(i) + c);
+      const double q = std::clamp(std::round(code), 0.0, static_cast<double>(max_code));
+      scene.image.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(q);
+      saturated = saturated || q == max_code;
+    }
+    scene.mask[i] = saturated ? kSceneMaskSaturated : shadowed(i) ? kSceneMaskShadow : kSceneMaskValid;
+  }
+  stats.seconds["camera"] = SecondsSince(t0);
+
+  // Summary.
+  stats.theta_m_min_deg = stats.thickness_min_nm = std::numeric_limits<double>::infinity();
+  stats.theta_m_max_deg = stats.thickness_max_nm = -std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < n; ++i) {
+    stats.theta_m_min_deg = std::min(stats.theta_m_min_deg, static_cast<double>(scene.theta_m_deg[i]));
+    stats.theta_m_max_deg = std::max(stats.theta_m_max_deg, static_cast<double>(scene.theta_m_deg[i]));
+    stats.thickness_min_nm = std::min(stats.thickness_min_nm, static_cast<double>(scene.thickness_nm[i]));
+    stats.thickness_max_nm = std::max(stats.thickness_max_nm, static_cast<double>(scene.thickness_nm[i]));
+    stats.shadow_pixels += scene.mask[i] == kSceneMaskShadow;
+    stats.saturated_pixels += scene.mask[i] == kSceneMaskSaturated;
+  }
+  return scene;
+}
+
+}  // namespace filmcolor

@@ -1,0 +1,311 @@
+// Synthetic microscope scenes (issue 4, `lutgen scene`): a microscope image, a
+// registered height map and the per-pixel truth, rendered from the forward
+// model (docs/model.md §2) and the camera model (docs/model.md §3), so that `invert`
+// can be validated against known facet tilts and thicknesses.
+//
+// The generative surface model (every number below is a SceneOptions default;
+// the paper's measurements are in docs/model.md §0):
+//
+// 1. Macro height field h(x, y) (the dull-roll structure the height map sees):
+//      h = B(x, y) + s_c · tan θs(x, y) · d(x, y) · p + min(0, pits)
+//    - p = pixel pitch (pixel_size_nm, 200 nm = the paper's pixel and facet
+//      length L).
+//    - Terraces and sloped regions: a smooth random field P (Gaussian-filtered
+//      white noise, SmoothRandomField below, filter σ = correlation_length_px
+//      = 8 px = 1.6 µm) is thresholded at its (1 − slope_fraction) quantile (slope_fraction = 0.5); pixels above
+//      are sloped, the rest are terraces.  d = exact Euclidean distance (px) from
+//      a sloped pixel to the nearest terrace pixel (Felzenszwalb & Huttenlocher
+//      2012), 0 on terraces, so each 8-connected sloped region is a hill (s_c =
+//      +1) or a hollow (s_c = −1, probability ½ each) whose flanks have
+//      |∇h| ≈ tan θs and whose rim meets the terrace continuously.
+//    - Flank tilt θs = slope_tilt_deg + slope_tilt_sd_deg · A(x, y) = 5° ± 1°
+//      (A: a second unit-variance smooth field, σ = correlation_length_px),
+//      clamped to [0°, 80°]: the paper's tilt peak near 5°.
+//    - Steep pits (the shadowed craters of a real image, what --shadows
+//      darkens): Poisson-placed inverted cones covering the area fraction
+//      pit_fraction = 0.02, radius uniform in [½, 1½] × pit_radius_px (4 px),
+//      wall tilt pit_tilt_deg ± pit_tilt_sd_deg = N(30°, 5°) clamped to
+//      [0°, 80°]; where pits overlap the deepest wins (h stays continuous).
+//    - B: a gentle undulation everywhere (unit-variance smooth field, σ = 2 ×
+//      correlation_length_px) scaled so that its RMS tilt is terrace_tilt_deg =
+//      1°: the paper's tilt peak near 0°.
+//    - The height map is h quantised to height_step_um = 0.1 µm (the paper's
+//      stated height resolution): height_um = round(h / step) · step.  This is
+//      what makes most terrace pixels exactly flat.
+//      Note the arithmetic of the 5-point stencil on a quantised map: with
+//      pitch p and step q, |∇h| = q/(2p) · sqrt(a² + b²) for integers a, b, so
+//      the smallest non-zero tilt is atan(q / 2p) — 14.04° at q = 0.1 µm,
+//      p = 200 nm.  The default map therefore has tilts of exactly 0° or
+//      ≥ 14°, never the paper's 5° peak, which the unquantised field
+//      (macro_tilt_deg) does show.  The paper's conclusion gives the height
+//      resolution as 0.01 µm (and its flat region spans 49 nm, below 0.1 µm):
+//      --height-step 0.01 (smallest tilt 1.43°) or a pitch ≳ 0.6 µm reproduces
+//      both peaks in the quantised map.  height_step_um = 0 stores h unquantised.
+//    - The macro tilt (5-point stencil of the unquantised h, as
+//      invert/height_analysis.h ComputeNormals) does not enter the colour (the
+//      paper: the height map cannot explain the colours); it decides shadows.
+//
+// 2. Grains: Voronoi cells of Poisson seeds, round(W·H / grain_size_px²) seeds
+//    (grain_size_px = 4: mean cell area 16 px), pixel centres (x + ½, y + ½)
+//    assigned to the nearest seed (ties → the lower seed index); cells that
+//    own no pixel are dropped and the rest numbered 0.. in raster order of
+//    their first pixel (grain_id).  Each grain draws a facet tilt θg from
+//    tilt_distribution:
+//    - TiltDistribution::kMixture (the default): three Gaussians
+//        w · N(0°, sd_c) + (1 − w) · f · N(+μ_s, sd_s) + (1 − w) · (1 − f) · N(−μ_s, sd_s)
+//      with w = tilt_centre_weight, sd_c = tilt_centre_sd_deg, μ_s =
+//      tilt_side_mean_deg, sd_s = tilt_side_sd_deg, f = tilt_positive_fraction
+//      (the share of the side-peak mass on the + peak):
+//        0.5 · N(0°, 1.5°) + 0.25 · N(+5°, 1°) + 0.25 · N(−5°, 1°) at the
+//      defaults (the paper's Fig. 4.2: symmetric about 0° with two side
+//      peaks; f = ½ is the symmetric mixture).  Each attempt draws u ~ U(0, 1)
+//      then z ~ N(0, 1): θg = sd_c · z if u < w; +μ_s + sd_s · z if
+//      u < w + (1 − w) · f; else −μ_s + sd_s · z.  Worked example, 70 % of the
+//      facets on one flank N(+6°, 2°): w = 0.3, sd_c = 1.5°, μ_s = 6°,
+//      sd_s = 2°, f = 1.
+//    - TiltDistribution::kUniform: θg = −m + 2m · u, u ~ U(0, 1), so θg is
+//      uniform on (−m, m) with mean 0 and variance m²/3; m = the |θg| bound
+//      below (θmax − cutoff_margin_deg) if tilt_uniform_max_deg = 0, else
+//      min(that bound, tilt_uniform_max_deg).  Worked value: the default
+//      model (θmax ≈ 10.725°, margin 0.5°) gives m ≈ 10.225°.  The redraw
+//      below never fires unless D ≥ 0 cuts into (−m, m) (vgroove with
+//      D0 < L tan m), which leaves θg uniform on (−atan(D0/L), m).
+//    Either is redrawn (up to 64 times, then clamped) while
+//    |θg| > θmax − cutoff_margin_deg (θmax = the model's escape cutoff,
+//    docs/model.md §2.3; margin 0.5°) or the film would be thinner than 0, so no
+//    pixel is trapped (unless the model allows trapped facets, then the bound
+//    is 89° and only D ≥ 0 is enforced; the uniform's m is then ≤ 89°).
+//
+// 3. Thickness and tilt per pixel:
+//    - SceneModel::kVGroove (the paper's): every pixel of a grain has θm = θg
+//      and D = D0 + L · tan θm (paper eq. 1), one thickness per grain.
+//    - SceneModel::kGrain (the L = 0 hypothesis, the paper's future work): the
+//      grain has D_g = D0 + N(0, thickness_sd_nm = 5 nm) (clamped ≥ 0), and each
+//      pixel θm = θg + N(0, pixel_tilt_jitter_deg = 1.5°), redrawn (16 times,
+//      then clamped) like θg; the colour is that of D_g at the pixel's θm.
+//
+// 4. Colour, at the exact continuous (D, θm, α = roughness), no table: R(λ)
+//    from FacetFilmModel::Reflectance, XYZ = w · Σ R W with w = cos(θm)^α
+//    (ReflectanceToXyzScaled, LobeWeight); one spectrum per grain in vgroove
+//    mode, one per pixel (OpenMP) in grain mode.  Shadow pixels (shadows on,
+//    macro tilt > shadow_tilt_deg = 20°) have XYZ × shadow_factor (0.02).
+//    Saturation (saturate_fraction > 0): the brightest fraction of the pixels
+//    by Y are scaled so that their largest linear sRGB channel is
+//    saturate_level (1.25) × full scale.
+//
+// 5. Camera (the inverse of invert/camera.h, docs/model.md §3):
+//      XYZ_image = XYZ / (100 · gain);  linear = M⁻¹ · XYZ_image  (sRGB matrix)
+//      linear < 0 → 0;  V = SrgbEncode(linear);  code = round(V · (2^bits − 1)
+//      + noise_dn · N(0, 1)), clamped to [0, 2^bits − 1].
+//    Linear values above 1 are encoded on the continued sRGB curve and clipped
+//    only after the noise (a sensor clips after its noise), so a pixel driven
+//    above full scale stays at full scale; for linear ≤ 1 this is the same as
+//    clipping to [0, 1] first.
+//    Mask (truth): kSceneMaskSaturated where any channel is at full scale
+//    (the rule of invert's ApplyColourMasks, so it also catches a naturally
+//    bright pixel), else kSceneMaskShadow where shadowed, else kSceneMaskValid.
+//
+// Determinism: the surface and grain randomness is drawn serially from
+// std::mt19937_64(seed) in a fixed order (the three noise fields, the region
+// signs, the pits, the grain seeds, the grain tilts, the grain thicknesses);
+// per-pixel randomness (tilt jitter, camera noise) comes from a counter-based
+// generator (SplitMix64 of a per-stream key and the pixel index, Box–Muller).
+// Parallel loops write disjoint outputs and every sum is reduced in a fixed
+// order, so a seed gives the same bits for any thread count.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "common/colour/colour.h"
+#include "common/optics/facet_model.h"
+#include "common/io/image_io.h"
+#include "common/core/progress_sink.h"
+
+namespace filmcolor {
+
+// Truth mask codes: the same values as invert/camera.h MaskCode (kMaskValid,
+// kMaskShadow, kMaskSaturated), repeated here because common/ does not
+// depend on invert/ (tests/test_scene.cpp checks that they agree).
+inline constexpr std::uint8_t kSceneMaskValid = 0;
+inline constexpr std::uint8_t kSceneMaskShadow = 1;
+inline constexpr std::uint8_t kSceneMaskSaturated = 2;
+
+enum class SceneModel {
+  kVGroove,  // the paper's V-groove facets: D = D0 + L tan θm per grain
+  kGrain,    // L = 0 hypothesis: one thickness per grain, θm varies per pixel
+};
+const char* SceneModelName(SceneModel model);  // "vgroove", "grain"
+// "vgroove" or "grain"; anything else is an InputError naming `option`.
+SceneModel ParseSceneModel(const std::string& text, const std::string& option);
+
+// The grains' facet-tilt distribution (step 2 above).
+enum class TiltDistribution {
+  kMixture,  // w · N(0, sd_c) + (1 − w) · [f · N(+μ_s, sd_s) + (1 − f) · N(−μ_s, sd_s)]
+  kUniform,  // U(−m, m)
+};
+const char* TiltDistributionName(TiltDistribution distribution);  // "mixture", "uniform"
+// "mixture" or "uniform"; anything else is an InputError naming `option`.
+TiltDistribution ParseTiltDistribution(const std::string& text, const std::string& option);
+
+struct SceneOptions {
+  // Image.
+  int width = 256, height = 256;  // pixels, 1..65536
+  double d0_nm = 118;              // macro thickness D0 (paper: 118 nm), ≥ 0
+  double roughness = 30;           // lobe exponent α (paper: 30.0), ≥ 0
+  SceneModel model = SceneModel::kVGroove;
+  std::uint64_t seed = 1;
+
+  // Macro height field (step 1 above).
+  double pixel_size_nm = 200;           // pitch p, > 0
+  double correlation_length_px = 8;     // σ of the Gaussian filter, > 0
+  double slope_fraction = 0.5;          // area fraction of sloped regions, [0, 1)
+  double slope_tilt_deg = 5;            // flank tilt, [0, 80]
+  double slope_tilt_sd_deg = 1;         // its spread, ≥ 0
+  double terrace_tilt_deg = 1;          // RMS tilt of the undulation B, [0, 45]
+  double pit_fraction = 0.02;           // area fraction of steep pits, [0, 1]
+  double pit_radius_px = 4;             // their mean radius, [1, 1024]
+  double pit_tilt_deg = 30;             // their wall tilt, [0, 80]
+  double pit_tilt_sd_deg = 5;           // its spread, [0, 45]
+  double height_step_um = 0.1;          // height-map quantisation, ≥ 0 (0 = none)
+
+  // Grains and facet tilts (steps 2–3).
+  double grain_size_px = 4;             // mean cell area grain_size² px, ≥ 1
+  TiltDistribution tilt_distribution = TiltDistribution::kMixture;
+  // kMixture:
+  double tilt_centre_weight = 0.5;      // weight w of N(0, centre sd), [0, 1]
+  double tilt_centre_sd_deg = 1.5;      // [0, 45]
+  double tilt_side_mean_deg = 5;        // side peaks at ±this, [0, 45]
+  double tilt_side_sd_deg = 1;          // [0, 45]
+  double tilt_positive_fraction = 0.5;  // share f of the side mass on +side mean, [0, 1]
+  // kUniform: half-width m in deg, [0, 89]; 0 = the |θg| bound θmax − margin,
+  // else min(that bound, this).
+  double tilt_uniform_max_deg = 0;
+  double cutoff_margin_deg = 0.5;       // keep |θm| ≤ θmax − margin, ≥ 0
+  double thickness_sd_nm = 5;           // grain model: SD of D_g about D0, ≥ 0
+  double pixel_tilt_jitter_deg = 1.5;   // grain model: SD of θm about θg, ≥ 0
+
+  // Camera (steps 4–5).
+  double gain = 0.8;                    // exposure gain g, > 0
+  double noise_dn = 1;                  // Gaussian noise SD in code values, ≥ 0
+  int bits = 8;                         // 8 or 16
+  bool shadows = false;
+  double shadow_tilt_deg = 20;          // macro tilt above which a pixel is shadowed, (0, 90)
+  double shadow_factor = 0.02;          // radiance factor in shadow, [0, 1]
+  double saturate_fraction = 0;         // brightest fraction driven past full scale, [0, 1)
+  double saturate_level = 1.25;         // their largest linear channel, > 1
+
+  double max_memory_gib = 4;            // refuse scenes needing more (EstimateSceneBytes)
+};
+
+// Throws InputError (one line, naming the option as on the command line:
+// "--width", "--bits", ...) for any value outside the ranges above.
+void ValidateSceneOptions(const SceneOptions& o);
+
+// Peak bytes RenderScene plus writing the outputs needs (an upper estimate:
+// the per-pixel arrays, the padded noise field of the widest filter, the
+// grain tables and the encoders' copies); n_lambda = the model's grid size.
+// Worked value: 4096 × 4096 vgroove, defaults: 816 MiB (measured peak
+// resident size of `lutgen scene`: 793 MiB, during the TIFF encoding).
+std::size_t EstimateSceneBytes(const SceneOptions& o, std::size_t n_lambda);
+
+struct SceneStats {
+  std::size_t grains = 0;      // non-empty Voronoi cells
+  std::size_t spectra = 0;     // reflectance spectra computed
+  std::size_t sloped_regions = 0, pits = 0;
+  std::size_t shadow_pixels = 0, saturated_pixels = 0;  // by final mask code
+  double theta_m_min_deg = 0, theta_m_max_deg = 0;      // over pixels
+  double thickness_min_nm = 0, thickness_max_nm = 0;    // over pixels
+  double macro_tilt_max_deg = 0;
+  double escape_cutoff_deg = 0;  // the model's θmax
+  double grain_tilt_max_deg = 0;  // the |θg| bound of step 2 (θmax − margin, or 89° if trapped facets are allowed)
+  double tilt_uniform_half_width_deg = 0;  // kUniform: the m used (deg); kMixture: 0
+  std::map<std::string, double> seconds;  // per stage: surface, grains, colour, camera
+};
+
+// One rendered scene.  Every image-shaped array is [y][x], width × height.
+struct Scene {
+  int width = 0, height = 0;
+  RgbImage image;                        // the microscope image (bits 8 or 16)
+  std::vector<float> height_um;          // height map, quantised (µm)
+  std::vector<float> macro_height_um;    // h before quantisation (µm)
+  std::vector<float> macro_tilt_deg;     // 5-point-stencil tilt of h (deg)
+  std::vector<float> theta_m_deg;        // facet tilt θm per pixel (deg)
+  std::vector<float> thickness_nm;       // local film thickness D per pixel (nm)
+  std::vector<std::int32_t> grain_id;    // 0 .. grains − 1
+  std::vector<std::uint8_t> mask;        // kSceneMask* codes
+  // The truth colour: the forward-model XYZ (0–100) reaching the camera
+  // (shadow factor included, before saturation and the camera), [y][x][3];
+  // invert --truth measures the noise floor against it.
+  std::vector<float> xyz_model;
+  // Per grain (index = grain_id): the grain's drawn tilt θg and its thickness
+  // (vgroove: D0 + L tan θg; grain model: D_g).
+  std::vector<float> grain_theta_m_deg, grain_thickness_nm;
+  SceneStats stats;
+};
+
+// Renders a scene.  The options must have passed ValidateSceneOptions.
+// `progress` (may be null) advances once per spectrum.  Uses OpenMP's current
+// thread count; the result does not depend on it.
+Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSink* progress = nullptr);
+
+// ---- Building blocks (exposed for tests and for the inverse camera) -------
+
+// The camera's linear sRGB (unclipped) of a model XYZ (0–100) under gain g:
+// M⁻¹ · XYZ / (100 g).  Worked value: the perfect white (95.043, 100,
+// 108.880) at g = 1 gives ≈ (1, 1, 1).
+Vec3 ModelXyzToLinearSrgb(const Vec3& xyz, double gain);
+
+// SplitMix64 output function (Steele, Lea & Flood 2014; constants of Vigna's
+// reference splitmix64.c): x + golden ratio, then two xor-shift-multiplies.
+inline std::uint64_t SplitMix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+// Counter-based uniform on the open interval (0, 1): the n-th output of the
+// SplitMix64 stream keyed by `key`, top 53 bits, offset by half a step.
+double CounterUniform(std::uint64_t key, std::uint64_t n);
+// Counter-based standard normal (Box–Muller on uniforms 2n and 2n + 1).
+double CounterNormal(std::uint64_t key, std::uint64_t n);
+
+// Serial normal draws from std::mt19937_64 by Box–Muller on 53-bit uniforms
+// (not std::normal_distribution, whose algorithm differs between standard
+// libraries), both values of each pair used.
+class SerialRandom {
+ public:
+  explicit SerialRandom(std::uint64_t seed) : engine_(seed) {}
+  double Uniform();  // (0, 1)
+  double Normal();   // N(0, 1)
+  std::uint64_t Bits() { return engine_(); }
+
+ private:
+  std::mt19937_64 engine_;
+  bool have_spare_ = false;
+  double spare_ = 0;
+};
+
+// White noise (independent uniform values on (−½, ½): the filter averages
+// ~4πσ² of them, so the field is Gaussian by the central limit theorem at a
+// tenth of the cost of normal draws) drawn serially in raster order on the
+// grid padded by ⌈3σ⌉ on every side, filtered by a separable Gaussian of σ px
+// (σ = 0: the noise itself) and normalised to zero mean and unit variance.
+// [y][x].
+std::vector<float> SmoothRandomField(int width, int height, double sigma_px, SerialRandom& rng);
+
+// Exact Euclidean distance (px, centre to centre) from every pixel to the
+// nearest pixel with inside[i] == 0 (Felzenszwalb & Huttenlocher 2012, two
+// 1-D lower-envelope passes); 0 where inside[i] == 0, +inf if there is none.
+std::vector<float> DistanceToOutside(int width, int height, const std::vector<std::uint8_t>& inside);
+
+// Tilt (deg) of a height field (nm, [y][x]) at pitch p nm by the 5-point
+// stencil of invert/height_analysis.h ComputeNormals (central differences,
+// one-sided at the border), without the NaN handling.
+std::vector<float> StencilTiltDeg(int width, int height, const std::vector<double>& height_nm, double pixel_size_nm);
+
+}  // namespace filmcolor
