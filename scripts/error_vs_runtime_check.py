@@ -7,7 +7,10 @@ Usage::
 
 Checks, each failure printed with what was found and what was expected:
 
-1. The header is exactly ``error_vs_runtime.COLUMNS``.
+1. The header is exactly ``COLUMNS`` (``filmcolor_tools.runtime_design``, which
+   ``scripts/error_vs_runtime`` writes; the families, the film-index scale,
+   the quick joint-fit scenes and the joint-fit targets below come from there
+   too).
 2. At least one row per family: theta_step, d0_step, alpha_step, knn,
    search, colour_cache, free_coarse, free_coarse_refined, film_index,
    ambiguity, joint_fit (other families, e.g. ``combined``, are allowed).
@@ -46,7 +49,7 @@ Checks, each failure printed with what was found and what was expected:
    ambiguity stage time (``ambiguity_s`` empty) and the row ``on`` has one
    (> 0).
 8. Joint fit (family ``joint_fit``, issue 10): the rows of the quick plan's
-   scenes ``JOINT_FIT_QUICK_SETTINGS`` (as in ``scripts/error_vs_runtime``;
+   scenes ``JOINT_QUICK_SCENES`` (as in ``scripts/error_vs_runtime``;
    the full plan has them too) are present; every ``joint_fit`` row has all
    of ``JOINT_COLUMNS``, flags of 0 or 1, intervals with lo <= fitted <= hi,
    and ``joint_meets_targets`` / ``sweep_meets_targets`` agreeing with the
@@ -58,34 +61,22 @@ Checks, each failure printed with what was found and what was expected:
 Exit status 0 when every check passes, 1 otherwise (with one line per failure).
 """
 
-import csv
 import math
 import sys
+from pathlib import Path
 
-COLUMNS = [
-    "family", "setting", "table_nodes", "table_file_bytes", "lutgen_s", "index_build_s", "invert_s",
-    "mpx_per_s", "theta_rms_deg", "theta_p95_deg", "d_rms_nm", "mean_residual_de00", "noise_floor_de00",
-    "agreement_exhaustive", "ambiguity_s", "ambiguous_fraction", "fitted_parameter",
-]
-# Family joint_fit only (as in scripts/error_vs_runtime).
-JOINT_COLUMNS = [
-    "true_d0_nm", "true_roughness", "true_gain", "saturated_fraction",
-    "joint_d0_nm", "joint_roughness", "joint_gain",
-    "sweep_d0_nm", "sweep_roughness", "sweep_gain", "sweep_theta_rms_deg", "sweep_invert_s",
-    "floor_theta_rms_deg",
-    "joint_d0_lo_nm", "joint_d0_hi_nm", "joint_roughness_lo", "joint_roughness_hi", "joint_gain_lo", "joint_gain_hi",
-    "joint_d0_identifiable", "joint_roughness_identifiable", "joint_gain_identifiable", "joint_identifiable",
-    "joint_d0_at_edge", "joint_roughness_at_edge", "joint_gain_at_bound", "joint_model_mismatch",
-    "joint_meets_targets", "sweep_meets_targets",
-    "joint_fit_s", "joint_coarse_s", "joint_local_s", "joint_profiles_s",
-]
-COLUMNS = COLUMNS + JOINT_COLUMNS
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from filmcolor_tools.cli import ArgumentParser  # noqa: E402
+from filmcolor_tools.io import read_csv  # noqa: E402
+from filmcolor_tools.runtime_design import (COLUMNS, FILM_INDEX_SCALE, FREE_TABLE_FAMILIES,  # noqa: E402
+                                            JOINT_COLUMNS, JOINT_QUICK_SCENES, REQUIRED_FAMILIES, target_misses)
+
 JOINT_FLAG_COLUMNS = ("joint_d0_identifiable", "joint_roughness_identifiable", "joint_gain_identifiable",
                       "joint_identifiable", "joint_d0_at_edge", "joint_roughness_at_edge", "joint_gain_at_bound",
                       "joint_model_mismatch", "joint_meets_targets", "sweep_meets_targets")
-REQUIRED_FAMILIES = ("theta_step", "d0_step", "alpha_step", "knn", "search", "colour_cache",
-                     "free_coarse", "free_coarse_refined", "film_index", "ambiguity", "joint_fit")
-TABLE_FAMILIES = ("theta_step", "d0_step", "alpha_step", "theta_step_truth", "free_coarse", "free_coarse_refined")
+# Families whose setting is a table step (a number).
+STEP_FAMILIES = ("theta_step", "d0_step", "alpha_step", "theta_step_truth") + FREE_TABLE_FAMILIES
 # Families whose θm RMS must fall with the θm step (theta_step_truth: the same
 # tables with D0, α and gain fixed to the truth; checked when present).
 TREND_FAMILIES = ("theta_step", "theta_step_truth")
@@ -97,14 +88,7 @@ QUANTISATION_TOLERANCE = 0.02  # relative rise allowed while r > NOISE_FLOOR_FAC
 NOISE_TOLERANCE = 0.10         # relative rise allowed once r <= NOISE_FLOOR_FACTOR * r_min
 NOISE_FLOOR_FACTOR = 2.0
 FREE_D_TOLERANCE = 0.05        # refined D RMS may exceed the plain one by this on the finer D0 steps
-FILM_INDEX_SCALE = 0.95        # the film_index scene's --film-index-scale (scripts/error_vs_runtime)
-FILM_INDEX_TOLERANCE = 0.01    # relative
-# Family joint_fit: the quick plan's scenes and the issue-10 targets (as in scripts/error_vs_runtime).
-JOINT_FIT_QUICK_SETTINGS = ("one-sided-16bit-3dn", "uniform-2dn-g0.7", "bimodal-d0-103-g1.2-sat")
-JOINT_D0_TOL_NM = 0.5
-JOINT_ALPHA_REL_TOL, JOINT_ALPHA_ABS_TOL = 0.10, 2.0
-JOINT_GAIN_REL_TOL = 0.01
-JOINT_FLOOR_FACTOR, JOINT_FLOOR_ADD_DEG = 1.2, 0.01
+FILM_INDEX_TOLERANCE = 0.01    # relative, against the scene's FILM_INDEX_SCALE
 
 
 def check_rows(header, rows):
@@ -147,7 +131,7 @@ def check_rows(header, rows):
         a = v.get("agreement_exhaustive")
         if r["family"] == "knn" and a is None:
             fails.append(f"{where}: agreement_exhaustive is empty, expected a fraction on every knn row")
-        if r["family"] in TABLE_FAMILIES:
+        if r["family"] in STEP_FAMILIES:
             try:
                 v["step"] = float(r["setting"])
             except ValueError:
@@ -167,34 +151,19 @@ def check_rows(header, rows):
 
 def joint_target_misses(v, prefix):
     """The issue-10 targets the fit ``prefix`` ("joint" or "sweep") of a parsed joint_fit row misses ([] = met)."""
-    d0, a, g = v["true_d0_nm"], v["true_roughness"], v["true_gain"]
-    fd0, fa, fg = v[f"{prefix}_d0_nm"], v[f"{prefix}_roughness"], v[f"{prefix}_gain"]
+    truth = (v["true_d0_nm"], v["true_roughness"], v["true_gain"])
+    fitted = (v[f"{prefix}_d0_nm"], v[f"{prefix}_roughness"], v[f"{prefix}_gain"])
     theta = v["theta_rms_deg"] if prefix == "joint" else v["sweep_theta_rms_deg"]
-    floor = v["floor_theta_rms_deg"]
-    eps = 1e-9
-    misses = []
-    if not abs(fd0 - d0) <= JOINT_D0_TOL_NM + eps:
-        misses.append(f"|dD0| = {abs(fd0 - d0):.4g} nm > {JOINT_D0_TOL_NM:g} (fitted {fd0:g}, truth {d0:g})")
-    tol_a = max(JOINT_ALPHA_REL_TOL * a, JOINT_ALPHA_ABS_TOL)
-    if not abs(fa - a) <= tol_a + eps:
-        misses.append(f"|dalpha| = {abs(fa - a):.4g} > {tol_a:g} (fitted {fa:g}, truth {a:g})")
-    if not abs(fg / g - 1) <= JOINT_GAIN_REL_TOL + eps:
-        misses.append(f"|dg|/g = {100 * abs(fg / g - 1):.3g} % > {100 * JOINT_GAIN_REL_TOL:g} % "
-                      f"(fitted {fg:g}, truth {g:g})")
-    limit = JOINT_FLOOR_FACTOR * floor + JOINT_FLOOR_ADD_DEG
-    if not theta <= limit + eps:
-        misses.append(f"theta_m RMS {theta:.4g} deg > {JOINT_FLOOR_FACTOR:g} x floor {floor:.4g} + "
-                      f"{JOINT_FLOOR_ADD_DEG:g} = {limit:.4g}")
-    return misses
+    return target_misses(truth, fitted, theta, v["floor_theta_rms_deg"])
 
 
 def check_joint_fit(values):
     """Failures of the joint-fit check (the quick rows present and meeting the targets, every row consistent)."""
     rows = {r["setting"]: v for r, v in values if r["family"] == "joint_fit"}
     fails = []
-    missing = [s for s in JOINT_FIT_QUICK_SETTINGS if s not in rows]
+    missing = [s for s in JOINT_QUICK_SCENES if s not in rows]
     if missing:
-        fails.append(f"joint_fit: no row for {missing} (expected the quick plan's {list(JOINT_FIT_QUICK_SETTINGS)}, "
+        fails.append(f"joint_fit: no row for {missing} (expected the quick plan's {list(JOINT_QUICK_SCENES)}, "
                      f"found {sorted(rows)})")
     for setting, v in rows.items():
         where = f"joint_fit {setting}"
@@ -216,7 +185,7 @@ def check_joint_fit(values):
                 fails.append(f"{where}: {prefix}_meets_targets = {v[f'{prefix}_meets_targets']:g}, but the targets "
                              f"recomputed from the row are {'met' if met else 'missed'}")
         misses = joint_target_misses(v, "joint")
-        if misses and setting in JOINT_FIT_QUICK_SETTINGS:
+        if misses and setting in JOINT_QUICK_SCENES:
             fails.append(f"{where}: the joint fit misses the targets: " + "; ".join(misses))
     return fails
 
@@ -309,15 +278,11 @@ def check_theta_trend(points, family="theta_step"):
 
 
 def main(argv):
-    if len(argv) != 2:
-        print(f"usage: {argv[0]} FILE.csv", file=sys.stderr)
-        return 2
-    path = argv[1]
+    ap = ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("csv", help="a CSV written by scripts/error_vs_runtime")
+    path = ap.parse_args(argv[1:]).csv
     try:
-        with open(path, newline="") as f:
-            reader = csv.DictReader(f)
-            header = list(reader.fieldnames or [])
-            rows = list(reader)
+        header, rows = read_csv(path)
     except OSError as e:
         print(f"{path}: cannot read: {e}", file=sys.stderr)
         return 1

@@ -7,7 +7,9 @@ Usage::
 
 Checks, each failure printed with what was found and what was expected:
 
-1. The header is exactly the columns ``scripts/model_comparison`` writes (``COLUMNS``).
+1. The header is exactly the columns ``scripts/model_comparison`` writes
+   (``filmcolor_tools.hypotheses.MODEL_COMPARISON_COLUMNS``, with the
+   hypotheses' names).
 2. Four rows: each scene model (vgroove, grain) under each hypothesis
    ("V-groove (L > 0)" in paper mode with L > 0, "grain (L = 0)" in grain
    mode with L = 0), once.
@@ -22,25 +24,26 @@ Checks, each failure printed with what was found and what was expected:
 Exit status 0 when every check passes, 1 otherwise (one line per failure).
 """
 
-import csv
 import math
-import os
 import sys
+from pathlib import Path
 
-COLUMNS = ["scene_model", "hypothesis", "mode", "facet_length_nm", "roughness", "mean_de00", "median_de00",
-           "noise_floor_de00", "theta_rms_deg", "abs_theta_rms_deg", "d_rms_nm", "grains", "ambiguous_fraction",
-           "seconds", "favoured", "margin_de00"]
-VGROOVE, GRAIN = "V-groove (L > 0)", "grain (L = 0)"
-EXPECTED = {"vgroove": VGROOVE, "grain": GRAIN}
-MODES = {VGROOVE: "paper", GRAIN: "grain"}
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from filmcolor_tools.cli import ArgumentParser  # noqa: E402
+from filmcolor_tools.hypotheses import EXPECTED, GRAIN, MODEL_COMPARISON_COLUMNS, MODES, VGROOVE  # noqa: E402
+from filmcolor_tools.io import read_csv  # noqa: E402
+
 NUMBERS = ("mean_de00", "median_de00", "noise_floor_de00", "theta_rms_deg", "abs_theta_rms_deg", "d_rms_nm",
            "seconds", "margin_de00")
+MARGIN_TOLERANCE = 1e-4  # margin_de00 against the difference of the two means (both printed to 6 digits)
 
 
 def check(header, rows):
+    """The failures of a model-comparison CSV (header and rows as read; empty = pass)."""
     fails = []
-    if header != COLUMNS:
-        return [f"header is {header}, expected exactly {COLUMNS}"]
+    if header != MODEL_COMPARISON_COLUMNS:
+        return [f"header is {header}, expected exactly {MODEL_COMPARISON_COLUMNS}"]
     by = {}
     for r in rows:
         key = (r["scene_model"], r["hypothesis"])
@@ -90,23 +93,20 @@ def check(header, rows):
         if not win["mean_de00"] < lose["mean_de00"]:
             fails.append(f"{m} scene: favoured {want} has mean ΔE00 {win['mean_de00']}, not below the other "
                          f"hypothesis's {lose['mean_de00']}")
-        if abs(a["margin_de00"] - abs(a["mean_de00"] - b["mean_de00"])) > 1e-4:
+        if abs(a["margin_de00"] - abs(a["mean_de00"] - b["mean_de00"])) > MARGIN_TOLERANCE:
             fails.append(f"{m} scene: margin {a['margin_de00']}, means differ by {abs(a['mean_de00'] - b['mean_de00'])}")
     return fails
 
 
 def main():
-    if len(sys.argv) != 2:
-        print("usage: model_comparison_check.py FILE.csv", file=sys.stderr)
-        sys.exit(2)
-    path = sys.argv[1]
-    if not os.path.exists(path):
-        print(f"model_comparison_check: {path} not found", file=sys.stderr)
+    ap = ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("csv", help="a CSV written by scripts/model_comparison")
+    path = ap.parse_args().csv
+    try:
+        header, rows = read_csv(path)
+    except OSError as e:
+        print(f"model_comparison_check: {path}: cannot read ({e})", file=sys.stderr)
         sys.exit(1)
-    with open(path, newline="", encoding="utf-8") as f:
-        rd = csv.reader(f)
-        header = next(rd, [])
-        rows = [dict(zip(header, r)) for r in rd if r]
     fails = check(header, rows)
     for e in fails:
         print(f"model_comparison_check: {e}", file=sys.stderr)

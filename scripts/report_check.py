@@ -43,11 +43,17 @@ and that each run's Global fit section is the expected one (method, profiled
 globals); ``--compare`` with a
 missing folder must fail with one line and leave the report untouched (the
 CTest ``report_on_scene``). Exits non-zero with one line per failure.
+
+The recomputations here are deliberately this file's own (valid pixels,
+principal axes, skewness, the flood fill of a grain, the histograms): they are
+the oracle the report's numbers are checked against. What is shared with the
+report is plumbing only: loading a run (``filmcolor_tools.io``), finding a
+table's facet length and naming its hypothesis (``filmcolor_tools.hypotheses``),
+the global-fit table's keys and shown words (``report_global_fit``), and
+running the tools (``filmcolor_tools.runners``).
 """
 
-import argparse
 import html
-import json
 import os
 import re
 import shutil
@@ -56,102 +62,44 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
-import numpy as np
-import h5py
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-D65 = np.array([0.3127, 0.3290])
+import numpy as np  # noqa: E402
+
+from filmcolor_tools.cli import ArgumentParser  # noqa: E402
+from filmcolor_tools.hypotheses import facet_length_nm, hypothesis_name  # noqa: E402
+from filmcolor_tools.io import load_invert_output, read_json  # noqa: E402
+from filmcolor_tools.report_global_fit import GLOBAL_EDGE_FLAG, INTERVAL_ENDS_SHOWN  # noqa: E402
+from filmcolor_tools.runners import ToolError, built_tool, report_command, run_side_by_side, run_tool  # noqa: E402
+
+D65 = np.array([0.3127, 0.3290])  # CIE 15:2004, 2° observer
+NUMBER_TOLERANCE = 1e-6  # a recomputed number against the report's (both float64 from the same float32 maps)
+
+
+class Checks:
+    """The failures found in one report folder (``errors``), with the comparisons that add to them."""
+
+    def __init__(self):
+        self.errors = []
+
+    def fail(self, message):
+        self.errors.append(message)
+
+    def near(self, name, got, want, tol=NUMBER_TOLERANCE):
+        """A report number against its recomputation (both printed when they differ)."""
+        if got is None or want is None or abs(got - want) > tol:
+            self.fail(f"{name}: report {got}, recomputed {want}")
 
 
 def png_size(path):
-    with open(path, "rb") as f:
+    """(width, height) from a PNG's IHDR chunk."""
+    with Path(path).open("rb") as f:
         head = f.read(24)
     if head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
         raise ValueError("not a PNG")
     return struct.unpack(">II", head[16:24])
-
-
-def check(d):
-    errs = []
-    hp = os.path.join(d, "report.html")
-    if not os.path.exists(hp):
-        return [f"{hp} missing"]
-    text = open(hp, encoding="utf-8").read()
-    if re.search(r"(src|href)\s*=\s*['\"]?\s*https?://", text, re.I):
-        errs.append("report.html references the network")
-    srcs = re.findall(r"src=['\"]([^'\"]*)", text)
-    if not srcs or any(not s.startswith("data:image/png;base64,") for s in srcs):
-        errs.append("report.html has a figure that is not an embedded PNG data URI")
-    rep = json.load(open(os.path.join(d, "summary.json"))).get("report")
-    if rep is None:
-        return errs + ["summary.json has no 'report' block"]
-    if len(srcs) != len(rep["figures"]):
-        errs.append(f"report.html embeds {len(srcs)} figures, summary lists {len(rep['figures'])}")
-    for fig in rep["figures"]:
-        p = os.path.join(d, fig)
-        try:
-            w, h = png_size(p)
-            if not (200 <= w <= 4000 and 200 <= h <= 4000):
-                errs.append(f"{fig}: size {w} x {h} outside 200..4000")
-        except (OSError, ValueError) as e:
-            errs.append(f"{fig}: {e}")
-    with h5py.File(os.path.join(d, "result.h5"), "r") as f:
-        th = f["theta_m_deg"][...]
-        xy = f["pixel_xy"][...].astype(np.float64)
-        mask = f["mask"][...]
-        thk = f["thickness_nm"][...]
-        rx, ry = int(f.attrs["region_x"]), int(f.attrs["region_y"])
-    valid = np.isin(mask, (0, 6)) & np.isfinite(th) & np.isfinite(xy[..., 0]) & np.isfinite(xy[..., 1])
-
-    def near(name, got, want, tol=1e-6):
-        if got is None or abs(got - want) > tol:
-            errs.append(f"{name}: report {got}, recomputed {want}")
-
-    n = int(valid.sum())
-    if rep["xy"]["valid_pixels"] != n or rep["theta_m"]["valid_pixels"] != n:
-        errs.append(f"valid pixels: report {rep['xy']['valid_pixels']}, recomputed {n}")
-    v = xy[valid]
-    near("mean x", rep["xy"]["mean_x"], v[:, 0].mean())
-    near("mean y", rep["xy"]["mean_y"], v[:, 1].mean())
-    t = th[valid].astype(np.float64)
-    dt = t - t.mean()
-    near("theta_m mean", rep["theta_m"]["mean_deg"], t.mean())
-    near("theta_m skewness", rep["theta_m"]["skewness"], np.mean(dt ** 3) / np.mean(dt ** 2) ** 1.5)
-
-    def pca(p):
-        mu = p.mean(axis=0)
-        w, vec = np.linalg.eigh(np.cov(p.T, bias=True))
-        a = vec[:, 1]
-        dd = D65 - mu
-        return w[1] / w.sum(), abs(dd[0] * a[1] - dd[1] * a[0])
-
-    frac, dist = pca(v)
-    near("global variance fraction", rep["xy"]["variance_fraction"], frac)
-    near("global white-point distance", rep["xy"]["white_point_distance"], dist)
-    if not rep["regions"]:
-        errs.append("no regions in the report")
-    for i, r in enumerate(rep["regions"]):
-        # recompute on the region's bounding box restricted to its thickness bin (auto) or its box (given)
-        x0, y0 = r["x"] - rx, r["y"] - ry
-        box = np.zeros_like(valid)
-        box[y0:y0 + r["h"], x0:x0 + r["w"]] = True
-        m = box & valid
-        if "seed_xy" in r:  # auto grain: flood-fill the same thickness bin from the seed pixel
-            lab = np.where(valid, np.floor(np.nan_to_num(thk) / r["bin_nm"]), -1)
-            m = flood(lab == r["bin"], r["seed_xy"][1] - ry, r["seed_xy"][0] - rx)
-        if int(m.sum()) != r["pixels"]:
-            errs.append(f"region {i + 1}: {r['pixels']} px, recomputed {int(m.sum())}")
-        else:
-            f2, d2 = pca(xy[m])
-            near(f"region {i + 1} variance fraction", r["variance_fraction"], f2)
-            near(f"region {i + 1} white-point distance", r["white_point_distance"], d2)
-            near(f"region {i + 1} thickness std", r["thickness_std_nm"], float(thk[m].astype(np.float64).std()))
-        if not (0.5 <= r["variance_fraction"] <= 1.0 + 1e-12):
-            errs.append(f"region {i + 1}: variance fraction {r['variance_fraction']} outside [0.5, 1]")
-    summ = json.load(open(os.path.join(d, "summary.json")))
-    check_new_sections(d, rep, summ, text, errs)
-    check_global_fit(d, rep, summ, text, errs)
-    return errs
 
 
 def png_decodes(path):
@@ -170,141 +118,238 @@ def png_decodes(path):
     return None
 
 
-def facet_length(attrs, d):
-    """L of a run's table, as scripts/report finds it: result.h5 table_facet_length_nm, the stored
-    table config, or the table file's facet_length_nm."""
-    if "table_facet_length_nm" in attrs:
-        return float(attrs["table_facet_length_nm"])
-    cfg = attrs.get("table_config", "")
-    cfg = cfg.decode() if isinstance(cfg, bytes) else str(cfg)
-    m = re.search(r"^facet-length=\"?([^\"\n]+)\"?\s*$", cfg, re.M)
-    if m:
-        return float(m.group(1))
-    t = attrs.get("table", "")
-    t = t.decode() if isinstance(t, bytes) else str(t)
-    for c in ([t] if os.path.isabs(t) else [t, os.path.join(d, "..", t), os.path.join(d, t)]):
-        if t and os.path.exists(c):
-            with h5py.File(c, "r") as f:
-                return float(f.attrs["facet_length_nm"])
-    return None
+def check_listed_figure(c, d, rep, fname):
+    """``report/FNAME`` is in the report's figure list and decodes."""
+    rel = f"report/{fname}"
+    if rel not in rep["figures"]:
+        c.fail(f"{rel} not listed in the report's figures")
+        return
+    e = png_decodes(d / rel)
+    if e:
+        c.fail(f"{rel}: does not decode ({e})")
 
 
-def mean_de(d):
-    with h5py.File(os.path.join(d, "result.h5"), "r") as f:
-        m = np.isin(f["mask"][...], (0, 6))
-        de = f["delta_e00"][...].astype(np.float64)
-        attrs = dict(f.attrs)
-    ok = m & np.isfinite(de)
-    return float(de[ok].mean()), attrs
+def pca(p):
+    """Variance fraction and D65 distance of the principal axis of xy points [n, 2]."""
+    mu = p.mean(axis=0)
+    w, vec = np.linalg.eigh(np.cov(p.T, bias=True))
+    a = vec[:, 1]
+    dd = D65 - mu
+    return w[1] / w.sum(), abs(dd[0] * a[1] - dd[1] * a[0])
 
 
-def check_new_sections(d, rep, summ, text, errs):
-    """Ambiguity, grains and model comparison: recomputed from result.h5 (see the module doc)."""
-    def near(name, got, want, tol=1e-6):
-        if got is None or want is None or abs(got - want) > tol:
-            errs.append(f"{name}: report {got}, recomputed {want}")
+def flood(ok, y0, x0):
+    """4-connected component of ``ok`` containing (y0, x0)."""
+    out = np.zeros_like(ok)
+    if not ok[y0, x0]:
+        return out
+    stack = [(y0, x0)]
+    out[y0, x0] = True
+    h, w = ok.shape
+    while stack:
+        y, x = stack.pop()
+        for yy, xx in ((y - 1, x), (y + 1, x), (y, x - 1), (y, x + 1)):
+            if 0 <= yy < h and 0 <= xx < w and ok[yy, xx] and not out[yy, xx]:
+                out[yy, xx] = True
+                stack.append((yy, xx))
+    return out
 
-    def figure(fname):
-        rel = os.path.join("report", fname)
-        if rel not in rep["figures"]:
-            errs.append(f"{rel} not listed in the report's figures")
-            return
-        e = png_decodes(os.path.join(d, rel))
-        if e:
-            errs.append(f"{rel}: does not decode ({e})")
 
-    with h5py.File(os.path.join(d, "result.h5"), "r") as f:
-        mask = f["mask"][...]
-        gap = f["ambiguity_gap_de00"][...].astype(np.float64) if "ambiguity_gap_de00" in f else None
-        gid = f["grain_id"][...] if "grain_id" in f else None
-        gthk = f["grain_thickness_nm"][...].astype(np.float64) if "grain_thickness_nm" in f else None
+def check(d):
+    """Every check of one report folder; returns the failures (empty = pass)."""
+    d = Path(d)
+    c = Checks()
+    hp = d / "report.html"
+    if not hp.exists():
+        return [f"{hp} missing"]
+    text = hp.read_text(encoding="utf-8")
+    summ = read_json(d / "summary.json")
+    rep = summ.get("report")
+    if rep is None:
+        return ["summary.json has no 'report' block"]
+    check_page(c, d, rep, text)
+    run = load_invert_output(d)
+    check_xy_and_theta(c, rep, run)
+    check_regions(c, rep, run)
+    check_ambiguity(c, d, rep, summ, run, text)
+    check_grains(c, d, rep, summ, run, text)
+    check_model_comparison(c, d, rep, text)
+    check_global_fit(c, d, rep, summ, text)
+    return c.errors
+
+
+def check_page(c, d, rep, text):
+    """report.html is self-contained and embeds as many PNGs as the block lists, each of a sane size."""
+    if re.search(r"(src|href)\s*=\s*['\"]?\s*https?://", text, re.I):
+        c.fail("report.html references the network")
+    srcs = re.findall(r"src=['\"]([^'\"]*)", text)
+    if not srcs or any(not s.startswith("data:image/png;base64,") for s in srcs):
+        c.fail("report.html has a figure that is not an embedded PNG data URI")
+    if len(srcs) != len(rep["figures"]):
+        c.fail(f"report.html embeds {len(srcs)} figures, summary lists {len(rep['figures'])}")
+    for fig in rep["figures"]:
+        try:
+            w, h = png_size(d / fig)
+            if not (200 <= w <= 4000 and 200 <= h <= 4000):
+                c.fail(f"{fig}: size {w} x {h} outside 200..4000")
+        except (OSError, ValueError) as e:
+            c.fail(f"{fig}: {e}")
+
+
+def valid_of(res):
+    """mask 0 or 6 with finite θm and xy (the report's definition, recomputed)."""
+    xy = res["pixel_xy"]
+    return (np.isin(res["mask"], (0, 6)) & np.isfinite(res["theta_m_deg"]) & np.isfinite(xy[..., 0])
+            & np.isfinite(xy[..., 1]))
+
+
+def check_xy_and_theta(c, rep, run):
+    """Valid pixels, mean xy, θm mean and skewness, the global principal axis."""
+    res = run.result
+    valid = valid_of(res)
+    xy = res["pixel_xy"].astype(np.float64)
+    n = int(valid.sum())
+    if rep["xy"]["valid_pixels"] != n or rep["theta_m"]["valid_pixels"] != n:
+        c.fail(f"valid pixels: report {rep['xy']['valid_pixels']}, recomputed {n}")
+    v = xy[valid]
+    c.near("mean x", rep["xy"]["mean_x"], v[:, 0].mean())
+    c.near("mean y", rep["xy"]["mean_y"], v[:, 1].mean())
+    t = res["theta_m_deg"][valid].astype(np.float64)
+    dt = t - t.mean()
+    c.near("theta_m mean", rep["theta_m"]["mean_deg"], t.mean())
+    c.near("theta_m skewness", rep["theta_m"]["skewness"], np.mean(dt ** 3) / np.mean(dt ** 2) ** 1.5)
+    frac, dist = pca(v)
+    c.near("global variance fraction", rep["xy"]["variance_fraction"], frac)
+    c.near("global white-point distance", rep["xy"]["white_point_distance"], dist)
+
+
+def check_regions(c, rep, run):
+    """Each region's pixels (its box, or its grain flood-filled from the seed), principal axis and D spread."""
+    res = run.result
+    valid = valid_of(res)
+    xy = res["pixel_xy"].astype(np.float64)
+    thk = res["thickness_nm"]
+    rx, ry = int(run.attrs["region_x"]), int(run.attrs["region_y"])
+    if not rep["regions"]:
+        c.fail("no regions in the report")
+    for i, r in enumerate(rep["regions"]):
+        # recompute on the region's bounding box restricted to its thickness bin (auto) or its box (given)
+        x0, y0 = r["x"] - rx, r["y"] - ry
+        box = np.zeros_like(valid)
+        box[y0:y0 + r["h"], x0:x0 + r["w"]] = True
+        m = box & valid
+        if "seed_xy" in r:  # auto grain: flood-fill the same thickness bin from the seed pixel
+            lab = np.where(valid, np.floor(np.nan_to_num(thk) / r["bin_nm"]), -1)
+            m = flood(lab == r["bin"], r["seed_xy"][1] - ry, r["seed_xy"][0] - rx)
+        if int(m.sum()) != r["pixels"]:
+            c.fail(f"region {i + 1}: {r['pixels']} px, recomputed {int(m.sum())}")
+        else:
+            f2, d2 = pca(xy[m])
+            c.near(f"region {i + 1} variance fraction", r["variance_fraction"], f2)
+            c.near(f"region {i + 1} white-point distance", r["white_point_distance"], d2)
+            c.near(f"region {i + 1} thickness std", r["thickness_std_nm"], float(thk[m].astype(np.float64).std()))
+        if not (0.5 <= r["variance_fraction"] <= 1.0 + 1e-12):
+            c.fail(f"region {i + 1}: variance fraction {r['variance_fraction']} outside [0.5, 1]")
+
+
+def check_ambiguity(c, d, rep, summ, run, text):
+    """With ambiguity maps: mask 6 among mask 0 or 6 (= invert's), pixels with an alternative, median gap."""
+    res = run.result
+    if "ambiguity_gap_de00" not in res:
+        return
+    ra = rep.get("ambiguity")
+    if ra is None:
+        c.fail("result.h5 has ambiguity maps but the report has no 'ambiguity' block")
+        return
+    check_listed_figure(c, d, rep, "ambiguity.png")
+    mask = res["mask"]
     answered = np.isin(mask, (0, 6))
-    if gap is not None:
-        ra = rep.get("ambiguity")
-        if ra is None:
-            errs.append("result.h5 has ambiguity maps but the report has no 'ambiguity' block")
-        else:
-            figure("ambiguity.png")
-            n_amb, n_ans = int((mask == 6).sum()), int(answered.sum())
-            want = n_amb / n_ans if n_ans else None
-            if ra["ambiguous_pixels"] != n_amb or ra["answered_pixels"] != n_ans:
-                errs.append(f"ambiguous / answered pixels: report {ra['ambiguous_pixels']} / "
-                            f"{ra['answered_pixels']}, recomputed {n_amb} / {n_ans}")
-            near("ambiguous fraction", ra["ambiguous_fraction"], want, 1e-12)
-            inv = (summ.get("ambiguity") or {}).get("ambiguous_fraction")
-            near("ambiguous fraction against invert's summary", inv, want, 1e-9)
-            g = gap[answered & np.isfinite(gap)]
-            if ra["pixels_with_alternative"] != int(g.size):
-                errs.append(f"pixels with an alternative: report {ra['pixels_with_alternative']}, recomputed {g.size}")
-            if g.size:
-                near("median gap", ra["gap_median_de00"], float(np.median(g)))
-            if "Ambiguity" not in text:
-                errs.append("report.html has no Ambiguity section")
-    if gid is not None:
-        rg = rep.get("grains")
-        if rg is None:
-            errs.append("result.h5 has grain_id but the report has no 'grains' block")
-        else:
-            figure("grains.png")
-            inv = summ.get("grains") or {}
-            if rg["count"] != len(gthk) or inv.get("count") != len(gthk):
-                errs.append(f"grain count: report {rg['count']}, invert {inv.get('count')}, recomputed {len(gthk)}")
-            if gid.size and len(gthk) and int(gid.max()) != len(gthk) - 1:
-                errs.append(f"grain_id max {int(gid.max())} but {len(gthk)} grain thicknesses")
-            if rg["pixels_in_grains"] != int((gid >= 0).sum()):
-                errs.append(f"pixels in grains: report {rg['pixels_in_grains']}, recomputed {int((gid >= 0).sum())}")
-            if len(gthk):
-                near("grain thickness mean", rg["thickness_mean_nm"], float(gthk.mean()))
-            if len(gthk) > 1:
-                near("grain thickness sd", rg["thickness_sd_nm"], float(gthk.std(ddof=1)))
-            h = rg["thickness_histogram"]
-            k = np.floor((gthk - h["first_edge_nm"]) / h["bin_nm"]).astype(np.int64)
-            want = [] if k.size == 0 else ([int(c) for c in np.bincount(k)] if k.min() >= 0 else None)
-            if want is None or h["grains"] != want:
-                errs.append(f"grain thickness histogram: report {h['grains']}, recomputed {want}")
-            ih = inv.get("thickness_histogram")
-            if ih and (ih.get("bin_nm") == h["bin_nm"] and ih.get("first_edge_nm") == h["first_edge_nm"]
-                       and ih.get("grains") != want):
-                errs.append(f"grain thickness histogram: invert {ih.get('grains')}, recomputed {want}")
-            if sum(h["grains"]) != len(gthk):
-                errs.append(f"grain histogram sums to {sum(h['grains'])}, {len(gthk)} grains")
-            if "Grains" not in text:
-                errs.append("report.html has no Grains section")
+    n_amb, n_ans = int((mask == 6).sum()), int(answered.sum())
+    want = n_amb / n_ans if n_ans else None
+    if ra["ambiguous_pixels"] != n_amb or ra["answered_pixels"] != n_ans:
+        c.fail(f"ambiguous / answered pixels: report {ra['ambiguous_pixels']} / "
+               f"{ra['answered_pixels']}, recomputed {n_amb} / {n_ans}")
+    c.near("ambiguous fraction", ra["ambiguous_fraction"], want, 1e-12)
+    c.near("ambiguous fraction against invert's summary", (summ.get("ambiguity") or {}).get("ambiguous_fraction"),
+           want, 1e-9)
+    gap = res["ambiguity_gap_de00"].astype(np.float64)
+    g = gap[answered & np.isfinite(gap)]
+    if ra["pixels_with_alternative"] != int(g.size):
+        c.fail(f"pixels with an alternative: report {ra['pixels_with_alternative']}, recomputed {g.size}")
+    if g.size:
+        c.near("median gap", ra["gap_median_de00"], float(np.median(g)))
+    if "Ambiguity" not in text:
+        c.fail("report.html has no Ambiguity section")
+
+
+def check_grains(c, d, rep, summ, run, text):
+    """With grain_id: count (= invert's), pixels in grains, thickness mean and SD, the histogram (= invert's)."""
+    res = run.result
+    if "grain_id" not in res:
+        return
+    rg = rep.get("grains")
+    if rg is None:
+        c.fail("result.h5 has grain_id but the report has no 'grains' block")
+        return
+    check_listed_figure(c, d, rep, "grains.png")
+    gid = res["grain_id"]
+    gthk = res["grain_thickness_nm"].astype(np.float64)
+    inv = summ.get("grains") or {}
+    if rg["count"] != len(gthk) or inv.get("count") != len(gthk):
+        c.fail(f"grain count: report {rg['count']}, invert {inv.get('count')}, recomputed {len(gthk)}")
+    if gid.size and len(gthk) and int(gid.max()) != len(gthk) - 1:
+        c.fail(f"grain_id max {int(gid.max())} but {len(gthk)} grain thicknesses")
+    if rg["pixels_in_grains"] != int((gid >= 0).sum()):
+        c.fail(f"pixels in grains: report {rg['pixels_in_grains']}, recomputed {int((gid >= 0).sum())}")
+    if len(gthk):
+        c.near("grain thickness mean", rg["thickness_mean_nm"], float(gthk.mean()))
+    if len(gthk) > 1:
+        c.near("grain thickness sd", rg["thickness_sd_nm"], float(gthk.std(ddof=1)))
+    h = rg["thickness_histogram"]
+    k = np.floor((gthk - h["first_edge_nm"]) / h["bin_nm"]).astype(np.int64)
+    want = [] if k.size == 0 else ([int(n) for n in np.bincount(k)] if k.min() >= 0 else None)
+    if want is None or h["grains"] != want:
+        c.fail(f"grain thickness histogram: report {h['grains']}, recomputed {want}")
+    ih = inv.get("thickness_histogram")
+    if ih and (ih.get("bin_nm") == h["bin_nm"] and ih.get("first_edge_nm") == h["first_edge_nm"]
+               and ih.get("grains") != want):
+        c.fail(f"grain thickness histogram: invert {ih.get('grains')}, recomputed {want}")
+    if sum(h["grains"]) != len(gthk):
+        c.fail(f"grain histogram sums to {sum(h['grains'])}, {len(gthk)} grains")
+    if "Grains" not in text:
+        c.fail("report.html has no Grains section")
+
+
+def check_model_comparison(c, d, rep, text):
+    """With --compare: each run's mean ΔE00 and hypothesis, the favoured one, the margin, the caution."""
     mc = rep.get("model_comparison")
-    if mc is not None:
-        figure("model_comparison.png")
-        dirs = [d, mc["compare_dir"]]
-        means, hyps, unrefined = [], [], []
-        for i, dd in enumerate(dirs):
-            try:
-                m, attrs = mean_de(dd)
-                s2 = json.load(open(os.path.join(dd, "summary.json")))
-            except (OSError, ValueError, KeyError) as e:
-                errs.append(f"model comparison: run {dd}: {e}")
-                return
-            L = facet_length(attrs, dd)
-            hyp = "unknown L" if L is None else ("V-groove (L > 0)" if L > 0 else "grain (L = 0)")
-            means.append(m)
-            hyps.append(hyp)
-            unrefined.append("refine" not in s2)
-            near(f"model comparison mean ΔE00 of run {i + 1}", mc["mean_delta_e00"][i], m)
-            near(f"model comparison L of run {i + 1}", mc["runs"][i]["facet_length_nm"], L, 1e-9)
-        if mc["hypotheses"] != hyps:
-            errs.append(f"model comparison hypotheses: report {mc['hypotheses']}, recomputed {hyps}")
-        i = int(np.argmin(means))
-        if means[0] != means[1] and (mc["favoured"] != hyps[i] or mc["favoured_run"] != ("this", "compare")[i]):
-            errs.append(f"model comparison favours {mc['favoured']} ({mc['favoured_run']}), recomputed {hyps[i]}")
-        near("model comparison margin", mc["margin_de00"], abs(means[0] - means[1]))
-        if bool(mc["caution"]) != any(unrefined):
-            errs.append(f"model comparison caution '{mc['caution']}' but runs without --refine: {unrefined}")
-        if mc["verdict"] and html.escape(mc["verdict"]) not in text:
-            errs.append("report.html lacks the verdict sentence")
-
-
-GLOBAL_EDGE_FLAG = {"d0_nm": "d0_at_table_edge", "roughness": "roughness_at_table_edge",
-                    "gain": "gain_at_search_bound", "film_index": "film_index_at_bound"}
-OPEN_WORDS = {(False, False): "closed", (True, False): "open low", (False, True): "open high",
-              (True, True): "open both"}
+    if mc is None:
+        return
+    check_listed_figure(c, d, rep, "model_comparison.png")
+    means, hyps, unrefined = [], [], []
+    for i, folder in enumerate((d, Path(mc["compare_dir"]))):
+        if not (folder / "result.h5").exists():
+            c.fail(f"model comparison: run {folder} has no result.h5")
+            return
+        run = load_invert_output(folder)
+        ok = np.isin(run.result["mask"], (0, 6)) & np.isfinite(run.result["delta_e00"])
+        m = float(run.result["delta_e00"].astype(np.float64)[ok].mean())
+        L = facet_length_nm(run.attrs, folder)
+        means.append(m)
+        hyps.append(hypothesis_name(L))
+        unrefined.append("refine" not in run.summary)
+        c.near(f"model comparison mean ΔE00 of run {i + 1}", mc["mean_delta_e00"][i], m)
+        c.near(f"model comparison L of run {i + 1}", mc["runs"][i]["facet_length_nm"], L, 1e-9)
+    if mc["hypotheses"] != hyps:
+        c.fail(f"model comparison hypotheses: report {mc['hypotheses']}, recomputed {hyps}")
+    i = int(np.argmin(means))
+    if means[0] != means[1] and (mc["favoured"] != hyps[i] or mc["favoured_run"] != ("this", "compare")[i]):
+        c.fail(f"model comparison favours {mc['favoured']} ({mc['favoured_run']}), recomputed {hyps[i]}")
+    c.near("model comparison margin", mc["margin_de00"], abs(means[0] - means[1]))
+    if bool(mc["caution"]) != any(unrefined):
+        c.fail(f"model comparison caution '{mc['caution']}' but runs without --refine: {unrefined}")
+    if mc["verdict"] and html.escape(mc["verdict"]) not in text:
+        c.fail("report.html lacks the verdict sentence")
 
 
 def html_cells(text, table_id):
@@ -322,7 +367,7 @@ def shown_matches(shown, want):
     if isinstance(want, bool):
         return shown == ("yes" if want else "no")
     if isinstance(want, list):
-        return shown == OPEN_WORDS.get(tuple(bool(x) for x in want))
+        return shown == INTERVAL_ENDS_SHOWN.get(tuple(bool(x) for x in want))
     if isinstance(want, int):
         return shown == str(want)
     if isinstance(want, float):
@@ -333,30 +378,36 @@ def shown_matches(shown, want):
     return shown == str(want)
 
 
-def check_global_fit(d, rep, summ, text, errs):
+def check_global_fit(c, d, rep, summ, text):
     """The Global fit section against invert's summary.json["global_fit"] (see the module doc)."""
     gf = summ.get("global_fit")
     method = gf.get("method") if isinstance(gf, dict) else None
     rg = rep.get("global_fit")
-    gfigs = [f for f in rep["figures"] if os.path.basename(f).startswith("global_fit")]
+    gfigs = [f for f in rep["figures"] if Path(f).name.startswith("global_fit")]
     if method is None:
         if rg is not None or gfigs or "<h2>Global fit" in text:
-            errs.append("summary.json has no global_fit but the report has a Global fit section")
+            c.fail("summary.json has no global_fit but the report has a Global fit section")
         return
     if rg is None or rg.get("method") != method:
-        errs.append(f"global_fit method {method} but the report's block is {rg}")
+        c.fail(f"global_fit method {method} but the report's block is {rg}")
         return
     if "<h2>Global fit" not in text:
-        errs.append("report.html has no Global fit section")
+        c.fail("report.html has no Global fit section")
     if method == "sweep":
         if gfigs or rg.get("figures"):
-            errs.append(f"global_fit method sweep but the report lists global-fit figures {gfigs}")
+            c.fail(f"global_fit method sweep but the report lists global-fit figures {gfigs}")
         if not re.search(r"<p id='global_fit_sweep'>[^<]*sweep[^<]*</p>", text):
-            errs.append("global_fit method sweep but report.html lacks the one-line sweep note")
+            c.fail("global_fit method sweep but report.html lacks the one-line sweep note")
         return
     if method != "joint":
-        errs.append(f"global_fit method '{method}' is neither joint nor sweep")
+        c.fail(f"global_fit method '{method}' is neither joint nor sweep")
         return
+    check_global_fit_figures(c, d, rep, gf, rg, gfigs)
+    check_global_fit_table(c, gf, rg, text)
+
+
+def check_global_fit_figures(c, d, rep, gf, rg, gfigs):
+    """The profile and coarse-grid figures listed, present and decoding; the panels; the coarse best cell."""
     prof = gf.get("profiles") or {}
     coarse = gf.get("coarse") or {}
     n_d0, n_al = len(coarse.get("d0_nm") or []), len(coarse.get("roughness") or [])
@@ -364,19 +415,14 @@ def check_global_fit(d, rep, summ, text, errs):
     want_figs = ((["report/global_fit_profiles.png"] if prof else []) +
                  (["report/global_fit_coarse.png"] if n_d0 and n_al and len(obj) == n_d0 * n_al else []))
     if sorted(rg.get("figures", [])) != sorted(want_figs) or sorted(gfigs) != sorted(want_figs):
-        errs.append(f"global-fit figures: report block {rg.get('figures')}, figure list {gfigs}, expected {want_figs}")
+        c.fail(f"global-fit figures: report block {rg.get('figures')}, figure list {gfigs}, expected {want_figs}")
     for rel in want_figs:
-        if rel not in rep["figures"]:
-            errs.append(f"{rel} not listed in the report's figures")
-            continue
-        if not os.path.exists(os.path.join(d, rel)):
-            errs.append(f"{rel} missing")
-            continue
-        e = png_decodes(os.path.join(d, rel))
-        if e:
-            errs.append(f"{rel}: does not decode ({e})")
+        if not (d / rel).exists():
+            c.fail(f"{rel} missing")
+        else:
+            check_listed_figure(c, d, rep, Path(rel).name)
     if sorted(rg.get("profiled") or []) != sorted(prof):
-        errs.append(f"profile panels: report {rg.get('profiled')}, summary.json profiles {sorted(prof)}")
+        c.fail(f"profile panels: report {rg.get('profiled')}, summary.json profiles {sorted(prof)}")
     # the coarse grid's best cell, from summary.json's layout objective[i_d0 * n_roughness + i_roughness]
     if want_figs and want_figs[-1].endswith("coarse.png"):
         cells = [(v, i) for i, v in enumerate(obj) if v is not None]
@@ -385,8 +431,12 @@ def check_global_fit(d, rep, summ, text, errs):
             v, i = min(cells)
             want = {"d0_nm": coarse["d0_nm"][i // n_al], "roughness": coarse["roughness"][i % n_al], "objective": v}
         if rg.get("coarse_best") != want:
-            errs.append(f"coarse best cell: report {rg.get('coarse_best')}, recomputed {want}")
-    # the table: each shown cell against summary.json (not against the report's own block)
+            c.fail(f"coarse best cell: report {rg.get('coarse_best')}, recomputed {want}")
+
+
+def expected_global_cells(gf):
+    """{data-key: value} the global-fit tables must show, from summary.json's global_fit alone."""
+    prof = gf.get("profiles") or {}
     flags = gf.get("flags") or {}
     sec = gf.get("seconds") or {}
     want = {}
@@ -411,89 +461,120 @@ def check_global_fit(d, rep, summ, text, errs):
                  "evaluations": gf.get("evaluations"), "sample_colours": gf.get("sample_colours"),
                  "coarse_colours": gf.get("coarse_colours"), "seconds.coarse": sec.get("coarse"),
                  "seconds.local": sec.get("local"), "seconds.profiles": sec.get("profiles")})
+    return want
+
+
+def check_global_fit_table(c, gf, rg, text):
+    """Each shown cell of the HTML tables against summary.json (not against the report's own block)."""
+    want = expected_global_cells(gf)
     shown = {}
     for tid in ("global_fit_table", "global_fit_numbers"):
         cells = html_cells(text, tid)
         if cells is None:
-            errs.append(f"report.html has no table '{tid}'")
+            c.fail(f"report.html has no table '{tid}'")
         else:
             shown.update(cells)
     if not shown:
         return
     if set(shown) != set(want):
-        errs.append(f"global-fit table cells {sorted(set(shown) ^ set(want))} differ between report.html and "
-                    f"summary.json's global_fit")
+        c.fail(f"global-fit table cells {sorted(set(shown) ^ set(want))} differ between report.html and "
+               f"summary.json's global_fit")
     table = rg.get("table") or {}
     for k in sorted(set(shown) & set(want)):
         if not shown_matches(shown[k], want[k]):
-            errs.append(f"global-fit table {k}: report.html shows '{shown[k]}', summary.json has {want[k]}")
+            c.fail(f"global-fit table {k}: report.html shows '{shown[k]}', summary.json has {want[k]}")
         if k not in table or table[k] != want[k]:
-            errs.append(f"global-fit block {k}: report {table.get(k)}, summary.json {want[k]}")
+            c.fail(f"global-fit block {k}: report {table.get(k)}, summary.json {want[k]}")
+
+
+# ----------------------------------------------------------------------------- --make-scene
+# The runs of --make-scene: (name, table, invert options, report options; the reports run in the
+# scene's folder, so --compare names a run folder there). Grain mode (L = 0:
+# α must be given) also carries the given regions; the whole frame is compared with it. The
+# paper-mode runs cover the Global fit section: whole (joint, D0, α and g profiled), flat (joint
+# with the gain given: no gain profile) and sweep (--d0-method sweep, the one-line note; no
+# height map).
+SCENE_RUNS = (("grain_given", "Tgrain.h5", ["--mode", "grain", "--roughness", "30"],
+               ["--region", "10,10,20,20", "--region", "60,60,16,16"]),
+              ("whole", "T.h5", [], ["--compare", "grain_given"]),
+              ("flat", "T.h5", ["--roi", "flat", "--gain", "0.8"], []),
+              ("sweep", "T.h5", ["--d0-method", "sweep", "--roi", "32,32,64,64"], []))
+# What each run's Global fit section must be: (method, the profiled globals).
+EXPECT_GLOBAL = {"grain_given": (None, []), "whole": ("joint", ["d0_nm", "gain", "roughness"]),
+                 "flat": ("joint", ["d0_nm", "roughness"]), "sweep": ("sweep", [])}
+
+
+def make_runs(a, tmp):
+    """The 128 × 128 scene, its two tables and the four inversions of SCENE_RUNS in ``tmp``."""
+    s = tmp / "S"
+    s.mkdir()
+    run_tool([a.lutgen, "scene", "--out", s, "--width", "128", "--height", "128", "--seed", "1",
+              "--height-step", "0.01"], "lutgen scene")
+    run_tool([a.lutgen, "table", "--out", tmp / "T.h5", "--d0", "108:128:0.5", "--theta=-10.5:10.5:0.1",
+              "--roughness", "20:40:2", "--quiet"], "lutgen table")
+    # L = 0 table for the grain-mode run (the scene's D spans about 88–149 nm); coarse, no --refine:
+    # the model comparison's caution line is then exercised too.
+    run_tool([a.lutgen, "table", "--out", tmp / "Tgrain.h5", "--d0", "84:154:1", "--theta=-10.5:10.5:0.5",
+              "--roughness", "20:40:10", "--facet-length", "0", "--quiet", "--step-check-pairs", "0"],
+             "lutgen table (L = 0)")
+    for name, table, extra, _ in SCENE_RUNS:
+        o = tmp / name
+        o.mkdir()
+        height = [] if name == "sweep" else ["--height", s / "height.tiff", "--height-unit", "um"]
+        run_tool([a.invert, "--image", s / "image.png", "--table", tmp / table, "--out", o, *height, "--quiet",
+                  *extra], f"invert ({name})")
+
+
+def check_reports(a, tmp):
+    """The reports of SCENE_RUNS, run in ``tmp`` side by side (single-threaded matplotlib: one per core,
+    at least 2), each checked as it finishes; returns the failures."""
+    failures = []
+    jobs = [(name, report_command(a.report, name, a.lutgen, *rep_extra)) for name, _, _, rep_extra in SCENE_RUNS]
+    for name, error in run_side_by_side(jobs, width=max(2, os.cpu_count() or 1), cwd=tmp):
+        o = tmp / name
+        if error is not None:
+            failures.append(f"{name}: {error}")
+            continue
+        e = check(o)
+        rg = (read_json(o / "summary.json").get("report") or {}).get("global_fit") or {}
+        got = (rg.get("method"), sorted(rg.get("profiled") or []))
+        if got != EXPECT_GLOBAL[name]:
+            e.append(f"Global fit section {got} (method, profiled globals), expected {EXPECT_GLOBAL[name]}")
+        failures += [f"{name}: {x}" for x in e]
+        print(f"{name}: {'ok' if not e else 'FAILED'} ({o})")
+    return failures
+
+
+def check_bad_compare(a, tmp):
+    """A missing --compare folder: one line on stderr, non-zero exit, the existing report untouched."""
+    o = tmp / "whole"
+    outputs = ("report.html", "summary.json")
+    if not (o / "report.html").exists():
+        return ["bad --compare: not tried (the whole run has no report.html)"]
+    before = {f: (o / f).stat().st_mtime_ns for f in outputs}
+    p = subprocess.run(report_command(a.report, o, a.lutgen, "--compare", tmp / "missing"),
+                       capture_output=True, text=True)
+    after = {f: (o / f).stat().st_mtime_ns for f in outputs}
+    ok = p.returncode != 0 and len(p.stderr.strip().splitlines()) == 1 and before == after
+    print(f"bad --compare: {'ok' if ok else 'FAILED'}")
+    if ok:
+        return []
+    return [f"bad --compare: exit {p.returncode}, stderr {p.stderr.strip()!r}, "
+            f"outputs {'untouched' if before == after else 'rewritten'}"]
 
 
 def make_scene(a):
+    """--make-scene: render, tabulate, invert, report and check (see the module doc); returns the failures."""
     t0 = time.time()
-    tmp = tempfile.mkdtemp(prefix="report_check.")
-    run = lambda *c: subprocess.run(list(c), check=True, stdout=subprocess.DEVNULL)
-    s, t, tg = os.path.join(tmp, "S"), os.path.join(tmp, "T.h5"), os.path.join(tmp, "Tgrain.h5")
-    os.makedirs(s)
-    run(a.lutgen, "scene", "--out", s, "--width", "128", "--height", "128", "--seed", "1", "--height-step", "0.01")
-    run(a.lutgen, "table", "--out", t, "--d0", "108:128:0.5", "--theta=-10.5:10.5:0.1", "--roughness",
-        "20:40:2", "--quiet")
-    # L = 0 table for the grain-mode run (the scene's D spans about 88–149 nm); coarse, no --refine:
-    # the model comparison's caution line is then exercised too.
-    run(a.lutgen, "table", "--out", tg, "--d0", "84:154:1", "--theta=-10.5:10.5:0.5", "--roughness",
-        "20:40:10", "--facet-length", "0", "--quiet", "--step-check-pairs", "0")
-    failures = []
-    # grain mode (L = 0: α must be given) also carries the given regions; the whole frame is compared with it.
-    # The paper-mode runs cover the Global fit section: whole (joint, D0, α and g profiled), flat (joint with
-    # the gain given: no gain profile) and sweep (--d0-method sweep, the one-line note; no height map).
-    cases = (("grain_given", tg, ["--mode", "grain", "--roughness", "30"],
-              ["--region", "10,10,20,20", "--region", "60,60,16,16"]),
-             ("whole", t, [], ["--compare", os.path.join(tmp, "grain_given")]),
-             ("flat", t, ["--roi", "flat", "--gain", "0.8"], []),
-             ("sweep", t, ["--d0-method", "sweep", "--roi", "32,32,64,64"], []))
-    # what each run's Global fit section must be: (method, the profiled globals)
-    expect_global = {"grain_given": (None, []), "whole": ("joint", ["d0_nm", "gain", "roughness"]),
-                     "flat": ("joint", ["d0_nm", "roughness"]), "sweep": ("sweep", [])}
-    for name, table, extra, _ in cases:
-        o = os.path.join(tmp, name)
-        os.makedirs(o)
-        height = [] if name == "sweep" else ["--height", os.path.join(s, "height.tiff"), "--height-unit", "um"]
-        run(a.invert, "--image", os.path.join(s, "image.png"), "--table", table, "--out", o, *height, "--quiet",
-            *extra)
+    tmp = Path(tempfile.mkdtemp(prefix="report_check."))
+    try:
+        make_runs(a, tmp)
+    except ToolError as e:
+        return [f"{e} (in {tmp})"]
     t1 = time.time()
-    # the reports are single-threaded (matplotlib): run them side by side, one per core (at least 2)
-    pending, running = list(cases), []
-    width = max(2, os.cpu_count() or 1)
-    while pending or running:
-        while pending and len(running) < width:
-            name, _, _, rep_extra = pending.pop(0)
-            o = os.path.join(tmp, name)
-            running.append((name, o, subprocess.Popen(["/usr/bin/python3", a.report, o, "--lutgen", a.lutgen,
-                                                       *rep_extra], stdout=subprocess.DEVNULL)))
-        name, o, p = running.pop(0)
-        if p.wait() != 0:
-            failures.append(f"{name}: scripts/report exited {p.returncode}")
-            continue
-        e = check(o)
-        rg = (json.load(open(os.path.join(o, "summary.json"))).get("report") or {}).get("global_fit") or {}
-        got = (rg.get("method"), sorted(rg.get("profiled") or []))
-        if got != expect_global[name]:
-            e.append(f"Global fit section {got} (method, profiled globals), expected {expect_global[name]}")
-        failures += [f"{name}: {x}" for x in e]
-        print(f"{name}: {'ok' if not e else 'FAILED'} ({o})")
+    failures = check_reports(a, tmp)
     t2 = time.time()
-    # a bad --compare folder: one line on stderr, non-zero exit, the existing report untouched
-    o = os.path.join(tmp, "whole")
-    before = {f: os.stat(os.path.join(o, f)).st_mtime_ns for f in ("report.html", "summary.json")}
-    p = subprocess.run(["/usr/bin/python3", a.report, o, "--lutgen", a.lutgen, "--compare",
-                        os.path.join(tmp, "missing")], capture_output=True, text=True)
-    after = {f: os.stat(os.path.join(o, f)).st_mtime_ns for f in ("report.html", "summary.json")}
-    if p.returncode == 0 or len(p.stderr.strip().splitlines()) != 1 or before != after:
-        failures.append(f"bad --compare: exit {p.returncode}, stderr {p.stderr.strip()!r}, "
-                        f"outputs {'untouched' if before == after else 'rewritten'}")
-    print(f"bad --compare: {'ok' if p.returncode != 0 and before == after else 'FAILED'}")
+    failures += check_bad_compare(a, tmp)
     print(f"times: scene, tables, inverts {t1 - t0:.1f} s; reports and checks {t2 - t1:.1f} s; "
           f"bad --compare {time.time() - t2:.1f} s")
     if not failures:
@@ -501,32 +582,17 @@ def make_scene(a):
     return failures
 
 
-def flood(ok, y0, x0):
-    """4-connected component of ``ok`` containing (y0, x0)."""
-    out = np.zeros_like(ok)
-    if not ok[y0, x0]:
-        return out
-    stack = [(y0, x0)]
-    out[y0, x0] = True
-    h, w = ok.shape
-    while stack:
-        y, x = stack.pop()
-        for yy, xx in ((y - 1, x), (y + 1, x), (y, x - 1), (y, x + 1)):
-            if 0 <= yy < h and 0 <= xx < w and ok[yy, xx] and not out[yy, xx]:
-                out[yy, xx] = True
-                stack.append((yy, xx))
-    return out
-
-
 def main():
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("dir", nargs="?")
-    ap.add_argument("--make-scene", action="store_true")
-    ap.add_argument("--lutgen", default=os.path.join(here, "..", "build", "lutgen", "lutgen"))
-    ap.add_argument("--invert", default=os.path.join(here, "..", "build", "invert", "invert"))
-    ap.add_argument("--report", default=os.path.join(here, "report"))
+    here = Path(__file__).resolve().parent
+    ap = ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dir", nargs="?", help="a folder scripts/report wrote into")
+    ap.add_argument("--make-scene", action="store_true", help="render, invert and report a scene, then check")
+    ap.add_argument("--lutgen", default=str(built_tool("lutgen")), help="lutgen binary (default: %(default)s)")
+    ap.add_argument("--invert", default=str(built_tool("invert")), help="invert binary (default: %(default)s)")
+    ap.add_argument("--report", default=str(here / "report"), help="scripts/report (default: %(default)s)")
     a = ap.parse_args()
+    # absolute: the reports run in the scene's folder
+    a.lutgen, a.invert, a.report = (str(Path(p).resolve()) for p in (a.lutgen, a.invert, a.report))
     if a.make_scene:
         errs = make_scene(a)
     elif a.dir:

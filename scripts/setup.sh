@@ -15,7 +15,7 @@ packages=(
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev  # images and charts
   libflann-dev liblz4-dev         # kd-tree search (invert)
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
-  python3 python3-numpy python3-matplotlib python3-h5py  # scripts/ plots
+  python3 python3-numpy python3-matplotlib python3-h5py python3-pil  # scripts/ plots and the report
 )
 
 sudo_cmd=()

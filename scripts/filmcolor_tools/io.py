@@ -1,0 +1,215 @@
+"""The files the filmcolor scripts read and write, and their one-line error exit.
+
+- :func:`fail`: a user-facing error, one line ``PROGRAM: error: MESSAGE`` on
+  stderr and a non-zero exit (a bad file, a missing tool, a bad argument).
+- :func:`load_invert_output`: an ``invert --out DIR`` folder, ``result.h5``
+  (datasets and attributes) with ``summary.json``, checked on load.
+- :func:`read_truth`: a ``lutgen scene`` truth (``truth.h5``).
+- :func:`read_json`, :func:`read_csv`, :func:`write_csv`,
+  :func:`write_atomically` (temporary name beside the target, then renamed into
+  place with the permissions of a normal file), :func:`file_digest`,
+  :func:`resolve_stored_path` (a path ``invert`` stored, found again) and
+  :func:`table_facet_length_nm` (a ``lutgen table`` file's L).
+
+h5py is imported only where an HDF5 file is read, so the CSV checkers run on a
+Python without it.
+"""
+
+import csv
+import hashlib
+import json
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+# The datasets every invert result.h5 has (a file without them is not an invert result).
+RESULT_DATASETS = ("mask", "theta_m_deg", "pixel_xy", "thickness_nm", "delta_e00")
+
+
+def program_name():
+    """The running script's name (``report``, ``model_comparison``, ``report_check``, ...)."""
+    return Path(sys.argv[0]).stem or "filmcolor_tools"
+
+
+def fail(message, code=1):
+    """Exit with one line ``PROGRAM: error: MESSAGE`` on stderr and exit status ``code``.
+
+    A message of several lines (a tool's stderr) is joined into one with " / ".
+    """
+    text = " / ".join(line.strip() for line in str(message).splitlines() if line.strip())
+    print(f"{program_name()}: error: {text}", file=sys.stderr)
+    sys.exit(code)
+
+
+def warn(message):
+    """One line ``PROGRAM: warning: MESSAGE`` on stderr; the script carries on."""
+    print(f"{program_name()}: warning: {message}", file=sys.stderr)
+
+
+def _h5py():
+    try:
+        import h5py
+    except ImportError:
+        fail("missing dependency 'h5py' (Debian: apt-get install python3-h5py); nothing written", 3)
+    return h5py
+
+
+def _decoded(attrs):
+    """HDF5 attributes as a dict, byte strings decoded."""
+    return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
+
+
+def read_json(path):
+    """A JSON file, or a one-line :func:`fail` naming the file."""
+    try:
+        with Path(path).open(encoding="utf-8") as f:
+            return json.load(f)
+    except (OSError, ValueError) as e:
+        fail(f"{path}: unreadable ({e})")
+
+
+@dataclass
+class InvertOutput:
+    """One ``invert --out`` folder.
+
+    ``result``: the ``result.h5`` datasets by name (numpy arrays; the maps are
+    [height, width] or [height, width, k] over the inverted region, row-major
+    from its top-left pixel); ``attrs``: its attributes (strings decoded);
+    ``summary``: ``summary.json``.
+    """
+
+    folder: Path
+    result: dict
+    attrs: dict
+    summary: dict
+
+
+def load_invert_output(folder):
+    """Read ``FOLDER/result.h5`` and ``FOLDER/summary.json``; a missing file or dataset is a one-line fail."""
+    folder = Path(folder)
+    result_path, summary_path = folder / "result.h5", folder / "summary.json"
+    for p in (result_path, summary_path):
+        if not p.exists():
+            fail(f"{p} not found (run invert --out {folder} first)")
+    h5py = _h5py()
+    result = {}
+    try:
+        with h5py.File(result_path, "r") as f:
+            for k in f:
+                result[k] = f[k][...]
+            attrs = _decoded(f.attrs)
+    except OSError as e:
+        fail(f"{result_path}: unreadable ({e})")
+    summary = read_json(summary_path)
+    for k in RESULT_DATASETS:
+        if k not in result:
+            fail(f"{result_path}: no '{k}' dataset (not an invert result; expected {', '.join(RESULT_DATASETS)})")
+    return InvertOutput(folder=folder, result=result, attrs=attrs, summary=summary)
+
+
+def read_truth(path, datasets=()):
+    """A ``lutgen scene`` truth file: (attributes, {name: array} of the named datasets)."""
+    h5py = _h5py()
+    try:
+        with h5py.File(path, "r") as f:
+            missing = [k for k in datasets if k not in f]
+            if missing:
+                fail(f"{path}: no dataset {', '.join(missing)} (not a lutgen scene truth file)")
+            return _decoded(f.attrs), {k: f[k][...] for k in datasets}
+    except OSError as e:
+        fail(f"{path}: unreadable ({e})")
+
+
+def read_node_index(result_path):
+    """The ``node_index`` map of an invert ``result.h5`` (int64 [height, width], -1 where masked)."""
+    h5py = _h5py()
+    import numpy as np
+    with h5py.File(result_path, "r") as f:
+        return np.asarray(f["node_index"][...], dtype=np.int64)
+
+
+def table_facet_length_nm(path):
+    """The facet length L (nm) a ``lutgen table`` file was made with, or None when unreadable."""
+    h5py = _h5py()
+    try:
+        with h5py.File(path, "r") as f:
+            return float(f.attrs["facet_length_nm"])
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+
+
+def resolve_stored_path(stored, run_folder, override=None):
+    """Find a file named in ``result.h5`` (``image``, ``height_map``, ``table``) again.
+
+    ``override`` (a command-line path) wins when it exists. A relative stored
+    path is tried against the working folder, ``RUN_FOLDER/..`` and
+    ``RUN_FOLDER``, in that order. Returns the absolute path (the override as
+    given), or None when no candidate exists.
+    """
+    if override:
+        return Path(override) if Path(override).exists() else None
+    if not stored:
+        return None
+    stored, run_folder = Path(stored), Path(run_folder)
+    candidates = [stored] if stored.is_absolute() else [stored, run_folder / ".." / stored, run_folder / stored]
+    for c in candidates:
+        if c.exists():
+            return c.resolve()
+    return None
+
+
+def file_digest(path):
+    """SHA-256 of a file's bytes (hex)."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def write_atomically(path, write):
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it onto ``path``.
+
+    A reader sees the old file or the new one, never half of one. The file gets
+    the permissions of a normally created file (0666 less the umask; mkstemp
+    makes 0600). On any error the temporary file is removed.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.resolve().parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        tmp.chmod(0o666 & ~umask)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_text_atomically(path, text):
+    """:func:`write_atomically` of a UTF-8 text."""
+    write_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def read_csv(path):
+    """(header, rows) of a CSV file, each row a dict by column; OSError when unreadable."""
+    with Path(path).open(newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        rows = list(reader)
+        return list(reader.fieldnames or []), rows
+
+
+def write_csv(path, columns, rows, cell, lineterminator="\n"):
+    """Write ``rows`` (dicts) under the header ``columns`` atomically; ``cell(column, value)`` formats a value."""
+    def write(tmp):
+        with tmp.open("w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator=lineterminator)
+            w.writerow(columns)
+            for r in rows:
+                w.writerow([cell(c, r[c]) for c in columns])
+    write_atomically(path, write)
