@@ -30,6 +30,7 @@
 #include "common/core/units.h"
 #include "invert/camera.h"
 #include "invert/global_fit.h"
+#include "invert/invert_files.h"
 #include "invert/inversion.h"
 #include "invert/result_io.h"
 
@@ -191,15 +192,15 @@ int main(int argc, char** argv) {
   const double mpx = static_cast<double>(img.pixel_count()) / 1e6;
 
   InversionOptions o;
-  o.image_path = dir + "/image.png";
-  o.table_path = dir + "/table.h5";
-  o.quiet = true;
+  InversionFiles files;
+  files.image = dir + "/image.png";
+  files.table = dir + "/table.h5";
 
   // Paper mode, every global fitted.
-  const InversionResult paper = RunInversion(o);
+  const InversionResult paper = InvertFiles(files, o);
   if (!keep_dir.empty()) {
     std::filesystem::create_directories(keep_dir);
-    WriteInversionOutputs(paper, o, "bench_invert", keep_dir);
+    WriteInversionOutputs(paper, o, files, "bench_invert", keep_dir);
   }
   const double fit_s = Stage(paper, "fit_d0_sweep") + Stage(paper, "fit_roughness_gain");
   rep << "\n## paper mode (D0, alpha, gain fitted)\n"
@@ -222,7 +223,7 @@ int main(int argc, char** argv) {
   fixed.d0_nm = 118;
   fixed.roughness = 30;
   fixed.gain = 0.8;
-  const InversionResult pf = RunInversion(fixed);
+  const InversionResult pf = InvertFiles(files, fixed);
   rep << "\n## paper mode, globals fixed (reads one table slice)\n";
   for (const auto& [stage, s] : pf.timings_s) rep << "  " << stage << ": " << s << " s\n";
   const double pf_solve = Stage(pf, "colours") + Stage(pf, "build_index") + Stage(pf, "solve_pixels") + Stage(pf, "maps");
@@ -232,7 +233,7 @@ int main(int argc, char** argv) {
   InversionOptions free = o;
   free.mode = InversionMode::kFree;
   free.gain = 0.8;
-  const InversionResult fr = RunInversion(free);
+  const InversionResult fr = InvertFiles(files, free);
   const double fr_solve = Stage(fr, "colours") + Stage(fr, "build_index") + Stage(fr, "solve_pixels") + Stage(fr, "maps");
   rep << "\n## free mode (gain fixed 0.8), kd-tree k = 8 + colour cache\n";
   for (const auto& [stage, s] : fr.timings_s) rep << "  " << stage << ": " << s << " s\n";
@@ -245,7 +246,7 @@ int main(int argc, char** argv) {
   // Free mode without the colour cache (every pixel queried).
   InversionOptions nocache = free;
   nocache.colour_cache = false;
-  const InversionResult nc = RunInversion(nocache);
+  const InversionResult nc = InvertFiles(files, nocache);
   const double nc_solve = Stage(nc, "colours") + Stage(nc, "build_index") + Stage(nc, "solve_pixels") + Stage(nc, "maps");
   rep << "free mode without the colour cache: solve " << mpx / nc_solve << " Mpx/s\n";
 
@@ -268,9 +269,9 @@ int main(int argc, char** argv) {
     InversionOptions kd = free;
     kd.roi = ex.roi;
     const auto t_ex = Clock::now();
-    const InversionResult re = RunInversion(ex);
+    const InversionResult re = InvertFiles(files, ex);
     const double ex_s = Since(t_ex);
-    const InversionResult rk = RunInversion(kd);
+    const InversionResult rk = InvertFiles(files, kd);
     std::size_t n = 0, agree = 0;
     double excess_sum = 0, excess_max = 0;
     for (std::size_t p = 0; p < re.node_index.size(); ++p) {

@@ -27,6 +27,7 @@
 #include "lutgen/scene_io.h"
 #include "common/table/table_generator.h"
 #include "common/io/table_io.h"
+#include "invert/invert_files.h"
 #include "invert/inversion.h"
 #include "common/io/cie_files.h"
 
@@ -120,12 +121,12 @@ int Main(int argc, char** argv) {
     WriteSceneFiles(scene, so, SceneProvenance{}, dir.string());
     const auto run = [&](const std::function<void(InversionOptions&)>& adjust) {
       InversionOptions o;
-      o.image_path = (dir / "image.png").string();
-      o.table_path = table;
-      o.truth_path = (dir / "truth.h5").string();
-      o.quiet = true;
+      InversionFiles files;
+      files.image = (dir / "image.png").string();
+      files.table = table;
+      files.truth = (dir / "truth.h5").string();
       adjust(o);
-      return RunInversion(o);
+      return InvertFiles(files, o);
     };
     const InversionResult joint = run([&](InversionOptions& o) { o.fit_film_index = f.film_scale != 1.0; });
     const InversionResult sweep = run([](InversionOptions& o) { o.d0_method = InversionOptions::D0Method::kSweep; });

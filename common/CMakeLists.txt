@@ -1,7 +1,8 @@
 # The shared layers, one folder and one library each; a layer links only the
 # layers below it, so a layering mistake is a link error:
 #
-#   core    errors, units, text (number parsing/formatting), atomic files, progress sink
+#   core    errors, units, text (number parsing/formatting), atomic files, progress sink,
+#           the shared raster types and mask codes
 #   cli     front-end helpers: command-line joins, the terminal progress bar
 #   colour  wavelength grids, CIE data and colorimetry, CIELAB, CIEDE2000
 #   optics  materials and dispersion formulas, the thin film, the facet model
@@ -10,7 +11,7 @@
 #   plot    raster figures (OpenCV)
 #
 # optics and colour use the standard library only (and OpenMP).
-add_library(filmcolor_core core/atomic_file.cpp core/text.cpp)
+add_library(filmcolor_core core/atomic_file.cpp core/mask_codes.cpp core/text.cpp)
 target_include_directories(filmcolor_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(filmcolor_core PUBLIC OpenMP::OpenMP_CXX PRIVATE filmcolor_warnings)
 target_compile_definitions(filmcolor_core PUBLIC FILMCOLOR_VERSION="${PROJECT_VERSION}")
@@ -27,7 +28,7 @@ target_link_libraries(filmcolor_optics PUBLIC filmcolor_colour PRIVATE filmcolor
 add_library(filmcolor_table table/table.cpp table/table_generator.cpp)
 target_link_libraries(filmcolor_table PUBLIC filmcolor_optics PRIVATE filmcolor_warnings)
 
-add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/image_io.cpp io/material_file.cpp io/table_io.cpp)
+add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/image_io.cpp io/material_file.cpp io/table_io.cpp io/truth_io.cpp)
 target_link_libraries(filmcolor_io PUBLIC filmcolor_table PRIVATE filmcolor_warnings yaml-cpp filmcolor_hdf5 filmcolor_opencv)
 
 add_library(filmcolor_plot plot/plot_canvas.cpp)

@@ -9,6 +9,7 @@ add_library(invert_lib
   grain_fit.cpp
   height_analysis.cpp
   inversion.cpp
+  invert_files.cpp
   joint_fit.cpp
   invert_app.cpp
   node_search.cpp

@@ -64,19 +64,6 @@ void CheckImage(const RgbImage& image) {
 
 }  // namespace
 
-const char* MaskCodeName(std::uint8_t code) {
-  switch (code) {
-    case kMaskValid: return "valid";
-    case kMaskShadow: return "shadow";
-    case kMaskSaturated: return "saturated";
-    case kMaskNonFiniteHeight: return "non_finite_height";
-    case kMaskOutsideRegion: return "outside_region";
-    case kMaskBeyondMaxDe: return "beyond_max_de";
-    case kMaskAmbiguous: return "ambiguous";
-    default: return "unknown";
-  }
-}
-
 Vec3 PixelToXyzImage(std::uint16_t r, std::uint16_t g, std::uint16_t b, int max_code) {
   FILMCOLOR_CHECK(max_code > 0);
   FILMCOLOR_CHECK(r <= max_code && g <= max_code && b <= max_code);

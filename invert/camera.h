@@ -15,24 +15,10 @@
 #include <vector>
 
 #include "common/colour/colour.h"
+#include "common/core/mask_codes.h"
 #include "common/io/image_io.h"
 
 namespace filmcolor {
-
-// Per-pixel mask codes (result.h5 `mask`); 0 = inverted.
-enum MaskCode : std::uint8_t {
-  kMaskValid = 0,
-  kMaskShadow = 1,          // image L* (gain 1) below --shadow-l
-  kMaskSaturated = 2,       // any channel at full scale
-  kMaskNonFiniteHeight = 3, // the height map has no finite height here
-  kMaskOutsideRegion = 4,   // outside the ROI / flat region
-  kMaskBeyondMaxDe = 5,     // no valid table node within --max-de
-  kMaskAmbiguous = 6,       // inverted, but another answer outside its neighbourhood is within --ambiguity-de
-  kMaskCount = 7,
-};
-// Codes whose pixels carry an answer in the maps (valid and ambiguous).
-inline bool HasAnswer(std::uint8_t code) { return code == kMaskValid || code == kMaskAmbiguous; }
-const char* MaskCodeName(std::uint8_t code);  // "valid", "shadow", ...
 
 // XYZ_image (Y = 1 for white) of one pixel.
 Vec3 PixelToXyzImage(std::uint16_t r, std::uint16_t g, std::uint16_t b, int max_code);

@@ -3,38 +3,37 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <iostream>
 #include <limits>
 #include <memory>
 #include <sstream>
 
 #include "common/core/errors.h"
-#include "common/optics/facet_model.h"
-#include "common/io/table_io.h"
 #include "common/core/units.h"
+#include "common/io/image_io.h"
+#include "common/optics/facet_model.h"
 #include "invert/camera.h"
 #include "invert/refine.h"
-#include "common/io/cie_files.h"
 
 namespace filmcolor {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Each stage's wall time into the result, and to the observer.
 class StageTimer {
  public:
-  StageTimer(InversionResult& r, bool quiet) : result_(r), quiet_(quiet), last_(Clock::now()) {}
+  StageTimer(InversionResult& r, const StageObserver& observer) : result_(r), observer_(observer), last_(Clock::now()) {}
   void Done(const std::string& stage) {
     const auto now = Clock::now();
     const double s = std::chrono::duration<double>(now - last_).count();
     result_.timings_s.emplace_back(stage, s);
-    if (!quiet_) std::cerr << "invert: " << stage << " " << s << " s\n";
+    if (observer_) observer_(stage, s);
     last_ = now;
   }
 
  private:
   InversionResult& result_;
-  bool quiet_;
+  const StageObserver& observer_;
   Clock::time_point last_;
 };
 
@@ -88,13 +87,13 @@ std::string MaskSummary(const std::vector<std::uint8_t>& mask) {
 
 constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
 
-// One run of the inversion (RunInversion), one method per stage in the
+// One run of the inversion (Invert), one method per stage in the
 // order Run() calls them; each stage leaves its products in the members for
 // the stages after it.  Not copyable or movable: the AlternativeFinder keeps
 // references to table_, slice_ and *search_.
 class InversionRun {
  public:
-  explicit InversionRun(const InversionOptions& o);
+  InversionRun(const InversionInputs& in, const InversionOptions& o, const StageObserver& on_stage);
   InversionRun(const InversionRun&) = delete;
   InversionRun& operator=(const InversionRun&) = delete;
   InversionResult Run();  // every stage in order; the result
@@ -112,7 +111,7 @@ class InversionRun {
   };
 
   void CheckModeOptions();       // options that do not go with the mode
-  void ReadInputs();             // the image, the optional height map, the region
+  void ReadInputs();             // the region of the image and of the optional height map
   void ReadTable();              // the slices needed, the white, grain mode's L = 0 check
   void InitialMasks();           // saturated, shadow, non-finite height
   void AnalyseHeights();         // normals, tilt histogram and fit, --roi flat crop
@@ -141,17 +140,14 @@ class InversionRun {
   void CountMasks();             // masked_by_reason; the mask into the result
   void Statistics();             // mean/median residual, truth, fitted globals
 
-  // The CIE tables, read once and only by the stages that evaluate the model.
-  const CieData& Cie() {
-    if (!cie_) cie_ = LoadCieData();
-    return *cie_;
-  }
+  const CieData& Cie() const { return in_.cie; }
   // The node's index in the whole table file (the slice read is offset).
   std::int64_t FileNode(std::size_t id, std::size_t it, std::size_t ia) const {
     return static_cast<std::int64_t>(((id + d0_offset_) * all_axes_.nTheta() + it) * all_axes_.nAlpha() +
                                      (ia + alpha_offset_));
   }
 
+  const InversionInputs& in_;
   const InversionOptions& o_;
   InversionResult result_;
   StageTimer timer_;
@@ -181,7 +177,6 @@ class InversionRun {
   std::vector<double> query_weight_;  // pixels per query
   std::vector<NodeMatch> matches_;
   std::vector<Answer> answers_;
-  std::optional<CieData> cie_;           // see Cie()
   std::optional<FacetFilmModel> model_;  // with --refine
   // Alternatives (after table_, slice_ and search_: destroyed before them).
   std::unique_ptr<AlternativeFinder> finder_;
@@ -189,8 +184,8 @@ class InversionRun {
   std::vector<QueryAlternative> query_alternative_;
 };
 
-InversionRun::InversionRun(const InversionOptions& o)
-    : o_(o), timer_(result_, o.quiet), grain_mode_(o.mode == InversionMode::kGrain) {}
+InversionRun::InversionRun(const InversionInputs& in, const InversionOptions& o, const StageObserver& on_stage)
+    : in_(in), o_(o), timer_(result_, on_stage), grain_mode_(o.mode == InversionMode::kGrain) {}
 
 InversionResult InversionRun::Run() {
   result_.mode_name =
@@ -240,10 +235,10 @@ void InversionRun::CheckModeOptions() {
 
 // Inputs: the image, the optional height map, the region.
 void InversionRun::ReadInputs() {
-  image_ = LoadRgbImage(o_.image_path);
+  image_ = in_.image;
   full_width_ = image_.width;
   full_height_ = image_.height;
-  if (!o_.height_spec.empty()) heights_ = LoadHeightMap(o_.height_spec, o_.height_options);
+  if (in_.heights) heights_ = *in_.heights;
   if (o_.roi_flat && !heights_) throw InputError("--roi flat: needs a height map (--height)");
   region_ = Roi{0, 0, image_.width, image_.height};
   if (o_.roi) {
@@ -265,31 +260,30 @@ void InversionRun::ReadInputs() {
   }
   if (o_.roi) image_ = CropImage(image_, region_);
   if (!(o_.pixel_size_nm > 0)) throw InputError("--pixel-size: expected a pixel pitch > 0 nm");
-  timer_.Done("read_image");
 }
 
 // The table: only the slices the run needs (fixed D0 / α → one slice each).
 void InversionRun::ReadTable() {
-  all_axes_ = ReadTableAxes(o_.table_path);
+  all_axes_ = in_.table.Axes();
   TableSelection sel;
   sel.read_xyz = false;
   if (o_.d0_nm) {
-    d0_offset_ = AxisIndexOf(all_axes_.d0_nm, *o_.d0_nm, "--d0", o_.table_path);
+    d0_offset_ = AxisIndexOf(all_axes_.d0_nm, *o_.d0_nm, "--d0", in_.table.Name());
     sel.d0_range = std::make_pair(d0_offset_, d0_offset_ + 1);
   }
   if (o_.roughness) {
-    alpha_offset_ = AxisIndexOf(all_axes_.roughness, *o_.roughness, "--roughness", o_.table_path);
+    alpha_offset_ = AxisIndexOf(all_axes_.roughness, *o_.roughness, "--roughness", in_.table.Name());
     sel.alpha_range = std::make_pair(alpha_offset_, alpha_offset_ + 1);
   }
   if (o_.gain && !(*o_.gain > 0 && std::isfinite(*o_.gain)))
     throw InputError("--gain: expected a gain > 0 or 'auto'");
-  table_ = ReadTableHdf5(o_.table_path, sel);
+  table_ = in_.table.Read(sel);
   result_.table_text_attrs = table_.text_attrs;
   result_.table_number_attrs = table_.number_attrs;
   result_.table_nodes_read = table_.axes.NodeCount();
   white_ = {table_.white_xyz[0], table_.white_xyz[1], table_.white_xyz[2]};
   if (grain_mode_ && table_.facet_length_nm != 0)
-    throw InputError("--mode grain: needs a table made at --facet-length 0 (D = D0 per node); " + o_.table_path +
+    throw InputError("--mode grain: needs a table made at --facet-length 0 (D = D0 per node); " + in_.table.Name() +
                      " has L = " + std::to_string(table_.facet_length_nm) + " nm");
   timer_.Done("read_table");
 }
@@ -383,7 +377,7 @@ void InversionRun::SweepPaperD0(const FitSample& sample) {
   const TableAxes& ax = table_.axes;
   const std::size_t theta0 = NearestIndex(ax.theta_m_deg, 0.0);
   if (std::abs(ax.theta_m_deg[theta0]) > 1e-9)
-    throw InputError(o_.table_path + ": the paper mode's D0 sweep needs theta_m = 0 on the table's axis (nearest: " +
+    throw InputError(in_.table.Name() + ": the paper mode's D0 sweep needs theta_m = 0 on the table's axis (nearest: " +
                      std::to_string(ax.theta_m_deg[theta0]) + " deg); regenerate with a theta axis through 0");
   result_.d0_sweep = SweepD0(table_, theta0, sample, o_.gain);
   d0_index_ = result_.d0_sweep->best;
@@ -499,7 +493,7 @@ void InversionRun::FitGrainGain() {
 void InversionRun::BuildSearch() {
   slice_ = CollectValidNodes(table_, d0_index_, alpha_index_);
   if (slice_.nodes.empty())
-    throw InputError(o_.table_path +
+    throw InputError(in_.table.Name() +
                      ": no valid node in the selected slice; regenerate the table or choose other --d0/--roughness");
   search_ = std::make_unique<NodeSearch>(slice_.lab, slice_.nodes, o_.search);
   result_.search_points = search_->point_count();
@@ -859,8 +853,7 @@ void InversionRun::Statistics() {
       break;
     }
   }
-  if (!o_.truth_path.empty())
-    result_.truth = CompareWithTruth(o_.truth_path, full_width_, full_height_, image_, result_, white_);
+  if (in_.truth) result_.truth = CompareWithTruth(*in_.truth, full_width_, full_height_, image_, result_, white_);
   const TableAxes& ax = table_.axes;
   if (d0_index_) result_.d0_fit_nm = ax.d0_nm[*d0_index_];
   if (alpha_index_) result_.roughness_fit = ax.roughness[*alpha_index_];
@@ -869,6 +862,8 @@ void InversionRun::Statistics() {
 
 }  // namespace
 
-InversionResult RunInversion(const InversionOptions& o) { return InversionRun(o).Run(); }
+InversionResult Invert(const InversionInputs& inputs, const InversionOptions& options, const StageObserver& on_stage) {
+  return InversionRun(inputs, options, on_stage).Run();
+}
 
 }  // namespace filmcolor

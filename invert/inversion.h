@@ -6,13 +6,17 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include "common/io/image_io.h"
+#include "common/core/raster.h"
+#include "common/colour/cie_data.h"
+#include "common/io/truth_io.h"
 #include "common/table/table.h"
+#include "common/table/table_source.h"
 #include "invert/ambiguity.h"
 #include "invert/film_index_fit.h"
 #include "invert/global_fit.h"
@@ -27,12 +31,9 @@ namespace filmcolor {
 enum class InversionMode { kPaper, kFree, kGrain };
 
 struct InversionOptions {
-  std::string image_path, table_path;
   InversionMode mode = InversionMode::kPaper;
   std::optional<Roi> roi;     // crop before any work
-  bool roi_flat = false;      // --roi flat: the largest flat square (needs a height map)
-  std::string height_spec;    // empty: no height map
-  HeightMapOptions height_options;
+  bool roi_flat = false;      // the largest flat square (needs a height map)
   double pixel_size_nm = 200.0;
   std::optional<double> gain, d0_nm, roughness;  // fixed globals (unset = fitted)
   // Image L* (gain 1) below this is shadow.  10: a pit lit at 2 % of the
@@ -45,8 +46,6 @@ struct InversionOptions {
   double tilt_bin_deg = 0.5;
   std::size_t fit_sample_pixels = 4096;
   std::uint64_t seed = 1;
-  bool quiet = false;
-  std::string truth_path;       // lutgen scene's truth.h5: compare (validation)
   // Paper mode: how D0, α and g are fitted.  joint (default): all together
   // by the per-pixel objective (invert/joint_fit.h), continuous, with
   // profiles and intervals; sweep: the paper's θm = 0 sweep for D0, then α
@@ -143,8 +142,23 @@ struct InversionResult {
   std::size_t pixels_in_grains = 0;
 };
 
-// Runs everything; throws InputError for bad input (one line naming the file
-// or option).  Progress on stderr unless options.quiet.
-InversionResult RunInversion(const InversionOptions& options);
+// What one inversion works on: data, not files (invert/invert_files.h reads
+// them).  The table is a source because a run reads only the slices it needs
+// (a fixed D0 or α: one slice).
+struct InversionInputs {
+  const RgbImage& image;                // the whole image (options.roi crops it)
+  const TableSource& table;
+  const CieData& cie;                   // for the stages that evaluate the forward model
+  const HeightMap* heights = nullptr;   // optional: the image's or the ROI's size
+  const SceneTruth* truth = nullptr;    // optional: lutgen scene's truth, compared (validation)
+};
+
+// Called after each stage with its wall time (also in InversionResult::timings_s).
+using StageObserver = std::function<void(const std::string& stage, double seconds)>;
+
+// Runs every stage; throws InputError for bad input (one line naming what
+// was wrong and what was expected).  Opens no file and prints nothing.
+InversionResult Invert(const InversionInputs& inputs, const InversionOptions& options,
+                       const StageObserver& on_stage = {});
 
 }  // namespace filmcolor

@@ -10,6 +10,7 @@
 
 #include "common/cli/cli_util.h"
 #include "common/core/errors.h"
+#include "invert/invert_files.h"
 #include "invert/inversion.h"
 #include "invert/result_io.h"
 #include "common/core/text.h"
@@ -69,129 +70,191 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, std::os
       << "outputs         " << dir << "/{result.h5,summary.json,*.png}\n";
 }
 
+// Everything the command line sets: the inversion's options and files,
+// and the raw values that ApplySettings turns into options.
+struct CliSettings {
+  InversionOptions o;
+  InversionFiles files;
+  bool quiet = false, no_cache = false, no_ambiguity = false;
+  int threads = 0;
+  std::string out_dir, mode = "paper", roi, gain = "auto", search = "kdtree", d0, roughness, max_de;
+  std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto";
+  std::string fit_extra, film_index_model = "scale", film_index_range;
+};
+
+// Inputs, outputs, the fixed globals, masks and the search.
+void AddInputOptions(CLI::App& app, CliSettings& c) {
+  app.add_option("--image", c.files.image, "Microscope image (PNG/TIFF/BMP/JPEG, 8/16-bit RGB)")->required();
+  app.add_option("--table", c.files.table, "Table from `lutgen table` (.h5)")->required();
+  app.add_option("--out", c.out_dir, "Output folder (must exist)")->required();
+  app.add_option("--mode", c.mode,
+                 "paper: global D0, roughness, gain; free: every pixel over all axes; grain: one thickness per "
+                 "grain, theta_m per pixel (a table made at --facet-length 0)")
+      ->check(CLI::IsMember({"paper", "free", "grain"}))
+      ->capture_default_str();
+  app.add_option("--roi", c.roi, "Crop x,y,w,h before any work, or 'flat' for the largest flat square");
+  app.add_option("--height", c.files.height, "Height map: float TIFF, 16-bit PNG/TIFF, CSV, or file.h5:/dataset");
+  app.add_option("--height-unit", c.files.height_options.unit, "Unit of the height values")
+      ->check(CLI::IsMember({"um", "nm"}))
+      ->capture_default_str();
+  app.add_option("--height-scale", c.files.height_options.scale, "Height per code of a 16-bit height image")
+      ->capture_default_str();
+  app.add_option("--pixel-size", c.o.pixel_size_nm, "Pixel pitch in nm")->capture_default_str();
+  app.add_option("--gain", c.gain, "Exposure gain g (XYZ_model = g XYZ_image 100), or auto")->capture_default_str();
+  app.add_option("--d0", c.d0, "Fix the macro thickness D0 (nm; a node of the table's axis)");
+  app.add_option("--roughness", c.roughness, "Fix the lobe exponent alpha (a node of the table's axis)");
+  app.add_option("--shadow-l", c.o.shadow_l, "Pixels with image L* (gain 1) below this are shadow")->capture_default_str();
+  app.add_option("--max-de", c.max_de, "Mask pixels whose best dE00 exceeds this (default: none)");
+  app.add_option("--knn", c.o.search.knn, "kd-tree candidates re-ranked by CIEDE2000")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
+  app.add_option("--search", c.search, "kdtree (FLANN + CIEDE2000 re-rank) or exhaustive (exact CIEDE2000)")
+      ->check(CLI::IsMember({"kdtree", "exhaustive"}))
+      ->capture_default_str();
+  app.add_flag("--no-colour-cache", c.no_cache, "Invert every pixel, not every distinct colour once (for timing)");
+  app.add_option("--flat-max-tilt", c.o.flat_max_tilt_deg, "Largest tilt in the flat region (deg)")->capture_default_str();
+  app.add_option("--tilt-bin", c.o.tilt_bin_deg, "Tilt histogram bin width (deg)")->capture_default_str();
+  app.add_option("--fit-sample", c.o.fit_sample_pixels, "Pixels sampled for the global fits")->capture_default_str();
+  app.add_option("--seed", c.o.seed, "Seed of the fit sample")->capture_default_str();
+  app.add_option("--threads", c.threads, "OpenMP threads (0 = all cores)")->capture_default_str();
+  app.add_flag("--quiet", c.quiet, "No progress on stderr");
+}
+
+// The global fits (joint and sweep) and --refine.
+void AddFitOptions(CLI::App& app, CliSettings& c) {
+  app.add_option("--d0-method", c.d0_method,
+                 "Paper mode: joint (D0, roughness and gain together by the per-pixel fit, continuous, with "
+                 "profiles and intervals) or sweep (the paper's theta_m = 0 sweep for D0, then roughness and gain)")
+      ->check(CLI::IsMember({"joint", "sweep"}))
+      ->capture_default_str();
+  app.add_option("--fit-objective", c.fit_objective,
+                 "Joint fit: mean of the per-pixel dE00 (the paper's) or trimmed (the best 1 - --fit-trim of the "
+                 "sampled pixels, so that outliers do not drag the globals)")
+      ->check(CLI::IsMember({"mean", "trimmed"}))
+      ->capture_default_str();
+  app.add_option("--fit-trim", c.o.joint.trim_fraction, "Joint fit: share of the worst sampled pixels left out")
+      ->check(CLI::Range(0.0, 0.49))
+      ->capture_default_str();
+  app.add_option("--interval-z", c.o.joint.interval_z,
+                 "Joint fit: a global's interval holds the values whose paired objective difference to the optimum "
+                 "is within this many standard errors")
+      ->check(CLI::Range(0.1, 10.0))
+      ->capture_default_str();
+  app.add_option("--interval-de", c.o.joint.interval_min_de,
+                 "Joint fit: ... or whose objective rise is at most this dE00 (the floor of the interval's test)")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  app.add_option("--mismatch-de", c.o.joint.mismatch_de,
+                 "Joint fit: a fitted mean dE00 above this is flagged as model mismatch")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--profile-points", c.o.joint.profile_points, "Joint fit: points per global's profile (odd)")
+      ->check(CLI::Range(3, 41))
+      ->capture_default_str();
+  app.add_flag("--d0-refine", c.o.d0_refine,
+               "Paper mode, --d0-method sweep: refine D0 after the sweep by the per-pixel fit (see README)");
+  app.add_option("--d0-refine-window", c.o.d0_refine_window_nm, "Half-width of the D0 refinement (nm)")
+      ->capture_default_str();
+  app.add_flag("--refine", c.o.refine,
+               "Refine each pixel's answer continuously with the forward model between the neighbouring table "
+               "nodes: theta_m (paper), D0 and theta_m (free), the grain thickness and theta_m (grain); never "
+               "worse than the node");
+}
+
+// The order check, the ambiguity, grain mode, the film index and the truth.
+void AddAnalysisOptions(CLI::App& app, CliSettings& c) {
+  app.add_option("--order-check", c.order_check,
+                 "Report pixels where a node of another interference order is within --order-de (auto: when the "
+                 "searched nodes span more than two orders)")
+      ->check(CLI::IsMember({"auto", "on", "off"}))
+      ->capture_default_str();
+  app.add_option("--order-de", c.o.order_de, "dE00 margin of the order check")->capture_default_str();
+  app.add_flag("--no-ambiguity", c.no_ambiguity, "Skip the ambiguity search (no ambiguity maps, no 'ambiguous' code)");
+  app.add_option("--ambiguity-de", c.o.ambiguity_de,
+                 "Pixels whose best answer outside the neighbourhood is within this dE00 of the answer are marked "
+                 "'ambiguous' (mask 6; the answer is kept)")
+      ->capture_default_str();
+  app.add_option("--ambiguity-theta", c.o.ambiguity_theta_deg,
+                 "Neighbourhood half-width in theta_m (deg; at least the table's theta_m step)")
+      ->capture_default_str();
+  app.add_option("--ambiguity-candidates", c.o.ambiguity_candidates,
+                 "kd-tree candidates for the ambiguity search on slices above 4096 nodes")
+      ->capture_default_str();
+  app.add_option("--grain-tolerance", c.o.grain_grouping.tolerance_nm,
+                 "Grain mode: neighbours join a grain when their thickness estimates differ by at most this (nm)")
+      ->capture_default_str();
+  app.add_option("--grain-min-px", c.o.grain_grouping.min_pixels,
+                 "Grain mode: smaller connected regions are not grains (their pixels keep per-pixel answers)")
+      ->capture_default_str();
+  app.add_flag("--grain-8-connected", c.o.grain_grouping.eight_connected, "Grain mode: join diagonal neighbours too");
+  app.add_option("--grain-window", c.o.grain_window_nm,
+                 "Grain mode: table D0 values tried beyond a grain's range of per-pixel estimates (nm)")
+      ->capture_default_str();
+  app.add_option("--fit", c.fit_extra,
+                 "Extra global to fit in paper mode: 'film-index' (the film's index scale or void fraction, see "
+                 "--film-index-model)")
+      ->check(CLI::IsMember({"film-index"}));
+  app.add_option("--film-index-model", c.film_index_model,
+                 "scale: N -> s N; void: Bruggeman mixture with a void fraction of the ambient")
+      ->check(CLI::IsMember({"scale", "void"}))
+      ->capture_default_str();
+  app.add_option("--film-index-range", c.film_index_range,
+                 "LO:HI of the fitted parameter (default 0.8:1.1 for scale, 0:0.6 for void)");
+  app.add_option("--truth", c.files.truth, "Compare with a synthetic scene's truth.h5 (lutgen scene); adds \"truth\" to summary.json");
+
+}
+
+// The raw values into options; InputError naming the flag for a bad one.
+void ApplySettings(CliSettings& c) {
+  c.o.mode = c.mode == "free"    ? InversionMode::kFree
+             : c.mode == "grain" ? InversionMode::kGrain
+                                 : InversionMode::kPaper;
+  if (c.roi == "flat")
+    c.o.roi_flat = true;
+  else if (!c.roi.empty())
+    c.o.roi = ParseRoi(c.roi, "--roi");
+  if (c.gain != "auto") c.o.gain = ParseNumber(c.gain, "--gain");
+  if (!c.d0.empty()) c.o.d0_nm = ParseNumber(c.d0, "--d0");
+  if (!c.roughness.empty()) c.o.roughness = ParseNumber(c.roughness, "--roughness");
+  if (!c.max_de.empty()) c.o.max_de = ParseNumber(c.max_de, "--max-de");
+  c.o.search.exhaustive = c.search == "exhaustive";
+  c.o.colour_cache = !c.no_cache;
+  c.o.order_check = c.order_check == "on"    ? InversionOptions::OrderCheck::kOn
+                    : c.order_check == "off" ? InversionOptions::OrderCheck::kOff
+                                             : InversionOptions::OrderCheck::kAuto;
+  if (!(c.o.shadow_l >= 0 && c.o.shadow_l < 100)) throw InputError("--shadow-l: expected 0 <= L* < 100");
+  c.o.ambiguity = !c.no_ambiguity;
+  c.o.fit_film_index = c.fit_extra == "film-index";
+  c.o.d0_method = c.d0_method == "sweep" ? InversionOptions::D0Method::kSweep : InversionOptions::D0Method::kJoint;
+  c.o.joint.objective = c.fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
+  c.o.film_index.model = c.film_index_model == "void" ? FilmIndexModel::kVoidFraction : FilmIndexModel::kScale;
+  if (c.o.film_index.model == FilmIndexModel::kVoidFraction) {
+    c.o.film_index.lo = 0.0;
+    c.o.film_index.hi = 0.6;
+  }
+  if (!c.film_index_range.empty()) {
+    const auto colon = c.film_index_range.find(':');
+    if (colon == std::string::npos) throw InputError("--film-index-range: expected LO:HI, got " + c.film_index_range);
+    c.o.film_index.lo = ParseNumber(c.film_index_range.substr(0, colon), "--film-index-range");
+    c.o.film_index.hi = ParseNumber(c.film_index_range.substr(colon + 1), "--film-index-range");
+  }
+  if (!(c.o.ambiguity_de >= 0) || !std::isfinite(c.o.ambiguity_de))
+    throw InputError("--ambiguity-de: expected a finite dE00 >= 0");
+  if (!(c.o.ambiguity_theta_deg >= 0) || !std::isfinite(c.o.ambiguity_theta_deg))
+    throw InputError("--ambiguity-theta: expected a finite angle >= 0 deg");
+  if (c.o.ambiguity_candidates == 0) throw InputError("--ambiguity-candidates: expected at least 1");
+  if (c.o.fit_sample_pixels == 0) throw InputError("--fit-sample: expected at least 1 pixel");
+}
+
 }  // namespace
 
 int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::ostream& err) {
   CLI::App app{"invert: maps every pixel of a microscope image of anodized titanium to the nearest simulated "
                "table colour (CIEDE2000) and recovers facet tilt theta_m and film thickness D"};
-  InversionOptions o;
-  std::string out_dir, mode = "paper", roi, gain = "auto", search = "kdtree", d0, roughness, max_de;
-  bool no_cache = false;
-  int threads = 0;
-  app.add_option("--image", o.image_path, "Microscope image (PNG/TIFF/BMP/JPEG, 8/16-bit RGB)")->required();
-  app.add_option("--table", o.table_path, "Table from `lutgen table` (.h5)")->required();
-  app.add_option("--out", out_dir, "Output folder (must exist)")->required();
-  app.add_option("--mode", mode,
-                 "paper: global D0, roughness, gain; free: every pixel over all axes; grain: one thickness per "
-                 "grain, theta_m per pixel (a table made at --facet-length 0)")
-      ->check(CLI::IsMember({"paper", "free", "grain"}))
-      ->capture_default_str();
-  app.add_option("--roi", roi, "Crop x,y,w,h before any work, or 'flat' for the largest flat square");
-  app.add_option("--height", o.height_spec, "Height map: float TIFF, 16-bit PNG/TIFF, CSV, or file.h5:/dataset");
-  app.add_option("--height-unit", o.height_options.unit, "Unit of the height values")
-      ->check(CLI::IsMember({"um", "nm"}))
-      ->capture_default_str();
-  app.add_option("--height-scale", o.height_options.scale, "Height per code of a 16-bit height image")
-      ->capture_default_str();
-  app.add_option("--pixel-size", o.pixel_size_nm, "Pixel pitch in nm")->capture_default_str();
-  app.add_option("--gain", gain, "Exposure gain g (XYZ_model = g XYZ_image 100), or auto")->capture_default_str();
-  app.add_option("--d0", d0, "Fix the macro thickness D0 (nm; a node of the table's axis)");
-  app.add_option("--roughness", roughness, "Fix the lobe exponent alpha (a node of the table's axis)");
-  app.add_option("--shadow-l", o.shadow_l, "Pixels with image L* (gain 1) below this are shadow")->capture_default_str();
-  app.add_option("--max-de", max_de, "Mask pixels whose best dE00 exceeds this (default: none)");
-  app.add_option("--knn", o.search.knn, "kd-tree candidates re-ranked by CIEDE2000")
-      ->check(CLI::Range(1, 4096))
-      ->capture_default_str();
-  app.add_option("--search", search, "kdtree (FLANN + CIEDE2000 re-rank) or exhaustive (exact CIEDE2000)")
-      ->check(CLI::IsMember({"kdtree", "exhaustive"}))
-      ->capture_default_str();
-  app.add_flag("--no-colour-cache", no_cache, "Invert every pixel, not every distinct colour once (for timing)");
-  app.add_option("--flat-max-tilt", o.flat_max_tilt_deg, "Largest tilt in the flat region (deg)")->capture_default_str();
-  app.add_option("--tilt-bin", o.tilt_bin_deg, "Tilt histogram bin width (deg)")->capture_default_str();
-  app.add_option("--fit-sample", o.fit_sample_pixels, "Pixels sampled for the global fits")->capture_default_str();
-  app.add_option("--seed", o.seed, "Seed of the fit sample")->capture_default_str();
-  app.add_option("--threads", threads, "OpenMP threads (0 = all cores)")->capture_default_str();
-  app.add_flag("--quiet", o.quiet, "No progress on stderr");
-  std::string d0_method = "joint", fit_objective = "trimmed";
-  app.add_option("--d0-method", d0_method,
-                 "Paper mode: joint (D0, roughness and gain together by the per-pixel fit, continuous, with "
-                 "profiles and intervals) or sweep (the paper's theta_m = 0 sweep for D0, then roughness and gain)")
-      ->check(CLI::IsMember({"joint", "sweep"}))
-      ->capture_default_str();
-  app.add_option("--fit-objective", fit_objective,
-                 "Joint fit: mean of the per-pixel dE00 (the paper's) or trimmed (the best 1 - --fit-trim of the "
-                 "sampled pixels, so that outliers do not drag the globals)")
-      ->check(CLI::IsMember({"mean", "trimmed"}))
-      ->capture_default_str();
-  app.add_option("--fit-trim", o.joint.trim_fraction, "Joint fit: share of the worst sampled pixels left out")
-      ->check(CLI::Range(0.0, 0.49))
-      ->capture_default_str();
-  app.add_option("--interval-z", o.joint.interval_z,
-                 "Joint fit: a global's interval holds the values whose paired objective difference to the optimum "
-                 "is within this many standard errors")
-      ->check(CLI::Range(0.1, 10.0))
-      ->capture_default_str();
-  app.add_option("--interval-de", o.joint.interval_min_de,
-                 "Joint fit: ... or whose objective rise is at most this dE00 (the floor of the interval's test)")
-      ->check(CLI::Range(0.0, 10.0))
-      ->capture_default_str();
-  app.add_option("--mismatch-de", o.joint.mismatch_de,
-                 "Joint fit: a fitted mean dE00 above this is flagged as model mismatch")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  app.add_option("--profile-points", o.joint.profile_points, "Joint fit: points per global's profile (odd)")
-      ->check(CLI::Range(3, 41))
-      ->capture_default_str();
-  app.add_flag("--d0-refine", o.d0_refine,
-               "Paper mode, --d0-method sweep: refine D0 after the sweep by the per-pixel fit (see README)");
-  app.add_option("--d0-refine-window", o.d0_refine_window_nm, "Half-width of the D0 refinement (nm)")
-      ->capture_default_str();
-  app.add_flag("--refine", o.refine,
-               "Refine each pixel's answer continuously with the forward model between the neighbouring table "
-               "nodes: theta_m (paper), D0 and theta_m (free), the grain thickness and theta_m (grain); never "
-               "worse than the node");
-  std::string order_check = "auto";
-  app.add_option("--order-check", order_check,
-                 "Report pixels where a node of another interference order is within --order-de (auto: when the "
-                 "searched nodes span more than two orders)")
-      ->check(CLI::IsMember({"auto", "on", "off"}))
-      ->capture_default_str();
-  app.add_option("--order-de", o.order_de, "dE00 margin of the order check")->capture_default_str();
-  bool no_ambiguity = false;
-  app.add_flag("--no-ambiguity", no_ambiguity, "Skip the ambiguity search (no ambiguity maps, no 'ambiguous' code)");
-  app.add_option("--ambiguity-de", o.ambiguity_de,
-                 "Pixels whose best answer outside the neighbourhood is within this dE00 of the answer are marked "
-                 "'ambiguous' (mask 6; the answer is kept)")
-      ->capture_default_str();
-  app.add_option("--ambiguity-theta", o.ambiguity_theta_deg,
-                 "Neighbourhood half-width in theta_m (deg; at least the table's theta_m step)")
-      ->capture_default_str();
-  app.add_option("--ambiguity-candidates", o.ambiguity_candidates,
-                 "kd-tree candidates for the ambiguity search on slices above 4096 nodes")
-      ->capture_default_str();
-  app.add_option("--grain-tolerance", o.grain_grouping.tolerance_nm,
-                 "Grain mode: neighbours join a grain when their thickness estimates differ by at most this (nm)")
-      ->capture_default_str();
-  app.add_option("--grain-min-px", o.grain_grouping.min_pixels,
-                 "Grain mode: smaller connected regions are not grains (their pixels keep per-pixel answers)")
-      ->capture_default_str();
-  app.add_flag("--grain-8-connected", o.grain_grouping.eight_connected, "Grain mode: join diagonal neighbours too");
-  app.add_option("--grain-window", o.grain_window_nm,
-                 "Grain mode: table D0 values tried beyond a grain's range of per-pixel estimates (nm)")
-      ->capture_default_str();
-  std::string fit_extra, film_index_model = "scale", film_index_range;
-  app.add_option("--fit", fit_extra,
-                 "Extra global to fit in paper mode: 'film-index' (the film's index scale or void fraction, see "
-                 "--film-index-model)")
-      ->check(CLI::IsMember({"film-index"}));
-  app.add_option("--film-index-model", film_index_model,
-                 "scale: N -> s N; void: Bruggeman mixture with a void fraction of the ambient")
-      ->check(CLI::IsMember({"scale", "void"}))
-      ->capture_default_str();
-  app.add_option("--film-index-range", film_index_range,
-                 "LO:HI of the fitted parameter (default 0.8:1.1 for scale, 0:0.6 for void)");
-  app.add_option("--truth", o.truth_path, "Compare with a synthetic scene's truth.h5 (lutgen scene); adds \"truth\" to summary.json");
-
+  CliSettings c;
+  AddInputOptions(app, c);
+  AddFitOptions(app, c);
+  AddAnalysisOptions(app, c);
   const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
   try {
     std::vector<std::string> reversed(args.rbegin(), args.rend() - 1);
@@ -204,49 +267,17 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     return e.get_exit_code() == 0 ? 2 : e.get_exit_code();
   }
   try {
-    if (threads < 0) throw InputError("--threads: expected a count >= 0");
-    if (threads > 0) omp_set_num_threads(threads);
-    if (!std::filesystem::is_directory(out_dir))
-      throw InputError("--out: the output folder '" + out_dir + "' does not exist");
-    o.mode = mode == "free" ? InversionMode::kFree : mode == "grain" ? InversionMode::kGrain : InversionMode::kPaper;
-    if (roi == "flat")
-      o.roi_flat = true;
-    else if (!roi.empty())
-      o.roi = ParseRoi(roi, "--roi");
-    if (gain != "auto") o.gain = ParseNumber(gain, "--gain");
-    if (!d0.empty()) o.d0_nm = ParseNumber(d0, "--d0");
-    if (!roughness.empty()) o.roughness = ParseNumber(roughness, "--roughness");
-    if (!max_de.empty()) o.max_de = ParseNumber(max_de, "--max-de");
-    o.search.exhaustive = search == "exhaustive";
-    o.colour_cache = !no_cache;
-    o.order_check = order_check == "on"    ? InversionOptions::OrderCheck::kOn
-                    : order_check == "off" ? InversionOptions::OrderCheck::kOff
-                                           : InversionOptions::OrderCheck::kAuto;
-    if (!(o.shadow_l >= 0 && o.shadow_l < 100)) throw InputError("--shadow-l: expected 0 <= L* < 100");
-    o.ambiguity = !no_ambiguity;
-    o.fit_film_index = fit_extra == "film-index";
-    o.d0_method = d0_method == "sweep" ? InversionOptions::D0Method::kSweep : InversionOptions::D0Method::kJoint;
-    o.joint.objective = fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
-    o.film_index.model = film_index_model == "void" ? FilmIndexModel::kVoidFraction : FilmIndexModel::kScale;
-    if (o.film_index.model == FilmIndexModel::kVoidFraction) {
-      o.film_index.lo = 0.0;
-      o.film_index.hi = 0.6;
-    }
-    if (!film_index_range.empty()) {
-      const auto colon = film_index_range.find(':');
-      if (colon == std::string::npos) throw InputError("--film-index-range: expected LO:HI, got " + film_index_range);
-      o.film_index.lo = ParseNumber(film_index_range.substr(0, colon), "--film-index-range");
-      o.film_index.hi = ParseNumber(film_index_range.substr(colon + 1), "--film-index-range");
-    }
-    if (!(o.ambiguity_de >= 0) || !std::isfinite(o.ambiguity_de))
-      throw InputError("--ambiguity-de: expected a finite dE00 >= 0");
-    if (!(o.ambiguity_theta_deg >= 0) || !std::isfinite(o.ambiguity_theta_deg))
-      throw InputError("--ambiguity-theta: expected a finite angle >= 0 deg");
-    if (o.ambiguity_candidates == 0) throw InputError("--ambiguity-candidates: expected at least 1");
-    if (o.fit_sample_pixels == 0) throw InputError("--fit-sample: expected at least 1 pixel");
-    const InversionResult r = RunInversion(o);
-    WriteInversionOutputs(r, o, JoinArgs(args), out_dir);
-    PrintSummaryTable(r, out_dir, out);
+    if (c.threads < 0) throw InputError("--threads: expected a count >= 0");
+    if (c.threads > 0) omp_set_num_threads(c.threads);
+    if (!std::filesystem::is_directory(c.out_dir))
+      throw InputError("--out: the output folder '" + c.out_dir + "' does not exist");
+    ApplySettings(c);
+    const StageObserver print_stage = [&](const std::string& stage, double seconds) {
+      if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";
+    };
+    const InversionResult r = InvertFiles(c.files, c.o, print_stage);
+    WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir);
+    PrintSummaryTable(r, c.out_dir, out);
     return 0;
   } catch (const InputError& e) {
     err << "invert: error: " << e.what() << "\n";

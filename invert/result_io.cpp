@@ -77,11 +77,45 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
   return j;
 }
 
-nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) {
-  nlohmann::json j;
+// summary.json's blocks of the parts that are types of their own (found by
+// nlohmann::json through argument-dependent lookup).
+void to_json(nlohmann::json& j, const FilmIndexFit& f) {
+  j = {{"model", FilmIndexModelName(f.model)},
+       {"parameter", f.parameter},
+       {"at_bound", f.at_bound},
+       {"d0_nm", f.d0_nm},
+       {"gain", f.gain},
+       {"index_550nm", f.index_550},
+       {"mean_delta_e00", f.objective},
+       {"mean_delta_e00_reference_index", f.start_objective},
+       {"evaluations", f.evaluations},
+       {"profile", {{"parameter", f.profile_parameter}, {"mean_delta_e00", f.profile_objective}}},
+       {"node_index", "refers to the regenerated theta_m column at the fitted index"}};
+}
+
+void to_json(nlohmann::json& j, const TruthComparison& t) {
+  j = {{"compared_pixels", t.compared_pixels},
+       {"theta_rms_deg", t.theta_rms_deg},
+       {"theta_p95_deg", t.theta_p95_deg},
+       {"theta_max_deg", t.theta_max_deg},
+       {"d_rms_nm", t.d_rms_nm},
+       {"d_p95_nm", t.d_p95_nm},
+       {"noise_floor_de00", NumberOrNull(t.noise_floor_de00)},
+       {"abs_theta_rms_deg", t.abs_theta_rms_deg},
+       {"unambiguous_pixels", t.unambiguous_pixels},
+       {"theta_rms_unambiguous_deg", NumberOrNull(t.unambiguous_pixels ? t.theta_rms_unambiguous_deg : NAN)},
+       {"d_rms_unambiguous_nm", NumberOrNull(t.unambiguous_pixels ? t.d_rms_unambiguous_nm : NAN)}};
+}
+
+namespace {
+
+// summary.json's blocks, one per part of the result (SummaryJson).
+
+// The run: mode, inputs, region, the globals and their flags, the search and the timings.
+void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions& o, const InversionFiles& files) {
   j["mode"] = r.mode_name;
-  j["image"] = o.image_path;
-  j["table"] = o.table_path;
+  j["image"] = files.image;
+  j["table"] = files.table;
   j["width"] = r.width;
   j["height"] = r.height;
   j["region"] = {{"x", r.region.x}, {"y", r.region.y}, {"w", r.region.w}, {"h", r.region.h}};
@@ -119,6 +153,10 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
   }
   timings["total"] = total;
   j["timings_s"] = timings;
+}
+
+// The paper mode's sweep, the α/gain fit, the D0 refinement and --refine.
+void FitsJson(nlohmann::json& j, const InversionResult& r, const InversionOptions& o) {
   if (r.d0_sweep) {
     const D0Sweep& s = *r.d0_sweep;
     j["d0_sweep"] = {{"d0_nm", s.d0_nm},
@@ -134,12 +172,10 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
                           {"mean_delta_e00", r.roughness_gain->objective_per_alpha},
                           {"gain", r.roughness_gain->gain_per_alpha}};
   }
-  if (r.flat_region) {
-    const FlatRegion& f = *r.flat_region;
-    j["flat_region"] = {{"x", f.x},           {"y", f.y},
-                        {"side_px", f.side_px}, {"side_um", f.side_um},
-                        {"height_range_nm", f.height_range_nm}, {"max_tilt_deg", o.flat_max_tilt_deg}};
-  }
+}
+
+// The order check and the ambiguity.
+void AlternativesJson(nlohmann::json& j, const InversionResult& r, const InversionOptions& o) {
   // Fractions of the answered pixels.
   const auto fraction = [&](std::size_t pixels) {
     return r.valid_pixels ? static_cast<double>(pixels) / static_cast<double>(r.valid_pixels) : 0.0;
@@ -152,21 +188,6 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
     j["order_check"]["ambiguous_pixels"] = r.order_ambiguous_pixels;
     j["order_check"]["ambiguous_fraction"] = fraction(r.order_ambiguous_pixels);
   }
-  if (r.film_index) {
-    const FilmIndexFit& f = *r.film_index;
-    j["film_index"] = {{"model", FilmIndexModelName(f.model)},
-                       {"parameter", f.parameter},
-                       {"range", {o.film_index.lo, o.film_index.hi}},
-                       {"at_bound", f.at_bound},
-                       {"d0_nm", f.d0_nm},
-                       {"gain", f.gain},
-                       {"index_550nm", f.index_550},
-                       {"mean_delta_e00", f.objective},
-                       {"mean_delta_e00_reference_index", f.start_objective},
-                       {"evaluations", f.evaluations},
-                       {"profile", {{"parameter", f.profile_parameter}, {"mean_delta_e00", f.profile_objective}}},
-                       {"node_index", "refers to the regenerated theta_m column at the fitted index"}};
-  }
   j["ambiguity"] = {{"enabled", r.ambiguity_checked}};
   if (r.ambiguity_checked) {
     j["ambiguity"]["delta_e00"] = o.ambiguity_de;
@@ -176,43 +197,46 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
     j["ambiguity"]["ambiguous_pixels"] = r.ambiguous_pixels;
     j["ambiguity"]["ambiguous_fraction"] = fraction(r.ambiguous_pixels);
   }
-  if (r.grains) {
-    const GrainFit& g = *r.grains;
-    const GrainHistogram h = MakeGrainHistogram(g.thickness_nm, 1.0);
-    double sum = 0, sq = 0;
-    std::size_t fitted = 0;
-    for (double d : g.thickness_nm)
-      if (std::isfinite(d)) {
-        sum += d;
-        sq += d * d;
-        ++fitted;
-      }
-    const double mean = fitted ? sum / static_cast<double>(fitted) : 0;
-    j["grains"] = {{"count", g.map.grains()},
-                   {"pixels_in_grains", r.pixels_in_grains},
-                   {"tolerance_nm", o.grain_grouping.tolerance_nm},
-                   {"min_pixels", o.grain_grouping.min_pixels},
-                   {"eight_connected", o.grain_grouping.eight_connected},
-                   {"window_nm", o.grain_window_nm},
-                   {"refined_grains", g.refined_grains},
-                   {"roughness_fitted", r.roughness_gain.has_value()},
-                   {"thickness_mean_nm", mean},
-                   {"thickness_sd_nm", fitted > 1 ? std::sqrt(std::max(0.0, (sq - static_cast<double>(fitted) * mean * mean) /
-                                                                                static_cast<double>(fitted - 1)))
-                                                  : 0.0},
-                   {"thickness_histogram",
-                    {{"bin_nm", h.bin_nm}, {"first_edge_nm", h.first_edge_nm}, {"grains", h.count}}}};
-  }
-  if (r.truth) {
-    const TruthComparison& t = *r.truth;
-    j["truth"] = {{"compared_pixels", t.compared_pixels}, {"theta_rms_deg", t.theta_rms_deg},
-                  {"theta_p95_deg", t.theta_p95_deg},     {"theta_max_deg", t.theta_max_deg},
-                  {"d_rms_nm", t.d_rms_nm},               {"d_p95_nm", t.d_p95_nm},
-                  {"noise_floor_de00", NumberOrNull(t.noise_floor_de00)},
-                  {"abs_theta_rms_deg", t.abs_theta_rms_deg},
-                  {"unambiguous_pixels", t.unambiguous_pixels},
-                  {"theta_rms_unambiguous_deg", NumberOrNull(t.unambiguous_pixels ? t.theta_rms_unambiguous_deg : NAN)},
-                  {"d_rms_unambiguous_nm", NumberOrNull(t.unambiguous_pixels ? t.d_rms_unambiguous_nm : NAN)}};
+}
+
+// Grain mode: the grains and their thickness statistics.
+nlohmann::json GrainsJson(const InversionResult& r, const InversionOptions& o) {
+  const GrainFit& g = *r.grains;
+  const GrainHistogram h = MakeGrainHistogram(g.thickness_nm, 1.0);
+  double sum = 0, sq = 0;
+  std::size_t fitted = 0;
+  for (double d : g.thickness_nm)
+    if (std::isfinite(d)) {
+      sum += d;
+      sq += d * d;
+      ++fitted;
+    }
+  const double mean = fitted ? sum / static_cast<double>(fitted) : 0;
+  return {{"count", g.map.grains()},
+          {"pixels_in_grains", r.pixels_in_grains},
+          {"tolerance_nm", o.grain_grouping.tolerance_nm},
+          {"min_pixels", o.grain_grouping.min_pixels},
+          {"eight_connected", o.grain_grouping.eight_connected},
+          {"window_nm", o.grain_window_nm},
+          {"refined_grains", g.refined_grains},
+          {"roughness_fitted", r.roughness_gain.has_value()},
+          {"thickness_mean_nm", mean},
+          {"thickness_sd_nm", fitted > 1 ? std::sqrt(std::max(0.0, (sq - static_cast<double>(fitted) * mean * mean) /
+                                                                       static_cast<double>(fitted - 1)))
+                                         : 0.0},
+          {"thickness_histogram", {{"bin_nm", h.bin_nm}, {"first_edge_nm", h.first_edge_nm}, {"grains", h.count}}}};
+}
+
+// The height-map analysis: the flat region and the two-Gaussian tilt fit.
+void HeightJson(nlohmann::json& j, const InversionResult& r, const InversionOptions& o) {
+  if (r.flat_region) {
+    const FlatRegion& f = *r.flat_region;
+    j["flat_region"] = {{"x", f.x},
+                        {"y", f.y},
+                        {"side_px", f.side_px},
+                        {"side_um", f.side_um},
+                        {"height_range_nm", f.height_range_nm},
+                        {"max_tilt_deg", o.flat_max_tilt_deg}};
   }
   if (r.has_height) {
     const TwoGaussianFit& t = r.tilt_fit;
@@ -222,11 +246,27 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o) 
                      {"converged", t.converged},
                      {"samples", r.tilt_histogram.samples}};
   }
+}
+
+}  // namespace
+
+nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, const InversionFiles& files) {
+  nlohmann::json j;
+  RunJson(j, r, o, files);
+  FitsJson(j, r, o);
+  AlternativesJson(j, r, o);
+  HeightJson(j, r, o);
+  if (r.film_index) {
+    j["film_index"] = *r.film_index;
+    j["film_index"]["range"] = {o.film_index.lo, o.film_index.hi};
+  }
+  if (r.grains) j["grains"] = GrainsJson(r, o);
+  if (r.truth) j["truth"] = *r.truth;
   return j;
 }
 
-void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const std::string& command_line,
-                     const std::string& path) {
+void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
+                     const std::string& command_line, const std::string& path) {
   const Hdf5ErrorSilencer silence;
   AtomicOutput out(path, "--out");
   const Hdf5Writer w(path);
@@ -278,9 +318,9 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     w.Attr(f, "format_version", 1.0);
     w.Attr(f, "mode", r.mode_name);
     w.Attr(f, "command_line", command_line);
-    w.Attr(f, "image", o.image_path);
-    w.Attr(f, "table", o.table_path);
-    w.Attr(f, "height_map", o.height_spec);
+    w.Attr(f, "image", files.image);
+    w.Attr(f, "table", files.table);
+    w.Attr(f, "height_map", files.height);
     w.Attr(f, "pixel_size_nm", o.pixel_size_nm);
     w.Attr(f, "region_w", r.region.w);
     w.Attr(f, "region_h", r.region.h);
@@ -294,7 +334,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     w.Attr(f, "median_delta_e00", r.median_delta_e00);
     w.Attr(f, "region_x", r.region.x);
     w.Attr(f, "region_y", r.region.y);
-    w.Attr(f, "summary_json", SummaryJson(r, o).dump());
+    w.Attr(f, "summary_json", SummaryJson(r, o, files).dump());
     for (const auto& [stage, s] : r.timings_s) w.Attr(f, "time_" + stage + "_s", s);
     for (const auto& [k, v] : r.table_text_attrs) w.Attr(f, "table_" + k, v);
     for (const auto& [k, v] : r.table_number_attrs) w.Attr(f, "table_" + k, v);
@@ -366,8 +406,8 @@ void WriteQuickLooks(const InversionResult& r, const std::string& dir) {
   }
 }
 
-void WriteInversionOutputs(const InversionResult& r, const InversionOptions& o, const std::string& command_line,
-                           const std::string& dir) {
+void WriteInversionOutputs(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
+                           const std::string& command_line, const std::string& dir) {
   // result.h5 last: its presence means the whole run succeeded.
   WriteQuickLooks(r, dir);
   {
@@ -375,12 +415,12 @@ void WriteInversionOutputs(const InversionResult& r, const InversionOptions& o, 
     AtomicOutput out(path, "--out");
     {
       std::ofstream f(out.temp_path());
-      f << SummaryJson(r, o).dump(2) << "\n";
+      f << SummaryJson(r, o, files).dump(2) << "\n";
       if (!f) throw InputError(path + ": cannot write");
     }
     out.Commit();
   }
-  WriteResultHdf5(r, o, command_line, (std::filesystem::path(dir) / "result.h5").string());
+  WriteResultHdf5(r, o, files, command_line, (std::filesystem::path(dir) / "result.h5").string());
 }
 
 }  // namespace filmcolor

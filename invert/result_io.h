@@ -17,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "invert/invert_files.h"
 #include "invert/inversion.h"
 
 namespace filmcolor {
@@ -24,14 +25,14 @@ namespace filmcolor {
 // The joint global fit as summary.json's "global_fit" block.
 nlohmann::json JointFitJson(const JointFit& fit, const JointFitOptions& options);
 // summary.json's content.
-nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o);
+nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, const InversionFiles& files);
 
-void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const std::string& command_line,
-                     const std::string& path);
+void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
+                     const std::string& command_line, const std::string& path);
 void WriteQuickLooks(const InversionResult& r, const std::string& dir);
 
 // All of the above into `dir` (which must exist).
-void WriteInversionOutputs(const InversionResult& r, const InversionOptions& o, const std::string& command_line,
-                           const std::string& dir);
+void WriteInversionOutputs(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
+                           const std::string& command_line, const std::string& dir);
 
 }  // namespace filmcolor

@@ -6,37 +6,11 @@
 
 #include "common/colour/ciede2000.h"
 #include "common/core/errors.h"
-#include "common/io/hdf5_util.h"
 #include "invert/camera.h"
 #include "invert/inversion.h"
 
 namespace filmcolor {
 namespace {
-
-// Reads a numeric dataset as float with its dimensions; false when absent.
-bool ReadFloatDataset(hid_t file, const std::string& name, std::vector<float>& out, std::vector<hsize_t>& dims) {
-  if (H5Lexists(file, name.c_str(), H5P_DEFAULT) <= 0) return false;
-  const H5Id ds(H5Dopen2(file, name.c_str(), H5P_DEFAULT), H5Dclose);
-  if (!ds.valid()) return false;
-  const H5Id space(H5Dget_space(ds.get()), H5Sclose);
-  const int rank = H5Sget_simple_extent_ndims(space.get());
-  if (rank <= 0) return false;
-  dims.assign(static_cast<std::size_t>(rank), 0);
-  H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
-  std::size_t n = 1;
-  for (hsize_t d : dims) n *= static_cast<std::size_t>(d);
-  out.resize(n);
-  return H5Dread(ds.get(), H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) >= 0;
-}
-
-double ReadDoubleAttribute(hid_t file, const char* name, const std::string& path) {
-  if (H5Aexists(file, name) <= 0) throw InputError(path + ": missing attribute `" + std::string(name) + "`");
-  const H5Id a(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
-  double v = 0;
-  if (!a.valid() || H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0)
-    throw InputError(path + ": cannot read attribute `" + std::string(name) + "`");
-  return v;
-}
 
 double Percentile(std::vector<double> v, double p) {
   if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
@@ -47,27 +21,19 @@ double Percentile(std::vector<double> v, double p) {
 
 }  // namespace
 
-TruthComparison CompareWithTruth(const std::string& truth_path, int full_width, int full_height,
-                                 const RgbImage& image, const InversionResult& result, const Vec3& white) {
-  const Hdf5ErrorSilencer silence;
-  const H5Id file(H5Fopen(truth_path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
-  if (!file.valid()) throw InputError("--truth " + truth_path + ": cannot open as HDF5 (expected lutgen scene's truth.h5)");
-  std::vector<float> theta, thickness, mask, xyz;
-  std::vector<hsize_t> dims, xyz_dims;
-  const std::vector<hsize_t> expected = {static_cast<hsize_t>(full_height), static_cast<hsize_t>(full_width)};
-  for (const auto& [name, target] : {std::pair<const char*, std::vector<float>*>{"theta_m_deg", &theta},
-                                     {"thickness_nm", &thickness},
-                                     {"mask", &mask}}) {
-    if (!ReadFloatDataset(file.get(), name, *target, dims))
-      throw InputError("--truth " + truth_path + ": missing dataset `" + name + "`");
-    if (dims != expected)
-      throw InputError("--truth " + truth_path + ": `" + name + "` is " + std::to_string(dims.size() > 1 ? dims[1] : 0) +
-                       " x " + std::to_string(dims.empty() ? 0 : dims[0]) + ", expected the image's " +
-                       std::to_string(full_width) + " x " + std::to_string(full_height));
-  }
-  const bool has_xyz = ReadFloatDataset(file.get(), "xyz_model", xyz, xyz_dims) && xyz_dims.size() == 3 &&
-                       xyz_dims[0] == expected[0] && xyz_dims[1] == expected[1] && xyz_dims[2] == 3;
-  const double truth_gain = ReadDoubleAttribute(file.get(), "gain", "--truth " + truth_path);
+TruthComparison CompareWithTruth(const SceneTruth& truth, int full_width, int full_height, const RgbImage& image,
+                                 const InversionResult& result, const Vec3& white) {
+  if (truth.width != full_width || truth.height != full_height)
+    throw InputError("the truth is " + std::to_string(truth.width) + " x " + std::to_string(truth.height) +
+                     ", expected the image's " + std::to_string(full_width) + " x " + std::to_string(full_height));
+  const auto gain = truth.number_attrs.find("gain");
+  if (gain == truth.number_attrs.end()) throw InputError("the truth has no root attribute `gain`");
+  const double truth_gain = gain->second;
+  const std::vector<float>& theta = truth.theta_m_deg;
+  const std::vector<float>& thickness = truth.thickness_nm;
+  const std::vector<std::uint8_t>& mask = truth.mask;
+  const std::vector<float>& xyz = truth.xyz_model;
+  const bool has_xyz = !xyz.empty();
 
   TruthComparison c;
   std::vector<double> theta_err, d_err;
@@ -95,7 +61,7 @@ TruthComparison CompareWithTruth(const std::string& truth_path, int full_width, 
       }
     }
   c.compared_pixels = theta_err.size();
-  if (c.compared_pixels == 0) throw InputError("--truth " + truth_path + ": no pixel is valid in both the result and the truth");
+  if (c.compared_pixels == 0) throw InputError("no pixel is valid in both the result and the truth");
   double st = 0, sd = 0;
   for (std::size_t k = 0; k < theta_err.size(); ++k) {
     st += theta_err[k] * theta_err[k];

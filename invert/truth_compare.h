@@ -10,6 +10,7 @@
 
 #include "common/colour/colour.h"
 #include "common/io/image_io.h"
+#include "common/io/truth_io.h"
 
 namespace filmcolor {
 
@@ -34,8 +35,8 @@ struct TruthComparison {
 
 // `image` is the inverted region (already cropped), `result.region` says
 // where it lies in the truth's full image.  Throws InputError when the
-// truth file is unreadable or its maps do not have the full image's size.
-TruthComparison CompareWithTruth(const std::string& truth_path, int full_width, int full_height,
-                                 const RgbImage& image, const InversionResult& result, const Vec3& white);
+// truth's maps do not have the full image's size or no pixel is valid in both.
+TruthComparison CompareWithTruth(const SceneTruth& truth, int full_width, int full_height, const RgbImage& image,
+                                 const InversionResult& result, const Vec3& white);
 
 }  // namespace filmcolor

@@ -31,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "common/io/truth_io.h"
 #include "lutgen/scene.h"
 
 namespace filmcolor {
@@ -56,19 +57,5 @@ void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProve
 void WriteSceneTruthHdf5(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
                          const std::string& path, const std::string& option = "--out");
 
-// truth.h5 read back (for tests and for validating `invert` against it).
-struct SceneTruth {
-  int width = 0, height = 0;
-  std::vector<float> theta_m_deg, thickness_nm, macro_height_um, macro_tilt_deg;  // [y][x]
-  std::vector<std::int32_t> grain_id;                                             // [y][x]
-  std::vector<std::uint8_t> mask;                                                 // [y][x]
-  std::vector<float> grain_theta_m_deg, grain_thickness_nm;                       // [grain]
-  std::uint64_t seed = 0;
-  std::map<std::string, std::string> text_attrs;
-  std::map<std::string, double> number_attrs;  // every numeric root attribute (seed too, rounded)
-};
-// Throws InputError naming the file for a missing file, a different format
-// or a missing / misshapen dataset.
-SceneTruth ReadSceneTruthHdf5(const std::string& path);
 
 }  // namespace filmcolor

@@ -12,6 +12,7 @@
 
 #include "common/colour/ciede2000.h"
 #include "common/io/table_io.h"
+#include "common/io/truth_io.h"
 #include "invert/camera.h"
 #include "invert/invert_app.h"
 #include "lutgen/lutgen_app.h"
@@ -318,11 +319,14 @@ TEST_F(InvertCli, FlatRegionIsFoundAndInverted) {
   EXPECT_EQ(j["width"].get<int>(), 4);
 }
 
-// Writes a truth.h5 like lutgen scene's for a scene rendered from nodes.
+// Writes a truth.h5 in lutgen scene's format (common/io/truth_io.h) for a
+// scene rendered from nodes: one grain-less V-groove truth.
 void WriteTruth(const std::string& path, const Scene& s, double gain) {
   const Table& t = filmcolor_test::FixtureTable();
   const std::size_t n = s.node.size();
-  std::vector<float> theta(n), thickness(n), mask(n, 0), xyz(n * 3);
+  std::vector<float> theta(n), thickness(n), xyz(n * 3), zeros(n, 0.0f);
+  std::vector<std::uint8_t> mask(n, 0);
+  std::vector<std::int32_t> grain(n, 0);
   for (std::size_t i = 0; i < n; ++i) {
     const std::size_t node = static_cast<std::size_t>(s.node[i]);
     const std::size_t it = (node / t.axes.nAlpha()) % t.axes.nTheta(), id = node / (t.axes.nTheta() * t.axes.nAlpha());
@@ -331,23 +335,43 @@ void WriteTruth(const std::string& path, const Scene& s, double gain) {
     for (int c = 0; c < 3; ++c) xyz[i * 3 + c] = t.xyz[node * 3 + c];
   }
   const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
-  const auto put = [&](const char* name, const std::vector<float>& v, std::vector<hsize_t> dims) {
+  const auto put = [&](const char* name, hid_t file_type, hid_t mem_type, const void* data, std::vector<hsize_t> dims) {
     const hid_t sp = H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
-    const hid_t d = H5Dcreate2(f, name, H5T_IEEE_F32LE, sp, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
-    H5Dwrite(d, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data());
+    const hid_t d = H5Dcreate2(f, name, file_type, sp, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
     H5Dclose(d);
     H5Sclose(sp);
   };
+  const auto number = [&](const char* name, double v) {
+    const hid_t sp = H5Screate(H5S_SCALAR);
+    const hid_t a = H5Acreate2(f, name, H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT);
+    H5Awrite(a, H5T_NATIVE_DOUBLE, &v);
+    H5Aclose(a);
+    H5Sclose(sp);
+  };
   const hsize_t h = static_cast<hsize_t>(s.image.height), w = static_cast<hsize_t>(s.image.width);
-  put("theta_m_deg", theta, {h, w});
-  put("thickness_nm", thickness, {h, w});
-  put("mask", mask, {h, w});
-  put("xyz_model", xyz, {h, w, 3});
+  put("theta_m_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, theta.data(), {h, w});
+  put("thickness_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, thickness.data(), {h, w});
+  put("macro_height_um", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, zeros.data(), {h, w});
+  put("macro_tilt_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, zeros.data(), {h, w});
+  put("mask", H5T_STD_U8LE, H5T_NATIVE_UINT8, mask.data(), {h, w});
+  put("grain_id", H5T_STD_I32LE, H5T_NATIVE_INT32, grain.data(), {h, w});
+  put("grain_theta_m_deg", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, zeros.data(), {1});
+  put("grain_thickness_nm", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, zeros.data(), {1});
+  put("xyz_model", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, xyz.data(), {h, w, 3});
+  number("gain", gain);
+  number("format_version", kTruthFormatVersion);
+  number("width", static_cast<double>(w));
+  number("height", static_cast<double>(h));
+  number("grains", 1);
+  const hid_t str = H5Tcopy(H5T_C_S1);
+  H5Tset_size(str, std::string(kTruthFormatName).size());
   const hid_t sp = H5Screate(H5S_SCALAR);
-  const hid_t a = H5Acreate2(f, "gain", H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT);
-  H5Awrite(a, H5T_NATIVE_DOUBLE, &gain);
+  const hid_t a = H5Acreate2(f, "format", str, sp, H5P_DEFAULT, H5P_DEFAULT);
+  H5Awrite(a, str, kTruthFormatName);
   H5Aclose(a);
   H5Sclose(sp);
+  H5Tclose(str);
   H5Fclose(f);
 }
 

@@ -19,6 +19,7 @@
 #include "common/table/table_generator.h"
 #include "common/io/table_io.h"
 #include "common/core/units.h"
+#include "invert/invert_files.h"
 #include "invert/inversion.h"
 #include "invert/refine.h"
 #include "tests/invert_test_util.h"
@@ -91,12 +92,12 @@ SceneRun RenderAndInvert(const TempDir& dir, const std::string& table, const Sce
   r.scene = RenderScene(model, so);
   WriteSceneFiles(r.scene, so, SceneProvenance{}, dir.str());
   InversionOptions o;
-  o.image_path = dir / "image.png";
-  o.table_path = table;
-  o.truth_path = dir / "truth.h5";
-  o.quiet = true;
+  InversionFiles files;
+  files.image = dir / "image.png";
+  files.table = table;
+  files.truth = dir / "truth.h5";
   if (adjust) adjust(o);
-  r.result = RunInversion(o);
+  r.result = InvertFiles(files, o);
   return r;
 }
 
@@ -248,12 +249,11 @@ TEST_F(Validation, ASceneEntirelyInShadowIsAnErrorNamingTheMask) {
   so.slope_fraction = 0.9;
   Scene scene = RenderScene(DefaultModel(), so);
   WriteSceneFiles(scene, so, SceneProvenance{}, dir_.str());
-  InversionOptions o;
-  o.image_path = dir_ / "image.png";
-  o.table_path = base_table_;
-  o.quiet = true;
+  InversionFiles files;
+  files.image = dir_ / "image.png";
+  files.table = base_table_;
   try {
-    RunInversion(o);
+    InvertFiles(files, InversionOptions{});
     FAIL() << "expected every pixel masked";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("every pixel is masked (shadow"), std::string::npos) << e.what();
@@ -794,11 +794,11 @@ TEST_F(JointFitMatrix, TrimmedObjectiveIsNotDraggedByOutlierPixels) {
   WriteSceneFiles(r.scene, so, SceneProvenance{}, dir_.str());
   for (const FitObjective objective : {FitObjective::kTrimmed, FitObjective::kMean}) {
     InversionOptions o;
-    o.image_path = dir_ / "image.png";
-    o.table_path = matrix_table_;
-    o.quiet = true;
     o.joint.objective = objective;
-    const InversionResult res = RunInversion(o);
+    InversionFiles files;
+    files.image = dir_ / "image.png";
+    files.table = matrix_table_;
+    const InversionResult res = InvertFiles(files, o);
     ASSERT_TRUE(res.joint_fit);
     std::cout << "  " << FitObjectiveName(objective) << ": D0 " << res.joint_fit->d0_nm << " alpha "
               << res.joint_fit->roughness << " g " << res.joint_fit->gain << "\n";

@@ -16,20 +16,9 @@
 #include <string>
 #include <vector>
 
+#include "common/core/raster.h"
+
 namespace filmcolor {
-
-struct RgbImage {
-  int width = 0, height = 0;
-  int bits = 8;                  // 8 or 16
-  std::vector<std::uint16_t> rgb;  // [y][x][3], R, G, B code values
-  int max_code() const { return bits == 8 ? 255 : 65535; }
-  std::size_t pixel_count() const { return static_cast<std::size_t>(width) * static_cast<std::size_t>(height); }
-};
-
-// Pixel rectangle: x, y of the top-left corner, width w, height h (pixels).
-struct Roi {
-  int x = 0, y = 0, w = 0, h = 0;
-};
 
 // Throws InputError naming the file: missing, unreadable or corrupt, grey,
 // 2 channels, or a depth other than 8/16 bit.
@@ -41,11 +30,6 @@ Roi ParseRoi(const std::string& text, const std::string& option);
 // image (say both the ROI and the image size).
 void CheckRoi(const Roi& roi, int width, int height, const std::string& option);
 RgbImage CropImage(const RgbImage& image, const Roi& roi);
-
-struct HeightMap {
-  int width = 0, height = 0;
-  std::vector<float> height_nm;  // [y][x]; NaN = missing
-};
 
 struct HeightMapOptions {
   std::string unit = "um";  // "um" or "nm": the unit of the stored values

@@ -36,6 +36,7 @@
 #include <utility>
 
 #include "common/table/table.h"
+#include "common/table/table_source.h"
 
 namespace filmcolor {
 
@@ -67,15 +68,6 @@ struct TableWriteOptions {
 // text attribute, or an HDF5 write failure are InputErrors naming `path`.
 void WriteTableHdf5(const Table& t, const std::string& path, const TableWriteOptions& opt = {});
 
-// What part of a table to load.  Index ranges are half-open [first, last) into
-// the file's axes; unset means the whole axis.
-struct TableSelection {
-  std::optional<std::pair<std::size_t, std::size_t>> d0_range;
-  std::optional<std::pair<std::size_t, std::size_t>> alpha_range;
-  bool read_xyz = true;           // false leaves Table::xyz empty
-  bool read_reflectance = false;  // true loads /reflectance when the file has it
-};
-
 // Reads a table, or the hyperslab `sel` of it: the returned Table's axes are
 // the selected sub-axes and its arrays are exactly the corresponding
 // sub-arrays, in the axis order of common/table.h.  Reflectance is restricted
@@ -87,5 +79,18 @@ Table ReadTableHdf5(const std::string& path, const TableSelection& sel = {});
 // Reads only the axes (after the format and version checks), so a caller can
 // choose index ranges before loading any colour data.
 TableAxes ReadTableAxes(const std::string& path);
+
+// A table file as a TableSource: the axes and the selected slices are read
+// when asked for (ReadTableAxes, ReadTableHdf5).
+class Hdf5TableFile final : public TableSource {
+ public:
+  explicit Hdf5TableFile(std::string path) : path_(std::move(path)) {}
+  TableAxes Axes() const override { return ReadTableAxes(path_); }
+  Table Read(const TableSelection& selection) const override { return ReadTableHdf5(path_, selection); }
+  std::string Name() const override { return path_; }
+
+ private:
+  std::string path_;
+};
 
 }  // namespace filmcolor
