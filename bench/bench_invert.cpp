@@ -216,7 +216,7 @@ int main(int argc, char** argv) {
       << "whole run: " << Total(paper) << " s = " << mpx / Total(paper) << " Mpx/s\n"
       << "ambiguity search and maps (on by default; --no-ambiguity skips it): "
       << Stage(paper, "ambiguity") + Stage(paper, "ambiguity_maps") << " s, "
-      << paper.ambiguous_pixels << " ambiguous pixels\n";
+      << (paper.ambiguity ? paper.ambiguity->ambiguous_pixels : 0) << " ambiguous pixels\n";
 
   // Paper mode with the globals fixed (what a known sample needs).
   InversionOptions fixed = o;
@@ -240,7 +240,7 @@ int main(int argc, char** argv) {
   rep << "search points " << fr.search_points << " (valid nodes merged by identical Lab)\n"
       << "solve: " << mpx / fr_solve << " Mpx/s; whole run " << mpx / Total(fr) << " Mpx/s\n"
       << "ambiguity search and maps (kd-tree candidates, 64): "
-      << Stage(fr, "ambiguity") + Stage(fr, "ambiguity_maps") << " s, " << fr.ambiguous_pixels
+      << Stage(fr, "ambiguity") + Stage(fr, "ambiguity_maps") << " s, " << (fr.ambiguity ? fr.ambiguity->ambiguous_pixels : 0)
       << " ambiguous pixels\n";
 
   // Free mode without the colour cache (every pixel queried).

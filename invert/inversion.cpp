@@ -180,6 +180,8 @@ class InversionRun {
   std::optional<FacetFilmModel> model_;  // with --refine
   // Alternatives (after table_, slice_ and search_: destroyed before them).
   std::unique_ptr<AlternativeFinder> finder_;
+  double order_period_nm_ = 0;     // λ/2n at 550 nm (DecideOrderCheck)
+  Neighbourhood ambiguity_hood_;   // (BuildFinder)
   std::vector<float> query_order_gap_;
   std::vector<QueryAlternative> query_alternative_;
 };
@@ -597,8 +599,7 @@ void InversionRun::DecideOrderCheck() {
   const TableAxes& ax = table_.axes;
   double max_film_n = 0;
   for (double nf : table_.film.n) max_film_n = std::max(max_film_n, nf);
-  result_.order_period_nm = max_film_n > 0 ? 550.0 / (2.0 * max_film_n) : 0;
-  result_.order_gap_nm = result_.order_period_nm / 2;
+  order_period_nm_ = max_film_n > 0 ? 550.0 / (2.0 * max_film_n) : 0;
   double d_min = std::numeric_limits<double>::infinity(), d_max = -d_min;
   for (std::uint32_t node : slice_.nodes) {
     const auto [id, it, ia] = table_.Coords(node);
@@ -607,9 +608,14 @@ void InversionRun::DecideOrderCheck() {
     d_min = std::min(d_min, d);
     d_max = std::max(d_max, d);
   }
-  result_.order_checked = o_.order_check == InversionOptions::OrderCheck::kOn ||
-                          (o_.order_check == InversionOptions::OrderCheck::kAuto && !grain_mode_ &&
-                           result_.order_period_nm > 0 && d_max - d_min > 2 * result_.order_period_nm);
+  const bool check = o_.order_check == InversionOptions::OrderCheck::kOn ||
+                     (o_.order_check == InversionOptions::OrderCheck::kAuto && !grain_mode_ && order_period_nm_ > 0 &&
+                      d_max - d_min > 2 * order_period_nm_);
+  if (check) {
+    result_.order_check.emplace();
+    result_.order_check->period_nm = order_period_nm_;
+    result_.order_check->gap_nm = order_period_nm_ / 2;
+  }
 }
 
 // The order check and the ambiguity search share one finder (exact over
@@ -617,33 +623,36 @@ void InversionRun::DecideOrderCheck() {
 // neighbourhood is at least the table's θm step wide.
 void InversionRun::BuildFinder() {
   const TableAxes& ax = table_.axes;
-  if (o_.ambiguity || result_.order_checked)
+  if (o_.ambiguity || result_.order_check)
     finder_ = std::make_unique<AlternativeFinder>(table_, slice_, *search_, o_.ambiguity_candidates);
   double theta_step = 0;
   for (std::size_t i = 1; i < ax.nTheta(); ++i)
     theta_step = std::max(theta_step, ax.theta_m_deg[i] - ax.theta_m_deg[i - 1]);
-  result_.ambiguity_checked = o_.ambiguity;
-  result_.ambiguity_exact = finder_ && finder_->exact();
-  result_.ambiguity_hood = Neighbourhood{result_.order_gap_nm, std::max(o_.ambiguity_theta_deg, theta_step)};
+  ambiguity_hood_ = Neighbourhood{order_period_nm_ / 2, std::max(o_.ambiguity_theta_deg, theta_step)};
+  if (o_.ambiguity) {
+    result_.ambiguity.emplace();
+    result_.ambiguity->exact = finder_ && finder_->exact();
+    result_.ambiguity->hood = ambiguity_hood_;
+  }
 }
 
 // Per query: the ΔE00 gap to the best answer of another order, and the best
 // answer outside the ambiguity neighbourhood.
 void InversionRun::FindAlternatives() {
-  const Neighbourhood order_hood{result_.order_gap_nm, std::numeric_limits<double>::infinity()};
+  const Neighbourhood order_hood{order_period_nm_ / 2, std::numeric_limits<double>::infinity()};
   query_order_gap_.assign(matches_.size(), kNan);
   query_alternative_.assign(matches_.size(), QueryAlternative{kNan, kNan, kNan, kNan});
-  if (!result_.order_checked && !result_.ambiguity_checked) return;
+  if (!result_.order_check && !result_.ambiguity) return;
 #pragma omp parallel for schedule(dynamic, 64)
   for (std::size_t q = 0; q < matches_.size(); ++q) {
     const Answer& a = answers_[q];
     if (a.mask != kMaskValid) continue;
-    if (result_.order_checked) {
+    if (result_.order_check) {
       const Alternative alt = finder_->Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, order_hood);
       if (alt.node != NodeMatch::kNone) query_order_gap_[q] = static_cast<float>(alt.delta_e00 - a.delta_e00);
     }
-    if (result_.ambiguity_checked) {
-      const Alternative alt = finder_->Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, result_.ambiguity_hood);
+    if (result_.ambiguity) {
+      const Alternative alt = finder_->Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, ambiguity_hood_);
       if (alt.node != NodeMatch::kNone)
         query_alternative_[q] = QueryAlternative{static_cast<float>(alt.delta_e00 - a.delta_e00),
                                                  static_cast<float>(alt.theta_m_deg),
@@ -667,7 +676,7 @@ void InversionRun::FitGrainsIfAny() {
   go.window_nm = o_.grain_window_nm;
   go.refine = o_.refine;
   go.ambiguity = o_.ambiguity;
-  go.ambiguity_hood = result_.ambiguity_hood;
+  go.ambiguity_hood = ambiguity_hood_;
   result_.grains = FitGrains(table_, image_.width, image_.height, pixel_query_, query_lab_, estimate, alpha_index_,
                              go, o_.search, model_ ? &*model_ : nullptr);
   timer_.Done("grains");
@@ -680,9 +689,9 @@ void InversionRun::FitGrainsIfAny() {
 // grain answers and the mask counts go with the statistics.
 void InversionRun::FillMaps() {
   FillAnswerMaps();
-  if (result_.order_checked) FillOrderMap();
+  if (result_.order_check) FillOrderMap();
   timer_.Done("maps");
-  if (result_.ambiguity_checked) {
+  if (result_.ambiguity) {
     FillAmbiguityMap();
     timer_.Done("ambiguity_maps");
   }
@@ -731,15 +740,16 @@ void InversionRun::FillAnswerMaps() {
 // --order-de.
 void InversionRun::FillOrderMap() {
   const std::size_t n = image_.pixel_count();
-  result_.order_ambiguous.assign(n, 0);
-  result_.order_gap_de00.assign(n, kNan);
+  OrderCheckResult& check = *result_.order_check;
+  check.ambiguous.assign(n, 0);
+  check.gap_de00.assign(n, kNan);
   for (std::size_t i = 0; i < n; ++i) {
     if (pixel_query_[i] == DistinctColours::kNone || answers_[pixel_query_[i]].mask != kMaskValid) continue;
     const float gap = query_order_gap_[pixel_query_[i]];
-    result_.order_gap_de00[i] = gap;
+    check.gap_de00[i] = gap;
     if (gap <= o_.order_de) {  // false for NaN (no other order among the candidates)
-      result_.order_ambiguous[i] = 1;
-      ++result_.order_ambiguous_pixels;
+      check.ambiguous[i] = 1;
+      ++check.ambiguous_pixels;
     }
   }
 }
@@ -748,25 +758,26 @@ void InversionRun::FillOrderMap() {
 // kMaskAmbiguous within --ambiguity-de.
 void InversionRun::FillAmbiguityMap() {
   const std::size_t n = image_.pixel_count();
-  result_.ambiguity_gap_de00.assign(n, kNan);
-  result_.alternative_theta_m_deg.assign(n, kNan);
-  result_.alternative_thickness_nm.assign(n, kNan);
-  result_.alternative_d0_nm.assign(n, kNan);
+  AmbiguityResult& amb = *result_.ambiguity;
+  amb.gap_de00.assign(n, kNan);
+  amb.alternative_theta_m_deg.assign(n, kNan);
+  amb.alternative_thickness_nm.assign(n, kNan);
+  amb.alternative_d0_nm.assign(n, kNan);
   std::size_t ambiguous = 0;
 #pragma omp parallel for schedule(static) reduction(+ : ambiguous)
   for (std::size_t i = 0; i < n; ++i) {
     if (pixel_query_[i] == DistinctColours::kNone || answers_[pixel_query_[i]].mask != kMaskValid) continue;
     const QueryAlternative& alt = query_alternative_[pixel_query_[i]];
-    result_.ambiguity_gap_de00[i] = alt.gap_de00;
-    result_.alternative_theta_m_deg[i] = alt.theta_m_deg;
-    result_.alternative_thickness_nm[i] = alt.thickness_nm;
-    result_.alternative_d0_nm[i] = alt.d0_nm;
+    amb.gap_de00[i] = alt.gap_de00;
+    amb.alternative_theta_m_deg[i] = alt.theta_m_deg;
+    amb.alternative_thickness_nm[i] = alt.thickness_nm;
+    amb.alternative_d0_nm[i] = alt.d0_nm;
     if (alt.gap_de00 <= o_.ambiguity_de) {  // false for NaN (no alternative)
       mask_[i] = kMaskAmbiguous;
       ++ambiguous;
     }
   }
-  result_.ambiguous_pixels = ambiguous;
+  amb.ambiguous_pixels = ambiguous;
 }
 
 // Grain pixels: the grain's thickness, their own θm and α at it.  Their
@@ -790,20 +801,20 @@ void InversionRun::ApplyGrainAnswers() {
     result_.roughness[i] = a.roughness;
     result_.delta_e00[i] = a.delta_e00;
     result_.node_index[i] = FileNode(id, it, ia);
-    if (result_.ambiguity_checked) {
-      if (mask_[i] == kMaskAmbiguous) --result_.ambiguous_pixels;
+    if (AmbiguityResult* amb = result_.ambiguity ? &*result_.ambiguity : nullptr) {
+      if (mask_[i] == kMaskAmbiguous) --amb->ambiguous_pixels;
       mask_[i] = kMaskValid;
-      result_.ambiguity_gap_de00[i] = a.gap_de00;
-      result_.alternative_theta_m_deg[i] = a.alternative_theta_m_deg;
-      result_.alternative_thickness_nm[i] = a.alternative_thickness_nm;
-      result_.alternative_d0_nm[i] = a.alternative_d0_nm;
+      amb->gap_de00[i] = a.gap_de00;
+      amb->alternative_theta_m_deg[i] = a.alternative_theta_m_deg;
+      amb->alternative_thickness_nm[i] = a.alternative_thickness_nm;
+      amb->alternative_d0_nm[i] = a.alternative_d0_nm;
       if (a.gap_de00 <= o_.ambiguity_de) {
         mask_[i] = kMaskAmbiguous;
-        ++result_.ambiguous_pixels;
+        ++amb->ambiguous_pixels;
       }
     }
   }
-  result_.ambiguity_exact = (finder_ && finder_->exact()) || answered_outside == 0;
+  if (result_.ambiguity) result_.ambiguity->exact = (finder_ && finder_->exact()) || answered_outside == 0;
 }
 
 // Pixels per mask code; the final mask into the result.

@@ -87,6 +87,25 @@ struct InversionOptions {
   double grain_window_nm = 3.0;
 };
 
+// The interference-order check: per pixel 1 = another order within
+// order_de, and the ΔE00 gap to the best answer of another order (NaN: none
+// found).
+struct OrderCheckResult {
+  double period_nm = 0, gap_nm = 0;  // the order period λ/2n and the thickness gap searched beyond (half of it)
+  std::size_t ambiguous_pixels = 0;
+  std::vector<std::uint8_t> ambiguous;
+  std::vector<float> gap_de00;
+};
+
+// The ambiguity: per pixel the gap ΔE00(alternative) − ΔE00(answer) and the
+// alternative's θm, D and D0 (NaN: no alternative found / masked).
+struct AmbiguityResult {
+  bool exact = false;  // every alternative from an exact search (not kd-tree candidates)
+  Neighbourhood hood;
+  std::size_t ambiguous_pixels = 0;
+  std::vector<float> gap_de00, alternative_theta_m_deg, alternative_thickness_nm, alternative_d0_nm;
+};
+
 struct InversionResult {
   int width = 0, height = 0;  // of the inverted region
   Roi region;                  // in the input image's pixels
@@ -120,20 +139,8 @@ struct InversionResult {
   std::map<std::string, double> table_number_attrs;
   std::string mode_name;
   std::optional<TruthComparison> truth;  // with options.truth_path
-  // The order check (when it ran): per pixel 1 = another order within
-  // order_de, and the ΔE00 gap to the best answer of another order (NaN: none
-  // found).
-  bool order_checked = false;
-  double order_period_nm = 0, order_gap_nm = 0;
-  std::size_t order_ambiguous_pixels = 0;
-  std::vector<std::uint8_t> order_ambiguous;
-  std::vector<float> order_gap_de00;
-  // Ambiguity (when it ran): per pixel the gap ΔE00(alternative) − ΔE00(answer)
-  // and the alternative's θm, D and D0 (NaN: no alternative found / masked).
-  bool ambiguity_checked = false, ambiguity_exact = false;
-  Neighbourhood ambiguity_hood;
-  std::size_t ambiguous_pixels = 0;
-  std::vector<float> ambiguity_gap_de00, alternative_theta_m_deg, alternative_thickness_nm, alternative_d0_nm;
+  std::optional<OrderCheckResult> order_check;  // when it ran
+  std::optional<AmbiguityResult> ambiguity;     // when it ran
   // With fit_film_index: the fit (node_index then refers to the regenerated
   // θm column, not to the table file).
   std::optional<FilmIndexFit> film_index;

@@ -45,13 +45,13 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, std::os
     out << "tilt fit        " << r.tilt_fit.mean_deg[0] << " / " << r.tilt_fit.mean_deg[1] << " deg (sigma "
         << r.tilt_fit.sigma_deg[0] << " / " << r.tilt_fit.sigma_deg[1] << ", weight " << r.tilt_fit.weight[0] << " / "
         << r.tilt_fit.weight[1] << ")\n";
-  if (r.order_checked)
-    out << "order check     " << r.order_ambiguous_pixels << " px with another interference order within "
-        << "the dE00 margin (thickness gap >= " << r.order_gap_nm << " nm)\n";
-  if (r.ambiguity_checked)
-    out << "ambiguous       " << r.ambiguous_pixels << " px with another answer within the dE00 margin outside "
-        << "|dtheta_m| <= " << r.ambiguity_hood.theta_m_deg << " deg, |dD| < " << r.ambiguity_hood.thickness_nm
-        << " nm" << (r.ambiguity_exact ? "" : " (kd-tree candidates: a lower bound)") << "\n";
+  if (r.order_check)
+    out << "order check     " << r.order_check->ambiguous_pixels << " px with another interference order within "
+        << "the dE00 margin (thickness gap >= " << r.order_check->gap_nm << " nm)\n";
+  if (const auto& a = r.ambiguity)
+    out << "ambiguous       " << a->ambiguous_pixels << " px with another answer within the dE00 margin outside "
+        << "|dtheta_m| <= " << a->hood.theta_m_deg << " deg, |dD| < " << a->hood.thickness_nm << " nm"
+        << (a->exact ? "" : " (kd-tree candidates: a lower bound)") << "\n";
   if (r.film_index)
     out << "film index      " << FilmIndexModelName(r.film_index->model) << " " << r.film_index->parameter
         << " (n(550 nm) = " << r.film_index->index_550 << ", D0 " << r.film_index->d0_nm << " nm; mean dE00 "

@@ -180,22 +180,22 @@ void AlternativesJson(nlohmann::json& j, const InversionResult& r, const Inversi
   const auto fraction = [&](std::size_t pixels) {
     return r.valid_pixels ? static_cast<double>(pixels) / static_cast<double>(r.valid_pixels) : 0.0;
   };
-  j["order_check"] = {{"enabled", r.order_checked}};
-  if (r.order_checked) {
-    j["order_check"]["period_nm"] = r.order_period_nm;
-    j["order_check"]["thickness_gap_nm"] = r.order_gap_nm;
+  j["order_check"] = {{"enabled", r.order_check.has_value()}};
+  if (const auto& c = r.order_check) {
+    j["order_check"]["period_nm"] = c->period_nm;
+    j["order_check"]["thickness_gap_nm"] = c->gap_nm;
     j["order_check"]["delta_e00"] = o.order_de;
-    j["order_check"]["ambiguous_pixels"] = r.order_ambiguous_pixels;
-    j["order_check"]["ambiguous_fraction"] = fraction(r.order_ambiguous_pixels);
+    j["order_check"]["ambiguous_pixels"] = c->ambiguous_pixels;
+    j["order_check"]["ambiguous_fraction"] = fraction(c->ambiguous_pixels);
   }
-  j["ambiguity"] = {{"enabled", r.ambiguity_checked}};
-  if (r.ambiguity_checked) {
+  j["ambiguity"] = {{"enabled", r.ambiguity.has_value()}};
+  if (const auto& a = r.ambiguity) {
     j["ambiguity"]["delta_e00"] = o.ambiguity_de;
-    j["ambiguity"]["neighbourhood_theta_m_deg"] = r.ambiguity_hood.theta_m_deg;
-    j["ambiguity"]["neighbourhood_thickness_nm"] = r.ambiguity_hood.thickness_nm;
-    j["ambiguity"]["exact"] = r.ambiguity_exact;
-    j["ambiguity"]["ambiguous_pixels"] = r.ambiguous_pixels;
-    j["ambiguity"]["ambiguous_fraction"] = fraction(r.ambiguous_pixels);
+    j["ambiguity"]["neighbourhood_theta_m_deg"] = a->hood.theta_m_deg;
+    j["ambiguity"]["neighbourhood_thickness_nm"] = a->hood.thickness_nm;
+    j["ambiguity"]["exact"] = a->exact;
+    j["ambiguity"]["ambiguous_pixels"] = a->ambiguous_pixels;
+    j["ambiguity"]["ambiguous_fraction"] = fraction(a->ambiguous_pixels);
   }
 }
 
@@ -287,15 +287,15 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
       w.Write(f, "tilt_deg", dims, r.tilt_deg);
       w.Write(f, "height_nm", dims, r.height_nm);
     }
-    if (r.order_checked) {
-      w.Write(f, "order_ambiguous", dims, r.order_ambiguous);
-      w.Write(f, "order_gap_de00", dims, r.order_gap_de00);
+    if (r.order_check) {
+      w.Write(f, "order_ambiguous", dims, r.order_check->ambiguous);
+      w.Write(f, "order_gap_de00", dims, r.order_check->gap_de00);
     }
-    if (r.ambiguity_checked) {
-      w.Write(f, "ambiguity_gap_de00", dims, r.ambiguity_gap_de00);
-      w.Write(f, "alternative_theta_m_deg", dims, r.alternative_theta_m_deg);
-      w.Write(f, "alternative_thickness_nm", dims, r.alternative_thickness_nm);
-      w.Write(f, "alternative_d0_nm", dims, r.alternative_d0_nm);
+    if (const auto& a = r.ambiguity) {
+      w.Write(f, "ambiguity_gap_de00", dims, a->gap_de00);
+      w.Write(f, "alternative_theta_m_deg", dims, a->alternative_theta_m_deg);
+      w.Write(f, "alternative_thickness_nm", dims, a->alternative_thickness_nm);
+      w.Write(f, "alternative_d0_nm", dims, a->alternative_d0_nm);
     }
     if (r.grains) {
       const GrainFit& g = *r.grains;
@@ -378,8 +378,8 @@ void WriteQuickLooks(const InversionResult& r, const std::string& dir) {
   hist.y_label = "pixels";
   hist.bars = true;
   if (!x.empty()) WriteCurvePng(p("theta_m_histogram.png"), x, y, hist);
-  if (r.ambiguity_checked)
-    WriteMapPng(p("ambiguity_gap.png"), r.width, r.height, r.ambiguity_gap_de00,
+  if (r.ambiguity)
+    WriteMapPng(p("ambiguity_gap.png"), r.width, r.height, r.ambiguity->gap_de00,
                 MapPlot{"dE00 gap to the best answer outside the neighbourhood", "dE00", ColourMap::kViridis, 0, 0});
   if (r.grains && r.grains->map.grains() > 0) {
     const GrainHistogram h = MakeGrainHistogram(r.grains->thickness_nm, 1.0);

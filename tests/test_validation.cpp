@@ -576,8 +576,9 @@ TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
   // its neighbourhood, so its gap is at most 0 and it is marked ambiguous;
   // mostly that node is the alternative itself (a negative gap: among the 64
   // candidates a node beat the k = 8 answer).
-  ASSERT_TRUE(r.result.ambiguity_checked);
-  const double hood = r.result.ambiguity_hood.theta_m_deg;
+  ASSERT_TRUE(r.result.ambiguity);
+  const AmbiguityResult& amb = *r.result.ambiguity;
+  const double hood = amb.hood.theta_m_deg;
   EXPECT_DOUBLE_EQ(hood, 1.0);
   std::size_t flanked = 0, mirrored = 0;
   for (std::size_t i = 0; i < r.result.mask.size(); ++i) {
@@ -586,8 +587,8 @@ TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
     if (!(2 * std::abs(th) > hood + 1e-9)) continue;
     ++flanked;
     EXPECT_EQ(r.result.mask[i], kMaskAmbiguous) << i;
-    EXPECT_LE(r.result.ambiguity_gap_de00[i], 1e-6) << i;
-    mirrored += std::abs(r.result.alternative_theta_m_deg[i] + th) < 1e-6;
+    EXPECT_LE(amb.gap_de00[i], 1e-6) << i;
+    mirrored += std::abs(amb.alternative_theta_m_deg[i] + th) < 1e-6;
   }
   EXPECT_GT(flanked, 1000u);
   EXPECT_GT(mirrored, flanked * 9 / 10);
