@@ -2,16 +2,16 @@
 # layers below it, so a layering mistake is a link error:
 #
 #   core    errors, units, text (number parsing/formatting), atomic files, progress sink,
-#           the shared raster types and mask codes
+#           the shared raster types and mask codes, the 5-point stencil of a raster
 #   cli     front-end helpers: command-line joins, the terminal progress bar
 #   colour  wavelength grids, CIE data and colorimetry, CIELAB, CIEDE2000
 #   optics  materials and dispersion formulas, the thin film, the facet model
-#   table   the in-memory colour table and its generator
+#   table   the in-memory colour table, look-ups on its axes and its generator
 #   io      files: tables (HDF5), images (OpenCV), material files (yaml-cpp), CIE files
 #   plot    raster figures (OpenCV)
 #
 # optics and colour use the standard library only (and OpenMP).
-add_library(filmcolor_core core/atomic_file.cpp core/mask_codes.cpp core/text.cpp)
+add_library(filmcolor_core core/atomic_file.cpp core/mask_codes.cpp core/stencil.cpp core/text.cpp)
 target_include_directories(filmcolor_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(filmcolor_core PUBLIC OpenMP::OpenMP_CXX PRIVATE filmcolor_warnings)
 target_compile_definitions(filmcolor_core PUBLIC FILMCOLOR_VERSION="${PROJECT_VERSION}")
@@ -25,7 +25,7 @@ target_link_libraries(filmcolor_colour PUBLIC filmcolor_core PRIVATE filmcolor_w
 add_library(filmcolor_optics optics/material.cpp optics/thin_film.cpp optics/facet_model.cpp)
 target_link_libraries(filmcolor_optics PUBLIC filmcolor_colour PRIVATE filmcolor_warnings)
 
-add_library(filmcolor_table table/table.cpp table/table_generator.cpp)
+add_library(filmcolor_table table/table.cpp table/axis_lookup.cpp table/table_generator.cpp)
 target_link_libraries(filmcolor_table PUBLIC filmcolor_optics PRIVATE filmcolor_warnings)
 
 add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/image_io.cpp io/material_file.cpp io/table_io.cpp io/truth_io.cpp)

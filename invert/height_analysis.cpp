@@ -10,6 +10,7 @@
 #include <string>
 
 #include "common/core/errors.h"
+#include "common/core/stencil.h"
 #include "common/core/units.h"
 
 namespace filmcolor {
@@ -52,11 +53,11 @@ void CheckNormalMapShape(const NormalMap& normals) {
 // ---------------------------------------------------------------------------
 // Normals (docs/model.md §5; paper step 1, "5-pixel stencil").
 //
-// Heights h in nm, pixel pitch p in nm, so ∂h/∂x is dimensionless.
-// Interior: ∂h/∂x ≈ (h[x+1] − h[x−1]) / 2p, exact for polynomials up to
-// degree 2 (the truncation error is −p²/6 · ∂³h/∂x³).  Border: the one-sided
-// difference (h[1] − h[0]) / p or (h[w−1] − h[w−2]) / p, first-order accurate
-// (exact for planes).  n = (−∂h/∂x, −∂h/∂y, 1) / √(1 + |∇h|²) and
+// Heights h in nm, pixel pitch p in nm, so ∂h/∂x is dimensionless.  The
+// gradient is the 5-point stencil of common/core/stencil.h: interior
+// ∂h/∂x ≈ (h[x+1] − h[x−1]) / 2p, exact for polynomials up to degree 2;
+// border the one-sided difference, exact for planes.
+// n = (−∂h/∂x, −∂h/∂y, 1) / √(1 + |∇h|²) and
 // tilt = atan |∇h|, the angle between n and the macro normal +z.
 // Worked value: h = 50·x nm with p = 200 nm gives ∂h/∂x = 0.25,
 // n = (−0.24254, 0, 0.97014), tilt = 14.0362°.
@@ -81,38 +82,23 @@ NormalMap ComputeNormals(const HeightMap& heights, double pixel_size_nm) {
   out.tilt_deg.assign(n, kNaNf);
   if (w < 2 || h < 2) return out;
 
-  const std::vector<float>& hm = heights.height_nm;
-  const double p = pixel_size_nm;
+  const float* hm = heights.height_nm.data();
 #pragma omp parallel for schedule(static)
-  for (int y = 0; y < h; ++y) {
-    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
-    const std::size_t row_up = y > 0 ? row - static_cast<std::size_t>(w) : row;         // y − 1, or y at the top
-    const std::size_t row_down = y < h - 1 ? row + static_cast<std::size_t>(w) : row;  // y + 1, or y at the bottom
-    const double dy = (y > 0 && y < h - 1) ? 2.0 * p : p;                               // distance between the rows used
+  for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
-      const std::size_t i = row + static_cast<std::size_t>(x);
-      const std::size_t left = x > 0 ? i - 1 : i;
-      const std::size_t right = x < w - 1 ? i + 1 : i;
-      const double dx = (x > 0 && x < w - 1) ? 2.0 * p : p;
-      const std::size_t up = row_up + static_cast<std::size_t>(x);
-      const std::size_t down = row_down + static_cast<std::size_t>(x);
+      const FivePointStencil s = StencilAt(w, h, x, y, pixel_size_nm);
       // Mask the pixel when any stencil point is missing.
-      if (!std::isfinite(hm[i]) || !std::isfinite(hm[left]) || !std::isfinite(hm[right]) ||
-          !std::isfinite(hm[up]) || !std::isfinite(hm[down]))
-        continue;
+      if (!StencilPointsFinite(hm, s)) continue;
       // Central (or one-sided) differences for the gradient ∇h.
-      const double dh_dx = (static_cast<double>(hm[right]) - static_cast<double>(hm[left])) / dx;
-      const double dh_dy = (static_cast<double>(hm[down]) - static_cast<double>(hm[up])) / dy;
+      const Gradient g = StencilGradient(hm, s);
       // Normal n ∝ (−∂h/∂x, −∂h/∂y, 1) and tilt = atan |∇h|.
-      const double grad = std::hypot(dh_dx, dh_dy);
+      const double grad = std::hypot(g.dx, g.dy);
       const double inv_len = 1.0 / std::sqrt(1.0 + grad * grad);
-      out.nx[i] = static_cast<float>(-dh_dx * inv_len);
-      out.ny[i] = static_cast<float>(-dh_dy * inv_len);
-      out.nz[i] = static_cast<float>(inv_len);
-      const double tilt_rad = std::atan(grad);
-      out.tilt_deg[i] = static_cast<float>(RadToDeg(tilt_rad));
+      out.nx[s.centre] = static_cast<float>(-g.dx * inv_len);
+      out.ny[s.centre] = static_cast<float>(-g.dy * inv_len);
+      out.nz[s.centre] = static_cast<float>(inv_len);
+      out.tilt_deg[s.centre] = static_cast<float>(RadToDeg(SurfaceTiltRad(g)));
     }
-  }
   return out;
 }
 
@@ -194,23 +180,22 @@ TiltHistogram MakeTiltHistogram(const NormalMap& normals, double bin_width_deg,
 // - Non-finite samples are ignored; fewer than 4 finite samples → all
 //   parameters 0, converged = false.
 // Component 0 is the one with the lower mean.
-TwoGaussianFit FitTwoGaussians(const std::vector<double>& samples) {
-  constexpr int kMaxIterations = 500;
-  constexpr double kRelativeGain = 1e-9;
-  constexpr double kSigmaFloorFraction = 1e-6;
-  constexpr double kDeadComponent = 1e-12;
-  constexpr double kHalfLog2Pi = 0.91893853320467274178;  // ½ ln 2π
+namespace {
 
-  TwoGaussianFit fit;
-  std::vector<double> t;
-  t.reserve(samples.size());
-  for (double s : samples)
-    if (std::isfinite(s)) t.push_back(s);
+constexpr double kSigmaFloorFraction = 1e-6;
+constexpr double kDeadComponent = 1e-12;
+
+// The two components' parameters (unordered while EM runs).
+struct GaussianPair {
+  double mu[2] = {0, 0}, sigma[2] = {0, 0}, weight[2] = {0, 0};
+};
+
+// The start of EM: μ at the 25th and 75th percentiles (or mean ∓ ½ SD when
+// they coincide), both σ the sample SD, w = ½, ½.  `sigma_floor` is set to
+// the σ floor of the guards.
+GaussianPair StartAtQuartiles(const std::vector<double>& t, double& sigma_floor) {
   const std::size_t n = t.size();
-  if (n < 4) return fit;
   const double n_d = static_cast<double>(n);
-
-  // Initialise at the quartiles.
   std::vector<double> sorted = t;
   std::sort(sorted.begin(), sorted.end());
   const auto quantile = [&](double q) {
@@ -221,7 +206,7 @@ TwoGaussianFit FitTwoGaussians(const std::vector<double>& samples) {
     return sorted[lo] + frac * (sorted[hi] - sorted[lo]);
   };
   const double range = sorted.back() - sorted.front();
-  const double sigma_floor = kSigmaFloorFraction * (range > 0 ? range : 1.0);
+  sigma_floor = kSigmaFloorFraction * (range > 0 ? range : 1.0);
   double sum = 0;
   for (double v : t) sum += v;
   const double mean_all = sum / n_d;
@@ -229,64 +214,93 @@ TwoGaussianFit FitTwoGaussians(const std::vector<double>& samples) {
   for (double v : t) ss += (v - mean_all) * (v - mean_all);
   const double sigma_all = std::max(std::sqrt(ss / n_d), sigma_floor);
 
-  double mu[2] = {quantile(0.25), quantile(0.75)};
+  GaussianPair start;
+  start.mu[0] = quantile(0.25);
+  start.mu[1] = quantile(0.75);
   // Equal quartiles (e.g. most tilts exactly 0° on a quantised height map)
   // start EM at its symmetric fixed point, where both components stay equal:
   // separate the starts by the sample spread instead.
-  if (mu[1] - mu[0] < 1e-3 * sigma_all) {
-    mu[0] = mean_all - 0.5 * sigma_all;
-    mu[1] = mean_all + 0.5 * sigma_all;
+  if (start.mu[1] - start.mu[0] < 1e-3 * sigma_all) {
+    start.mu[0] = mean_all - 0.5 * sigma_all;
+    start.mu[1] = mean_all + 0.5 * sigma_all;
   }
-  double sigma[2] = {sigma_all, sigma_all};
-  double weight[2] = {0.5, 0.5};
+  start.sigma[0] = start.sigma[1] = sigma_all;
+  start.weight[0] = start.weight[1] = 0.5;
+  return start;
+}
 
-  // E-step: responsibilities of component 1 (r0 = 1 − r1) and log L.
-  std::vector<double> r1(n);
-  const auto e_step = [&]() {
-    const double log_w0 = std::log(weight[0]) - std::log(sigma[0]) - kHalfLog2Pi;
-    const double log_w1 = std::log(weight[1]) - std::log(sigma[1]) - kHalfLog2Pi;
-    double log_l = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const double z0 = (t[i] - mu[0]) / sigma[0], z1 = (t[i] - mu[1]) / sigma[1];
-      const double a0 = log_w0 - 0.5 * z0 * z0, a1 = log_w1 - 0.5 * z1 * z1;
-      const double m = std::max(a0, a1);  // finite: at least one weight is > 0
-      const double e0 = std::exp(a0 - m), e1 = std::exp(a1 - m);
-      r1[i] = e1 / (e0 + e1);
-      log_l += m + std::log(e0 + e1);
-    }
-    return log_l;
-  };
+// E-step: the responsibilities r1 of component 1 (r0 = 1 − r1), in the log
+// domain (log-sum-exp); returns log L.
+double ExpectationStep(const std::vector<double>& t, const GaussianPair& g, std::vector<double>& r1) {
+  constexpr double kHalfLog2Pi = 0.91893853320467274178;  // ½ ln 2π
+  const double log_w0 = std::log(g.weight[0]) - std::log(g.sigma[0]) - kHalfLog2Pi;
+  const double log_w1 = std::log(g.weight[1]) - std::log(g.sigma[1]) - kHalfLog2Pi;
+  double log_l = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const double z0 = (t[i] - g.mu[0]) / g.sigma[0], z1 = (t[i] - g.mu[1]) / g.sigma[1];
+    const double a0 = log_w0 - 0.5 * z0 * z0, a1 = log_w1 - 0.5 * z1 * z1;
+    const double m = std::max(a0, a1);  // finite: at least one weight is > 0
+    const double e0 = std::exp(a0 - m), e1 = std::exp(a1 - m);
+    r1[i] = e1 / (e0 + e1);
+    log_l += m + std::log(e0 + e1);
+  }
+  return log_l;
+}
 
-  double log_l = e_step();
+// M-step: weights, means and variances from the responsibilities; a
+// vanished component (N_k < 1e-12 n) keeps its μ and σ; σ ≥ sigma_floor.
+void MaximisationStep(const std::vector<double>& t, const std::vector<double>& r1, double sigma_floor,
+                      GaussianPair& g) {
+  const std::size_t n = t.size();
+  const double n_d = static_cast<double>(n);
+  double n_k[2] = {0, 0}, s_k[2] = {0, 0};
+  for (std::size_t i = 0; i < n; ++i) {
+    n_k[0] += 1.0 - r1[i];
+    n_k[1] += r1[i];
+    s_k[0] += (1.0 - r1[i]) * t[i];
+    s_k[1] += r1[i] * t[i];
+  }
+  for (int k = 0; k < 2; ++k) {
+    g.weight[k] = n_k[k] / n_d;
+    if (n_k[k] < kDeadComponent * n_d) continue;  // keep μ, σ of a vanished component
+    g.mu[k] = s_k[k] / n_k[k];
+  }
+  double v_k[2] = {0, 0};
+  for (std::size_t i = 0; i < n; ++i) {
+    const double d0 = t[i] - g.mu[0], d1 = t[i] - g.mu[1];
+    v_k[0] += (1.0 - r1[i]) * d0 * d0;
+    v_k[1] += r1[i] * d1 * d1;
+  }
+  for (int k = 0; k < 2; ++k) {
+    if (n_k[k] < kDeadComponent * n_d) continue;
+    g.sigma[k] = std::max(std::sqrt(v_k[k] / n_k[k]), sigma_floor);
+  }
+}
+
+}  // namespace
+
+TwoGaussianFit FitTwoGaussians(const std::vector<double>& samples) {
+  constexpr int kMaxIterations = 500;
+  constexpr double kRelativeGain = 1e-9;
+
+  TwoGaussianFit fit;
+  std::vector<double> t;
+  t.reserve(samples.size());
+  for (double s : samples)
+    if (std::isfinite(s)) t.push_back(s);
+  if (t.size() < 4) return fit;
+
+  double sigma_floor = 0;
+  GaussianPair g = StartAtQuartiles(t, sigma_floor);
+  std::vector<double> r1(t.size());
+  double log_l = ExpectationStep(t, g, r1);
   int iterations = 0;
   bool converged = false;
   while (iterations < kMaxIterations) {
-    // M-step: weights, means and variances from the responsibilities.
-    double n_k[2] = {0, 0}, s_k[2] = {0, 0};
-    for (std::size_t i = 0; i < n; ++i) {
-      n_k[0] += 1.0 - r1[i];
-      n_k[1] += r1[i];
-      s_k[0] += (1.0 - r1[i]) * t[i];
-      s_k[1] += r1[i] * t[i];
-    }
-    for (int k = 0; k < 2; ++k) {
-      weight[k] = n_k[k] / n_d;
-      if (n_k[k] < kDeadComponent * n_d) continue;  // keep μ, σ of a vanished component
-      mu[k] = s_k[k] / n_k[k];
-    }
-    double v_k[2] = {0, 0};
-    for (std::size_t i = 0; i < n; ++i) {
-      const double d0 = t[i] - mu[0], d1 = t[i] - mu[1];
-      v_k[0] += (1.0 - r1[i]) * d0 * d0;
-      v_k[1] += r1[i] * d1 * d1;
-    }
-    for (int k = 0; k < 2; ++k) {
-      if (n_k[k] < kDeadComponent * n_d) continue;
-      sigma[k] = std::max(std::sqrt(v_k[k] / n_k[k]), sigma_floor);
-    }
+    MaximisationStep(t, r1, sigma_floor, g);
     ++iterations;
     // E-step at the new parameters; stop on a small relative gain.
-    const double log_l_new = e_step();
+    const double log_l_new = ExpectationStep(t, g, r1);
     const double gain = log_l_new - log_l;
     log_l = log_l_new;
     if (gain <= kRelativeGain * std::abs(log_l)) {
@@ -296,13 +310,13 @@ TwoGaussianFit FitTwoGaussians(const std::vector<double>& samples) {
   }
 
   // Order the components by mean.
-  const int lo = mu[0] <= mu[1] ? 0 : 1, hi = 1 - lo;
-  fit.mean_deg[0] = mu[lo];
-  fit.mean_deg[1] = mu[hi];
-  fit.sigma_deg[0] = sigma[lo];
-  fit.sigma_deg[1] = sigma[hi];
-  fit.weight[0] = weight[lo];
-  fit.weight[1] = weight[hi];
+  const int lo = g.mu[0] <= g.mu[1] ? 0 : 1, hi = 1 - lo;
+  fit.mean_deg[0] = g.mu[lo];
+  fit.mean_deg[1] = g.mu[hi];
+  fit.sigma_deg[0] = g.sigma[lo];
+  fit.sigma_deg[1] = g.sigma[hi];
+  fit.weight[0] = g.weight[lo];
+  fit.weight[1] = g.weight[hi];
   fit.log_likelihood = log_l;
   fit.iterations = iterations;
   fit.converged = converged;

@@ -16,7 +16,7 @@ struct NormalMap {
 };
 
 // Central differences on the 5-point stencil (the pixel and its 4
-// neighbours): ∂h/∂x ≈ (h[x+1] − h[x−1]) / 2p, likewise y;
+// neighbours, common/core/stencil.h): ∂h/∂x ≈ (h[x+1] − h[x−1]) / 2p, likewise y;
 // n ∝ (−∂h/∂x, −∂h/∂y, 1), tilt = atan |∇h|.  At the image border the
 // one-sided difference is used; a NaN neighbour makes the pixel NaN.
 NormalMap ComputeNormals(const HeightMap& heights, double pixel_size_nm);

@@ -11,6 +11,7 @@
 #include "common/core/units.h"
 #include "common/io/image_io.h"
 #include "common/optics/facet_model.h"
+#include "common/table/axis_lookup.h"
 #include "invert/camera.h"
 #include "invert/refine.h"
 
@@ -43,9 +44,7 @@ class StageTimer {
 std::size_t AxisIndexOf(const std::vector<double>& axis, double v, const std::string& option,
                         const std::string& table_path) {
   if (!std::isfinite(v)) throw InputError(option + ": expected a finite number");
-  std::size_t best = 0;
-  for (std::size_t i = 1; i < axis.size(); ++i)
-    if (std::abs(axis[i] - v) < std::abs(axis[best] - v)) best = i;
+  const std::size_t best = NearestIndex(axis, v);
   const double step = axis.size() > 1 ? (axis.back() - axis.front()) / static_cast<double>(axis.size() - 1) : 1.0;
   if (std::abs(axis[best] - v) > 1e-6 * std::max(1.0, std::abs(step))) {
     std::ostringstream os;
@@ -53,13 +52,6 @@ std::size_t AxisIndexOf(const std::vector<double>& axis, double v, const std::st
        << ", " << axis.size() << " values) in " << table_path << "; pick an axis value or regenerate the table";
     throw InputError(os.str());
   }
-  return best;
-}
-
-std::size_t NearestIndex(const std::vector<double>& axis, double v) {
-  std::size_t best = 0;
-  for (std::size_t i = 1; i < axis.size(); ++i)
-    if (std::abs(axis[i] - v) < std::abs(axis[best] - v)) best = i;
   return best;
 }
 

@@ -9,6 +9,7 @@
 #include <ostream>
 
 #include "common/cli/cli_util.h"
+#include "common/io/image_io.h"
 #include "common/core/errors.h"
 #include "invert/invert_files.h"
 #include "invert/inversion.h"
@@ -275,7 +276,9 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";
     };
-    const InversionResult r = InvertFiles(c.files, c.o, print_stage);
+    const InversionResult r =
+        WithFlagNames({{kHeightUnitQuantity, "--height-unit"}, {kHeightScaleQuantity, "--height-scale"}},
+                      [&] { return InvertFiles(c.files, c.o, print_stage); });
     WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir);
     PrintSummaryTable(r, c.out_dir, out);
     return 0;

@@ -14,7 +14,9 @@
 
 #include "common/colour/ciede2000.h"
 #include "common/core/errors.h"
+#include "common/table/axis_lookup.h"
 #include "common/table/table_generator.h"
+#include "common/core/timing.h"
 #include "common/core/units.h"
 #include "invert/brent_minimum.h"
 #include "invert/camera.h"
@@ -26,8 +28,6 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // CIEDE2000 linearised at one colour (the screen of BestResiduals, at each
 // model node, so that it is computed once per column): for a small
@@ -334,7 +334,7 @@ class ColumnSource {
 #pragma omp for schedule(static)
       for (std::size_t it = 0; it < nT; ++it) {
         const FacetColumn& col = prepared_[it];
-        const double D_nm = d0_nm + L * col.tan_theta_m;  // paper eq. 1
+        const double D_nm = LocalThicknessFromTanNm(d0_nm, col.tan_theta_m, L);  // paper eq. 1
         if (D_nm < 0 || (col.beyond_cutoff && !allow_trapped)) continue;
         model_->ColumnReflectance(col, D_nm, R.data());
         xyz[it] = model_->ReflectanceToXyzScaled(R.data(), 1.0);
@@ -592,494 +592,589 @@ double RobustMean(const std::vector<double>& residual, const std::vector<double>
   return wsum > 0 ? sum / wsum : kInf;
 }
 
-JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const CieData& cie,
-                         const FitSample& sample, const FitSample& coarse_sample, const JointFitOptions& o) {
-  CheckJointFitOptions(o);
-  const TableAxes& ax = table.axes;
-  const Vec3 white{table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
-  const int threads = omp_get_max_threads();
-  JointFit fit;
-  fit.sample_colours = sample.xyz_image.size();
-  fit.coarse_colours = coarse_sample.xyz_image.size();
+namespace {
+
+// One held global of a profile (step 3): its name in the summary, the
+// profile's step, the axis bounds, the Globals member and whether it steps
+// in log (the gain).
+struct ProfileAxis {
+  std::string name;
+  double step, lo, hi;
+  double Globals::*field;
+  bool log;
+};
+
+// One point of a profile: the held value, the objective there and its paired
+// difference to the optimum.
+struct ProfilePoint {
+  double value, objective;
+  PairedStats stats;
+};
+
+// The held global as a constraint on the search step d: d = A y + Δ·b with y
+// the free directions, and the local quadratic model reduced to them (AᵀHA,
+// Cholesky-factored when `quadratic`).
+struct ProfileConstraint {
+  std::vector<std::vector<double>> A;  // columns, each of size nx
+  std::vector<double> b, aha;
+  bool quadratic = false;
+};
+
+// FitJointGlobals (joint_fit.h, steps 1–3): the state the three steps share
+// and the pieces they are made of.
+class JointFitRun {
+ public:
+  JointFitRun(const Table& table, const FacetFilmModel& model, const CieData& cie, const FitSample& sample,
+              const FitSample& coarse_sample, const JointFitOptions& o)
+      : table_(table), ax_(table.axes), sample_(sample), o_(o), threads_(omp_get_max_threads()),
+        prepared_(PrepareSample(sample, TableWhite(table))),
+        coarse_prepared_(PrepareSample(coarse_sample, TableWhite(table))),
+        fitted_{!o.d0_nm, !o.roughness, !o.gain, o.fit_film_index},
+        film_model_(o.fit_film_index ? std::optional<FilmIndexModel>(o.film_index.model) : std::nullopt),
+        source_(model, cie, ax_.theta_m_deg, film_model_, o.min_lightness) {
+    fit_.sample_colours = sample.xyz_image.size();
+    fit_.coarse_colours = coarse_sample.xyz_image.size();
+  }
+
+  JointFit Run() {
+    auto t0 = Clock::now();
+    const std::vector<std::size_t> starts = CoarseGrid();
+    fit_.coarse_s = SecondsSince(t0);
+    fit_.coarse_evaluations = fit_.evaluations;
+
+    t0 = Clock::now();
+    LocalRefinement(starts);
+    fit_.local_s = SecondsSince(t0);
+    fit_.local_evaluations = fit_.evaluations - fit_.coarse_evaluations;
+
+    t0 = Clock::now();
+    Profiles();
+    fit_.profile_s = SecondsSince(t0);
+    return fit_;
+  }
+
+ private:
+  static Vec3 TableWhite(const Table& table) { return {table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]}; }
+
+  // ---- Step 1: the coarse grid on the table's nodes ------------------------
+
   // Step 1 locates the basin only: far pixels keep the screen's (upper)
   // value there instead of the exhaustive one (see BestResiduals), and at
   // most kCoarseCandidates nodes per pixel get the exact ΔE00 — away from
   // the basin every pixel is far and passes many candidates, which made
   // the exact evaluations most of the step's cost.
-  constexpr int kCoarseCandidates = 2;
-  const PreparedSample prepared = PrepareSample(sample, white), coarse_prepared = PrepareSample(coarse_sample, white);
-  const auto objective_of = [&](const PreparedSample& s, const ColumnColours& column, double g, int nthreads) {
+  double CoarseObjective(const ColumnColours& column, double g, int nthreads) const {
+    constexpr int kCoarseCandidates = 2;
     const SampleResiduals r =
-        BestResiduals(s, column, g, std::min(o.screen_candidates, kCoarseCandidates), nthreads, false);
-    return RobustMean(r.delta_e00, s.weight, o.objective, o.trim_fraction);
-  };
-
-  // ---- Step 1: the coarse grid on the table's nodes ------------------------
-  auto t0 = Clock::now();
-  const auto strided = [](std::size_t n, std::size_t max_values) {
-    std::vector<std::size_t> idx;
-    const std::size_t stride = std::max<std::size_t>(1, (n - 1 + max_values - 2) / (max_values - 1));
-    for (std::size_t i = 0; i < n; i += stride) idx.push_back(i);
-    if (idx.back() != n - 1) idx.push_back(n - 1);
-    return idx;
-  };
-  const auto nearest = [](const std::vector<double>& axis, double v) {
-    std::size_t best = 0;
-    for (std::size_t i = 1; i < axis.size(); ++i)
-      if (std::abs(axis[i] - v) < std::abs(axis[best] - v)) best = i;
-    return best;
-  };
-  const std::vector<std::size_t> cd0 = o.d0_nm ? std::vector<std::size_t>{nearest(ax.d0_nm, *o.d0_nm)}
-                                               : strided(ax.nD0(), o.coarse_d0_max);
-  const std::vector<std::size_t> ca = o.roughness ? std::vector<std::size_t>{nearest(ax.roughness, *o.roughness)}
-                                                  : strided(ax.nAlpha(), o.coarse_alpha_max);
-  for (std::size_t i : cd0) fit.coarse_d0_nm.push_back(ax.d0_nm[i]);
-  for (std::size_t k : ca) fit.coarse_roughness.push_back(ax.roughness[k]);
-  const std::size_t cells = cd0.size() * ca.size();
-  fit.coarse_objective.assign(cells, kNaN);
-  fit.coarse_gain.assign(cells, kNaN);
-  // The gain's bracket: a wide scan (global_fit.h FitGain) at the middle cell.
-  double g_lo = kGainSearchLo, g_hi = kGainSearchHi;
-  if (!o.gain) {
-    const ColumnColours mid = TableColumnColours(table, cd0[cd0.size() / 2], ca[ca.size() / 2]);
-    const GainFit g0 = FitGain([&](double g) { return objective_of(coarse_prepared, mid, g, threads); }, kGainSearchLo,
-                               kGainSearchHi);
-    fit.evaluations += g0.evaluations;
-    g_lo = std::max(kGainSearchLo, g0.gain / 3);
-    g_hi = std::min(kGainSearchHi, g0.gain * 3);
+        BestResiduals(coarse_prepared_, column, g, std::min(o_.screen_candidates, kCoarseCandidates), nthreads, false);
+    return RobustMean(r.delta_e00, coarse_prepared_.weight, o_.objective, o_.trim_fraction);
   }
+
+  // The grid's cells [iD0][iα] and each one's best gain; returns the
+  // starting cells of step 2.
+  std::vector<std::size_t> CoarseGrid() {
+    const auto strided = [](std::size_t n, std::size_t max_values) {
+      std::vector<std::size_t> idx;
+      const std::size_t stride = std::max<std::size_t>(1, (n - 1 + max_values - 2) / (max_values - 1));
+      for (std::size_t i = 0; i < n; i += stride) idx.push_back(i);
+      if (idx.back() != n - 1) idx.push_back(n - 1);
+      return idx;
+    };
+    cd0_ = o_.d0_nm ? std::vector<std::size_t>{NearestIndex(ax_.d0_nm, *o_.d0_nm)}
+                    : strided(ax_.nD0(), o_.coarse_d0_max);
+    ca_ = o_.roughness ? std::vector<std::size_t>{NearestIndex(ax_.roughness, *o_.roughness)}
+                       : strided(ax_.nAlpha(), o_.coarse_alpha_max);
+    for (std::size_t i : cd0_) fit_.coarse_d0_nm.push_back(ax_.d0_nm[i]);
+    for (std::size_t k : ca_) fit_.coarse_roughness.push_back(ax_.roughness[k]);
+    const std::size_t cells = cd0_.size() * ca_.size();
+    fit_.coarse_objective.assign(cells, kNaN);
+    fit_.coarse_gain.assign(cells, kNaN);
+    // The gain's bracket: a wide scan (global_fit.h FitGain) at the middle cell.
+    double g_lo = kGainSearchLo, g_hi = kGainSearchHi;
+    if (!o_.gain) {
+      const ColumnColours mid = TableColumnColours(table_, cd0_[cd0_.size() / 2], ca_[ca_.size() / 2]);
+      const GainFit g0 = FitGain([&](double g) { return CoarseObjective(mid, g, threads_); }, kGainSearchLo,
+                                 kGainSearchHi);
+      fit_.evaluations += g0.evaluations;
+      g_lo = std::max(kGainSearchLo, g0.gain / 3);
+      g_hi = std::min(kGainSearchHi, g0.gain * 3);
+    }
+    EvaluateCoarseCells(g_lo, g_hi);
+    return StartingCells();
+  }
+
   // Per α column, D0 ascending: each cell's gain by Brent's method in log g
   // on ±15 % around the previous cell's (the gain varies smoothly with D0),
-  // on the whole bracket for the first cell and whenever the minimum lands
-  // at the narrow bracket's end.
+  // on the whole bracket [g_lo, g_hi] for the first cell and whenever the
+  // minimum lands at the narrow bracket's end.
   // Each α column is split into two runs of D0 (each warm-started within
   // itself), so that the tasks outnumber the threads and balance: five
   // columns on two threads left one idle for a fifth of the step.
-  int coarse_evals = 0;
-  const std::size_t runs = cd0.size() >= 8 ? 2 : 1, run_length = (cd0.size() + runs - 1) / runs;
+  void EvaluateCoarseCells(double g_lo, double g_hi) {
+    int coarse_evals = 0;
+    const std::size_t runs = cd0_.size() >= 8 ? 2 : 1, run_length = (cd0_.size() + runs - 1) / runs;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : coarse_evals)
-  for (std::size_t task = 0; task < ca.size() * runs; ++task) {
-    const std::size_t k = task / runs, i_begin = (task % runs) * run_length;
-    const std::size_t i_end = std::min(cd0.size(), i_begin + run_length);
-    double g_prev = kNaN;
-    for (std::size_t i = i_begin; i < i_end; ++i) {
-      const std::size_t cell = i * ca.size() + k;
-      const ColumnColours column = TableColumnColours(table, cd0[i], ca[k]);
-      if (column.size() == 0) continue;
-      const auto f = [&](double g) { return objective_of(coarse_prepared, column, g, 1); };
-      if (o.gain) {
-        fit.coarse_objective[cell] = f(*o.gain);
-        fit.coarse_gain[cell] = *o.gain;
-        ++coarse_evals;
-        continue;
+    for (std::size_t task = 0; task < ca_.size() * runs; ++task) {
+      const std::size_t k = task / runs, i_begin = (task % runs) * run_length;
+      const std::size_t i_end = std::min(cd0_.size(), i_begin + run_length);
+      double g_prev = kNaN;
+      for (std::size_t i = i_begin; i < i_end; ++i) {
+        const std::size_t cell = i * ca_.size() + k;
+        const ColumnColours column = TableColumnColours(table_, cd0_[i], ca_[k]);
+        if (column.size() == 0) continue;
+        const auto f = [&](double g) { return CoarseObjective(column, g, 1); };
+        if (o_.gain) {
+          fit_.coarse_objective[cell] = f(*o_.gain);
+          fit_.coarse_gain[cell] = *o_.gain;
+          ++coarse_evals;
+          continue;
+        }
+        const auto search = [&](double lo, double hi) {
+          return BrentMinimum([&](double lg) { return f(std::exp(lg)); }, std::log(lo), std::log(hi), 2e-3,
+                              &coarse_evals);
+        };
+        constexpr double kWarm = 1.15;
+        std::pair<double, double> r;
+        bool whole = std::isnan(g_prev);
+        if (!whole) {
+          const double lo = std::max(g_lo, g_prev / kWarm), hi = std::min(g_hi, g_prev * kWarm);
+          r = search(lo, hi);
+          whole = (r.first < std::log(lo) + 0.01 && lo > g_lo) || (r.first > std::log(hi) - 0.01 && hi < g_hi);
+        }
+        if (whole) r = search(g_lo, g_hi);
+        fit_.coarse_objective[cell] = r.second;
+        fit_.coarse_gain[cell] = g_prev = std::exp(r.first);
       }
-      const auto search = [&](double lo, double hi) {
-        return BrentMinimum([&](double lg) { return f(std::exp(lg)); }, std::log(lo), std::log(hi), 2e-3,
-                            &coarse_evals);
-      };
-      constexpr double kWarm = 1.15;
-      std::pair<double, double> r;
-      bool whole = std::isnan(g_prev);
-      if (!whole) {
-        const double lo = std::max(g_lo, g_prev / kWarm), hi = std::min(g_hi, g_prev * kWarm);
-        r = search(lo, hi);
-        whole = (r.first < std::log(lo) + 0.01 && lo > g_lo) || (r.first > std::log(hi) - 0.01 && hi < g_hi);
-      }
-      if (whole) r = search(g_lo, g_hi);
-      fit.coarse_objective[cell] = r.second;
-      fit.coarse_gain[cell] = g_prev = std::exp(r.first);
     }
+    fit_.evaluations += coarse_evals;
   }
-  fit.evaluations += coarse_evals;
+
   // Starting cells: the best, and the best outside its neighbourhood when
   // nearly as good (another basin).
-  std::vector<std::size_t> starts;
-  {
+  std::vector<std::size_t> StartingCells() const {
+    const std::vector<double>& objective = fit_.coarse_objective;
+    const std::size_t cells = objective.size();
+    std::vector<std::size_t> starts;
     std::size_t best = cells;
     for (std::size_t c = 0; c < cells; ++c)
-      if (!std::isnan(fit.coarse_objective[c]) && (best == cells || fit.coarse_objective[c] < fit.coarse_objective[best]))
-        best = c;
+      if (!std::isnan(objective[c]) && (best == cells || objective[c] < objective[best])) best = c;
     if (best == cells) throw InputError("no valid table node in any D0 and roughness cell: cannot fit the globals");
     starts.push_back(best);
     std::size_t second = cells;
     for (std::size_t c = 0; c < cells; ++c) {
-      if (std::isnan(fit.coarse_objective[c])) continue;
-      const long di = static_cast<long>(c / ca.size()) - static_cast<long>(best / ca.size());
-      const long dk = static_cast<long>(c % ca.size()) - static_cast<long>(best % ca.size());
+      if (std::isnan(objective[c])) continue;
+      const long di = static_cast<long>(c / ca_.size()) - static_cast<long>(best / ca_.size());
+      const long dk = static_cast<long>(c % ca_.size()) - static_cast<long>(best % ca_.size());
       if (std::abs(di) <= 1 && std::abs(dk) <= 1) continue;
-      if (second == cells || fit.coarse_objective[c] < fit.coarse_objective[second]) second = c;
+      if (second == cells || objective[c] < objective[second]) second = c;
     }
-    if (second != cells && fit.coarse_objective[second] < 1.15 * fit.coarse_objective[best]) starts.push_back(second);
+    if (second != cells && objective[second] < 1.15 * objective[best]) starts.push_back(second);
+    return starts;
   }
-  fit.coarse_s = SecondsSince(t0);
-  fit.coarse_evaluations = fit.evaluations;
 
   // ---- Step 2: continuous local refinement ---------------------------------
-  t0 = Clock::now();
-  Coordinates fitted{!o.d0_nm, !o.roughness, !o.gain, o.fit_film_index};
-  std::optional<FilmIndexModel> film_model;
-  if (o.fit_film_index) film_model = o.film_index.model;
-  const double p_identity = film_model && *film_model == FilmIndexModel::kVoidFraction ? 0.0 : 1.0;
-  ColumnSource source(model, cie, ax.theta_m_deg, film_model, o.min_lightness);
-  const double d0_lo = ax.d0_nm.front(), d0_hi = ax.d0_nm.back();
-  const double a_lo = ax.roughness.front(), a_hi = ax.roughness.back();
-  const double p_lo = o.fit_film_index ? o.film_index.lo : p_identity, p_hi = o.fit_film_index ? o.film_index.hi : p_identity;
-  const double d0_cell = cd0.size() > 1 ? ax.d0_nm[cd0[1]] - ax.d0_nm[cd0[0]] : 1.0;
-  const double a_cell = ca.size() > 1 ? ax.roughness[ca[1]] - ax.roughness[ca[0]] : 1.0;
+
   // Search vector ↔ globals.  Coordinates, in order when fitted: p, D0 (or
   // T with the film index), α, log g.
-  const auto decode_with = [&](const std::vector<double>& x, const Globals& fixed, const Coordinates& c) {
+  Globals Decode(const std::vector<double>& x, const Globals& fixed, const Coordinates& c) {
     Globals g = fixed;
     std::size_t j = 0;
     if (c.film) g.p = x[j++];
     if (c.d0) {
       g.d0_nm = x[j++];
-      if (c.film) g.d0_nm /= source.FilmIndex550(g.p);
+      if (c.film) g.d0_nm /= source_.FilmIndex550(g.p);
     }
     if (c.alpha) g.alpha = x[j++];
     if (c.gain) g.gain = std::exp(x[j++]);
     return g;
-  };
-  const auto encode_with = [&](const Globals& g, const Coordinates& c) {
+  }
+  std::vector<double> Encode(const Globals& g, const Coordinates& c) {
     std::vector<double> x;
     if (c.film) x.push_back(g.p);
-    if (c.d0) x.push_back(c.film ? g.d0_nm * source.FilmIndex550(g.p) : g.d0_nm);
+    if (c.d0) x.push_back(c.film ? g.d0_nm * source_.FilmIndex550(g.p) : g.d0_nm);
     if (c.alpha) x.push_back(g.alpha);
     if (c.gain) x.push_back(std::log(g.gain));
     return x;
-  };
-  const auto decode = [&](const std::vector<double>& x, const Globals& fixed) { return decode_with(x, fixed, fitted); };
-  const auto encode = [&](const Globals& g) { return encode_with(g, fitted); };
-  const auto feasible = [&](const Globals& g) {
-    return g.p >= p_lo && g.p <= p_hi && g.d0_nm >= d0_lo && g.d0_nm <= d0_hi && g.alpha >= a_lo && g.alpha <= a_hi &&
-           g.gain >= kGainSearchLo && g.gain <= kGainSearchHi;
-  };
-  // The local search first converges on a subsample of the fit sample's
-  // colours (every k-th, at most kLocalColours, weights kept), then the whole
-  // sample polishes from there: most evaluations at a fraction of the cost,
-  // the answer and everything after it from the whole sample.
-  constexpr std::size_t kLocalColours = 1024;
-  PreparedSample subsample;
-  {
-    const std::size_t stride = std::max<std::size_t>(1, (prepared.xyz.size() + kLocalColours - 1) / kLocalColours);
-    for (std::size_t i = 0; i < prepared.xyz.size(); i += stride) {
-      subsample.xyz.push_back(prepared.xyz[i]);
-      subsample.weight.push_back(prepared.weight[i]);
-    }
   }
-  const PreparedSample* active = &prepared;
-  const auto residuals_at = [&](const Globals& g) {
-    ++fit.evaluations;
-    const ColumnColours column = source.Colours(g.p, g.d0_nm, g.alpha);
-    return BestResiduals(*active, column, g.gain, o.screen_candidates, threads);
-  };
-  const auto objective_at = [&](const Globals& g) {
-    if (!feasible(g)) return kInf;
-    return RobustMean(residuals_at(g).delta_e00, active->weight, o.objective, o.trim_fraction);
-  };
-  const auto steps_for = [&](const Globals& g, double scale) {
+  bool Feasible(const Globals& g) const {
+    return g.p >= p_lo_ && g.p <= p_hi_ && g.d0_nm >= d0_lo_ && g.d0_nm <= d0_hi_ && g.alpha >= a_lo_ &&
+           g.alpha <= a_hi_ && g.gain >= kGainSearchLo && g.gain <= kGainSearchHi;
+  }
+  SampleResiduals ResidualsAt(const Globals& g) {
+    ++fit_.evaluations;
+    const ColumnColours column = source_.Colours(g.p, g.d0_nm, g.alpha);
+    return BestResiduals(*active_, column, g.gain, o_.screen_candidates, threads_);
+  }
+  double ObjectiveAt(const Globals& g) {
+    if (!Feasible(g)) return kInf;
+    return RobustMean(ResidualsAt(g).delta_e00, active_->weight, o_.objective, o_.trim_fraction);
+  }
+  // Nelder–Mead's initial steps and tolerances in the fitted coordinates.
+  std::pair<std::vector<double>, std::vector<double>> StepsFor(const Globals& g, double scale) {
     std::vector<double> s, tol;
-    if (fitted.film) {
+    if (fitted_.film) {
       s.push_back(scale * 0.01);
       tol.push_back(2e-4);
     }
-    if (fitted.d0) {
-      const double n = fitted.film ? source.FilmIndex550(g.p) : 1.0;
-      s.push_back(scale * n * std::max(0.25, 0.5 * d0_cell));
+    if (fitted_.d0) {
+      const double n = fitted_.film ? source_.FilmIndex550(g.p) : 1.0;
+      s.push_back(scale * n * std::max(0.25, 0.5 * d0_cell_));
       tol.push_back(n * 0.02);
     }
-    if (fitted.alpha) {
-      s.push_back(scale * std::max(0.5, 0.5 * a_cell));
+    if (fitted_.alpha) {
+      s.push_back(scale * std::max(0.5, 0.5 * a_cell_));
       tol.push_back(0.1);
     }
-    if (fitted.gain) {
+    if (fitted_.gain) {
       s.push_back(scale * 0.03);
       tol.push_back(5e-4);
     }
     // The tolerances are a tenth of the typical interval half-widths
     // (0.25 nm, 1, 0.3 % on 256² scenes), so stopping there moves no answer.
     return std::make_pair(s, tol);
-  };
-  // loose: the tolerances × this (the profiles' re-optimisations).
-  const auto local_search = [&](const Globals& start, const Globals& fixed, double scale, int max_evals,
-                                double loose = 1.0) {
-    const auto [step, tol] = steps_for(start, scale);
+  }
+  // Nelder–Mead over the fitted coordinates from `start`, the others from
+  // `fixed`; loose: the tolerances × this (the profiles' re-optimisations).
+  std::pair<Globals, double> LocalSearch(const Globals& start, const Globals& fixed, double scale, int max_evals,
+                                         double loose = 1.0) {
+    const auto [step, tol] = StepsFor(start, scale);
     NelderMeadOptions nm;
     nm.x_tolerance = tol;
     for (double& t : nm.x_tolerance) t *= loose;
     nm.f_tolerance = 1e-5;
     nm.max_evaluations = max_evals;
-    const NelderMeadResult r =
-        NelderMeadMinimum([&](const std::vector<double>& x) { return objective_at(decode(x, fixed)); }, encode(start),
-                          step, nm);
-    return std::make_pair(decode(r.x, fixed), r.f);
-  };
-  Globals fixed;
-  fixed.p = p_identity;
-  fixed.d0_nm = o.d0_nm.value_or(0);
-  fixed.alpha = o.roughness.value_or(0);
-  fixed.gain = o.gain.value_or(1);
-  Globals best = fixed;
-  double best_f = kInf;
-  const int max_evals = fitted.Count() >= 4 ? 500 : 300;
-  if (fitted.Count() == 0) {
-    best_f = objective_at(best);
+    const NelderMeadResult r = NelderMeadMinimum(
+        [&](const std::vector<double>& x) { return ObjectiveAt(Decode(x, fixed, fitted_)); }, Encode(start, fitted_),
+        step, nm);
+    return std::make_pair(Decode(r.x, fixed, fitted_), r.f);
   }
-  // Every start converges on the subsample; only the best of them is
-  // polished on the whole sample (the subsample's objectives are comparable,
-  // and a second basin that loses there does not win by 0.25 of a step).
-  if (fitted.Count() > 0) {
-    active = &subsample;
-    Globals sub_best = fixed;
-    double sub_best_f = kInf;
-    for (std::size_t s : starts) {
-      Globals g = fixed;
-      g.d0_nm = o.d0_nm.value_or(ax.d0_nm[cd0[s / ca.size()]]);
-      g.alpha = o.roughness.value_or(ax.roughness[ca[s % ca.size()]]);
-      g.gain = o.gain.value_or(fit.coarse_gain[s]);
-      if (s == starts.front()) {
-        active = &prepared;
-        fit.start_objective = objective_at(g);
-        active = &subsample;
-      }
-      const auto [g0, f0] = local_search(g, fixed, 1.0, max_evals / 2);
-      if (f0 < sub_best_f) {
-        sub_best = g0;
-        sub_best_f = f0;
-      }
+
+  // The box of the search and the coarse cells' sizes; the subsample.
+  void SetUpLocalSearch() {
+    const double p_identity = film_model_ && *film_model_ == FilmIndexModel::kVoidFraction ? 0.0 : 1.0;
+    d0_lo_ = ax_.d0_nm.front();
+    d0_hi_ = ax_.d0_nm.back();
+    a_lo_ = ax_.roughness.front();
+    a_hi_ = ax_.roughness.back();
+    p_lo_ = o_.fit_film_index ? o_.film_index.lo : p_identity;
+    p_hi_ = o_.fit_film_index ? o_.film_index.hi : p_identity;
+    d0_cell_ = cd0_.size() > 1 ? ax_.d0_nm[cd0_[1]] - ax_.d0_nm[cd0_[0]] : 1.0;
+    a_cell_ = ca_.size() > 1 ? ax_.roughness[ca_[1]] - ax_.roughness[ca_[0]] : 1.0;
+    fixed_.p = p_identity;
+    fixed_.d0_nm = o_.d0_nm.value_or(0);
+    fixed_.alpha = o_.roughness.value_or(0);
+    fixed_.gain = o_.gain.value_or(1);
+    // The local search first converges on a subsample of the fit sample's
+    // colours (every k-th, at most kLocalColours, weights kept), then the
+    // whole sample polishes from there: most evaluations at a fraction of the
+    // cost, the answer and everything after it from the whole sample.
+    constexpr std::size_t kLocalColours = 1024;
+    const std::size_t stride = std::max<std::size_t>(1, (prepared_.xyz.size() + kLocalColours - 1) / kLocalColours);
+    for (std::size_t i = 0; i < prepared_.xyz.size(); i += stride) {
+      subsample_.xyz.push_back(prepared_.xyz[i]);
+      subsample_.weight.push_back(prepared_.weight[i]);
     }
-    active = &prepared;
-    auto [g1, f1] = local_search(sub_best, fixed, 0.25, 60);  // the whole sample, from the subsample's optimum
-    auto [g2, f2] = local_search(g1, fixed, 0.25, 40);        // a short restart (Nelder–Mead can stall)
-    if (f2 > f1) {
-      g2 = g1;
-      f2 = f1;
-    }
-    best = g2;
-    best_f = f2;
+    active_ = &prepared_;
   }
-  fit.d0_nm = best.d0_nm;
-  fit.roughness = best.alpha;
-  fit.gain = best.gain;
-  fit.objective = best_f;
-  fit.film_model = film_model;
-  fit.film_parameter = best.p;
-  fit.film_index_550 = source.FilmIndex550(best.p);
-  const auto near = [](double v, double bound, double scale) { return std::abs(v - bound) <= 0.01 * scale; };
-  fit.d0_at_edge = fitted.d0 && ax.nD0() > 1 && (near(best.d0_nm, d0_lo, d0_cell) || near(best.d0_nm, d0_hi, d0_cell));
-  fit.roughness_at_edge =
-      fitted.alpha && ax.nAlpha() > 1 && (near(best.alpha, a_lo, a_cell) || near(best.alpha, a_hi, a_cell));
-  fit.gain_at_bound = fitted.gain && (best.gain < 1.01 * kGainSearchLo || best.gain > 0.99 * kGainSearchHi);
-  fit.film_at_bound = fitted.film && (near(best.p, p_lo, p_hi - p_lo) || near(best.p, p_hi, p_hi - p_lo));
-  fit.model_mismatch = !(best_f <= o.mismatch_de);
-  fit.local_s = SecondsSince(t0);
-  fit.local_evaluations = fit.evaluations - fit.coarse_evaluations;
+
+  // From the starting cells to the optimum (best_, best_f_) and its flags.
+  void LocalRefinement(const std::vector<std::size_t>& starts) {
+    SetUpLocalSearch();
+    best_ = fixed_;
+    best_f_ = kInf;
+    const int max_evals = fitted_.Count() >= 4 ? 500 : 300;
+    if (fitted_.Count() == 0) best_f_ = ObjectiveAt(best_);
+    // Every start converges on the subsample; only the best of them is
+    // polished on the whole sample (the subsample's objectives are comparable,
+    // and a second basin that loses there does not win by 0.25 of a step).
+    if (fitted_.Count() > 0) {
+      active_ = &subsample_;
+      Globals sub_best = fixed_;
+      double sub_best_f = kInf;
+      for (std::size_t s : starts) {
+        Globals g = fixed_;
+        g.d0_nm = o_.d0_nm.value_or(ax_.d0_nm[cd0_[s / ca_.size()]]);
+        g.alpha = o_.roughness.value_or(ax_.roughness[ca_[s % ca_.size()]]);
+        g.gain = o_.gain.value_or(fit_.coarse_gain[s]);
+        if (s == starts.front()) {
+          active_ = &prepared_;
+          fit_.start_objective = ObjectiveAt(g);
+          active_ = &subsample_;
+        }
+        const auto [g0, f0] = LocalSearch(g, fixed_, 1.0, max_evals / 2);
+        if (f0 < sub_best_f) {
+          sub_best = g0;
+          sub_best_f = f0;
+        }
+      }
+      active_ = &prepared_;
+      auto [g1, f1] = LocalSearch(sub_best, fixed_, 0.25, 60);  // the whole sample, from the subsample's optimum
+      auto [g2, f2] = LocalSearch(g1, fixed_, 0.25, 40);        // a short restart (Nelder–Mead can stall)
+      if (f2 > f1) {
+        g2 = g1;
+        f2 = f1;
+      }
+      best_ = g2;
+      best_f_ = f2;
+    }
+    fit_.d0_nm = best_.d0_nm;
+    fit_.roughness = best_.alpha;
+    fit_.gain = best_.gain;
+    fit_.objective = best_f_;
+    fit_.film_model = film_model_;
+    fit_.film_parameter = best_.p;
+    fit_.film_index_550 = source_.FilmIndex550(best_.p);
+    const auto near = [](double v, double bound, double scale) { return std::abs(v - bound) <= 0.01 * scale; };
+    fit_.d0_at_edge =
+        fitted_.d0 && ax_.nD0() > 1 && (near(best_.d0_nm, d0_lo_, d0_cell_) || near(best_.d0_nm, d0_hi_, d0_cell_));
+    fit_.roughness_at_edge =
+        fitted_.alpha && ax_.nAlpha() > 1 && (near(best_.alpha, a_lo_, a_cell_) || near(best_.alpha, a_hi_, a_cell_));
+    fit_.gain_at_bound = fitted_.gain && (best_.gain < 1.01 * kGainSearchLo || best_.gain > 0.99 * kGainSearchHi);
+    fit_.film_at_bound =
+        fitted_.film && (near(best_.p, p_lo_, p_hi_ - p_lo_) || near(best_.p, p_hi_, p_hi_ - p_lo_));
+    fit_.model_mismatch = !(best_f_ <= o_.mismatch_de);
+  }
 
   // ---- Step 3: profiles and intervals --------------------------------------
-  t0 = Clock::now();
-  const SampleResiduals at_best = residuals_at(best);
-  const double cap = o.objective == FitObjective::kTrimmed ? TrimThreshold(at_best.delta_e00, sample.weight, o.trim_fraction)
-                                                          : kInf;
-  struct Axis {
-    std::string name;
-    double step, lo, hi;
-    double Globals::*field;
-    bool log;  // the gain steps in log g
-  };
-  std::vector<Axis> axes;
-  if (fitted.d0) axes.push_back({"d0_nm", 0.25, d0_lo, d0_hi, &Globals::d0_nm, false});
-  if (fitted.alpha) axes.push_back({"roughness", std::max(0.5, 0.25 * a_cell), a_lo, a_hi, &Globals::alpha, false});
-  if (fitted.gain) axes.push_back({"gain", 0.005, kGainSearchLo, kGainSearchHi, &Globals::gain, true});
-  if (fitted.film)
-    axes.push_back({"film_index", film_model == FilmIndexModel::kScale ? 0.0025 : 0.01, p_lo, p_hi, &Globals::p, false});
+
+  void Profiles() {
+    const SampleResiduals at_best = ResidualsAt(best_);
+    const double cap = o_.objective == FitObjective::kTrimmed
+                           ? TrimThreshold(at_best.delta_e00, sample_.weight, o_.trim_fraction)
+                           : kInf;
+    std::vector<ProfileAxis> axes;
+    if (fitted_.d0) axes.push_back({"d0_nm", 0.25, d0_lo_, d0_hi_, &Globals::d0_nm, false});
+    if (fitted_.alpha)
+      axes.push_back({"roughness", std::max(0.5, 0.25 * a_cell_), a_lo_, a_hi_, &Globals::alpha, false});
+    if (fitted_.gain) axes.push_back({"gain", 0.005, kGainSearchLo, kGainSearchHi, &Globals::gain, true});
+    if (fitted_.film)
+      axes.push_back(
+          {"film_index", film_model_ == FilmIndexModel::kScale ? 0.0025 : 0.01, p_lo_, p_hi_, &Globals::p, false});
+    all_ = fitted_;
+    QuadraticModel();
+    for (const ProfileAxis& a : axes) fit_.profiles.push_back(Profile(a, at_best, cap));
+    // A global is at the table's edge when its optimum is, or when its
+    // interval reaches the axis' end: the table may be cutting the answer.
+    for (const GlobalProfile& p : fit_.profiles) {
+      const auto reaches = [&](double lo, double hi) { return p.lo <= lo + 1e-9 || p.hi >= hi - 1e-9; };
+      if (p.parameter == "d0_nm" && ax_.nD0() > 1) fit_.d0_at_edge = fit_.d0_at_edge || reaches(d0_lo_, d0_hi_);
+      if (p.parameter == "roughness" && ax_.nAlpha() > 1)
+        fit_.roughness_at_edge = fit_.roughness_at_edge || reaches(a_lo_, a_hi_);
+      if (p.parameter == "film_index") fit_.film_at_bound = fit_.film_at_bound || reaches(p_lo_, p_hi_);
+    }
+  }
+
   // The local quadratic model of F at the optimum in the search coordinates
   // (central differences, steps about the intervals' half-widths): the
   // profiles' other globals are predicted by minimising it with the held
   // one fixed (d_o = −H_oo⁻¹ (g_o + H_oc Δ) for a held search coordinate;
   // D0 with the film index, not a search coordinate there, through the
-  // linearised constraint below), and F is evaluated there — one evaluation
-  // per profile point instead of a re-optimisation.  Where the reduced
-  // Hessian is not positive definite (a flat valley), each point is
+  // linearised constraint of Constraint), and F is evaluated there — one
+  // evaluation per profile point instead of a re-optimisation.  Where the
+  // reduced Hessian is not positive definite (a flat valley), each point is
   // re-optimised by Nelder–Mead instead; points beyond the profile's grid are
   // polished by a short Nelder–Mead from the prediction.
-  const Coordinates all = fitted;
-  const std::vector<double> x_best = encode_with(best, all);
-  const std::size_t nx = x_best.size();
-  std::vector<double> hx;
-  if (all.film) hx.push_back(film_model == FilmIndexModel::kScale ? 0.0025 : 0.01);
-  if (all.d0) hx.push_back(0.25 * (all.film ? source.FilmIndex550(best.p) : 1.0));
-  if (all.alpha) hx.push_back(1.0);
-  if (all.gain) hx.push_back(0.005);
   // At a bound of the box (the optimum at a table edge) the differences are
   // one-sided: three points on the feasible side (second-order accurate
   // gradient, first-order curvature), and the cross terms on that side.
-  std::vector<double> grad(nx, 0.0), hess(nx * nx, 0.0);
-  {
-    const auto f_at = [&](std::vector<double> x) { return objective_at(decode_with(x, best, all)); };
+  void QuadraticModel() {
+    x_best_ = Encode(best_, all_);
+    const std::size_t nx = x_best_.size();
+    std::vector<double> hx;
+    if (all_.film) hx.push_back(film_model_ == FilmIndexModel::kScale ? 0.0025 : 0.01);
+    if (all_.d0) hx.push_back(0.25 * (all_.film ? source_.FilmIndex550(best_.p) : 1.0));
+    if (all_.alpha) hx.push_back(1.0);
+    if (all_.gain) hx.push_back(0.005);
+    grad_.assign(nx, 0.0);
+    hess_.assign(nx * nx, 0.0);
+    const auto f_at = [&](std::vector<double> x) { return ObjectiveAt(Decode(x, best_, all_)); };
     std::vector<double> f_side(nx);  // f(x* + side_i·h_i e_i)
     std::vector<double> side(nx, 1.0);
     for (std::size_t i = 0; i < nx; ++i) {
-      std::vector<double> x = x_best;
+      std::vector<double> x = x_best_;
       x[i] += hx[i];
       const double fp = f_at(x);
       x[i] -= 2 * hx[i];
       const double fm = f_at(x);
       if (std::isfinite(fp) && std::isfinite(fm)) {
-        grad[i] = (fp - fm) / (2 * hx[i]);
-        hess[i * nx + i] = (fp - 2 * best_f + fm) / (hx[i] * hx[i]);
+        grad_[i] = (fp - fm) / (2 * hx[i]);
+        hess_[i * nx + i] = (fp - 2 * best_f_ + fm) / (hx[i] * hx[i]);
         f_side[i] = fp;
         continue;
       }
       side[i] = std::isfinite(fp) ? 1.0 : -1.0;
       const double f1 = side[i] > 0 ? fp : fm;
-      x = x_best;
+      x = x_best_;
       x[i] += 2 * side[i] * hx[i];
       const double f2 = f_at(x);
-      grad[i] = side[i] * (-3 * best_f + 4 * f1 - f2) / (2 * hx[i]);
-      hess[i * nx + i] = (best_f - 2 * f1 + f2) / (hx[i] * hx[i]);
+      grad_[i] = side[i] * (-3 * best_f_ + 4 * f1 - f2) / (2 * hx[i]);
+      hess_[i * nx + i] = (best_f_ - 2 * f1 + f2) / (hx[i] * hx[i]);
       f_side[i] = f1;
     }
     for (std::size_t i = 0; i < nx; ++i)
       for (std::size_t j = i + 1; j < nx; ++j) {
-        std::vector<double> x = x_best;
+        std::vector<double> x = x_best_;
         x[i] += side[i] * hx[i];
         x[j] += side[j] * hx[j];
-        hess[i * nx + j] = hess[j * nx + i] =
-            (f_at(x) - f_side[i] - f_side[j] + best_f) / (side[i] * hx[i] * side[j] * hx[j]);
+        hess_[i * nx + j] = hess_[j * nx + i] =
+            (f_at(x) - f_side[i] - f_side[j] + best_f_) / (side[i] * hx[i] * side[j] * hx[j]);
       }
   }
-  const auto search_index = [&](double Globals::*field) -> std::optional<std::size_t> {
+
+  // uᵀ H w with the model's Hessian.
+  double Quad(const std::vector<double>& u, const std::vector<double>& w) const {
+    const std::size_t nx = x_best_.size();
+    double sum = 0;
+    for (std::size_t i = 0; i < nx; ++i)
+      for (std::size_t j = 0; j < nx; ++j) sum += u[i] * hess_[i * nx + j] * w[j];
+    return sum;
+  }
+
+  // The index of a global among the search coordinates; none for D0 with the
+  // film index (its coordinate there is T = n(p)·D0).
+  std::optional<std::size_t> SearchIndex(double Globals::*field) const {
     std::size_t j = 0;
-    if (all.film && field == &Globals::p) return j;
-    j += all.film;
-    if (all.d0 && field == &Globals::d0_nm) return all.film ? std::nullopt : std::optional<std::size_t>(j);
-    j += all.d0;
-    if (all.alpha && field == &Globals::alpha) return j;
-    j += all.alpha;
-    if (all.gain && field == &Globals::gain) return j;
+    if (all_.film && field == &Globals::p) return j;
+    j += all_.film;
+    if (all_.d0 && field == &Globals::d0_nm) return all_.film ? std::nullopt : std::optional<std::size_t>(j);
+    j += all_.d0;
+    if (all_.alpha && field == &Globals::alpha) return j;
+    j += all_.alpha;
+    if (all_.gain && field == &Globals::gain) return j;
     return std::nullopt;
-  };
-  const int half = o.profile_points / 2;
-  for (const Axis& a : axes) {
-    GlobalProfile prof;
-    prof.parameter = a.name;
-    prof.best = best.*a.field;
-    // The other fitted globals re-optimised with this one held.
-    Coordinates saved = fitted;
-    if (a.field == &Globals::d0_nm) fitted.d0 = false;
-    if (a.field == &Globals::alpha) fitted.alpha = false;
-    if (a.field == &Globals::gain) fitted.gain = false;
-    if (a.field == &Globals::p) fitted.film = false;
-    struct Point {
-      double value, objective;
-      PairedStats stats;
-    };
-    // The held global as a constraint on the search step d: d = A y + Δ·b
-    // with y the free directions.  A held search coordinate jc: A = the
-    // other unit vectors, b = e_jc.  D0 with the film index (search
-    // coordinates p and T = n(p)·D0): T − T* ≈ n*·ΔD0 + D0*·n′(p*)·Δp to first
-    // order, so p's direction carries c = D0*·n′ on T and b = n*·e_T.  The
-    // model's minimum: (AᵀHA) y = −Aᵀ(g + H b Δ).
-    const std::optional<std::size_t> jc = search_index(a.field);
-    const bool d0_with_film = a.field == &Globals::d0_nm && all.film;
-    std::vector<std::vector<double>> A;  // columns, each of size nx
-    std::vector<double> b(nx, 0.0);
+  }
+
+  // The held global as a constraint on the search step d: d = A y + Δ·b
+  // with y the free directions.  A held search coordinate jc: A = the
+  // other unit vectors, b = e_jc.  D0 with the film index (search
+  // coordinates p and T = n(p)·D0): T − T* ≈ n*·ΔD0 + D0*·n′(p*)·Δp to first
+  // order, so p's direction carries c = D0*·n′ on T and b = n*·e_T.  The
+  // model's minimum: (AᵀHA) y = −Aᵀ(g + H b Δ).
+  ProfileConstraint Constraint(const ProfileAxis& a) {
+    const std::size_t nx = x_best_.size();
+    ProfileConstraint k;
+    k.b.assign(nx, 0.0);
+    const std::optional<std::size_t> jc = SearchIndex(a.field);
+    const bool d0_with_film = a.field == &Globals::d0_nm && all_.film;
     if (jc) {
-      b[*jc] = 1;
+      k.b[*jc] = 1;
       for (std::size_t j = 0; j < nx; ++j)
         if (j != *jc) {
-          A.emplace_back(nx, 0.0);
-          A.back()[j] = 1;
+          k.A.emplace_back(nx, 0.0);
+          k.A.back()[j] = 1;
         }
     } else if (d0_with_film) {
       const std::size_t jp = 0, jt = 1;  // the search order: p, T, α, log g
-      const double h = 1e-4, n_star = source.FilmIndex550(best.p);
-      const double dn_dp = (source.FilmIndex550(best.p + h) - source.FilmIndex550(best.p - h)) / (2 * h);
-      b[jt] = n_star;
-      A.emplace_back(nx, 0.0);
-      A.back()[jp] = 1;
-      A.back()[jt] = best.d0_nm * dn_dp;
+      const double h = 1e-4, n_star = source_.FilmIndex550(best_.p);
+      const double dn_dp = (source_.FilmIndex550(best_.p + h) - source_.FilmIndex550(best_.p - h)) / (2 * h);
+      k.b[jt] = n_star;
+      k.A.emplace_back(nx, 0.0);
+      k.A.back()[jp] = 1;
+      k.A.back()[jt] = best_.d0_nm * dn_dp;
       for (std::size_t j = 2; j < nx; ++j) {
-        A.emplace_back(nx, 0.0);
-        A.back()[j] = 1;
+        k.A.emplace_back(nx, 0.0);
+        k.A.back()[j] = 1;
       }
     }
-    const std::size_t ny = A.size();
-    const auto quad = [&](const std::vector<double>& u, const std::vector<double>& w) {
-      double sum = 0;
-      for (std::size_t i = 0; i < nx; ++i)
-        for (std::size_t j = 0; j < nx; ++j) sum += u[i] * hess[i * nx + j] * w[j];
-      return sum;
-    };
-    std::vector<double> aha(ny * ny);
+    const std::size_t ny = k.A.size();
+    k.aha.resize(ny * ny);
     for (std::size_t r = 0; r < ny; ++r)
-      for (std::size_t c = 0; c < ny; ++c) aha[r * ny + c] = quad(A[r], A[c]);
+      for (std::size_t c = 0; c < ny; ++c) k.aha[r * ny + c] = Quad(k.A[r], k.A[c]);
     // (Not where a difference step left the box on both sides.)
-    const bool finite_model = std::all_of(hess.begin(), hess.end(), [](double v) { return std::isfinite(v); }) &&
-                              std::all_of(grad.begin(), grad.end(), [](double v) { return std::isfinite(v); });
-    const bool quadratic = (jc || d0_with_film) && finite_model && CholeskyInPlace(aha, ny);
-    const double held_best = a.log ? std::log(prof.best) : prof.best;
-    const auto profile_point = [&](double v, Globals& warm, bool beyond_grid) {
-      Globals held = warm;
-      held.*a.field = v;
-      Globals g = held;
-      if (quadratic) {
-        const double delta = (a.log ? std::log(v) : v) - held_best;
-        std::vector<double> rhs(ny);
-        for (std::size_t r = 0; r < ny; ++r) {
-          double gr = 0;
-          for (std::size_t i = 0; i < nx; ++i) gr += A[r][i] * grad[i];
-          rhs[r] = -(gr + quad(A[r], b) * delta);
-        }
-        CholeskySolve(aha, ny, rhs);
-        std::vector<double> x = x_best;
-        for (std::size_t i = 0; i < nx; ++i) {
-          x[i] += b[i] * delta;
-          for (std::size_t r = 0; r < ny; ++r) x[i] += A[r][i] * rhs[r];
-        }
-        g = decode_with(x, best, all);
-        g.*a.field = v;  // exactly the profile's value
-        if (!feasible(g)) g = held;
-        if (beyond_grid && fitted.Count() > 0) g = local_search(g, g, 0.25, 15, 5.0).first;
-      } else if (fitted.Count() > 0) {
-        g = local_search(held, held, 0.5, fitted.Count() >= 3 ? 40 : 60, 5.0).first;
+    const bool finite_model = std::all_of(hess_.begin(), hess_.end(), [](double v) { return std::isfinite(v); }) &&
+                              std::all_of(grad_.begin(), grad_.end(), [](double v) { return std::isfinite(v); });
+    k.quadratic = (jc || d0_with_film) && finite_model && CholeskyInPlace(k.aha, ny);
+    return k;
+  }
+
+  // The profile at held value v: the other fitted globals predicted by the
+  // quadratic model (or re-optimised), warm-started from `warm`, which
+  // becomes this point's globals.
+  ProfilePoint EvaluateProfilePoint(const ProfileAxis& a, const ProfileConstraint& k, double held_best, double v,
+                                    Globals& warm, bool beyond_grid, const SampleResiduals& at_best, double cap) {
+    const std::size_t nx = x_best_.size(), ny = k.A.size();
+    Globals held = warm;
+    held.*a.field = v;
+    Globals g = held;
+    if (k.quadratic) {
+      const double delta = (a.log ? std::log(v) : v) - held_best;
+      std::vector<double> rhs(ny);
+      for (std::size_t r = 0; r < ny; ++r) {
+        double gr = 0;
+        for (std::size_t i = 0; i < nx; ++i) gr += k.A[r][i] * grad_[i];
+        rhs[r] = -(gr + Quad(k.A[r], k.b) * delta);
       }
-      warm = g;
-      const SampleResiduals r = residuals_at(g);
-      const double f = RobustMean(r.delta_e00, sample.weight, o.objective, o.trim_fraction);
-      Point pt{v, f, PairedDifference(r.delta_e00, at_best.delta_e00, sample.weight, cap)};
-      pt.stats.mean = f - best_f;  // the objective's own difference (trimmed or mean)
-      return pt;
-    };
-    std::vector<Point> lower, upper;  // outward from the optimum
-    const auto value_at = [&](double k) {
-      const double v = a.log ? prof.best * std::exp(a.step * k) : prof.best + a.step * k;
+      CholeskySolve(k.aha, ny, rhs);
+      std::vector<double> x = x_best_;
+      for (std::size_t i = 0; i < nx; ++i) {
+        x[i] += k.b[i] * delta;
+        for (std::size_t r = 0; r < ny; ++r) x[i] += k.A[r][i] * rhs[r];
+      }
+      g = Decode(x, best_, all_);
+      g.*a.field = v;  // exactly the profile's value
+      if (!Feasible(g)) g = held;
+      if (beyond_grid && fitted_.Count() > 0) g = LocalSearch(g, g, 0.25, 15, 5.0).first;
+    } else if (fitted_.Count() > 0) {
+      g = LocalSearch(held, held, 0.5, fitted_.Count() >= 3 ? 40 : 60, 5.0).first;
+    }
+    warm = g;
+    const SampleResiduals r = ResidualsAt(g);
+    const double f = RobustMean(r.delta_e00, sample_.weight, o_.objective, o_.trim_fraction);
+    ProfilePoint pt{v, f, PairedDifference(r.delta_e00, at_best.delta_e00, sample_.weight, cap)};
+    pt.stats.mean = f - best_f_;  // the objective's own difference (trimmed or mean)
+    return pt;
+  }
+
+  // One global's profile: the objective with the other fitted globals
+  // re-optimised (fitted_ without it) at each value, and its interval.
+  GlobalProfile Profile(const ProfileAxis& a, const SampleResiduals& at_best, double cap) {
+    GlobalProfile prof;
+    prof.parameter = a.name;
+    prof.best = best_.*a.field;
+    const Coordinates saved = fitted_;
+    if (a.field == &Globals::d0_nm) fitted_.d0 = false;
+    if (a.field == &Globals::alpha) fitted_.alpha = false;
+    if (a.field == &Globals::gain) fitted_.gain = false;
+    if (a.field == &Globals::p) fitted_.film = false;
+    const ProfileConstraint k = Constraint(a);
+    const double held_best = a.log ? std::log(prof.best) : prof.best;
+    const int half = o_.profile_points / 2;
+    std::vector<ProfilePoint> lower, upper;  // outward from the optimum
+    const auto value_at = [&](double step) {
+      const double v = a.log ? prof.best * std::exp(a.step * step) : prof.best + a.step * step;
       return std::clamp(v, a.lo, a.hi);
     };
-    const auto closed = [&](const Point& pt) {
-      return pt.stats.mean > std::max(o.interval_z * pt.stats.se, o.interval_min_de);
+    const auto closed = [&](const ProfilePoint& pt) {
+      return pt.stats.mean > std::max(o_.interval_z * pt.stats.se, o_.interval_min_de);
     };
     for (int side : {-1, 1}) {
-      std::vector<Point>& pts = side < 0 ? lower : upper;
-      Globals warm = best;
+      std::vector<ProfilePoint>& pts = side < 0 ? lower : upper;
+      Globals warm = best_;
       double last = prof.best;
       // The grid of profile_points, then up to 4 points at doubling
       // distances while the interval is still open on this side.
-      const auto add = [&](double k) {
-        const double v = value_at(side * k);
+      const auto add = [&](double step) {
+        const double v = value_at(side * step);
         if (v == last) return false;  // at the bound
-        pts.push_back(profile_point(v, warm, k > half));
+        pts.push_back(EvaluateProfilePoint(a, k, held_best, v, warm, step > half, at_best, cap));
         last = v;
         return true;
       };
       bool more = true;
-      for (int k = 1; k <= half && more; ++k) more = add(k);
-      double k = half;
-      for (int ext = 0; ext < 4 && more && !closed(pts.back()); ++ext) more = add(k *= 2);
+      for (int step = 1; step <= half && more; ++step) more = add(step);
+      double step = half;
+      for (int ext = 0; ext < 4 && more && !closed(pts.back()); ++ext) more = add(step *= 2);
     }
-    fitted = saved;
-    // Assemble ascending; the interval by linear interpolation of
-    // c = mean − z·SE, which is 0 at the optimum.
+    fitted_ = saved;
+    AssembleProfile(a, lower, upper, prof);
+    return prof;
+  }
+
+  // The profile's points ascending and its interval: the bound on each side
+  // where r = mean / max(z·SE, interval_min_de), which rises from 0 at the
+  // optimum (mean ∝ Δ², SE ∝ |Δ| there), crosses 1, interpolated linearly.
+  void AssembleProfile(const ProfileAxis& a, const std::vector<ProfilePoint>& lower,
+                       const std::vector<ProfilePoint>& upper, GlobalProfile& prof) const {
     for (auto it = lower.rbegin(); it != lower.rend(); ++it) {
       prof.value.push_back(it->value);
       prof.objective.push_back(it->objective);
@@ -1087,22 +1182,19 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
       prof.delta_se.push_back(it->stats.se);
     }
     prof.value.push_back(prof.best);
-    prof.objective.push_back(best_f);
+    prof.objective.push_back(best_f_);
     prof.delta_mean.push_back(0);
     prof.delta_se.push_back(0);
-    for (const Point& pt : upper) {
+    for (const ProfilePoint& pt : upper) {
       prof.value.push_back(pt.value);
       prof.objective.push_back(pt.objective);
       prof.delta_mean.push_back(pt.stats.mean);
       prof.delta_se.push_back(pt.stats.se);
     }
-    // r = mean / max(z·SE, interval_min_de) rises from 0 at the optimum
-    // (mean ∝ Δ², SE ∝ |Δ| there); the bound is where r crosses 1,
-    // interpolated linearly.
-    const auto bound = [&](const std::vector<Point>& pts, bool& open) {
+    const auto bound = [&](const std::vector<ProfilePoint>& pts, bool& open) {
       double prev_v = prof.best, prev_r = 0;
-      for (const Point& pt : pts) {
-        const double level = std::max(o.interval_z * pt.stats.se, o.interval_min_de);
+      for (const ProfilePoint& pt : pts) {
+        const double level = std::max(o_.interval_z * pt.stats.se, o_.interval_min_de);
         const double r = level > 0 ? pt.stats.mean / level : (pt.stats.mean > 0 ? kInf : 0.0);
         if (r > 1) {
           open = false;
@@ -1122,19 +1214,35 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
     const bool lo_short = prof.lo_open && prof.lo > a.lo + 1e-9 * std::max(1.0, std::abs(a.lo));
     const bool hi_short = prof.hi_open && prof.hi < a.hi - 1e-9 * std::max(1.0, std::abs(a.hi));
     prof.identifiable = !(prof.lo_open && prof.hi_open) && !lo_short && !hi_short;
-    fit.profiles.push_back(std::move(prof));
   }
-  // A global is at the table's edge when its optimum is, or when its
-  // interval reaches the axis' end: the table may be cutting the answer.
-  for (const GlobalProfile& p : fit.profiles) {
-    const auto reaches = [&](double lo, double hi) { return p.lo <= lo + 1e-9 || p.hi >= hi - 1e-9; };
-    if (p.parameter == "d0_nm" && ax.nD0() > 1) fit.d0_at_edge = fit.d0_at_edge || reaches(d0_lo, d0_hi);
-    if (p.parameter == "roughness" && ax.nAlpha() > 1)
-      fit.roughness_at_edge = fit.roughness_at_edge || reaches(a_lo, a_hi);
-    if (p.parameter == "film_index") fit.film_at_bound = fit.film_at_bound || reaches(p_lo, p_hi);
-  }
-  fit.profile_s = SecondsSince(t0);
-  return fit;
+
+  const Table& table_;
+  const TableAxes& ax_;
+  const FitSample& sample_;
+  const JointFitOptions& o_;
+  const int threads_;
+  JointFit fit_;
+  const PreparedSample prepared_, coarse_prepared_;
+  PreparedSample subsample_;
+  const PreparedSample* active_ = nullptr;  // the sample the objective is evaluated on
+  std::vector<std::size_t> cd0_, ca_;       // the coarse grid's D0 and α indices
+  Coordinates fitted_, all_;                // all_: the fitted coordinates of step 2, fixed in step 3
+  const std::optional<FilmIndexModel> film_model_;
+  ColumnSource source_;
+  double d0_lo_ = 0, d0_hi_ = 0, a_lo_ = 0, a_hi_ = 0, p_lo_ = 0, p_hi_ = 0;  // the search box
+  double d0_cell_ = 1, a_cell_ = 1;                                           // the coarse cells' sizes
+  Globals fixed_, best_;
+  double best_f_ = kInf;
+  // Step 3's quadratic model at the optimum: x*, ∇F, H (row-major nx × nx).
+  std::vector<double> x_best_, grad_, hess_;
+};
+
+}  // namespace
+
+JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const CieData& cie,
+                         const FitSample& sample, const FitSample& coarse_sample, const JointFitOptions& o) {
+  CheckJointFitOptions(o);
+  return JointFitRun(table, model, cie, sample, coarse_sample, o).Run();
 }
 
 Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,

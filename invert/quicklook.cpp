@@ -17,13 +17,13 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 #include <functional>
 #include <limits>
 #include <string>
 #include <vector>
 
 #include "common/core/errors.h"
+#include "common/core/text.h"
 #include "common/plot/plot_canvas.h"
 
 namespace filmcolor {
@@ -62,12 +62,6 @@ const std::string kOption = "quicklook";
 
 std::string Where(const std::string& path) { return kOption + " " + path; }
 
-// `v` with up to `digits` significant digits ("%g").
-std::string Number(double v, int digits = 6) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
-  return buf;
-}
 
 // ---------------------------------------------------------------------------
 // Ticks
@@ -157,7 +151,8 @@ struct ColourRange {
 
 ColourRange ChooseRange(const std::vector<float>& values, const MapPlot& plot, const std::string& path) {
   if (!std::isfinite(plot.vmin) || !std::isfinite(plot.vmax) || plot.vmin > plot.vmax)
-    throw InputError(Where(path) + ": colour range " + Number(plot.vmin) + " to " + Number(plot.vmax) +
+    throw InputError(Where(path) + ": colour range " + FormatNumber(plot.vmin, 6) + " to " +
+                     FormatNumber(plot.vmax, 6) +
                      " is invalid, expected finite vmin < vmax (or vmin == vmax for the data's range)");
   ColourRange r;
   if (plot.vmin < plot.vmax) {
@@ -340,6 +335,195 @@ void DrawDashed(cv::Mat& img, cv::Point2d a, cv::Point2d b, const cv::Scalar& co
   }
 }
 
+void CheckCurve(const std::string& path, const std::vector<double>& x, const std::vector<double>& y,
+                const CurvePlot& plot) {
+  if (x.size() != y.size())
+    throw InputError(Where(path) + ": the curve has " + std::to_string(x.size()) + " x values and " +
+                     std::to_string(y.size()) + " y values, expected as many of each");
+  if (x.empty()) throw InputError(Where(path) + ": the curve is empty, expected at least one point");
+  if (plot.overlay_x.size() != plot.overlay_y.size())
+    throw InputError(Where(path) + ": the overlay curve has " + std::to_string(plot.overlay_x.size()) +
+                     " x values and " + std::to_string(plot.overlay_y.size()) + " y values, expected as many of each");
+}
+
+// The curve's axis ranges: the finite points of both curves and the
+// reference lines (bars: their full width and 0), padded; and the bar width.
+struct CurveRanges {
+  double x_lo = 0, x_hi = 0, y_lo = 0, y_hi = 0;
+  double bar_width = 1;  // the closest spacing of the bars' centres (1 for one bar)
+};
+
+CurveRanges RangesOfCurve(const std::string& path, const std::vector<double>& x, const std::vector<double>& y,
+                          const CurvePlot& plot) {
+  Span xs, ys;
+  std::vector<double> bar_x;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (std::isfinite(x[i]) && std::isfinite(y[i])) {
+      xs.Add(x[i]);
+      ys.Add(y[i]);
+      bar_x.push_back(x[i]);
+    }
+  if (xs.Empty())
+    throw InputError(Where(path) + ": the curve has no point with finite x and y, expected at least one");
+  for (std::size_t i = 0; i < plot.overlay_x.size(); ++i)
+    if (std::isfinite(plot.overlay_x[i]) && std::isfinite(plot.overlay_y[i])) {
+      xs.Add(plot.overlay_x[i]);
+      ys.Add(plot.overlay_y[i]);
+    }
+  for (double v : plot.vlines) xs.Add(v);
+  for (double v : plot.hlines) ys.Add(v);
+
+  CurveRanges r;
+  if (plot.bars) {
+    std::sort(bar_x.begin(), bar_x.end());
+    double gap = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 1; i < bar_x.size(); ++i)
+      if (bar_x[i] > bar_x[i - 1]) gap = std::min(gap, bar_x[i] - bar_x[i - 1]);
+    if (std::isfinite(gap)) r.bar_width = gap;
+    xs.Add(bar_x.front() - r.bar_width / 2);
+    xs.Add(bar_x.back() + r.bar_width / 2);
+    ys.Add(0);
+  }
+  if (!(xs.lo < xs.hi)) {
+    xs.lo -= 1;
+    xs.hi += 1;
+  }
+  if (!(ys.lo < ys.hi)) {
+    ys.lo -= 1;
+    ys.hi += 1;
+  }
+  r.x_lo = xs.lo - kCurvePadFraction * (xs.hi - xs.lo);
+  r.x_hi = xs.hi + kCurvePadFraction * (xs.hi - xs.lo);
+  r.y_lo = ys.lo - kCurvePadFraction * (ys.hi - ys.lo);
+  r.y_hi = ys.hi + kCurvePadFraction * (ys.hi - ys.lo);
+  if (plot.bars && ys.lo == 0) r.y_lo = 0;  // bars stand on the frame
+  if (plot.bars && ys.hi == 0) r.y_hi = 0;
+  return r;
+}
+
+// The plot area in the fixed-size image (margins from the text), its ticks
+// and the data-to-pixel mapping.
+struct CurveFrame {
+  CurveRanges range;
+  int plot_x = 0, plot_y = 0, plot_w = 0, plot_h = 0;
+  std::vector<Tick> x_ticks, y_ticks;
+  double ToPx(double v) const { return plot_x + (v - range.x_lo) / (range.x_hi - range.x_lo) * (plot_w - 1); }
+  double ToPy(double v) const { return plot_y + (range.y_hi - v) / (range.y_hi - range.y_lo) * (plot_h - 1); }
+};
+
+CurveFrame LayOutCurve(const CurveRanges& range, const std::string& y_label) {
+  CurveFrame f;
+  f.range = range;
+  const int top = kPad + LineHeight(kTitleScale) + 2 * kTitleGap;
+  const int bottom = 1 + kTickLength + kTickLabelGap + LineHeight(kTickScale) + kAxisTitleGap +
+                     LineHeight(kAxisTitleScale) + kPad;
+  f.plot_y = top;
+  f.plot_h = kCurveImageHeight - top - bottom;
+  f.y_ticks = MakeTicks(range.y_lo, range.y_hi, VerticalTickCount(f.plot_h),
+                        [&](double v) { return static_cast<int>(std::lround(f.ToPy(v))); });
+  f.plot_x = kPad + (y_label.empty() ? 0 : LineHeight(kAxisTitleScale) + 2 + kAxisTitleGap) +
+             WidestLabel(f.y_ticks) + kTickLabelGap + kTickLength + 1;
+  f.plot_w = kCurveImageWidth - f.plot_x - 3 * kPad;
+  f.x_ticks = HorizontalTicks(range.x_lo, range.x_hi, f.plot_w, 50,
+                              [&](double v) { return static_cast<int>(std::lround(f.ToPx(v))); });
+  return f;
+}
+
+// Bars from 0 (or the nearer frame edge) to each finite point.
+void DrawBars(cv::Mat& img, const CurveFrame& f, const std::vector<double>& x, const std::vector<double>& y) {
+  const double base = f.ToPy(std::clamp(0.0, f.range.y_lo, f.range.y_hi));
+  const double half = f.range.bar_width / 2;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (!std::isfinite(x[i]) || !std::isfinite(y[i])) continue;
+    const int x0 = static_cast<int>(std::lround(f.ToPx(x[i] - half)));
+    const int x1 = static_cast<int>(std::lround(f.ToPx(x[i] + half)));
+    const int ya = static_cast<int>(std::lround(f.ToPy(y[i]))), yb = static_cast<int>(std::lround(base));
+    const cv::Rect bar(cv::Point(x0, std::min(ya, yb)), cv::Point(std::max(x1, x0 + 1), std::max(ya, yb) + 1));
+    cv::rectangle(img, bar, kBarFill, cv::FILLED);
+    cv::rectangle(img, bar, kCurveColour, 1, cv::LINE_8);
+  }
+}
+
+// A reference line's value label, drawn after the curves.
+struct Note {
+  std::string text;
+  int x = 0, baseline_y = 0;
+};
+
+// The dashed reference lines; returns their labels.
+std::vector<Note> DrawReferenceLines(cv::Mat& img, const CurveFrame& f, const CurvePlot& plot) {
+  const int label_h = Ascent(kNoteScale);
+  std::vector<Note> notes;
+  for (double v : plot.hlines) {
+    if (!std::isfinite(v)) continue;
+    const double py = f.ToPy(v);
+    DrawDashed(img, {static_cast<double>(f.plot_x), py}, {static_cast<double>(f.plot_x + f.plot_w - 1), py},
+               kReferenceColour);
+    const std::string s = FormatNumber(v, 6);
+    const int tx = f.plot_x + f.plot_w - 4 - MeasureText(s, kNoteScale).width;
+    const int ty = py - label_h - 4 < f.plot_y ? static_cast<int>(py) + label_h + 4 : static_cast<int>(py) - 4;
+    notes.push_back({s, tx, ty});
+  }
+  for (double v : plot.vlines) {
+    if (!std::isfinite(v)) continue;
+    const double px = f.ToPx(v);
+    DrawDashed(img, {px, static_cast<double>(f.plot_y)}, {px, static_cast<double>(f.plot_y + f.plot_h - 1)},
+               kReferenceColour);
+    const std::string s = FormatNumber(v, 6);
+    const int w = MeasureText(s, kNoteScale).width;
+    const int tx = px + 4 + w > f.plot_x + f.plot_w - 2 ? static_cast<int>(px) - 4 - w : static_cast<int>(px) + 4;
+    notes.push_back({s, tx, f.plot_y + label_h + 4});
+  }
+  return notes;
+}
+
+// A polyline through the finite points, broken at non-finite ones (a lone
+// point is a dot), anti-aliased at sub-pixel precision.
+void DrawCurve(cv::Mat& img, const CurveFrame& f, const std::vector<double>& cx, const std::vector<double>& cy,
+               const cv::Scalar& colour) {
+  const double fixed_scale = 1 << kSubpixelShift;
+  const auto fixed = [&](double px, double py) {
+    return cv::Point(static_cast<int>(std::lround(px * fixed_scale)), static_cast<int>(std::lround(py * fixed_scale)));
+  };
+  std::vector<cv::Point> run;
+  const auto flush = [&]() {
+    if (run.size() == 1) cv::circle(img, run[0], 2 << kSubpixelShift, colour, cv::FILLED, cv::LINE_AA, kSubpixelShift);
+    if (run.size() > 1) cv::polylines(img, run, false, colour, 2, cv::LINE_AA, kSubpixelShift);
+    run.clear();
+  };
+  for (std::size_t i = 0; i < cx.size(); ++i) {
+    if (std::isfinite(cx[i]) && std::isfinite(cy[i]))
+      run.push_back(fixed(f.ToPx(cx[i]), f.ToPy(cy[i])));
+    else
+      flush();
+  }
+  flush();
+}
+
+// Clears anything drawn outside the plot area (thick lines at the edges),
+// then draws the frame, the ticks, the axis titles and the title.
+void FrameCurve(cv::Mat& img, const CurveFrame& f, const std::string& title, const std::string& x_label,
+                const std::string& y_label) {
+  const cv::Rect inside(f.plot_x, f.plot_y, f.plot_w, f.plot_h);
+  cv::Mat framed(img.size(), img.type(), kBackground);
+  img(inside).copyTo(framed(inside));
+  img = framed;
+  DrawFrame(img, f.plot_x, f.plot_y, f.plot_w, f.plot_h);
+  DrawLeftTicks(img, f.y_ticks, f.plot_x - 1);
+  DrawBottomTicks(img, f.x_ticks, f.plot_y + f.plot_h);
+  const int x_label_y = f.plot_y + f.plot_h + 1 + kTickLength + kTickLabelGap + LineHeight(kTickScale) +
+                        kAxisTitleGap + Ascent(kAxisTitleScale);
+  const std::string xl = FitText(x_label, kAxisTitleScale, f.plot_w);
+  DrawText(img, xl, f.plot_x + (f.plot_w - MeasureText(xl, kAxisTitleScale).width) / 2, x_label_y, kAxisTitleScale);
+  if (!y_label.empty()) {
+    const std::string yl = FitText(y_label, kAxisTitleScale, f.plot_h);
+    DrawTextUpward(img, yl, kPad, f.plot_y + (f.plot_h - MeasureText(yl, kAxisTitleScale).width) / 2,
+                   kAxisTitleScale, kUpwardTextMargin);
+  }
+  DrawText(img, FitText(title, kTitleScale, kCurveImageWidth - 2 * kPad), kPad, kPad + Ascent(kTitleScale),
+           kTitleScale);
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -354,7 +538,7 @@ void WriteMapPng(const std::string& path, int width, int height, const std::vect
   // Legend lines.
   const std::string legend1 = "grey: masked (" + std::to_string(n_masked) + " of " + std::to_string(values.size()) +
                               " pixels)";
-  const std::string legend2 = ToAscii("colour range " + Number(range.lo, 4) + " to " + Number(range.hi, 4) +
+  const std::string legend2 = ToAscii("colour range " + FormatNumber(range.lo, 4) + " to " + FormatNumber(range.hi, 4) +
                                       (plot.unit.empty() ? "" : " " + plot.unit) + " (" + range.how +
                                       "), values beyond it clipped");
   const int min_text = std::min(1200, std::max({kMinMapImageWidth, MeasureText(ToAscii(plot.title), kTitleScale).width,
@@ -518,160 +702,17 @@ void WriteCategoryMapPng(const std::string& path, int width, int height, const s
 
 void WriteCurvePng(const std::string& path, const std::vector<double>& x, const std::vector<double>& y,
                    const CurvePlot& plot) {
-  if (x.size() != y.size())
-    throw InputError(Where(path) + ": the curve has " + std::to_string(x.size()) + " x values and " +
-                     std::to_string(y.size()) + " y values, expected as many of each");
-  if (x.empty()) throw InputError(Where(path) + ": the curve is empty, expected at least one point");
-  if (plot.overlay_x.size() != plot.overlay_y.size())
-    throw InputError(Where(path) + ": the overlay curve has " + std::to_string(plot.overlay_x.size()) +
-                     " x values and " + std::to_string(plot.overlay_y.size()) + " y values, expected as many of each");
-
-  // Data ranges over finite points of both curves and the reference lines.
-  Span xs, ys;
-  std::vector<double> bar_x;
-  for (std::size_t i = 0; i < x.size(); ++i)
-    if (std::isfinite(x[i]) && std::isfinite(y[i])) {
-      xs.Add(x[i]);
-      ys.Add(y[i]);
-      bar_x.push_back(x[i]);
-    }
-  if (xs.Empty())
-    throw InputError(Where(path) + ": the curve has no point with finite x and y, expected at least one");
-  for (std::size_t i = 0; i < plot.overlay_x.size(); ++i)
-    if (std::isfinite(plot.overlay_x[i]) && std::isfinite(plot.overlay_y[i])) {
-      xs.Add(plot.overlay_x[i]);
-      ys.Add(plot.overlay_y[i]);
-    }
-  for (double v : plot.vlines) xs.Add(v);
-  for (double v : plot.hlines) ys.Add(v);
-
-  // Bars are as wide as the closest spacing of their centres (1 for one bar).
-  double bar_width = 1;
-  if (plot.bars) {
-    std::sort(bar_x.begin(), bar_x.end());
-    double gap = std::numeric_limits<double>::infinity();
-    for (std::size_t i = 1; i < bar_x.size(); ++i)
-      if (bar_x[i] > bar_x[i - 1]) gap = std::min(gap, bar_x[i] - bar_x[i - 1]);
-    if (std::isfinite(gap)) bar_width = gap;
-    xs.Add(bar_x.front() - bar_width / 2);
-    xs.Add(bar_x.back() + bar_width / 2);
-    ys.Add(0);
-  }
-  if (!(xs.lo < xs.hi)) {
-    xs.lo -= 1;
-    xs.hi += 1;
-  }
-  if (!(ys.lo < ys.hi)) {
-    ys.lo -= 1;
-    ys.hi += 1;
-  }
-  double x_lo = xs.lo - kCurvePadFraction * (xs.hi - xs.lo), x_hi = xs.hi + kCurvePadFraction * (xs.hi - xs.lo);
-  double y_lo = ys.lo - kCurvePadFraction * (ys.hi - ys.lo), y_hi = ys.hi + kCurvePadFraction * (ys.hi - ys.lo);
-  if (plot.bars && ys.lo == 0) y_lo = 0;  // bars stand on the frame
-  if (plot.bars && ys.hi == 0) y_hi = 0;
-
-  // Layout: fixed image size, margins from the text.
+  CheckCurve(path, x, y, plot);
   const std::string title = ToAscii(plot.title), x_label = ToAscii(plot.x_label), y_label = ToAscii(plot.y_label);
-  const int top = kPad + LineHeight(kTitleScale) + 2 * kTitleGap;
-  const int bottom = 1 + kTickLength + kTickLabelGap + LineHeight(kTickScale) + kAxisTitleGap +
-                     LineHeight(kAxisTitleScale) + kPad;
-  const int plot_y = top, plot_h = kCurveImageHeight - top - bottom;
-  auto to_py = [&](double v) { return plot_y + (y_hi - v) / (y_hi - y_lo) * (plot_h - 1); };
-  const std::vector<Tick> y_ticks =
-      MakeTicks(y_lo, y_hi, VerticalTickCount(plot_h), [&](double v) { return static_cast<int>(std::lround(to_py(v))); });
-  const int plot_x = kPad + (y_label.empty() ? 0 : LineHeight(kAxisTitleScale) + 2 + kAxisTitleGap) +
-                     WidestLabel(y_ticks) + kTickLabelGap + kTickLength + 1;
-  const int plot_w = kCurveImageWidth - plot_x - 3 * kPad;
-  auto to_px = [&](double v) { return plot_x + (v - x_lo) / (x_hi - x_lo) * (plot_w - 1); };
-  const std::vector<Tick> x_ticks =
-      HorizontalTicks(x_lo, x_hi, plot_w, 50, [&](double v) { return static_cast<int>(std::lround(to_px(v))); });
-
+  const CurveFrame frame = LayOutCurve(RangesOfCurve(path, x, y, plot), y_label);
   cv::Mat img(kCurveImageHeight, kCurveImageWidth, CV_8UC3, kBackground);
-  const double fixed_scale = 1 << kSubpixelShift;
-  auto fixed = [&](double px, double py) {
-    return cv::Point(static_cast<int>(std::lround(px * fixed_scale)), static_cast<int>(std::lround(py * fixed_scale)));
-  };
-
   // Bars under the reference lines, curves over them; labels last.
-  if (plot.bars) {
-    const double base = to_py(std::clamp(0.0, y_lo, y_hi));
-    for (std::size_t i = 0; i < x.size(); ++i) {
-      if (!std::isfinite(x[i]) || !std::isfinite(y[i])) continue;
-      const int x0 = static_cast<int>(std::lround(to_px(x[i] - bar_width / 2)));
-      const int x1 = static_cast<int>(std::lround(to_px(x[i] + bar_width / 2)));
-      const int ya = static_cast<int>(std::lround(to_py(y[i]))), yb = static_cast<int>(std::lround(base));
-      const cv::Rect bar(cv::Point(x0, std::min(ya, yb)), cv::Point(std::max(x1, x0 + 1), std::max(ya, yb) + 1));
-      cv::rectangle(img, bar, kBarFill, cv::FILLED);
-      cv::rectangle(img, bar, kCurveColour, 1, cv::LINE_8);
-    }
-  }
-  // Reference lines (their labels after the curves).
-  const int label_h = Ascent(kNoteScale);
-  struct Note {
-    std::string text;
-    int x = 0, baseline_y = 0;
-  };
-  std::vector<Note> notes;
-  for (double v : plot.hlines) {
-    if (!std::isfinite(v)) continue;
-    const double py = to_py(v);
-    DrawDashed(img, {static_cast<double>(plot_x), py}, {static_cast<double>(plot_x + plot_w - 1), py},
-               kReferenceColour);
-    const std::string s = Number(v);
-    const int tx = plot_x + plot_w - 4 - MeasureText(s, kNoteScale).width;
-    const int ty = py - label_h - 4 < plot_y ? static_cast<int>(py) + label_h + 4 : static_cast<int>(py) - 4;
-    notes.push_back({s, tx, ty});
-  }
-  for (double v : plot.vlines) {
-    if (!std::isfinite(v)) continue;
-    const double px = to_px(v);
-    DrawDashed(img, {px, static_cast<double>(plot_y)}, {px, static_cast<double>(plot_y + plot_h - 1)},
-               kReferenceColour);
-    const std::string s = Number(v);
-    const int w = MeasureText(s, kNoteScale).width;
-    const int tx = px + 4 + w > plot_x + plot_w - 2 ? static_cast<int>(px) - 4 - w : static_cast<int>(px) + 4;
-    notes.push_back({s, tx, plot_y + label_h + 4});
-  }
-
-  auto draw_curve = [&](const std::vector<double>& cx, const std::vector<double>& cy, const cv::Scalar& colour) {
-    std::vector<cv::Point> run;
-    auto flush = [&]() {
-      if (run.size() == 1) cv::circle(img, run[0], 2 << kSubpixelShift, colour, cv::FILLED, cv::LINE_AA, kSubpixelShift);
-      if (run.size() > 1) cv::polylines(img, run, false, colour, 2, cv::LINE_AA, kSubpixelShift);
-      run.clear();
-    };
-    for (std::size_t i = 0; i < cx.size(); ++i) {
-      if (std::isfinite(cx[i]) && std::isfinite(cy[i]))
-        run.push_back(fixed(to_px(cx[i]), to_py(cy[i])));
-      else
-        flush();
-    }
-    flush();
-  };
-  if (!plot.bars) draw_curve(x, y, kCurveColour);
-  if (!plot.overlay_x.empty()) draw_curve(plot.overlay_x, plot.overlay_y, kOverlayColour);
+  if (plot.bars) DrawBars(img, frame, x, y);
+  const std::vector<Note> notes = DrawReferenceLines(img, frame, plot);
+  if (!plot.bars) DrawCurve(img, frame, x, y, kCurveColour);
+  if (!plot.overlay_x.empty()) DrawCurve(img, frame, plot.overlay_x, plot.overlay_y, kOverlayColour);
   for (const Note& n : notes) DrawTextHalo(img, n.text, n.x, n.baseline_y, kNoteScale, kReferenceColour);
-
-  // Clear anything drawn outside the plot area (thick lines at the edges),
-  // then frame, ticks and text.
-  const cv::Rect inside(plot_x, plot_y, plot_w, plot_h);
-  cv::Mat framed(img.size(), img.type(), kBackground);
-  img(inside).copyTo(framed(inside));
-  img = framed;
-  DrawFrame(img, plot_x, plot_y, plot_w, plot_h);
-  DrawLeftTicks(img, y_ticks, plot_x - 1);
-  DrawBottomTicks(img, x_ticks, plot_y + plot_h);
-  const int x_label_y = plot_y + plot_h + 1 + kTickLength + kTickLabelGap + LineHeight(kTickScale) + kAxisTitleGap +
-                        Ascent(kAxisTitleScale);
-  const std::string xl = FitText(x_label, kAxisTitleScale, plot_w);
-  DrawText(img, xl, plot_x + (plot_w - MeasureText(xl, kAxisTitleScale).width) / 2, x_label_y, kAxisTitleScale);
-  if (!y_label.empty()) {
-    const std::string yl = FitText(y_label, kAxisTitleScale, plot_h);
-    DrawTextUpward(img, yl, kPad, plot_y + (plot_h - MeasureText(yl, kAxisTitleScale).width) / 2, kAxisTitleScale,
-                   kUpwardTextMargin);
-  }
-  DrawText(img, FitText(title, kTitleScale, kCurveImageWidth - 2 * kPad), kPad, kPad + Ascent(kTitleScale),
-           kTitleScale);
+  FrameCurve(img, frame, title, x_label, y_label);
   WritePngAtomic(img, path, kOption);
 }
 

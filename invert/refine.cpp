@@ -74,11 +74,12 @@ RefinedAnswer RefineInBox(const FacetFilmModel& model, const RefineBox& box, dou
     // θm with D fixed (free D0) or D0 fixed.
     double lo = box.theta_lo_deg, hi = box.theta_hi_deg;
     if (d_fixed && L > 0) {
-      lo = std::max(lo, RadToDeg(std::atan((d_nm - box.d0_hi_nm) / L)));
-      hi = std::min(hi, RadToDeg(std::atan((d_nm - box.d0_lo_nm) / L)));
+      // The tilts at which D0 = D − L tan θm stays in [d0_lo, d0_hi] (eq. 1 for θm).
+      lo = std::max(lo, RadToDeg(FacetTiltRad(d_nm, box.d0_hi_nm, L)));
+      hi = std::min(hi, RadToDeg(FacetTiltRad(d_nm, box.d0_lo_nm, L)));
     }
     if (!(hi > lo)) return;
-    const auto d0_of = [&](double th) { return d_fixed ? d_nm - L * std::tan(DegToRad(th)) : best.d0_nm; };
+    const auto d0_of = [&](double th) { return d_fixed ? MacroThicknessNm(d_nm, DegToRad(th), L) : best.d0_nm; };
     const double th = GoldenSectionMinimum([&](double t) { return at(d0_of(t), t); }, lo, hi, kThetaTolDeg, &evals);
     try_point(d0_of(th), th);
   };
@@ -87,8 +88,8 @@ RefinedAnswer RefineInBox(const FacetFilmModel& model, const RefineBox& box, dou
   } else {
     for (int cycle = 0; cycle < kMaxCycles; ++cycle) {
       const double before = best.delta_e00;
-      // D at fixed θm: D0 = D − L tan θm in [d0_lo, d0_hi].
-      const double shift = L * std::tan(DegToRad(best.theta_m_deg));
+      // D at fixed θm: D0 = D − L tan θm in [d0_lo, d0_hi], i.e. D in
+      // [D(d0_lo), D(d0_hi)] by eq. 1.
       const double theta_now = best.theta_m_deg;
       // Along D at fixed θm the Fresnel coefficients are fixed: one prepared
       // column (FacetFilmModel's fast path) serves the whole search.
@@ -101,10 +102,11 @@ RefinedAnswer RefineInBox(const FacetFilmModel& model, const RefineBox& box, dou
         model.ColumnReflectance(column, dd, scratch.data());
         return DeltaE2000(lab, XyzToLab(model.ReflectanceToXyzScaled(scratch.data(), w), model.white_xyz()));
       };
-      const double d = GoldenSectionMinimum(along_d, box.d0_lo_nm + shift, box.d0_hi_nm + shift, kThicknessTolNm,
+      const double d = GoldenSectionMinimum(along_d, LocalThicknessNm(box.d0_lo_nm, DegToRad(theta_now), L),
+                                            LocalThicknessNm(box.d0_hi_nm, DegToRad(theta_now), L), kThicknessTolNm,
                                             &evals);
-      try_point(d - shift, theta_now);
-      theta_step(best.d0_nm + L * std::tan(DegToRad(best.theta_m_deg)), true);
+      try_point(MacroThicknessNm(d, DegToRad(theta_now), L), theta_now);
+      theta_step(LocalThicknessNm(best.d0_nm, DegToRad(best.theta_m_deg), L), true);
       if (before - best.delta_e00 < kCycleGain) break;
     }
   }

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 
 #include "common/core/errors.h"
+#include "common/core/text.h"
 #include "common/plot/plot_canvas.h"
 #include "common/core/units.h"
 
@@ -13,6 +13,7 @@ namespace {
 
 // Style (common/plot_canvas.h) plus the chart's own.
 constexpr double kSubtitleScale = 0.5;
+constexpr int kLabelDigits = 6;  // significant digits of the numbers in titles and messages (%g)
 const cv::Vec3b kInvalidHatch(64, 64, 64);     // diagonal hatch over invalid cells (kNoDataGrey)
 constexpr int kHatchPeriod = 8;                // hatch: 2 of every 8 diagonals dark
 constexpr int kHatchWidth = 2;
@@ -216,12 +217,6 @@ cv::Mat RenderChart(const Layout& L, const ChartText& text, const std::vector<st
   return img;
 }
 
-std::string FormatNumber(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%g", v);
-  return buf;
-}
-
 std::string Attr(const Table& table, const std::string& key, const std::string& fallback) {
   const auto it = table.text_attrs.find(key);
   return it != table.text_attrs.end() && !it->second.empty() ? it->second : fallback;
@@ -282,19 +277,20 @@ void WriteMicrofacetChartPng(const Table& table, std::size_t alpha_index, const 
                      std::to_string(3 * ax.NodeCount()) + " and " + std::to_string(ax.NodeCount()));
   const Vec3 white = {table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
   if (!(white[1] > 0) || !std::isfinite(white[0] + white[1] + white[2]))
-    throw InputError(where + ": the table's white XYZ (" + FormatNumber(white[0]) + ", " + FormatNumber(white[1]) +
-                     ", " + FormatNumber(white[2]) + ") is not a valid white, expected Y > 0");
+    throw InputError(where + ": the table's white XYZ (" + FormatNumber(white[0], kLabelDigits) + ", " +
+                     FormatNumber(white[1], kLabelDigits) + ", " + FormatNumber(white[2], kLabelDigits) +
+                     ") is not a valid white, expected Y > 0");
 
   const double alpha = ax.roughness[alpha_index];
   ChartText text;
   text.row_title = "macro thickness D0 (nm)";
   text.col_title = "facet tilt theta_m (deg)";
   text.title = ToAscii(opt.title.empty() ? "Microfacet thin-film model (paper Fig. 4.1)" : opt.title);
-  std::string sub = "alpha = " + FormatNumber(alpha);
+  std::string sub = "alpha = " + FormatNumber(alpha, kLabelDigits);
   const std::string film = Attr(table, "film", table.film.id), substrate = Attr(table, "substrate", table.substrate.id);
   if (!film.empty()) sub += "   film: " + film;
   if (!substrate.empty()) sub += "   substrate: " + substrate;
-  sub += "   L = " + FormatNumber(table.facet_length_nm) + " nm";
+  sub += "   L = " + FormatNumber(table.facet_length_nm, kLabelDigits) + " nm";
   text.subtitle = ToAscii(sub);
 
   // Node colours for this α, [nD0][nθ].
@@ -334,16 +330,17 @@ void WritePrincipleChartPng(const FacetFilmModel& model, const std::vector<doubl
   const FacetModelConfig& cfg = model.config();
   text.subtitle = ToAscii("film: " + (cfg.film ? cfg.film->Id() : std::string("?")) +
                             "   substrate: " + (cfg.substrate ? cfg.substrate->Id() : std::string("?")) +
-                            "   N0 = " + FormatNumber(cfg.ambient_index));
+                            "   N0 = " + FormatNumber(cfg.ambient_index, kLabelDigits));
   text.legend = "D65, CIE 1931 2 deg, " + cfg.grid.ToString() + " nm; unpolarised; sRGB, out-of-gamut clipped";
 
   // Validates the axes (empty, non-finite, not ascending) before any work.
   const Layout L = ComputeLayout(thickness_nm, incidence_deg, opt, text, where, "thickness", "incidence angle");
   if (thickness_nm.front() < 0)
-    throw InputError(where + ": thickness " + FormatNumber(thickness_nm.front()) + " nm is negative, expected >= 0");
+    throw InputError(where + ": thickness " + FormatNumber(thickness_nm.front(), kLabelDigits) +
+                     " nm is negative, expected >= 0");
   if (!(incidence_deg.front() > -90) || !(incidence_deg.back() < 90))
-    throw InputError(where + ": incidence angles " + FormatNumber(incidence_deg.front()) + " to " +
-                     FormatNumber(incidence_deg.back()) + " deg leave the range (-90, 90) deg");
+    throw InputError(where + ": incidence angles " + FormatNumber(incidence_deg.front(), kLabelDigits) + " to " +
+                     FormatNumber(incidence_deg.back(), kLabelDigits) + " deg leave the range (-90, 90) deg");
 
   const std::size_t nr = thickness_nm.size(), nc = incidence_deg.size(), nl = model.grid().size();
   std::vector<double> theta0_rad(nc);

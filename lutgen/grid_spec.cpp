@@ -1,7 +1,6 @@
 #include "lutgen/grid_spec.h"
 
 #include <cmath>
-#include <sstream>
 
 #include "common/cli/cli_util.h"
 #include "common/core/errors.h"
@@ -15,15 +14,6 @@ double ParseFinite(const std::string& token, const std::string& option, const st
   if (!v) throw InputError(option + ": expected START:STOP:STEP, a list A,B,C or a number, got '" + text + "'");
   if (!std::isfinite(*v)) throw InputError(option + ": values must be finite, got '" + token + "'");
   return *v;
-}
-
-std::vector<std::string> Split(const std::string& text, char sep) {
-  std::vector<std::string> parts;
-  std::string part;
-  std::istringstream is(text);
-  while (std::getline(is, part, sep)) parts.push_back(part);
-  if (!text.empty() && text.back() == sep) parts.emplace_back();
-  return parts;
 }
 
 double Round1e9(double v) {
@@ -52,14 +42,14 @@ std::vector<double> UniformAxis(double start, double stop, double step, const st
 std::vector<double> ParseAxisSpec(const std::string& text, const std::string& option, std::size_t max_values) {
   if (text.empty()) throw InputError(option + ": empty axis specification");
   if (text.find(':') != std::string::npos) {
-    const auto parts = Split(text, ':');
+    const auto parts = SplitOn(text, ':');
     if (parts.size() != 3)
       throw InputError(option + ": expected START:STOP:STEP, got '" + text + "'");
     return UniformAxis(ParseFinite(parts[0], option, text), ParseFinite(parts[1], option, text),
                        ParseFinite(parts[2], option, text), option, max_values);
   }
   std::vector<double> axis;
-  for (const std::string& p : Split(text, ',')) {
+  for (const std::string& p : SplitOn(text, ',')) {
     axis.push_back(ParseFinite(p, option, text));
     if (axis.size() > 1 && !(axis.back() > axis[axis.size() - 2]))
       throw InputError(option + ": list values must be strictly ascending, got '" + text + "'");

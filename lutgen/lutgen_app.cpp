@@ -8,6 +8,7 @@
 #include <ctime>
 #include <filesystem>
 #include <iomanip>
+#include <map>
 #include <ostream>
 #include <sstream>
 
@@ -23,16 +24,16 @@
 #include "common/cli/progress.h"
 #include "lutgen/scene.h"
 #include "lutgen/scene_io.h"
+#include "common/table/axis_lookup.h"
 #include "common/table/table_generator.h"
 #include "common/io/table_io.h"
+#include "common/core/timing.h"
 #include "common/core/units.h"
 
 namespace filmcolor {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // Options whose values may start with '-' (negative ranges such as
 // "--theta -12:12:0.1"); CLI11 would read such a value as an option name.
@@ -82,6 +83,7 @@ struct ModelOptions {
   std::string wavelengths = "380:780:5";
   bool allow_trapped = false;
   std::string colord_dir = kColordDataDir;
+  FlagsByQuantity flags;  // the model's checked quantities (n0, L) by flag
 
   void AddTo(CLI::App* app) {
     app->add_option("--film", film, "Film material: a built-in name or a refractiveindex.info .yml / .csv file")
@@ -97,8 +99,10 @@ struct ModelOptions {
         ->capture_default_str();
     app->add_option("--ambient-index", ambient_index, "Real refractive index of the ambient medium")
         ->capture_default_str();
+    flags[kAmbientIndexQuantity] = "--ambient-index";
     app->add_option("--facet-length", facet_length_nm, "Facet length L in nm (paper eq. 1: D = D0 + L tan theta_m)")
         ->capture_default_str();
+    flags[kFacetLengthQuantity] = "--facet-length";
     app->add_option("--wavelengths", wavelengths, "Wavelength grid START:END:STEP in nm")->capture_default_str();
     app->add_flag("--allow-trapped", allow_trapped,
                   "Keep facets beyond the escape cutoff as valid nodes (trapped wavelengths give R = 0)");
@@ -123,7 +127,34 @@ struct ModelOptions {
     c.allow_trapped = allow_trapped;
     return c;
   }
+
+  // The model of `config` (from ToConfig); an ambient index or facet length
+  // out of range is refused under its flag.
+  FacetFilmModel Model(const FacetModelConfig& config, const CieData& cie) const {
+    return WithFlagNames(flags, [&] { return FacetFilmModel(config, cie); });
+  }
 };
+
+// Provenance attributes that every lutgen output carries (the table's root
+// attributes, the scene's truth.h5): the materials as used, the colour data,
+// the lobe model, the program, its command line and resolved options.
+void AddModelProvenance(const FacetModelConfig& config, const ModelOptions& options, const CieData& cie,
+                        const std::vector<std::string>& args, const std::string& resolved_config,
+                        std::map<std::string, std::string>& text, std::map<std::string, double>& number) {
+  text["film"] = config.film->Id();
+  text["film_source_hash"] = config.film->SourceHash();
+  text["substrate"] = config.substrate->Id();
+  text["substrate_source_hash"] = config.substrate->SourceHash();
+  text["illuminant"] = cie.illuminant_name;
+  text["observer"] = cie.observer_name;
+  text["lobe_model"] = "neumann-neumann-ashikhmin-shirley-coaxial: w = cos(theta_m)^alpha";
+  text["generator"] = std::string("lutgen ") + FILMCOLOR_VERSION;
+  text["command_line"] = JoinArgs(args);
+  text["config"] = resolved_config;
+  number["film_index_scale"] = options.film_index_scale;
+  number["film_void_fraction"] = options.film_void_fraction;
+  number["allow_trapped"] = config.allow_trapped ? 1.0 : 0.0;
+}
 
 struct TableOptions {
   ModelOptions model;
@@ -141,6 +172,10 @@ struct TableOptions {
   bool quiet = false;
   std::string chart;
   double chart_roughness = 30.0;
+  // The axes' flags by quantity (ValidateAxes); --voltage builds the D0 axis
+  // too, but only --d0 can make it non-ascending or negative.
+  FlagsByQuantity axis_flags = {
+      {kD0AxisQuantity, "--d0"}, {kThetaAxisQuantity, "--theta"}, {kRoughnessAxisQuantity, "--roughness"}};
 };
 
 std::vector<double> BuildD0Axis(const TableOptions& o) {
@@ -174,11 +209,101 @@ std::vector<double> BuildThetaAxis(const std::string& spec, double cutoff_deg) {
   return ParseAxisSpec(std::to_string(-limit) + ":" + std::to_string(limit) + ":0.1", "--theta");
 }
 
-std::size_t NearestIndex(const std::vector<double>& axis, double v) {
-  std::size_t best = 0;
-  for (std::size_t i = 1; i < axis.size(); ++i)
-    if (std::abs(axis[i] - v) < std::abs(axis[best] - v)) best = i;
-  return best;
+// The table's axes from the options; InputError naming the flag.
+TableSpec BuildTableSpec(const TableOptions& o, const FacetFilmModel& model) {
+  TableSpec spec;
+  spec.axes.d0_nm = BuildD0Axis(o);
+  spec.axes.theta_m_deg = BuildThetaAxis(o.theta, RadToDeg(model.cutoff_rad()));
+  spec.axes.roughness = ParseAxisSpec(o.roughness, "--roughness");
+  spec.store_reflectance = o.store_reflectance;
+  spec.min_lightness = o.min_lightness;
+  WithFlagNames(o.axis_flags, [&] { ValidateAxes(spec.axes); });
+  return spec;
+}
+
+// Estimates memory and file size before any work; refuses past --max-memory.
+void CheckTableMemory(const TableOptions& o, const TableSpec& spec, std::size_t n_lambda, std::ostream& err) {
+  const double mem_bytes = static_cast<double>(EstimateTableBytes(spec.axes, n_lambda, o.store_reflectance));
+  const double max_bytes = o.max_memory_gib * 1024.0 * 1024.0 * 1024.0;
+  if (!o.quiet)
+    err << "lutgen: " << spec.axes.nD0() << " x " << spec.axes.nTheta() << " x " << spec.axes.nAlpha() << " = "
+        << spec.axes.NodeCount() << " nodes, " << spec.axes.SpectrumCount() << " spectra of " << n_lambda
+        << " wavelengths; memory " << MiB(mem_bytes) << ", file at most " << MiB(mem_bytes)
+        << " before compression\n";
+  if (mem_bytes > max_bytes)
+    throw InputError("grid too large: the table needs " + MiB(mem_bytes) + " of memory, above --max-memory " +
+                     MiB(max_bytes) + "; coarsen --d0/--theta/--roughness or raise --max-memory");
+}
+
+// The wavelength-step check: the same nodes at half the step.  A step too
+// coarse (> 0.1 ΔE00, issue 2) is a warning, or an error with --strict.
+StepCheckResult CheckTableWavelengthStep(const TableOptions& o, const FacetModelConfig& config, const CieData& cie,
+                                         const Table& table, std::ostream& err) {
+  StepCheckResult check;
+  if (o.step_check_pairs > 0) {
+    FacetModelConfig fine = config;
+    fine.grid = config.grid.Halved();
+    const FacetFilmModel fine_model(fine, cie);
+    check = CheckWavelengthStep(table, fine_model, o.step_check_pairs, o.seed);
+  }
+  const double kStepTolerance = 0.1;  // ΔE00, issue 2
+  if (check.max_delta_e00 > kStepTolerance) {
+    std::ostringstream os;
+    os << "the wavelength step " << config.grid.step_nm << " nm is too coarse: the largest Delta E00 against half "
+       << "the step is " << std::setprecision(3) << check.max_delta_e00 << " (> " << kStepTolerance << ") at D0 = "
+       << check.d0_nm_at_max << " nm, theta_m = " << check.theta_m_deg_at_max << " deg, roughness "
+       << check.roughness_at_max << "; use a finer --wavelengths step";
+    if (o.strict) throw InputError("--strict: " + os.str());
+    err << "lutgen: warning: " << os.str() << "\n";
+  }
+  return check;
+}
+
+// The table's own provenance beside AddModelProvenance's.
+void AddTableProvenance(const TableOptions& o, const CieData& cie, const StepCheckResult& check, Table& table) {
+  table.text_attrs["model"] = "microfacet-vgroove-airy";
+  table.text_attrs["cie_cmf_file"] = cie.cmf_path;
+  table.text_attrs["cie_illuminant_file"] = cie.illuminant_path;
+  table.text_attrs["created_utc"] = UtcNow();
+  table.number_attrs["min_lightness"] = o.min_lightness;
+  table.number_attrs["step_check_max_delta_e00"] = check.max_delta_e00;
+  table.number_attrs["step_check_mean_delta_e00"] = check.mean_delta_e00;
+  table.number_attrs["step_check_nodes"] = static_cast<double>(check.nodes_compared);
+  if (!std::isnan(o.voltage_V)) {
+    table.number_attrs["voltage_V"] = o.voltage_V;
+    table.number_attrs["nm_per_volt"] = o.nm_per_volt;
+    table.number_attrs["d0_offset_nm"] = o.d0_offset_nm;
+    table.number_attrs["d0_centre_nm"] = o.voltage_V * o.nm_per_volt + o.d0_offset_nm;
+  }
+}
+
+// Seconds per stage of `lutgen table`.
+struct TableTimings {
+  double generate = 0, step_check = 0, write = 0, chart = 0, total = 0;
+};
+
+// The run summary on stdout (data, one "key: value" per line).
+void PrintTableSummary(const TableOptions& o, const TableSpec& spec, const Table& table, const StepCheckResult& check,
+                       double step_nm, const TableTimings& t, std::ostream& out) {
+  const double spectra = static_cast<double>(spec.axes.SpectrumCount());
+  const double nodes = static_cast<double>(spec.axes.NodeCount());
+  out << std::setprecision(6);
+  out << "table: " << o.out << "\n"
+      << "nodes: " << spec.axes.NodeCount() << " (" << table.ValidCount() << " valid)\n"
+      << "axes: D0 " << spec.axes.d0_nm.front() << ".." << spec.axes.d0_nm.back() << " nm (" << spec.axes.nD0()
+      << "), theta_m " << spec.axes.theta_m_deg.front() << ".." << spec.axes.theta_m_deg.back() << " deg ("
+      << spec.axes.nTheta() << "), roughness " << spec.axes.roughness.front() << ".." << spec.axes.roughness.back()
+      << " (" << spec.axes.nAlpha() << ")\n"
+      << "escape_cutoff_deg: " << table.cutoff_deg << "\n"
+      << "threads: " << omp_get_max_threads() << "\n"
+      << "generate_s: " << t.generate << "\n"
+      << "spectra_per_s: " << spectra / t.generate << "\n"
+      << "nodes_per_s: " << nodes / t.generate << "\n"
+      << "step_check: max Delta E00 " << check.max_delta_e00 << ", mean " << check.mean_delta_e00 << " over "
+      << check.nodes_compared << " nodes at " << step_nm / 2 << " nm (" << t.step_check << " s)\n"
+      << "write_s: " << t.write << "\n";
+  if (!o.chart.empty()) out << "chart: " << o.chart << " (" << t.chart << " s)\n";
+  out << "total_s: " << t.total << "\n";
 }
 
 int RunTable(const TableOptions& o, const std::vector<std::string>& args, const std::string& resolved_config,
@@ -193,120 +318,43 @@ int RunTable(const TableOptions& o, const std::vector<std::string>& args, const 
 
   const CieData cie = LoadCieData(o.model.colord_dir);
   const FacetModelConfig config = o.model.ToConfig();
-  const FacetFilmModel model(config, cie);
-  TableSpec spec;
-  spec.axes.d0_nm = BuildD0Axis(o);
-  spec.axes.theta_m_deg = BuildThetaAxis(o.theta, RadToDeg(model.cutoff_rad()));
-  spec.axes.roughness = ParseAxisSpec(o.roughness, "--roughness");
-  spec.store_reflectance = o.store_reflectance;
-  spec.min_lightness = o.min_lightness;
-  ValidateAxes(spec.axes);
+  const FacetFilmModel model = o.model.Model(config, cie);
+  const TableSpec spec = BuildTableSpec(o, model);
+  CheckTableMemory(o, spec, config.grid.size(), err);
 
-  // Estimate memory and file size before any work (refuse past --max-memory).
-  const std::size_t n_lambda = config.grid.size();
-  const double mem_bytes = static_cast<double>(EstimateTableBytes(spec.axes, n_lambda, o.store_reflectance));
-  const double max_bytes = o.max_memory_gib * 1024.0 * 1024.0 * 1024.0;
-  if (!o.quiet)
-    err << "lutgen: " << spec.axes.nD0() << " x " << spec.axes.nTheta() << " x " << spec.axes.nAlpha() << " = "
-        << spec.axes.NodeCount() << " nodes, " << spec.axes.SpectrumCount() << " spectra of " << n_lambda
-        << " wavelengths; memory " << MiB(mem_bytes) << ", file at most " << MiB(mem_bytes)
-        << " before compression\n";
-  if (mem_bytes > max_bytes)
-    throw InputError("grid too large: the table needs " + MiB(mem_bytes) + " of memory, above --max-memory " +
-                     MiB(max_bytes) + "; coarsen --d0/--theta/--roughness or raise --max-memory");
-
-  const auto t_gen = Clock::now();
+  TableTimings t;
+  auto t0 = Clock::now();
   Table table;
   {
     ProgressBar progress("spectra", spec.axes.SpectrumCount(), o.quiet ? 0 : -1);
     table = GenerateTable(model, spec, &progress);
   }
-  const double gen_s = SecondsSince(t_gen);
+  t.generate = SecondsSince(t0);
 
-  // Wavelength-step check: the same nodes at half the step.
-  const auto t_check = Clock::now();
-  StepCheckResult check;
-  if (o.step_check_pairs > 0) {
-    FacetModelConfig fine = config;
-    fine.grid = config.grid.Halved();
-    const FacetFilmModel fine_model(fine, cie);
-    check = CheckWavelengthStep(table, fine_model, o.step_check_pairs, o.seed);
-  }
-  const double check_s = SecondsSince(t_check);
-  const double kStepTolerance = 0.1;  // ΔE00, issue 2
-  const bool step_too_coarse = check.max_delta_e00 > kStepTolerance;
-  if (step_too_coarse) {
-    std::ostringstream os;
-    os << "the wavelength step " << config.grid.step_nm << " nm is too coarse: the largest Delta E00 against half "
-       << "the step is " << std::setprecision(3) << check.max_delta_e00 << " (> " << kStepTolerance << ") at D0 = "
-       << check.d0_nm_at_max << " nm, theta_m = " << check.theta_m_deg_at_max << " deg, roughness "
-       << check.roughness_at_max << "; use a finer --wavelengths step";
-    if (o.strict) throw InputError("--strict: " + os.str());
-    err << "lutgen: warning: " << os.str() << "\n";
-  }
+  t0 = Clock::now();
+  const StepCheckResult check = CheckTableWavelengthStep(o, config, cie, table, err);
+  t.step_check = SecondsSince(t0);
 
-  // Provenance.
-  table.text_attrs["model"] = "microfacet-vgroove-airy";
-  table.text_attrs["lobe_model"] = "neumann-neumann-ashikhmin-shirley-coaxial: w = cos(theta_m)^alpha";
-  table.text_attrs["illuminant"] = cie.illuminant_name;
-  table.text_attrs["observer"] = cie.observer_name;
-  table.text_attrs["cie_cmf_file"] = cie.cmf_path;
-  table.text_attrs["cie_illuminant_file"] = cie.illuminant_path;
-  table.text_attrs["film"] = table.film.id;
-  table.text_attrs["film_source_hash"] = table.film.source_hash;
-  table.text_attrs["substrate"] = table.substrate.id;
-  table.text_attrs["substrate_source_hash"] = table.substrate.source_hash;
-  table.text_attrs["generator"] = std::string("lutgen ") + FILMCOLOR_VERSION;
-  table.text_attrs["command_line"] = JoinArgs(args);
-  table.text_attrs["config"] = resolved_config;
-  table.text_attrs["created_utc"] = UtcNow();
-  table.number_attrs["film_index_scale"] = o.model.film_index_scale;
-  table.number_attrs["film_void_fraction"] = o.model.film_void_fraction;
-  table.number_attrs["min_lightness"] = o.min_lightness;
-  table.number_attrs["allow_trapped"] = o.model.allow_trapped ? 1.0 : 0.0;
-  table.number_attrs["step_check_max_delta_e00"] = check.max_delta_e00;
-  table.number_attrs["step_check_mean_delta_e00"] = check.mean_delta_e00;
-  table.number_attrs["step_check_nodes"] = static_cast<double>(check.nodes_compared);
-  if (!std::isnan(o.voltage_V)) {
-    table.number_attrs["voltage_V"] = o.voltage_V;
-    table.number_attrs["nm_per_volt"] = o.nm_per_volt;
-    table.number_attrs["d0_offset_nm"] = o.d0_offset_nm;
-    table.number_attrs["d0_centre_nm"] = o.voltage_V * o.nm_per_volt + o.d0_offset_nm;
-  }
+  AddModelProvenance(config, o.model, cie, args, resolved_config, table.text_attrs, table.number_attrs);
+  AddTableProvenance(o, cie, check, table);
 
-  const auto t_write = Clock::now();
+  t0 = Clock::now();
   TableWriteOptions wopt;
   wopt.deflate_level = o.deflate;
-  WriteTableHdf5(table, o.out, wopt);
-  const double write_s = SecondsSince(t_write);
-
-  double chart_s = 0;
-  if (!o.chart.empty()) {
-    const auto t_chart = Clock::now();
-    WriteMicrofacetChartPng(table, NearestIndex(table.axes.roughness, o.chart_roughness), o.chart);
-    chart_s = SecondsSince(t_chart);
+  try {
+    WriteTableHdf5(table, o.out, wopt);
+  } catch (const InputError& e) {
+    throw InputError("--out: " + std::string(e.what()));  // every failure here is the destination's
   }
+  t.write = SecondsSince(t0);
 
-  const double total_s = SecondsSince(t_start);
-  const double spectra = static_cast<double>(spec.axes.SpectrumCount());
-  const double nodes = static_cast<double>(spec.axes.NodeCount());
-  out << std::setprecision(6);
-  out << "table: " << o.out << "\n"
-      << "nodes: " << spec.axes.NodeCount() << " (" << table.ValidCount() << " valid)\n"
-      << "axes: D0 " << spec.axes.d0_nm.front() << ".." << spec.axes.d0_nm.back() << " nm (" << spec.axes.nD0()
-      << "), theta_m " << spec.axes.theta_m_deg.front() << ".." << spec.axes.theta_m_deg.back() << " deg ("
-      << spec.axes.nTheta() << "), roughness " << spec.axes.roughness.front() << ".." << spec.axes.roughness.back()
-      << " (" << spec.axes.nAlpha() << ")\n"
-      << "escape_cutoff_deg: " << table.cutoff_deg << "\n"
-      << "threads: " << omp_get_max_threads() << "\n"
-      << "generate_s: " << gen_s << "\n"
-      << "spectra_per_s: " << spectra / gen_s << "\n"
-      << "nodes_per_s: " << nodes / gen_s << "\n"
-      << "step_check: max Delta E00 " << check.max_delta_e00 << ", mean " << check.mean_delta_e00 << " over "
-      << check.nodes_compared << " nodes at " << config.grid.step_nm / 2 << " nm (" << check_s << " s)\n"
-      << "write_s: " << write_s << "\n";
-  if (!o.chart.empty()) out << "chart: " << o.chart << " (" << chart_s << " s)\n";
-  out << "total_s: " << total_s << "\n";
+  if (!o.chart.empty()) {
+    t0 = Clock::now();
+    WriteMicrofacetChartPng(table, NearestIndex(table.axes.roughness, o.chart_roughness), o.chart);
+    t.chart = SecondsSince(t0);
+  }
+  t.total = SecondsSince(t_start);
+  PrintTableSummary(o, spec, table, check, config.grid.step_nm, t, out);
   return 0;
 }
 
@@ -323,7 +371,7 @@ int RunChart(const ChartOptionsCli& o, std::ostream& out) {
   if (o.principle) {
     if (!o.table.empty()) throw InputError("--principle draws from the model, not a table: drop --table");
     const CieData cie = LoadCieData(o.model.colord_dir);
-    const FacetFilmModel model(o.model.ToConfig(), cie);
+    const FacetFilmModel model = o.model.Model(o.model.ToConfig(), cie);
     WritePrincipleChartPng(model, ParseAxisSpec(o.thickness, "--thickness"), ParseAxisSpec(o.angle, "--angle"),
                            o.out);
   } else {
@@ -344,78 +392,72 @@ struct SceneCli {
   std::string tilt_distribution_name = "mixture";
   int threads = 0;
   bool quiet = false;
+  FlagsByQuantity flags;  // the scene's checked quantities by flag (scene_quantity)
 };
 
 void AddSceneOptions(CLI::App* app, SceneCli& c) {
   SceneOptions& s = c.scene;
+  namespace Q = scene_quantity;
+  // An option that ValidateSceneOptions checks: its flag is recorded under
+  // the quantity the check names, so that the error names the flag.
+  const auto add = [&](const std::string& flag, auto& value, const char* quantity, const std::string& help) {
+    c.flags[quantity] = flag;
+    return app->add_option(flag, value, help)->capture_default_str();
+  };
   app->add_option("--out", c.out, "Output folder (must exist): image.png, height.tiff, truth.h5")->required();
-  app->add_option("--width", s.width, "Image width in pixels")->capture_default_str();
-  app->add_option("--height", s.height, "Image height in pixels")->capture_default_str();
-  app->add_option("--d0", s.d0_nm, "Macro film thickness D0 in nm")->capture_default_str();
-  app->add_option("--roughness", s.roughness, "Lobe exponent alpha (w = cos(theta_m)^alpha)")->capture_default_str();
-  app->add_option("--gain", s.gain, "Camera exposure gain g: XYZ_image = XYZ / (100 g)")->capture_default_str();
-  app->add_option("--noise", s.noise_dn, "Gaussian camera noise SD in code values (DN)")->capture_default_str();
-  app->add_option("--bits", s.bits, "Image depth: 8 or 16")->capture_default_str();
+  add("--width", s.width, Q::kWidth, "Image width in pixels");
+  add("--height", s.height, Q::kHeight, "Image height in pixels");
+  add("--d0", s.d0_nm, Q::kD0, "Macro film thickness D0 in nm");
+  add("--roughness", s.roughness, Q::kRoughness, "Lobe exponent alpha (w = cos(theta_m)^alpha)");
+  add("--gain", s.gain, Q::kGain, "Camera exposure gain g: XYZ_image = XYZ / (100 g)");
+  add("--noise", s.noise_dn, Q::kNoise, "Gaussian camera noise SD in code values (DN)");
+  add("--bits", s.bits, Q::kBits, "Image depth: 8 or 16");
   app->add_option("--model", c.model_name,
                   "vgroove (paper: D = D0 + L tan theta_m per grain) or grain (one D per grain, theta_m per pixel)")
       ->capture_default_str();
-  app->add_option("--grain-size", s.grain_size_px, "Mean grain (Voronoi cell) size in px: mean area size^2")
-      ->capture_default_str();
+  add("--grain-size", s.grain_size_px, Q::kGrainSize, "Mean grain (Voronoi cell) size in px: mean area size^2");
   app->add_option("--seed", s.seed, "Random seed (same seed = same files, any thread count)")->capture_default_str();
   c.model.AddTo(app);
-  app->add_option("--pixel-size", s.pixel_size_nm, "Pixel pitch in nm (scales the height map)")->capture_default_str();
-  app->add_option("--correlation-length", s.correlation_length_px,
-                  "Correlation length (Gaussian filter sigma) of the macro height field in px")
-      ->capture_default_str();
-  app->add_option("--slope-fraction", s.slope_fraction, "Area fraction of sloped regions (the rest are terraces)")
-      ->capture_default_str();
-  app->add_option("--slope-tilt", s.slope_tilt_deg, "Flank tilt of the sloped regions in deg")->capture_default_str();
-  app->add_option("--slope-tilt-sd", s.slope_tilt_sd_deg, "Spread of the flank tilt in deg")->capture_default_str();
-  app->add_option("--terrace-tilt", s.terrace_tilt_deg, "RMS tilt of the gentle undulation everywhere, in deg")
-      ->capture_default_str();
-  app->add_option("--pit-fraction", s.pit_fraction, "Area fraction of steep conical pits (shadowed with --shadows)")
-      ->capture_default_str();
-  app->add_option("--pit-radius", s.pit_radius_px, "Mean pit radius in px")->capture_default_str();
-  app->add_option("--pit-tilt", s.pit_tilt_deg, "Wall tilt of the pits in deg")->capture_default_str();
-  app->add_option("--pit-tilt-sd", s.pit_tilt_sd_deg, "Spread of the pits' wall tilt in deg")->capture_default_str();
-  app->add_option("--height-step", s.height_step_um, "Height-map quantisation in um (0 = none)")
-      ->capture_default_str();
+  add("--pixel-size", s.pixel_size_nm, Q::kPixelSize, "Pixel pitch in nm (scales the height map)");
+  add("--correlation-length", s.correlation_length_px, Q::kCorrelationLength,
+      "Correlation length (Gaussian filter sigma) of the macro height field in px");
+  add("--slope-fraction", s.slope_fraction, Q::kSlopeFraction,
+      "Area fraction of sloped regions (the rest are terraces)");
+  add("--slope-tilt", s.slope_tilt_deg, Q::kSlopeTilt, "Flank tilt of the sloped regions in deg");
+  add("--slope-tilt-sd", s.slope_tilt_sd_deg, Q::kSlopeTiltSd, "Spread of the flank tilt in deg");
+  add("--terrace-tilt", s.terrace_tilt_deg, Q::kTerraceTilt, "RMS tilt of the gentle undulation everywhere, in deg");
+  add("--pit-fraction", s.pit_fraction, Q::kPitFraction,
+      "Area fraction of steep conical pits (shadowed with --shadows)");
+  add("--pit-radius", s.pit_radius_px, Q::kPitRadius, "Mean pit radius in px");
+  add("--pit-tilt", s.pit_tilt_deg, Q::kPitTilt, "Wall tilt of the pits in deg");
+  add("--pit-tilt-sd", s.pit_tilt_sd_deg, Q::kPitTiltSd, "Spread of the pits' wall tilt in deg");
+  add("--height-step", s.height_step_um, Q::kHeightStep, "Height-map quantisation in um (0 = none)");
   app->add_option("--tilt-distribution", c.tilt_distribution_name,
                   "Grain facet tilts: mixture (w N(0, centre sd) + (1-w) [f N(+side mean, side sd) + (1-f) "
                   "N(-side mean, side sd)]) or uniform (U(-m, m), m = --tilt-uniform-max)")
       ->capture_default_str();
-  app->add_option("--tilt-centre-weight", s.tilt_centre_weight, "Weight of the N(0, centre sd) grain-tilt component")
-      ->capture_default_str();
-  app->add_option("--tilt-centre-sd", s.tilt_centre_sd_deg, "SD of the central grain-tilt component in deg")
-      ->capture_default_str();
-  app->add_option("--tilt-side-mean", s.tilt_side_mean_deg, "Grain-tilt side peaks at +-this, in deg")
-      ->capture_default_str();
-  app->add_option("--tilt-side-sd", s.tilt_side_sd_deg, "SD of each side peak in deg")->capture_default_str();
-  app->add_option("--tilt-positive-fraction", s.tilt_positive_fraction,
-                  "mixture: share f of the side-peak mass on the +side-mean peak (the rest on -side-mean)")
-      ->capture_default_str();
-  app->add_option("--tilt-uniform-max", s.tilt_uniform_max_deg,
-                  "uniform: half-width m in deg (0 = up to the escape cutoff less --cutoff-margin; "
-                  "a larger value is limited to that)")
-      ->capture_default_str();
-  app->add_option("--cutoff-margin", s.cutoff_margin_deg, "Keep |theta_m| at least this far inside the escape cutoff")
-      ->capture_default_str();
-  app->add_option("--thickness-sd", s.thickness_sd_nm, "grain model: SD of the grain thickness about D0 in nm")
-      ->capture_default_str();
-  app->add_option("--pixel-tilt-jitter", s.pixel_tilt_jitter_deg,
-                  "grain model: SD of a pixel's theta_m about its grain's, in deg")
-      ->capture_default_str();
+  add("--tilt-centre-weight", s.tilt_centre_weight, Q::kTiltCentreWeight,
+      "Weight of the N(0, centre sd) grain-tilt component");
+  add("--tilt-centre-sd", s.tilt_centre_sd_deg, Q::kTiltCentreSd, "SD of the central grain-tilt component in deg");
+  add("--tilt-side-mean", s.tilt_side_mean_deg, Q::kTiltSideMean, "Grain-tilt side peaks at +-this, in deg");
+  add("--tilt-side-sd", s.tilt_side_sd_deg, Q::kTiltSideSd, "SD of each side peak in deg");
+  add("--tilt-positive-fraction", s.tilt_positive_fraction, Q::kTiltPositiveFraction,
+      "mixture: share f of the side-peak mass on the +side-mean peak (the rest on -side-mean)");
+  add("--tilt-uniform-max", s.tilt_uniform_max_deg, Q::kTiltUniformMax,
+      "uniform: half-width m in deg (0 = up to the escape cutoff less --cutoff-margin; "
+      "a larger value is limited to that)");
+  add("--cutoff-margin", s.cutoff_margin_deg, Q::kCutoffMargin,
+      "Keep |theta_m| at least this far inside the escape cutoff");
+  add("--thickness-sd", s.thickness_sd_nm, Q::kThicknessSd, "grain model: SD of the grain thickness about D0 in nm");
+  add("--pixel-tilt-jitter", s.pixel_tilt_jitter_deg, Q::kPixelTiltJitter,
+      "grain model: SD of a pixel's theta_m about its grain's, in deg");
   app->add_flag("--shadows", s.shadows, "Darken pixels whose macro tilt exceeds --shadow-tilt (mask 1)");
-  app->add_option("--shadow-tilt", s.shadow_tilt_deg, "Macro tilt above which a pixel is shadowed, in deg")
-      ->capture_default_str();
-  app->add_option("--shadow-factor", s.shadow_factor, "Radiance factor of shadowed pixels")->capture_default_str();
-  app->add_option("--saturate", s.saturate_fraction,
-                  "Drive this fraction of the brightest pixels past full scale (mask 2)")
-      ->capture_default_str();
-  app->add_option("--saturate-level", s.saturate_level, "Their largest linear channel, in units of full scale")
-      ->capture_default_str();
-  app->add_option("--max-memory", s.max_memory_gib, "Refuse scenes needing more memory than this (GiB)")
-      ->capture_default_str();
+  add("--shadow-tilt", s.shadow_tilt_deg, Q::kShadowTilt, "Macro tilt above which a pixel is shadowed, in deg");
+  add("--shadow-factor", s.shadow_factor, Q::kShadowFactor, "Radiance factor of shadowed pixels");
+  add("--saturate", s.saturate_fraction, Q::kSaturateFraction,
+      "Drive this fraction of the brightest pixels past full scale (mask 2)");
+  add("--saturate-level", s.saturate_level, Q::kSaturateLevel, "Their largest linear channel, in units of full scale");
+  add("--max-memory", s.max_memory_gib, Q::kMaxMemory, "Refuse scenes needing more memory than this (GiB)");
   app->add_option("--threads", c.threads, "OpenMP threads (0 = all cores)")->capture_default_str();
   app->add_flag("--quiet", c.quiet, "No progress, memory estimate or time on stderr");
 }
@@ -433,7 +475,7 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
   if (c.threads > 0) omp_set_num_threads(c.threads);
   c.scene.model = ParseSceneModel(c.model_name, "--model");
   c.scene.tilt_distribution = ParseTiltDistribution(c.tilt_distribution_name, "--tilt-distribution");
-  ValidateSceneOptions(c.scene);
+  WithFlagNames(c.flags, [&] { ValidateSceneOptions(c.scene); });
   const SceneOptions& s = c.scene;
 
   const FacetModelConfig config = c.model.ToConfig();
@@ -448,7 +490,7 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
                      "; make it smaller or raise --max-memory");
 
   const CieData cie = LoadCieData(c.model.colord_dir);
-  const FacetFilmModel model(config, cie);
+  const FacetFilmModel model = c.model.Model(config, cie);
   const auto t_render = Clock::now();
   Scene scene;
   {
@@ -460,27 +502,15 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
                                                                  (s.grain_size_px * s.grain_size_px))))
             : pixels;
     ProgressBar progress("spectra", spectra, c.quiet ? 0 : -1);
-    scene = RenderScene(model, s, &progress);
+    scene = WithFlagNames(c.flags, [&] { return RenderScene(model, s, &progress); });
   }
   const double render_s = SecondsSince(t_render);
 
   SceneProvenance prov;
-  prov.text["film"] = config.film->Id();
-  prov.text["film_source_hash"] = config.film->SourceHash();
-  prov.text["substrate"] = config.substrate->Id();
-  prov.text["substrate_source_hash"] = config.substrate->SourceHash();
+  AddModelProvenance(config, c.model, cie, args, resolved_config, prov.text, prov.number);
   prov.text["wavelengths"] = config.grid.ToString();
-  prov.text["illuminant"] = cie.illuminant_name;
-  prov.text["observer"] = cie.observer_name;
-  prov.text["lobe_model"] = "neumann-neumann-ashikhmin-shirley-coaxial: w = cos(theta_m)^alpha";
-  prov.text["generator"] = std::string("lutgen ") + FILMCOLOR_VERSION;
-  prov.text["command_line"] = JoinArgs(args);
-  prov.text["config"] = resolved_config;
   prov.number["facet_length_nm"] = config.facet_length_nm;
-  prov.number["film_index_scale"] = c.model.film_index_scale;
-  prov.number["film_void_fraction"] = c.model.film_void_fraction;
   prov.number["ambient_index"] = config.ambient_index;
-  prov.number["allow_trapped"] = config.allow_trapped ? 1.0 : 0.0;
 
   const auto t_write = Clock::now();
   WriteSceneFiles(scene, s, prov, c.out, "--out");

@@ -10,16 +10,18 @@
 #include <cmath>
 #include <functional>
 #include <limits>
-#include <sstream>
+#include <utility>
 
 #include "common/core/errors.h"
+#include "common/core/stencil.h"
+#include "common/core/text.h"
+#include "common/core/timing.h"
 #include "common/core/units.h"
 
 namespace filmcolor {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 std::size_t PixelCount(int width, int height) {
   return static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
@@ -30,15 +32,9 @@ constexpr std::uint64_t kJitterStream = 0x6a69747465720001ull;  // grain model: 
 constexpr std::uint64_t kNoiseStream = 0x6e6f697365000002ull;   // camera noise
 std::uint64_t StreamKey(std::uint64_t seed, std::uint64_t stream) { return SplitMix64(seed ^ SplitMix64(stream)); }
 
-std::string Num(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
-
-// InputError "OPTION: expected WHAT, got VALUE" unless ok.
-void Require(bool ok, const char* option, const char* expected, double got) {
-  if (!ok) throw InputError(std::string(option) + ": expected " + expected + ", got " + Num(got));
+// QuantityError "QUANTITY: expected WHAT, got VALUE" unless ok.
+void Require(bool ok, const char* quantity, const char* expected, double got) {
+  if (!ok) throw QuantityError(quantity, std::string("expected ") + expected + ", got " + FormatNumber(got, 6));
 }
 bool Finite(double v) { return std::isfinite(v); }
 
@@ -125,86 +121,117 @@ std::size_t LabelRegions(int width, int height, const std::vector<std::uint8_t>&
   return static_cast<std::size_t>(next);
 }
 
-// Step 1 of scene.h: the macro height field in nm ([y][x]).
+// Step 1 of scene.h, terraces versus sloped regions: the smooth field P
+// thresholded at its (1 − slope_fraction) quantile; 1 = sloped.
+std::vector<std::uint8_t> SlopedPixels(const SceneOptions& o, SerialRandom& rng) {
+  const std::size_t n = PixelCount(o.width, o.height);
+  std::vector<std::uint8_t> sloped(n, 0);
+  const std::vector<float> P = SmoothRandomField(o.width, o.height, o.correlation_length_px, rng);
+  if (o.slope_fraction > 0) {
+    std::vector<float> sorted(P);
+    const std::size_t k = std::min(n - 1, static_cast<std::size_t>(std::floor((1.0 - o.slope_fraction) *
+                                                                                static_cast<double>(n))));
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end());
+    const float threshold = sorted[k];
+    std::size_t terrace = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      sloped[i] = P[i] >= threshold ? 1 : 0;
+      terrace += sloped[i] ? 0 : 1;
+    }
+    if (terrace == 0) std::fill(sloped.begin(), sloped.end(), 0);  // a 1-pixel image: no terrace to slope from
+  }
+  return sloped;
+}
+
+// A steep pit: an inverted cone centred at (x, y) px.
+struct Pit {
+  double x, y, radius, tan_wall;
+};
+
+// Step 1, steep pits: centre uniform, radius uniform in [½, 1½] R, so the
+// mean area is π R² (1 + 1/12); as many as cover pit_fraction.
+std::vector<Pit> DrawPits(const SceneOptions& o, SerialRandom& rng) {
+  const double R = o.pit_radius_px;
+  const double mean_area = kPi * R * R * (1.0 + 1.0 / 12.0);
+  const std::size_t count = static_cast<std::size_t>(
+      std::llround(o.pit_fraction * static_cast<double>(PixelCount(o.width, o.height)) / mean_area));
+  std::vector<Pit> pits;
+  pits.reserve(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    Pit pit{};
+    pit.x = o.width * rng.Uniform();
+    pit.y = o.height * rng.Uniform();
+    pit.radius = R * (0.5 + rng.Uniform());
+    pit.tan_wall = std::tan(std::clamp(DegToRad(o.pit_tilt_deg + o.pit_tilt_sd_deg * rng.Normal()), 0.0,
+                                       DegToRad(80.0)));
+    pits.push_back(pit);
+  }
+  return pits;
+}
+
+// Step 1, the undulation's scale (nm per unit of B): B has unit variance in
+// pixel units, so scale it until its RMS stencil tilt is the terrace tilt
+// (RMS |∇B| from the 5-point stencil, in height per pixel).
+double UndulationScaleNm(const SceneOptions& o, const std::vector<float>& B) {
+  const int W = o.width, H = o.height;
+  const double grad_sq_sum = SumRows(H, [&](int y) {
+    double s = 0;
+    for (int x = 0; x < W; ++x) {
+      const Gradient g = StencilGradient(B.data(), StencilAt(W, H, x, y, 1.0));
+      s += g.dx * g.dx + g.dy * g.dy;
+    }
+    return s;
+  });
+  const double rms_grad = std::sqrt(grad_sq_sum / static_cast<double>(PixelCount(W, H)));
+  return rms_grad > 0 ? std::tan(DegToRad(o.terrace_tilt_deg)) * o.pixel_size_nm / rms_grad : 0.0;
+}
+
+// Step 1, the pits cut into h (nm): the deepest cone at each pixel centre
+// (serial, a small area); where no pit reaches, h gains +0.
+void CutPits(const SceneOptions& o, const std::vector<Pit>& pits, std::vector<double>& h) {
+  if (pits.empty()) return;
+  const int W = o.width, H = o.height;
+  const double p = o.pixel_size_nm;
+  std::vector<double> pit_depth(h.size(), 0.0);
+  for (const Pit& pit : pits) {
+    const int x0 = std::max(0, static_cast<int>(std::floor(pit.x - pit.radius)));
+    const int x1 = std::min(W - 1, static_cast<int>(std::ceil(pit.x + pit.radius)));
+    const int y0 = std::max(0, static_cast<int>(std::floor(pit.y - pit.radius)));
+    const int y1 = std::min(H - 1, static_cast<int>(std::ceil(pit.y + pit.radius)));
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const double r = std::hypot(x + 0.5 - pit.x, y + 0.5 - pit.y);
+        if (r >= pit.radius) continue;
+        double& depth = pit_depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) +
+                                  static_cast<std::size_t>(x)];
+        depth = std::min(depth, -pit.tan_wall * (pit.radius - r) * p);
+      }
+  }
+  for (std::size_t i = 0; i < h.size(); ++i) h[i] += pit_depth[i];
+}
+
+// Step 1 of scene.h: the macro height field in nm ([y][x]),
+// h = B + s_c · tan θs · d · p + min(0, pits).  The random draws come in a
+// fixed order: P, the region signs, the pits, A, B.
 std::vector<double> MacroHeightNm(const SceneOptions& o, SerialRandom& rng, SceneStats& stats) {
   const int W = o.width, H = o.height;
   const std::size_t n = PixelCount(W, H);
   const double p = o.pixel_size_nm;
 
-  // Terraces versus sloped regions: threshold P at its (1 − f) quantile.
-  std::vector<std::uint8_t> sloped(n, 0);
-  {
-    const std::vector<float> P = SmoothRandomField(W, H, o.correlation_length_px, rng);
-    if (o.slope_fraction > 0) {
-      std::vector<float> sorted(P);
-      const std::size_t k = std::min(n - 1, static_cast<std::size_t>(std::floor((1.0 - o.slope_fraction) *
-                                                                                  static_cast<double>(n))));
-      std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end());
-      const float threshold = sorted[k];
-      std::size_t terrace = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        sloped[i] = P[i] >= threshold ? 1 : 0;
-        terrace += sloped[i] ? 0 : 1;
-      }
-      if (terrace == 0) std::fill(sloped.begin(), sloped.end(), 0);  // a 1-pixel image: no terrace to slope from
-    }
-  }
+  const std::vector<std::uint8_t> sloped = SlopedPixels(o, rng);
   const std::vector<float> distance = DistanceToOutside(W, H, sloped);
-
   // Each sloped region: a hill or a hollow.
   std::vector<std::int32_t> region;
   const std::size_t regions = LabelRegions(W, H, sloped, region);
   std::vector<std::int8_t> sign(regions, 1);
   for (std::size_t r = 0; r < regions; ++r) sign[r] = static_cast<std::int8_t>(rng.Uniform() < 0.5 ? -1 : 1);
   stats.sloped_regions = regions;
-
-  // Steep pits: inverted cones, centre uniform, radius uniform in [½, 1½] R,
-  // so the mean area is π R² (1 + 1/12); as many as cover pit_fraction.
-  struct Pit {
-    double x, y, radius, tan_wall;
-  };
-  std::vector<Pit> pits;
-  {
-    const double R = o.pit_radius_px;
-    const double mean_area = kPi * R * R * (1.0 + 1.0 / 12.0);
-    const std::size_t count =
-        static_cast<std::size_t>(std::llround(o.pit_fraction * static_cast<double>(n) / mean_area));
-    pits.reserve(count);
-    for (std::size_t k = 0; k < count; ++k) {
-      Pit pit{};
-      pit.x = W * rng.Uniform();
-      pit.y = H * rng.Uniform();
-      pit.radius = R * (0.5 + rng.Uniform());
-      pit.tan_wall = std::tan(std::clamp(DegToRad(o.pit_tilt_deg + o.pit_tilt_sd_deg * rng.Normal()), 0.0,
-                                         DegToRad(80.0)));
-      pits.push_back(pit);
-    }
-    stats.pits = count;
-  }
+  const std::vector<Pit> pits = DrawPits(o, rng);
+  stats.pits = pits.size();
 
   const std::vector<float> A = SmoothRandomField(W, H, o.correlation_length_px, rng);
-  std::vector<float> B = SmoothRandomField(W, H, 2.0 * o.correlation_length_px, rng);
-  // Scale B (unit variance, px units) so that its RMS stencil tilt is the
-  // terrace tilt: RMS |∇B| from central differences, in height per pixel.
-  const double grad_sq_sum = SumRows(H, [&](int y) {
-    double s = 0;
-    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(W);
-    const std::size_t up = y > 0 ? row - static_cast<std::size_t>(W) : row;
-    const std::size_t down = y < H - 1 ? row + static_cast<std::size_t>(W) : row;
-    const double sy = (y > 0 && y < H - 1) ? 0.5 : 1.0;
-    for (int x = 0; x < W; ++x) {
-      const std::size_t i = row + static_cast<std::size_t>(x);
-      const std::size_t l = x > 0 ? i - 1 : i, r = x < W - 1 ? i + 1 : i;
-      const double sx = (x > 0 && x < W - 1) ? 0.5 : 1.0;
-      const double gx = sx * (static_cast<double>(B[r]) - B[l]);
-      const double gy = sy * (static_cast<double>(B[down + static_cast<std::size_t>(x)]) -
-                              B[up + static_cast<std::size_t>(x)]);
-      s += gx * gx + gy * gy;
-    }
-    return s;
-  });
-  const double rms_grad = std::sqrt(grad_sq_sum / static_cast<double>(n));
-  const double b_scale_nm = rms_grad > 0 ? std::tan(DegToRad(o.terrace_tilt_deg)) * p / rms_grad : 0.0;
+  const std::vector<float> B = SmoothRandomField(W, H, 2.0 * o.correlation_length_px, rng);
+  const double b_scale_nm = UndulationScaleNm(o, B);
 
   std::vector<double> h(n);
   const double max_flank = DegToRad(80.0);
@@ -222,26 +249,7 @@ std::vector<double> MacroHeightNm(const SceneOptions& o, SerialRandom& rng, Scen
       h[i] = v;
     }
   }
-  // Pits: the deepest cone at each pixel centre (serial, a small area).
-  std::vector<double> pit_depth;
-  if (!pits.empty()) {
-    pit_depth.assign(n, 0.0);
-    for (const Pit& pit : pits) {
-      const int x0 = std::max(0, static_cast<int>(std::floor(pit.x - pit.radius)));
-      const int x1 = std::min(W - 1, static_cast<int>(std::ceil(pit.x + pit.radius)));
-      const int y0 = std::max(0, static_cast<int>(std::floor(pit.y - pit.radius)));
-      const int y1 = std::min(H - 1, static_cast<int>(std::ceil(pit.y + pit.radius)));
-      for (int y = y0; y <= y1; ++y)
-        for (int x = x0; x <= x1; ++x) {
-          const double r = std::hypot(x + 0.5 - pit.x, y + 0.5 - pit.y);
-          if (r >= pit.radius) continue;
-          double& depth = pit_depth[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) +
-                                    static_cast<std::size_t>(x)];
-          depth = std::min(depth, -pit.tan_wall * (pit.radius - r) * p);
-        }
-    }
-    for (std::size_t i = 0; i < n; ++i) h[i] += pit_depth[i];
-  }
+  CutPits(o, pits, h);
   return h;
 }
 
@@ -275,6 +283,334 @@ double DrawGrainTilt(const SceneOptions& o, SerialRandom& rng, double lo, double
   return std::clamp(theta, lo, hi);
 }
 
+// Allowed facet tilts of scene.h step 2, in radians: inside the escape
+// cutoff by the margin (unless the model keeps trapped facets), and
+// D = D0 + L tan θm ≥ 0 for vgroove.
+struct TiltBounds {
+  double hi = 0;          // the |θg| bound
+  double lo_any = 0;      // −hi
+  double lo_vgroove = 0;  // max(−hi, θm at D = 0)
+  double uniform_m = 0;   // kUniform: the half-width m; kMixture: 0
+};
+
+TiltBounds GrainTiltBounds(const FacetFilmModel& model, const SceneOptions& o) {
+  const double L = model.config().facet_length_nm;
+  const bool allow_trapped = model.config().allow_trapped;
+  TiltBounds b;
+  b.hi = allow_trapped ? kMaxTiltRad : model.cutoff_rad() - DegToRad(o.cutoff_margin_deg);
+  if (!allow_trapped) b.hi = std::min(b.hi, std::nextafter(model.cutoff_rad(), 0.0));
+  if (b.hi < 0)
+    throw QuantityError(scene_quantity::kCutoffMargin,
+                        FormatNumber(o.cutoff_margin_deg, 6) + " deg leaves no tilt inside the escape cutoff " +
+                            FormatNumber(RadToDeg(model.cutoff_rad()), 6) + " deg");
+  b.lo_any = -b.hi;
+  b.lo_vgroove = b.lo_any;
+  if (L > 0) b.lo_vgroove = std::max(b.lo_any, FacetTiltRad(0.0, o.d0_nm, L));  // eq. 1 at D = 0
+  // The uniform's half-width m: the bound itself, or the option if smaller.
+  if (o.tilt_distribution == TiltDistribution::kUniform)
+    b.uniform_m = o.tilt_uniform_max_deg > 0 ? std::min(b.hi, DegToRad(o.tilt_uniform_max_deg)) : b.hi;
+  return b;
+}
+
+// Step 1: the macro height field, its stencil tilt and the quantised height map.
+void RenderSurface(const SceneOptions& o, SerialRandom& rng, Scene& scene) {
+  const std::size_t n = PixelCount(o.width, o.height);
+  const std::vector<double> h_nm = MacroHeightNm(o, rng, scene.stats);
+  scene.macro_tilt_deg = StencilTiltDeg(o.width, o.height, h_nm, o.pixel_size_nm);
+  scene.macro_height_um.resize(n);
+  scene.height_um.resize(n);
+  const double step_nm = o.height_step_um * 1000.0;
+#pragma omp parallel for schedule(static)
+  for (long long il = 0; il < static_cast<long long>(n); ++il) {
+    const std::size_t i = static_cast<std::size_t>(il);
+    scene.macro_height_um[i] = static_cast<float>(h_nm[i] / 1000.0);
+    scene.height_um[i] = step_nm > 0 ? static_cast<float>(std::round(h_nm[i] / step_nm) * o.height_step_um)
+                                     : scene.macro_height_um[i];
+  }
+  for (float t : scene.macro_tilt_deg)
+    scene.stats.macro_tilt_max_deg = std::max(scene.stats.macro_tilt_max_deg, double(t));
+}
+
+// Step 2, the grain seeds bucketed on a grid of side g = grain_size (about
+// one seed per bucket) for the nearest-seed search.
+class SeedGrid {
+ public:
+  SeedGrid(std::vector<double> x, std::vector<double> y, int width, int height, double g)
+      : x_(std::move(x)), y_(std::move(y)), g_(g),
+        nbx_(std::max(1, static_cast<int>(std::ceil(width / g)))),
+        nby_(std::max(1, static_cast<int>(std::ceil(height / g)))) {
+    // Counting sort of the seeds by bucket (stable: ascending seed index).
+    const std::size_t n_buckets = static_cast<std::size_t>(nbx_) * static_cast<std::size_t>(nby_);
+    start_.assign(n_buckets + 1, 0);
+    seeds_.resize(x_.size());
+    for (std::size_t s = 0; s < x_.size(); ++s) ++start_[BucketOf(x_[s], y_[s]) + 1];
+    for (std::size_t b = 0; b < n_buckets; ++b) start_[b + 1] += start_[b];
+    std::vector<std::uint32_t> fill(start_.begin(), start_.end() - 1);
+    for (std::size_t s = 0; s < x_.size(); ++s) seeds_[fill[BucketOf(x_[s], y_[s])]++] = static_cast<std::uint32_t>(s);
+  }
+
+  // The seed nearest to (px, py) (ties → the lower seed index), searching
+  // rings of buckets outwards until no unsearched seed can be nearer.
+  std::uint32_t Nearest(double px, double py) const {
+    const int bx = std::min(nbx_ - 1, static_cast<int>(px / g_)), by = std::min(nby_ - 1, static_cast<int>(py / g_));
+    const int max_ring = std::max(nbx_, nby_);
+    double best_d2 = std::numeric_limits<double>::infinity();
+    std::uint32_t best = 0;
+    for (int ring = 0; ring <= max_ring; ++ring) {
+      for (int cy = by - ring; cy <= by + ring; ++cy) {
+        if (cy < 0 || cy >= nby_) continue;
+        const bool edge_row = cy == by - ring || cy == by + ring;
+        for (int cx = bx - ring; cx <= bx + ring; cx += (edge_row || ring == 0) ? 1 : 2 * ring) {
+          if (cx < 0 || cx >= nbx_) continue;
+          const std::size_t b = static_cast<std::size_t>(cy) * static_cast<std::size_t>(nbx_) +
+                                static_cast<std::size_t>(cx);
+          for (std::uint32_t k = start_[b]; k < start_[b + 1]; ++k) {
+            const std::uint32_t s = seeds_[k];
+            const double ddx = x_[s] - px, ddy = y_[s] - py;
+            const double d2 = ddx * ddx + ddy * ddy;
+            if (d2 < best_d2 || (d2 == best_d2 && s < best)) {
+              best_d2 = d2;
+              best = s;
+            }
+          }
+        }
+      }
+      // Every seed outside the rings searched is ≥ ring · g away.
+      const double reach = ring * g_;
+      if (best_d2 < reach * reach) break;
+    }
+    return best;
+  }
+
+ private:
+  std::size_t BucketOf(double x, double y) const {
+    const int bx = std::min(nbx_ - 1, static_cast<int>(x / g_)), by = std::min(nby_ - 1, static_cast<int>(y / g_));
+    return static_cast<std::size_t>(by) * static_cast<std::size_t>(nbx_) + static_cast<std::size_t>(bx);
+  }
+
+  std::vector<double> x_, y_;
+  double g_;
+  int nbx_, nby_;
+  std::vector<std::uint32_t> start_, seeds_;  // bucket b holds seeds_[start_[b] .. start_[b + 1])
+};
+
+// Step 2, the Voronoi grains: round(W·H / g²) Poisson seeds, each pixel
+// centre to its nearest seed, the non-empty cells numbered in raster order of
+// their first pixel (scene.grain_id, stats.grains).
+void AssignGrains(const SceneOptions& o, SerialRandom& rng, Scene& scene) {
+  const int W = o.width, H = o.height;
+  const std::size_t n = PixelCount(W, H);
+  const double g = o.grain_size_px;
+  const std::size_t n_seeds = static_cast<std::size_t>(std::max(1.0, std::round(static_cast<double>(n) / (g * g))));
+  std::vector<double> seed_x(n_seeds), seed_y(n_seeds);
+  for (std::size_t s = 0; s < n_seeds; ++s) {
+    seed_x[s] = W * rng.Uniform();
+    seed_y[s] = H * rng.Uniform();
+  }
+  const SeedGrid seeds(std::move(seed_x), std::move(seed_y), W, H, g);
+  scene.grain_id.assign(n, 0);
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      scene.grain_id[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x)] =
+          static_cast<std::int32_t>(seeds.Nearest(x + 0.5, y + 0.5));
+  // Number the non-empty cells in raster order of their first pixel.
+  std::vector<std::int32_t> compact(n_seeds, -1);
+  std::int32_t next = 0;
+  for (std::int32_t& id : scene.grain_id) {
+    std::int32_t& c = compact[static_cast<std::size_t>(id)];
+    if (c < 0) c = next++;
+    id = c;
+  }
+  scene.stats.grains = static_cast<std::size_t>(next);
+}
+
+// Steps 2–3 per grain: the facet tilt θg (radians), then (grain model) the
+// thickness D_g, drawn serially; vgroove: D = D0 + L tan θg.  Fills
+// scene.grain_theta_m_deg and scene.grain_thickness_nm.
+void DrawGrainFacets(const SceneOptions& o, const TiltBounds& bounds, double L, SerialRandom& rng, Scene& scene,
+                     std::vector<double>& grain_theta, std::vector<double>& grain_D) {
+  const std::size_t G = scene.stats.grains;
+  const bool vgroove = o.model == SceneModel::kVGroove;
+  grain_theta.resize(G);
+  grain_D.resize(G);
+  for (std::size_t k = 0; k < G; ++k)
+    grain_theta[k] = DrawGrainTilt(o, rng, vgroove ? bounds.lo_vgroove : bounds.lo_any, bounds.hi, bounds.uniform_m);
+  for (std::size_t k = 0; k < G; ++k)
+    grain_D[k] = vgroove ? LocalThicknessNm(o.d0_nm, grain_theta[k], L)
+                         : std::max(0.0, o.d0_nm + o.thickness_sd_nm * rng.Normal());
+  if (vgroove)  // tan of a clamped tilt can still round below zero
+    for (double& D : grain_D) D = std::max(0.0, D);
+  scene.grain_theta_m_deg.resize(G);
+  scene.grain_thickness_nm.resize(G);
+  for (std::size_t k = 0; k < G; ++k) {
+    scene.grain_theta_m_deg[k] = static_cast<float>(RadToDeg(grain_theta[k]));
+    scene.grain_thickness_nm[k] = static_cast<float>(grain_D[k]);
+  }
+}
+
+// Step 3 per pixel: θm (the grain's; grain model: plus the counter-based
+// jitter, redrawn 16 times then clamped) and D into the truth maps.  Returns
+// the grain model's per-pixel θm in radians (empty for vgroove).
+std::vector<double> PixelFacets(const SceneOptions& o, const TiltBounds& bounds, const std::vector<double>& grain_theta,
+                                const std::vector<double>& grain_D, Scene& scene) {
+  const std::size_t n = PixelCount(o.width, o.height);
+  const bool vgroove = o.model == SceneModel::kVGroove;
+  scene.theta_m_deg.resize(n);
+  scene.thickness_nm.resize(n);
+  std::vector<double> pixel_theta;
+  if (!vgroove) pixel_theta.resize(n);
+  const std::uint64_t jitter_key = StreamKey(o.seed, kJitterStream);
+  const double jitter_rad = DegToRad(o.pixel_tilt_jitter_deg);
+#pragma omp parallel for schedule(static)
+  for (long long il = 0; il < static_cast<long long>(n); ++il) {
+    const std::size_t i = static_cast<std::size_t>(il);
+    const std::size_t k = static_cast<std::size_t>(scene.grain_id[i]);
+    double theta = grain_theta[k];
+    if (!vgroove) {
+      if (jitter_rad > 0) {
+        double t = theta;
+        bool ok = false;
+        for (std::uint64_t attempt = 0; attempt < 16 && !ok; ++attempt) {
+          t = grain_theta[k] + jitter_rad * CounterNormal(jitter_key, 16 * static_cast<std::uint64_t>(i) + attempt);
+          ok = t >= bounds.lo_any && t <= bounds.hi;
+        }
+        theta = std::clamp(t, bounds.lo_any, bounds.hi);
+      }
+      pixel_theta[i] = theta;
+    }
+    scene.theta_m_deg[i] = static_cast<float>(RadToDeg(theta));
+    scene.thickness_nm[i] = static_cast<float>(grain_D[k]);
+  }
+  return pixel_theta;
+}
+
+// Step 4 of scene.h, the colour at the exact (D, θm, α) before shadows:
+// XYZ (0–100) per grain (vgroove) or per pixel (grain model, float
+// [y][x][3], the size EstimateSceneBytes counts).
+struct SceneColours {
+  std::vector<Vec3> grain_xyz;
+  std::vector<float> pixel_xyz;
+  Vec3 OfPixel(std::size_t i, std::int32_t grain) const {
+    if (!grain_xyz.empty()) return grain_xyz[static_cast<std::size_t>(grain)];
+    return Vec3{pixel_xyz[3 * i], pixel_xyz[3 * i + 1], pixel_xyz[3 * i + 2]};
+  }
+};
+
+SceneColours RenderColours(const FacetFilmModel& model, const SceneOptions& o, const std::vector<double>& grain_theta,
+                           const std::vector<double>& grain_D, const std::vector<double>& pixel_theta,
+                           const Scene& scene, ProgressSink* progress) {
+  const std::size_t n_lambda = model.grid().size();
+  SceneColours colours;
+  if (o.model == SceneModel::kVGroove) {
+    const std::size_t G = grain_theta.size();
+    colours.grain_xyz.resize(G);
+#pragma omp parallel
+    {
+      std::vector<double> R(n_lambda);
+#pragma omp for schedule(dynamic, 256)
+      for (long long kl = 0; kl < static_cast<long long>(G); ++kl) {
+        const std::size_t k = static_cast<std::size_t>(kl);
+        model.Reflectance(grain_D[k], grain_theta[k], R.data());
+        colours.grain_xyz[k] = model.ReflectanceToXyzScaled(R.data(), LobeWeight(grain_theta[k], o.roughness));
+        if (progress) progress->Add(1);
+      }
+    }
+  } else {
+    const int W = o.width, H = o.height;
+    colours.pixel_xyz.resize(3 * PixelCount(W, H));
+#pragma omp parallel
+    {
+      std::vector<double> R(n_lambda);
+#pragma omp for schedule(dynamic, 4)
+      for (int y = 0; y < H; ++y) {
+        for (int x = 0; x < W; ++x) {
+          const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
+          const double D = grain_D[static_cast<std::size_t>(scene.grain_id[i])];
+          model.Reflectance(D, pixel_theta[i], R.data());
+          const Vec3 xyz = model.ReflectanceToXyzScaled(R.data(), LobeWeight(pixel_theta[i], o.roughness));
+          for (int c = 0; c < 3; ++c)
+            colours.pixel_xyz[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(xyz[c]);
+        }
+        if (progress) progress->Add(static_cast<std::size_t>(W));
+      }
+    }
+  }
+  if (progress) progress->Finish();
+  return colours;
+}
+
+// Step 5 of scene.h, the camera: shadows, saturation, sRGB encoding, noise
+// and the truth mask.
+void RenderCamera(const SceneOptions& o, const SceneColours& colours, Scene& scene) {
+  const std::size_t n = PixelCount(o.width, o.height);
+  const auto shadowed = [&](std::size_t i) { return o.shadows && scene.macro_tilt_deg[i] > o.shadow_tilt_deg; };
+  const auto radiance = [&](std::size_t i) -> Vec3 {
+    Vec3 xyz = colours.OfPixel(i, scene.grain_id[i]);
+    if (shadowed(i))
+      for (double& v : xyz) v *= o.shadow_factor;
+    return xyz;
+  };
+  // The brightest fraction by Y: threshold at the k-th largest Y.
+  double saturate_threshold = std::numeric_limits<double>::infinity();
+  if (o.saturate_fraction > 0) {
+    std::vector<float> Y(n);
+#pragma omp parallel for schedule(static)
+    for (long long il = 0; il < static_cast<long long>(n); ++il)
+      Y[static_cast<std::size_t>(il)] = static_cast<float>(radiance(static_cast<std::size_t>(il))[1]);
+    const std::size_t k = std::clamp<std::size_t>(
+        static_cast<std::size_t>(std::llround(o.saturate_fraction * static_cast<double>(n))), 1, n);
+    std::nth_element(Y.begin(), Y.begin() + static_cast<std::ptrdiff_t>(k - 1), Y.end(), std::greater<float>());
+    saturate_threshold = std::max(static_cast<double>(Y[k - 1]), std::numeric_limits<double>::min());
+  }
+  scene.image.width = o.width;
+  scene.image.height = o.height;
+  scene.image.bits = o.bits;
+  scene.image.rgb.assign(3 * n, 0);
+  scene.mask.assign(n, kSceneMaskValid);
+  scene.xyz_model.assign(3 * n, 0.0f);
+  const int max_code = scene.image.max_code();
+  const std::uint64_t noise_key = StreamKey(o.seed, kNoiseStream);
+#pragma omp parallel for schedule(static)
+  for (long long il = 0; il < static_cast<long long>(n); ++il) {
+    const std::size_t i = static_cast<std::size_t>(il);
+    Vec3 xyz = radiance(i);
+    for (int c = 0; c < 3; ++c) scene.xyz_model[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(xyz[c]);
+    Vec3 linear = ModelXyzToLinearSrgb(xyz, o.gain);
+    if (static_cast<double>(static_cast<float>(xyz[1])) >= saturate_threshold) {
+      const double top = std::max({linear[0], linear[1], linear[2]});
+      if (top > 0)
+        for (double& v : linear) v *= o.saturate_level / top;
+    }
+    bool saturated = false;
+    for (int c = 0; c < 3; ++c) {
+      // Negative (out-of-gamut) linear values clip before encoding; values
+      // above 1 run on the continued curve and clip after the noise.
+      double code = SrgbEncode(std::max(0.0, linear[static_cast<std::size_t>(c)])) * max_code;
+      if (o.noise_dn > 0) code += o.noise_dn * CounterNormal(noise_key, 3 * static_cast<std::uint64_t>(i) + c);
+      const double q = std::clamp(std::round(code), 0.0, static_cast<double>(max_code));
+      scene.image.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(q);
+      saturated = saturated || q == max_code;
+    }
+    scene.mask[i] = saturated ? kSceneMaskSaturated : shadowed(i) ? kSceneMaskShadow : kSceneMaskValid;
+  }
+}
+
+// The summary of the per-pixel truth and masks (SceneStats ranges and counts).
+void SummariseScene(Scene& scene) {
+  SceneStats& stats = scene.stats;
+  stats.theta_m_min_deg = stats.thickness_min_nm = std::numeric_limits<double>::infinity();
+  stats.theta_m_max_deg = stats.thickness_max_nm = -std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < scene.mask.size(); ++i) {
+    stats.theta_m_min_deg = std::min(stats.theta_m_min_deg, static_cast<double>(scene.theta_m_deg[i]));
+    stats.theta_m_max_deg = std::max(stats.theta_m_max_deg, static_cast<double>(scene.theta_m_deg[i]));
+    stats.thickness_min_nm = std::min(stats.thickness_min_nm, static_cast<double>(scene.thickness_nm[i]));
+    stats.thickness_max_nm = std::max(stats.thickness_max_nm, static_cast<double>(scene.thickness_nm[i]));
+    stats.shadow_pixels += scene.mask[i] == kSceneMaskShadow;
+    stats.saturated_pixels += scene.mask[i] == kSceneMaskSaturated;
+  }
+}
+
 }  // namespace
 
 const char* SceneModelName(SceneModel model) { return model == SceneModel::kVGroove ? "vgroove" : "grain"; }
@@ -296,59 +632,60 @@ TiltDistribution ParseTiltDistribution(const std::string& text, const std::strin
 }
 
 void ValidateSceneOptions(const SceneOptions& o) {
-  Require(o.width >= 1 && o.width <= 65536, "--width", "a width of 1..65536 pixels", o.width);
-  Require(o.height >= 1 && o.height <= 65536, "--height", "a height of 1..65536 pixels", o.height);
-  Require(Finite(o.d0_nm) && o.d0_nm >= 0, "--d0", "a finite thickness >= 0 nm", o.d0_nm);
-  Require(Finite(o.roughness) && o.roughness >= 0, "--roughness", "a finite lobe exponent >= 0", o.roughness);
-  Require(Finite(o.pixel_size_nm) && o.pixel_size_nm > 0, "--pixel-size", "a finite pitch > 0 nm", o.pixel_size_nm);
+  namespace Q = scene_quantity;
+  Require(o.width >= 1 && o.width <= 65536, Q::kWidth, "a width of 1..65536 pixels", o.width);
+  Require(o.height >= 1 && o.height <= 65536, Q::kHeight, "a height of 1..65536 pixels", o.height);
+  Require(Finite(o.d0_nm) && o.d0_nm >= 0, Q::kD0, "a finite thickness >= 0 nm", o.d0_nm);
+  Require(Finite(o.roughness) && o.roughness >= 0, Q::kRoughness, "a finite lobe exponent >= 0", o.roughness);
+  Require(Finite(o.pixel_size_nm) && o.pixel_size_nm > 0, Q::kPixelSize, "a finite pitch > 0 nm", o.pixel_size_nm);
   Require(Finite(o.correlation_length_px) && o.correlation_length_px > 0 && o.correlation_length_px <= 1024,
-          "--correlation-length", "a length in (0, 1024] px", o.correlation_length_px);
-  Require(o.slope_fraction >= 0 && o.slope_fraction < 1, "--slope-fraction", "a fraction in [0, 1)",
+          Q::kCorrelationLength, "a length in (0, 1024] px", o.correlation_length_px);
+  Require(o.slope_fraction >= 0 && o.slope_fraction < 1, Q::kSlopeFraction, "a fraction in [0, 1)",
           o.slope_fraction);
-  Require(o.slope_tilt_deg >= 0 && o.slope_tilt_deg <= 80, "--slope-tilt", "a tilt in [0, 80] deg", o.slope_tilt_deg);
-  Require(o.slope_tilt_sd_deg >= 0 && o.slope_tilt_sd_deg <= 45, "--slope-tilt-sd", "a spread in [0, 45] deg",
+  Require(o.slope_tilt_deg >= 0 && o.slope_tilt_deg <= 80, Q::kSlopeTilt, "a tilt in [0, 80] deg", o.slope_tilt_deg);
+  Require(o.slope_tilt_sd_deg >= 0 && o.slope_tilt_sd_deg <= 45, Q::kSlopeTiltSd, "a spread in [0, 45] deg",
           o.slope_tilt_sd_deg);
-  Require(o.terrace_tilt_deg >= 0 && o.terrace_tilt_deg <= 45, "--terrace-tilt", "a tilt in [0, 45] deg",
+  Require(o.terrace_tilt_deg >= 0 && o.terrace_tilt_deg <= 45, Q::kTerraceTilt, "a tilt in [0, 45] deg",
           o.terrace_tilt_deg);
-  Require(o.pit_fraction >= 0 && o.pit_fraction <= 1, "--pit-fraction", "a fraction in [0, 1]", o.pit_fraction);
-  Require(o.pit_radius_px >= 1 && o.pit_radius_px <= 1024, "--pit-radius", "a radius in [1, 1024] px",
+  Require(o.pit_fraction >= 0 && o.pit_fraction <= 1, Q::kPitFraction, "a fraction in [0, 1]", o.pit_fraction);
+  Require(o.pit_radius_px >= 1 && o.pit_radius_px <= 1024, Q::kPitRadius, "a radius in [1, 1024] px",
           o.pit_radius_px);
-  Require(o.pit_tilt_deg >= 0 && o.pit_tilt_deg <= 80, "--pit-tilt", "a tilt in [0, 80] deg", o.pit_tilt_deg);
-  Require(o.pit_tilt_sd_deg >= 0 && o.pit_tilt_sd_deg <= 45, "--pit-tilt-sd", "a spread in [0, 45] deg",
+  Require(o.pit_tilt_deg >= 0 && o.pit_tilt_deg <= 80, Q::kPitTilt, "a tilt in [0, 80] deg", o.pit_tilt_deg);
+  Require(o.pit_tilt_sd_deg >= 0 && o.pit_tilt_sd_deg <= 45, Q::kPitTiltSd, "a spread in [0, 45] deg",
           o.pit_tilt_sd_deg);
-  Require(Finite(o.height_step_um) && o.height_step_um >= 0, "--height-step", "a finite step >= 0 um (0 = none)",
+  Require(Finite(o.height_step_um) && o.height_step_um >= 0, Q::kHeightStep, "a finite step >= 0 um (0 = none)",
           o.height_step_um);
-  Require(Finite(o.grain_size_px) && o.grain_size_px >= 1, "--grain-size", "a finite grain size >= 1 px",
+  Require(Finite(o.grain_size_px) && o.grain_size_px >= 1, Q::kGrainSize, "a finite grain size >= 1 px",
           o.grain_size_px);
-  Require(o.tilt_centre_weight >= 0 && o.tilt_centre_weight <= 1, "--tilt-centre-weight", "a weight in [0, 1]",
+  Require(o.tilt_centre_weight >= 0 && o.tilt_centre_weight <= 1, Q::kTiltCentreWeight, "a weight in [0, 1]",
           o.tilt_centre_weight);
-  Require(o.tilt_centre_sd_deg >= 0 && o.tilt_centre_sd_deg <= 45, "--tilt-centre-sd", "a spread in [0, 45] deg",
+  Require(o.tilt_centre_sd_deg >= 0 && o.tilt_centre_sd_deg <= 45, Q::kTiltCentreSd, "a spread in [0, 45] deg",
           o.tilt_centre_sd_deg);
-  Require(o.tilt_side_mean_deg >= 0 && o.tilt_side_mean_deg <= 45, "--tilt-side-mean", "a tilt in [0, 45] deg",
+  Require(o.tilt_side_mean_deg >= 0 && o.tilt_side_mean_deg <= 45, Q::kTiltSideMean, "a tilt in [0, 45] deg",
           o.tilt_side_mean_deg);
-  Require(o.tilt_side_sd_deg >= 0 && o.tilt_side_sd_deg <= 45, "--tilt-side-sd", "a spread in [0, 45] deg",
+  Require(o.tilt_side_sd_deg >= 0 && o.tilt_side_sd_deg <= 45, Q::kTiltSideSd, "a spread in [0, 45] deg",
           o.tilt_side_sd_deg);
-  Require(o.tilt_positive_fraction >= 0 && o.tilt_positive_fraction <= 1, "--tilt-positive-fraction",
+  Require(o.tilt_positive_fraction >= 0 && o.tilt_positive_fraction <= 1, Q::kTiltPositiveFraction,
           "a fraction in [0, 1]", o.tilt_positive_fraction);
-  Require(o.tilt_uniform_max_deg >= 0 && o.tilt_uniform_max_deg <= 89, "--tilt-uniform-max",
+  Require(o.tilt_uniform_max_deg >= 0 && o.tilt_uniform_max_deg <= 89, Q::kTiltUniformMax,
           "a tilt in [0, 89] deg (0 = up to the escape cutoff less the margin)", o.tilt_uniform_max_deg);
-  Require(o.cutoff_margin_deg >= 0 && o.cutoff_margin_deg <= 45, "--cutoff-margin", "a margin in [0, 45] deg",
+  Require(o.cutoff_margin_deg >= 0 && o.cutoff_margin_deg <= 45, Q::kCutoffMargin, "a margin in [0, 45] deg",
           o.cutoff_margin_deg);
-  Require(Finite(o.thickness_sd_nm) && o.thickness_sd_nm >= 0, "--thickness-sd", "a finite spread >= 0 nm",
+  Require(Finite(o.thickness_sd_nm) && o.thickness_sd_nm >= 0, Q::kThicknessSd, "a finite spread >= 0 nm",
           o.thickness_sd_nm);
-  Require(o.pixel_tilt_jitter_deg >= 0 && o.pixel_tilt_jitter_deg <= 45, "--pixel-tilt-jitter",
+  Require(o.pixel_tilt_jitter_deg >= 0 && o.pixel_tilt_jitter_deg <= 45, Q::kPixelTiltJitter,
           "a spread in [0, 45] deg", o.pixel_tilt_jitter_deg);
-  Require(Finite(o.gain) && o.gain > 0, "--gain", "a finite exposure gain > 0", o.gain);
-  Require(Finite(o.noise_dn) && o.noise_dn >= 0, "--noise", "a finite noise SD >= 0 code values", o.noise_dn);
-  Require(o.bits == 8 || o.bits == 16, "--bits", "8 or 16", o.bits);
-  Require(o.shadow_tilt_deg > 0 && o.shadow_tilt_deg < 90, "--shadow-tilt", "a tilt in (0, 90) deg",
+  Require(Finite(o.gain) && o.gain > 0, Q::kGain, "a finite exposure gain > 0", o.gain);
+  Require(Finite(o.noise_dn) && o.noise_dn >= 0, Q::kNoise, "a finite noise SD >= 0 code values", o.noise_dn);
+  Require(o.bits == 8 || o.bits == 16, Q::kBits, "8 or 16", o.bits);
+  Require(o.shadow_tilt_deg > 0 && o.shadow_tilt_deg < 90, Q::kShadowTilt, "a tilt in (0, 90) deg",
           o.shadow_tilt_deg);
-  Require(o.shadow_factor >= 0 && o.shadow_factor <= 1, "--shadow-factor", "a factor in [0, 1]", o.shadow_factor);
-  Require(o.saturate_fraction >= 0 && o.saturate_fraction < 1, "--saturate", "a fraction in [0, 1)",
+  Require(o.shadow_factor >= 0 && o.shadow_factor <= 1, Q::kShadowFactor, "a factor in [0, 1]", o.shadow_factor);
+  Require(o.saturate_fraction >= 0 && o.saturate_fraction < 1, Q::kSaturateFraction, "a fraction in [0, 1)",
           o.saturate_fraction);
-  Require(o.saturate_level > 1 && o.saturate_level <= 100, "--saturate-level", "a level in (1, 100] x full scale",
+  Require(o.saturate_level > 1 && o.saturate_level <= 100, Q::kSaturateLevel, "a level in (1, 100] x full scale",
           o.saturate_level);
-  Require(Finite(o.max_memory_gib) && o.max_memory_gib > 0, "--max-memory", "a finite size > 0 GiB",
+  Require(Finite(o.max_memory_gib) && o.max_memory_gib > 0, Q::kMaxMemory, "a finite size > 0 GiB",
           o.max_memory_gib);
 }
 
@@ -520,309 +857,48 @@ std::vector<float> DistanceToOutside(int width, int height, const std::vector<st
   return out;
 }
 
-std::vector<float> StencilTiltDeg(int width, int height, const std::vector<double>& h, double p) {
-  const std::size_t W = static_cast<std::size_t>(width);
-  FILMCOLOR_CHECK_EQ(h.size(), PixelCount(width, height));
-  std::vector<float> tilt(h.size());
-#pragma omp parallel for schedule(static)
-  for (int y = 0; y < height; ++y) {
-    const std::size_t row = static_cast<std::size_t>(y) * W;
-    const std::size_t up = y > 0 ? row - W : row, down = y < height - 1 ? row + W : row;
-    const double dy = (y > 0 && y < height - 1) ? 2.0 * p : p;
-    for (int x = 0; x < width; ++x) {
-      const std::size_t i = row + static_cast<std::size_t>(x);
-      const std::size_t l = x > 0 ? i - 1 : i, r = x < width - 1 ? i + 1 : i;
-      const double dx = (x > 0 && x < width - 1) ? 2.0 * p : p;
-      const double gx = (h[r] - h[l]) / dx;
-      const double gy = (h[down + static_cast<std::size_t>(x)] - h[up + static_cast<std::size_t>(x)]) / dy;
-      tilt[i] = static_cast<float>(RadToDeg(std::atan(std::hypot(gx, gy))));
-    }
-  }
-  return tilt;
-}
-
 Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSink* progress) {
   ValidateSceneOptions(o);
-  const int W = o.width, H = o.height;
-  const std::size_t n = PixelCount(W, H);
-  const double L = model.config().facet_length_nm;
   Scene scene;
-  scene.width = W;
-  scene.height = H;
+  scene.width = o.width;
+  scene.height = o.height;
   SceneStats& stats = scene.stats;
   stats.escape_cutoff_deg = RadToDeg(model.cutoff_rad());
+  const TiltBounds bounds = GrainTiltBounds(model, o);
+  stats.grain_tilt_max_deg = RadToDeg(bounds.hi);
+  if (o.tilt_distribution == TiltDistribution::kUniform) stats.tilt_uniform_half_width_deg = RadToDeg(bounds.uniform_m);
 
-  // Allowed facet tilts: inside the escape cutoff by the margin (unless the
-  // model keeps trapped facets), and D = D0 + L tan θm ≥ 0 for vgroove.
-  const bool allow_trapped = model.config().allow_trapped;
-  double tilt_hi = allow_trapped ? kMaxTiltRad : model.cutoff_rad() - DegToRad(o.cutoff_margin_deg);
-  if (!allow_trapped) tilt_hi = std::min(tilt_hi, std::nextafter(model.cutoff_rad(), 0.0));
-  if (tilt_hi < 0)
-    throw InputError("--cutoff-margin: " + Num(o.cutoff_margin_deg) + " deg leaves no tilt inside the escape cutoff " +
-                     Num(stats.escape_cutoff_deg) + " deg");
-  const double tilt_lo_any = -tilt_hi;
-  double tilt_lo_vgroove = tilt_lo_any;
-  if (L > 0) tilt_lo_vgroove = std::max(tilt_lo_any, std::atan(-o.d0_nm / L));
-  stats.grain_tilt_max_deg = RadToDeg(tilt_hi);
-  // The uniform's half-width m: the bound itself, or the option if smaller.
-  double uniform_m_rad = 0;
-  if (o.tilt_distribution == TiltDistribution::kUniform) {
-    uniform_m_rad = o.tilt_uniform_max_deg > 0 ? std::min(tilt_hi, DegToRad(o.tilt_uniform_max_deg)) : tilt_hi;
-    stats.tilt_uniform_half_width_deg = RadToDeg(uniform_m_rad);
-  }
-
+  // The serial draws, in a fixed order (scene.h, "Determinism").
   SerialRandom rng(o.seed);
 
   // 1. Macro height field, its tilt and the quantised height map.
   auto t0 = Clock::now();
-  {
-    const std::vector<double> h_nm = MacroHeightNm(o, rng, stats);
-    scene.macro_tilt_deg = StencilTiltDeg(W, H, h_nm, o.pixel_size_nm);
-    scene.macro_height_um.resize(n);
-    scene.height_um.resize(n);
-    const double step_nm = o.height_step_um * 1000.0;
-#pragma omp parallel for schedule(static)
-    for (long long il = 0; il < static_cast<long long>(n); ++il) {
-      const std::size_t i = static_cast<std::size_t>(il);
-      scene.macro_height_um[i] = static_cast<float>(h_nm[i] / 1000.0);
-      scene.height_um[i] = step_nm > 0 ? static_cast<float>(std::round(h_nm[i] / step_nm) * o.height_step_um)
-                                       : scene.macro_height_um[i];
-    }
-  }
-  for (float t : scene.macro_tilt_deg) stats.macro_tilt_max_deg = std::max(stats.macro_tilt_max_deg, double(t));
+  RenderSurface(o, rng, scene);
   stats.seconds["surface"] = SecondsSince(t0);
 
-  // 2. Grains: Poisson seeds, nearest seed per pixel centre via buckets of
-  // side grain_size (about one seed each).
+  // 2–3. Grains, their facets and the per-pixel truth.
   t0 = Clock::now();
-  const double g = o.grain_size_px;
-  const std::size_t n_seeds = static_cast<std::size_t>(
-      std::max(1.0, std::round(static_cast<double>(n) / (g * g))));
-  std::vector<double> seed_x(n_seeds), seed_y(n_seeds);
-  for (std::size_t s = 0; s < n_seeds; ++s) {
-    seed_x[s] = W * rng.Uniform();
-    seed_y[s] = H * rng.Uniform();
-  }
-  const int nbx = std::max(1, static_cast<int>(std::ceil(W / g))), nby = std::max(1, static_cast<int>(std::ceil(H / g)));
-  const auto bucket_of = [&](double x, double y) {
-    const int bx = std::min(nbx - 1, static_cast<int>(x / g)), by = std::min(nby - 1, static_cast<int>(y / g));
-    return static_cast<std::size_t>(by) * static_cast<std::size_t>(nbx) + static_cast<std::size_t>(bx);
-  };
-  // Counting sort of the seeds by bucket (stable: ascending seed index).
-  const std::size_t n_buckets = static_cast<std::size_t>(nbx) * static_cast<std::size_t>(nby);
-  std::vector<std::uint32_t> bucket_start(n_buckets + 1, 0), bucket_seeds(n_seeds);
-  for (std::size_t s = 0; s < n_seeds; ++s) ++bucket_start[bucket_of(seed_x[s], seed_y[s]) + 1];
-  for (std::size_t b = 0; b < n_buckets; ++b) bucket_start[b + 1] += bucket_start[b];
-  {
-    std::vector<std::uint32_t> fill(bucket_start.begin(), bucket_start.end() - 1);
-    for (std::size_t s = 0; s < n_seeds; ++s)
-      bucket_seeds[fill[bucket_of(seed_x[s], seed_y[s])]++] = static_cast<std::uint32_t>(s);
-  }
-  scene.grain_id.assign(n, 0);
-  const int max_ring = std::max(nbx, nby);
-#pragma omp parallel for schedule(static)
-  for (int y = 0; y < H; ++y) {
-    const double py = y + 0.5;
-    const int by = std::min(nby - 1, static_cast<int>(py / g));
-    for (int x = 0; x < W; ++x) {
-      const double px = x + 0.5;
-      const int bx = std::min(nbx - 1, static_cast<int>(px / g));
-      double best_d2 = std::numeric_limits<double>::infinity();
-      std::uint32_t best = 0;
-      for (int ring = 0; ring <= max_ring; ++ring) {
-        for (int cy = by - ring; cy <= by + ring; ++cy) {
-          if (cy < 0 || cy >= nby) continue;
-          const bool edge_row = cy == by - ring || cy == by + ring;
-          for (int cx = bx - ring; cx <= bx + ring; cx += (edge_row || ring == 0) ? 1 : 2 * ring) {
-            if (cx < 0 || cx >= nbx) continue;
-            const std::size_t b = static_cast<std::size_t>(cy) * static_cast<std::size_t>(nbx) +
-                                  static_cast<std::size_t>(cx);
-            for (std::uint32_t k = bucket_start[b]; k < bucket_start[b + 1]; ++k) {
-              const std::uint32_t s = bucket_seeds[k];
-              const double ddx = seed_x[s] - px, ddy = seed_y[s] - py;
-              const double d2 = ddx * ddx + ddy * ddy;
-              if (d2 < best_d2 || (d2 == best_d2 && s < best)) {
-                best_d2 = d2;
-                best = s;
-              }
-            }
-          }
-        }
-        // Every seed outside the rings searched is ≥ ring · g away.
-        const double reach = ring * g;
-        if (best_d2 < reach * reach) break;
-      }
-      scene.grain_id[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x)] =
-          static_cast<std::int32_t>(best);
-    }
-  }
-  // Number the non-empty cells in raster order of their first pixel.
-  {
-    std::vector<std::int32_t> compact(n_seeds, -1);
-    std::int32_t next = 0;
-    for (std::int32_t& id : scene.grain_id) {
-      std::int32_t& c = compact[static_cast<std::size_t>(id)];
-      if (c < 0) c = next++;
-      id = c;
-    }
-    stats.grains = static_cast<std::size_t>(next);
-  }
-  const std::size_t G = stats.grains;
-  // Grain tilts, then (grain model) grain thicknesses, serially.
-  const bool vgroove = o.model == SceneModel::kVGroove;
-  std::vector<double> grain_theta(G), grain_D(G);
-  for (std::size_t k = 0; k < G; ++k)
-    grain_theta[k] = DrawGrainTilt(o, rng, vgroove ? tilt_lo_vgroove : tilt_lo_any, tilt_hi, uniform_m_rad);
-  for (std::size_t k = 0; k < G; ++k)
-    grain_D[k] = vgroove ? LocalThicknessNm(o.d0_nm, grain_theta[k], L)
-                         : std::max(0.0, o.d0_nm + o.thickness_sd_nm * rng.Normal());
-  if (vgroove)  // tan of a clamped tilt can still round below zero
-    for (double& D : grain_D) D = std::max(0.0, D);
-  scene.grain_theta_m_deg.resize(G);
-  scene.grain_thickness_nm.resize(G);
-  for (std::size_t k = 0; k < G; ++k) {
-    scene.grain_theta_m_deg[k] = static_cast<float>(RadToDeg(grain_theta[k]));
-    scene.grain_thickness_nm[k] = static_cast<float>(grain_D[k]);
-  }
-  // Per-pixel truth.
-  scene.theta_m_deg.resize(n);
-  scene.thickness_nm.resize(n);
-  std::vector<double> pixel_theta;  // grain model only (radians)
-  if (!vgroove) pixel_theta.resize(n);
-  const std::uint64_t jitter_key = StreamKey(o.seed, kJitterStream);
-  const double jitter_rad = DegToRad(o.pixel_tilt_jitter_deg);
-#pragma omp parallel for schedule(static)
-  for (long long il = 0; il < static_cast<long long>(n); ++il) {
-    const std::size_t i = static_cast<std::size_t>(il);
-    const std::size_t k = static_cast<std::size_t>(scene.grain_id[i]);
-    double theta = grain_theta[k];
-    if (!vgroove) {
-      if (jitter_rad > 0) {
-        double t = theta;
-        bool ok = false;
-        for (std::uint64_t attempt = 0; attempt < 16 && !ok; ++attempt) {
-          t = grain_theta[k] + jitter_rad * CounterNormal(jitter_key, 16 * static_cast<std::uint64_t>(i) + attempt);
-          ok = t >= tilt_lo_any && t <= tilt_hi;
-        }
-        theta = std::clamp(t, tilt_lo_any, tilt_hi);
-      }
-      pixel_theta[i] = theta;
-    }
-    scene.theta_m_deg[i] = static_cast<float>(RadToDeg(theta));
-    scene.thickness_nm[i] = static_cast<float>(grain_D[k]);
-  }
+  AssignGrains(o, rng, scene);
+  std::vector<double> grain_theta, grain_D;
+  DrawGrainFacets(o, bounds, model.config().facet_length_nm, rng, scene, grain_theta, grain_D);
+  std::vector<double> pixel_theta = PixelFacets(o, bounds, grain_theta, grain_D, scene);
   stats.seconds["grains"] = SecondsSince(t0);
 
-  // 3. Colour at the exact (D, θm, α): one spectrum per grain (vgroove) or
+  // 4. Colour at the exact (D, θm, α): one spectrum per grain (vgroove) or
   // per pixel (grain model).
   t0 = Clock::now();
-  const std::size_t n_lambda = model.grid().size();
-  std::vector<Vec3> grain_xyz;
-  std::vector<float> pixel_xyz;  // grain model: [y][x][3]
-  if (vgroove) {
-    grain_xyz.resize(G);
-#pragma omp parallel
-    {
-      std::vector<double> R(n_lambda);
-#pragma omp for schedule(dynamic, 256)
-      for (long long kl = 0; kl < static_cast<long long>(G); ++kl) {
-        const std::size_t k = static_cast<std::size_t>(kl);
-        model.Reflectance(grain_D[k], grain_theta[k], R.data());
-        grain_xyz[k] = model.ReflectanceToXyzScaled(R.data(), LobeWeight(grain_theta[k], o.roughness));
-        if (progress) progress->Add(1);
-      }
-    }
-    stats.spectra = G;
-  } else {
-    pixel_xyz.resize(3 * n);
-#pragma omp parallel
-    {
-      std::vector<double> R(n_lambda);
-#pragma omp for schedule(dynamic, 4)
-      for (int y = 0; y < H; ++y) {
-        for (int x = 0; x < W; ++x) {
-          const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
-          const double D = grain_D[static_cast<std::size_t>(scene.grain_id[i])];
-          model.Reflectance(D, pixel_theta[i], R.data());
-          const Vec3 xyz = model.ReflectanceToXyzScaled(R.data(), LobeWeight(pixel_theta[i], o.roughness));
-          for (int c = 0; c < 3; ++c) pixel_xyz[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(xyz[c]);
-        }
-        if (progress) progress->Add(static_cast<std::size_t>(W));
-      }
-    }
-    stats.spectra = n;
-  }
+  const SceneColours colours = RenderColours(model, o, grain_theta, grain_D, pixel_theta, scene, progress);
+  stats.spectra = o.model == SceneModel::kVGroove ? stats.grains : PixelCount(o.width, o.height);
   pixel_theta.clear();
   pixel_theta.shrink_to_fit();
-  if (progress) progress->Finish();
   stats.seconds["colour"] = SecondsSince(t0);
 
-  // 4. Camera: shadows, saturation, sRGB encoding, noise, masks.
+  // 5. Camera: shadows, saturation, sRGB encoding, noise, masks.
   t0 = Clock::now();
-  const auto shadowed = [&](std::size_t i) { return o.shadows && scene.macro_tilt_deg[i] > o.shadow_tilt_deg; };
-  const auto radiance = [&](std::size_t i) -> Vec3 {
-    Vec3 xyz = vgroove ? grain_xyz[static_cast<std::size_t>(scene.grain_id[i])]
-                       : Vec3{pixel_xyz[3 * i], pixel_xyz[3 * i + 1], pixel_xyz[3 * i + 2]};
-    if (shadowed(i))
-      for (double& v : xyz) v *= o.shadow_factor;
-    return xyz;
-  };
-  // The brightest fraction by Y: threshold at the k-th largest Y.
-  double saturate_threshold = std::numeric_limits<double>::infinity();
-  if (o.saturate_fraction > 0) {
-    std::vector<float> Y(n);
-#pragma omp parallel for schedule(static)
-    for (long long il = 0; il < static_cast<long long>(n); ++il)
-      Y[static_cast<std::size_t>(il)] = static_cast<float>(radiance(static_cast<std::size_t>(il))[1]);
-    const std::size_t k = std::clamp<std::size_t>(
-        static_cast<std::size_t>(std::llround(o.saturate_fraction * static_cast<double>(n))), 1, n);
-    std::nth_element(Y.begin(), Y.begin() + static_cast<std::ptrdiff_t>(k - 1), Y.end(), std::greater<float>());
-    saturate_threshold = std::max(static_cast<double>(Y[k - 1]), std::numeric_limits<double>::min());
-  }
-  scene.image.width = W;
-  scene.image.height = H;
-  scene.image.bits = o.bits;
-  scene.image.rgb.assign(3 * n, 0);
-  scene.mask.assign(n, kSceneMaskValid);
-  scene.xyz_model.assign(3 * n, 0.0f);
-  const int max_code = scene.image.max_code();
-  const std::uint64_t noise_key = StreamKey(o.seed, kNoiseStream);
-#pragma omp parallel for schedule(static)
-  for (long long il = 0; il < static_cast<long long>(n); ++il) {
-    const std::size_t i = static_cast<std::size_t>(il);
-    Vec3 xyz = radiance(i);
-    for (int c = 0; c < 3; ++c) scene.xyz_model[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(xyz[c]);
-    Vec3 linear = ModelXyzToLinearSrgb(xyz, o.gain);
-    if (static_cast<double>(static_cast<float>(xyz[1])) >= saturate_threshold) {
-      const double top = std::max({linear[0], linear[1], linear[2]});
-      if (top > 0)
-        for (double& v : linear) v *= o.saturate_level / top;
-    }
-    bool saturated = false;
-    for (int c = 0; c < 3; ++c) {
-      // Negative (out-of-gamut) linear values clip before encoding; values
-      // above 1 run on the continued curve and clip after the noise.
-      double code = SrgbEncode(std::max(0.0, linear[static_cast<std::size_t>(c)])) * max_code;
-      if (o.noise_dn > 0) code += o.noise_dn * CounterNormal(noise_key, 3 * static_cast<std::uint64_t>(i) + c);
-      const double q = std::clamp(std::round(code), 0.0, static_cast<double>(max_code));
-      scene.image.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(q);
-      saturated = saturated || q == max_code;
-    }
-    scene.mask[i] = saturated ? kSceneMaskSaturated : shadowed(i) ? kSceneMaskShadow : kSceneMaskValid;
-  }
+  RenderCamera(o, colours, scene);
   stats.seconds["camera"] = SecondsSince(t0);
 
-  // Summary.
-  stats.theta_m_min_deg = stats.thickness_min_nm = std::numeric_limits<double>::infinity();
-  stats.theta_m_max_deg = stats.thickness_max_nm = -std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < n; ++i) {
-    stats.theta_m_min_deg = std::min(stats.theta_m_min_deg, static_cast<double>(scene.theta_m_deg[i]));
-    stats.theta_m_max_deg = std::max(stats.theta_m_max_deg, static_cast<double>(scene.theta_m_deg[i]));
-    stats.thickness_min_nm = std::min(stats.thickness_min_nm, static_cast<double>(scene.thickness_nm[i]));
-    stats.thickness_max_nm = std::max(stats.thickness_max_nm, static_cast<double>(scene.thickness_nm[i]));
-    stats.shadow_pixels += scene.mask[i] == kSceneMaskShadow;
-    stats.saturated_pixels += scene.mask[i] == kSceneMaskSaturated;
-  }
+  SummariseScene(scene);
   return scene;
 }
 

@@ -41,8 +41,8 @@
 //      resolution as 0.01 µm (and its flat region spans 49 nm, below 0.1 µm):
 //      --height-step 0.01 (smallest tilt 1.43°) or a pitch ≳ 0.6 µm reproduces
 //      both peaks in the quantised map.  height_step_um = 0 stores h unquantised.
-//    - The macro tilt (5-point stencil of the unquantised h, as
-//      invert/height_analysis.h ComputeNormals) does not enter the colour (the
+//    - The macro tilt (5-point stencil of the unquantised h,
+//      common/core/stencil.h, as invert's ComputeNormals) does not enter the colour (the
 //      paper: the height map cannot explain the colours); it decides shadows.
 //
 // 2. Grains: Voronoi cells of Poisson seeds, round(W·H / grain_size_px²) seeds
@@ -202,8 +202,47 @@ struct SceneOptions {
   double max_memory_gib = 4;            // refuse scenes needing more (EstimateSceneBytes)
 };
 
-// Throws InputError (one line, naming the option as on the command line:
-// "--width", "--bits", ...) for any value outside the ranges above.
+// The quantities ValidateSceneOptions checks, one per SceneOptions member in
+// its order, as its QuantityErrors name them (common/core/errors.h); the
+// command line shows each under its flag.
+namespace scene_quantity {
+inline constexpr char kWidth[] = "image width";
+inline constexpr char kHeight[] = "image height";
+inline constexpr char kD0[] = "macro thickness D0";
+inline constexpr char kRoughness[] = "lobe exponent alpha";
+inline constexpr char kPixelSize[] = "pixel pitch p";
+inline constexpr char kCorrelationLength[] = "correlation length";
+inline constexpr char kSlopeFraction[] = "slope fraction";
+inline constexpr char kSlopeTilt[] = "flank tilt";
+inline constexpr char kSlopeTiltSd[] = "flank tilt spread";
+inline constexpr char kTerraceTilt[] = "terrace tilt";
+inline constexpr char kPitFraction[] = "pit fraction";
+inline constexpr char kPitRadius[] = "pit radius";
+inline constexpr char kPitTilt[] = "pit wall tilt";
+inline constexpr char kPitTiltSd[] = "pit wall tilt spread";
+inline constexpr char kHeightStep[] = "height step";
+inline constexpr char kGrainSize[] = "grain size";
+inline constexpr char kTiltCentreWeight[] = "tilt centre weight w";
+inline constexpr char kTiltCentreSd[] = "tilt centre SD";
+inline constexpr char kTiltSideMean[] = "tilt side mean";
+inline constexpr char kTiltSideSd[] = "tilt side SD";
+inline constexpr char kTiltPositiveFraction[] = "tilt positive fraction f";
+inline constexpr char kTiltUniformMax[] = "uniform tilt half-width m";
+inline constexpr char kCutoffMargin[] = "cutoff margin";
+inline constexpr char kThicknessSd[] = "grain thickness SD";
+inline constexpr char kPixelTiltJitter[] = "pixel tilt jitter";
+inline constexpr char kGain[] = "exposure gain g";
+inline constexpr char kNoise[] = "camera noise SD";
+inline constexpr char kBits[] = "image bit depth";
+inline constexpr char kShadowTilt[] = "shadow tilt";
+inline constexpr char kShadowFactor[] = "shadow factor";
+inline constexpr char kSaturateFraction[] = "saturated fraction";
+inline constexpr char kSaturateLevel[] = "saturation level";
+inline constexpr char kMaxMemory[] = "memory limit";
+}  // namespace scene_quantity
+
+// Throws a QuantityError (one line: the quantity, what was expected, the
+// value found) for any value outside the ranges of SceneOptions.
 void ValidateSceneOptions(const SceneOptions& o);
 
 // Peak bytes RenderScene plus writing the outputs needs (an upper estimate:
@@ -248,7 +287,9 @@ struct Scene {
   SceneStats stats;
 };
 
-// Renders a scene.  The options must have passed ValidateSceneOptions.
+// Renders a scene.  The options must have passed ValidateSceneOptions; a
+// cutoff margin that leaves no tilt inside the model's escape cutoff is a
+// QuantityError (scene_quantity::kCutoffMargin).
 // `progress` (may be null) advances once per spectrum.  Uses OpenMP's current
 // thread count; the result does not depend on it.
 Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSink* progress = nullptr);
@@ -302,10 +343,5 @@ std::vector<float> SmoothRandomField(int width, int height, double sigma_px, Ser
 // nearest pixel with inside[i] == 0 (Felzenszwalb & Huttenlocher 2012, two
 // 1-D lower-envelope passes); 0 where inside[i] == 0, +inf if there is none.
 std::vector<float> DistanceToOutside(int width, int height, const std::vector<std::uint8_t>& inside);
-
-// Tilt (deg) of a height field (nm, [y][x]) at pitch p nm by the 5-point
-// stencil of invert/height_analysis.h ComputeNormals (central differences,
-// one-sided at the border), without the NaN handling.
-std::vector<float> StencilTiltDeg(int width, int height, const std::vector<double>& height_nm, double pixel_size_nm);
 
 }  // namespace filmcolor

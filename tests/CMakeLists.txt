@@ -20,6 +20,8 @@ add_custom_target(fixture_table ALL DEPENDS ${FILMCOLOR_FIXTURE_TABLE})
 # Each test program links only the layer it tests (and what that layer
 # links), so that a test reaching past its layer is a link error.
 set(FILMCOLOR_TEST_LAYERS
+  "test_text:filmcolor_core"
+  "test_stencil:filmcolor_core"
   "test_colour:filmcolor_colour"
   "test_ciede2000:filmcolor_colour"
   "test_wavelength_grid:filmcolor_colour"
@@ -27,6 +29,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_cie_data:filmcolor_io"
   "test_facet_model:filmcolor_io"
   "test_material:filmcolor_io"
+  "test_axis_lookup:filmcolor_table"
   "test_table_generator:filmcolor_io"
   "test_table_io:filmcolor_io"
   "test_image_io:filmcolor_io"

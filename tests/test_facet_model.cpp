@@ -110,6 +110,30 @@ TEST(LocalThickness, PaperEquationOneWorkedValue) {
   // L = 0 (grain mode) keeps D = D0; θm = 0 too.
   EXPECT_EQ(LocalThicknessNm(118, DegToRad(11), 0), 118);
   EXPECT_EQ(LocalThicknessNm(118, 0, 200), 118);
+  // The tangent form is the same arithmetic.
+  for (const double theta_deg : {-9.5, 0.0, 5.0, 10.25})
+    EXPECT_EQ(LocalThicknessFromTanNm(118, std::tan(DegToRad(theta_deg)), 200),
+              LocalThicknessNm(118, DegToRad(theta_deg), 200))
+        << theta_deg;
+}
+
+TEST(LocalThickness, InversesRecoverMacroThicknessAndTilt) {
+  // Eq. 1 solved for D0 and for θm: the worked value backwards.
+  const double D = LocalThicknessNm(118, DegToRad(5), 200);
+  EXPECT_NEAR(MacroThicknessNm(D, DegToRad(5), 200), 118, kFormulaAbs);
+  EXPECT_NEAR(RadToDeg(FacetTiltRad(D, 118, 200)), 5, 1e-12);
+  // D = 0 on a film of 118 nm: the steepest covered flank, atan(−118/200).
+  EXPECT_NEAR(RadToDeg(FacetTiltRad(0, 118, 200)), -30.5406048, 1e-6);
+  // Round trips over tilts and thicknesses (analytic identities).
+  for (const double theta_deg : {-20.0, -3.5, 0.0, 0.25, 11.0})
+    for (const double d0 : {0.0, 80.0, 118.0, 300.0}) {
+      const double theta = DegToRad(theta_deg);
+      const double d = LocalThicknessNm(d0, theta, 200);
+      EXPECT_NEAR(MacroThicknessNm(d, theta, 200), d0, kFormulaAbs) << theta_deg << " " << d0;
+      EXPECT_NEAR(FacetTiltRad(d, d0, 200), theta, 1e-12) << theta_deg << " " << d0;
+    }
+  // L = 0: D0 = D at any tilt.
+  EXPECT_EQ(MacroThicknessNm(118, DegToRad(7), 0), 118);
 }
 
 TEST(LobeWeight, NeumannNeumannCosinePower) {
@@ -177,11 +201,26 @@ TEST(FacetFilmModel, RejectsBadConfiguration) {
   FacetModelConfig c = DefaultConfig();
   c.ambient_index = 0.5;
   EXPECT_THROW(FacetFilmModel(c, Cie()), InputError);
+  // The model names the quantity, not a command-line flag.
+  try {
+    FacetFilmModel bad(c, Cie());
+    ADD_FAILURE() << "n0 = 0.5 accepted";
+  } catch (const QuantityError& e) {
+    EXPECT_EQ(e.quantity(), kAmbientIndexQuantity);
+    EXPECT_EQ(std::string(e.what()), "ambient index n0: expected a finite real index >= 1, got 0.500000");
+  }
   c.ambient_index = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW(FacetFilmModel(c, Cie()), InputError);
   c = DefaultConfig();
   c.facet_length_nm = -1;
   EXPECT_THROW(FacetFilmModel(c, Cie()), InputError);
+  try {
+    FacetFilmModel bad(c, Cie());
+    ADD_FAILURE() << "L = -1 accepted";
+  } catch (const QuantityError& e) {
+    EXPECT_EQ(e.quantity(), kFacetLengthQuantity);
+    EXPECT_EQ(e.detail(), "expected a finite length >= 0 nm, got -1.000000");
+  }
   c = DefaultConfig();
   c.film = nullptr;
   EXPECT_ANY_THROW(FacetFilmModel(c, Cie()));

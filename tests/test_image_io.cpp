@@ -266,7 +266,9 @@ TEST_F(ImageIoTest, Png16IsCodeTimesScale) {
   ASSERT_TRUE(cv::imwrite(Path("h16.tiff"), m));
   const HeightMap tiff = LoadHeightMap(Path("h16.tiff"), {"nm", 2.0});
   EXPECT_EQ(tiff.height_nm[2], 2468.0f);
-  EXPECT_INPUT_ERROR(LoadHeightMap(Path("h16.png"), {"um", 0.0}), "--height-scale", Path("h16.png"));
+  // The library names the quantity; invert's command line adds --height-scale.
+  EXPECT_INPUT_ERROR(LoadHeightMap(Path("h16.png"), {"um", 0.0}), "height scale: 0 is not a valid scale",
+                     Path("h16.png"));
 }
 
 TEST_F(ImageIoTest, Png8HeightMapRefused) {
@@ -282,7 +284,12 @@ TEST_F(ImageIoTest, MultiChannelHeightMapRefused) {
 
 TEST_F(ImageIoTest, HeightUnitAndFormatChecked) {
   WriteText("h.csv", "1,2\n3,4\n");
-  EXPECT_INPUT_ERROR(LoadHeightMap(Path("h.csv"), {"mm", 1.0}), "--height-unit", "'mm'");
+  EXPECT_INPUT_ERROR(LoadHeightMap(Path("h.csv"), {"mm", 1.0}), "height unit: 'mm' is not a height unit");
+  try {
+    LoadHeightMap(Path("h.csv"), {"mm", 1.0});
+  } catch (const QuantityError& e) {
+    EXPECT_EQ(e.quantity(), kHeightUnitQuantity);
+  }
   WriteText("h.txt", "1,2\n");
   EXPECT_INPUT_ERROR(LoadHeightMap(Path("h.txt"), {}), Path("h.txt"), "unsupported");
   EXPECT_INPUT_ERROR(LoadHeightMap(Path("none.tif"), {}), Path("none.tif"), "does not exist");

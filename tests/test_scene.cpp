@@ -522,6 +522,54 @@ TEST_F(SceneCli, WritesTheFilesTheAttributesAndASummary) {
     EXPECT_NE(out_.str().find(key), std::string::npos) << key << " in\n" << out_.str();
 }
 
+// Every option that ValidateSceneOptions checks: a value out of range is
+// refused with the flag's name in front of the library's message (the
+// library names the quantity, lutgen names the flag).
+TEST_F(SceneCli, EveryCheckedOptionIsRefusedUnderItsFlag) {
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"--width", "0"},
+      {"--height", "70000"},
+      {"--d0", "-1"},
+      {"--roughness", "-1"},
+      {"--pixel-size", "0"},
+      {"--correlation-length", "2000"},
+      {"--slope-fraction", "1"},
+      {"--slope-tilt", "81"},
+      {"--slope-tilt-sd", "46"},
+      {"--terrace-tilt", "46"},
+      {"--pit-fraction", "1.5"},
+      {"--pit-radius", "0.5"},
+      {"--pit-tilt", "81"},
+      {"--pit-tilt-sd", "46"},
+      {"--height-step", "-0.1"},
+      {"--grain-size", "0.5"},
+      {"--tilt-centre-weight", "2"},
+      {"--tilt-centre-sd", "46"},
+      {"--tilt-side-mean", "46"},
+      {"--tilt-side-sd", "46"},
+      {"--tilt-positive-fraction", "2"},
+      {"--tilt-uniform-max", "90"},
+      {"--cutoff-margin", "46"},
+      {"--thickness-sd", "-1"},
+      {"--pixel-tilt-jitter", "46"},
+      {"--gain", "0"},
+      {"--noise", "-1"},
+      {"--bits", "12"},
+      {"--shadow-tilt", "90"},
+      {"--shadow-factor", "2"},
+      {"--saturate", "1"},
+      {"--saturate-level", "1"},
+      {"--max-memory", "0"},
+  };
+  for (const auto& [flag, value] : bad) {
+    EXPECT_NE(Scene("bad", {flag, value}), 0) << flag;
+    const std::string e = err_.str();
+    EXPECT_EQ(e.rfind("lutgen: error: " + flag + ": expected ", 0), 0u) << flag << " " << value << ": " << e;
+    EXPECT_NE(e.find("got " + value), std::string::npos) << flag << " " << value << ": " << e;
+    EXPECT_EQ(FileCount("bad"), 0u) << flag;
+  }
+}
+
 TEST_F(SceneCli, BadInputIsOneLineNonZeroAndWritesNothing) {
   const std::vector<std::vector<std::string>> cases = {
       {"--width", "0"},
@@ -559,6 +607,18 @@ TEST_F(SceneCli, BadInputIsOneLineNonZeroAndWritesNothing) {
     EXPECT_EQ(FileCount("bad"), 0u) << flag;
   }
   EXPECT_NE(err_.str().find("got -1"), std::string::npos) << err_.str();
+  // The model's own checks (n0, L) and the cutoff margin, which only the
+  // render can judge, are named by their flags too.
+  const std::vector<std::pair<std::vector<std::string>, std::string>> model_named = {
+      {{"--ambient-index", "0.5"}, "--ambient-index: expected a finite real index >= 1, got 0.500000"},
+      {{"--facet-length", "-1"}, "--facet-length: expected a finite length >= 0 nm, got -1.000000"},
+      {{"--cutoff-margin", "11"}, "--cutoff-margin: 11 deg leaves no tilt inside the escape cutoff 10.725 deg"},
+  };
+  for (const auto& [args, message] : model_named) {
+    EXPECT_NE(Scene("bad", args), 0) << message;
+    EXPECT_NE(err_.str().find(message), std::string::npos) << err_.str();
+    EXPECT_EQ(FileCount("bad"), 0u) << message;
+  }
   // A missing output folder.
   out_.str("");
   err_.str("");
@@ -637,7 +697,7 @@ TEST(SceneBuildingBlocks, LinearSrgbOfThePerfectWhiteIsOne) {
   EXPECT_EQ(ParseSceneModel("grain", "--model"), SceneModel::kGrain);
 }
 
-TEST(SceneBuildingBlocks, TiltOptionsAreValidatedWithTheirFlagNamed) {
+TEST(SceneBuildingBlocks, TiltOptionsAreValidatedWithTheirQuantityNamed) {
   EXPECT_EQ(ParseTiltDistribution("uniform", "--tilt-distribution"), TiltDistribution::kUniform);
   EXPECT_EQ(ParseTiltDistribution("mixture", "--tilt-distribution"), TiltDistribution::kMixture);
   EXPECT_STREQ(TiltDistributionName(TiltDistribution::kUniform), "uniform");
@@ -653,17 +713,27 @@ TEST(SceneBuildingBlocks, TiltOptionsAreValidatedWithTheirFlagNamed) {
   const std::string gauss = message([] { ParseTiltDistribution("gauss", "--tilt-distribution"); });
   EXPECT_NE(gauss.find("--tilt-distribution"), std::string::npos) << gauss;
   EXPECT_NE(gauss.find("'gauss'"), std::string::npos) << gauss;
+  // The library names the quantity (the command line adds the flag:
+  // SceneCli.EveryCheckedOptionIsRefusedUnderItsFlag).
+  const auto quantity = [](const SceneOptions& o) {
+    try {
+      ValidateSceneOptions(o);
+    } catch (const QuantityError& e) {
+      return e.quantity();
+    }
+    return std::string("(accepted)");
+  };
   for (const double f : {1.5, -0.01, std::numeric_limits<double>::quiet_NaN()}) {
     SceneOptions o;
     o.tilt_positive_fraction = f;
+    EXPECT_EQ(quantity(o), scene_quantity::kTiltPositiveFraction) << f;
     const std::string e = message([&] { ValidateSceneOptions(o); });
-    EXPECT_NE(e.find("--tilt-positive-fraction"), std::string::npos) << f << ": " << e;
+    EXPECT_EQ(e.rfind("tilt positive fraction f: expected a fraction in [0, 1], got ", 0), 0u) << f << ": " << e;
   }
   for (const double m : {-1.0, 89.5, std::numeric_limits<double>::infinity()}) {
     SceneOptions o;
     o.tilt_uniform_max_deg = m;
-    const std::string e = message([&] { ValidateSceneOptions(o); });
-    EXPECT_NE(e.find("--tilt-uniform-max"), std::string::npos) << m << ": " << e;
+    EXPECT_EQ(quantity(o), scene_quantity::kTiltUniformMax) << m;
   }
   SceneOptions ends;
   ends.tilt_positive_fraction = 0;

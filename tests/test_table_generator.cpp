@@ -147,6 +147,24 @@ TEST(GenerateTable, BadAxesAreRefused) {
   spec = SmallSpec();
   spec.axes.theta_m_deg = {0, std::nan("")};
   EXPECT_THROW(GenerateTable(model, spec), InputError);
+  // Each refusal names the axis (the quantity), not a command-line flag.
+  const auto quantity_of = [](const TableAxes& axes) {
+    try {
+      ValidateAxes(axes);
+    } catch (const QuantityError& e) {
+      return e.quantity();
+    }
+    return std::string("(accepted)");
+  };
+  TableAxes axes = SmallSpec().axes;
+  axes.roughness = {-1, 0};
+  EXPECT_EQ(quantity_of(axes), kRoughnessAxisQuantity);
+  axes = SmallSpec().axes;
+  axes.d0_nm = {-2, 0};
+  EXPECT_EQ(quantity_of(axes), kD0AxisQuantity);
+  axes = SmallSpec().axes;
+  axes.theta_m_deg = {-89, 0};
+  EXPECT_EQ(quantity_of(axes), kThetaAxisQuantity);
 }
 
 TEST(CheckWavelengthStep, ThinFilmsPassAndThickFilmsFail) {

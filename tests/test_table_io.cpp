@@ -565,7 +565,8 @@ TEST_F(AtomicOutputTest, MissingFolderThrowsNamingOptionAndFolder) {
   ExpectContains(message, {"--out", "output folder '" + folder + "' does not exist"});
   // The table writer reports the same.
   const Table t = MakeRandomTable(1, 1, 1, false);
-  ExpectContains(InputErrorMessage([&] { WriteTableHdf5(t, folder + "/table.h5"); }), {"--out", folder});
+  // The library names the file, not a flag (lutgen adds "--out").
+  ExpectContains(InputErrorMessage([&] { WriteTableHdf5(t, folder + "/table.h5"); }), {"table file", folder});
 }
 
 TEST_F(AtomicOutputTest, TempPathIsBesideTheFinalPath) {
@@ -625,7 +626,7 @@ TEST_F(AtomicOutputTest, TableWriteFailingMidwayLeavesOldTableAndNoTemp) {
   Table bad = MakeRandomTable(2, 3, 4, /*with_reflectance=*/true, 2);
   bad.number_attrs["format_version"] = 7;
   ExpectContains(InputErrorMessage([&] { WriteTableHdf5(bad, path); }),
-                 {"--out " + path, "`format_version` is reserved"});
+                 {"table file " + path, "`format_version` is reserved"});
   EXPECT_EQ(FolderEntries(), std::vector<std::string>{"table.h5"});
   TableSelection sel;
   sel.read_reflectance = true;

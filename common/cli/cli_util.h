@@ -1,9 +1,13 @@
 // Small helpers shared by the command lines.
 #pragma once
 
+#include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include "common/core/errors.h"
 
 namespace filmcolor {
 
@@ -15,5 +19,24 @@ std::vector<std::string> JoinNegativeValues(const std::vector<std::string>& args
 
 // The arguments joined by single spaces (for the provenance attributes).
 std::string JoinArgs(const std::vector<std::string>& args);
+
+// Which flag of a command line sets which quantity that the libraries name in
+// their QuantityErrors ("ambient index n0" → "--ambient-index").
+using FlagsByQuantity = std::map<std::string, std::string>;
+
+// Runs `call` and returns what it returns.  A QuantityError whose quantity
+// is in `flags` leaves as the InputError "FLAG: detail" (what the user
+// typed, then what was expected and found); any other error passes
+// unchanged.
+template <typename Call>
+decltype(auto) WithFlagNames(const FlagsByQuantity& flags, Call&& call) {
+  try {
+    return std::forward<Call>(call)();
+  } catch (const QuantityError& e) {
+    const auto flag = flags.find(e.quantity());
+    if (flag == flags.end()) throw;
+    throw InputError(flag->second + ": " + e.detail());
+  }
+}
 
 }  // namespace filmcolor

@@ -2,20 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
+#include <optional>
 
 #include "common/core/errors.h"
+#include "common/core/text.h"
 
 namespace filmcolor {
 namespace {
 constexpr double kGridTolNm = 1e-9;
-
-std::string FormatNumber(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
 }  // namespace
 
 WavelengthGrid WavelengthGrid::Make(double start_nm, double step_nm, double end_nm,
@@ -36,12 +30,12 @@ WavelengthGrid WavelengthGrid::Make(double start_nm, double step_nm, double end_
 }
 
 WavelengthGrid WavelengthGrid::Parse(const std::string& text, const std::string& what) {
-  double v[3];
-  std::istringstream is(text);
-  char c1 = 0, c2 = 0;
-  if (!(is >> v[0] >> c1 >> v[1] >> c2 >> v[2]) || c1 != ':' || c2 != ':' || !(is >> std::ws).eof())
+  const std::vector<std::string> parts = SplitOn(text, ':');
+  std::optional<double> v[3];
+  for (std::size_t i = 0; i < parts.size() && i < 3; ++i) v[i] = ParseWholeNumber(parts[i]);
+  if (parts.size() != 3 || !v[0] || !v[1] || !v[2])
     throw InputError(what + ": expected START:END:STEP in nm (e.g. 380:780:5), got '" + text + "'");
-  return Make(v[0], v[2], v[1], what);
+  return Make(*v[0], *v[2], *v[1], what);
 }
 
 std::size_t WavelengthGrid::size() const {

@@ -19,6 +19,23 @@ class InputError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// An input value outside its valid range, named as the model names it:
+// `quantity` ("ambient index n0", "D0 axis"), `detail` what was expected and
+// what was found ("expected a finite real index >= 1, got 0.500000").
+// what() is "quantity: detail".  The libraries do not know the command line;
+// a front end that knows which flag gave the quantity shows "FLAG: detail"
+// instead (common/cli/cli_util.h, WithFlagNames).
+class QuantityError : public InputError {
+ public:
+  QuantityError(const std::string& quantity, const std::string& detail)
+      : InputError(quantity + ": " + detail), quantity_(quantity), detail_(detail) {}
+  const std::string& quantity() const { return quantity_; }
+  const std::string& detail() const { return detail_; }
+
+ private:
+  std::string quantity_, detail_;
+};
+
 namespace detail {
 [[noreturn]] inline void CheckFailed(const char* file, int line, const std::string& what) {
   std::ostringstream os;

@@ -6,13 +6,15 @@
 #include <cmath>
 #include <cstdint>
 #include <iterator>
+#include <locale>
 #include <sstream>
 
 namespace filmcolor {
 
-std::string FormatNumber(double v) {
+std::string FormatNumber(double v, int significant_digits) {
   std::ostringstream os;
-  os.precision(10);
+  os.imbue(std::locale::classic());
+  os.precision(significant_digits);
   os << v;
   return os.str();
 }
@@ -45,6 +47,20 @@ std::vector<std::string> SplitLines(const std::string& text) {
     start = end + 1;
   }
   return lines;
+}
+
+std::vector<std::string> SplitOn(const std::string& text, char separator) {
+  std::vector<std::string> fields;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t end = text.find(separator, start);
+    if (end == std::string::npos) {
+      fields.push_back(text.substr(start));
+      return fields;
+    }
+    fields.push_back(text.substr(start, end - start));
+    start = end + 1;
+  }
 }
 
 NumberParse ParseNumber(const std::string& token, double* value) {

@@ -8,8 +8,12 @@
 
 namespace filmcolor {
 
-// Up to 10 significant digits, as a message or provenance shows a value.
-std::string FormatNumber(double v);
+// `v` with up to `significant_digits` significant digits, shortest form
+// (printf's %g: 0.1 → "0.1", 1e-7 → "1e-07", 123456789 at 6 digits →
+// "1.23457e+08"), locale-independent.  10 digits, the default, is how a
+// message or provenance shows a value; 6 is the ostream default that
+// figures and summaries use.
+std::string FormatNumber(double v, int significant_digits = 10);
 // "405-635 nm"
 std::string FormatRangeNm(double min_nm, double max_nm);
 
@@ -17,6 +21,9 @@ std::string Trim(const std::string& s);
 std::vector<std::string> SplitWhitespace(const std::string& s);
 // Splits on '\n', dropping a trailing '\r' from each line (CRLF files).
 std::vector<std::string> SplitLines(const std::string& text);
+// Splits on every `separator`, keeping empty fields: n separators give
+// n + 1 fields ("a,,b" → {"a", "", "b"}; "" → {""}; "a," → {"a", ""}).
+std::vector<std::string> SplitOn(const std::string& text, char separator);
 
 enum class NumberParse { kOk, kNotANumber, kNotFinite };
 

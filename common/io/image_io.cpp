@@ -20,6 +20,7 @@
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/core/text.h"
 #include "common/io/hdf5_util.h"
 
 namespace filmcolor {
@@ -86,7 +87,7 @@ std::string RoiText(const Roi& roi) {
 double HeightUnitToNm(const std::string& unit) {
   if (unit == "um") return 1000.0;
   if (unit == "nm") return 1.0;
-  throw InputError("--height-unit: '" + unit + "' is not a height unit; expected um or nm");
+  throw QuantityError(kHeightUnitQuantity, "'" + unit + "' is not a height unit; expected um or nm");
 }
 
 // Stores one height (in the file's unit) as nm; anything non-finite is missing.
@@ -114,9 +115,9 @@ HeightMap LoadHeightMapImage(const std::string& path, const HeightMapOptions& op
   if (depth == CV_16U) {
     if (!std::isfinite(options.scale) || options.scale <= 0.0) {
       std::ostringstream os;
-      os << "--height-scale: " << options.scale << " is not a valid scale for the 16-bit height map " << path
+      os << options.scale << " is not a valid scale for the 16-bit height map " << path
          << "; expected a finite value > 0 (" << options.unit << " per code)";
-      throw InputError(os.str());
+      throw QuantityError(kHeightScaleQuantity, os.str());
     }
     code_scale = options.scale;
   }
@@ -141,38 +142,28 @@ HeightMap LoadHeightMapImage(const std::string& path, const HeightMapOptions& op
 // ---------------------------------------------------------------------------
 // Height maps from CSV matrices
 
-std::string TrimSpaces(const std::string& s) {
-  std::size_t begin = 0, end = s.size();
-  while (begin < end && (s[begin] == ' ' || s[begin] == '\t')) ++begin;
-  while (end > begin && (s[end - 1] == ' ' || s[end - 1] == '\t')) --end;
-  return s.substr(begin, end - begin);
-}
-
 // Removes one pair of surrounding double quotes, as spreadsheet exports write them.
 std::string Unquote(const std::string& s) {
-  if (s.size() >= 2 && s.front() == '"' && s.back() == '"') return TrimSpaces(s.substr(1, s.size() - 2));
+  if (s.size() >= 2 && s.front() == '"' && s.back() == '"') return Trim(s.substr(1, s.size() - 2));
   return s;
 }
 
 enum class CellKind { kNumber, kEmpty, kText };
 
 // Parses one trimmed, unquoted cell.  Empty cells and "nan" (any case) are
-// missing; "inf" parses but is non-finite and so becomes missing later.
+// missing; "inf" and values beyond double's range parse but are non-finite,
+// so they are missing too (value NaN).
 CellKind ParseCell(const std::string& cell, double& value) {
-  if (cell.empty()) {
-    value = std::numeric_limits<double>::quiet_NaN();
-    return CellKind::kEmpty;
-  }
-  // std::from_chars is locale-independent; it refuses a leading '+', which
-  // some exporters write.
-  const char* first = cell.data();
-  const char* last = cell.data() + cell.size();
-  if (*first == '+') ++first;
-  const auto result = std::from_chars(first, last, value, std::chars_format::general);
-  if (result.ec == std::errc() && result.ptr == last) return CellKind::kNumber;
-  if (result.ec == std::errc::result_out_of_range && result.ptr == last) {
-    value = std::numeric_limits<double>::quiet_NaN();  // beyond double: no usable height
-    return CellKind::kNumber;
+  value = std::numeric_limits<double>::quiet_NaN();
+  if (cell.empty()) return CellKind::kEmpty;
+  switch (ParseNumber(cell, &value)) {  // locale-independent; a leading '+' allowed
+    case NumberParse::kOk:
+      return CellKind::kNumber;
+    case NumberParse::kNotFinite:
+      value = std::numeric_limits<double>::quiet_NaN();  // no usable height
+      return CellKind::kNumber;
+    case NumberParse::kNotANumber:
+      break;
   }
   return CellKind::kText;
 }
@@ -183,25 +174,19 @@ struct CsvRow {
   bool ended_with_separator = false;
 };
 
+// The cells of one line, each trimmed and unquoted; separator '\0' = the
+// whole line is one cell.  (A tab separator is never trimmed away: Trim only
+// sees the cell.)
 std::vector<std::string> SplitCells(const std::string& line, char separator) {
+  if (separator == '\0') return {Unquote(Trim(line))};
   std::vector<std::string> cells;
-  if (separator == '\0') {
-    cells.push_back(Unquote(TrimSpaces(line)));
-    return cells;
-  }
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t pos = line.find(separator, start);
-    const std::string cell = line.substr(start, pos == std::string::npos ? std::string::npos : pos - start);
-    // A tab separator must not be trimmed away; TrimSpaces only sees the cell.
-    cells.push_back(Unquote(TrimSpaces(cell)));
-    if (pos == std::string::npos) break;
-    start = pos + 1;
-  }
+  for (const std::string& cell : SplitOn(line, separator)) cells.push_back(Unquote(Trim(cell)));
   return cells;
 }
 
-HeightMap LoadHeightMapCsv(const std::string& path, double unit_to_nm) {
+// The non-blank lines of a height-map CSV with their 1-based line numbers
+// (CRLF tolerated, a UTF-8 byte-order mark dropped).
+std::vector<std::pair<int, std::string>> ReadCsvLines(const std::string& path) {
   RequireExistingFile(path, "height map");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path + ": cannot open the height map CSV for reading");
@@ -209,68 +194,62 @@ HeightMap LoadHeightMapCsv(const std::string& path, double unit_to_nm) {
   if (in.bad()) throw InputError(path + ": error while reading the height map CSV");
   // A UTF-8 byte-order mark (spreadsheet exports) is not part of the data.
   if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);
-
-  // Split into lines, tolerating CRLF; blank lines are skipped.
   std::vector<std::pair<int, std::string>> lines;
-  {
-    std::size_t start = 0;
-    int line_number = 0;
-    while (start <= text.size()) {
-      std::size_t end = text.find('\n', start);
-      if (end == std::string::npos) end = text.size();
-      ++line_number;
-      std::string line = text.substr(start, end - start);
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      if (!TrimSpaces(line).empty()) lines.emplace_back(line_number, line);
-      start = end + 1;
-    }
-  }
+  const std::vector<std::string> all = SplitLines(text);
+  for (std::size_t i = 0; i < all.size(); ++i)
+    if (!Trim(all[i]).empty()) lines.emplace_back(static_cast<int>(i + 1), all[i]);
   if (lines.empty()) throw InputError(path + ": the height map CSV has no data rows");
+  return lines;
+}
 
-  // The separator is taken from the first line that contains any candidate.
-  // Preference when a line has several: tab, then semicolon (whose exports
-  // may also contain decimal commas), then comma.  No candidate at all means
-  // a single-column matrix.
-  char separator = '\0';
+// The separator, from the first line that contains any candidate.
+// Preference when a line has several: tab, then semicolon (whose exports may
+// also contain decimal commas), then comma.  No candidate at all ('\0')
+// means a single-column matrix.
+char DetectSeparator(const std::vector<std::pair<int, std::string>>& lines) {
   for (const auto& numbered : lines) {
     const std::string& line = numbered.second;
-    if (line.find('\t') != std::string::npos) separator = '\t';
-    else if (line.find(';') != std::string::npos) separator = ';';
-    else if (line.find(',') != std::string::npos) separator = ',';
-    if (separator != '\0') break;
+    if (line.find('\t') != std::string::npos) return '\t';
+    if (line.find(';') != std::string::npos) return ';';
+    if (line.find(',') != std::string::npos) return ',';
   }
+  return '\0';
+}
 
+// The rows' cells.  A separator at the end of a line is usually a terminator
+// ("1,2,3,"): the empty cell it makes is dropped here and restored by
+// CsvHeights if the row is then one value short (a missing last value).  A
+// first row that is entirely non-numeric (no cell parses as a number, at least
+// one holds text) is a header and skipped.
+std::vector<CsvRow> SplitCsvRows(const std::string& path, const std::vector<std::pair<int, std::string>>& lines,
+                                 char separator) {
   std::vector<CsvRow> rows;
   rows.reserve(lines.size());
   for (const auto& numbered : lines) {
     CsvRow row;
     row.line = numbered.first;
     row.cells = SplitCells(numbered.second, separator);
-    // A separator at the end of a line is usually a terminator ("1,2,3,");
-    // drop the empty cell it makes and restore it below if the row is then
-    // one value short (a missing last value).
     if (separator != '\0' && row.cells.size() > 1 && row.cells.back().empty()) {
       row.cells.pop_back();
       row.ended_with_separator = true;
     }
     rows.push_back(std::move(row));
   }
-
-  // A header row that is entirely non-numeric (no cell parses as a number,
-  // at least one holds text) is skipped; only the first row can be a header.
-  {
-    bool any_number = false, any_text = false;
-    for (const std::string& cell : rows.front().cells) {
-      double value = 0.0;
-      const CellKind kind = ParseCell(cell, value);
-      any_number = any_number || kind == CellKind::kNumber;
-      any_text = any_text || kind == CellKind::kText;
-    }
-    if (!any_number && any_text) rows.erase(rows.begin());
+  bool any_number = false, any_text = false;
+  for (const std::string& cell : rows.front().cells) {
+    double value = 0.0;
+    const CellKind kind = ParseCell(cell, value);
+    any_number = any_number || kind == CellKind::kNumber;
+    any_text = any_text || kind == CellKind::kText;
   }
+  if (!any_number && any_text) rows.erase(rows.begin());
   if (rows.empty()) throw InputError(path + ": the height map CSV has a header row but no data rows");
+  return rows;
+}
 
-  // The widest row fixes the column count.
+// The height matrix: the widest row fixes the column count; every row must
+// have it (ragged rows are refused), every cell must be a number, empty or nan.
+HeightMap CsvHeights(const std::string& path, std::vector<CsvRow>& rows, double unit_to_nm) {
   std::size_t columns = 0;
   int widest_line = 0;
   for (const CsvRow& row : rows)
@@ -309,6 +288,12 @@ HeightMap LoadHeightMapCsv(const std::string& path, double unit_to_nm) {
     }
   }
   return map;
+}
+
+HeightMap LoadHeightMapCsv(const std::string& path, double unit_to_nm) {
+  const std::vector<std::pair<int, std::string>> lines = ReadCsvLines(path);
+  std::vector<CsvRow> rows = SplitCsvRows(path, lines, DetectSeparator(lines));
+  return CsvHeights(path, rows, unit_to_nm);
 }
 
 // ---------------------------------------------------------------------------
@@ -464,10 +449,8 @@ Roi ParseRoi(const std::string& text, const std::string& option) {
     return InputError(option + ": '" + text + "' is not a region; expected x,y,w,h (non-negative integers, w and h > 0)");
   };
   std::vector<int> values;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t pos = text.find(',', start);
-    const std::string field = TrimSpaces(text.substr(start, pos == std::string::npos ? std::string::npos : pos - start));
+  for (const std::string& part : SplitOn(text, ',')) {
+    const std::string field = Trim(part);
     if (field.empty()) throw fail();
     for (char c : field)
       if (c < '0' || c > '9') throw fail();
@@ -475,8 +458,6 @@ Roi ParseRoi(const std::string& text, const std::string& option) {
     const auto result = std::from_chars(field.data(), field.data() + field.size(), value);
     if (result.ec != std::errc() || result.ptr != field.data() + field.size()) throw fail();
     values.push_back(value);
-    if (pos == std::string::npos) break;
-    start = pos + 1;
   }
   if (values.size() != 4) throw fail();
   Roi roi{values[0], values[1], values[2], values[3]};

@@ -35,10 +35,16 @@ struct HeightMapOptions {
   std::string unit = "um";  // "um" or "nm": the unit of the stored values
   double scale = 1.0;       // for 16-bit images: height = code · scale (in `unit`)
 };
+// The options LoadHeightMap checks, as its QuantityErrors name them
+// (common/core/errors.h): an unknown unit, a scale that is not finite and > 0
+// for a 16-bit image.
+inline constexpr char kHeightUnitQuantity[] = "height unit";
+inline constexpr char kHeightScaleQuantity[] = "height scale";
 
 // `spec` is a path (.tif/.tiff/.png/.csv) or "file.h5:/dataset".  Throws
 // InputError naming the file for anything unreadable or malformed (ragged
-// CSV rows, non-numeric cells, an 8-bit image, a missing dataset).
+// CSV rows, non-numeric cells, an 8-bit image, a missing dataset), and a
+// QuantityError for a bad `options.unit` or `options.scale`.
 HeightMap LoadHeightMap(const std::string& spec, const HeightMapOptions& options);
 HeightMap CropHeightMap(const HeightMap& map, const Roi& roi);
 

@@ -13,6 +13,7 @@
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/core/text.h"
 #include "common/io/hdf5_util.h"
 
 namespace filmcolor {
@@ -448,11 +449,8 @@ class TableFileReader {
       if (!std::isfinite(axis[i]))
         FailRegenerate("axis `" + dataset_path + "` has a non-finite value at index " + std::to_string(i));
       if (i > 0 && !(axis[i] > axis[i - 1])) {
-        std::ostringstream os;
-        os.precision(17);
-        os << "axis `" << dataset_path << "` is not strictly ascending at index " << i << " (" << axis[i - 1]
-           << " then " << axis[i] << ")";
-        FailRegenerate(os.str());
+        FailRegenerate("axis `" + dataset_path + "` is not strictly ascending at index " + std::to_string(i) + " (" +
+                       FormatNumber(axis[i - 1], 17) + " then " + FormatNumber(axis[i], 17) + ")");
       }
     }
     return axis;
@@ -557,11 +555,13 @@ std::size_t AlphaChunkLength(std::size_t n_theta, std::size_t n_alpha, std::size
 
 void WriteTableHdf5(const Table& t, const std::string& path, const TableWriteOptions& opt) {
   CheckTableShapes(t);
+  // Messages name the file ("table file PATH: ..."); the command line adds its flag.
+  const std::string where = "table file " + path;
   if (opt.deflate_level < 0 || opt.deflate_level > 9)
-    throw InputError("--out " + path + ": deflate level must be 0..9, got " + std::to_string(opt.deflate_level));
+    throw InputError(where + ": deflate level must be 0..9, got " + std::to_string(opt.deflate_level));
   const Hdf5ErrorSilencer silence;
-  AtomicOutput output(path, "--out");  // destroyed last: removes the temporary file on failure
-  const TableFileWriter writer("--out " + path, opt);
+  AtomicOutput output(path, "table file");  // destroyed last: removes the temporary file on failure
+  const TableFileWriter writer(where, opt);
   if (opt.deflate_level > 0 && H5Zfilter_avail(H5Z_FILTER_DEFLATE) <= 0)
     writer.Fail("this HDF5 library has no deflate filter; write with deflate level 0");
   {

@@ -59,7 +59,7 @@ struct TableWriteOptions {
   bool shuffle = true;    // byte-shuffle filter before deflate (ignored when deflate_level = 0)
 };
 
-// Writes `t` to `path` through AtomicOutput(path, "--out"): the file appears
+// Writes `t` to `path` through AtomicOutput(path, "table file"): the file appears
 // under its final name only once complete, and a failure leaves neither the
 // final nor the temporary name behind (an existing file at `path` is kept).
 // Array sizes that disagree with the axes are programming errors

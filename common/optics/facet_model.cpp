@@ -30,11 +30,11 @@ FacetFilmModel::FacetFilmModel(FacetModelConfig config, const CieData& cie) : co
   FILMCOLOR_CHECK(config_.film != nullptr);
   FILMCOLOR_CHECK(config_.substrate != nullptr);
   if (!(config_.ambient_index >= 1.0) || !std::isfinite(config_.ambient_index))
-    throw InputError("--ambient-index: expected a finite real index >= 1, got " +
-                     std::to_string(config_.ambient_index));
+    throw QuantityError(kAmbientIndexQuantity,
+                        "expected a finite real index >= 1, got " + std::to_string(config_.ambient_index));
   if (!(config_.facet_length_nm >= 0) || !std::isfinite(config_.facet_length_nm))
-    throw InputError("--facet-length: expected a finite length >= 0 nm, got " +
-                     std::to_string(config_.facet_length_nm));
+    throw QuantityError(kFacetLengthQuantity,
+                        "expected a finite length >= 0 nm, got " + std::to_string(config_.facet_length_nm));
   weights_ = MakeColorimetricWeights(cie, config_.grid);
   white_ = {weights_.white_xyz[0], weights_.white_xyz[1], weights_.white_xyz[2]};
   N1_ = SampleIndex(*config_.film, config_.grid);

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -24,11 +25,35 @@
 
 namespace filmcolor {
 
-// Local film thickness on a facet, paper eq. 1: D = D0 + L tan θm (nm).
-// θm > 0 (groove flank) thickens the film.  Worked value: D0 = 118 nm,
-// L = 200 nm, θm = 5° → D = 135.498 nm.
+// ---- Paper eq. 1, D = D0 + L · tan θm (docs/model.md §2.1), and its inverses.
+// D local film thickness on the facet (nm), D0 macro thickness (nm), L facet
+// length (nm, ≥ 0), θm facet tilt (radians, |θm| < π/2).  Every use of eq. 1
+// goes through these four functions.
+
+// Local film thickness on a facet from tan θm, D = D0 + L tan θm (nm), for
+// loops over D0 at one θm that hold the tangent (FacetColumn::tan_theta_m).
+inline double LocalThicknessFromTanNm(double d0_nm, double tan_theta_m, double facet_length_nm) {
+  return d0_nm + facet_length_nm * tan_theta_m;
+}
+// Local film thickness on a facet, D = D0 + L tan θm (nm).  θm > 0 (groove
+// flank) thickens the film.  Worked value: D0 = 118 nm, L = 200 nm, θm = 5°
+// → D = 135.498 nm.
 inline double LocalThicknessNm(double d0_nm, double theta_m_rad, double facet_length_nm) {
-  return d0_nm + facet_length_nm * std::tan(theta_m_rad);
+  return LocalThicknessFromTanNm(d0_nm, std::tan(theta_m_rad), facet_length_nm);
+}
+
+// Eq. 1 solved for the macro thickness: D0 = D − L tan θm (nm).  Worked
+// value: D = 135.498 nm, L = 200 nm, θm = 5° → D0 = 118 nm.
+inline double MacroThicknessNm(double D_nm, double theta_m_rad, double facet_length_nm) {
+  return D_nm - facet_length_nm * std::tan(theta_m_rad);
+}
+
+// Eq. 1 solved for the facet tilt: θm = atan((D − D0) / L) in radians, in
+// (−π/2, π/2); L > 0 (at L = 0 the thickness does not depend on θm).
+// Worked value: D = 135.498 nm, D0 = 118 nm, L = 200 nm → θm = 5°; D = 0,
+// D0 = 118 nm → −30.54°, the steepest flank a film of D0 covers.
+inline double FacetTiltRad(double D_nm, double d0_nm, double facet_length_nm) {
+  return std::atan((D_nm - d0_nm) / facet_length_nm);
 }
 
 // Lobe weight w(θm, α) = cos(θm)^α (docs/model.md §2.5): the isotropic
@@ -50,6 +75,10 @@ struct FacetModelConfig {
   // R(λ) = 0 at each trapped wavelength and kept valid (docs/model.md §2.3).
   bool allow_trapped = false;
 };
+// The quantities FacetFilmModel's constructor checks (n0 ≥ 1 and L ≥ 0,
+// finite), as its QuantityErrors name them (common/core/errors.h).
+inline constexpr char kAmbientIndexQuantity[] = "ambient index n0";
+inline constexpr char kFacetLengthQuantity[] = "facet length L";
 
 // The toolkit's default model, the one `lutgen` uses without options:
 // Bodurov 2016 TiO2 on Rakić 1998 Lorentz–Drude Ti, in air, L = 200 nm, on

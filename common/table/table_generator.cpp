@@ -13,11 +13,11 @@
 namespace filmcolor {
 namespace {
 
-void CheckAxis(const std::vector<double>& axis, const std::string& name) {
-  if (axis.empty()) throw InputError(name + ": the axis has no values");
+void CheckAxis(const std::vector<double>& axis, const char* quantity) {
+  if (axis.empty()) throw QuantityError(quantity, "the axis has no values");
   for (std::size_t i = 0; i < axis.size(); ++i) {
-    if (!std::isfinite(axis[i])) throw InputError(name + ": non-finite axis value");
-    if (i > 0 && !(axis[i] > axis[i - 1])) throw InputError(name + ": axis values must be strictly ascending");
+    if (!std::isfinite(axis[i])) throw QuantityError(quantity, "non-finite axis value");
+    if (i > 0 && !(axis[i] > axis[i - 1])) throw QuantityError(quantity, "axis values must be strictly ascending");
   }
 }
 
@@ -37,13 +37,13 @@ MaterialTable SampledMaterial(const Material& m, const std::vector<ComplexIndex>
 }  // namespace
 
 void ValidateAxes(const TableAxes& axes) {
-  CheckAxis(axes.d0_nm, "--d0");
-  CheckAxis(axes.theta_m_deg, "--theta");
-  CheckAxis(axes.roughness, "--roughness");
-  if (axes.d0_nm.front() < 0) throw InputError("--d0: macro thickness must be >= 0 nm");
-  if (axes.roughness.front() < 0) throw InputError("--roughness: the lobe exponent must be >= 0");
+  CheckAxis(axes.d0_nm, kD0AxisQuantity);
+  CheckAxis(axes.theta_m_deg, kThetaAxisQuantity);
+  CheckAxis(axes.roughness, kRoughnessAxisQuantity);
+  if (axes.d0_nm.front() < 0) throw QuantityError(kD0AxisQuantity, "macro thickness must be >= 0 nm");
+  if (axes.roughness.front() < 0) throw QuantityError(kRoughnessAxisQuantity, "the lobe exponent must be >= 0");
   for (double t : axes.theta_m_deg)
-    if (std::abs(t) >= 89.0) throw InputError("--theta: |theta_m| must be below 89 deg");
+    if (std::abs(t) >= 89.0) throw QuantityError(kThetaAxisQuantity, "|theta_m| must be below 89 deg");
 }
 
 Vec3 ScaledXyzToLab(const Vec3& xyz0, double w, const Vec3& white) {
@@ -102,7 +102,7 @@ Table GenerateTable(const FacetFilmModel& model, const TableSpec& spec, Progress
         column = model.PrepareColumn(DegToRad(ax.theta_m_deg[it]));
         column_theta = it;
       }
-      const double D_nm = ax.d0_nm[id] + L * column.tan_theta_m;  // paper eq. 1
+      const double D_nm = LocalThicknessFromTanNm(ax.d0_nm[id], column.tan_theta_m, L);  // paper eq. 1
       const std::size_t node0 = table.NodeIndex(id, it, 0);
       std::uint8_t base_flags = 0;
       if (column.beyond_cutoff && !allow_trapped) base_flags |= kNodeBeyondCutoff;

@@ -23,8 +23,14 @@ struct TableSpec {
   double min_lightness = 1.0;
 };
 
-// Throws InputError when an axis is empty, not ascending, or non-finite, or
-// roughness < 0.
+// The axes ValidateAxes checks, as its QuantityErrors name them
+// (common/core/errors.h).
+inline constexpr char kD0AxisQuantity[] = "D0 axis";
+inline constexpr char kThetaAxisQuantity[] = "theta_m axis";
+inline constexpr char kRoughnessAxisQuantity[] = "roughness axis";
+
+// Throws a QuantityError naming the axis when it is empty, not strictly
+// ascending or non-finite, or D0 < 0, roughness < 0 or |θm| ≥ 89°.
 void ValidateAxes(const TableAxes& axes);
 
 // Tabulates.  `progress` (may be null) is advanced once per spectrum.

@@ -1,0 +1,56 @@
+// Text helpers (common/core/text.h): FormatNumber against printf's %g (the
+// definition it documents), SplitOn's fields, the two number parsers.
+#include "common/core/text.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace filmcolor {
+namespace {
+
+std::string PrintfG(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return buf;
+}
+
+TEST(FormatNumber, IsPrintfGAtEachPrecision) {
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const double v : {0.0, -0.0, 0.1, 1e-7, 123456789.0, -2.5, 1.0 / 3.0, 118.0, 6553500.0, 1e300, inf, -inf})
+    for (const int digits : {4, 6, 10, 17}) EXPECT_EQ(FormatNumber(v, digits), PrintfG(v, digits)) << v << " " << digits;
+  EXPECT_EQ(FormatNumber(0.1), "0.1");
+  EXPECT_EQ(FormatNumber(1.0 / 3.0), "0.3333333333");  // 10 digits by default
+  EXPECT_EQ(FormatNumber(123456789.0, 6), "1.23457e+08");
+  EXPECT_EQ(FormatRangeNm(405, 635), "405-635 nm");
+}
+
+TEST(SplitOn, KeepsEmptyFields) {
+  using V = std::vector<std::string>;
+  EXPECT_EQ(SplitOn("a,,b", ','), (V{"a", "", "b"}));
+  EXPECT_EQ(SplitOn("", ','), (V{""}));
+  EXPECT_EQ(SplitOn("a,", ','), (V{"a", ""}));
+  EXPECT_EQ(SplitOn(":a", ':'), (V{"", "a"}));
+  EXPECT_EQ(SplitOn("380:780:5", ':'), (V{"380", "780", "5"}));
+  EXPECT_EQ(SplitOn("no separator", ';'), (V{"no separator"}));
+}
+
+TEST(ParseNumber, WholeTokensOnly) {
+  double v = 0;
+  EXPECT_EQ(ParseNumber("+3e-3", &v), NumberParse::kOk);
+  EXPECT_EQ(v, 3e-3);
+  EXPECT_EQ(ParseNumber("1.5x", &v), NumberParse::kNotANumber);
+  EXPECT_EQ(ParseNumber("", &v), NumberParse::kNotANumber);
+  EXPECT_EQ(ParseNumber("nan", &v), NumberParse::kNotFinite);
+  EXPECT_EQ(ParseNumber("1e999", &v), NumberParse::kNotFinite);
+  EXPECT_EQ(ParseWholeNumber(" 12.5 "), 12.5);
+  EXPECT_FALSE(ParseWholeNumber("12,5"));
+  EXPECT_FALSE(ParseWholeNumber(""));
+}
+
+}  // namespace
+}  // namespace filmcolor
