@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "common/core/errors.h"
+#include "invert/quantities.h"
 
 namespace filmcolor {
 
@@ -10,8 +11,8 @@ void CheckFilmIndexRange(const FilmIndexFitOptions& options) {
   const bool scale = options.model == FilmIndexModel::kScale;
   if (!(options.lo < options.hi) || !std::isfinite(options.lo) || !std::isfinite(options.hi) ||
       (scale && !(options.lo > 0)) || (!scale && !(options.lo >= 0 && options.hi < 1)))
-    throw InputError(std::string("--film-index-range: expected LO:HI with LO < HI and ") +
-                     (scale ? "LO > 0 (index scale)" : "0 <= LO, HI < 1 (void fraction)"));
+    throw QuantityError(inversion_quantity::kFilmIndexRange, std::string("expected LO:HI with LO < HI and ") +
+                                                (scale ? "LO > 0 (index scale)" : "0 <= LO, HI < 1 (void fraction)"));
 }
 
 const char* FilmIndexModelName(FilmIndexModel m) { return m == FilmIndexModel::kScale ? "scale" : "void_fraction"; }

@@ -12,6 +12,7 @@
 #include "invert/camera.h"
 #include "invert/global_fit.h"
 #include "invert/refine.h"
+#include "invert/quantities.h"
 
 namespace filmcolor {
 namespace {
@@ -201,7 +202,7 @@ GrainFit FitGrains(const Table& table, int width, int height, const std::vector<
                    const GrainFitOptions& options, const SearchOptions& search, const FacetFilmModel* model) {
   FILMCOLOR_CHECK(!options.refine || model != nullptr);
   if (!(options.window_nm >= 0) || !std::isfinite(options.window_nm))
-    throw InputError("--grain-window: expected a finite thickness >= 0 nm");
+    throw QuantityError(inversion_quantity::kGrainWindow, "expected a finite thickness >= 0 nm");
   GrainFit fit;
   fit.map = GroupGrains(width, height, estimate_nm, options.grouping);
   const std::size_t n_grains = fit.map.grains();

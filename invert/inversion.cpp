@@ -18,6 +18,8 @@
 namespace filmcolor {
 namespace {
 
+namespace q = inversion_quantity;
+
 using Clock = std::chrono::steady_clock;
 
 // Each stage's wall time into the result, and to the observer.
@@ -39,18 +41,18 @@ class StageTimer {
 };
 
 // Index of the axis value equal to `v` within 1e-6 of the axis step (or of
-// |v| for a one-value axis); InputError naming `option` when v is off the
-// axis or outside it.
+// |v| for a one-value axis); a QuantityError naming `option` when v is off
+// the axis or outside it.
 std::size_t AxisIndexOf(const std::vector<double>& axis, double v, const std::string& option,
                         const std::string& table_path) {
-  if (!std::isfinite(v)) throw InputError(option + ": expected a finite number");
+  if (!std::isfinite(v)) throw QuantityError(option, "expected a finite number");
   const std::size_t best = NearestIndex(axis, v);
   const double step = axis.size() > 1 ? (axis.back() - axis.front()) / static_cast<double>(axis.size() - 1) : 1.0;
   if (std::abs(axis[best] - v) > 1e-6 * std::max(1.0, std::abs(step))) {
     std::ostringstream os;
-    os << option << ": " << v << " is not a node of the table's axis (" << axis.front() << ".." << axis.back()
+    os << v << " is not a node of the table's axis (" << axis.front() << ".." << axis.back()
        << ", " << axis.size() << " values) in " << table_path << "; pick an axis value or regenerate the table";
-    throw InputError(os.str());
+    throw QuantityError(option, os.str());
   }
   return best;
 }
@@ -205,25 +207,26 @@ InversionResult InversionRun::Run() {
 
 void InversionRun::CheckModeOptions() {
   if (o_.fit_film_index && o_.mode != InversionMode::kPaper)
-    throw InputError("--fit film-index: needs --mode paper (the index is a global of the paper fit)");
+    throw QuantityError(q::kFilmIndexFit, "needs the paper mode (the index is a global of the paper fit)");
   const bool joint = o_.mode == InversionMode::kPaper && o_.d0_method == InversionOptions::D0Method::kJoint;
   if (o_.fit_film_index && !joint)
-    throw InputError("--fit film-index: needs --d0-method joint (the index is a coordinate of the joint fit)");
+    throw QuantityError(q::kFilmIndexFit, "needs the joint D0 method (the index is a coordinate of the joint fit)");
   if (o_.d0_refine && joint)
-    throw InputError("--d0-refine: only with --d0-method sweep (the joint fit is continuous in D0 already)");
+    throw QuantityError(q::kD0Refinement, "only with the sweep D0 method (the joint fit is continuous in D0 already)");
   if (joint) CheckJointFitOptions(o_.joint);
-  if (grain_mode_ && o_.d0_nm) throw InputError("--d0: not with --mode grain (every grain fits its own thickness)");
+  if (grain_mode_ && o_.d0_nm)
+    throw QuantityError(q::kFixedD0, "not in grain mode (every grain fits its own thickness)");
   if (grain_mode_ && o_.order_check == InversionOptions::OrderCheck::kOn)
-    throw InputError("--order-check on: not with --mode grain (the ambiguity maps cover the grain slices)");
+    throw QuantityError(q::kOrderCheck, "not in grain mode (the ambiguity maps cover the grain slices)");
   // Checked before any work (they are used only at the end of the run).
   if (o_.fit_film_index) CheckFilmIndexRange(o_.film_index);
   if (grain_mode_) {
     const GrainGroupingOptions& g = o_.grain_grouping;
     if (!(g.tolerance_nm >= 0) || !std::isfinite(g.tolerance_nm))
-      throw InputError("--grain-tolerance: expected a finite thickness >= 0 nm");
-    if (g.min_pixels < 1) throw InputError("--grain-min-px: expected at least 1 pixel");
+      throw QuantityError(q::kGrainTolerance, "expected a finite thickness >= 0 nm");
+    if (g.min_pixels < 1) throw QuantityError(q::kGrainMinPixels, "expected at least 1 pixel");
     if (!(o_.grain_window_nm >= 0) || !std::isfinite(o_.grain_window_nm))
-      throw InputError("--grain-window: expected a finite thickness >= 0 nm");
+      throw QuantityError(q::kGrainWindow, "expected a finite thickness >= 0 nm");
   }
 }
 
@@ -233,10 +236,10 @@ void InversionRun::ReadInputs() {
   full_width_ = image_.width;
   full_height_ = image_.height;
   if (in_.heights) heights_ = *in_.heights;
-  if (o_.roi_flat && !heights_) throw InputError("--roi flat: needs a height map (--height)");
+  if (o_.roi_flat && !heights_) throw QuantityError(q::kFlatRegion, "needs a height map");
   region_ = Roi{0, 0, image_.width, image_.height};
   if (o_.roi) {
-    CheckRoi(*o_.roi, image_.width, image_.height, "--roi");
+    CheckRoi(*o_.roi, image_.width, image_.height, q::kRegion);
     region_ = *o_.roi;
   }
   if (heights_) {
@@ -244,16 +247,16 @@ void InversionRun::ReadInputs() {
     const bool roi_sized = o_.roi && heights_->width == region_.w && heights_->height == region_.h;
     if (!full && !roi_sized) {
       std::ostringstream os;
-      os << "--height: the height map is " << heights_->width << " x " << heights_->height << " but the image is "
+      os << "the height map is " << heights_->width << " x " << heights_->height << " but the image is "
          << image_.width << " x " << image_.height << (o_.roi ? " (ROI " + std::to_string(region_.w) + " x " +
                                                                   std::to_string(region_.h) + ")" : "")
          << "; they must match pixel for pixel";
-      throw InputError(os.str());
+      throw QuantityError(q::kHeightMap, os.str());
     }
     if (full && o_.roi) *heights_ = CropHeightMap(*heights_, region_);
   }
   if (o_.roi) image_ = CropImage(image_, region_);
-  if (!(o_.pixel_size_nm > 0)) throw InputError("--pixel-size: expected a pixel pitch > 0 nm");
+  if (!(o_.pixel_size_nm > 0)) throw QuantityError(q::kPixelSize, "expected a pixel pitch > 0 nm");
 }
 
 // The table: only the slices the run needs (fixed D0 / α → one slice each).
@@ -262,23 +265,23 @@ void InversionRun::ReadTable() {
   TableSelection sel;
   sel.read_xyz = false;
   if (o_.d0_nm) {
-    d0_offset_ = AxisIndexOf(all_axes_.d0_nm, *o_.d0_nm, "--d0", in_.table.Name());
+    d0_offset_ = AxisIndexOf(all_axes_.d0_nm, *o_.d0_nm, q::kFixedD0, in_.table.Name());
     sel.d0_range = std::make_pair(d0_offset_, d0_offset_ + 1);
   }
   if (o_.roughness) {
-    alpha_offset_ = AxisIndexOf(all_axes_.roughness, *o_.roughness, "--roughness", in_.table.Name());
+    alpha_offset_ = AxisIndexOf(all_axes_.roughness, *o_.roughness, q::kFixedRoughness, in_.table.Name());
     sel.alpha_range = std::make_pair(alpha_offset_, alpha_offset_ + 1);
   }
   if (o_.gain && !(*o_.gain > 0 && std::isfinite(*o_.gain)))
-    throw InputError("--gain: expected a gain > 0 or 'auto'");
+    throw QuantityError(q::kGain, "expected a gain > 0 or 'auto'");
   table_ = in_.table.Read(sel);
   result_.table_text_attrs = table_.text_attrs;
   result_.table_number_attrs = table_.number_attrs;
   result_.table_nodes_read = table_.axes.NodeCount();
   white_ = {table_.white_xyz[0], table_.white_xyz[1], table_.white_xyz[2]};
   if (grain_mode_ && table_.facet_length_nm != 0)
-    throw InputError("--mode grain: needs a table made at --facet-length 0 (D = D0 per node); " + in_.table.Name() +
-                     " has L = " + std::to_string(table_.facet_length_nm) + " nm");
+    throw QuantityError(q::kMode, "grain mode needs a table made at facet length L = 0 (D = D0 per node); " +
+                                      in_.table.Name() + " has L = " + std::to_string(table_.facet_length_nm) + " nm");
   timer_.Done("read_table");
 }
 
@@ -310,8 +313,8 @@ void InversionRun::AnalyseHeights() {
       const FlatRegion flat =
           FindLargestFlatSquare(normals, *heights_, shadow, o_.flat_max_tilt_deg, o_.pixel_size_nm);
       if (!flat.found)
-        throw InputError("--roi flat: no pixel has a tilt <= " + std::to_string(o_.flat_max_tilt_deg) +
-                         " deg outside shadow; raise --flat-max-tilt");
+        throw QuantityError(q::kFlatRegion, "no pixel has a tilt <= " + std::to_string(o_.flat_max_tilt_deg) +
+                                                " deg outside shadow; raise the flat region's largest tilt");
       result_.flat_region = flat;
       const Roi square{flat.x, flat.y, flat.side_px, flat.side_px};
       const int w = image_.width;

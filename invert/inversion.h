@@ -24,6 +24,7 @@
 #include "invert/height_analysis.h"
 #include "invert/joint_fit.h"
 #include "invert/node_search.h"
+#include "invert/quantities.h"
 #include "invert/truth_compare.h"
 
 namespace filmcolor {

@@ -21,6 +21,28 @@ namespace {
 
 const std::vector<std::string> kSignedValueOptions = {"--d0", "--roughness", "--gain"};
 
+// The flag that sets each quantity the library's messages name.
+const FlagsByQuantity kFlagsByQuantity = {
+    {kHeightUnitQuantity, "--height-unit"},
+    {kHeightScaleQuantity, "--height-scale"},
+    {inversion_quantity::kMode, "--mode"},
+    {inversion_quantity::kFilmIndexFit, "--fit film-index"},
+    {inversion_quantity::kFilmIndexRange, "--film-index-range"},
+    {inversion_quantity::kD0Refinement, "--d0-refine"},
+    {inversion_quantity::kFixedD0, "--d0"},
+    {inversion_quantity::kFixedRoughness, "--roughness"},
+    {inversion_quantity::kGain, "--gain"},
+    {inversion_quantity::kOrderCheck, "--order-check on"},
+    {inversion_quantity::kGrainTolerance, "--grain-tolerance"},
+    {inversion_quantity::kGrainMinPixels, "--grain-min-px"},
+    {inversion_quantity::kGrainWindow, "--grain-window"},
+    {inversion_quantity::kRegion, "--roi"},
+    {inversion_quantity::kFlatRegion, "--roi flat"},
+    {inversion_quantity::kHeightMap, "--height"},
+    {inversion_quantity::kPixelSize, "--pixel-size"},
+    {inversion_quantity::kTruth, "--truth"},
+};
+
 double ParseNumber(const std::string& text, const std::string& option) {
   const std::optional<double> v = ParseWholeNumber(text);
   if (!v) throw InputError(option + ": expected a number, got '" + text + "'");
@@ -276,9 +298,7 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";
     };
-    const InversionResult r =
-        WithFlagNames({{kHeightUnitQuantity, "--height-unit"}, {kHeightScaleQuantity, "--height-scale"}},
-                      [&] { return InvertFiles(c.files, c.o, print_stage); });
+    const InversionResult r = WithFlagNames(kFlagsByQuantity, [&] { return InvertFiles(c.files, c.o, print_stage); });
     WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir);
     PrintSummaryTable(r, c.out_dir, out);
     return 0;

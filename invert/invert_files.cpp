@@ -31,12 +31,13 @@ InversionResult InvertFiles(const InversionFiles& files, const InversionOptions&
     try {
       truth = ReadSceneTruthHdf5(files.truth);
     } catch (const InputError& e) {
-      throw InputError(std::string("--truth: ") + e.what());
+      throw QuantityError(inversion_quantity::kTruth, e.what());
     }
     if (truth->width != image.width || truth->height != image.height)
-      throw InputError("--truth " + files.truth + ": the truth is " + std::to_string(truth->width) + " x " +
-                       std::to_string(truth->height) + ", the image " + files.image + " " +
-                       std::to_string(image.width) + " x " + std::to_string(image.height) + "; expected the same size");
+      throw QuantityError(inversion_quantity::kTruth, files.truth + ": the truth is " + std::to_string(truth->width) +
+                                                          " x " + std::to_string(truth->height) + ", the image " +
+                                                          files.image + " " + std::to_string(image.width) + " x " +
+                                                          std::to_string(image.height) + "; expected the same size");
     done("read_truth");
   }
   const Hdf5TableFile table(files.table);

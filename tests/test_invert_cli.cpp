@@ -517,7 +517,7 @@ TEST_F(InvertCli, BadInputIsOneLineNonZeroAndNoResult) {
   ExpectFailsCleanly(with({"--fit", "film-index", "--film-index-range", "0.9"}), "--film-index-range");
   ExpectFailsCleanly(with({"--fit", "film-index", "--film-index-model", "void", "--film-index-range", "0:1"}),
                      "--film-index-range");
-  ExpectFailsCleanly(with({"--mode", "grain"}), "--facet-length 0");
+  ExpectFailsCleanly(with({"--mode", "grain"}), "--mode: grain mode needs a table made at facet length L = 0");
   ExpectFailsCleanly(with({"--mode", "grain", "--grain-tolerance", "-1"}), "--grain-tolerance");
   ExpectFailsCleanly(with({"--mode", "grain", "--grain-min-px", "0"}), "--grain-min-px");
   ExpectFailsCleanly(with({"--mode", "grain", "--grain-window", "nan"}), "--grain-window");

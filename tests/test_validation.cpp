@@ -482,7 +482,7 @@ TEST_F(Validation, GrainModeNeedsAFacetLengthZeroTable) {
     RenderAndInvert(dir_, base_table_, so, [](InversionOptions& o) { o.mode = InversionMode::kGrain; });
     FAIL() << "expected an InputError";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--facet-length 0"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("facet length L = 0"), std::string::npos) << e.what();
   }
 }
 

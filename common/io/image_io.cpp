@@ -467,11 +467,11 @@ Roi ParseRoi(const std::string& text, const std::string& option) {
 
 void CheckRoi(const Roi& roi, int width, int height, const std::string& option) {
   const std::string both = " (region " + RoiText(roi) + " as x,y,w,h; image " + SizeText(width, height) + ")";
-  if (roi.w <= 0 || roi.h <= 0) throw InputError(option + ": the region is empty" + both);
-  if (roi.x < 0 || roi.y < 0) throw InputError(option + ": the region starts at a negative position" + both);
+  if (roi.w <= 0 || roi.h <= 0) throw QuantityError(option, "the region is empty" + both);
+  if (roi.x < 0 || roi.y < 0) throw QuantityError(option, "the region starts at a negative position" + both);
   // 64-bit sums: x + w cannot overflow.
   if (static_cast<long long>(roi.x) + roi.w > width || static_cast<long long>(roi.y) + roi.h > height)
-    throw InputError(option + ": the region leaves the image" + both);
+    throw QuantityError(option, "the region leaves the image" + both);
 }
 
 RgbImage CropImage(const RgbImage& image, const Roi& roi) {

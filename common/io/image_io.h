@@ -26,7 +26,7 @@ RgbImage LoadRgbImage(const std::string& path);
 
 // Parses "x,y,w,h" (non-negative integers, w, h > 0); InputError naming `option`.
 Roi ParseRoi(const std::string& text, const std::string& option);
-// Throws InputError naming `option` when the ROI is empty or leaves the
+// Throws a QuantityError naming `option` when the ROI is empty or leaves the
 // image (say both the ROI and the image size).
 void CheckRoi(const Roi& roi, int width, int height, const std::string& option);
 RgbImage CropImage(const RgbImage& image, const Roi& roi);
