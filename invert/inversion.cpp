@@ -298,29 +298,29 @@ void InversionRun::InitialMasks() {
 // region's size and heights into the result.
 void InversionRun::AnalyseHeights() {
   if (heights_) {
-    result_.has_height = true;
+    HeightAnalysisResult& h = result_.height_analysis.emplace();
     const NormalMap normals = ComputeNormals(*heights_, o_.pixel_size_nm);
     std::vector<std::uint8_t> shadow(mask_.size());
     for (std::size_t i = 0; i < mask_.size(); ++i) shadow[i] = mask_[i] == kMaskShadow;
-    result_.tilt_histogram = MakeTiltHistogram(normals, o_.tilt_bin_deg, shadow);
+    h.tilt_histogram = MakeTiltHistogram(normals, o_.tilt_bin_deg, shadow);
     std::vector<double> tilts;
     tilts.reserve(normals.tilt_deg.size());
     for (std::size_t i = 0; i < normals.tilt_deg.size(); ++i)
       if (!shadow[i] && std::isfinite(normals.tilt_deg[i])) tilts.push_back(normals.tilt_deg[i]);
-    result_.tilt_fit = FitTwoGaussians(tilts);
-    result_.tilt_deg = normals.tilt_deg;
+    h.tilt_fit = FitTwoGaussians(tilts);
+    h.tilt_deg = normals.tilt_deg;
     if (o_.roi_flat) {
       const FlatRegion flat =
           FindLargestFlatSquare(normals, *heights_, shadow, o_.flat_max_tilt_deg, o_.pixel_size_nm);
       if (!flat.found)
         throw QuantityError(q::kFlatRegion, "no pixel has a tilt <= " + std::to_string(o_.flat_max_tilt_deg) +
                                                 " deg outside shadow; raise the flat region's largest tilt");
-      result_.flat_region = flat;
+      h.flat_region = flat;
       const Roi square{flat.x, flat.y, flat.side_px, flat.side_px};
       const int w = image_.width;
       image_ = CropImage(image_, square);
       mask_ = CropVector(mask_, w, square);
-      result_.tilt_deg = CropVector(result_.tilt_deg, w, square);
+      h.tilt_deg = CropVector(h.tilt_deg, w, square);
       *heights_ = CropHeightMap(*heights_, square);
       region_ = Roi{region_.x + flat.x, region_.y + flat.y, flat.side_px, flat.side_px};
     }
@@ -329,7 +329,7 @@ void InversionRun::AnalyseHeights() {
   result_.width = image_.width;
   result_.height = image_.height;
   result_.region = region_;
-  if (heights_) result_.height_nm = heights_->height_nm;
+  if (heights_) result_.height_analysis->height_nm = heights_->height_nm;
 }
 
 // The distinct colours of the valid pixels; InputError when none is left.

@@ -88,6 +88,16 @@ struct InversionOptions {
   double grain_window_nm = 3.0;
 };
 
+// The height-map analysis (docs/model.md §5): per pixel of the region its
+// tilt (deg, NaN where undefined) and height (nm), the tilt histogram and its
+// two-Gaussian fit, and the flat square (with roi_flat).
+struct HeightAnalysisResult {
+  std::vector<float> tilt_deg, height_nm;
+  TiltHistogram tilt_histogram;
+  TwoGaussianFit tilt_fit;
+  std::optional<FlatRegion> flat_region;
+};
+
 // The interference-order check: per pixel 1 = another order within
 // order_de, and the ΔE00 gap to the best answer of another order (NaN: none
 // found).
@@ -128,13 +138,7 @@ struct InversionResult {
   // CIE 1931 chromaticity (x, y) of every inverted pixel, [y][x][2] (NaN
   // where masked before the search), for the report's chromaticity analysis.
   std::vector<float> pixel_xy;
-  // Height-map analysis (only with a height map): tilt per pixel of the
-  // region (deg, NaN where undefined) and the region's heights (nm).
-  bool has_height = false;
-  std::vector<float> tilt_deg, height_nm;
-  TiltHistogram tilt_histogram;
-  TwoGaussianFit tilt_fit;
-  std::optional<FlatRegion> flat_region;
+  std::optional<HeightAnalysisResult> height_analysis;  // only with a height map
   std::vector<std::pair<std::string, double>> timings_s;  // stage, seconds (in order)
   std::map<std::string, std::string> table_text_attrs;
   std::map<std::string, double> table_number_attrs;

@@ -61,13 +61,16 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, std::os
       << "valid pixels    " << r.valid_pixels << "\n";
   for (const auto& [reason, n] : r.masked_by_reason)
     if (n) out << "masked " << std::left << std::setw(9) << reason.substr(0, 9) << std::right << n << " (" << reason << ")\n";
-  if (r.flat_region)
-    out << "flat region     " << r.flat_region->x << "," << r.flat_region->y << " side " << r.flat_region->side_px
-        << " px = " << r.flat_region->side_um << " um, height range " << r.flat_region->height_range_nm << " nm\n";
-  if (r.has_height)
-    out << "tilt fit        " << r.tilt_fit.mean_deg[0] << " / " << r.tilt_fit.mean_deg[1] << " deg (sigma "
-        << r.tilt_fit.sigma_deg[0] << " / " << r.tilt_fit.sigma_deg[1] << ", weight " << r.tilt_fit.weight[0] << " / "
-        << r.tilt_fit.weight[1] << ")\n";
+  if (r.height_analysis && r.height_analysis->flat_region) {
+    const FlatRegion& f = *r.height_analysis->flat_region;
+    out << "flat region     " << f.x << "," << f.y << " side " << f.side_px << " px = " << f.side_um
+        << " um, height range " << f.height_range_nm << " nm\n";
+  }
+  if (r.height_analysis) {
+    const TwoGaussianFit& t = r.height_analysis->tilt_fit;
+    out << "tilt fit        " << t.mean_deg[0] << " / " << t.mean_deg[1] << " deg (sigma " << t.sigma_deg[0] << " / "
+        << t.sigma_deg[1] << ", weight " << t.weight[0] << " / " << t.weight[1] << ")\n";
+  }
   if (r.order_check)
     out << "order check     " << r.order_check->ambiguous_pixels << " px with another interference order within "
         << "the dE00 margin (thickness gap >= " << r.order_check->gap_nm << " nm)\n";

@@ -229,8 +229,9 @@ nlohmann::json GrainsJson(const InversionResult& r, const InversionOptions& o) {
 
 // The height-map analysis: the flat region and the two-Gaussian tilt fit.
 void HeightJson(nlohmann::json& j, const InversionResult& r, const InversionOptions& o) {
-  if (r.flat_region) {
-    const FlatRegion& f = *r.flat_region;
+  if (!r.height_analysis) return;
+  if (r.height_analysis->flat_region) {
+    const FlatRegion& f = *r.height_analysis->flat_region;
     j["flat_region"] = {{"x", f.x},
                         {"y", f.y},
                         {"side_px", f.side_px},
@@ -238,13 +239,13 @@ void HeightJson(nlohmann::json& j, const InversionResult& r, const InversionOpti
                         {"height_range_nm", f.height_range_nm},
                         {"max_tilt_deg", o.flat_max_tilt_deg}};
   }
-  if (r.has_height) {
-    const TwoGaussianFit& t = r.tilt_fit;
+  {
+    const TwoGaussianFit& t = r.height_analysis->tilt_fit;
     j["tilt_fit"] = {{"mean_deg", {t.mean_deg[0], t.mean_deg[1]}},
                      {"sigma_deg", {t.sigma_deg[0], t.sigma_deg[1]}},
                      {"weight", {t.weight[0], t.weight[1]}},
                      {"converged", t.converged},
-                     {"samples", r.tilt_histogram.samples}};
+                     {"samples", r.height_analysis->tilt_histogram.samples}};
   }
 }
 
@@ -283,9 +284,9 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     w.Write(f, "node_index", dims, r.node_index);
     w.Write(f, "mask", dims, r.mask);
     w.Write(f, "pixel_xy", {dims[0], dims[1], 2}, r.pixel_xy);
-    if (r.has_height) {
-      w.Write(f, "tilt_deg", dims, r.tilt_deg);
-      w.Write(f, "height_nm", dims, r.height_nm);
+    if (r.height_analysis) {
+      w.Write(f, "tilt_deg", dims, r.height_analysis->tilt_deg);
+      w.Write(f, "height_nm", dims, r.height_analysis->height_nm);
     }
     if (r.order_check) {
       w.Write(f, "order_ambiguous", dims, r.order_check->ambiguous);
