@@ -33,6 +33,11 @@ foreach(module core imgproc imgcodecs)
 endforeach()
 target_include_directories(filmcolor_opencv SYSTEM INTERFACE ${FILMCOLOR_OPENCV_INCLUDE_DIR})
 
+# libdeflate (Debian's libdeflate-dev): whole-buffer deflate for compressing
+# and decompressing HDF5 chunks on all threads (common/io/hdf5_chunks.h).
+find_path(FILMCOLOR_DEFLATE_INCLUDE_DIR libdeflate.h REQUIRED)
+find_library(FILMCOLOR_DEFLATE deflate REQUIRED)
+
 # HDF5 (serial C library) as one target.
 add_library(filmcolor_hdf5 INTERFACE)
 target_link_libraries(filmcolor_hdf5 INTERFACE ${HDF5_C_LIBRARIES})

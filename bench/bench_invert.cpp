@@ -197,10 +197,10 @@ int main(int argc, char** argv) {
   files.table = dir + "/table.h5";
 
   // Paper mode, every global fitted.
-  const InversionResult paper = InvertFiles(files, o);
+  InversionResult paper = InvertFiles(files, o);
   if (!keep_dir.empty()) {
     std::filesystem::create_directories(keep_dir);
-    WriteInversionOutputs(paper, o, files, "bench_invert", keep_dir);
+    WriteInversionOutputs(paper, o, files, "bench_invert", keep_dir, QuickLooks::kAll);
   }
   const double fit_s = Stage(paper, "fit_d0_sweep") + Stage(paper, "fit_roughness_gain");
   rep << "\n## paper mode (D0, alpha, gain fitted)\n"

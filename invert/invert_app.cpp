@@ -15,6 +15,7 @@
 #include "invert/inversion.h"
 #include "invert/result_io.h"
 #include "common/core/text.h"
+#include "common/core/timing.h"
 
 namespace filmcolor {
 namespace {
@@ -49,7 +50,8 @@ double ParseNumber(const std::string& text, const std::string& option) {
   return *v;
 }
 
-void PrintSummaryTable(const InversionResult& r, const std::string& dir, std::ostream& out) {
+// `wall_s`: the whole run, from parsing the command line to the last write.
+void PrintSummaryTable(const InversionResult& r, const std::string& dir, bool pngs, double wall_s, std::ostream& out) {
   out << std::setprecision(5);
   out << "mode            " << r.mode_name << "\n"
       << "region          " << r.region.x << "," << r.region.y << " " << r.width << " x " << r.height << " px\n";
@@ -90,10 +92,11 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, std::os
     out << "truth           theta_m RMS " << r.truth->theta_rms_deg << " deg (p95 " << r.truth->theta_p95_deg
         << "), D RMS " << r.truth->d_rms_nm << " nm, noise floor " << r.truth->noise_floor_de00 << " dE00 over "
         << r.truth->compared_pixels << " px\n";
-  double total = 0;
-  for (const auto& [stage, s] : r.timings_s) total += s;
-  out << "time            " << total << " s\n"
-      << "outputs         " << dir << "/{result.h5,summary.json,*.png}\n";
+  double stages = 0;
+  for (const auto& [stage, s] : r.timings_s) stages += s;
+  out << "time            " << wall_s << " s (reading, solving and writing; the stages on stderr add up to "
+      << stages << " s)\n"
+      << "outputs         " << dir << (pngs ? "/{result.h5,summary.json,*.png}\n" : "/{result.h5,summary.json}\n");
 }
 
 // Everything the command line sets: the inversion's options and files,
@@ -104,7 +107,8 @@ struct CliSettings {
   bool quiet = false, no_cache = false, no_ambiguity = false;
   int threads = 0;
   std::string out_dir, mode = "paper", roi, gain = "auto", search = "kdtree", d0, roughness, max_de;
-  std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto";
+  std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
+  std::string quicklooks = "basic";
   std::string fit_extra, film_index_model = "scale", film_index_range;
 };
 
@@ -113,6 +117,11 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--image", c.files.image, "Microscope image (PNG/TIFF/BMP/JPEG, 8/16-bit RGB)")->required();
   app.add_option("--table", c.files.table, "Table from `lutgen table` (.h5)")->required();
   app.add_option("--out", c.out_dir, "Output folder (must exist)")->required();
+  app.add_option("--quicklooks", c.quicklooks,
+                 "Quick-look PNGs: none, basic (theta_m histogram, D0 sweep, mask) or all (also the full-size "
+                 "theta_m, thickness, dE00 and ambiguity maps); the maps themselves are in result.h5")
+      ->check(CLI::IsMember({"none", "basic", "all"}))
+      ->capture_default_str();
   app.add_option("--mode", c.mode,
                  "paper: global D0, roughness, gain; free: every pixel over all axes; grain: one thickness per "
                  "grain, theta_m per pixel (a table made at --facet-length 0)")
@@ -195,7 +204,12 @@ void AddAnalysisOptions(CLI::App& app, CliSettings& c) {
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
   app.add_option("--order-de", c.o.order_de, "dE00 margin of the order check")->capture_default_str();
-  app.add_flag("--no-ambiguity", c.no_ambiguity, "Skip the ambiguity search (no ambiguity maps, no 'ambiguous' code)");
+  app.add_option("--ambiguity", c.ambiguity,
+                 "The ambiguity search (ambiguity maps, mask code 'ambiguous'): auto = on in paper and grain modes, "
+                 "off in free mode (where D0 and theta_m trade along the table and nearly every pixel is ambiguous)")
+      ->check(CLI::IsMember({"auto", "on", "off"}))
+      ->capture_default_str();
+  app.add_flag("--no-ambiguity", c.no_ambiguity, "The same as --ambiguity off");
   app.add_option("--ambiguity-de", c.o.ambiguity_de,
                  "Pixels whose best answer outside the neighbourhood is within this dE00 of the answer are marked "
                  "'ambiguous' (mask 6; the answer is kept)")
@@ -249,7 +263,8 @@ void ApplySettings(CliSettings& c) {
                     : c.order_check == "off" ? InversionOptions::OrderCheck::kOff
                                              : InversionOptions::OrderCheck::kAuto;
   if (!(c.o.shadow_l >= 0 && c.o.shadow_l < 100)) throw InputError("--shadow-l: expected 0 <= L* < 100");
-  c.o.ambiguity = !c.no_ambiguity;
+  if (c.no_ambiguity) c.ambiguity = "off";
+  c.o.ambiguity = c.ambiguity == "on" || (c.ambiguity == "auto" && c.o.mode != InversionMode::kFree);
   c.o.fit_film_index = c.fit_extra == "film-index";
   c.o.d0_method = c.d0_method == "sweep" ? InversionOptions::D0Method::kSweep : InversionOptions::D0Method::kJoint;
   c.o.joint.objective = c.fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
@@ -275,6 +290,7 @@ void ApplySettings(CliSettings& c) {
 }  // namespace
 
 int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::ostream& err) {
+  const auto start = std::chrono::steady_clock::now();
   CLI::App app{"invert: maps every pixel of a microscope image of anodized titanium to the nearest simulated "
                "table colour (CIEDE2000) and recovers facet tilt theta_m and film thickness D"};
   CliSettings c;
@@ -301,9 +317,12 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";
     };
-    const InversionResult r = WithFlagNames(kFlagsByQuantity, [&] { return InvertFiles(c.files, c.o, print_stage); });
-    WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir);
-    PrintSummaryTable(r, c.out_dir, out);
+    InversionResult r = WithFlagNames(kFlagsByQuantity, [&] { return InvertFiles(c.files, c.o, print_stage); });
+    const QuickLooks quicklooks = c.quicklooks == "none"  ? QuickLooks::kNone
+                                  : c.quicklooks == "all" ? QuickLooks::kAll
+                                                          : QuickLooks::kBasic;
+    WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir, quicklooks, print_stage);
+    PrintSummaryTable(r, c.out_dir, quicklooks != QuickLooks::kNone, SecondsSince(start), out);
     return 0;
   } catch (const InputError& e) {
     err << "invert: error: " << e.what() << "\n";

@@ -3,10 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <exception>
 #include <fstream>
+#include <functional>
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/core/timing.h"
 #include "common/io/hdf5_util.h"
 #include "common/io/hdf5_writer.h"
 #include "invert/camera.h"
@@ -278,8 +281,10 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     const std::vector<hsize_t> dims = {static_cast<hsize_t>(r.height), static_cast<hsize_t>(r.width)};
     w.Write(f, "theta_m_deg", dims, r.theta_m_deg);
     w.Write(f, "thickness_nm", dims, r.thickness_nm);
-    w.Write(f, "d0_nm", dims, r.d0_nm);
-    w.Write(f, "roughness", dims, r.roughness);
+    if (o.mode != InversionMode::kPaper) {  // paper mode's D0 and α are one value each: root attributes
+      w.Write(f, "d0_nm", dims, r.d0_nm);
+      w.Write(f, "roughness", dims, r.roughness);
+    }
     w.Write(f, "delta_e00", dims, r.delta_e00);
     w.Write(f, "node_index", dims, r.node_index);
     w.Write(f, "mask", dims, r.mask);
@@ -316,7 +321,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
       }
     w.Write(f, "d0_sweep", {static_cast<hsize_t>(sweep.size() / 3), 3}, sweep);
     w.Attr(f, "format", "filmcolor-result");
-    w.Attr(f, "format_version", 1.0);
+    w.Attr(f, "format_version", 2.0);
     w.Attr(f, "mode", r.mode_name);
     w.Attr(f, "command_line", command_line);
     w.Attr(f, "image", files.image);
@@ -344,23 +349,24 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
   out.Commit();
 }
 
-void WriteQuickLooks(const InversionResult& r, const std::string& dir) {
-  const auto p = [&](const char* name) { return (std::filesystem::path(dir) / name).string(); };
-  WriteMapPng(p("theta_m.png"), r.width, r.height, r.theta_m_deg,
-              MapPlot{"facet tilt theta_m", "deg", ColourMap::kDiverging, 0, 0});
-  WriteMapPng(p("thickness.png"), r.width, r.height, r.thickness_nm,
-              MapPlot{"film thickness D = D0 + L tan(theta_m)", "nm", ColourMap::kViridis, 0, 0});
-  WriteMapPng(p("delta_e00.png"), r.width, r.height, r.delta_e00,
-              MapPlot{"residual CIEDE2000 dE00", "dE00", ColourMap::kViridis, 0, 0});
-  std::vector<std::string> names;
-  for (std::uint8_t c = 0; c < kMaskCount; ++c) names.emplace_back(MaskCodeName(c));
-  WriteCategoryMapPng(p("mask.png"), r.width, r.height, r.mask, names, "mask");
-  // Histogram of recovered θm (paper Fig. 4.2), one bar per distinct value.
+const char* QuickLooksName(QuickLooks q) {
+  switch (q) {
+    case QuickLooks::kNone: return "none";
+    case QuickLooks::kBasic: return "basic";
+    case QuickLooks::kAll: return "all";
+  }
+  return "?";
+}
+
+namespace {
+
+// Histogram of recovered θm (paper Fig. 4.2), one bar per distinct value;
+// continuous (refined) values are binned at 0.1°.
+void WriteThetaHistogram(const InversionResult& r, const std::string& path) {
   std::vector<double> values;
   for (float t : r.theta_m_deg)
     if (std::isfinite(t)) values.push_back(t);
   std::sort(values.begin(), values.end());
-  // Continuous (refined) values are binned at 0.1°.
   std::vector<double> x, y;
   std::size_t distinct = 0;
   for (std::size_t i = 0; i < values.size(); ++i) distinct += i == 0 || values[i] != values[i - 1];
@@ -378,39 +384,99 @@ void WriteQuickLooks(const InversionResult& r, const std::string& dir) {
   hist.x_label = "theta_m (deg)";
   hist.y_label = "pixels";
   hist.bars = true;
-  if (!x.empty()) WriteCurvePng(p("theta_m_histogram.png"), x, y, hist);
-  if (r.ambiguity)
-    WriteMapPng(p("ambiguity_gap.png"), r.width, r.height, r.ambiguity->gap_de00,
-                MapPlot{"dE00 gap to the best answer outside the neighbourhood", "dE00", ColourMap::kViridis, 0, 0});
-  if (r.grains && r.grains->map.grains() > 0) {
-    const GrainHistogram h = MakeGrainHistogram(r.grains->thickness_nm, 1.0);
-    std::vector<double> gx, gy;
-    for (std::size_t b = 0; b < h.count.size(); ++b) {
-      gx.push_back(h.first_edge_nm + (static_cast<double>(b) + 0.5) * h.bin_nm);
-      gy.push_back(static_cast<double>(h.count[b]));
-    }
-    CurvePlot gh;
-    gh.title = "grain thickness histogram";
-    gh.x_label = "grain thickness (nm)";
-    gh.y_label = "grains";
-    gh.bars = true;
-    if (!gx.empty()) WriteCurvePng(p("grain_thickness_histogram.png"), gx, gy, gh);
-  }
-  if (r.d0_sweep) {
-    CurvePlot sw;
-    sw.title = "D0 sweep at theta_m = 0";
-    sw.x_label = "D0 (nm)";
-    sw.y_label = "mean dE00";
-    sw.hlines = {r.d0_sweep->threshold};
-    sw.vlines = {r.d0_sweep->d0_nm[r.d0_sweep->best]};
-    WriteCurvePng(p("d0_sweep.png"), r.d0_sweep->d0_nm, r.d0_sweep->mean_delta_e00, sw);
-  }
+  if (!x.empty()) WriteCurvePng(path, x, y, hist);
 }
 
-void WriteInversionOutputs(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
-                           const std::string& command_line, const std::string& dir) {
-  // result.h5 last: its presence means the whole run succeeded.
-  WriteQuickLooks(r, dir);
+void WriteGrainHistogram(const GrainFit& grains, const std::string& path) {
+  const GrainHistogram h = MakeGrainHistogram(grains.thickness_nm, 1.0);
+  std::vector<double> gx, gy;
+  for (std::size_t b = 0; b < h.count.size(); ++b) {
+    gx.push_back(h.first_edge_nm + (static_cast<double>(b) + 0.5) * h.bin_nm);
+    gy.push_back(static_cast<double>(h.count[b]));
+  }
+  CurvePlot gh;
+  gh.title = "grain thickness histogram";
+  gh.x_label = "grain thickness (nm)";
+  gh.y_label = "grains";
+  gh.bars = true;
+  if (!gx.empty()) WriteCurvePng(path, gx, gy, gh);
+}
+
+void WriteSweepCurve(const D0Sweep& sweep, const std::string& path) {
+  CurvePlot sw;
+  sw.title = "D0 sweep at theta_m = 0";
+  sw.x_label = "D0 (nm)";
+  sw.y_label = "mean dE00";
+  sw.hlines = {sweep.threshold};
+  sw.vlines = {sweep.d0_nm[sweep.best]};
+  WriteCurvePng(path, sweep.d0_nm, sweep.mean_delta_e00, sw);
+}
+
+// Runs independent writes on all threads; the first failure is rethrown
+// after every job has finished (each output is atomic on its own).
+void RunInParallel(const std::vector<std::function<void()>>& jobs) {
+  std::exception_ptr first;
+#pragma omp parallel for schedule(dynamic)
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    try {
+      jobs[i]();
+    } catch (...) {
+#pragma omp critical(filmcolor_quicklook_error)
+      if (!first) first = std::current_exception();
+    }
+  }
+  if (first) std::rethrow_exception(first);
+}
+
+}  // namespace
+
+void WriteQuickLooks(const InversionResult& r, const std::string& dir, QuickLooks which) {
+  if (which == QuickLooks::kNone) return;
+  const auto p = [&](const char* name) { return (std::filesystem::path(dir) / name).string(); };
+  std::vector<std::function<void()>> jobs;
+  jobs.emplace_back([&] { WriteThetaHistogram(r, p("theta_m_histogram.png")); });
+  if (r.d0_sweep) jobs.emplace_back([&] { WriteSweepCurve(*r.d0_sweep, p("d0_sweep.png")); });
+  jobs.emplace_back([&] {
+    std::vector<std::string> names;
+    for (std::uint8_t c = 0; c < kMaskCount; ++c) names.emplace_back(MaskCodeName(c));
+    WriteCategoryMapPng(p("mask.png"), r.width, r.height, r.mask, names, "mask");
+  });
+  if (which == QuickLooks::kAll) {
+    jobs.emplace_back([&] {
+      WriteMapPng(p("theta_m.png"), r.width, r.height, r.theta_m_deg,
+                  MapPlot{"facet tilt theta_m", "deg", ColourMap::kDiverging, 0, 0});
+    });
+    jobs.emplace_back([&] {
+      WriteMapPng(p("thickness.png"), r.width, r.height, r.thickness_nm,
+                  MapPlot{"film thickness D = D0 + L tan(theta_m)", "nm", ColourMap::kViridis, 0, 0});
+    });
+    jobs.emplace_back([&] {
+      WriteMapPng(p("delta_e00.png"), r.width, r.height, r.delta_e00,
+                  MapPlot{"residual CIEDE2000 dE00", "dE00", ColourMap::kViridis, 0, 0});
+    });
+    if (r.ambiguity)
+      jobs.emplace_back([&] {
+        WriteMapPng(p("ambiguity_gap.png"), r.width, r.height, r.ambiguity->gap_de00,
+                    MapPlot{"dE00 gap to the best answer outside the neighbourhood", "dE00", ColourMap::kViridis, 0,
+                            0});
+      });
+    if (r.grains && r.grains->map.grains() > 0)
+      jobs.emplace_back([&] { WriteGrainHistogram(*r.grains, p("grain_thickness_histogram.png")); });
+  }
+  RunInParallel(jobs);
+}
+
+void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
+                           const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
+                           const StageObserver& on_stage) {
+  auto t0 = std::chrono::steady_clock::now();
+  const auto done = [&](const std::string& stage) {
+    r.timings_s.emplace_back(stage, SecondsSince(t0));
+    if (on_stage) on_stage(stage, r.timings_s.back().second);
+    t0 = std::chrono::steady_clock::now();
+  };
+  WriteQuickLooks(r, dir, quicklooks);
+  done("write_quicklooks");
   {
     const std::string path = (std::filesystem::path(dir) / "summary.json").string();
     AtomicOutput out(path, "--out");
@@ -421,7 +487,9 @@ void WriteInversionOutputs(const InversionResult& r, const InversionOptions& o, 
     }
     out.Commit();
   }
+  done("write_summary");
   WriteResultHdf5(r, o, files, command_line, (std::filesystem::path(dir) / "result.h5").string());
+  done("write_result");
 }
 
 }  // namespace filmcolor

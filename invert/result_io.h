@@ -1,7 +1,9 @@
 // The result files of `invert` (ARCHITECTURE.md, "The result file"; issue 3,
 // "Outputs"), all under DIR and each written to a temporary name first:
-//   DIR/result.h5     image-shaped maps theta_m_deg, thickness_nm, d0_nm,
-//                     roughness, delta_e00 (float32, NaN masked), node_index
+//   DIR/result.h5     image-shaped maps theta_m_deg, thickness_nm, delta_e00
+//                     (float32, NaN masked), d0_nm and roughness (free and
+//                     grain modes only: paper mode's are the root
+//                     attributes of the same names), node_index
 //                     (int64, -1 masked), mask (uint8, MaskCode), pixel_xy
 //                     [h, w, 2] (CIE 1931 x, y of each pixel), with a height
 //                     map tilt_deg and height_nm (the region's); d0_sweep
@@ -9,8 +11,7 @@
 //                     globals, run times, options, the table's provenance
 //                     (prefixed "table_").
 //   DIR/summary.json  the numbers of the run.
-//   DIR/*.png         quick-looks: theta_m, thickness, delta_e00, mask maps,
-//                     theta_m histogram (paper Fig. 4.2), D0 sweep.
+//   DIR/*.png         quick-looks (--quicklooks, see QuickLooks below).
 #pragma once
 
 #include <string>
@@ -29,10 +30,23 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, 
 
 void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                      const std::string& command_line, const std::string& path);
-void WriteQuickLooks(const InversionResult& r, const std::string& dir);
 
-// All of the above into `dir` (which must exist).
-void WriteInversionOutputs(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
-                           const std::string& command_line, const std::string& dir);
+// Which quick-look PNGs invert writes (--quicklooks).  kBasic: the θm
+// histogram (paper Fig. 4.2), the D0 sweep and the mask, small figures;
+// kAll: also the full-size θm, thickness, ΔE00 and ambiguity-gap maps and the
+// grain histogram.  Encoded in parallel, one PNG per thread.
+enum class QuickLooks { kNone, kBasic, kAll };
+const char* QuickLooksName(QuickLooks q);
+void WriteQuickLooks(const InversionResult& r, const std::string& dir, QuickLooks which);
+
+// All of the above into `dir` (which must exist), in this order, each write a
+// stage of its own appended to r.timings_s and reported to `on_stage`:
+// "write_quicklooks", "write_summary" (summary.json, with the times of the
+// stages before it), "write_result" (result.h5, written last so that its
+// presence means the whole run succeeded; its attributes hold every stage
+// but its own).
+void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
+                           const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
+                           const StageObserver& on_stage = {});
 
 }  // namespace filmcolor

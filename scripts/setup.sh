@@ -9,6 +9,7 @@ cd "$(dirname "$0")/.."
 packages=(
   build-essential cmake pkg-config
   libhdf5-dev hdf5-tools          # table and result files
+  libdeflate-dev                  # HDF5 chunks compressed on all threads
   colord-data                     # CIE 1931 2° CMFs and D65 (CGATS, /usr/share/colord)
   libyaml-cpp-dev                 # refractiveindex.info database files
   libcli11-dev nlohmann-json3-dev # command lines, JSON summaries

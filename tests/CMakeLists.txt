@@ -32,6 +32,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_axis_lookup:filmcolor_table"
   "test_table_generator:filmcolor_io"
   "test_table_io:filmcolor_io"
+  "test_hdf5_chunks:filmcolor_io"
   "test_image_io:filmcolor_io"
   "test_grid_spec:lutgen_lib"
   "test_chart:lutgen_lib"

@@ -87,6 +87,21 @@ class InvertCli : public ::testing::Test {
     H5Fclose(f);
     return v;
   }
+  bool HasDataset(const std::string& name) {
+    const hid_t f = H5Fopen((dir_ / "result.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    const bool found = H5Lexists(f, name.c_str(), H5P_DEFAULT) > 0;
+    H5Fclose(f);
+    return found;
+  }
+  double RootDouble(const std::string& name) {
+    const hid_t f = H5Fopen((dir_ / "result.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    const hid_t a = H5Aopen(f, name.c_str(), H5P_DEFAULT);
+    double v = NAN;
+    H5Aread(a, H5T_NATIVE_DOUBLE, &v);
+    H5Aclose(a);
+    H5Fclose(f);
+    return v;
+  }
   void ExpectFailsCleanly(const std::vector<std::string>& args, const std::string& needle) {
     EXPECT_NE(Run(args), 0) << needle;
     const std::string e = err_.str();
@@ -159,9 +174,15 @@ TEST_F(InvertCli, PaperModeRecoversTheGlobalsAndTheTilts) {
   EXPECT_TRUE(j.contains("d0_sweep"));
   EXPECT_FALSE(j.contains("tilt_fit"));  // no height map: nothing height-related
   EXPECT_FALSE(j.contains("flat_region"));
-  for (const char* png : {"theta_m.png", "thickness.png", "delta_e00.png", "mask.png", "theta_m_histogram.png",
-                          "d0_sweep.png"})
+  // The default quick-looks are the small figures; the full-size maps only with --quicklooks all.
+  for (const char* png : {"mask.png", "theta_m_histogram.png", "d0_sweep.png"})
     EXPECT_TRUE(fs::exists(dir_ / png)) << png;
+  for (const char* png : {"theta_m.png", "thickness.png", "delta_e00.png"}) EXPECT_FALSE(fs::exists(dir_ / png)) << png;
+  // Paper mode's D0 and α are one value each: root attributes, not maps.
+  EXPECT_FALSE(HasDataset("d0_nm"));
+  EXPECT_FALSE(HasDataset("roughness"));
+  EXPECT_DOUBLE_EQ(RootDouble("d0_nm"), j["d0_nm"].get<double>());
+  EXPECT_DOUBLE_EQ(RootDouble("roughness"), j["roughness"].get<double>());
   EXPECT_NE(out_.str().find("mean dE00"), std::string::npos);
   // summary.json's mean and median equal those of the delta_e00 map.
   {
@@ -223,6 +244,41 @@ TEST_F(InvertCli, MasksEachReason) {
   EXPECT_TRUE(j.contains("tilt_fit"));
 }
 
+TEST_F(InvertCli, QuickLooksAndModeMapsAreWrittenOnlyWhenAsked) {
+  const Scene s = Render(24, 16, NAN, NAN, 1.0, 7);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const auto pngs = [&] {
+    std::vector<std::string> found;
+    for (const auto& e : fs::directory_iterator(fs::path(dir_.str())))
+      if (e.path().extension() == ".png" && e.path().filename() != "img.png") found.push_back(e.path().filename());
+    std::sort(found.begin(), found.end());
+    return found;
+  };
+  // Free mode, defaults: no ambiguity search (nearly every pixel would be
+  // ambiguous), D0 and α maps written (they vary per pixel).
+  auto args = Base(dir_ / "img.png");
+  args.insert(args.end(), {"--mode", "free", "--gain", "1", "--quicklooks", "none"});
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  EXPECT_TRUE(pngs().empty());
+  EXPECT_TRUE(HasDataset("d0_nm"));
+  EXPECT_TRUE(HasDataset("roughness"));
+  EXPECT_FALSE(HasDataset("ambiguity_gap_de00"));
+  EXPECT_FALSE(Summary()["ambiguity"]["enabled"].get<bool>());
+  EXPECT_NE(out_.str().find("/{result.h5,summary.json}\n"), std::string::npos) << out_.str();
+  // Every write is a stage of its own: summary.json holds those before it,
+  // result.h5 (written last) every stage but its own.
+  const auto timings = Summary()["timings_s"];
+  EXPECT_TRUE(timings.contains("write_quicklooks")) << timings.dump();
+  EXPECT_FALSE(timings.contains("write_result")) << timings.dump();
+  EXPECT_GE(RootDouble("time_write_summary_s"), 0.0);
+  args.back() = "all";
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  EXPECT_EQ(pngs(), (std::vector<std::string>{"delta_e00.png", "mask.png", "theta_m.png", "theta_m_histogram.png",
+                                              "thickness.png"}));
+  EXPECT_NE(Run({"--image", "x.png", "--table", "t.h5", "--out", dir_.str(), "--quicklooks", "some"}), 0);
+  EXPECT_NE(err_.str().find("--quicklooks"), std::string::npos) << err_.str();
+}
+
 TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {
   // Free mode on the fixture table: many pixels have another (D0, θm) split
   // of nearly their colour.  The mask code, the gap map and summary.json
@@ -232,7 +288,7 @@ TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {
   std::size_t previous = 0;
   for (const char* de : {"0", "0.5", "3"}) {
     auto args = Base(dir_ / "img.png");
-    args.insert(args.end(), {"--mode", "free", "--gain", "1", "--ambiguity-de", de});
+    args.insert(args.end(), {"--mode", "free", "--gain", "1", "--ambiguity", "on", "--ambiguity-de", de});
     ASSERT_EQ(Run(args), 0) << err_.str();
     const auto mask = ReadMap<std::uint8_t>("mask", H5T_NATIVE_UINT8);
     const auto gap = ReadMap<float>("ambiguity_gap_de00", H5T_NATIVE_FLOAT);

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "common/core/errors.h"
+#include "common/io/hdf5_chunks.h"
 #include "common/io/hdf5_util.h"
 
 namespace filmcolor {
@@ -47,29 +48,31 @@ class Hdf5Writer {
   void Write(hid_t file, const std::string& name, const std::vector<hsize_t>& dims, const std::vector<T>& values) const {
     Dataset(file, name, FileType<T>(), MemType<T>(), sizeof(T), dims, values.data());
   }
-  // A 1-D or 2-D dataset; 2-D ones in row-block chunks of ~256 KiB, shuffled
-  // and deflated.  No object time stamps (bit-identical reruns).
+  // A 1-, 2- or 3-D dataset in row-block chunks of ~256 KiB, shuffled and
+  // deflated on all threads (common/io/hdf5_chunks.h).  No object time
+  // stamps (bit-identical reruns).
   void Dataset(hid_t file, const std::string& name, hid_t file_type, hid_t mem_type, std::size_t element_size,
                const std::vector<hsize_t>& dims, const void* data) const {
     const H5Id space = Check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose, name);
-    const H5Id dcpl = Check(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, name);
-    if (H5Pset_obj_track_times(dcpl.get(), false) < 0) Fail(name);
     hsize_t elements = 1;
     for (hsize_t d : dims) elements *= d;
+    const auto fail = [&](const std::string& step) { Fail(name + ", " + step); };
+    H5Id dcpl;
+    std::vector<hsize_t> chunk = dims;
     if (elements > 0) {
-      std::vector<hsize_t> chunk = dims;
       const hsize_t row = dims.back() * element_size;
       if (dims.size() == 2) chunk[0] = std::clamp<hsize_t>(262144 / std::max<hsize_t>(1, row), 1, dims[0]);
       if (dims.size() == 1) chunk[0] = std::min<hsize_t>(dims[0], 65536);
       if (dims.size() == 3)  // row blocks of [rows][width][channels]
         chunk[0] = std::clamp<hsize_t>(262144 / std::max<hsize_t>(1, dims[1] * dims[2] * element_size), 1, dims[0]);
-      if (H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()) < 0 ||
-          H5Pset_shuffle(dcpl.get()) < 0 || H5Pset_deflate(dcpl.get(), 1) < 0)
-        Fail(name);
+      dcpl = ChunkedDatasetProperties(chunk, filters_, fail);
+    } else {
+      dcpl = Check(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, name);
+      if (H5Pset_obj_track_times(dcpl.get(), false) < 0) Fail(name);
     }
     const H5Id ds = Check(
         H5Dcreate2(file, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose, name);
-    if (elements > 0 && H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) Fail(name);
+    if (elements > 0) WriteChunksParallel(ds.get(), mem_type, dims, chunk, data, filters_, fail);
   }
   void Attr(hid_t obj, const std::string& name, double v) const { Scalar(obj, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &v); }
   void AttrInt(hid_t obj, const std::string& name, long long v) const {
@@ -96,6 +99,7 @@ class Hdf5Writer {
     if (H5Awrite(a.get(), mem_type, v) < 0) Fail(name);
   }
   std::string where_;
+  ChunkFilters filters_;  // shuffle + deflate 1
 };
 
 

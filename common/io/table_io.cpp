@@ -14,6 +14,7 @@
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
 #include "common/core/text.h"
+#include "common/io/hdf5_chunks.h"
 #include "common/io/hdf5_util.h"
 
 namespace filmcolor {
@@ -123,21 +124,24 @@ class TableFileWriter {
                     const std::vector<hsize_t>& dims, const std::vector<hsize_t>& chunk, const void* data) const {
     const std::string step = "dataset `" + name + "`";
     H5Id space = Require(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose, step);
-    H5Id dcpl = Require(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, step);
+    const auto fail = [&](const std::string& what) { FailHdf5(step + ", " + what); };
+    const ChunkFilters filters{opt_.deflate_level, opt_.shuffle};
+    H5Id dcpl;
     if (!chunk.empty()) {
-      Require(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), step);
-      if (opt_.deflate_level > 0) {
-        if (opt_.shuffle) Require(H5Pset_shuffle(dcpl.get()), step);
-        Require(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(opt_.deflate_level)), step);
-      }
+      dcpl = ChunkedDatasetProperties(chunk, filters, fail);
+    } else {
+      dcpl = Require(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, step);
+      // Every element is written, so never spend time writing fill values.
+      Require(H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER), step);
     }
-    // Every element is written, so never spend time writing fill values.
-    Require(H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER), step);
     H5Id dataset = Require(H5Dcreate2(loc, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(),
                                       H5P_DEFAULT),
                            H5Dclose, step);
     if (ElementCount(dims) == 0) return;  // HDF5 refuses a null buffer even for no elements
-    Require(H5Dwrite(dataset.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), step);
+    if (!chunk.empty())
+      WriteChunksParallel(dataset.get(), mem_type, dims, chunk, data, filters, fail);
+    else
+      Require(H5Dwrite(dataset.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), step);
     Require(dataset.Close(), step);
   }
 
@@ -425,6 +429,8 @@ class TableFileReader {
     std::vector<T> values(ElementCount(count));
     if (values.empty()) return values;
     const std::string what = "cannot read dataset `" + dataset_path + "`";
+    const auto corrupt = [&](const std::string& detail) { FailRegenerate("dataset `" + dataset_path + "`: " + detail); };
+    if (ReadBoxParallel(dataset, mem_type, start, count, values.data(), corrupt)) return values;
     H5Id file_space(H5Dget_space(dataset), H5Sclose);
     if (!file_space.valid() ||
         H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr) < 0)

@@ -1,0 +1,289 @@
+#include "common/io/hdf5_chunks.h"
+
+#include <libdeflate.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <memory>
+
+namespace filmcolor {
+namespace {
+
+using FailFn = std::function<void(const std::string&)>;
+
+// Raw chunk bytes kept in memory at once (compressed or not) per batch.
+constexpr std::size_t kBatchBytes = std::size_t{64} << 20;
+
+std::string Coordinates(const std::vector<hsize_t>& v) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(v[i]);
+  return s + "]";
+}
+
+std::size_t Product(const std::vector<hsize_t>& v) {
+  std::size_t n = 1;
+  for (hsize_t d : v) n *= static_cast<std::size_t>(d);
+  return n;
+}
+
+// The chunk grid: chunk origins (element coordinates) of every chunk that
+// meets the box [start, start + count), row-major.
+std::vector<std::vector<hsize_t>> ChunkOrigins(const std::vector<hsize_t>& start, const std::vector<hsize_t>& count,
+                                               const std::vector<hsize_t>& chunk) {
+  const std::size_t rank = chunk.size();
+  std::vector<hsize_t> first(rank), last(rank);
+  for (std::size_t d = 0; d < rank; ++d) {
+    if (count[d] == 0) return {};
+    first[d] = start[d] / chunk[d];
+    last[d] = (start[d] + count[d] - 1) / chunk[d];
+  }
+  std::vector<std::vector<hsize_t>> origins;
+  std::vector<hsize_t> c = first;
+  while (true) {
+    std::vector<hsize_t> o(rank);
+    for (std::size_t d = 0; d < rank; ++d) o[d] = c[d] * chunk[d];
+    origins.push_back(std::move(o));
+    bool done = true;  // odometer over the chunk grid, last dimension fastest
+    for (std::size_t d = rank; d-- > 0;) {
+      if (++c[d] <= last[d]) {
+        done = false;
+        break;
+      }
+      c[d] = first[d];
+    }
+    if (done) return origins;
+  }
+}
+
+// Copies the intersection of a chunk (origin, shape `chunk`, buffer `chunk_buf`)
+// and a box (origin `box_start`, shape `box_count`, buffer `box_buf`), both
+// row-major, in the direction given: to_chunk = box → chunk, else chunk → box.
+void CopyIntersection(const std::vector<hsize_t>& origin, const std::vector<hsize_t>& chunk, std::uint8_t* chunk_buf,
+                      const std::vector<hsize_t>& box_start, const std::vector<hsize_t>& box_count,
+                      std::uint8_t* box_buf, std::size_t element_size, bool to_chunk) {
+  const std::size_t rank = chunk.size();
+  std::vector<hsize_t> lo(rank), hi(rank);
+  for (std::size_t d = 0; d < rank; ++d) {
+    lo[d] = std::max(origin[d], box_start[d]);
+    hi[d] = std::min(origin[d] + chunk[d], box_start[d] + box_count[d]);
+    if (lo[d] >= hi[d]) return;
+  }
+  const std::size_t run = static_cast<std::size_t>(hi[rank - 1] - lo[rank - 1]) * element_size;
+  std::vector<hsize_t> p = lo;  // the first element of the current run
+  while (true) {
+    std::size_t ci = 0, bi = 0;
+    for (std::size_t d = 0; d < rank; ++d) {
+      ci = ci * chunk[d] + (p[d] - origin[d]);
+      bi = bi * box_count[d] + (p[d] - box_start[d]);
+    }
+    std::uint8_t* c = chunk_buf + ci * element_size;
+    std::uint8_t* b = box_buf + bi * element_size;
+    if (to_chunk)
+      std::memcpy(c, b, run);
+    else
+      std::memcpy(b, c, run);
+    bool done = true;  // odometer over every dimension but the last (the run)
+    for (std::size_t d = rank - 1; d-- > 0;) {
+      if (++p[d] < hi[d]) {
+        done = false;
+        break;
+      }
+      p[d] = lo[d];
+    }
+    if (done) return;
+  }
+}
+
+// HDF5's shuffle filter (H5Zshuffle.c): byte j of element i goes to
+// position j·n + i; n = bytes / element_size (chunks hold whole elements).
+void Shuffle(const std::uint8_t* in, std::uint8_t* out, std::size_t bytes, std::size_t element_size) {
+  const std::size_t n = bytes / element_size;
+  for (std::size_t j = 0; j < element_size; ++j)
+    for (std::size_t i = 0; i < n; ++i) out[j * n + i] = in[i * element_size + j];
+}
+void Unshuffle(const std::uint8_t* in, std::uint8_t* out, std::size_t bytes, std::size_t element_size) {
+  const std::size_t n = bytes / element_size;
+  for (std::size_t j = 0; j < element_size; ++j)
+    for (std::size_t i = 0; i < n; ++i) out[i * element_size + j] = in[j * n + i];
+}
+
+struct CompressorDeleter {
+  void operator()(libdeflate_compressor* c) const { libdeflate_free_compressor(c); }
+};
+struct DecompressorDeleter {
+  void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+};
+
+// The dataset's filters as (shuffle, deflate) positions in its pipeline;
+// false if it has any other filter or is not chunked.
+struct Pipeline {
+  int shuffle = -1, deflate = -1;  // filter index, -1 = absent
+  std::vector<hsize_t> chunk;
+};
+bool ReadPipeline(hid_t dataset, Pipeline& p) {
+  const H5Id dcpl(H5Dget_create_plist(dataset), H5Pclose);
+  if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return false;
+  const int rank = H5Pget_chunk(dcpl.get(), 0, nullptr);
+  if (rank <= 0) return false;
+  p.chunk.assign(static_cast<std::size_t>(rank), 0);
+  if (H5Pget_chunk(dcpl.get(), rank, p.chunk.data()) != rank) return false;
+  const int n = H5Pget_nfilters(dcpl.get());
+  if (n < 0) return false;
+  for (int i = 0; i < n; ++i) {
+    unsigned flags = 0, cd[8];
+    std::size_t ncd = 8;
+    const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), static_cast<unsigned>(i), &flags, &ncd, cd, 0, nullptr, nullptr);
+    if (id == H5Z_FILTER_SHUFFLE && p.shuffle < 0 && p.deflate < 0)
+      p.shuffle = i;
+    else if (id == H5Z_FILTER_DEFLATE && p.deflate < 0)
+      p.deflate = i;
+    else
+      return false;
+  }
+  return true;
+}
+
+bool SameType(hid_t dataset, hid_t mem_type) {
+  const H5Id file_type(H5Dget_type(dataset), H5Tclose);
+  return file_type.valid() && H5Tequal(file_type.get(), mem_type) > 0;
+}
+
+}  // namespace
+
+H5Id ChunkedDatasetProperties(const std::vector<hsize_t>& chunk, const ChunkFilters& filters, const FailFn& fail) {
+  H5Id dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+  if (!dcpl.valid() || H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()) < 0 ||
+      H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER) < 0 || H5Pset_obj_track_times(dcpl.get(), false) < 0)
+    fail("the chunk layout");
+  if (filters.deflate_level > 0) {
+    if (filters.shuffle && H5Pset_shuffle(dcpl.get()) < 0) fail("the shuffle filter");
+    if (H5Pset_deflate(dcpl.get(), static_cast<unsigned>(std::min(filters.deflate_level, 9))) < 0)
+      fail("the deflate filter");
+  }
+  return dcpl;
+}
+
+void WriteChunksParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& dims,
+                         const std::vector<hsize_t>& chunk, const void* data, const ChunkFilters& filters,
+                         const FailFn& fail) {
+  if (Product(dims) == 0) return;
+  const std::size_t element_size = H5Tget_size(mem_type);
+  if (filters.deflate_level <= 0 || !SameType(dataset, mem_type)) {
+    if (H5Dwrite(dataset, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) fail("the data");
+    return;
+  }
+  const bool shuffle = filters.shuffle && element_size > 1;
+  const std::uint32_t raw_mask = filters.shuffle ? 0x3u : 0x1u;  // every filter of the pipeline skipped
+  const std::vector<hsize_t> zero(dims.size(), 0);
+  const std::vector<std::vector<hsize_t>> origins = ChunkOrigins(zero, dims, chunk);
+  const std::size_t chunk_bytes = Product(chunk) * element_size;
+  const std::size_t batch = std::max<std::size_t>(1, kBatchBytes / chunk_bytes);
+  auto* source = static_cast<std::uint8_t*>(const_cast<void*>(data));  // read only (to_chunk copies)
+  std::vector<std::vector<std::uint8_t>> stored(std::min(batch, origins.size()));
+  std::vector<std::uint32_t> masks(stored.size());
+  for (std::size_t first = 0; first < origins.size(); first += batch) {
+    const std::size_t n = std::min(batch, origins.size() - first);
+#pragma omp parallel
+    {
+      const std::unique_ptr<libdeflate_compressor, CompressorDeleter> z(
+          libdeflate_alloc_compressor(std::min(filters.deflate_level, 12)));
+      std::vector<std::uint8_t> plain(chunk_bytes), shuffled(shuffle ? chunk_bytes : 0);
+#pragma omp for schedule(dynamic)
+      for (std::size_t i = 0; i < n; ++i) {
+        std::fill(plain.begin(), plain.end(), std::uint8_t{0});
+        CopyIntersection(origins[first + i], chunk, plain.data(), zero, dims, source, element_size, true);
+        const std::uint8_t* in = plain.data();
+        if (shuffle) {
+          Shuffle(plain.data(), shuffled.data(), chunk_bytes, element_size);
+          in = shuffled.data();
+        }
+        std::vector<std::uint8_t>& out = stored[i];
+        out.resize(z ? libdeflate_zlib_compress_bound(z.get(), chunk_bytes) : 0);
+        const std::size_t packed = z ? libdeflate_zlib_compress(z.get(), in, chunk_bytes, out.data(), out.size()) : 0;
+        if (packed > 0 && packed < chunk_bytes) {
+          out.resize(packed);
+          masks[i] = 0;
+        } else {  // incompressible (or no compressor): stored raw, every filter skipped
+          out.assign(plain.begin(), plain.end());
+          masks[i] = raw_mask;
+        }
+      }
+    }
+    for (std::size_t i = 0; i < n; ++i)
+      if (H5Dwrite_chunk(dataset, H5P_DEFAULT, masks[i], origins[first + i].data(), stored[i].size(),
+                         stored[i].data()) < 0)
+        fail("the chunk at " + Coordinates(origins[first + i]));
+  }
+}
+
+bool ReadBoxParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& start,
+                     const std::vector<hsize_t>& count, void* out, const FailFn& fail) {
+  Pipeline p;
+  if (!ReadPipeline(dataset, p) || p.chunk.size() != start.size() || !SameType(dataset, mem_type)) return false;
+  {
+    const H5Id space(H5Dget_space(dataset), H5Sclose);
+    std::vector<hsize_t> dims(start.size());
+    if (!space.valid() || H5Sget_simple_extent_ndims(space.get()) != static_cast<int>(dims.size()) ||
+        H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr) < 0)
+      return false;
+    for (std::size_t d = 0; d < dims.size(); ++d)
+      if (count[d] > dims[d] || start[d] > dims[d] - count[d]) return false;
+  }
+  const std::size_t element_size = H5Tget_size(mem_type);
+  const std::vector<std::vector<hsize_t>> origins = ChunkOrigins(start, count, p.chunk);
+  const std::size_t chunk_bytes = Product(p.chunk) * element_size;
+  std::vector<hsize_t> stored_bytes(origins.size());
+  for (std::size_t i = 0; i < origins.size(); ++i) {
+    if (H5Dget_chunk_storage_size(dataset, origins[i].data(), &stored_bytes[i]) < 0 || stored_bytes[i] == 0)
+      return false;  // unallocated (fill value) or unreadable: HDF5's own path decides
+  }
+  const std::size_t batch = std::max<std::size_t>(1, kBatchBytes / std::max<std::size_t>(1, chunk_bytes));
+  std::vector<std::vector<std::uint8_t>> raw(std::min(batch, origins.size()));
+  std::vector<std::uint32_t> masks(raw.size());
+  auto* box = static_cast<std::uint8_t*>(out);
+  for (std::size_t first = 0; first < origins.size(); first += batch) {
+    const std::size_t n = std::min(batch, origins.size() - first);
+    for (std::size_t i = 0; i < n; ++i) {
+      raw[i].resize(static_cast<std::size_t>(stored_bytes[first + i]));
+      if (H5Dread_chunk(dataset, H5P_DEFAULT, origins[first + i].data(), &masks[i], raw[i].data()) < 0) return false;
+    }
+    std::string error;
+#pragma omp parallel
+    {
+      const std::unique_ptr<libdeflate_decompressor, DecompressorDeleter> z(libdeflate_alloc_decompressor());
+      std::vector<std::uint8_t> plain(chunk_bytes), unshuffled(chunk_bytes);
+#pragma omp for schedule(dynamic)
+      for (std::size_t i = 0; i < n; ++i) {
+        const bool deflated = p.deflate >= 0 && !(masks[i] >> p.deflate & 1u);
+        const bool shuffled = p.shuffle >= 0 && !(masks[i] >> p.shuffle & 1u) && element_size > 1;
+        std::size_t actual = raw[i].size();
+        bool ok = true;
+        if (deflated)
+          ok = z && libdeflate_zlib_decompress(z.get(), raw[i].data(), raw[i].size(), plain.data(), chunk_bytes,
+                                               &actual) == LIBDEFLATE_SUCCESS;
+        else if (actual == chunk_bytes)
+          std::memcpy(plain.data(), raw[i].data(), chunk_bytes);
+        if (!ok || actual != chunk_bytes) {
+#pragma omp critical(filmcolor_chunk_error)
+          if (error.empty())
+            error = "the chunk at " + Coordinates(origins[first + i]) + " decodes to " +
+                    (ok ? std::to_string(actual) + " bytes" : std::string("more bytes or invalid deflate data")) + ", expected " +
+                    std::to_string(chunk_bytes) + " bytes";
+          continue;
+        }
+        std::uint8_t* chunk_data = plain.data();
+        if (shuffled) {
+          Unshuffle(plain.data(), unshuffled.data(), chunk_bytes, element_size);
+          chunk_data = unshuffled.data();
+        }
+        CopyIntersection(origins[first + i], p.chunk, chunk_data, start, count, box, element_size, false);
+      }
+    }
+    if (!error.empty()) fail(error);
+  }
+  return true;
+}
+
+}  // namespace filmcolor

@@ -1,0 +1,61 @@
+// Chunked HDF5 datasets compressed and decompressed on all threads.
+//
+// HDF5's own filter pipeline runs one chunk at a time on the calling thread,
+// so writing a 3-M-node table with deflate took most of lutgen's run and the
+// result maps most of invert's.  Here each chunk is byte-shuffled and deflated
+// (zlib format, libdeflate) in an OpenMP loop and handed to H5Dwrite_chunk;
+// reading does the reverse with H5Dread_chunk.  The dataset still declares
+// HDF5's standard shuffle (H5Z_FILTER_SHUFFLE) and deflate (H5Z_FILTER_DEFLATE)
+// filters, so h5py, HDFView and h5dump read the files with no plugin, and a
+// chunk written by HDF5 itself reads back the same way.
+//
+// Include only from .cpp files that link HDF5 (filmcolor_hdf5).
+#pragma once
+
+#include <hdf5.h>
+
+#include <cstddef>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "common/io/hdf5_util.h"
+
+namespace filmcolor {
+
+struct ChunkFilters {
+  int deflate_level = 1;  // 0 = stored raw (no filter), 1 (fast) .. 12 (libdeflate's smallest)
+  bool shuffle = true;    // byte shuffle before deflate (only with deflate_level > 0)
+};
+
+// A dataset creation property list for `chunk` with `filters` (standard
+// HDF5 filter ids; levels above 9 are declared as 9, which any zlib reads),
+// no fill values written and no object time stamps (bit-identical reruns).
+// `fail(step)` is called (and must throw) on an HDF5 error.
+H5Id ChunkedDatasetProperties(const std::vector<hsize_t>& chunk, const ChunkFilters& filters,
+                              const std::function<void(const std::string&)>& fail);
+
+// Writes all of `data` (row-major `dims`, elements of `mem_type`) into the
+// chunked dataset `dataset` created with ChunkedDatasetProperties(chunk,
+// filters): chunks compressed in parallel, written in order; a chunk that
+// deflate does not shrink is stored raw (its filter mask says so, which every
+// HDF5 reader honours).  Edge chunks are padded with zeros as HDF5 requires.
+// When the dataset's file type differs from `mem_type` (a big-endian host)
+// it falls back to H5Dwrite.
+void WriteChunksParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& dims,
+                         const std::vector<hsize_t>& chunk, const void* data, const ChunkFilters& filters,
+                         const std::function<void(const std::string&)>& fail);
+
+// Reads the box [start, start + count) of `dataset` into `out` (row-major
+// over `count`, elements of `mem_type`) when the dataset is chunked with at
+// most HDF5's shuffle and deflate filters, its file type equals `mem_type`
+// and every chunk the box touches is stored: chunks read in order,
+// decompressed in parallel.  Returns false when it does not apply (`out` may
+// then be partly written), so the caller falls back to H5Dread.  A stored
+// chunk that does not decode to exactly its size calls `fail` (a file that
+// lies about its chunks).
+bool ReadBoxParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& start,
+                     const std::vector<hsize_t>& count, void* out,
+                     const std::function<void(const std::string&)>& fail);
+
+}  // namespace filmcolor
