@@ -8,3 +8,5 @@ target_link_libraries(bench_node_search PRIVATE invert_lib filmcolor filmcolor_w
                                                 benchmark::benchmark)
 add_executable(bench_joint_fit bench_joint_fit.cpp)
 target_link_libraries(bench_joint_fit PRIVATE invert_lib lutgen_lib filmcolor_warnings)
+add_executable(bench_straightforward bench_straightforward.cpp)
+target_link_libraries(bench_straightforward PRIVATE invert_lib filmcolor_warnings flann::flann_cpp ${FILMCOLOR_LZ4})

@@ -14,7 +14,7 @@ mkdir -p demo/scene demo/result
 "$lutgen" scene --out demo/scene --width 512 --height 512 --d0 118 --roughness 30 --gain 0.8 \
   --noise 1 --bits 8 --model vgroove --grain-size 4 --seed 1 --height-step 0.01
 "$invert" --image demo/scene/image.png --table tables/nd-sheet-82.5V.h5 --out demo/result \
-  --height demo/scene/height.tiff --height-unit um --truth demo/scene/truth.h5
+  --height demo/scene/height.tiff --height-unit um --truth demo/scene/truth.h5 --quicklooks all
 echo "demo: table tables/nd-sheet-82.5V.h5 (+ charts), scene demo/scene, inversion demo/result"
 scripts/report demo/result
 echo "demo: report demo/result/report.html"

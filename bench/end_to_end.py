@@ -1,0 +1,162 @@
+#!/usr/bin/env python3
+"""Whole processes, as the user waits for them (issue 12, "End to end fast").
+
+Makes the paper-sized table (161 x 481 x 40 = 3.1 M nodes) and a 1600 x 1200
+8-bit frame once, then times, best of --repeat runs each, in one run:
+
+- ``lutgen table`` at its defaults and with ``--deflate 0`` (its stages
+  ``generate_s``, ``write_s`` and ``total_s``, and the file size);
+- ``invert --mode free --gain G`` at its defaults, and with every output on
+  (``--quicklooks all --ambiguity on``);
+- ``invert`` in its default paper mode (the joint global fit);
+- the straightforward design (``bench_straightforward``: one FLANN query per
+  pixel on the raw table, k = 8, CIEDE2000 re-rank, no colour cache; reading
+  included, writing not, so its time is a lower bound) and the ratios.
+
+Wall times are the whole process (``time.perf_counter`` around the
+subprocess); invert's own stages come from its stderr.  Free mode's answers
+are compared with the straightforward design's per pixel: the share of
+pixels whose ΔE00 is at most the straightforward one + 0.01.
+
+    /usr/bin/python3 bench/end_to_end.py [--quick] [--build build] [--repeat 3]
+                     [--out bench/results/end_to_end.md]
+"""
+import argparse
+import datetime
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import h5py
+import numpy as np
+
+FULL = {"table": ["--d0", "100:180:0.5", "--theta=-12:12:0.05", "--roughness", "0:78:2"], "size": (1600, 1200)}
+QUICK = {"table": ["--d0", "100:140:1", "--theta=-12:12:0.1", "--roughness", "0:78:4"], "size": (320, 240)}
+GAIN = "0.95"
+
+
+def run(cmd):
+    """Runs cmd; returns (wall seconds, stdout, stderr); a failure stops the study."""
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        sys.exit(f"end_to_end: {' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()}")
+    return wall, p.stdout, p.stderr
+
+
+def best_of(cmd, repeat):
+    """The fastest of `repeat` runs: (wall, stdout, stderr)."""
+    return min((run(cmd) for _ in range(repeat)), key=lambda r: r[0])
+
+
+def key_values(text):
+    """`name: value` lines (lutgen, bench_straightforward) as floats."""
+    out = {}
+    for m in re.finditer(r"^(\w+): ([-+0-9.eE]+)", text, re.M):
+        out[m.group(1)] = float(m.group(2))
+    return out
+
+
+def invert_stages(stderr):
+    """invert's `invert: STAGE SECONDS s` lines, in order."""
+    return [(m.group(1), float(m.group(2))) for m in re.finditer(r"^invert: (\w+) ([-+0-9.eE]+) s$", stderr, re.M)]
+
+
+def stage_table(rows):
+    """Markdown rows `| job | wall | stages |`."""
+    lines = ["| job | wall (s) | stages (s) |", "|---|---|---|"]
+    for job, wall, stages in rows:
+        lines.append(f"| {job} | {wall:.3f} | " + ", ".join(f"{k} {v:.3f}" for k, v in stages) + " |")
+    return lines
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small table and frame, one run each (CI)")
+    ap.add_argument("--build", default="build", help="the CMake build folder")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per job; the fastest is reported")
+    ap.add_argument("--out", help="markdown results file (default bench/results/end_to_end[_quick].md)")
+    a = ap.parse_args()
+    spec = QUICK if a.quick else FULL
+    repeat = 1 if a.quick else a.repeat
+    lutgen, invert = f"{a.build}/lutgen/lutgen", f"{a.build}/invert/invert"
+    straight = f"{a.build}/bench/bench_straightforward"
+    out_path = a.out or ("bench/results/end_to_end_quick.md" if a.quick else "bench/results/end_to_end.md")
+    for exe in (lutgen, invert, straight):
+        if not os.access(exe, os.X_OK):
+            sys.exit(f"end_to_end: {exe} is not built (cmake --build {a.build})")
+    work = tempfile.mkdtemp(prefix="fc_e2e_")
+    try:
+        table, scene = f"{work}/table.h5", f"{work}/scene"
+        os.makedirs(scene)
+        w, h = spec["size"]
+        run([lutgen, "scene", "--out", scene, "--width", str(w), "--height", str(h), "--d0", "118", "--gain", GAIN,
+             "--quiet"])
+        image = f"{scene}/image.png"
+        rows, lines = [], []
+        lut = {}
+        for label, extra in (("defaults", []), ("--deflate 0", ["--deflate", "0"])):
+            wall, out, _ = best_of([lutgen, "table", "--out", table, *spec["table"], "--quiet", *extra], repeat)
+            kv = key_values(out)
+            lut[label] = (wall, kv, os.path.getsize(table))
+            rows.append((f"lutgen table, {label} ({os.path.getsize(table) / 1e6:.1f} MB)", wall,
+                         [(k, kv[k]) for k in ("generate_s", "write_s", "total_s") if k in kv]))
+        run([lutgen, "table", "--out", table, *spec["table"], "--quiet"])  # the default file for invert
+        jobs = {
+            "free": ["--mode", "free", "--gain", GAIN],
+            "free_all": ["--mode", "free", "--gain", GAIN, "--quicklooks", "all", "--ambiguity", "on"],
+            "paper": [],
+        }
+        names = {"free": "invert --mode free (defaults)",
+                 "free_all": "invert --mode free --quicklooks all --ambiguity on",
+                 "paper": "invert, paper mode (joint fit)"}
+        walls = {}
+        for key, extra in jobs.items():
+            out_dir = f"{work}/out_{key}"
+            os.makedirs(out_dir, exist_ok=True)
+            wall, _, err = best_of([invert, "--image", image, "--table", table, "--out", out_dir, *extra], repeat)
+            walls[key] = wall
+            rows.append((names[key], wall, invert_stages(err)))
+        de_path = f"{work}/straightforward_de00.f32"
+        wall, out, _ = best_of([straight, image, table, GAIN, de_path], repeat)
+        kv = key_values(out)
+        rows.append(("straightforward design (writes nothing)", wall,
+                     [(k, kv[k]) for k in ("read_s", "query_s", "total_s") if k in kv]))
+        sf_de = np.fromfile(de_path, dtype=np.float32).reshape(h, w)
+        with h5py.File(f"{work}/out_free/result.h5", "r") as f:
+            free_de = f["delta_e00"][...]
+        both = np.isfinite(sf_de) & np.isfinite(free_de)
+        as_good = float(np.mean(free_de[both] <= sf_de[both] + 0.01)) if both.any() else float("nan")
+        cpu = ""
+        try:
+            cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
+        except (OSError, StopIteration):
+            pass
+        now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        lines += [f"# End to end, whole processes ({'quick' if a.quick else 'full'})", "",
+                  f"{now}, {os.cpu_count()} cores ({cpu}); `bench/end_to_end.py{' --quick' if a.quick else ''}`, "
+                  f"best of {repeat}. Table `{' '.join(spec['table'])}`, frame {w} x {h} 8-bit "
+                  f"(`lutgen scene --d0 118 --gain {GAIN}`).", ""]
+        lines += stage_table(rows)
+        lines += ["", "| ratio | value |", "|---|---|",
+                  f"| straightforward / invert free mode | {wall / walls['free']:.1f} x |",
+                  f"| straightforward / invert paper mode | {wall / walls['paper']:.1f} x |",
+                  f"| free-mode pixels with dE00 <= straightforward + 0.01 | {100 * as_good:.3f} % |",
+                  f"| lutgen table --deflate 0 / defaults (wall) | {lut['--deflate 0'][0] / lut['defaults'][0]:.2f} |",
+                  f"| file size defaults / --deflate 0 | {lut['defaults'][2] / lut['--deflate 0'][2]:.2f} |"]
+        text = "\n".join(lines) + "\n"
+        print(text)
+        os.makedirs(os.path.dirname(out_path) or ".", exist_ok=True)
+        with open(out_path, "w") as f:
+            f.write(text)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
