@@ -17,6 +17,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "common/core/atomic_file.h"
@@ -86,7 +87,8 @@ Table MakeRandomTable(std::size_t nD0, std::size_t nTheta, std::size_t nAlpha, b
   double v = 10.0;
   for (std::size_t i = 0; i < nD0; ++i) t.axes.d0_nm.push_back(v += 1 + 10 * real(rng));
   v = -40.0;
-  for (std::size_t i = 0; i < nTheta; ++i) t.axes.theta_m_deg.push_back(v += 0.1 + real(rng));
+  const double theta_step = 60.0 / static_cast<double>(nTheta);  // ends below +32°: a tilt the reader accepts
+  for (std::size_t i = 0; i < nTheta; ++i) t.axes.theta_m_deg.push_back(v += theta_step * (0.2 + real(rng)));
   v = 0.0;
   for (std::size_t i = 0; i < nAlpha; ++i) t.axes.roughness.push_back(i == 0 ? 0.0 : v += 0.5 + 3 * real(rng));
 
@@ -97,8 +99,8 @@ Table MakeRandomTable(std::size_t nD0, std::size_t nTheta, std::size_t nAlpha, b
   t.flags.resize(nodes);
   for (float& x : t.lab) x = colour(rng);
   for (float& x : t.xyz) x = colour(rng);
-  for (auto& x : t.valid) x = static_cast<std::uint8_t>(byte(rng) & 1);
-  for (auto& x : t.flags) x = static_cast<std::uint8_t>(byte(rng));
+  for (auto& x : t.flags) x = static_cast<std::uint8_t>(byte(rng) & (byte(rng) & 1 ? 0x80 : 0xff));
+  for (std::size_t i = 0; i < nodes; ++i) t.valid[i] = (t.flags[i] & kNodeInvalidFlags) == 0;  // what /valid means
   if (with_reflectance) {
     t.reflectance.resize(t.axes.SpectrumCount() * t.grid.size());
     for (float& x : t.reflectance) x = static_cast<float>(real(rng));
@@ -552,6 +554,119 @@ TEST_F(TableRefusalTest, DescendingAxis) {
   }
   ExpectContains(InputErrorMessage([&] { ReadTableAxes(path); }),
                  {path, "axis `/axes/roughness` is not strictly ascending at index 2 (2 then 1)"});
+}
+
+// A file that lies about itself (issue 13): every field the solver computes
+// with is checked, and the refusal names the file and the field.
+class LyingTableTest : public TableRefusalTest {
+ protected:
+  void SetRootDouble(const std::string& path, const std::string& name, const std::vector<double>& values) {
+    TestH5 file(H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose);
+    TestH5 attr(H5Aopen(file.get(), name.c_str(), H5P_DEFAULT), H5Aclose);
+    ASSERT_GE(H5Awrite(attr.get(), H5T_NATIVE_DOUBLE, values.data()), 0);
+  }
+  template <typename T>
+  void Overwrite(const std::string& path, const std::string& dataset_path, hid_t type, const std::vector<T>& values) {
+    TestH5 file(H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose);
+    TestH5 dataset(H5Dopen2(file.get(), dataset_path.c_str(), H5P_DEFAULT), H5Dclose);
+    ASSERT_GE(H5Dwrite(dataset.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()), 0);
+  }
+  // Replaces `dataset_path` by a chunked dataset of `dims` that has no chunk written.
+  void ReplaceByUnwritten(const std::string& path, const std::string& dataset_path, hid_t type,
+                          const std::vector<hsize_t>& dims) {
+    TestH5 file(H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose);
+    ASSERT_GE(H5Ldelete(file.get(), dataset_path.c_str(), H5P_DEFAULT), 0);
+    TestH5 space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
+    TestH5 dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+    std::vector<hsize_t> chunk(dims.size(), 1);
+    chunk.back() = dims.back();
+    ASSERT_GE(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), 0);
+    TestH5 dataset(H5Dcreate2(file.get(), dataset_path.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(),
+                              H5P_DEFAULT),
+                   H5Dclose);
+    ASSERT_GE(dataset.get(), 0);
+  }
+  std::string Refusal(const std::string& path) { return InputErrorMessage([&] { ReadTableHdf5(path); }); }
+};
+
+TEST_F(LyingTableTest, SolverAttributesOutsideTheirPhysics) {
+  const struct {
+    const char* name;
+    std::vector<double> values;
+    const char* says;
+  } cases[] = {{"facet_length_nm", {NAN}, "root attribute `facet_length_nm` is nan"},
+               {"facet_length_nm", {1e308}, "expected a facet length L within 0 .. 1e6 nm"},
+               {"ambient_index", {0.5}, "root attribute `ambient_index` is 0.5"},
+               {"cutoff_deg", {120}, "root attribute `cutoff_deg` is 120"},
+               {"white_xyz", {95.047, -100, 108.883}, "root attribute `white_xyz[1]` is -100"},
+               {"white_xyz", {0, 100, 108.883}, "expected a positive, finite white point"}};
+  for (const auto& c : cases) {
+    const std::string path = WriteGoodTable();
+    SetRootDouble(path, c.name, c.values);
+    ExpectContains(Refusal(path), {path, c.says, "regenerate the table"});
+  }
+}
+
+TEST_F(LyingTableTest, AxesOutsideTheirPhysics) {
+  std::string path = WriteGoodTable();
+  Overwrite<double>(path, "/axes/theta_m_deg", H5T_NATIVE_DOUBLE, {-150, -10, 10, 150});
+  ExpectContains(InputErrorMessage([&] { ReadTableAxes(path); }),
+                 {path, "axis `/axes/theta_m_deg` spans -150 .. 150, expected tilts within -89 .. 89 deg"});
+  path = WriteGoodTable();
+  Overwrite<double>(path, "/axes/D0_nm", H5T_NATIVE_DOUBLE, {-884, 1, 2});
+  ExpectContains(Refusal(path), {path, "axis `/axes/D0_nm` spans -884 .. 2"});
+}
+
+TEST_F(LyingTableTest, ValidDisagreeingWithFlagsAndNonFiniteColours) {
+  std::string path = WriteGoodTable();
+  std::vector<std::uint8_t> valid = table_.valid;
+  std::size_t flipped = 0;
+  while (table_.flags[flipped] & kNodeInvalidFlags) ++flipped;  // the first valid node
+  valid[flipped] = 0;
+  Overwrite(path, "/valid", H5T_NATIVE_UINT8, valid);
+  ExpectContains(Refusal(path), {path, "`/valid` and `/flags` disagree at node " + std::to_string(flipped)});
+
+  path = WriteGoodTable();
+  std::vector<float> lab = table_.lab;
+  lab[3 * flipped + 1] = NAN;
+  Overwrite(path, "/lab", H5T_NATIVE_FLOAT, lab);
+  ExpectContains(Refusal(path), {path, "valid node " + std::to_string(flipped) + " has a non-finite colour"});
+}
+
+TEST_F(LyingTableTest, UnwrittenChunksAndImpossibleNodeCounts) {
+  std::string path = WriteGoodTable();
+  ReplaceByUnwritten(path, "/lab", H5T_IEEE_F32LE, {3, 4, 5, 3});
+  ExpectContains(Refusal(path), {path, "dataset `/lab` has 0 of 60 chunks written; the rest would read as zeros"});
+  // Axes of 2^22 x 2^21 x 2^21 nodes: 2^64 nodes, which wraps a 64-bit count to 0.
+  path = WriteGoodTable();
+  {
+    TestH5 file(H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose);
+    for (const auto& [axis, n] : {std::pair<const char*, hsize_t>{"/axes/D0_nm", hsize_t{1} << 22},
+                                  {"/axes/theta_m_deg", hsize_t{1} << 21}, {"/axes/roughness", hsize_t{1} << 21}}) {
+      ASSERT_GE(H5Ldelete(file.get(), axis, H5P_DEFAULT), 0);
+      std::vector<double> values(n);
+      for (hsize_t i = 0; i < n; ++i) values[i] = 1e-5 * static_cast<double>(i);
+      TestH5 space(H5Screate_simple(1, &n, nullptr), H5Sclose);
+      TestH5 dataset(H5Dcreate2(file.get(), axis, H5T_IEEE_F64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT,
+                                H5P_DEFAULT),
+                     H5Dclose);
+      ASSERT_GE(H5Dwrite(dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()), 0);
+    }
+  }
+  ExpectContains(Refusal(path), {path, "the axes give 4194304 x 2097152 x 2097152 nodes, more than the 4294967295"});
+}
+
+TEST_F(LyingTableTest, ImpossibleMaterials) {
+  for (const auto& [n, k, says] : {std::tuple<double, double, const char*>{1.5, -0.1, "k -0.1"},
+                                   {0.0, 0.1, "n 0, k 0.1"}, {-2.0, 0.0, "n -2"}}) {
+    const std::string path = WriteGoodTable();
+    std::vector<double> rows;
+    for (std::size_t i = 0; i < table_.film.wavelength_nm.size(); ++i)
+      rows.insert(rows.end(), {table_.film.wavelength_nm[i], i == 1 ? n : table_.film.n[i], i == 1 ? k : table_.film.k[i]});
+    Overwrite(path, "/materials/film", H5T_NATIVE_DOUBLE, rows);
+    ExpectContains(Refusal(path), {path, "dataset `/materials/film` row 1 is", says, "expected a finite wavelength, n > 0 "
+                                   "and k >= 0"});
+  }
 }
 
 // ---------------------------------------------------------------------------

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -46,6 +47,17 @@ std::string ShapeToString(const std::vector<hsize_t>& dims) {
 std::size_t ElementCount(const std::vector<hsize_t>& dims) {
   std::size_t n = 1;
   for (hsize_t d : dims) n *= static_cast<std::size_t>(d);
+  return n;
+}
+
+// The element count of `dims` when it fits in std::size_t together with its
+// bytes (`element_size` each); nullopt when the product overflows.
+std::optional<std::size_t> CheckedElementCount(const std::vector<hsize_t>& dims, std::size_t element_size) {
+  std::size_t n = 1;
+  for (hsize_t d : dims)
+    if (__builtin_mul_overflow(n, static_cast<std::size_t>(d), &n)) return std::nullopt;
+  std::size_t bytes = 0;
+  if (__builtin_mul_overflow(n, element_size, &bytes)) return std::nullopt;
   return n;
 }
 
@@ -422,11 +434,42 @@ class TableFileReader {
     return dataset;
   }
 
+  // Refuses a chunked dataset with unwritten chunks: their elements would
+  // read as the fill value (zeros) though the file never held them, and a
+  // file of a few bytes could claim any size.  After this, a dataset's
+  // logical size is bounded by its file size times deflate's largest ratio.
+  void RequireEveryChunkStored(hid_t dataset, const std::string& dataset_path) const {
+    const H5Id dcpl(H5Dget_create_plist(dataset), H5Pclose);
+    if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return;
+    const std::vector<hsize_t> dims = Shape(dataset, dataset_path);
+    std::vector<hsize_t> chunk(dims.size());
+    if (H5Pget_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()) != static_cast<int>(chunk.size()))
+      FailHdf5("cannot read the chunk shape of dataset `" + dataset_path + "`");
+    std::vector<hsize_t> grid(dims.size());
+    for (std::size_t d = 0; d < dims.size(); ++d) {
+      if (chunk[d] == 0) FailRegenerate("dataset `" + dataset_path + "` has a zero chunk dimension");
+      grid[d] = (dims[d] + chunk[d] - 1) / chunk[d];
+    }
+    const std::optional<std::size_t> expected = CheckedElementCount(grid, 1);
+    const H5Id space(H5Dget_space(dataset), H5Sclose);
+    hsize_t stored = 0;
+    if (!space.valid() || H5Dget_num_chunks(dataset, space.get(), &stored) < 0)
+      FailHdf5("cannot count the chunks of dataset `" + dataset_path + "`");
+    if (!expected || stored != *expected)
+      FailRegenerate("dataset `" + dataset_path + "` has " + std::to_string(stored) + " of " +
+                     (expected ? std::to_string(*expected) : std::string("too many")) +
+                     " chunks written; the rest would read as zeros");
+  }
+
   // Reads the hyperslab [start, start + count) of `dataset` (row-major over `count`).
   template <typename T>
   std::vector<T> ReadHyperslab(hid_t dataset, const std::string& dataset_path, hid_t mem_type,
                                const std::vector<hsize_t>& start, const std::vector<hsize_t>& count) const {
-    std::vector<T> values(ElementCount(count));
+    const std::optional<std::size_t> n = CheckedElementCount(count, sizeof(T));
+    if (!n) FailRegenerate("dataset `" + dataset_path + "` claims " + ShapeToString(count) + " elements, more than "
+                           "any memory holds");
+    RequireEveryChunkStored(dataset, dataset_path);
+    std::vector<T> values(*n);
     if (values.empty()) return values;
     const std::string what = "cannot read dataset `" + dataset_path + "`";
     const auto corrupt = [&](const std::string& detail) { FailRegenerate("dataset `" + dataset_path + "`: " + detail); };
@@ -462,11 +505,29 @@ class TableFileReader {
     return axis;
   }
 
+  // An axis whose values must lie in [lo, hi] (the physics' domain).
+  void RequireAxisWithin(const std::vector<double>& axis, const std::string& dataset_path, double lo, double hi,
+                         const std::string& expected) const {
+    if (axis.front() < lo || axis.back() > hi)
+      FailRegenerate("axis `" + dataset_path + "` spans " + FormatNumber(axis.front(), 6) + " .. " +
+                     FormatNumber(axis.back(), 6) + ", expected " + expected);
+  }
+
   TableAxes ReadAxes() const {
     TableAxes axes;
     axes.d0_nm = ReadAxis("/axes/D0_nm");
     axes.theta_m_deg = ReadAxis("/axes/theta_m_deg");
     axes.roughness = ReadAxis("/axes/roughness");
+    RequireAxisWithin(axes.d0_nm, "/axes/D0_nm", 0.0, 1e6, "thicknesses within 0 .. 1e6 nm");
+    RequireAxisWithin(axes.theta_m_deg, "/axes/theta_m_deg", -89.0, 89.0, "tilts within -89 .. 89 deg");
+    RequireAxisWithin(axes.roughness, "/axes/roughness", 0.0, 1e6, "lobe exponents within 0 .. 1e6");
+    // Node indices are 32-bit throughout the solver (NodeMatch::node).
+    const std::optional<std::size_t> nodes =
+        CheckedElementCount({axes.d0_nm.size(), axes.theta_m_deg.size(), axes.roughness.size(), 3}, sizeof(float));
+    if (!nodes || *nodes / 3 >= std::size_t{0xffffffffu})
+      FailRegenerate("the axes give " + std::to_string(axes.d0_nm.size()) + " x " +
+                     std::to_string(axes.theta_m_deg.size()) + " x " + std::to_string(axes.roughness.size()) +
+                     " nodes, more than the 4294967295 a table may hold");
     return axes;
   }
 
@@ -489,6 +550,12 @@ class TableFileReader {
       m.wavelength_nm[i] = rows[3 * i + 0];
       m.n[i] = rows[3 * i + 1];
       m.k[i] = rows[3 * i + 2];
+      // A physical medium: n > 0 and k >= 0 (absorbing, not amplifying).
+      if (!(std::isfinite(m.wavelength_nm[i]) && m.n[i] > 0 && std::isfinite(m.n[i]) && m.k[i] >= 0 &&
+            std::isfinite(m.k[i])))
+        FailRegenerate("dataset `" + dataset_path + "` row " + std::to_string(i) + " is (" +
+                       FormatNumber(m.wavelength_nm[i], 6) + " nm, n " + FormatNumber(m.n[i], 6) + ", k " +
+                       FormatNumber(m.k[i], 6) + "), expected a finite wavelength, n > 0 and k >= 0");
     }
     m.id = ReadStringAttribute(dataset.get(), "id", "attribute `id` of `" + dataset_path + "`");
     m.source_hash =
@@ -545,6 +612,45 @@ std::pair<std::size_t, std::size_t> ResolveRange(const TableFileReader& reader,
   return {first, last};
 }
 
+// The root attributes the solver computes with, within their physics.
+void CheckSolverAttributes(const TableFileReader& reader, const Table& t) {
+  const auto require = [&](bool ok, const std::string& name, double value, const std::string& expected) {
+    if (!ok)
+      reader.FailRegenerate("root attribute `" + name + "` is " + FormatNumber(value, 6) + ", expected " + expected);
+  };
+  require(std::isfinite(t.facet_length_nm) && t.facet_length_nm >= 0 && t.facet_length_nm <= 1e6, "facet_length_nm",
+          t.facet_length_nm, "a facet length L within 0 .. 1e6 nm");
+  require(std::isfinite(t.ambient_index) && t.ambient_index >= 1 && t.ambient_index <= 10, "ambient_index",
+          t.ambient_index, "an ambient index N0 within 1 .. 10");
+  require(std::isfinite(t.cutoff_deg) && t.cutoff_deg >= 0 && t.cutoff_deg <= 90, "cutoff_deg", t.cutoff_deg,
+          "an escape cutoff within 0 .. 90 deg");
+  for (int c = 0; c < 3; ++c)
+    require(std::isfinite(t.white_xyz[c]) && t.white_xyz[c] > 0 && t.white_xyz[c] < 1e6,
+            "white_xyz[" + std::to_string(c) + "]", t.white_xyz[c], "a positive, finite white point");
+}
+
+// `/valid` must say exactly what `/flags` says (valid = none of bits 0-3),
+// and a valid node's colour must be finite.
+void CheckNodeArrays(const TableFileReader& reader, const Table& t) {
+  const std::size_t nodes = t.valid.size();
+  std::size_t disagree = nodes, non_finite = nodes;  // first offending node (nodes = none)
+#pragma omp parallel for reduction(min : disagree, non_finite)
+  for (std::size_t i = 0; i < nodes; ++i) {
+    if ((t.valid[i] != 0) != ((t.flags[i] & kNodeInvalidFlags) == 0) || t.valid[i] > 1) disagree = std::min(disagree, i);
+    if (!t.valid[i]) continue;
+    bool finite = std::isfinite(t.lab[3 * i]) && std::isfinite(t.lab[3 * i + 1]) && std::isfinite(t.lab[3 * i + 2]);
+    if (!t.xyz.empty())
+      finite = finite && std::isfinite(t.xyz[3 * i]) && std::isfinite(t.xyz[3 * i + 1]) && std::isfinite(t.xyz[3 * i + 2]);
+    if (!finite) non_finite = std::min(non_finite, i);
+  }
+  if (disagree < nodes)
+    reader.FailRegenerate("`/valid` and `/flags` disagree at node " + std::to_string(disagree) + " (valid " +
+                          std::to_string(t.valid[disagree]) + ", flags " + std::to_string(t.flags[disagree]) +
+                          "); expected valid = 1 exactly when flags has none of bits 0-3");
+  if (non_finite < nodes)
+    reader.FailRegenerate("valid node " + std::to_string(non_finite) + " has a non-finite colour");
+}
+
 }  // namespace
 
 std::size_t AlphaChunkLength(std::size_t n_theta, std::size_t n_alpha, std::size_t bytes_per_node) {
@@ -594,6 +700,7 @@ Table ReadTableHdf5(const std::string& path, const TableSelection& sel) {
   t.cutoff_deg = reader.ReadRootDouble("cutoff_deg");
   const std::vector<double> white = reader.ReadRootDoubles("white_xyz", 3);
   std::copy(white.begin(), white.end(), t.white_xyz);
+  CheckSolverAttributes(reader, t);
   const double start_nm = reader.ReadRootDouble("wavelength_start_nm");
   const double step_nm = reader.ReadRootDouble("wavelength_step_nm");
   const double end_nm = reader.ReadRootDouble("wavelength_end_nm");
@@ -644,8 +751,13 @@ Table ReadTableHdf5(const std::string& path, const TableSelection& sel) {
                                                 {d0_first, 0, 0}, {sel_nD0, nTheta, nLambda});
   }
 
+  CheckNodeArrays(reader, t);
   t.film = reader.ReadMaterial("/materials/film");
   t.substrate = reader.ReadMaterial("/materials/substrate");
+  for (const MaterialTable* m : {&t.film, &t.substrate})
+    if (m->wavelength_nm.size() != nLambda)
+      reader.FailRegenerate("the materials hold " + std::to_string(m->wavelength_nm.size()) +
+                            " wavelengths, the wavelength attributes " + std::to_string(nLambda));
   reader.ReadProvenance(t);
   return t;
 }

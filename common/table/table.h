@@ -27,6 +27,9 @@ enum NodeFlag : std::uint8_t {
 // Not a reason for invalidity, reported separately: some wavelengths trapped
 // (only when trapped facets were allowed).
 inline constexpr std::uint8_t kNodePartlyTrappedInfo = 1u << 7;
+// The bits that make a node invalid.
+inline constexpr std::uint8_t kNodeInvalidFlags =
+    kNodeNegativeThickness | kNodeBeyondCutoff | kNodeDark | kNodeNonFinite;
 
 struct TableAxes {
   std::vector<double> d0_nm;        // macro film thickness D0 (nm), ascending
