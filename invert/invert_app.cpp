@@ -9,6 +9,7 @@
 #include <ostream>
 
 #include "common/cli/cli_util.h"
+#include "common/cli/cli_validators.h"
 #include "common/io/image_io.h"
 #include "common/core/errors.h"
 #include "invert/invert_files.h"
@@ -134,7 +135,8 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
       ->capture_default_str();
   app.add_option("--height-scale", c.files.height_options.scale, "Height per code of a 16-bit height image")
       ->capture_default_str();
-  app.add_option("--pixel-size", c.o.pixel_size_nm, "Pixel pitch in nm")->capture_default_str();
+  app.add_option("--pixel-size", c.o.pixel_size_nm, "Pixel pitch in nm")->check(FiniteIn(1e-3, 1e9))
+      ->capture_default_str();
   app.add_option("--gain", c.gain, "Exposure gain g (XYZ_model = g XYZ_image 100), or auto")->capture_default_str();
   app.add_option("--d0", c.d0, "Fix the macro thickness D0 (nm; a node of the table's axis)");
   app.add_option("--roughness", c.roughness, "Fix the lobe exponent alpha (a node of the table's axis)");
@@ -147,9 +149,12 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
       ->check(CLI::IsMember({"kdtree", "exhaustive"}))
       ->capture_default_str();
   app.add_flag("--no-colour-cache", c.no_cache, "Invert every pixel, not every distinct colour once (for timing)");
-  app.add_option("--flat-max-tilt", c.o.flat_max_tilt_deg, "Largest tilt in the flat region (deg)")->capture_default_str();
-  app.add_option("--tilt-bin", c.o.tilt_bin_deg, "Tilt histogram bin width (deg)")->capture_default_str();
-  app.add_option("--fit-sample", c.o.fit_sample_pixels, "Pixels sampled for the global fits")->capture_default_str();
+  app.add_option("--flat-max-tilt", c.o.flat_max_tilt_deg, "Largest tilt in the flat region (deg)")->check(FiniteIn(0, 89))
+      ->capture_default_str();
+  app.add_option("--tilt-bin", c.o.tilt_bin_deg, "Tilt histogram bin width (deg)")->check(FiniteIn(1e-3, 90))
+      ->capture_default_str();
+  app.add_option("--fit-sample", c.o.fit_sample_pixels, "Pixels sampled for the global fits")->check(CountIn(1, 100000000))
+      ->capture_default_str();
   app.add_option("--seed", c.o.seed, "Seed of the fit sample")->capture_default_str();
   app.add_option("--threads", c.threads, "OpenMP threads (0 = all cores)")->capture_default_str();
   app.add_flag("--quiet", c.quiet, "No progress on stderr");
@@ -189,6 +194,7 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
   app.add_flag("--d0-refine", c.o.d0_refine,
                "Paper mode, --d0-method sweep: refine D0 after the sweep by the per-pixel fit (see README)");
   app.add_option("--d0-refine-window", c.o.d0_refine_window_nm, "Half-width of the D0 refinement (nm)")
+      ->check(FiniteIn(0, 1e4))
       ->capture_default_str();
   app.add_flag("--refine", c.o.refine,
                "Refine each pixel's answer continuously with the forward model between the neighbouring table "
@@ -203,7 +209,8 @@ void AddAnalysisOptions(CLI::App& app, CliSettings& c) {
                  "searched nodes span more than two orders)")
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
-  app.add_option("--order-de", c.o.order_de, "dE00 margin of the order check")->capture_default_str();
+  app.add_option("--order-de", c.o.order_de, "dE00 margin of the order check")->check(FiniteIn(0, 100))
+      ->capture_default_str();
   app.add_option("--ambiguity", c.ambiguity,
                  "The ambiguity search (ambiguity maps, mask code 'ambiguous'): auto = on in paper and grain modes, "
                  "off in free mode (where D0 and theta_m trade along the table and nearly every pixel is ambiguous)")
@@ -213,22 +220,28 @@ void AddAnalysisOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--ambiguity-de", c.o.ambiguity_de,
                  "Pixels whose best answer outside the neighbourhood is within this dE00 of the answer are marked "
                  "'ambiguous' (mask 6; the answer is kept)")
+      ->check(FiniteIn(0, 100))
       ->capture_default_str();
   app.add_option("--ambiguity-theta", c.o.ambiguity_theta_deg,
                  "Neighbourhood half-width in theta_m (deg; at least the table's theta_m step)")
+      ->check(FiniteIn(0, 90))
       ->capture_default_str();
   app.add_option("--ambiguity-candidates", c.o.ambiguity_candidates,
                  "kd-tree candidates for the ambiguity search on slices above 4096 nodes")
+      ->check(CountIn(1, 65536))
       ->capture_default_str();
   app.add_option("--grain-tolerance", c.o.grain_grouping.tolerance_nm,
                  "Grain mode: neighbours join a grain when their thickness estimates differ by at most this (nm)")
+      ->check(FiniteIn(0, 1e4))
       ->capture_default_str();
   app.add_option("--grain-min-px", c.o.grain_grouping.min_pixels,
                  "Grain mode: smaller connected regions are not grains (their pixels keep per-pixel answers)")
+      ->check(CountIn(1, 1000000000))
       ->capture_default_str();
   app.add_flag("--grain-8-connected", c.o.grain_grouping.eight_connected, "Grain mode: join diagonal neighbours too");
   app.add_option("--grain-window", c.o.grain_window_nm,
                  "Grain mode: table D0 values tried beyond a grain's range of per-pixel estimates (nm)")
+      ->check(FiniteIn(0, 1e4))
       ->capture_default_str();
   app.add_option("--fit", c.fit_extra,
                  "Extra global to fit in paper mode: 'film-index' (the film's index scale or void fraction, see "
@@ -254,9 +267,13 @@ void ApplySettings(CliSettings& c) {
   else if (!c.roi.empty())
     c.o.roi = ParseRoi(c.roi, "--roi");
   if (c.gain != "auto") c.o.gain = ParseNumber(c.gain, "--gain");
+  if (c.o.gain && !(*c.o.gain >= 1e-3 && *c.o.gain <= 1e3))
+    throw InputError("--gain: expected auto or a gain within 0.001 .. 1000, got " + c.gain);
   if (!c.d0.empty()) c.o.d0_nm = ParseNumber(c.d0, "--d0");
   if (!c.roughness.empty()) c.o.roughness = ParseNumber(c.roughness, "--roughness");
   if (!c.max_de.empty()) c.o.max_de = ParseNumber(c.max_de, "--max-de");
+  if (c.o.max_de && !(*c.o.max_de >= 0 && std::isfinite(*c.o.max_de)))
+    throw InputError("--max-de: expected a finite dE00 >= 0, got " + c.max_de);
   c.o.search.exhaustive = c.search == "exhaustive";
   c.o.colour_cache = !c.no_cache;
   c.o.order_check = c.order_check == "on"    ? InversionOptions::OrderCheck::kOn
@@ -309,8 +326,7 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     return e.get_exit_code() == 0 ? 2 : e.get_exit_code();
   }
   try {
-    if (c.threads < 0) throw InputError("--threads: expected a count >= 0");
-    if (c.threads > 0) omp_set_num_threads(c.threads);
+    ApplyThreadCount(c.threads, err, "invert");
     if (!std::filesystem::is_directory(c.out_dir))
       throw InputError("--out: the output folder '" + c.out_dir + "' does not exist");
     ApplySettings(c);

@@ -14,6 +14,7 @@
 
 #include "lutgen/chart.h"
 #include "common/cli/cli_util.h"
+#include "common/cli/cli_validators.h"
 #include "common/colour/cie_data.h"
 #include "common/io/cie_files.h"
 #include "common/core/errors.h"
@@ -90,14 +91,17 @@ struct ModelOptions {
         ->capture_default_str();
     app->add_option("--film-index-scale", film_index_scale,
                     "Multiply the film's N = n + ik by this factor (anodic films are less dense)")
+        ->check(FiniteIn(0.1, 10))
         ->capture_default_str();
     app->add_option("--film-void-fraction", film_void_fraction,
                     "Bruggeman void fraction of the film (porous anodic oxide), mixed with the ambient medium; "
                     "0 = dense")
+        ->check(FiniteIn(0, 0.99))
         ->capture_default_str();
     app->add_option("--substrate", substrate, "Substrate material: a built-in name or a .yml / .csv file")
         ->capture_default_str();
     app->add_option("--ambient-index", ambient_index, "Real refractive index of the ambient medium")
+        ->check(FiniteIn(1, 10))
         ->capture_default_str();
     flags[kAmbientIndexQuantity] = "--ambient-index";
     app->add_option("--facet-length", facet_length_nm, "Facet length L in nm (paper eq. 1: D = D0 + L tan theta_m)")
@@ -311,8 +315,7 @@ int RunTable(const TableOptions& o, const std::vector<std::string>& args, const 
   const auto t_start = Clock::now();
   CheckOutputFolder(o.out, "--out");
   if (!o.chart.empty()) CheckOutputFolder(o.chart, "--chart");
-  if (o.threads < 0) throw InputError("--threads: expected a count >= 0 (0 = all cores)");
-  if (o.threads > 0) omp_set_num_threads(o.threads);
+  ApplyThreadCount(o.threads, err, "lutgen");
   if (!(o.min_lightness >= 0 && o.min_lightness < 100)) throw InputError("--min-lightness: expected 0 <= L* < 100");
   if (o.deflate < 0 || o.deflate > 9) throw InputError("--deflate: expected a level 0..9");
 
@@ -471,8 +474,7 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
     throw InputError("--out: the output folder '" + c.out + "' does not exist");
   if (!std::filesystem::is_directory(c.out))
     throw InputError("--out: '" + c.out + "' is not a folder (scene writes image.png, height.tiff and truth.h5 into it)");
-  if (c.threads < 0) throw InputError("--threads: expected a count >= 0 (0 = all cores)");
-  if (c.threads > 0) omp_set_num_threads(c.threads);
+  ApplyThreadCount(c.threads, err, "lutgen");
   c.scene.model = ParseSceneModel(c.model_name, "--model");
   c.scene.tilt_distribution = ParseTiltDistribution(c.tilt_distribution_name, "--tilt-distribution");
   WithFlagNames(c.flags, [&] { ValidateSceneOptions(c.scene); });
@@ -574,13 +576,16 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   table->add_option("--roughness", t.roughness, "Lobe exponent axis alpha (paper: 30)")->capture_default_str();
   t.model.AddTo(table);
   table->add_option("--min-lightness", t.min_lightness, "Nodes darker than this L* are flagged dark (invalid)")
+      ->check(FiniteIn(0, 99.999))
       ->capture_default_str();
   table->add_flag("--store-reflectance", t.store_reflectance, "Also store R(lambda) per (D0, theta_m)");
   table->add_option("--max-memory", t.max_memory_gib, "Refuse grids needing more memory than this (GiB)")
+      ->check(FiniteIn(1e-6, 1e6))
       ->capture_default_str();
   table->add_flag("--strict", t.strict, "Fail (instead of warn) when the wavelength step check exceeds 0.1 dE00");
   table->add_option("--step-check-pairs", t.step_check_pairs,
                     "(D0, theta_m) pairs re-evaluated at half the wavelength step (0 = skip)")
+      ->check(CountIn(0, 1000000))
       ->capture_default_str();
   table->add_option("--deflate", t.deflate, "HDF5 deflate level 0..9")->capture_default_str();
   table->add_option("--threads", t.threads, "OpenMP threads (0 = all cores)")->capture_default_str();
@@ -588,13 +593,16 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   table->add_flag("--quiet", t.quiet, "No progress or estimates on stderr");
   table->add_option("--chart", t.chart, "Also write the theta_m x D0 colour chart (PNG)");
   table->add_option("--chart-roughness", t.chart_roughness, "alpha of the chart (nearest axis value)")
+      ->check(FiniteIn(0, 1e6))
       ->capture_default_str();
 
   ChartOptionsCli c;
   CLI::App* chart = app.add_subcommand("chart", "Draw a colour chart (PNG) of a table or of the principle model");
   chart->add_option("--table", c.table, "Table (.h5) to draw: theta_m across, D0 down, one alpha");
   chart->add_option("--out", c.out, "Output PNG")->required();
-  chart->add_option("--roughness", c.roughness, "alpha to draw (nearest axis value)")->capture_default_str();
+  chart->add_option("--roughness", c.roughness, "alpha to draw (nearest axis value)")
+      ->check(FiniteIn(0, 1e6))
+      ->capture_default_str();
   chart->add_flag("--principle", c.principle,
                   "Draw the principle model (parallel film, incidence angle x thickness; paper Fig. 2.5)");
   chart->add_option("--thickness", c.thickness, "Thickness axis in nm for --principle")->capture_default_str();

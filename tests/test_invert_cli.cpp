@@ -279,6 +279,20 @@ TEST_F(InvertCli, QuickLooksAndModeMapsAreWrittenOnlyWhenAsked) {
   EXPECT_NE(err_.str().find("--quicklooks"), std::string::npos) << err_.str();
 }
 
+TEST_F(InvertCli, NonsenseOptionValuesAreRefusedBeforeAnyWork) {
+  const Scene s = Render(8, 6, 118, 30, 0.8, 3);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"--fit-sample", "-1"}, {"--ambiguity-candidates", "-1"}, {"--max-de", "nan"},   {"--order-de", "nan"},
+      {"--d0-refine-window", "nan"}, {"--gain", "1e-300"},       {"--gain", "inf"},     {"--pixel-size", "0"},
+      {"--tilt-bin", "0"},       {"--grain-min-px", "-5"},       {"--ambiguity-theta", "nan"}};
+  for (const auto& [flag, value] : cases) {
+    auto args = Base(dir_ / "img.png");
+    args.insert(args.end(), {flag, value});
+    ExpectFailsCleanly(args, flag);
+  }
+}
+
 TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {
   // Free mode on the fixture table: many pixels have another (D0, θm) split
   // of nearly their colour.  The mask code, the gap map and summary.json

@@ -149,6 +149,11 @@ TEST_F(LutgenCli, BadInputIsOneLineNonZeroAndWritesNothing) {
       {"--film-void-fraction", "1"},
       {"--film-void-fraction", "-0.1"},
       {"--threads", "-2"},
+      {"--ambient-index", "1e308"},                  // no node could ever be valid
+      {"--min-lightness", "nan"},
+      {"--max-memory", "nan"},
+      {"--step-check-pairs", "-1"},                  // would wrap to 2^64 - 1
+      {"--chart-roughness", "nan", "--chart", Path("c.png")},
   };
   for (const auto& extra : cases) {
     std::vector<std::string> args = {"table", "--out", out, "--quiet"};
@@ -158,6 +163,13 @@ TEST_F(LutgenCli, BadInputIsOneLineNonZeroAndWritesNothing) {
     EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
     EXPECT_EQ(FileCount(), 0u) << extra[0];
   }
+  // Far more threads than cores: clamped with a note, not a crash.
+  ASSERT_EQ(Run({"table", "--out", out, "--quiet", "--d0", "118", "--theta", "0", "--roughness", "0", "--threads",
+                 "100000"}),
+            0)
+      << err_.str();
+  EXPECT_NE(err_.str().find("--threads 100000 is more than 4 per core; using"), std::string::npos) << err_.str();
+  std::filesystem::remove(out);
   EXPECT_NE(Run({"table", "--out", Path("no/such/folder/t.h5"), "--d0", "118"}), 0);
   EXPECT_NE(err_.str().find("does not exist"), std::string::npos) << err_.str();
 }

@@ -1,5 +1,7 @@
 #include "common/cli/cli_util.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cctype>
 
@@ -25,6 +27,16 @@ std::string JoinArgs(const std::vector<std::string>& args) {
   std::string s;
   for (const auto& a : args) s += (s.empty() ? "" : " ") + a;
   return s;
+}
+
+void ApplyThreadCount(int requested, std::ostream& note, const std::string& program) {
+  if (requested < 0) throw InputError("--threads: expected a count >= 0 (0 = all cores), got " + std::to_string(requested));
+  if (requested == 0) return;
+  const int most = kMaxThreadsPerCore * std::max(1, omp_get_num_procs());
+  if (requested > most)
+    note << program << ": --threads " << requested << " is more than " << kMaxThreadsPerCore << " per core; using "
+         << most << "\n";
+  omp_set_num_threads(std::min(requested, most));
 }
 
 }  // namespace filmcolor

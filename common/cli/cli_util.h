@@ -3,6 +3,7 @@
 
 #include <map>
 #include <optional>
+#include <ostream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -38,5 +39,12 @@ decltype(auto) WithFlagNames(const FlagsByQuantity& flags, Call&& call) {
     throw InputError(flag->second + ": " + e.detail());
   }
 }
+
+// --threads: 0 = all cores (OpenMP's default); a count above
+// kMaxThreadsPerCore × the cores is clamped to that, with a one-line note on
+// `note` (libgomp cannot start 10^5 threads: its stacks alone would not fit),
+// and negative counts are refused.  Sets OpenMP's thread count.
+inline constexpr int kMaxThreadsPerCore = 4;
+void ApplyThreadCount(int requested, std::ostream& note, const std::string& program);
 
 }  // namespace filmcolor
