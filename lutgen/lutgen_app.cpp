@@ -562,6 +562,9 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   // section; --config belongs to the top-level app and falls through from the
   // subcommand so that `lutgen table --config R.toml` reads it.
   app.set_config("--config", "", "Read options from a TOML recipe with a [table] section (see tables/)");
+  // A mistyped key or section is an error, not silently the default axes.
+  app.allow_config_extras(CLI::config_extras_mode::error);
+  table->allow_config_extras(CLI::config_extras_mode::error);
   table->fallthrough();
   table->add_option("--out", t.out, "Output table (.h5)")->required();
   table->add_option("--d0", t.d0, "Macro film thickness axis D0 in nm: START:STOP:STEP, a list or a value "
@@ -613,6 +616,7 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   CLI::App* scene = app.add_subcommand(
       "scene", "Render a synthetic microscope image, height map and truth from the forward model (for invert)");
   AddSceneOptions(scene, sc);
+  scene->allow_config_extras(CLI::config_extras_mode::error);
 
   const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
   try {
@@ -627,6 +631,14 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   } catch (const CLI::CallForVersion&) {
     out << "lutgen " << FILMCOLOR_VERSION << "\n";
     return 0;
+  } catch (const CLI::ConfigError& e) {
+    // CLI11 says "INI was not able to parse KEY"; say what a recipe holds.
+    std::string key = e.what();
+    const std::string prefix = "INI was not able to parse ";
+    if (key.rfind(prefix, 0) == 0) key = key.substr(prefix.size());
+    err << "lutgen: --config: unknown key or section '" << key
+        << "'; expected the options of `lutgen table` or `lutgen scene` under [table] or [scene] (see tables/)\n";
+    return 2;
   } catch (const CLI::ParseError& e) {
     err << "lutgen: " << e.what() << "\n";
     return e.get_exit_code() == 0 ? 2 : e.get_exit_code();

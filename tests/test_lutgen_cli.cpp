@@ -114,6 +114,18 @@ TEST_F(LutgenCli, ConfigRecipeIsReadAndRecorded) {
   EXPECT_NE(t.text_attrs.at("config").find("150"), std::string::npos);
 }
 
+TEST_F(LutgenCli, MistypedRecipesAreRefusedNotDefaulted) {
+  for (const auto& [text, key] : {std::pair<std::string, std::string>{"[table]\nd0s = \"110:120:1\"\n", "table.d0s"},
+                                  {"[tabel]\nd0 = \"110:120:1\"\n", "tabel"},
+                                  {"d0 = \"110:120:1\"\n", "d0"}}) {
+    const std::string recipe = Path("r.toml");
+    std::ofstream(recipe) << text;
+    EXPECT_EQ(Run({"table", "--config", recipe, "--out", Path("t.h5"), "--quiet"}), 2) << text;
+    EXPECT_NE(err_.str().find("--config: unknown key or section '" + key), std::string::npos) << err_.str();
+    EXPECT_FALSE(std::filesystem::exists(Path("t.h5")));
+  }
+}
+
 TEST_F(LutgenCli, StrictFailsOnThickFilmsAtCoarseSteps) {
   const std::vector<std::string> thick = {"table", "--out", Path("thick.h5"), "--d0", "2900:3000:50", "--theta",
                                           "0:5:5", "--roughness", "0", "--quiet"};
