@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <csignal>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -693,6 +694,28 @@ TEST_F(AtomicOutputTest, TempPathIsBesideTheFinalPath) {
   EXPECT_EQ(second.temp_path().rfind(prefix, 0), 0u) << second.temp_path();
   EXPECT_NE(first.temp_path(), second.temp_path());
   EXPECT_EQ(first.final_path(), final_path);
+}
+
+TEST_F(AtomicOutputTest, InterruptingSignalsRemoveTheTemporariesAndStillEndTheProcess) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+    const std::string final_path = PathIn("table.h5");
+    std::ofstream(final_path) << "the earlier table";
+    const auto interrupted_write = [&] {
+      AtomicOutput first(final_path, "--out");
+      AtomicOutput second(PathIn("result.h5"), "--out");
+      std::ofstream(first.temp_path()) << "half a table";
+      std::ofstream(second.temp_path()) << "half a result";
+      ::raise(sig);  // as a user's Ctrl-C or a scheduler's kill would
+    };
+    EXPECT_EXIT(interrupted_write(), ::testing::KilledBySignal(sig), "");
+    // Only the earlier table remains: no temporary, nothing new under a final name.
+    EXPECT_EQ(FolderEntries(), (std::vector<std::string>{"table.h5"})) << sig;
+    std::ifstream in(final_path);
+    std::string text;
+    std::getline(in, text);
+    EXPECT_EQ(text, "the earlier table");
+  }
 }
 
 TEST_F(AtomicOutputTest, UncommittedOutputLeavesNoFile) {

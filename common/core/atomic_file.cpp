@@ -1,9 +1,13 @@
 #include "common/core/atomic_file.h"
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <array>
 #include <atomic>
 #include <cstdio>
+#include <cstring>
+#include <mutex>
 #include <filesystem>
 #include <system_error>
 #include <utility>
@@ -15,6 +19,63 @@ namespace {
 
 // Distinguishes several outputs of one process that target the same name.
 std::atomic<unsigned long> g_temp_counter{0};
+
+// The temporary files that exist now, for the signal handler: fixed slots
+// (no allocation in the handler), each free (0), being filled (1) or live (2).
+constexpr std::size_t kSlots = 64, kPathBytes = 4096;
+struct TempSlot {
+  std::atomic<int> state{0};
+  char path[kPathBytes];
+};
+std::array<TempSlot, kSlots> g_slots;
+constexpr int kCleanedSignals[] = {SIGINT, SIGTERM, SIGHUP};
+struct sigaction g_previous[3];
+
+// SIGINT, SIGTERM, SIGHUP: unlink every live temporary (unlink is
+// async-signal-safe), restore the previous disposition and re-raise, so the
+// process ends as the signal asks and leaves nothing half-written behind.
+extern "C" void RemoveTemporariesAndReraise(int sig) {
+  for (TempSlot& slot : g_slots)
+    if (slot.state.load() == 2) ::unlink(slot.path);
+  for (std::size_t i = 0; i < 3; ++i)
+    if (kCleanedSignals[i] == sig) ::sigaction(sig, &g_previous[i], nullptr);
+  ::raise(sig);
+}
+
+void InstallCleanupHandlers() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    for (std::size_t i = 0; i < 3; ++i) {
+      struct sigaction current;
+      if (::sigaction(kCleanedSignals[i], nullptr, &current) != 0) continue;
+      if (current.sa_handler == SIG_IGN) continue;  // e.g. nohup: keep ignoring
+      struct sigaction action {};
+      action.sa_handler = RemoveTemporariesAndReraise;
+      sigemptyset(&action.sa_mask);
+      ::sigaction(kCleanedSignals[i], &action, &g_previous[i]);
+    }
+  });
+}
+
+// A slot for `path`, or -1 when all are taken or the path is too long (the
+// file is then only removed by the destructor, as before).
+int Register(const std::string& path) {
+  if (path.size() >= kPathBytes) return -1;
+  InstallCleanupHandlers();
+  for (std::size_t i = 0; i < kSlots; ++i) {
+    int expected = 0;
+    if (g_slots[i].state.compare_exchange_strong(expected, 1)) {
+      std::memcpy(g_slots[i].path, path.c_str(), path.size() + 1);
+      g_slots[i].state.store(2);
+      return static_cast<int>(i);
+    }
+  }
+  return -1;
+}
+
+void Unregister(int slot) {
+  if (slot >= 0) g_slots[static_cast<std::size_t>(slot)].state.store(0);
+}
 
 }  // namespace
 
@@ -46,9 +107,11 @@ AtomicOutput::AtomicOutput(std::string final_path, std::string option)
   // final rename never crosses file systems.
   temp_path_ = final_path_ + ".tmp." + std::to_string(static_cast<long>(::getpid())) + "." +
                std::to_string(g_temp_counter.fetch_add(1));
+  signal_slot_ = Register(temp_path_);
 }
 
 AtomicOutput::~AtomicOutput() {
+  Unregister(signal_slot_);
   if (committed_) return;
   // Best effort: the temporary file may never have been created.
   std::error_code ec;
@@ -63,6 +126,8 @@ void AtomicOutput::Commit() {
     throw InputError(option_ + " " + final_path_ + ": cannot move the finished temporary file '" +
                      temp_path_ + "' into place: " + ec.message());
   committed_ = true;
+  Unregister(signal_slot_);
+  signal_slot_ = -1;
 }
 
 }  // namespace filmcolor

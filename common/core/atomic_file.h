@@ -13,7 +13,9 @@ class AtomicOutput {
   // naming `option` and the folder otherwise) and picks a temporary path
   // "<final>.tmp.<pid>.<n>" beside it.
   AtomicOutput(std::string final_path, std::string option);
-  // Removes the temporary file unless Commit() succeeded.
+  // Removes the temporary file unless Commit() succeeded.  Until then a
+  // SIGINT, SIGTERM or SIGHUP also removes it (the process then ends as the
+  // signal asks).
   ~AtomicOutput();
   AtomicOutput(const AtomicOutput&) = delete;
   AtomicOutput& operator=(const AtomicOutput&) = delete;
@@ -26,6 +28,7 @@ class AtomicOutput {
  private:
   std::string final_path_, temp_path_, option_;
   bool committed_ = false;
+  int signal_slot_ = -1;  // this output's entry in the signal handler's list
 };
 
 }  // namespace filmcolor
