@@ -17,6 +17,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "common/core/errors.h"
@@ -747,6 +748,19 @@ TEST(SampleIndexTest, GridBeyondRangeThrows) {
   auto scaled = ScaleIndex(MaterialFromSpec("TiO2-Bodurov2016"), 0.9);
   ExpectInputError([&] { SampleIndex(*scaled, WavelengthGrid::Make(300, 10, 800)); },
                    {"builtin:TiO2-Bodurov2016*scale=0.9", "300-800 nm", "360-830 nm"});
+}
+
+// Impossible media (issue 13): k < 0 amplifies (L* 127-222 in a table), n = 0
+// leaves no valid node, n < 0 is no medium; refused with the wavelength.
+TEST(SampleIndexTest, ImpossibleIndicesAreRefusedWithTheWavelength) {
+  const std::vector<double> nm = {400, 500, 600};
+  for (const auto& [n, k, says] : {std::tuple<double, double, const char*>{1.5, -0.2, "N = 1.5 + -0.2i at 500 nm"},
+                                   {0.0, 0.1, "N = 0 + 0.1i at 500 nm"},
+                                   {-2.0, 0.0, "N = -2 + 0i at 500 nm"}}) {
+    auto m = MaterialFromSamples("test:bad", "h", nm, {1.5, n, 1.5}, {0.0, k, 0.0});
+    ExpectInputError([&] { SampleIndex(*m, WavelengthGrid::Make(400, 100, 600)); },
+                     {"test:bad", says, "expected n > 0 and k >= 0"});
+  }
 }
 
 // A formula that leaves the real axis (n² < 0) is an InputError, not a NaN.

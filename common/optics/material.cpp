@@ -352,6 +352,11 @@ std::vector<ComplexIndex> SampleIndex(const Material& m, const WavelengthGrid& g
       throw InputError(m.Id() + ": N = " + FormatNumber(index[i].real()) + " + " +
                        FormatNumber(index[i].imag()) + "i at " + FormatNumber(lambda_nm) +
                        " nm is not finite");
+    // A physical medium: n > 0, and k >= 0 (absorbing; k < 0 would amplify
+    // the light, giving reflectances above 1 and L* far above 100).
+    if (!(index[i].real() > 0) || index[i].imag() < 0)
+      throw InputError(m.Id() + ": N = " + FormatNumber(index[i].real()) + " + " + FormatNumber(index[i].imag()) +
+                       "i at " + FormatNumber(lambda_nm) + " nm; expected n > 0 and k >= 0");
   }
   return index;
 }
