@@ -117,7 +117,7 @@ struct CliSettings {
 void AddInputOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--image", c.files.image, "Microscope image (PNG/TIFF/BMP/JPEG, 8/16-bit RGB)")->required();
   app.add_option("--table", c.files.table, "Table from `lutgen table` (.h5)")->required();
-  app.add_option("--out", c.out_dir, "Output folder (must exist)")->required();
+  app.add_option("--out", c.out_dir, "Output folder (created if missing; its parent must exist)")->required();
   app.add_option("--quicklooks", c.quicklooks,
                  "Quick-look PNGs: none, basic (theta_m histogram, D0 sweep, mask) or all (also the full-size "
                  "theta_m, thickness, dE00 and ambiguity maps); the maps themselves are in result.h5")
@@ -304,10 +304,34 @@ void ApplySettings(CliSettings& c) {
   if (c.o.fit_sample_pixels == 0) throw InputError("--fit-sample: expected at least 1 pixel");
 }
 
+// --out DIR: an existing folder, or a new one in an existing parent.
+void PrepareOutputFolder(const std::string& dir, bool& created) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status status = fs::status(dir, ec);
+  if (fs::is_directory(status)) return;
+  if (fs::exists(status)) throw InputError("--out: '" + dir + "' is a file; expected a folder for the outputs");
+  fs::path parent = fs::path(dir).parent_path();
+  if (parent.empty()) parent = ".";
+  if (!fs::is_directory(parent, ec))
+    throw InputError("--out: the parent folder '" + parent.string() + "' of '" + dir + "' does not exist");
+  if (!fs::create_directory(dir, ec) || ec)
+    throw InputError("--out: cannot create the folder '" + dir + "'" + (ec ? ": " + ec.message() : ""));
+  created = true;
+}
+
+// A folder this run created is removed again when the run fails (it is empty:
+// every output is staged and only committed at the end).
+void RemoveIfCreated(const std::string& dir, bool created) {
+  std::error_code ec;
+  if (created) std::filesystem::remove(dir, ec);
+}
+
 }  // namespace
 
 int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::ostream& err) {
   const auto start = std::chrono::steady_clock::now();
+  bool created_out_dir = false;
   CLI::App app{"invert: maps every pixel of a microscope image of anodized titanium to the nearest simulated "
                "table colour (CIEDE2000) and recovers facet tilt theta_m and film thickness D"};
   CliSettings c;
@@ -327,8 +351,7 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
   }
   try {
     ApplyThreadCount(c.threads, err, "invert");
-    if (!std::filesystem::is_directory(c.out_dir))
-      throw InputError("--out: the output folder '" + c.out_dir + "' does not exist");
+    PrepareOutputFolder(c.out_dir, created_out_dir);
     ApplySettings(c);
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";
@@ -341,9 +364,11 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     PrintSummaryTable(r, c.out_dir, quicklooks != QuickLooks::kNone, SecondsSince(start), out);
     return 0;
   } catch (const InputError& e) {
+    RemoveIfCreated(c.out_dir, created_out_dir);
     err << "invert: error: " << e.what() << "\n";
     return 1;
   } catch (const std::exception& e) {
+    RemoveIfCreated(c.out_dir, created_out_dir);
     err << "invert: internal error: " << e.what() << "\n";
     return 3;
   }

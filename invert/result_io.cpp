@@ -1,11 +1,13 @@
 #include "invert/result_io.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <exception>
 #include <fstream>
 #include <functional>
+#include <stdexcept>
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
@@ -412,6 +414,11 @@ void WriteSweepCurve(const D0Sweep& sweep, const std::string& path) {
   WriteCurvePng(path, sweep.d0_nm, sweep.mean_delta_e00, sw);
 }
 
+// Every quick-look file name (staged in this order).
+const std::array<const char*, 8> kQuickLookNames = {
+    "theta_m_histogram.png", "d0_sweep.png", "mask.png",      "theta_m.png", "thickness.png",
+    "delta_e00.png",         "ambiguity_gap.png", "grain_thickness_histogram.png"};
+
 // Runs independent writes on all threads; the first failure is rethrown
 // after every job has finished (each output is atomic on its own).
 void RunInParallel(const std::vector<std::function<void()>>& jobs) {
@@ -430,9 +437,17 @@ void RunInParallel(const std::vector<std::function<void()>>& jobs) {
 
 }  // namespace
 
-void WriteQuickLooks(const InversionResult& r, const std::string& dir, QuickLooks which) {
+void WriteQuickLooks(const InversionResult& r, const std::function<std::string(const char*)>& path_of,
+                     QuickLooks which) {
   if (which == QuickLooks::kNone) return;
-  const auto p = [&](const char* name) { return (std::filesystem::path(dir) / name).string(); };
+  std::vector<std::string> paths;  // staged first, on this thread (the stager need not be thread-safe)
+  const auto name = [&](const char* file) { return paths.emplace_back(path_of(file)); };
+  const auto p = [&](const char* file) -> const std::string& {
+    for (std::size_t i = 0; i < kQuickLookNames.size(); ++i)
+      if (std::string(kQuickLookNames[i]) == file) return paths[i];
+    throw std::logic_error(std::string("not a quick-look: ") + file);
+  };
+  for (const char* file : kQuickLookNames) name(file);
   std::vector<std::function<void()>> jobs;
   jobs.emplace_back([&] { WriteThetaHistogram(r, p("theta_m_histogram.png")); });
   if (r.d0_sweep) jobs.emplace_back([&] { WriteSweepCurve(*r.d0_sweep, p("d0_sweep.png")); });
@@ -475,20 +490,24 @@ void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const 
     if (on_stage) on_stage(stage, r.timings_s.back().second);
     t0 = std::chrono::steady_clock::now();
   };
-  WriteQuickLooks(r, dir, quicklooks);
+  // Every file is staged and the set moved into place only when all were
+  // written, and an earlier run's outputs that this run does not write are
+  // removed then: the folder always holds one run.
+  StagedOutputs staged;
+  const auto final_path = [&](const char* name) { return (std::filesystem::path(dir) / name).string(); };
+  const auto stage = [&](const char* name) { return staged.Stage(final_path(name), "--out"); };
+  WriteQuickLooks(r, stage, quicklooks);
   done("write_quicklooks");
   {
-    const std::string path = (std::filesystem::path(dir) / "summary.json").string();
-    AtomicOutput out(path, "--out");
-    {
-      std::ofstream f(out.temp_path());
-      f << SummaryJson(r, o, files).dump(2) << "\n";
-      if (!f) throw InputError(path + ": cannot write");
-    }
-    out.Commit();
+    std::ofstream f(stage("summary.json"));
+    f << SummaryJson(r, o, files).dump(2) << "\n";
+    if (!f) throw InputError(final_path("summary.json") + ": cannot write");
   }
   done("write_summary");
-  WriteResultHdf5(r, o, files, command_line, (std::filesystem::path(dir) / "result.h5").string());
+  WriteResultHdf5(r, o, files, command_line, stage("result.h5"));  // staged last: committed last
+  std::vector<std::string> stale;
+  for (const char* name : kQuickLookNames) stale.push_back(final_path(name));
+  staged.CommitAll(stale);
   done("write_result");
 }
 

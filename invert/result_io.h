@@ -14,6 +14,7 @@
 //   DIR/*.png         quick-looks (--quicklooks, see QuickLooks below).
 #pragma once
 
+#include <functional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -37,14 +38,18 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
 // grain histogram.  Encoded in parallel, one PNG per thread.
 enum class QuickLooks { kNone, kBasic, kAll };
 const char* QuickLooksName(QuickLooks q);
-void WriteQuickLooks(const InversionResult& r, const std::string& dir, QuickLooks which);
+// `path_of(file name)` gives the path to write each PNG to.
+void WriteQuickLooks(const InversionResult& r, const std::function<std::string(const char*)>& path_of,
+                     QuickLooks which);
 
 // All of the above into `dir` (which must exist), in this order, each write a
 // stage of its own appended to r.timings_s and reported to `on_stage`:
 // "write_quicklooks", "write_summary" (summary.json, with the times of the
-// stages before it), "write_result" (result.h5, written last so that its
-// presence means the whole run succeeded; its attributes hold every stage
-// but its own).
+// stages before it), "write_result" (result.h5; its attributes hold every
+// stage but its own).  Every file is staged and the set moved into place
+// only when all were written (result.h5 last), and an earlier run's
+// quick-looks that this run does not write are removed: the folder holds
+// one run, the earlier one untouched if this one fails.
 void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                            const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
                            const StageObserver& on_stage = {});

@@ -130,4 +130,21 @@ void AtomicOutput::Commit() {
   signal_slot_ = -1;
 }
 
+std::string StagedOutputs::Stage(const std::string& final_path, const std::string& option) {
+  outputs_.push_back(std::make_unique<AtomicOutput>(final_path, option));
+  return outputs_.back()->temp_path();
+}
+
+void StagedOutputs::CommitAll(const std::vector<std::string>& stale) {
+  std::error_code ec;
+  const auto written = [&](const AtomicOutput& o) { return std::filesystem::exists(o.temp_path(), ec); };
+  for (const std::string& path : stale) {
+    bool staged = false;
+    for (const auto& o : outputs_) staged = staged || (o->final_path() == path && written(*o));
+    if (!staged) std::filesystem::remove(path, ec);  // best effort: it may not exist
+  }
+  for (const auto& o : outputs_)
+    if (written(*o)) o->Commit();
+}
+
 }  // namespace filmcolor

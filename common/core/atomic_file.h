@@ -3,7 +3,9 @@
 // under the final name (DEVELOPERS.md; ARCHITECTURE.md, "The table file").
 #pragma once
 
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace filmcolor {
 
@@ -29,6 +31,25 @@ class AtomicOutput {
   std::string final_path_, temp_path_, option_;
   bool committed_ = false;
   int signal_slot_ = -1;  // this output's entry in the signal handler's list
+};
+
+// Several outputs that must appear together (one run's folder): each is
+// written to a staged name beside its final one (removed on failure and on
+// SIGINT/SIGTERM/SIGHUP, like AtomicOutput's temporaries), and CommitAll()
+// moves them into place in the order they were staged, only after every
+// write succeeded.  Until then no file under a final name changes.
+class StagedOutputs {
+ public:
+  // The path to write `final_path` to (checks its folder as AtomicOutput does).
+  std::string Stage(const std::string& final_path, const std::string& option);
+  // Removes the `stale` final paths this set does not write (an earlier
+  // run's outputs, so that the folder holds one run), then renames every
+  // staged file into place.  A staged name that was never written is an
+  // output this run does not have: its earlier file is removed too.
+  void CommitAll(const std::vector<std::string>& stale = {});
+
+ private:
+  std::vector<std::unique_ptr<AtomicOutput>> outputs_;
 };
 
 }  // namespace filmcolor
