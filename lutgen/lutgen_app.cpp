@@ -14,6 +14,7 @@
 
 #include "lutgen/chart.h"
 #include "common/cli/cli_util.h"
+#include "common/core/atomic_file.h"
 #include "common/cli/cli_validators.h"
 #include "common/colour/cie_data.h"
 #include "common/io/cie_files.h"
@@ -341,11 +342,13 @@ int RunTable(const TableOptions& o, const std::vector<std::string>& args, const 
   AddModelProvenance(config, o.model, cie, args, resolved_config, table.text_attrs, table.number_attrs);
   AddTableProvenance(o, cie, check, table);
 
+  // The table and its chart appear together or not at all.
+  StagedOutputs staged;
   t0 = Clock::now();
   TableWriteOptions wopt;
   wopt.deflate_level = o.deflate;
   try {
-    WriteTableHdf5(table, o.out, wopt);
+    WriteTableHdf5(table, staged.Stage(o.out, "--out"), wopt);
   } catch (const InputError& e) {
     throw InputError("--out: " + std::string(e.what()));  // every failure here is the destination's
   }
@@ -353,9 +356,11 @@ int RunTable(const TableOptions& o, const std::vector<std::string>& args, const 
 
   if (!o.chart.empty()) {
     t0 = Clock::now();
-    WriteMicrofacetChartPng(table, NearestIndex(table.axes.roughness, o.chart_roughness), o.chart);
+    WriteMicrofacetChartPng(table, NearestIndex(table.axes.roughness, o.chart_roughness),
+                            staged.Stage(o.chart, "--chart"));
     t.chart = SecondsSince(t0);
   }
+  staged.CommitAll();
   t.total = SecondsSince(t_start);
   PrintTableSummary(o, spec, table, check, config.grid.step_nm, t, out);
   return 0;
