@@ -29,8 +29,8 @@ std::vector<double> UniformAxis(double start, double stop, double step, const st
                      "); ranges must ascend");
   const double intervals = (stop - start) / step;
   const double count = std::floor(intervals + 1e-9) + 1;
-  if (count > static_cast<double>(max_values))
-    throw InputError(option + ": " + std::to_string(static_cast<long long>(count)) + " values exceed the limit of " +
+  if (!(count <= static_cast<double>(max_values)))  // also NaN and counts beyond any integer type
+    throw InputError(option + ": " + FormatNumber(count, 3) + " values exceed the limit of " +
                      std::to_string(max_values));
   std::vector<double> axis(static_cast<std::size_t>(count));
   for (std::size_t i = 0; i < axis.size(); ++i) axis[i] = Round1e9(start + step * static_cast<double>(i));

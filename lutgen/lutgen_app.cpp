@@ -574,11 +574,16 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   table->add_option("--out", t.out, "Output table (.h5)")->required();
   table->add_option("--d0", t.d0, "Macro film thickness axis D0 in nm: START:STOP:STEP, a list or a value "
                                   "[default 100:140:0.5]");
-  table->add_option("--voltage", t.voltage_V, "Anodizing voltage V: centre D0 on V * nm-per-volt + d0-offset");
-  table->add_option("--nm-per-volt", t.nm_per_volt, "Film growth ratio in nm/V (paper: 118 nm / 82.5 V = 1.43)");
-  table->add_option("--d0-offset", t.d0_offset_nm, "Thickness offset in nm added to V * ratio")->capture_default_str();
-  table->add_option("--d0-span", t.d0_span_nm, "Total width of the D0 axis in nm (with --voltage)");
-  table->add_option("--d0-step", t.d0_step_nm, "D0 step in nm (with --voltage)");
+  table->add_option("--voltage", t.voltage_V, "Anodizing voltage V: centre D0 on V * nm-per-volt + d0-offset")
+      ->check(FiniteIn(0, 1e4));
+  table->add_option("--nm-per-volt", t.nm_per_volt, "Film growth ratio in nm/V (paper: 118 nm / 82.5 V = 1.43)")
+      ->check(FiniteIn(0, 1e3));
+  table->add_option("--d0-offset", t.d0_offset_nm, "Thickness offset in nm added to V * ratio")
+      ->check(FiniteIn(-1e6, 1e6))
+      ->capture_default_str();
+  table->add_option("--d0-span", t.d0_span_nm, "Total width of the D0 axis in nm (with --voltage)")
+      ->check(FiniteIn(0, 1e6));
+  table->add_option("--d0-step", t.d0_step_nm, "D0 step in nm (with --voltage)")->check(FiniteIn(0, 1e6));
   table->add_option("--theta", t.theta, "Facet tilt axis theta_m in degrees; 'auto' = +-escape cutoff at 0.1 deg")
       ->capture_default_str();
   table->add_option("--roughness", t.roughness, "Lobe exponent axis alpha (paper: 30)")->capture_default_str();
