@@ -60,6 +60,20 @@ void BM_Table_81x241x40(benchmark::State& state) {
 }
 BENCHMARK(BM_Table_81x241x40)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The issue-12 grid, 161 × 481 × 40 = 3.1 M nodes (D0 100–180 nm at 0.5, θm
+// ±12° at 0.05°, α 0–78 at 2), in memory: the generation part of
+// `lutgen table` on the grid that bench/numpy_table.py computes.
+void BM_Table_161x481x40(benchmark::State& state) {
+  const FacetFilmModel model = Model("380:780:5");
+  TableSpec spec;
+  spec.axes.d0_nm = Range(100, 180, 0.5);        // 161
+  spec.axes.theta_m_deg = Range(-12, 12, 0.05);  // 481
+  spec.axes.roughness = Range(0, 78, 2);         // 40
+  for (auto _ : state) benchmark::DoNotOptimize(GenerateTable(model, spec).lab.data());
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * spec.axes.NodeCount()));
+}
+BENCHMARK(BM_Table_161x481x40)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // Nodes per second along the α axis: 81 × 21 spectra, 2001 α values each.
 void BM_AlphaAxis(benchmark::State& state) {
   const FacetFilmModel model = Model("380:780:5");

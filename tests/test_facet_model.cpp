@@ -3,7 +3,7 @@
 // |θm|, the Neumann–Neumann lobe weight, XYZ and CIELAB).  Checked against:
 //   * worked values of eq. 1, the lobe and the cutoff;
 //   * the reference path Reflectance (AiryFilmAmplitudes per λ) for the fast
-//     column path and for EvaluateNode;
+//     column path, for the phasor sweep along D and for EvaluateNode;
 //   * the bare Ti/air Fresnel reflectance at D = 0, θm = 0;
 //   * the principle model (same Airy formula entered from the ambient side);
 //   * the CIE D65 white point on 380:780:5 (tests/data/colour/SOURCES.md);
@@ -285,6 +285,74 @@ TEST(FacetFilmModel, ColumnPathEqualsReferencePath) {
       }
     }
   }
+}
+
+TEST(ColumnSweep, LongSweepEqualsReferencePathAtEveryStep) {
+  // The phasor recurrence e(D + ΔD) = e(D) · exp(4πi q1 ΔD/λ) over 2001
+  // thicknesses (0 … 1000 nm at 0.5 nm, 31 re-seeds) against the reference
+  // path (AiryFilmAmplitudes per λ at each D).  Tolerance kSamePhysicsAbs
+  // (1e-12): the re-seed every 64 steps bounds the recurrence to ≈ 64 ·
+  // 3.6e-16 ≈ 2e-14 relative in e (facet_model.h), and |∂R/∂e| is of order 1
+  // here (|r01|, |r12| < 0.8), so the sweep must stay as close to the
+  // reference as the one-exponential column path does (measured worst:
+  // 1e-14; 8e-14 without the re-seed).  A lossless film (|e| = 1), an
+  // absorbing one (|e| decays), and trapped wavelengths.
+  struct Case {
+    std::shared_ptr<const Material> film;
+    double deg;
+  };
+  const std::vector<Case> cases = {{BuiltinMaterial("TiO2-Bodurov2016"), 0.0},
+                                   {BuiltinMaterial("TiO2-Bodurov2016"), -7.0},
+                                   {BuiltinMaterial("TiO2-Bodurov2016"), 11.0},
+                                   {std::make_shared<ConstantMaterial>(ComplexIndex(2.3, 0.05)), 5.0}};
+  constexpr std::size_t kSteps = 2001;
+  constexpr double kStepNm = 0.5;
+  for (const Case& k : cases) {
+    FacetModelConfig c = DefaultConfig();
+    c.film = k.film;
+    c.allow_trapped = true;
+    const FacetFilmModel m(c, Cie());
+    const FacetColumn col = m.PrepareColumn(DegToRad(k.deg));
+    ColumnSweep sweep(col, kStepNm);
+    sweep.Seek(0.0);
+    std::vector<double> a(m.grid().size()), b(m.grid().size());
+    double worst = 0, D_at_worst = 0;
+    for (std::size_t step = 0; step < kSteps; ++step) {
+      const double D = kStepNm * static_cast<double>(step);
+      ASSERT_NEAR(sweep.D_nm(), D, 1e-12) << "step " << step;
+      m.Reflectance(D, DegToRad(k.deg), a.data());
+      sweep.Next(b.data());
+      for (std::size_t i = 0; i < a.size(); ++i)
+        if (std::abs(a[i] - b[i]) > worst) worst = std::abs(a[i] - b[i]), D_at_worst = D;
+    }
+    EXPECT_LE(worst, kSamePhysicsAbs) << k.film->Id() << ", θm = " << k.deg << "°: worst |ΔR| " << worst
+                                      << " at D = " << D_at_worst << " nm";
+  }
+}
+
+TEST(ColumnSweep, ReseedingBoundsTheRecurrenceOnAVeryLongSweep) {
+  // 200 001 steps of 0.005 nm (0 … 1000 nm): the unbounded recurrence would
+  // accumulate about 4e-17 per step in R, i.e. ~8e-12 at the end (measured with
+  // the re-seed disabled), beyond kSamePhysicsAbs; the re-seed every 64 steps
+  // must keep every sampled step within it.  Sampled every 1000th step
+  // against the reference path.
+  FacetModelConfig c = DefaultConfig();
+  const FacetFilmModel m(c, Cie());
+  const double theta = DegToRad(5.0);
+  const FacetColumn col = m.PrepareColumn(theta);
+  constexpr double kStepNm = 0.005;
+  ColumnSweep sweep(col, kStepNm);
+  sweep.Seek(0.0);
+  std::vector<double> a(m.grid().size()), b(m.grid().size());
+  double worst = 0;
+  for (std::size_t step = 0; step <= 200000; ++step) {
+    const double D = sweep.D_nm();
+    sweep.Next(b.data());
+    if (step % 1000 != 0) continue;
+    m.Reflectance(D, theta, a.data());
+    for (std::size_t i = 0; i < a.size(); ++i) worst = std::max(worst, std::abs(a[i] - b[i]));
+  }
+  EXPECT_LE(worst, kSamePhysicsAbs) << "worst |ΔR| over 201 sampled steps";
 }
 
 TEST(FacetFilmModel, FacetAngleIsFilmAngle) {

@@ -3,7 +3,9 @@
 // and extreme cases of issue 2.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "common/colour/ciede2000.h"
 #include "common/core/errors.h"
@@ -55,6 +57,71 @@ TEST(GenerateTable, EveryNodeMatchesTheStraightforwardModel) {
         EXPECT_EQ((t.flags[node] & kNodeBeyondCutoff) != 0, ref.beyond_cutoff);
         EXPECT_EQ(t.valid[node] == 1, (t.flags[node] & 0x7f) == 0);
       }
+}
+
+// The worst |ΔLab| and |ΔXYZ| over every node of `t` against EvaluateNode.
+struct WorstNode {
+  double lab = 0, xyz = 0;
+  std::size_t node = 0;
+};
+WorstNode WorstAgainstStraightforward(const FacetFilmModel& model, const Table& t) {
+  WorstNode worst;
+  const TableAxes& ax = t.axes;
+  for (std::size_t id = 0; id < ax.nD0(); ++id)
+    for (std::size_t it = 0; it < ax.nTheta(); ++it)
+      for (std::size_t ia = 0; ia < ax.nAlpha(); ++ia) {
+        const std::size_t node = t.NodeIndex(id, it, ia);
+        const auto ref = model.EvaluateNode(ax.d0_nm[id], DegToRad(ax.theta_m_deg[it]), ax.roughness[ia]);
+        for (int c = 0; c < 3; ++c) {
+          const double lab = std::abs(t.lab[node * 3 + c] - ref.lab[c]);
+          if (lab > worst.lab) worst.lab = lab, worst.node = node;
+          worst.xyz = std::max(worst.xyz, std::abs(t.xyz[node * 3 + c] - ref.xyz[c]));
+        }
+      }
+  return worst;
+}
+
+std::vector<double> UniformAxis(double start, double step, std::size_t n) {
+  std::vector<double> v(n);
+  for (std::size_t k = 0; k < n; ++k) v[k] = start + step * static_cast<double>(k);
+  return v;
+}
+
+TEST(GenerateTable, LongD0AxisWorstNodeMatchesTheStraightforwardModel) {
+  // A uniform D0 axis of 2001 values (0 … 1000 nm at 0.5) is swept by the
+  // phasor recurrence (31 re-seeds per θm column); θm = −10° puts D < 0 below
+  // D0 = 35.3 nm, so each column's sweep starts after a negative prefix.  The
+  // worst node must agree with EvaluateNode to float32 storage,
+  // kFloatStorageTol (2e-5): Lab and XYZ (|v| < 128) round to float within
+  // 3.8e-6, while the recurrence adds < 1e-12 to R (test_facet_model) and so
+  // < 1e-10 to XYZ (Σ W_y = 100).
+  const FacetFilmModel model(DefaultConfig(), Cie());
+  TableSpec spec;
+  spec.axes.d0_nm = UniformAxis(0, 0.5, 2001);
+  spec.axes.theta_m_deg = {-10, -3, 0, 5, 10};
+  spec.axes.roughness = {0, 30};
+  const Table t = GenerateTable(model, spec);
+  const WorstNode worst = WorstAgainstStraightforward(model, t);
+  const Table::NodeCoords at = t.Coords(worst.node);
+  EXPECT_LE(worst.lab, kFloatStorageTol) << "worst node D0 = " << spec.axes.d0_nm[at.iD0]
+                                         << " nm, θm = " << spec.axes.theta_m_deg[at.iTheta] << "°";
+  EXPECT_LE(worst.xyz, kFloatStorageTol);
+}
+
+TEST(GenerateTable, NearlyUniformD0AxisIsEvaluatedExactly) {
+  // One value 1e-3 nm off the lattice: the generator must not sweep this axis
+  // by the recurrence (which would place that node at the lattice value, a
+  // colour error of ~1e-3 in Lab, 50 × kFloatStorageTol) and must instead
+  // agree with EvaluateNode to storage precision.
+  const FacetFilmModel model(DefaultConfig(), Cie());
+  TableSpec spec;
+  spec.axes.d0_nm = UniformAxis(100, 0.5, 161);
+  spec.axes.d0_nm[10] += 1e-3;
+  spec.axes.theta_m_deg = {-5, 0, 5};
+  spec.axes.roughness = {0};
+  const WorstNode worst = WorstAgainstStraightforward(model, GenerateTable(model, spec));
+  EXPECT_LE(worst.lab, kFloatStorageTol);
+  EXPECT_LE(worst.xyz, kFloatStorageTol);
 }
 
 TEST(GenerateTable, InvalidReasons) {

@@ -9,6 +9,8 @@
 //     gives ((n0 ns − n1²)/(n0 ns + n1²))²; s = p at normal incidence;
 //   * lossless stacks conserve energy (R + T = 1), total internal reflection;
 //   * a two-layer stack equals the Airy formula applied recursively;
+//   * the phasor expansion of |r|² (the fast path) equals |r|² of the Airy
+//     amplitudes;
 //   * NormalComponent's branch rule; NaN in, NaN out.
 // The substrate of the dispersive tests is a Drude metal written here, so
 // these tests do not depend on material.cpp.
@@ -256,6 +258,57 @@ TEST(AiryVsTransferMatrix, TwoLayersEqualRecursiveAiry) {
           EXPECT_NEAR(std::abs(t.r_p - want_p), 0.0, kFormulaAgreementAbs)
               << what.str() << ": TMM " << Str(t.r_p) << " vs recursive Airy " << Str(want_p);
         }
+}
+
+// ---------------------------------------------------------------------------
+// AiryPhasorExpansion: |r|² multiplied out in e = e^{2iβ}
+// ---------------------------------------------------------------------------
+
+TEST(AiryPhasorExpansion, EqualsSquaredAiryAmplitudes) {
+  // The expanded |r01 + r12 e|² / |1 + r01 r12 e|² (thin_film.h) against
+  // |r|² of AiryFilmAmplitudes, the complex division.  Catches a conjugate on
+  // the wrong factor of the cross term (it differs once r01 is complex: an
+  // evanescent ambient above 25.8°, an absorbing film), a missing |e|² (an
+  // absorbing film, |e| < 1) or a sign of the round-trip term.
+  int checked = 0;
+  for (const ComplexIndex N1 : {ComplexIndex(2.3, 0.0), ComplexIndex(2.3, 0.03)})
+    for (double deg : kFilmAnglesDeg)
+      for (double D : kThicknessesNm)
+        for (double lambda : VisibleWavelengthsNm()) {
+          const ComplexIndex N0 = 1.0, N2 = DrudeMetal(lambda);
+          const Complex s = N1 * std::sin(DegToRad(deg));
+          const Complex q0 = NormalComponent(N0, s), q1 = NormalComponent(N1, s), q2 = NormalComponent(N2, s);
+          const Complex e = std::exp(Complex(0, 2) * (2 * kPi * q1 * D / lambda));
+          AiryPhasorExpansion x;
+          x.Resize(2);
+          x.Set(0, FresnelRs(N0, q0, N1, q1), FresnelRs(N1, q1, N2, q2));
+          x.Set(1, FresnelRp(N0, q0, N1, q1), FresnelRp(N1, q1, N2, q2));
+          const AiryPhasorTerms t = x.Terms();
+          const FilmAmplitudes want = AiryFilmAmplitudes(N0, N1, N2, s, D, lambda);
+          const double e_sq = std::norm(e);
+          const double R_s = t.Numerator(0, e.real(), e.imag(), e_sq) / t.Denominator(0, e.real(), e.imag(), e_sq);
+          const double R_p = t.Numerator(1, e.real(), e.imag(), e_sq) / t.Denominator(1, e.real(), e.imag(), e_sq);
+          // |r|² exceeds 1 only slightly (evanescent ambient); scale as above.
+          EXPECT_NEAR(R_s, want.R_s(), kFormulaAgreementAbs * std::max(1.0, want.R_s()))
+              << "N1 = " << Str(N1) << ", θ1 = " << deg << "°, D = " << D << " nm, λ = " << lambda << " nm";
+          EXPECT_NEAR(R_p, want.R_p(), kFormulaAgreementAbs * std::max(1.0, want.R_p()))
+              << "N1 = " << Str(N1) << ", θ1 = " << deg << "°, D = " << D << " nm, λ = " << lambda << " nm";
+          ++checked;
+        }
+  EXPECT_EQ(checked, 2 * 6 * 6 * 17);
+}
+
+TEST(AiryPhasorExpansion, DarkEntryReflectsNothingForAnyPhasor) {
+  // Trapped light (docs/model.md §2.3): numerator exactly 0, denominator 1.
+  AiryPhasorExpansion x;
+  x.Resize(1);
+  x.Set(0, Complex(0.3, -0.2), Complex(-0.5, 0.4));
+  x.SetDark(0);
+  const AiryPhasorTerms t = x.Terms();
+  for (const Complex e : {Complex(1, 0), Complex(-0.6, 0.8), Complex(0.01, -0.02)}) {
+    EXPECT_EQ(t.Numerator(0, e.real(), e.imag(), std::norm(e)), 0.0) << Str(e);
+    EXPECT_EQ(t.Denominator(0, e.real(), e.imag(), std::norm(e)), 1.0) << Str(e);
+  }
 }
 
 // ---------------------------------------------------------------------------

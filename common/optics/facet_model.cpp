@@ -77,46 +77,103 @@ FacetColumn FacetFilmModel::PrepareColumn(double theta_m_rad) const {
   c.beyond_cutoff = IsBeyondCutoff(theta_m_rad);
   c.s_equals_p = theta_m_rad == 0;
   c.trapped.assign(n, 0);
-  c.phase_rate.resize(n);
-  c.r01s.resize(n);
-  c.r12s.resize(n);
-  c.r01p.resize(n);
-  c.r12p.resize(n);
+  c.phase_rate_re.resize(n);
+  c.phase_rate_im.resize(n);
+  c.s.Resize(n);
+  c.p.Resize(n);
   const double theta1 = std::abs(theta_m_rad);
   const ComplexIndex N0 = config_.ambient_index;
   for (std::size_t i = 0; i < n; ++i) {
     c.trapped[i] = IsTrapped(i, theta_m_rad) ? 1 : 0;
     c.any_trapped = c.any_trapped || c.trapped[i];
-    const Complex s = N1_[i] * std::sin(theta1);
+    const Complex s = N1_[i] * std::sin(theta1);  // Snell's invariant from the film angle (§2.2)
     const Complex q0 = NormalComponent(N0, s), q1 = NormalComponent(N1_[i], s), q2 = NormalComponent(N2_[i], s);
-    // e^{2iβ} with β = 2π q1 D / λ  →  exp((4π i q1 / λ) · D).
-    c.phase_rate[i] = Complex(0, 4.0 * kPi) * q1 / lambda_nm_[i];
-    c.r01s[i] = FresnelRs(N0, q0, N1_[i], q1);
-    c.r12s[i] = FresnelRs(N1_[i], q1, N2_[i], q2);
-    c.r01p[i] = FresnelRp(N0, q0, N1_[i], q1);
-    c.r12p[i] = FresnelRp(N1_[i], q1, N2_[i], q2);
+    // e^{2iβ} with β = 2π q1 D / λ  →  exp((4π i q1 / λ) · D)  (§2.4).
+    const Complex rate = Complex(0, 4.0 * kPi) * q1 / lambda_nm_[i];
+    c.phase_rate_re[i] = rate.real();
+    c.phase_rate_im[i] = rate.imag();
+    if (c.trapped[i]) {  // trapped light leaves nothing (§2.3)
+      c.s.SetDark(i);
+      c.p.SetDark(i);
+      continue;
+    }
+    c.s.Set(i, FresnelRs(N0, q0, N1_[i], q1), FresnelRs(N1_[i], q1, N2_[i], q2));
+    c.p.Set(i, FresnelRp(N0, q0, N1_[i], q1), FresnelRp(N1_[i], q1, N2_[i], q2));
   }
   return c;
 }
 
+void FacetColumn::Phasor(std::size_t i, double D_nm, double* e_re, double* e_im) const {
+  // exp(a + ib) = e^a (cos b + i sin b) with a + ib = phase_rate · D.
+  const double magnitude = std::exp(phase_rate_re[i] * D_nm), angle = phase_rate_im[i] * D_nm;
+  *e_re = magnitude * std::cos(angle);
+  *e_im = magnitude * std::sin(angle);
+}
+
+void FacetColumn::ReflectanceFromPhasors(const double* e_re, const double* e_im, double* out) const {
+  const AiryPhasorTerms ts = s.Terms(), tp = p.Terms();
+  const std::size_t n = phase_rate_re.size();
+  if (s_equals_p) {  // normal incidence: |r_p| = |r_s|
+#pragma omp simd
+    for (std::size_t i = 0; i < n; ++i) {
+      const double e_sq = e_re[i] * e_re[i] + e_im[i] * e_im[i];
+      out[i] = ts.Numerator(i, e_re[i], e_im[i], e_sq) / ts.Denominator(i, e_re[i], e_im[i], e_sq);
+    }
+    return;
+  }
+#pragma omp simd
+  for (std::size_t i = 0; i < n; ++i) {
+    const double e_sq = e_re[i] * e_re[i] + e_im[i] * e_im[i];
+    const double num_s = ts.Numerator(i, e_re[i], e_im[i], e_sq), den_s = ts.Denominator(i, e_re[i], e_im[i], e_sq);
+    const double num_p = tp.Numerator(i, e_re[i], e_im[i], e_sq), den_p = tp.Denominator(i, e_re[i], e_im[i], e_sq);
+    out[i] = 0.5 * (num_s * den_p + num_p * den_s) / (den_s * den_p);
+  }
+}
+
 void FacetFilmModel::ColumnReflectance(const FacetColumn& c, double D_nm, double* out) const {
   const std::size_t n = lambda_nm_.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    if (c.trapped[i]) {
-      out[i] = 0;
-      continue;
-    }
-    // e = e^{2iβ}; |r|² = |r01 + r12 e|² / |1 + r01 r12 e|² (Airy, no complex division).
-    const Complex e = std::exp(c.phase_rate[i] * D_nm);
-    const Complex ns = c.r01s[i] + c.r12s[i] * e, ds = 1.0 + c.r01s[i] * c.r12s[i] * e;
-    const double Rs = std::norm(ns) / std::norm(ds);
-    if (c.s_equals_p) {
-      out[i] = Rs;
-      continue;
-    }
-    const Complex np = c.r01p[i] + c.r12p[i] * e, dp = 1.0 + c.r01p[i] * c.r12p[i] * e;
-    out[i] = 0.5 * (Rs + std::norm(np) / std::norm(dp));
+  std::vector<double> e_re(n), e_im(n);
+  for (std::size_t i = 0; i < n; ++i) c.Phasor(i, D_nm, &e_re[i], &e_im[i]);
+  c.ReflectanceFromPhasors(e_re.data(), e_im.data(), out);
+}
+
+ColumnSweep::ColumnSweep(const FacetColumn& column, double D_step_nm)
+    : column_(&column), D_step_nm_(D_step_nm) {
+  const std::size_t n = column.phase_rate_re.size();
+  e_re_.assign(n, 1.0);
+  e_im_.assign(n, 0.0);
+  step_re_.resize(n);
+  step_im_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) column.Phasor(i, D_step_nm, &step_re_[i], &step_im_[i]);
+}
+
+void ColumnSweep::Seek(double D_nm) {
+  seek_D_nm_ = D_nm;
+  steps_ = 0;
+  Seed(D_nm);
+}
+
+void ColumnSweep::Seed(double D_nm) {
+  steps_since_seed_ = 0;
+  for (std::size_t i = 0; i < e_re_.size(); ++i) column_->Phasor(i, D_nm, &e_re_[i], &e_im_[i]);
+}
+
+void ColumnSweep::Next(double* out) {
+  if (steps_since_seed_ == kReseedSteps) Seed(D_nm());  // bound the recurrence's rounding
+  column_->ReflectanceFromPhasors(e_re_.data(), e_im_.data(), out);
+  double* const e_re = e_re_.data();
+  double* const e_im = e_im_.data();
+  const double* const step_re = step_re_.data();
+  const double* const step_im = step_im_.data();
+#pragma omp simd
+  for (std::size_t i = 0; i < e_re_.size(); ++i) {
+    // e(D + ΔD) = e(D) · exp(4π i q1 ΔD / λ): the phasor recurrence along D.
+    const double next_re = e_re[i] * step_re[i] - e_im[i] * step_im[i];
+    e_im[i] = e_re[i] * step_im[i] + e_im[i] * step_re[i];
+    e_re[i] = next_re;
   }
+  ++steps_since_seed_;
+  ++steps_;
 }
 
 void FacetFilmModel::PrincipleReflectance(double D_nm, double theta0_rad, double* out) const {

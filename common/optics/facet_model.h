@@ -85,9 +85,12 @@ inline constexpr char kFacetLengthQuantity[] = "facet length L";
 // `grid` (380–780 nm at 5 nm by default).
 FacetModelConfig DefaultFacetModelConfig(const WavelengthGrid& grid = WavelengthGrid::Make(380, 5, 780));
 
-// Per-θm quantities that do not depend on D: Fresnel coefficients and the
-// phase rate, one entry per wavelength.  Lets a generator evaluate a whole
-// θm column of D0 values with one complex exponential per wavelength.
+// Per-θm quantities that do not depend on D (docs/model.md §2.4 "The fast
+// path"): the trapping mask, the phase rate and the Airy terms of both
+// polarisations, one entry per wavelength, stored as structure of arrays so
+// that loops over λ vectorise.  Lets a generator evaluate a whole θm column
+// of D0 values with one complex exponential (ColumnReflectance) or one
+// complex product (ColumnSweep) per wavelength.
 struct FacetColumn {
   double theta_m_rad = 0;
   double tan_theta_m = 0;
@@ -95,8 +98,50 @@ struct FacetColumn {
   bool any_trapped = false;
   bool s_equals_p = false;            // normal incidence: one polarisation suffices
   std::vector<std::uint8_t> trapped;  // per λ
-  // e^{2iβ} = exp(phase_rate · D):  phase_rate = 4π i q1 / λ
-  std::vector<Complex> phase_rate, r01s, r12s, r01p, r12p;
+  // e^{2iβ} = exp(phase_rate · D) with phase_rate = 4π i q1 / λ (per nm), per λ.
+  std::vector<double> phase_rate_re, phase_rate_im;
+  // |r|² terms per polarisation; trapped wavelengths are dark (R = 0).
+  AiryPhasorExpansion s, p;
+
+  // e^{2iβ} = exp(phase_rate · D) at wavelength i, thickness D (nm), exactly.
+  void Phasor(std::size_t i, double D_nm, double* e_re, double* e_im) const;
+  // Unpolarised R(λ) = (|r_s|² + |r_p|²) / 2 at every wavelength from the
+  // phasors e = e_re + i e_im (docs/model.md §2.4), as ½ (N_s D_p + N_p D_s) /
+  // (D_s D_p): one division per wavelength, vectorised over λ.
+  void ReflectanceFromPhasors(const double* e_re, const double* e_im, double* out) const;
+};
+
+// Reflectance spectra of one prepared column at equally spaced local
+// thicknesses D_k = D_seek + k·ΔD (a table's uniform D0 axis at one θm, by
+// paper eq. 1), with e^{2iβ} advanced by the phasor recurrence
+//   e(D + ΔD) = e(D) · exp(4π i q1 ΔD / λ)
+// (one complex product per wavelength instead of an exponential) and
+// re-seeded exactly, e = exp(4π i q1 D / λ), every kReseedSteps steps.  Each
+// product adds at most about 3.6e-16 relative error to e (the complex
+// product's √5·2⁻⁵³ plus the step factor's own rounding, ≤ 1 ulp); the
+// re-seed bounds the sum to 64 · 3.6e-16 ≈ 2e-14, whatever the axis length, so R(λ)
+// agrees with ColumnReflectance to rounding (tests/test_facet_model.cpp,
+// 2001 steps).  Holds a pointer to `column`, which must outlive it.
+class ColumnSweep {
+ public:
+  static constexpr std::size_t kReseedSteps = 64;
+  // ΔD in nm, ≥ 0 (for D ≥ 0 an absorbing film only damps e).
+  ColumnSweep(const FacetColumn& column, double D_step_nm);
+  // Starts the sweep at thickness D (nm, ≥ 0), seeding e exactly.
+  void Seek(double D_nm);
+  // Thickness of the next spectrum, D_seek + k·ΔD (nm).
+  double D_nm() const { return seek_D_nm_ + static_cast<double>(steps_) * D_step_nm_; }
+  // R(λ) at D_nm() into `out` (grid size entries), then one step on.
+  void Next(double* out);
+
+ private:
+  void Seed(double D_nm);
+  const FacetColumn* column_;
+  double D_step_nm_;
+  double seek_D_nm_ = 0;
+  std::size_t steps_ = 0, steps_since_seed_ = 0;  // since Seek, since the last exact seed
+  std::vector<double> e_re_, e_im_;        // e^{2iβ} at D_nm(), per λ
+  std::vector<double> step_re_, step_im_;  // exp(4π i q1 ΔD / λ), per λ
 };
 
 class FacetFilmModel {
@@ -122,7 +167,8 @@ class FacetFilmModel {
   // Trapped wavelengths give R = 0.  `out` has grid().size() entries.
   void Reflectance(double D_nm, double theta_m_rad, double* out) const;
 
-  // Fast path: the same numbers (to rounding) from a prepared column.
+  // Fast path: the same numbers (to rounding) from a prepared column, one
+  // exponential per wavelength; ColumnSweep replaces it by a product along D.
   FacetColumn PrepareColumn(double theta_m_rad) const;
   void ColumnReflectance(const FacetColumn& column, double D_nm, double* out) const;
 

@@ -47,6 +47,31 @@ FilmAmplitudes AiryFilmAmplitudes(ComplexIndex N0, ComplexIndex N1, ComplexIndex
   return out;
 }
 
+void AiryPhasorExpansion::Resize(std::size_t n) {
+  for (std::vector<double>* v : {&r01_sq, &r12_sq, &cross_re, &cross_im, &loop_sq, &loop_re, &loop_im}) v->resize(n);
+}
+
+void AiryPhasorExpansion::Set(std::size_t i, Complex r01, Complex r12) {
+  // Terms of |r01 + r12 e|² and |1 + r01 r12 e|² (thin_film.h, docs/model.md §2.4).
+  const Complex cross = std::conj(r01) * r12, loop = r01 * r12;
+  r01_sq[i] = std::norm(r01);
+  r12_sq[i] = std::norm(r12);
+  cross_re[i] = cross.real();
+  cross_im[i] = cross.imag();
+  loop_sq[i] = std::norm(loop);
+  loop_re[i] = loop.real();
+  loop_im[i] = loop.imag();
+}
+
+void AiryPhasorExpansion::SetDark(std::size_t i) {
+  r01_sq[i] = r12_sq[i] = cross_re[i] = cross_im[i] = loop_sq[i] = loop_re[i] = loop_im[i] = 0.0;
+}
+
+AiryPhasorTerms AiryPhasorExpansion::Terms() const {
+  return {r01_sq.data(), r12_sq.data(), cross_re.data(), cross_im.data(),
+          loop_sq.data(), loop_re.data(), loop_im.data()};
+}
+
 namespace {
 using Mat2 = Complex[2][2];
 

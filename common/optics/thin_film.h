@@ -11,6 +11,7 @@
 #pragma once
 
 #include <complex>
+#include <cstddef>
 #include <vector>
 
 #include "common/optics/material.h"
@@ -44,6 +45,44 @@ struct FilmAmplitudes {
 // `s` is Snell's invariant; D and λ in nm, D ≥ 0.
 FilmAmplitudes AiryFilmAmplitudes(ComplexIndex N0, ComplexIndex N1, ComplexIndex N2, Complex s,
                                   double D_nm, double lambda_nm);
+
+// The Airy reflectance of one polarisation expanded in the round-trip phasor
+// e = e^{2iβ} (docs/model.md §2.4 "The fast path"; Born & Wolf §1.6.4 eq. 58
+// with |z|² = z z̄ multiplied out):
+//   |r|² = |r01 + r12 e|² / |1 + r01 r12 e|²
+//        = (|r01|² + |r12|² |e|² + 2 Re(r̄01 r12 e)) / (1 + |r01 r12|² |e|² + 2 Re(r01 r12 e)).
+// Only e depends on D, so a θm column stores these seven real numbers per
+// wavelength (structure of arrays, one vector per term, for SIMD loops over
+// λ) and |r|² costs multiplications and one division, no complex division.
+// Approximation: none (rounding only; the expanded numerator loses relative,
+// not absolute, accuracy where |r|² ≈ 0).
+struct AiryPhasorTerms;
+struct AiryPhasorExpansion {
+  std::vector<double> r01_sq, r12_sq;      // |r01|², |r12|²
+  std::vector<double> cross_re, cross_im;  // r̄01 r12
+  std::vector<double> loop_sq;             // |r01 r12|²
+  std::vector<double> loop_re, loop_im;    // r01 r12 (the round trip of the denominator)
+
+  void Resize(std::size_t n);
+  // Entry i from the interface coefficients r01 (ambient → film) and r12 (film → substrate).
+  void Set(std::size_t i, Complex r01, Complex r12);
+  // Entry i reflecting nothing (numerator 0, denominator 1): trapped light.
+  void SetDark(std::size_t i);
+  AiryPhasorTerms Terms() const;
+};
+
+// Raw pointers into an AiryPhasorExpansion for loops over λ under
+// `#pragma omp simd`; valid while the expansion is unchanged.
+struct AiryPhasorTerms {
+  const double *r01_sq, *r12_sq, *cross_re, *cross_im, *loop_sq, *loop_re, *loop_im;
+  // |r01 + r12 e|² and |1 + r01 r12 e|² for e = e_re + i e_im, |e|² = e_sq.
+  double Numerator(std::size_t i, double e_re, double e_im, double e_sq) const {
+    return r01_sq[i] + r12_sq[i] * e_sq + 2.0 * (cross_re[i] * e_re - cross_im[i] * e_im);
+  }
+  double Denominator(std::size_t i, double e_re, double e_im, double e_sq) const {
+    return 1.0 + loop_sq[i] * e_sq + 2.0 * (loop_re[i] * e_re - loop_im[i] * e_im);
+  }
+};
 
 // One layer of a stack for the transfer-matrix routine.
 struct Layer {

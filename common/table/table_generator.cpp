@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <random>
 
 #include "common/colour/ciede2000.h"
@@ -33,7 +34,122 @@ MaterialTable SampledMaterial(const Material& m, const std::vector<ComplexIndex>
   return t;
 }
 
-// Colour of one spectrum for every α: writes lab/xyz/flags of nα nodes.
+// Spectra per task: a task is one θm column's block of kD0Block D0 values,
+// its first spectrum seeded exactly (ColumnSweep); blocks balance the threads
+// when nθ is small.
+constexpr std::size_t kD0Block = ColumnSweep::kReseedSteps;
+
+// A D0 axis whose every value lies within this of D0[0] + k·ΔD0 is swept by
+// the phasor recurrence (ColumnSweep), which places spectrum k at its block's
+// seed + k·ΔD0, at most 2e-10 nm off its axis value: a phase error below
+// |4π q1/λ| · 2e-10 nm ≈ 2e-11 rad, far below float32 storage.  Axes parsed from START:STOP:STEP
+// are within ~1e-14 nm; any other axis takes one exponential per spectrum.
+constexpr double kUniformAxisTolNm = 1e-10;
+
+// ΔD0 of a uniform axis of ≥ 2 values (see kUniformAxisTolNm), else 0.
+double UniformStepNm(const std::vector<double>& d0_nm) {
+  if (d0_nm.size() < 2) return 0.0;
+  const double step = (d0_nm.back() - d0_nm.front()) / static_cast<double>(d0_nm.size() - 1);
+  for (std::size_t k = 0; k < d0_nm.size(); ++k)
+    if (std::abs(d0_nm[k] - (d0_nm.front() + static_cast<double>(k) * step)) > kUniformAxisTolNm) return 0.0;
+  return step;
+}
+
+// Lobe weights w = cos(θm)^α and their cube roots, [nθ][nα] (docs/model.md
+// §2.5, §2.8).  w = exp(α ln cos θm) and w^(1/3) = exp(α ln cos θm / 3): one
+// log per θm and two exps per (θm, α) instead of pow and cbrt per node (equal
+// to LobeWeight to ~α |ln cos θm| ulp, i.e. < 1e-13 relative for α ≤ 10⁴).
+struct LobeWeights {
+  std::vector<double> w, cbrt_w;
+};
+LobeWeights MakeLobeWeights(const TableAxes& ax) {
+  const std::size_t nT = ax.nTheta(), nA = ax.nAlpha();
+  LobeWeights lw{std::vector<double>(nT * nA), std::vector<double>(nT * nA)};
+#pragma omp parallel for schedule(static)
+  for (std::size_t k = 0; k < nT * nA; ++k) {
+    const double log_cos = std::log(std::cos(DegToRad(ax.theta_m_deg[k / nA])));
+    const double alpha = ax.roughness[k % nA];
+    lw.w[k] = alpha == 0 ? 1.0 : std::exp(alpha * log_cos);
+    lw.cbrt_w[k] = alpha == 0 ? 1.0 : std::exp(alpha * log_cos / 3.0);
+  }
+  return lw;
+}
+
+// A table with its axes, metadata and zeroed arrays.
+Table EmptyTable(const FacetFilmModel& model, const TableSpec& spec) {
+  const TableAxes& ax = spec.axes;
+  Table table;
+  table.axes = ax;
+  table.grid = model.grid();
+  table.lab.assign(ax.NodeCount() * 3, 0.0f);
+  table.xyz.assign(ax.NodeCount() * 3, 0.0f);
+  table.valid.assign(ax.NodeCount(), 0);
+  table.flags.assign(ax.NodeCount(), 0);
+  if (spec.store_reflectance) table.reflectance.assign(ax.SpectrumCount() * model.grid().size(), 0.0f);
+  table.film = SampledMaterial(*model.config().film, model.film_index(), model.grid());
+  table.substrate = SampledMaterial(*model.config().substrate, model.substrate_index(), model.grid());
+  table.facet_length_nm = model.config().facet_length_nm;
+  table.ambient_index = model.config().ambient_index;
+  table.cutoff_deg = RadToDeg(model.cutoff_rad());
+  for (int c = 0; c < 3; ++c) table.white_xyz[c] = model.white_xyz()[c];
+  return table;
+}
+
+// Fills the nα nodes of spectrum (iD0, iθ) from its XYZ at w = 1 (Separability):
+// XYZ = w · XYZ0 and Lab by the scaled cube roots; flags dark and non-finite.
+// Since 0 ≤ w ≤ 1, every node is finite exactly when XYZ0 is.
+void FillAlphaAxis(Table& table, std::size_t node0, const Vec3& xyz0, const double* w, const double* cbrt_w,
+                   std::uint8_t base_flags, double min_lightness) {
+  const std::size_t nA = table.axes.nAlpha();
+  if (!(std::isfinite(xyz0[0]) && std::isfinite(xyz0[1]) && std::isfinite(xyz0[2]))) {
+    for (std::size_t ia = 0; ia < nA; ++ia) table.flags[node0 + ia] = base_flags | kNodeNonFinite;  // colours stay 0
+    return;
+  }
+  const Vec3 white = {table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
+  const ScalableXyz sc = PrepareScalableXyz(xyz0, white);
+  float* const xyz = &table.xyz[node0 * 3];
+  float* const lab = &table.lab[node0 * 3];
+  for (std::size_t ia = 0; ia < nA; ++ia) {
+    const Vec3 lab_node = ScaledXyzToLab(sc, w[ia], cbrt_w[ia]);
+    for (int c = 0; c < 3; ++c) {
+      xyz[ia * 3 + c] = static_cast<float>(w[ia] * xyz0[c]);
+      lab[ia * 3 + c] = static_cast<float>(lab_node[c]);
+    }
+    table.flags[node0 + ia] = lab_node[0] < min_lightness ? base_flags | kNodeDark : base_flags;
+  }
+}
+
+// One thread's spectra: the current θm column, prepared once per column, and
+// its sweep along a uniform D0 axis.
+class ColumnSpectra {
+ public:
+  ColumnSpectra(const FacetFilmModel& model, double d0_step_nm) : model_(model), d0_step_nm_(d0_step_nm) {}
+  ColumnSpectra(const ColumnSpectra&) = delete;  // sweep_ points into column_
+  ColumnSpectra& operator=(const ColumnSpectra&) = delete;
+
+  const FacetColumn& Column(double theta_m_deg, std::size_t it) {
+    if (it != column_theta_) {
+      column_ = model_.PrepareColumn(DegToRad(theta_m_deg));
+      column_theta_ = it;
+      if (d0_step_nm_ > 0) sweep_.emplace(column_, d0_step_nm_);
+    }
+    return column_;
+  }
+  // R(λ) at local thickness D ≥ 0 (nm); `seek` starts a new run of
+  // consecutive D0 values, otherwise D is one ΔD0 beyond the last call's.
+  void Reflectance(double D_nm, bool seek, double* R) {
+    if (!sweep_) return model_.ColumnReflectance(column_, D_nm, R);
+    if (seek) sweep_->Seek(D_nm);
+    sweep_->Next(R);
+  }
+
+ private:
+  const FacetFilmModel& model_;
+  double d0_step_nm_;
+  FacetColumn column_;
+  std::size_t column_theta_ = static_cast<std::size_t>(-1);
+  std::optional<ColumnSweep> sweep_;
+};
 }  // namespace
 
 void ValidateAxes(const TableAxes& axes) {
@@ -54,95 +170,48 @@ Table GenerateTable(const FacetFilmModel& model, const TableSpec& spec, Progress
   ValidateAxes(spec.axes);
   const TableAxes& ax = spec.axes;
   const std::size_t nD0 = ax.nD0(), nT = ax.nTheta(), nA = ax.nAlpha(), nL = model.grid().size();
-  Table table;
-  table.axes = ax;
-  table.grid = model.grid();
-  table.lab.assign(ax.NodeCount() * 3, 0.0f);
-  table.xyz.assign(ax.NodeCount() * 3, 0.0f);
-  table.valid.assign(ax.NodeCount(), 0);
-  table.flags.assign(ax.NodeCount(), 0);
-  if (spec.store_reflectance) table.reflectance.assign(ax.SpectrumCount() * nL, 0.0f);
-  table.film = SampledMaterial(*model.config().film, model.film_index(), model.grid());
-  table.substrate = SampledMaterial(*model.config().substrate, model.substrate_index(), model.grid());
-  table.facet_length_nm = model.config().facet_length_nm;
-  table.ambient_index = model.config().ambient_index;
-  table.cutoff_deg = RadToDeg(model.cutoff_rad());
-  for (int c = 0; c < 3; ++c) table.white_xyz[c] = model.white_xyz()[c];
-
-  // Lobe weights w = cos(θm)^α and their cube roots, per (θm, α).
-  // w = cos^α = exp(α ln cos θm) and w^(1/3) = exp(α ln cos θm / 3): one log
-  // per θm and two exps per node instead of pow and cbrt (equal to
-  // LobeWeight to ~α |ln cos θm| ulp, i.e. < 1e-13 relative for α ≤ 10⁴).
-  std::vector<double> w(nT * nA), cbrt_w(nT * nA);
-#pragma omp parallel for schedule(static)
-  for (std::size_t k = 0; k < nT * nA; ++k) {
-    const double log_cos = std::log(std::cos(DegToRad(ax.theta_m_deg[k / nA])));
-    const double alpha = ax.roughness[k % nA];
-    w[k] = alpha == 0 ? 1.0 : std::exp(alpha * log_cos);
-    cbrt_w[k] = alpha == 0 ? 1.0 : std::exp(alpha * log_cos / 3.0);
-  }
-
-  const Vec3 white = model.white_xyz();
+  Table table = EmptyTable(model, spec);
+  const LobeWeights lobe = MakeLobeWeights(ax);
   const bool allow_trapped = model.config().allow_trapped;
   const double L = model.config().facet_length_nm;
-  const std::size_t spectra = ax.SpectrumCount();
-  // Spectra are visited θm-major (k = iθ·nD0 + iD0) so that a thread's
-  // static block stays within few columns; the column is rebuilt only when
-  // iθ changes.
+  const double d0_step_nm = UniformStepNm(ax.d0_nm);
+  const std::size_t blocks = (nD0 + kD0Block - 1) / kD0Block;
+  // Tasks run θm-major (task = iθ·blocks + block) so that a thread's static
+  // share spans few columns; each column is prepared once per thread.
 #pragma omp parallel
   {
     std::vector<double> R(nL);
-    FacetColumn column;
-    std::size_t column_theta = static_cast<std::size_t>(-1);
+    ColumnSpectra spectra(model, d0_step_nm);
     std::size_t since_report = 0;
 #pragma omp for schedule(static)
-    for (std::size_t k = 0; k < spectra; ++k) {
-      const std::size_t it = k / nD0, id = k % nD0;
-      if (it != column_theta) {
-        column = model.PrepareColumn(DegToRad(ax.theta_m_deg[it]));
-        column_theta = it;
-      }
-      const double D_nm = LocalThicknessFromTanNm(ax.d0_nm[id], column.tan_theta_m, L);  // paper eq. 1
-      const std::size_t node0 = table.NodeIndex(id, it, 0);
+    for (std::size_t task = 0; task < nT * blocks; ++task) {
+      const std::size_t it = task / blocks, id_end = std::min(nD0, (task % blocks + 1) * kD0Block);
+      const FacetColumn& column = spectra.Column(ax.theta_m_deg[it], it);
       std::uint8_t base_flags = 0;
       if (column.beyond_cutoff && !allow_trapped) base_flags |= kNodeBeyondCutoff;
-      if (D_nm < 0) {
-        for (std::size_t ia = 0; ia < nA; ++ia) table.flags[node0 + ia] = base_flags | kNodeNegativeThickness;
-      } else {
-        model.ColumnReflectance(column, D_nm, R.data());
-        if (spec.store_reflectance)
-          for (std::size_t l = 0; l < nL; ++l) table.reflectance[(id * nT + it) * nL + l] = static_cast<float>(R[l]);
-        const Vec3 xyz0 = model.ReflectanceToXyzScaled(R.data(), 1.0);
-        const ScalableXyz sc = PrepareScalableXyz(xyz0, white);
+      bool seek = true;
+      for (std::size_t id = (task % blocks) * kD0Block; id < id_end; ++id) {
+        const double D_nm = LocalThicknessFromTanNm(ax.d0_nm[id], column.tan_theta_m, L);  // paper eq. 1
+        const std::size_t node0 = table.NodeIndex(id, it, 0);
+        if (D_nm < 0) {
+          for (std::size_t ia = 0; ia < nA; ++ia) table.flags[node0 + ia] = base_flags | kNodeNegativeThickness;
+        } else {
+          spectra.Reflectance(D_nm, seek, R.data());
+          seek = false;
+          if (spec.store_reflectance)
+            for (std::size_t l = 0; l < nL; ++l) table.reflectance[(id * nT + it) * nL + l] = static_cast<float>(R[l]);
+          FillAlphaAxis(table, node0, model.ReflectanceToXyzScaled(R.data(), 1.0), &lobe.w[it * nA],
+                        &lobe.cbrt_w[it * nA], base_flags, spec.min_lightness);
+        }
         for (std::size_t ia = 0; ia < nA; ++ia) {
           const std::size_t node = node0 + ia;
-          const double wi = w[it * nA + ia];
-          const Vec3 lab = ScaledXyzToLab(sc, wi, cbrt_w[it * nA + ia]);
-          std::uint8_t flags = base_flags;
-          bool finite = true;
-          for (int c = 0; c < 3; ++c) {
-            const double x = wi * xyz0[c];
-            finite = finite && std::isfinite(x) && std::isfinite(lab[c]);
-            table.xyz[node * 3 + c] = static_cast<float>(x);
-            table.lab[node * 3 + c] = static_cast<float>(lab[c]);
-          }
-          if (!finite) {
-            flags |= kNodeNonFinite;
-            for (int c = 0; c < 3; ++c) table.xyz[node * 3 + c] = table.lab[node * 3 + c] = 0.0f;
-          } else if (lab[0] < spec.min_lightness) {
-            flags |= kNodeDark;
-          }
-          table.flags[node] = flags;
+          table.valid[node] = table.flags[node] == 0 ? 1 : 0;
+          if (allow_trapped && column.any_trapped && D_nm >= 0) table.flags[node] |= kNodePartlyTrappedInfo;
         }
-      }
-      for (std::size_t ia = 0; ia < nA; ++ia) {
-        const std::size_t node = node0 + ia;
-        table.valid[node] = table.flags[node] == 0 ? 1 : 0;
-        if (allow_trapped && column.any_trapped && D_nm >= 0) table.flags[node] |= kNodePartlyTrappedInfo;
-      }
-      if (progress && ++since_report == 256) {
-        progress->Add(since_report);
-        since_report = 0;
+        if (progress && ++since_report == 256) {
+          progress->Add(since_report);
+          since_report = 0;
+        }
       }
     }
     if (progress) progress->Add(since_report);

@@ -1,9 +1,11 @@
 // Tabulation of the forward model over a (D0, θm, α) grid (lutgen's core).
 //
 // One spectrum per (D0, θm) from a prepared θm column (FacetColumn: Fresnel
-// coefficients and phase rates computed once per column), the α axis by
-// scaling XYZ with w = cos(θm)^α, OpenMP over spectra (docs/model.md
-// "Separability"; ARCHITECTURE.md "Performance shape").
+// terms and phase rates computed once per column), swept along a uniform D0
+// axis by the phasor recurrence (ColumnSweep), the α axis by scaling XYZ with
+// w = cos(θm)^α, OpenMP over (θm column, D0 block) tasks (docs/model.md
+// "Separability"; docs/performance.md "lutgen"; ARCHITECTURE.md "Performance
+// shape").
 #pragma once
 
 #include <cstddef>
