@@ -450,6 +450,27 @@ TEST(FacetFilmModel, TrappedWavelengthsReflectNothing) {
   }
 }
 
+// Issue 13: sin 2|θm| falls again past 45°, so the bare index test let 80°
+// and 85° facets "escape" (Y = 445 and 298 against a white of 100).  Every
+// facet steeper than the cutoff is trapped, up to 90°, for any film index
+// (an index-matched film, n1 <= n0, has its cutoff at 45°).
+TEST(FacetFilmModel, EveryFacetBeyondTheCutoffIsTrappedUpToNinetyDegrees) {
+  const FacetFilmModel m = DefaultModel();
+  for (double deg : {11.0, 30.0, 44.9, 45.0, 60.0, 80.0, 85.0, 89.9}) {
+    const double th = deg * kPi / 180;
+    for (double sign : {1.0, -1.0}) {
+      EXPECT_TRUE(m.PrepareColumn(sign * th).beyond_cutoff) << deg;
+      EXPECT_TRUE(m.EvaluateNode(118, sign * th, 0).beyond_cutoff) << deg;
+    }
+  }
+  FacetModelConfig c = DefaultFacetModelConfig();
+  c.ambient_index = 3.0;  // above the film's index: no total reflection, only the 45° limit
+  const FacetFilmModel matched(c, LoadCieData());
+  EXPECT_FALSE(matched.PrepareColumn(44.0 * kPi / 180).beyond_cutoff);
+  EXPECT_TRUE(matched.PrepareColumn(46.0 * kPi / 180).beyond_cutoff);
+  EXPECT_TRUE(matched.PrepareColumn(80.0 * kPi / 180).beyond_cutoff);
+}
+
 TEST(FacetFilmModel, TrappingStartsStrictlyBeyondCutoff) {
   // facet_model.h: nodes with |θm| > θmax are the ones flagged; trapped
   // wavelengths are the documented behaviour of those nodes only.  So a node

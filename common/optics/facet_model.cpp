@@ -44,17 +44,28 @@ FacetFilmModel::FacetFilmModel(FacetModelConfig config, const CieData& cie) : co
   cutoff_rad_ = EscapeCutoffRad(config_.ambient_index, max_n1_);
 }
 
+namespace {
+
+// The substrate-reflected ray climbs at 2|θm| in the film and escapes
+// through the flat top only while 2|θm| < 90° and n1 sin 2|θm| < n0
+// (docs/model.md §2.3).  Past 45° the sine falls again, but the ray then
+// heads back into the metal: trapped whatever the index.
+bool Trapped(double n1, double n0, double theta_m_rad) {
+  const double climb_rad = 2.0 * std::abs(theta_m_rad);
+  return climb_rad >= kPi / 2 || n1 * std::sin(climb_rad) >= n0;
+}
+
+}  // namespace
+
 bool FacetFilmModel::IsTrapped(std::size_t i, double theta_m_rad) const {
-  // The substrate-reflected ray climbs at 2|θm| in the film and escapes
-  // through the flat top only while n1 sin 2|θm| < n0 (docs/model.md §2.3).
-  return N1_[i].real() * std::sin(2.0 * std::abs(theta_m_rad)) >= config_.ambient_index;
+  return Trapped(N1_[i].real(), config_.ambient_index, theta_m_rad);
 }
 
 bool FacetFilmModel::IsBeyondCutoff(double theta_m_rad) const {
   // The same test as IsTrapped at the largest film index, so that a node is
   // flagged exactly when some wavelength is trapped (at |θm| = θmax the
   // product rounds to n0 and the first wavelength is already trapped).
-  return max_n1_ * std::sin(2.0 * std::abs(theta_m_rad)) >= config_.ambient_index;
+  return Trapped(max_n1_, config_.ambient_index, theta_m_rad);
 }
 
 void FacetFilmModel::Reflectance(double D_nm, double theta_m_rad, double* out) const {
