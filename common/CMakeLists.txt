@@ -20,7 +20,8 @@ target_compile_definitions(filmcolor_core PUBLIC FILMCOLOR_VERSION="${PROJECT_VE
 add_library(filmcolor_cli cli/cli_util.cpp cli/progress.cpp)
 target_link_libraries(filmcolor_cli PUBLIC filmcolor_core PRIVATE filmcolor_warnings)
 
-add_library(filmcolor_colour colour/wavelength_grid.cpp colour/cie_data.cpp colour/colour.cpp colour/ciede2000.cpp)
+add_library(filmcolor_colour colour/wavelength_grid.cpp colour/cie_data.cpp colour/colour.cpp colour/ciede2000.cpp
+                                   colour/ciede2000_bound.cpp)
 target_link_libraries(filmcolor_colour PUBLIC filmcolor_core PRIVATE filmcolor_warnings)
 
 add_library(filmcolor_optics optics/material.cpp optics/thin_film.cpp optics/facet_model.cpp)

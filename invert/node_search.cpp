@@ -1,16 +1,29 @@
-// Nearest table node by CIEDE2000 (docs/model.md §4): FLANN kd-tree candidates by
-// Euclidean ΔE*ab, re-ranked by CIEDE2000; the exhaustive scan as reference.
+// Nearest table node by CIEDE2000 (docs/model.md §4): FLANN kd-tree candidates,
+// re-ranked by CIEDE2000 and, by default, certified exact by a lower bound;
+// the exhaustive scan as reference.
 //
 // Design choices (measured with bench/bench_node_search.cpp; the numbers are
-// in that file's header):
+// in bench/results/node_search.md and that file's header):
 //   - One exact kd-tree (`flann::KDTreeSingleIndexParams`), searched with
 //     unlimited checks and eps = 0, so the k candidates are the true k nearest
-//     by ΔE*ab (FLANN's squared distances are float); the only approximation
-//     is the change of metric ΔE*ab → ΔE00.  It is not small on a table: with
-//     knn = 8 the chosen node is the exact ΔE00 minimum for only 72 % / 46 % /
-//     37 % of pixel-like queries at noise σ = 1 / 3 / 8 ΔE*ab on a table-like
-//     set (tests/test_node_search.cpp, Knn8Agreement...), because many nodes
-//     lie within a few ΔE*ab of a query and ΔE00 ranks them differently.
+//     in the index space (FLANN's squared distances are float).
+//   - Certified (default): the index space is φ of
+//     common/colour/ciede2000_bound.h.  With d* the best re-ranked ΔE00, the
+//     radius R = CertifiedRadius(q, d*) contains every point with ΔE00 ≤ d*;
+//     it is widened by kRadiusRel and kRadiusAbs for φ's float rounding.  The
+//     radius search is skipped when the knn-th candidate already lies beyond
+//     R; otherwise each point of the ball is first tested by the per-pair
+//     lower bound (Weights::LowerBoundSq, from ΔL*, ΔC*ab and the hue chord,
+//     stored per point) and evaluated only if it could beat or tie the best.
+//     On a dense table the ball still holds thousands of near-ties, which is
+//     why this method is not the default (bench/results/node_search.md).
+//   - Knn method (certified = false): the index space is CIELAB and the only
+//     approximation is the change of metric ΔE*ab → ΔE00.  It is not small
+//     on a table: with knn = 8 the chosen node is the exact ΔE00 minimum for
+//     only 72 % / 46 % / 37 % of pixel-like queries at noise σ = 1 / 3 / 8
+//     ΔE*ab on a table-like set (tests/test_node_search.cpp, Knn8Agreement...),
+//     because many nodes lie within a few ΔE*ab of a query and ΔE00 ranks
+//     them differently.
 //   - Leaf size kLeafMaxSize = 64: FLANN's query rate rises with the leaf size
 //     up to 64–128 on both the uniform and the table-like 780 840-point sets
 //     (one thread, knn = 8, best of 5 interleaved runs: leaf 12 → 273 k/s
@@ -28,9 +41,10 @@
 //   - Queries with a non-finite component return NodeMatch{} (node = kNone)
 //     without touching FLANN.
 //   - No FLANN index for an empty point set (FLANN misbehaves on 0 points).
-//   - Single queries run FLANN on one thread; the batch form makes one FLANN
-//     call for all finite queries on `cores` threads, then re-ranks them in an
-//     OpenMP loop.
+//   - Single queries run FLANN on one thread.  The batch form of the knn
+//     method makes one FLANN call for all finite queries on `cores` threads,
+//     then re-ranks them in an OpenMP loop; the certified batch runs the
+//     single-query path in an OpenMP loop (dynamic: the radius search varies).
 #include "invert/node_search.h"
 
 #include <omp.h>
@@ -41,8 +55,10 @@
 #include <cmath>
 #include <cstddef>
 #include <limits>
+#include <numeric>
 
 #include "common/colour/ciede2000.h"
+#include "common/colour/ciede2000_bound.h"
 #include "common/core/errors.h"
 
 #include "invert/flann_include.h"
@@ -52,6 +68,15 @@ namespace {
 
 // Maximum number of points in a kd-tree leaf (see the file comment).
 constexpr int kLeafMaxSize = 64;
+
+// Widening of the certified radius for the float rounding of φ and of
+// FLANN's float distances (relative and absolute parts; a float φ coordinate
+// below 10³ is off by less than 10⁻⁴).
+constexpr double kRadiusRel = 1e-5;
+constexpr double kRadiusAbs = 1e-3;
+// A point is skipped when its lower bound exceeds the best ΔE00 by this much
+// (relative), so rounding in the bound never drops a tie.
+constexpr double kBoundSlackRel = 1e-9;
 
 using KdIndex = flann::Index<flann::L2<float>>;
 constexpr std::size_t kNoCandidate = std::numeric_limits<std::size_t>::max();
@@ -77,6 +102,7 @@ class BestMatch {
       point_ = point;
     }
   }
+  double delta_e00() const { return best_.delta_e00; }
   NodeMatch Result() const {
     NodeMatch m = best_;
     if (m.node != NodeMatch::kNone) m.delta_e76_sq = DeltaE76Sq(query_, PointLab(lab_, point_));
@@ -112,6 +138,40 @@ NodeMatch Rerank(const float* lab, const std::uint32_t* nodes, const std::size_t
 
 int ResolveCores(int cores) { return cores > 0 ? cores : omp_get_max_threads(); }
 
+// Per point of the certified index: C*ab and the unit hue vector, for the
+// per-pair lower bound (Ciede2000LowerBound::Weights::LowerBoundSq).
+struct PointPolar {
+  double chroma = 0, ux = 0, uy = 0;
+};
+PointPolar Polar(const Vec3& lab) {
+  PointPolar p;
+  p.chroma = std::hypot(lab[1], lab[2]);
+  if (p.chroma > 0) {
+    p.ux = lab[1] / p.chroma;
+    p.uy = lab[2] / p.chroma;
+  }
+  return p;
+}
+
+std::array<float, 3> ToFloat(const Vec3& v) {
+  return {static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2])};
+}
+
+// Sorts (match, point) pairs by ΔE00 then node and keeps the first k.
+void SortAndTruncate(std::vector<std::pair<NodeMatch, std::uint32_t>>& found, std::size_t k) {
+  std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
+    return a.first.delta_e00 < b.first.delta_e00 ||
+           (a.first.delta_e00 == b.first.delta_e00 && a.first.node < b.first.node);
+  });
+  if (found.size() > k) found.resize(k);
+}
+
+std::pair<NodeMatch, std::uint32_t> Evaluate(const float* lab, const std::uint32_t* nodes, const Vec3& q,
+                                             std::size_t point) {
+  const Vec3 p = PointLab(lab, point);
+  return {NodeMatch{nodes[point], DeltaE2000(q, p), DeltaE76Sq(q, p)}, static_cast<std::uint32_t>(point)};
+}
+
 }  // namespace
 
 struct NodeSearch::Impl {
@@ -119,14 +179,20 @@ struct NodeSearch::Impl {
   std::size_t node_count = 0;
   double build_seconds = 0;
   // Merged search points, [point][3] (L*, a*, b*), in input order of their
-  // representative nodes.  FLANN's index points into this array, so it lives
-  // as long as the index.
+  // representative nodes.  In the knn method FLANN's index points into this
+  // array, so it lives as long as the index.
   std::vector<float> lab;
   std::vector<std::uint32_t> node;  // [point] representative (lowest) node
   // CSR group_of: the nodes of point p are
   // group_members[group_offsets[p] .. group_offsets[p + 1]), ascending.
   std::vector<std::size_t> group_offsets;
   std::vector<std::uint32_t> group_members;
+  // Certified index: φ of every point [point][3] (FLANN's data), its polar
+  // terms and the bound over the set's L* and C*ab range.
+  bool certified = false;
+  std::vector<float> space;
+  std::vector<PointPolar> polar;
+  std::unique_ptr<Ciede2000LowerBound> bound;
   std::unique_ptr<KdIndex> index;  // null for an empty point set
 
   std::size_t point_count() const { return node.size(); }
@@ -136,7 +202,140 @@ struct NodeSearch::Impl {
     p.cores = cores;
     return p;
   }
+  Vec3 Lab(std::size_t point) const { return PointLab(lab.data(), point); }
+  std::array<float, 3> IndexQuery(const Vec3& q) const {
+    return certified ? ToFloat(LabToCiede2000SearchSpace(q)) : ToFloat(q);
+  }
+  // The k nearest in the index space: `cand` (kNoCandidate-filled) and
+  // squared distances `dist`, both resized to k.
+  void Knn(const Vec3& q, std::size_t k, std::vector<std::size_t>& cand, std::vector<float>& dist) const {
+    std::array<float, 3> x = IndexQuery(q);
+    cand.assign(k, kNoCandidate);
+    dist.assign(k, std::numeric_limits<float>::infinity());
+    flann::Matrix<float> queries(x.data(), 1, 3);
+    flann::Matrix<std::size_t> indices(cand.data(), 1, k);
+    flann::Matrix<float> dists(dist.data(), 1, k);
+    index->knnSearch(queries, indices, dists, k, Params(1));
+  }
+  // Every point within `radius` of φ(q) (certified index).
+  void Ball(const Vec3& q, double radius, std::vector<std::size_t>& out) const {
+    thread_local std::vector<std::vector<std::size_t>> indices(1);
+    thread_local std::vector<std::vector<float>> dists(1);
+    std::array<float, 3> x = IndexQuery(q);
+    flann::Matrix<float> queries(x.data(), 1, 3);
+    flann::SearchParams p = Params(1);
+    p.sorted = false;
+    index->radiusSearch(queries, indices, dists, static_cast<float>(radius * radius), p);
+    out.swap(indices[0]);
+  }
+  // The certified radius for `delta_e00` widened for rounding, and the
+  // bound's weights valid within it; infinite when the bound fails.
+  double SearchRadius(const Vec3& q, double delta_e00, Ciede2000LowerBound::Weights& w) const {
+    const double r = bound->CertifiedRadius(q, delta_e00) * (1 + kRadiusRel) + kRadiusAbs;
+    if (!std::isfinite(r)) return r;
+    w = bound->Local(q, r);
+    return r;
+  }
+  // Whether point i could have ΔE00 ≤ delta_e00 to q (by the lower bound).
+  bool MayReach(const Ciede2000LowerBound::Weights& w, const Vec3& q, const PointPolar& qp, std::size_t i,
+                double delta_e00) const {
+    const PointPolar& pp = polar[i];
+    const double dx = qp.ux - pp.ux, dy = qp.uy - pp.uy;
+    const double lb_sq = w.LowerBoundSq(q[0] - static_cast<double>(lab[3 * i]), qp.chroma - pp.chroma,
+                                        qp.chroma * pp.chroma * (dx * dx + dy * dy));
+    const double limit = delta_e00 * (1 + kBoundSlackRel);
+    return lb_sq <= limit * limit;
+  }
+  NodeMatch CertifiedNearest(const Vec3& q) const;
+  std::vector<std::pair<NodeMatch, std::uint32_t>> CertifiedCandidates(const Vec3& q, std::size_t k) const;
+  std::vector<std::pair<NodeMatch, std::uint32_t>> KnnCandidates(const Vec3& q, std::size_t k) const;
 };
+
+// The exact ΔE00 minimum: knn candidates in φ re-ranked, then, unless they
+// cover the certified ball, every point of the ball that the per-pair bound
+// cannot rule out (against the running best).  Neither a second stage of
+// 8·knn candidates nor visiting the ball in order of the bound was faster on
+// a real table.
+NodeMatch NodeSearch::Impl::CertifiedNearest(const Vec3& q) const {
+  const std::size_t k = Knn();
+  thread_local std::vector<std::size_t> cand, ball;
+  thread_local std::vector<float> dist;
+  Knn(q, k, cand, dist);
+  BestMatch best(lab.data(), node.data(), q);
+  for (const std::size_t c : cand)
+    if (c != kNoCandidate) best.Offer(c);
+  const NodeMatch m = best.Result();
+  Ciede2000LowerBound::Weights w;
+  const double radius = m.node == NodeMatch::kNone ? 0.0 : SearchRadius(q, m.delta_e00, w);
+  // No candidate (FLANN's float distance overflowed) or no finite bound: scan.
+  if (m.node == NodeMatch::kNone || !std::isfinite(radius))
+    return ScanNearest(lab.data(), node.data(), point_count(), q);
+  if (k == point_count() || static_cast<double>(dist[k - 1]) > radius * radius) return m;  // the knn cover the ball
+  Ball(q, radius, ball);
+  std::sort(cand.begin(), cand.end());
+  const PointPolar qp = Polar(q);
+  for (const std::size_t i : ball) {
+    if (std::binary_search(cand.begin(), cand.end(), i)) continue;
+    if (MayReach(w, q, qp, i, best.delta_e00())) best.Offer(i);
+  }
+  return best.Result();
+}
+
+// The exact k nearest by ΔE00: the k-th best of max(k, knn) candidates in φ
+// sets the certified radius; every point of the ball that may beat it is
+// evaluated.
+std::vector<std::pair<NodeMatch, std::uint32_t>> NodeSearch::Impl::CertifiedCandidates(const Vec3& q,
+                                                                                       std::size_t k) const {
+  std::vector<std::pair<NodeMatch, std::uint32_t>> found;
+  const std::size_t kk = std::min(std::max(k, Knn()), point_count());
+  std::vector<std::size_t> cand, ball;
+  std::vector<float> dist;
+  Knn(q, kk, cand, dist);
+  for (const std::size_t c : cand)
+    if (c != kNoCandidate) found.push_back(Evaluate(lab.data(), node.data(), q, c));
+  found.erase(std::remove_if(found.begin(), found.end(), [](const auto& f) { return std::isnan(f.first.delta_e00); }),
+              found.end());
+  SortAndTruncate(found, k);
+  Ciede2000LowerBound::Weights w;
+  const double radius = found.size() < k ? std::numeric_limits<double>::infinity()
+                                         : SearchRadius(q, found.back().first.delta_e00, w);
+  if (kk == point_count() || (std::isfinite(radius) && static_cast<double>(dist[kk - 1]) > radius * radius))
+    return found;  // every point, or the candidates cover the ball
+  if (std::isfinite(radius)) {
+    Ball(q, radius, ball);
+  } else {
+    ball.resize(point_count());  // too few finite candidates or no bound: every point
+    std::iota(ball.begin(), ball.end(), std::size_t{0});
+  }
+  const bool bounded = std::isfinite(radius);  // w holds only then
+  const double kth = bounded ? found.back().first.delta_e00 : 0.0;
+  std::sort(cand.begin(), cand.end());
+  const PointPolar qp = Polar(q);
+  for (const std::size_t i : ball) {
+    if (std::binary_search(cand.begin(), cand.end(), i)) continue;
+    if (bounded && !MayReach(w, q, qp, i, kth)) continue;
+    const auto f = Evaluate(lab.data(), node.data(), q, i);
+    if (!std::isnan(f.first.delta_e00)) found.push_back(f);
+  }
+  SortAndTruncate(found, k);
+  return found;
+}
+
+// The k nearest by ΔE*ab (knn method), sorted by ΔE00.
+std::vector<std::pair<NodeMatch, std::uint32_t>> NodeSearch::Impl::KnnCandidates(const Vec3& q,
+                                                                                 std::size_t k) const {
+  std::vector<std::size_t> cand;
+  std::vector<float> dist;
+  Knn(q, k, cand, dist);
+  std::vector<std::pair<NodeMatch, std::uint32_t>> found;
+  for (const std::size_t c : cand) {
+    if (c == kNoCandidate) continue;
+    const auto f = Evaluate(lab.data(), node.data(), q, c);
+    if (!std::isnan(f.first.delta_e00)) found.push_back(f);
+  }
+  SortAndTruncate(found, k);
+  return found;
+}
 
 NodeSearch::NodeSearch(const std::vector<float>& lab, const std::vector<std::uint32_t>& nodes, SearchOptions options)
     : impl_(std::make_unique<Impl>()) {
@@ -147,7 +346,7 @@ NodeSearch::NodeSearch(const std::vector<float>& lab, const std::vector<std::uin
   Impl& m = *impl_;
   m.options = options;
   m.node_count = nodes.size();
-
+  m.certified = options.certified || options.exhaustive;
   // Sort the finite points by (L*, a*, b*, node) so that identical points are
   // adjacent, their lowest node first.
   struct Entry {
@@ -198,9 +397,26 @@ NodeSearch::NodeSearch(const std::vector<float>& lab, const std::vector<std::uin
   }
   m.group_offsets[n_points] = filled;
 
-  // Build the exact kd-tree over the merged points.
+  // Build the exact kd-tree over the merged points, in φ (certified) or CIELAB.
   if (n_points > 0) {
-    const flann::Matrix<float> points(m.lab.data(), n_points, 3);
+    float* data = m.lab.data();
+    if (m.certified) {
+      m.space.resize(3 * n_points);
+      m.polar.resize(n_points);
+      LabRange range{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(), 0.0};
+      for (std::size_t p = 0; p < n_points; ++p) {
+        const Vec3 x = m.Lab(p);
+        const std::array<float, 3> s = ToFloat(LabToCiede2000SearchSpace(x));
+        std::copy(s.begin(), s.end(), m.space.begin() + static_cast<std::ptrdiff_t>(3 * p));
+        m.polar[p] = Polar(x);
+        range.l_min = std::min(range.l_min, x[0]);
+        range.l_max = std::max(range.l_max, x[0]);
+        range.c_max = std::max(range.c_max, m.polar[p].chroma);
+      }
+      m.bound = std::make_unique<Ciede2000LowerBound>(range);
+      data = m.space.data();
+    }
+    const flann::Matrix<float> points(data, n_points, 3);
     m.index = std::make_unique<KdIndex>(points, flann::KDTreeSingleIndexParams(kLeafMaxSize));
     m.index->buildIndex();
   }
@@ -217,19 +433,14 @@ NodeMatch NodeSearch::Nearest(const Vec3& lab) const {
   const Impl& m = *impl_;
   if (m.point_count() == 0 || !IsFinite(lab)) return NodeMatch{};
   if (m.options.exhaustive) return ScanNearest(m.lab.data(), m.node.data(), m.point_count(), lab);
+  if (m.certified) return m.CertifiedNearest(lab);
 
-  // k nearest by ΔE*ab (exact kd-tree search), then CIEDE2000.
+  // Knn method: k nearest by ΔE*ab (exact kd-tree search), then CIEDE2000.
   const std::size_t k = m.Knn();
-  std::array<float, 3> q = {static_cast<float>(lab[0]), static_cast<float>(lab[1]), static_cast<float>(lab[2])};
   // Per-thread buffers: no allocation per query once they have grown to k.
   thread_local std::vector<std::size_t> cand;
   thread_local std::vector<float> dist;
-  cand.assign(k, kNoCandidate);
-  dist.resize(k);
-  flann::Matrix<float> queries(q.data(), 1, 3);
-  flann::Matrix<std::size_t> indices(cand.data(), 1, k);
-  flann::Matrix<float> dists(dist.data(), 1, k);
-  m.index->knnSearch(queries, indices, dists, k, m.Params(1));
+  m.Knn(lab, k, cand, dist);
   const NodeMatch r = Rerank(m.lab.data(), m.node.data(), cand.data(), k, lab);
   // FLANN finds nothing when the float squared distance overflows (|Lab| ≳
   // 1e19); the scan still gives the ΔE00 minimum if there is a finite one.
@@ -243,24 +454,7 @@ std::vector<NodeMatch> NodeSearch::Candidates(const Vec3& lab, std::size_t k,
   if (points) points->clear();
   if (m.point_count() == 0 || !IsFinite(lab) || k == 0) return out;
   k = std::min(k, m.point_count());
-  std::array<float, 3> q = {static_cast<float>(lab[0]), static_cast<float>(lab[1]), static_cast<float>(lab[2])};
-  std::vector<std::size_t> cand(k, kNoCandidate);
-  std::vector<float> dist(k);
-  flann::Matrix<float> queries(q.data(), 1, 3);
-  flann::Matrix<std::size_t> indices(cand.data(), 1, k);
-  flann::Matrix<float> dists(dist.data(), 1, k);
-  m.index->knnSearch(queries, indices, dists, k, m.Params(1));
-  std::vector<std::pair<NodeMatch, std::uint32_t>> found;
-  for (std::size_t c : cand) {
-    if (c == kNoCandidate) continue;
-    const Vec3 p = PointLab(m.lab.data(), c);
-    const double de = DeltaE2000(lab, p);
-    if (!std::isnan(de)) found.emplace_back(NodeMatch{m.node[c], de, DeltaE76Sq(lab, p)}, static_cast<std::uint32_t>(c));
-  }
-  std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
-    return a.first.delta_e00 < b.first.delta_e00 ||
-           (a.first.delta_e00 == b.first.delta_e00 && a.first.node < b.first.node);
-  });
+  const auto found = m.certified ? m.CertifiedCandidates(lab, k) : m.KnnCandidates(lab, k);
   out.reserve(found.size());
   for (const auto& [match, point] : found) {
     out.push_back(match);
@@ -282,10 +476,9 @@ std::vector<NodeMatch> NodeSearch::Nearest(const std::vector<Vec3>& labs) const 
   const int cores = ResolveCores(m.options.cores);
   const std::ptrdiff_t n_queries = static_cast<std::ptrdiff_t>(labs.size());
 
-  if (m.options.exhaustive) {
+  if (m.options.exhaustive || m.certified) {
 #pragma omp parallel for num_threads(cores) schedule(dynamic, 16)
-    for (std::ptrdiff_t i = 0; i < n_queries; ++i)
-      out[i] = ScanNearest(m.lab.data(), m.node.data(), m.point_count(), labs[i]);
+    for (std::ptrdiff_t i = 0; i < n_queries; ++i) out[i] = Nearest(labs[i]);
     return out;
   }
 

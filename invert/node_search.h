@@ -1,10 +1,22 @@
 // Nearest table node by CIEDE2000 (docs/model.md §4).
 //
-// Candidates come from a FLANN kd-tree over the nodes' CIELAB points
-// (`flann::KDTreeSingleIndexParams`, exact): the k nearest by Euclidean ΔE*ab,
-// re-ranked by CIEDE2000.  This is an approximation of the exact CIEDE2000
-// minimum (the two metrics rank differently), which `ExhaustiveNearest`
-// computes over every point and against which the kd-tree path is measured.
+// Three methods (SearchOptions):
+//   - knn (the default, certified = false): the kd-tree over CIELAB, the knn
+//     nearest by Euclidean ΔE*ab re-ranked by CIEDE2000: an approximation (the
+//     metrics rank differently; 43 % of noisy table colours get the exact node
+//     at knn = 8, bench/results/node_search.md).
+//   - certified: a FLANN kd-tree (`flann::KDTreeSingleIndexParams`,
+//     exact) over the points mapped to the search space φ of
+//     common/colour/ciede2000_bound.h, whose Euclidean distance bounds CIEDE2000
+//     from below: ΔE00(q, p) ≥ c(q, ρ)·‖φ(q) − φ(p)‖ within ‖Δφ‖ ≤ ρ.  The knn
+//     nearest in φ are re-ranked by CIEDE2000, giving d*; every point that
+//     could beat d* lies within the certified radius R = d*/c of φ(q), so a
+//     radius search (skipped when the knn-th candidate is already beyond R)
+//     with a per-point lower bound before each CIEDE2000 evaluation finds the
+//     exact CIEDE2000 minimum.  knn only changes the speed.  Not the default:
+//     on a dense real table it runs at 0.01–0.4× the rate of knn = 8 (the
+//     ball holds thousands of near-ties), see bench/results/node_search.md.
+//   - exhaustive: CIEDE2000 to every point, the reference (`ExhaustiveNearest`).
 //
 // Identical Lab points (θm = 0 has one colour for every α) are merged into
 // one search point; the representative node is the lowest node index of the
@@ -28,9 +40,10 @@ struct NodeMatch {
 };
 
 struct SearchOptions {
-  int knn = 8;            // kd-tree candidates re-ranked by CIEDE2000 (≥ 1)
-  bool exhaustive = false;  // exact CIEDE2000 minimum over all points instead
-  int cores = 0;          // FLANN / OpenMP threads for batch queries (0 = all)
+  int knn = 8;              // kd-tree candidates re-ranked by CIEDE2000 (≥ 1); certified: the first ones, speed only
+  bool certified = false;   // exact by the certified radius instead of the approximate ΔE*ab knn re-rank
+  bool exhaustive = false;  // exact by a scan of every point (the reference; overrides `certified`)
+  int cores = 0;            // FLANN / OpenMP threads for batch queries (0 = all)
 };
 
 class NodeSearch {
@@ -48,9 +61,11 @@ class NodeSearch {
   double build_seconds() const;
 
   NodeMatch Nearest(const Vec3& lab) const;
-  // The k nearest search points by ΔE*ab (each as its representative node),
-  // sorted by CIEDE2000 then node: the material for checks beyond the best
-  // answer (e.g. another interference order).  Empty for a non-finite query.
+  // k search points (each as its representative node), sorted by CIEDE2000
+  // then node: the material for checks beyond the best answer (e.g. another
+  // interference order).  Certified and exhaustive: the exact k nearest by
+  // CIEDE2000 (ties → lower node); knn method: the k nearest by ΔE*ab.
+  // Fewer when the set has fewer points; empty for a non-finite query.
   // `points`, if given, receives each candidate's search point (for Members).
   std::vector<NodeMatch> Candidates(const Vec3& lab, std::size_t k, std::vector<std::uint32_t>* points = nullptr) const;
   // Every node merged into search point `point` (identical Lab), ascending;

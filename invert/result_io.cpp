@@ -147,7 +147,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
   j["distinct_colours"] = r.distinct_colours;
   j["search_points"] = r.search_points;
   j["table_nodes_read"] = r.table_nodes_read;
-  j["search"] = {{"method", o.search.exhaustive ? "exhaustive" : "kdtree"},
+  j["search"] = {{"method", o.search.exhaustive ? "exhaustive" : o.search.certified ? "certified" : "kdtree"},
                  {"knn", o.search.knn},
                  {"colour_cache", o.colour_cache}};
   nlohmann::json timings = nlohmann::json::object();

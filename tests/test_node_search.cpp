@@ -7,6 +7,10 @@
 //   - on a table-like point set, how often knn = 8 + re-rank agrees with the
 //     exhaustive minimum (the approximation the design accepts: observed
 //     72 % / 46 % / 37 % for query noise σ = 1 / 3 / 8, see below);
+//   - the certified method: equal to ExhaustiveNearest on every query (noise
+//     levels, in and out of gamut, duplicates, ties), its Candidates equal to
+//     a brute-force sort by ΔE00, and its lower bound (ciede2000_bound.h)
+//     checked by brute force on random pairs;
 //   - ties, duplicates, an empty set, NaN and inf queries, a single point.
 #include <gtest/gtest.h>
 
@@ -23,6 +27,7 @@
 #include <vector>
 
 #include "common/colour/ciede2000.h"
+#include "common/colour/ciede2000_bound.h"
 #include "common/colour/colour.h"
 #include "invert/node_search.h"
 
@@ -110,9 +115,20 @@ std::vector<Vec3> NearQueries(const PointSet& s, std::size_t n, double sigma, st
   return q;
 }
 
+// The approximate knn method (kd-tree over CIELAB, knn re-ranked by ΔE00).
 SearchOptions Knn(int knn, int cores = 0) {
   SearchOptions o;
   o.knn = knn;
+  o.certified = false;
+  o.cores = cores;
+  return o;
+}
+
+// The certified method with `knn` first candidates.
+SearchOptions Certified(int knn = 8, int cores = 0) {
+  SearchOptions o;
+  o.knn = knn;
+  o.certified = true;
   o.cores = cores;
   return o;
 }
@@ -280,6 +296,129 @@ TEST(NodeSearch, Knn8AgreementWithExhaustiveOnTableLikeSet) {
 }
 
 // ---------------------------------------------------------------------------
+// The certified method and its lower bound.
+
+// The bound of ciede2000_bound.h by brute force: random pairs (q, p), p at
+// log-uniform distances 1e-3..10 from q (1 % achromatic), q in and out of
+// the set's L* range (the bound assumes the range for p only): ΔE00 is at
+// least factor·‖Δφ‖ and LowerBoundSq with the weights of any ball holding p,
+// and the certified radius for ΔE00(q, p) holds p.
+TEST(Ciede2000Bound, HoldsOnRandomPairs) {
+  constexpr double kRoundingRel = 1e-12;  // double rounding of ΔE00 and of the bound
+  const LabRange range{0.0, 100.0, 130.0};
+  const Ciede2000LowerBound bound(range);
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  double tightest = kInf;
+  for (int n = 0; n < 300000; ++n) {
+    const double Lq = u(rng) < 0.9 ? 100.0 * u(rng) : 120.0 * u(rng) - 10.0;
+    const double Cq = u(rng) < 0.03 ? 0.0 : 140.0 * u(rng) * u(rng), hq = 2.0 * 3.14159265358979323846 * u(rng);
+    const Vec3 q = {Lq, Cq * std::cos(hq), Cq * std::sin(hq)};
+    const double scale = std::pow(10.0, -3.0 + 4.0 * u(rng));
+    Vec3 p;
+    do {
+      p = {std::clamp(q[0] + scale * (2 * u(rng) - 1), 0.0, 100.0), q[1] + scale * (2 * u(rng) - 1),
+           q[2] + scale * (2 * u(rng) - 1)};
+      if (u(rng) < 0.01) p[1] = p[2] = 0.0;
+    } while (std::hypot(p[1], p[2]) > range.c_max);
+    const double rho = std::sqrt(DeltaE76Sq(LabToCiede2000SearchSpace(q), LabToCiede2000SearchSpace(p)));
+    const double dE = DeltaE2000(q, p);
+    for (const double ball : {rho, 2 * rho + 0.1, kInf}) {
+      const Ciede2000LowerBound::Weights w = bound.Local(q, ball);
+      ASSERT_GE(dE, w.factor * rho * (1 - kRoundingRel)) << "q " << q[0] << " " << q[1] << " " << q[2] << " p " << p[0]
+                                                         << " " << p[1] << " " << p[2] << " ball " << ball;
+      const double Cp = std::hypot(p[1], p[2]);
+      double chord_sq = 0;
+      if (Cq > 0 && Cp > 0) {
+        const double dx = q[1] / Cq - p[1] / Cp, dy = q[2] / Cq - p[2] / Cp;
+        chord_sq = Cq * Cp * (dx * dx + dy * dy);
+      }
+      ASSERT_GE(dE * dE, w.LowerBoundSq(q[0] - p[0], Cq - Cp, chord_sq) * (1 - kRoundingRel))
+          << "q " << q[0] << " " << q[1] << " " << q[2] << " p " << p[0] << " " << p[1] << " " << p[2];
+      if (ball == rho && rho > 0) tightest = std::min(tightest, dE / (w.factor * rho));
+    }
+    ASSERT_LE(rho, bound.CertifiedRadius(q, dE) * (1 + kRoundingRel)) << "q " << q[0] << " " << q[1] << " " << q[2];
+  }
+  // The bound is nearly attained somewhere (it is not vacuous).
+  EXPECT_LT(tightest, 1.05);
+}
+
+TEST(Ciede2000Bound, SearchSpaceWorkedValues) {
+  constexpr double kTol = 1e-4;  // the header's printed digits
+  const Vec3 grey = LabToCiede2000SearchSpace({50, 0, 0});
+  EXPECT_EQ(grey[0], 50.0);
+  EXPECT_EQ(grey[1], 0.0);
+  EXPECT_EQ(grey[2], 0.0);
+  const Vec3 x = LabToCiede2000SearchSpace({80, 30, 40});
+  EXPECT_NEAR(x[0], 74.7709, kTol);
+  EXPECT_NEAR(x[1], 15.7154, kTol);
+  EXPECT_NEAR(x[2], 20.9539, kTol);
+  // Local factors: near 1 for a small ball away from the blue, smaller in
+  // the blue (the rotation term R_T) and for the global ball.
+  const Ciede2000LowerBound bound(LabRange{});
+  EXPECT_GT(bound.Local({60, 30, 20}, 0.1).factor, 0.95);
+  EXPECT_LT(bound.Local({50, -10, -40}, 0.1).factor, 0.7);
+  EXPECT_LT(bound.Local({60, 30, 20}, kInf).factor, 0.1);
+}
+
+// Certified == ExhaustiveNearest (node, ΔE00 and ΔE*ab bitwise) on 3 000
+// queries of a table-like set with duplicates: node colours plus noise
+// σ = 0.3 / 1 / 3 / 8, uniform queries in and beyond the set's box, and the
+// node colours themselves (exact ties with merged duplicates), for knn 1 and 8,
+// single and batch.
+TEST(NodeSearch, CertifiedEqualsExhaustiveOnEveryQuery) {
+  const PointSet s = TableLikeSet(12, 41, 10);
+  std::vector<Vec3> queries;
+  for (const double sigma : {0.3, 1.0, 3.0, 8.0}) {
+    const auto q = NearQueries(s, 500, sigma, 50 + static_cast<std::uint64_t>(sigma * 10));
+    queries.insert(queries.end(), q.begin(), q.end());
+  }
+  const auto box = UniformQueries(800, 61);  // L* −5..105, a*, b* ±70: mostly out of gamut
+  queries.insert(queries.end(), box.begin(), box.end());
+  for (std::size_t i = 0; i < 200; ++i) queries.push_back(s.At((i * 7919) % s.size()));
+  ASSERT_EQ(queries.size(), 3000u);
+  std::vector<NodeMatch> ref(queries.size());
+  for (std::size_t q = 0; q < queries.size(); ++q) ref[q] = ExhaustiveNearest(s.lab, s.nodes, queries[q]);
+  for (const int knn : {1, 8}) {
+    const NodeSearch ns(s.lab, s.nodes, Certified(knn));
+    ASSERT_LT(ns.point_count(), s.size());
+    const auto batch = ns.Nearest(queries);
+    for (std::size_t q = 0; q < queries.size(); ++q) {
+      const NodeMatch got = ns.Nearest(queries[q]);
+      ASSERT_EQ(got.node, ref[q].node) << "knn " << knn << " query " << q;
+      EXPECT_EQ(got.delta_e00, ref[q].delta_e00) << "knn " << knn << " query " << q;
+      EXPECT_EQ(got.delta_e76_sq, ref[q].delta_e76_sq) << "knn " << knn << " query " << q;
+      EXPECT_EQ(batch[q].node, ref[q].node) << "batch, knn " << knn << " query " << q;
+    }
+  }
+}
+
+// Certified Candidates(k) are the k nearest by (ΔE00, node) of a brute-force
+// sort, each with its search point.
+TEST(NodeSearch, CertifiedCandidatesAreTheExactKNearestByDeltaE00) {
+  const PointSet s = UniformSet(3000, 71, 2);
+  const NodeSearch ns(s.lab, s.nodes, Certified());
+  for (const Vec3& q : UniformQueries(100, 72)) {
+    std::vector<std::pair<double, std::uint32_t>> all;
+    for (std::size_t i = 0; i < s.size(); ++i) all.emplace_back(DeltaE2000(q, s.At(i)), s.nodes[i]);
+    std::sort(all.begin(), all.end());
+    for (const std::size_t k : {std::size_t{1}, std::size_t{5}, std::size_t{64}}) {
+      std::vector<std::uint32_t> points;
+      const std::vector<NodeMatch> c = ns.Candidates(q, k, &points);
+      ASSERT_EQ(c.size(), k);
+      ASSERT_EQ(points.size(), k);
+      for (std::size_t j = 0; j < k; ++j) {
+        EXPECT_EQ(c[j].node, all[j].second) << "k " << k << " rank " << j;
+        EXPECT_EQ(c[j].delta_e00, all[j].first) << "k " << k << " rank " << j;
+        EXPECT_EQ(*ns.Members(points[j]).first, c[j].node) << "k " << k << " rank " << j;
+      }
+    }
+  }
+  EXPECT_EQ(ns.Candidates(Vec3{50, 0, 0}, 5000).size(), s.size());
+  EXPECT_TRUE(ns.Candidates(Vec3{kNaN, 0, 0}, 5).empty());
+}
+
+// ---------------------------------------------------------------------------
 // Ties.
 
 TEST(NodeSearch, IdenticalPointsMergeToLowerNode) {
@@ -289,6 +428,7 @@ TEST(NodeSearch, IdenticalPointsMergeToLowerNode) {
   const NodeSearch kd(lab, nodes, Knn(8));
   const NodeSearch kd1(lab, nodes, Knn(1));
   const NodeSearch ex(lab, nodes, Exhaustive());
+  EXPECT_EQ(NodeSearch(lab, nodes, Certified(1)).Nearest(Vec3{49, 9, -4}).node, 3u);
   EXPECT_EQ(kd.point_count(), 2u);
   EXPECT_EQ(kd.node_count(), 3u);
   const Vec3 q = {49, 9, -4};
@@ -314,7 +454,7 @@ TEST(NodeSearch, EqualDeltaE00GoesToLowerNode) {
     for (const Vec3& p : {first, second, Vec3{90, 40, 40}})
       for (double c : p) lab.push_back(static_cast<float>(c));
     const std::vector<std::uint32_t> nodes = {4, 9, 12};
-    for (const SearchOptions& o : {Knn(2), Knn(3), Knn(8), Exhaustive()}) {
+    for (const SearchOptions& o : {Knn(2), Knn(3), Knn(8), Exhaustive(), Certified(1), Certified(8)}) {
       const NodeSearch s(lab, nodes, o);
       const NodeMatch m = s.Nearest(q);
       EXPECT_EQ(m.node, 4u) << "plus_first " << plus_first << " knn " << o.knn << " exhaustive " << o.exhaustive;
@@ -335,7 +475,7 @@ TEST(NodeSearch, EqualDeltaE00GoesToLowerNode) {
 // Edge cases: empty, NaN/inf, a single point, knn > point count, bad sizes.
 
 TEST(NodeSearch, EmptySetReturnsNone) {
-  for (const SearchOptions& o : {Knn(8), Exhaustive()}) {
+  for (const SearchOptions& o : {Knn(8), Exhaustive(), Certified()}) {
     const NodeSearch s({}, {}, o);
     EXPECT_EQ(s.point_count(), 0u);
     EXPECT_EQ(s.node_count(), 0u);
@@ -354,7 +494,7 @@ TEST(NodeSearch, NonFiniteQueriesReturnNone) {
   const PointSet s = UniformSet(100, 5);
   const std::vector<Vec3> bad = {{kNaN, 0, 0}, {50, kNaN, 0}, {50, 0, kNaN}, {kNaN, kNaN, kNaN},
                                  {kInf, 0, 0}, {50, -kInf, 0}};
-  for (const SearchOptions& o : {Knn(8), Knn(1), Exhaustive()}) {
+  for (const SearchOptions& o : {Knn(8), Knn(1), Exhaustive(), Certified()}) {
     const NodeSearch ns(s.lab, s.nodes, o);
     // All queries non-finite.
     const auto batch = ns.Nearest(bad);
@@ -380,7 +520,7 @@ TEST(NodeSearch, HugeFiniteQueriesStillMatch) {
   // candidate; the result must still be the exhaustive minimum.
   const PointSet s = UniformSet(50, 6);
   const std::vector<Vec3> huge = {{1e30, 0, 0}, {50, -1e25, 3}};
-  for (const SearchOptions& o : {Knn(8), Exhaustive()}) {
+  for (const SearchOptions& o : {Knn(8), Exhaustive(), Certified()}) {
     const NodeSearch ns(s.lab, s.nodes, o);
     const auto batch = ns.Nearest(huge);
     for (std::size_t i = 0; i < huge.size(); ++i) {
@@ -397,7 +537,7 @@ TEST(NodeSearch, NonFinitePointsAreNeverChosen) {
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const std::vector<float> lab = {nan, nan, nan, 50, 0, 0, 50, nan, 0};
   const std::vector<std::uint32_t> nodes = {0, 1, 2};
-  for (const SearchOptions& o : {Knn(8), Exhaustive()}) {
+  for (const SearchOptions& o : {Knn(8), Exhaustive(), Certified()}) {
     const NodeSearch s(lab, nodes, o);
     EXPECT_EQ(s.point_count(), 1u);
     EXPECT_EQ(s.node_count(), 3u);
@@ -409,7 +549,7 @@ TEST(NodeSearch, NonFinitePointsAreNeverChosen) {
 TEST(NodeSearch, SinglePoint) {
   const std::vector<float> lab = {40, 20, -10};
   const std::vector<std::uint32_t> nodes = {17};
-  for (const SearchOptions& o : {Knn(1), Knn(8), Exhaustive()}) {
+  for (const SearchOptions& o : {Knn(1), Knn(8), Exhaustive(), Certified(1)}) {
     const NodeSearch s(lab, nodes, o);
     EXPECT_EQ(s.point_count(), 1u);
     for (const Vec3& q : {Vec3{40, 20, -10}, Vec3{0, 0, 0}, Vec3{100, -80, 80}}) {
