@@ -610,7 +610,7 @@ TEST_F(SceneCli, BadInputIsOneLineNonZeroAndWritesNothing) {
   // The model's own checks (n0, L) and the cutoff margin, which only the
   // render can judge, are named by their flags too.
   const std::vector<std::pair<std::vector<std::string>, std::string>> model_named = {
-      {{"--ambient-index", "0.5"}, "--ambient-index: expected a finite real index >= 1, got 0.500000"},
+      {{"--ambient-index", "0.5"}, "--ambient-index: expected a finite number within 1 .. 10, got '0.5'"},
       {{"--facet-length", "-1"}, "--facet-length: expected a finite length >= 0 nm, got -1.000000"},
       {{"--cutoff-margin", "11"}, "--cutoff-margin: 11 deg leaves no tilt inside the escape cutoff 10.725 deg"},
   };
