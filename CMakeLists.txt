@@ -22,16 +22,22 @@ find_package(nlohmann_json CONFIG REQUIRED)
 # drags in the MPI build of HDF5; its headers need liblz4.
 find_package(flann CONFIG REQUIRED)
 find_library(FILMCOLOR_LZ4 lz4 REQUIRED)
-# OpenCV: only core, imgproc and imgcodecs (Debian's libopencv-{core,imgproc,
-# imgcodecs}-dev, which ship no CMake config; the full libopencv-dev would
-# pull in every module).
+# OpenCV: only core and imgproc, for drawing the figures (Debian's
+# libopencv-{core,imgproc}-dev, which ship no CMake config; the full
+# libopencv-dev would pull in every module).  Not imgcodecs: it links 139
+# libraries (GDAL, gdcm, ...) whose loading cost ~175 ms at every start.
 find_path(FILMCOLOR_OPENCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
 add_library(filmcolor_opencv INTERFACE)
-foreach(module core imgproc imgcodecs)
+foreach(module core imgproc)
   find_library(FILMCOLOR_OPENCV_${module} opencv_${module} REQUIRED)
   target_link_libraries(filmcolor_opencv INTERFACE ${FILMCOLOR_OPENCV_${module}})
 endforeach()
 target_include_directories(filmcolor_opencv SYSTEM INTERFACE ${FILMCOLOR_OPENCV_INCLUDE_DIR})
+# Image files: libpng, libtiff, libjpeg-turbo (Debian's libpng-dev, libtiff-dev,
+# libjpeg62-turbo-dev) through CMake's own find modules (common/io/image_codecs.h).
+find_package(PNG REQUIRED)
+find_package(TIFF REQUIRED)
+find_package(JPEG REQUIRED)
 
 # libdeflate (Debian's libdeflate-dev): whole-buffer deflate for compressing
 # and decompressing HDF5 chunks on all threads (common/io/hdf5_chunks.h).

@@ -7,8 +7,8 @@
 #   colour  wavelength grids, CIE data and colorimetry, CIELAB, CIEDE2000
 #   optics  materials and dispersion formulas, the thin film, the facet model
 #   table   the in-memory colour table, look-ups on its axes and its generator
-#   io      files: tables (HDF5, chunks deflated on all threads with libdeflate), images (OpenCV),
-#           material files (yaml-cpp), CIE files
+#   io      files: tables (HDF5, chunks deflated on all threads with libdeflate), images (libpng,
+#           libtiff, libjpeg-turbo), material files (yaml-cpp), CIE files
 #   plot    raster figures (OpenCV)
 #
 # optics and colour use the standard library only (and OpenMP).
@@ -30,10 +30,10 @@ target_link_libraries(filmcolor_optics PUBLIC filmcolor_colour PRIVATE filmcolor
 add_library(filmcolor_table table/table.cpp table/axis_lookup.cpp table/table_generator.cpp)
 target_link_libraries(filmcolor_table PUBLIC filmcolor_optics PRIVATE filmcolor_warnings)
 
-add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/hdf5_chunks.cpp io/image_io.cpp io/material_file.cpp io/table_io.cpp
-                        io/truth_io.cpp)
-target_link_libraries(filmcolor_io PUBLIC filmcolor_table PRIVATE filmcolor_warnings yaml-cpp filmcolor_hdf5 filmcolor_opencv
-                                                            ${FILMCOLOR_DEFLATE})
+add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/hdf5_chunks.cpp io/image_codecs.cpp io/image_io.cpp
+                        io/material_file.cpp io/table_io.cpp io/truth_io.cpp)
+target_link_libraries(filmcolor_io PUBLIC filmcolor_table PRIVATE filmcolor_warnings yaml-cpp filmcolor_hdf5
+                                                            ${FILMCOLOR_DEFLATE} PNG::PNG TIFF::TIFF JPEG::JPEG)
 target_include_directories(filmcolor_io SYSTEM PRIVATE ${FILMCOLOR_DEFLATE_INCLUDE_DIR})
 
 add_library(filmcolor_plot plot/plot_canvas.cpp)

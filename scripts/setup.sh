@@ -13,7 +13,8 @@ packages=(
   colord-data                     # CIE 1931 2° CMFs and D65 (CGATS, /usr/share/colord)
   libyaml-cpp-dev                 # refractiveindex.info database files
   libcli11-dev nlohmann-json3-dev # command lines, JSON summaries
-  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev  # images and charts
+  libopencv-core-dev libopencv-imgproc-dev  # drawing the charts and quick-looks
+  libpng-dev libtiff-dev libjpeg62-turbo-dev  # image files (common/io/image_codecs.h)
   libflann-dev liblz4-dev         # kd-tree search (invert)
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
   python3 python3-numpy python3-matplotlib python3-h5py python3-pil  # scripts/ plots and the report

@@ -34,6 +34,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_table_io:filmcolor_io"
   "test_hdf5_chunks:filmcolor_io"
   "test_image_io:filmcolor_io"
+  "test_image_codecs:filmcolor_io"
   "test_grid_spec:lutgen_lib"
   "test_chart:lutgen_lib"
   "test_lutgen_cli:lutgen_lib"

@@ -1,5 +1,6 @@
 // Shared by the PNG plot tests (test_chart, test_quicklook): a scratch folder
-// per test and reading a written PNG back with OpenCV.
+// per test and reading a written PNG back (libpng, common/io/image_codecs.h)
+// as an OpenCV image.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -10,6 +11,7 @@
 #include <string>
 #include <utility>
 
+#include "common/io/image_codecs.h"
 #include "common/io/opencv_include.h"
 
 namespace filmcolor_test {
@@ -44,7 +46,35 @@ class PngFilesTest : public ::testing::Test {
   std::string module_;
 };
 
-// The PNG at `path` as 8-bit BGR; empty if it does not decode.
-inline cv::Mat ReadPng(const std::string& path) { return cv::imread(path, cv::IMREAD_COLOR); }
+// The PNG at `path` as 8-bit BGR, as cv::imread(IMREAD_COLOR) gave it: grey
+// repeated in B, G and R, 16-bit samples shifted to their high byte, alpha
+// dropped; empty if it does not decode.
+inline cv::Mat ReadPng(const std::string& path) {
+  filmcolor::ImageRaster raster;
+  try {
+    raster = filmcolor::DecodeImageFile(path);
+  } catch (const filmcolor::InputError&) {
+    return cv::Mat();
+  }
+  if (raster.type != filmcolor::SampleType::kUint8 && raster.type != filmcolor::SampleType::kUint16) return cv::Mat();
+  const auto channels = static_cast<std::size_t>(raster.channels);
+  const auto sample = [&](std::size_t pixel, std::size_t c) -> unsigned char {
+    const std::size_t i = pixel * channels + (channels >= 3 ? c : 0);
+    return raster.type == filmcolor::SampleType::kUint8 ? raster.u8[i]
+                                                        : static_cast<unsigned char>(raster.u16[i] >> 8);
+  };
+  cv::Mat bgr(raster.height, raster.width, CV_8UC3);
+  for (int y = 0; y < raster.height; ++y) {
+    unsigned char* out = bgr.ptr<unsigned char>(y);
+    for (int x = 0; x < raster.width; ++x, out += 3) {
+      const std::size_t pixel = static_cast<std::size_t>(y) * static_cast<std::size_t>(raster.width) +
+                                static_cast<std::size_t>(x);
+      out[0] = sample(pixel, 2);
+      out[1] = sample(pixel, 1);
+      out[2] = sample(pixel, 0);
+    }
+  }
+  return bgr;
+}
 
 }  // namespace filmcolor_test

@@ -1,7 +1,8 @@
 // Image and height-map I/O (common/image_io.h), checked against files written
-// here with OpenCV's own writer and the HDF5 C API: channel order, bit depth,
-// alpha, refusals with messages that name the file, ROI handling, height units
-// and bit-exact write/read round trips.
+// here with the codec module's encoders (themselves checked against libpng and
+// libtiff in test_image_codecs), a BMP written byte by byte and the HDF5 C API:
+// channel order, bit depth, alpha, refusals with messages that name the file,
+// ROI handling, height units and bit-exact write/read round trips.
 #include <gtest/gtest.h>
 #include <hdf5.h>
 #include <unistd.h>
@@ -16,9 +17,8 @@
 #include <string>
 #include <vector>
 
-#include "common/io/opencv_include.h"
-
 #include "common/core/errors.h"
+#include "common/io/image_codecs.h"
 #include "common/io/image_io.h"
 
 namespace filmcolor {
@@ -71,21 +71,57 @@ class ImageIoTest : public ::testing::Test {
   fs::path dir_;
 };
 
-// A 2x2 BGR test pattern in OpenCV order: red, green / blue, (10, 20, 30).
-cv::Mat Pattern8(int channels) {
-  cv::Mat m(2, 2, CV_8UC(channels), cv::Scalar::all(0));
-  const auto set = [&](int y, int x, int r, int g, int b, int a) {
-    std::uint8_t* p = m.ptr<std::uint8_t>(y) + x * channels;
-    p[0] = static_cast<std::uint8_t>(b);
-    p[1] = static_cast<std::uint8_t>(g);
-    p[2] = static_cast<std::uint8_t>(r);
-    if (channels == 4) p[3] = static_cast<std::uint8_t>(a);
+// A 2x2 test pattern: red, green / blue, (10, 20, 30), alpha 0, 128, 255, 7.
+ImageRaster Pattern8(int channels) {
+  ImageRaster r = MakeRaster(2, 2, channels, SampleType::kUint8);
+  const int rgba[4][4] = {{255, 0, 0, 0}, {0, 255, 0, 128}, {0, 0, 255, 255}, {10, 20, 30, 7}};
+  for (int i = 0; i < 4; ++i)
+    for (int c = 0; c < channels; ++c)
+      r.u8[static_cast<std::size_t>(i * channels + c)] = static_cast<std::uint8_t>(rgba[i][c]);
+  return r;
+}
+
+// A grey raster of one value.
+ImageRaster Grey(int width, int height, SampleType type, double value) {
+  ImageRaster r = MakeRaster(width, height, 1, type);
+  std::fill(r.u8.begin(), r.u8.end(), static_cast<std::uint8_t>(value));
+  std::fill(r.u16.begin(), r.u16.end(), static_cast<std::uint16_t>(value));
+  return r;
+}
+
+void WriteBytes(const std::string& path, const std::vector<std::uint8_t>& bytes) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+}
+
+// `image` encoded by the file name's extension: .png, .tif/.tiff, or .bmp (a
+// 24-bit bottom-up Windows bitmap with a 40-byte info header, written byte by
+// byte here, RGB only).
+bool WriteImage(const std::string& path, const ImageRaster& image) {
+  const std::string ext = fs::path(path).extension().string();
+  if (ext == ".png") WriteBytes(path, EncodePng(image));
+  else if (ext == ".tif" || ext == ".tiff") WriteBytes(path, EncodeTiff(image));
+  else if (ext != ".bmp" || image.channels != 3 || image.type != SampleType::kUint8) return false;
+  if (ext != ".bmp") return true;
+  const auto w = static_cast<std::uint32_t>(image.width), h = static_cast<std::uint32_t>(image.height);
+  const std::uint32_t stride = (3 * w + 3) / 4 * 4, offset = 54;
+  std::vector<std::uint8_t> bmp(offset + stride * h, 0);
+  const auto put32 = [&](std::size_t at, std::uint32_t v) {
+    for (int b = 0; b < 4; ++b) bmp[at + static_cast<std::size_t>(b)] = static_cast<std::uint8_t>(v >> (8 * b));
   };
-  set(0, 0, 255, 0, 0, 0);
-  set(0, 1, 0, 255, 0, 128);
-  set(1, 0, 0, 0, 255, 255);
-  set(1, 1, 10, 20, 30, 7);
-  return m;
+  bmp[0] = 'B', bmp[1] = 'M';
+  put32(2, static_cast<std::uint32_t>(bmp.size()));
+  put32(10, offset);
+  put32(14, 40);
+  put32(18, w);
+  put32(22, h);
+  bmp[26] = 1, bmp[28] = 24;  // planes, bits per pixel; BI_RGB
+  for (std::uint32_t y = 0; y < h; ++y)
+    for (std::uint32_t x = 0; x < w; ++x)
+      for (std::uint32_t c = 0; c < 3; ++c)  // rows bottom-up, B, G, R
+        bmp[offset + (h - 1 - y) * stride + 3 * x + c] = image.u8[3 * (y * w + x) + 2 - c];
+  WriteBytes(path, bmp);
+  return true;
 }
 
 void ExpectPattern8(const RgbImage& image) {
@@ -97,42 +133,38 @@ void ExpectPattern8(const RgbImage& image) {
   EXPECT_EQ(image.rgb, expected);
 }
 
-// A 3x1 16-bit pattern (R, G, B per pixel, in RGB order) and its BGR Mat.
+// A 3x1 16-bit pattern (R, G, B per pixel) and its raster, alpha 999.
 const std::vector<std::uint16_t> kRgb16 = {65535, 1, 257, 0, 40000, 12345, 1000, 1001, 65534};
-cv::Mat Pattern16(int channels) {
-  cv::Mat m(1, 3, CV_16UC(channels), cv::Scalar::all(0));
-  for (int x = 0; x < 3; ++x) {
-    std::uint16_t* p = m.ptr<std::uint16_t>(0) + x * channels;
-    p[0] = kRgb16[3 * x + 2];
-    p[1] = kRgb16[3 * x + 1];
-    p[2] = kRgb16[3 * x + 0];
-    if (channels == 4) p[3] = 999;
-  }
-  return m;
+ImageRaster Pattern16(int channels) {
+  ImageRaster r = MakeRaster(3, 1, channels, SampleType::kUint16);
+  for (std::size_t x = 0; x < 3; ++x)
+    for (std::size_t c = 0; c < static_cast<std::size_t>(channels); ++c)
+      r.u16[x * static_cast<std::size_t>(channels) + c] = c < 3 ? kRgb16[3 * x + c] : 999;
+  return r;
 }
 
 // ---------------------------------------------------------------------------
 // LoadRgbImage
 
 TEST_F(ImageIoTest, Png8GivesRgbOrder) {
-  ASSERT_TRUE(cv::imwrite(Path("a.png"), Pattern8(3)));
+  ASSERT_TRUE(WriteImage(Path("a.png"), Pattern8(3)));
   ExpectPattern8(LoadRgbImage(Path("a.png")));
 }
 
 TEST_F(ImageIoTest, Bmp8GivesRgbOrder) {
-  ASSERT_TRUE(cv::imwrite(Path("a.bmp"), Pattern8(3)));
+  ASSERT_TRUE(WriteImage(Path("a.bmp"), Pattern8(3)));
   ExpectPattern8(LoadRgbImage(Path("a.bmp")));
 }
 
 TEST_F(ImageIoTest, RgbaAlphaIsIgnored) {
-  ASSERT_TRUE(cv::imwrite(Path("a.png"), Pattern8(4)));
+  ASSERT_TRUE(WriteImage(Path("a.png"), Pattern8(4)));
   ExpectPattern8(LoadRgbImage(Path("a.png")));
 }
 
 TEST_F(ImageIoTest, Png16AndTiff16KeepEveryCode) {
   for (const std::string name : {"b.png", "b.tiff", "b_alpha.png", "b_alpha.tif"}) {
     SCOPED_TRACE(name);
-    ASSERT_TRUE(cv::imwrite(Path(name), Pattern16(name.find("alpha") != std::string::npos ? 4 : 3)));
+    ASSERT_TRUE(WriteImage(Path(name), Pattern16(name.find("alpha") != std::string::npos ? 4 : 3)));
     const RgbImage image = LoadRgbImage(Path(name));
     EXPECT_EQ(image.width, 3);
     EXPECT_EQ(image.height, 1);
@@ -143,8 +175,22 @@ TEST_F(ImageIoTest, Png16AndTiff16KeepEveryCode) {
 }
 
 TEST_F(ImageIoTest, GreyImageRefused) {
-  ASSERT_TRUE(cv::imwrite(Path("grey.png"), cv::Mat(4, 5, CV_8UC1, cv::Scalar(100))));
+  ASSERT_TRUE(WriteImage(Path("grey.png"), Grey(5, 4, SampleType::kUint8, 100)));
   EXPECT_INPUT_ERROR(LoadRgbImage(Path("grey.png")), Path("grey.png"), "grey", "1 channel");
+}
+
+TEST_F(ImageIoTest, GreyAlphaAndFloatImagesRefused) {
+  ImageRaster grey_alpha = MakeRaster(2, 2, 2, SampleType::kUint8);
+  ASSERT_TRUE(WriteImage(Path("ga.png"), grey_alpha));
+  EXPECT_INPUT_ERROR(LoadRgbImage(Path("ga.png")), Path("ga.png"), "grey image with alpha", "2 channels");
+  ASSERT_TRUE(WriteImage(Path("f.tiff"), MakeRaster(2, 2, 3, SampleType::kFloat32)));
+  EXPECT_INPUT_ERROR(LoadRgbImage(Path("f.tiff")), Path("f.tiff"), "32-bit float", "expected 8- or 16-bit unsigned");
+}
+
+TEST_F(ImageIoTest, TruncatedImageRefusedWithTheCodecsReason) {
+  const std::vector<std::uint8_t> png = EncodePng(Pattern8(3));
+  WriteBytes(Path("cut.png"), std::vector<std::uint8_t>(png.begin(), png.end() - 20));
+  EXPECT_INPUT_ERROR(LoadRgbImage(Path("cut.png")), Path("cut.png"), "cannot read image", "PNG: ", "truncated");
 }
 
 TEST_F(ImageIoTest, MissingImageRefused) {
@@ -227,11 +273,10 @@ TEST(Roi, CropHeightMapTakesTheRectangle) {
 // Height maps from images
 
 TEST_F(ImageIoTest, FloatTiffInMicrometresBecomesNanometres) {
-  cv::Mat m(2, 3, CV_32FC1);
-  const float values[6] = {0.125f, 1.5f, -0.25f, 0.1f, std::numeric_limits<float>::quiet_NaN(),
-                           std::numeric_limits<float>::infinity()};
-  for (int i = 0; i < 6; ++i) m.at<float>(i / 3, i % 3) = values[i];
-  ASSERT_TRUE(cv::imwrite(Path("h.tif"), m));
+  ImageRaster m = MakeRaster(3, 2, 1, SampleType::kFloat32);
+  m.f32 = {0.125f, 1.5f, -0.25f, 0.1f, std::numeric_limits<float>::quiet_NaN(),
+           std::numeric_limits<float>::infinity()};
+  ASSERT_TRUE(WriteImage(Path("h.tif"), m));
 
   const HeightMap um = LoadHeightMap(Path("h.tif"), {"um", 1.0});
   ASSERT_EQ(um.width, 3);
@@ -250,10 +295,9 @@ TEST_F(ImageIoTest, FloatTiffInMicrometresBecomesNanometres) {
 }
 
 TEST_F(ImageIoTest, Png16IsCodeTimesScale) {
-  cv::Mat m(1, 4, CV_16UC1);
-  const std::uint16_t codes[4] = {0, 1, 1234, 65535};
-  for (int x = 0; x < 4; ++x) m.at<std::uint16_t>(0, x) = codes[x];
-  ASSERT_TRUE(cv::imwrite(Path("h16.png"), m));
+  ImageRaster m = MakeRaster(4, 1, 1, SampleType::kUint16);
+  m.u16 = {0, 1, 1234, 65535};
+  ASSERT_TRUE(WriteImage(Path("h16.png"), m));
   // 0.1 µm per code: code · 100 nm.
   const HeightMap map = LoadHeightMap(Path("h16.png"), {"um", 0.1});
   ASSERT_EQ(map.width, 4);
@@ -263,7 +307,7 @@ TEST_F(ImageIoTest, Png16IsCodeTimesScale) {
   EXPECT_FLOAT_EQ(map.height_nm[2], 123400.0f);
   EXPECT_FLOAT_EQ(map.height_nm[3], 6553500.0f);
   // 16-bit TIFF in nm, 2 nm per code.
-  ASSERT_TRUE(cv::imwrite(Path("h16.tiff"), m));
+  ASSERT_TRUE(WriteImage(Path("h16.tiff"), m));
   const HeightMap tiff = LoadHeightMap(Path("h16.tiff"), {"nm", 2.0});
   EXPECT_EQ(tiff.height_nm[2], 2468.0f);
   // The library names the quantity; invert's command line adds --height-scale.
@@ -272,13 +316,13 @@ TEST_F(ImageIoTest, Png16IsCodeTimesScale) {
 }
 
 TEST_F(ImageIoTest, Png8HeightMapRefused) {
-  ASSERT_TRUE(cv::imwrite(Path("h8.png"), cv::Mat(3, 3, CV_8UC1, cv::Scalar(9))));
+  ASSERT_TRUE(WriteImage(Path("h8.png"), Grey(3, 3, SampleType::kUint8, 9)));
   EXPECT_INPUT_ERROR(LoadHeightMap(Path("h8.png"), {}), Path("h8.png"), "8-bit height maps have too little resolution",
                      "16-bit or float");
 }
 
 TEST_F(ImageIoTest, MultiChannelHeightMapRefused) {
-  ASSERT_TRUE(cv::imwrite(Path("rgb16.png"), Pattern16(3)));
+  ASSERT_TRUE(WriteImage(Path("rgb16.png"), Pattern16(3)));
   EXPECT_INPUT_ERROR(LoadHeightMap(Path("rgb16.png"), {}), Path("rgb16.png"), "3 channels");
 }
 
@@ -444,9 +488,10 @@ TEST_F(ImageIoTest, WriteRgb8PngRoundTripsBitExact) {
   ASSERT_EQ(back.height, height);
   EXPECT_EQ(back.bits, 8);
   EXPECT_EQ(back.rgb, std::vector<std::uint16_t>(rgb.begin(), rgb.end()));
-  // OpenCV's own reader sees red in its third (R) channel.
-  const cv::Mat bgr = cv::imread(Path("out.png"), cv::IMREAD_UNCHANGED);
-  EXPECT_EQ(bgr.at<cv::Vec3b>(0, 0), cv::Vec3b(0, 0, 255));
+  // The file itself holds R, G, B (libpng's reader is checked in test_image_codecs).
+  const ImageRaster file = DecodeImageFile(Path("out.png"));
+  EXPECT_EQ(file.channels, 3);
+  EXPECT_EQ(std::vector<std::uint8_t>(file.u8.begin(), file.u8.begin() + 3), (std::vector<std::uint8_t>{255, 0, 0}));
 }
 
 TEST_F(ImageIoTest, WriteRgbPngRoundTrips8And16Bit) {
@@ -480,12 +525,13 @@ TEST_F(ImageIoTest, WriteFloatTiffRoundTripsBitExact) {
   WriteFloatTiff(Path("h.tiff"), width, height, values);
   EXPECT_EQ(FolderEntries(), std::vector<std::string>{"h.tiff"}) << "no temporary file left behind";
 
-  const cv::Mat m = cv::imread(Path("h.tiff"), cv::IMREAD_UNCHANGED);
-  ASSERT_EQ(m.type(), CV_32FC1);
-  ASSERT_EQ(m.cols, width);
-  ASSERT_EQ(m.rows, height);
+  const ImageRaster m = DecodeImageFile(Path("h.tiff"));
+  ASSERT_EQ(m.type, SampleType::kFloat32);
+  ASSERT_EQ(m.channels, 1);
+  ASSERT_EQ(m.width, width);
+  ASSERT_EQ(m.height, height);
   for (int i = 0; i < width * height; ++i) {
-    const float got = m.at<float>(i / width, i % width);
+    const float got = m.f32[static_cast<std::size_t>(i)];
     EXPECT_EQ(std::memcmp(&got, &values[static_cast<std::size_t>(i)], sizeof(float)), 0)
         << "pixel " << i << ": " << got << " vs " << values[static_cast<std::size_t>(i)];
   }

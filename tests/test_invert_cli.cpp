@@ -3,14 +3,16 @@
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
-#include "common/io/opencv_include.h"
+#include <algorithm>
 
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 
 #include "common/colour/ciede2000.h"
+#include "common/io/image_codecs.h"
 #include "common/io/table_io.h"
 #include "common/io/truth_io.h"
 #include "invert/camera.h"
@@ -559,8 +561,11 @@ TEST_F(InvertCli, BadInputIsOneLineNonZeroAndNoResult) {
   }
   {
     // A one-channel (grey) 8-bit PNG, written with OpenCV directly.
-    const cv::Mat grey(6, 8, CV_8UC1, cv::Scalar(100));
-    ASSERT_TRUE(cv::imwrite(dir_ / "grey.png", grey));
+    ImageRaster grey = MakeRaster(8, 6, 1, SampleType::kUint8);
+    std::fill(grey.u8.begin(), grey.u8.end(), std::uint8_t{100});
+    const std::vector<std::uint8_t> png = EncodePng(grey);
+    std::ofstream(dir_ / "grey.png", std::ios::binary)
+        .write(reinterpret_cast<const char*>(png.data()), static_cast<std::streamsize>(png.size()));
   }
   std::vector<float> h(4 * 4, 1.0f);
   WriteFloatTiff(dir_ / "small_h.tiff", 4, 4, h);
@@ -600,9 +605,57 @@ TEST_F(InvertCli, BadInputIsOneLineNonZeroAndNoResult) {
   }
   {
     auto a = Base(img);
-    a[5] = dir_ / "no_such_folder";
-    ExpectFailsCleanly(a, "does not exist");
+    a[5] = dir_ / "no/such_folder";
+    ExpectFailsCleanly(a, "the parent folder");
+    a[5] = dir_ / "img.png";
+    ExpectFailsCleanly(a, "is a file; expected a folder");
   }
+}
+
+// --out is one run's folder: created when missing (and removed again when
+// the run fails), replaced as a whole only by a run that succeeded.
+TEST_F(InvertCli, OutputFolderHoldsOneRunOrTheEarlierOneUntouched) {
+  const Scene s = Render(16, 12, NAN, NAN, 1.0, 13);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const std::string out = dir_ / "run";
+  auto args = Base(dir_ / "img.png");
+  args[5] = out;
+  args.insert(args.end(), {"--mode", "free", "--gain", "1", "--quicklooks", "all"});
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  ASSERT_TRUE(fs::exists(fs::path(out) / "theta_m.png"));
+  const auto contents = [&] {
+    std::map<std::string, std::string> files;
+    for (const auto& e : fs::directory_iterator(out)) {
+      if (e.is_directory()) {
+        files[e.path().filename().string()] = "(folder)";
+        continue;
+      }
+      std::ifstream f(e.path(), std::ios::binary);
+      files[e.path().filename().string()] = std::string(std::istreambuf_iterator<char>(f), {});
+    }
+    return files;
+  };
+  // A run that fails while writing (result.h5 cannot be written: a folder
+  // holds its name), after the quick-looks and summary.json were written:
+  // nothing under a final name changes, no temporary stays.
+  fs::remove(fs::path(out) / "result.h5");
+  fs::create_directory(fs::path(out) / "result.h5");
+  const auto before = contents();
+  EXPECT_NE(Run(args), 0);
+  EXPECT_NE(err_.str().find("result.h5: is an existing folder"), std::string::npos) << err_.str();
+  EXPECT_EQ(contents(), before);
+  fs::remove(fs::path(out) / "result.h5");
+  auto failing = args;
+  failing.insert(failing.end(), {"--truth", dir_ / "img.png"});
+  // A run with fewer outputs replaces the set: the full-size maps of the earlier run go.
+  args.back() = "basic";
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  EXPECT_FALSE(fs::exists(fs::path(out) / "theta_m.png"));
+  EXPECT_TRUE(fs::exists(fs::path(out) / "mask.png"));
+  // A new folder whose run fails is not left behind.
+  failing[5] = dir_ / "new_run";
+  EXPECT_NE(Run(failing), 0);
+  EXPECT_FALSE(fs::exists(dir_ / "new_run"));
 }
 
 }  // namespace

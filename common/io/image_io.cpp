@@ -16,12 +16,11 @@
 #include <system_error>
 #include <vector>
 
-#include "common/io/opencv_include.h"
-
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
 #include "common/core/text.h"
 #include "common/io/hdf5_util.h"
+#include "common/io/image_codecs.h"
 
 namespace filmcolor {
 namespace {
@@ -49,30 +48,14 @@ void RequireExistingFile(const std::string& path, const std::string& what) {
   if (fs::is_directory(status)) throw InputError(path + ": is a folder, expected the " + what + " file");
 }
 
-// cv::imread(IMREAD_UNCHANGED) of an existing file; InputError "PATH: failure"
-// when it cannot be decoded (a corrupt file can make a decoder throw).
-cv::Mat ReadUnchanged(const std::string& path, const char* what, const std::string& failure) {
+// The decoded image file at `path` (common/io/image_codecs.h); InputError
+// "PATH: failure: what the codec found" when it cannot be decoded.
+ImageRaster ReadRaster(const std::string& path, const char* what, const std::string& failure) {
   RequireExistingFile(path, what);
-  cv::Mat mat;
   try {
-    mat = cv::imread(path, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {
-    mat.release();
-  }
-  if (mat.empty()) throw InputError(path + ": " + failure);
-  return mat;
-}
-
-std::string OpenCvDepthName(int depth) {
-  switch (depth) {
-    case CV_8U: return "8-bit unsigned";
-    case CV_8S: return "8-bit signed";
-    case CV_16U: return "16-bit unsigned";
-    case CV_16S: return "16-bit signed";
-    case CV_32S: return "32-bit signed integer";
-    case CV_32F: return "32-bit float";
-    case CV_64F: return "64-bit float";
-    default: return "depth code " + std::to_string(depth);
+    return DecodeImageFile(path);
+  } catch (const ImageDecodeError& e) {
+    throw InputError(path + ": " + failure + ": " + e.detail());
   }
 }
 
@@ -100,19 +83,29 @@ float HeightToNm(double value, double unit_to_nm) {
 // ---------------------------------------------------------------------------
 // Height maps from images (float TIFF, 16-bit PNG/TIFF)
 
+// One height in the file's unit from sample i of a grey raster (16-bit codes
+// times `code_scale`).
+double RasterHeight(const ImageRaster& raster, std::size_t i, double code_scale) {
+  switch (raster.type) {
+    case SampleType::kUint16: return raster.u16[i] * code_scale;
+    case SampleType::kFloat32: return raster.f32[i];
+    case SampleType::kFloat64: return raster.f64[i];
+    case SampleType::kUint8: break;
+  }
+  FILMCOLOR_CHECK(raster.type != SampleType::kUint8);
+  return 0.0;
+}
+
 HeightMap LoadHeightMapImage(const std::string& path, const HeightMapOptions& options, double unit_to_nm) {
-  const cv::Mat mat = ReadUnchanged(path, "height map", "cannot read height map image (unreadable or not a PNG/TIFF image)");
-  if (mat.channels() != 1)
-    throw InputError(path + ": height map has " + std::to_string(mat.channels()) +
+  const ImageRaster raster =
+      ReadRaster(path, "height map", "cannot read height map image (unreadable or not a PNG/TIFF image)");
+  if (raster.channels != 1)
+    throw InputError(path + ": height map has " + std::to_string(raster.channels) +
                      " channels; expected a single-channel (grey) 16-bit or float image");
-  const int depth = mat.depth();
-  if (depth == CV_8U)
+  if (raster.type == SampleType::kUint8)
     throw InputError(path + ": 8-bit height maps have too little resolution; export 16-bit or float");
-  if (depth != CV_16U && depth != CV_32F && depth != CV_64F)
-    throw InputError(path + ": height map is " + OpenCvDepthName(depth) +
-                     "; expected 16-bit unsigned (code · scale) or 32-bit float");
   double code_scale = 1.0;
-  if (depth == CV_16U) {
+  if (raster.type == SampleType::kUint16) {
     if (!std::isfinite(options.scale) || options.scale <= 0.0) {
       std::ostringstream os;
       os << options.scale << " is not a valid scale for the 16-bit height map " << path
@@ -123,19 +116,11 @@ HeightMap LoadHeightMapImage(const std::string& path, const HeightMapOptions& op
   }
 
   HeightMap map;
-  map.width = mat.cols;
-  map.height = mat.rows;
-  map.height_nm.resize(static_cast<std::size_t>(mat.cols) * static_cast<std::size_t>(mat.rows));
-  for (int y = 0; y < mat.rows; ++y) {
-    float* out = map.height_nm.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(mat.cols);
-    for (int x = 0; x < mat.cols; ++x) {
-      double value = 0.0;
-      if (depth == CV_16U) value = mat.at<std::uint16_t>(y, x) * code_scale;
-      else if (depth == CV_32F) value = mat.at<float>(y, x);
-      else value = mat.at<double>(y, x);
-      out[x] = HeightToNm(value, unit_to_nm);
-    }
-  }
+  map.width = raster.width;
+  map.height = raster.height;
+  map.height_nm.resize(raster.pixel_count());
+  for (std::size_t i = 0; i < map.height_nm.size(); ++i)
+    map.height_nm[i] = HeightToNm(RasterHeight(raster, i, code_scale), unit_to_nm);
   return map;
 }
 
@@ -380,18 +365,18 @@ bool SplitHdf5Spec(const std::string& spec, std::string& file, std::string& data
 // ---------------------------------------------------------------------------
 // Writing
 
-// Encodes `mat` with the codec of `extension` and writes it atomically.
-void WriteEncoded(const std::string& path, const cv::Mat& mat, const std::string& extension,
+// Encodes `image` with `encode` (EncodePng, EncodeTiff) and writes it
+// atomically; `extension` names the format in errors.
+void WriteEncoded(const std::string& path, const ImageRaster& image,
+                  std::vector<std::uint8_t> (*encode)(const ImageRaster&), const std::string& extension,
                   const std::string& option) {
   AtomicOutput out(path, option);
-  std::vector<unsigned char> bytes;
-  bool encoded = false;
+  std::vector<std::uint8_t> bytes;
   try {
-    encoded = cv::imencode(extension, mat, bytes);
-  } catch (const cv::Exception& e) {
+    bytes = encode(image);
+  } catch (const InputError& e) {
     throw InputError(option + " " + path + ": cannot encode the image as " + extension + ": " + e.what());
   }
-  if (!encoded) throw InputError(option + " " + path + ": cannot encode the image as " + extension);
   {
     std::ofstream file(out.temp_path(), std::ios::binary | std::ios::trunc);
     if (!file) throw InputError(option + " " + path + ": cannot create '" + out.temp_path() + "'");
@@ -405,42 +390,26 @@ void WriteEncoded(const std::string& path, const cv::Mat& mat, const std::string
 }  // namespace
 
 RgbImage LoadRgbImage(const std::string& path) {
-  const cv::Mat mat = ReadUnchanged(path, "image", "cannot read image (missing, unreadable or not PNG/TIFF/BMP/JPEG)");
-  const int channels = mat.channels();
+  const ImageRaster raster =
+      ReadRaster(path, "image", "cannot read image (missing, unreadable or not PNG/TIFF/BMP/JPEG)");
+  const int channels = raster.channels;
   if (channels == 1)
     throw InputError(path + ": grey image (1 channel); the inversion needs a colour (RGB) image");
   if (channels == 2)
     throw InputError(path + ": grey image with alpha (2 channels); the inversion needs a colour (RGB) image");
-  if (channels != 3 && channels != 4)
-    throw InputError(path + ": image has " + std::to_string(channels) + " channels; expected RGB or RGBA");
-  const int depth = mat.depth();
-  if (depth != CV_8U && depth != CV_16U)
-    throw InputError(path + ": image is " + OpenCvDepthName(depth) + "; expected 8- or 16-bit unsigned");
+  if (raster.type != SampleType::kUint8 && raster.type != SampleType::kUint16)
+    throw InputError(path + ": image is " + SampleTypeName(raster.type) + "; expected 8- or 16-bit unsigned");
 
   RgbImage image;
-  image.width = mat.cols;
-  image.height = mat.rows;
-  image.bits = depth == CV_8U ? 8 : 16;
+  image.width = raster.width;
+  image.height = raster.height;
+  image.bits = raster.type == SampleType::kUint8 ? 8 : 16;
   image.rgb.resize(image.pixel_count() * 3);
-  // OpenCV stores B, G, R(, A); reorder to R, G, B and drop alpha.
-  for (int y = 0; y < mat.rows; ++y) {
-    std::uint16_t* out = image.rgb.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(mat.cols) * 3;
-    if (depth == CV_8U) {
-      const std::uint8_t* in = mat.ptr<std::uint8_t>(y);
-      for (int x = 0; x < mat.cols; ++x, in += channels, out += 3) {
-        out[0] = in[2];
-        out[1] = in[1];
-        out[2] = in[0];
-      }
-    } else {
-      const std::uint16_t* in = mat.ptr<std::uint16_t>(y);
-      for (int x = 0; x < mat.cols; ++x, in += channels, out += 3) {
-        out[0] = in[2];
-        out[1] = in[1];
-        out[2] = in[0];
-      }
-    }
-  }
+  // The raster holds R, G, B(, A): drop alpha.
+  const auto c = static_cast<std::size_t>(channels);
+  for (std::size_t i = 0; i < image.pixel_count(); ++i)
+    for (std::size_t k = 0; k < 3; ++k)
+      image.rgb[3 * i + k] = raster.type == SampleType::kUint8 ? raster.u8[c * i + k] : raster.u16[c * i + k];
   return image;
 }
 
@@ -534,56 +503,36 @@ void WriteRgb8Png(const std::string& path, int width, int height, const std::vec
                   const std::string& option) {
   FILMCOLOR_CHECK(width > 0 && height > 0);
   FILMCOLOR_CHECK_EQ(rgb.size(), static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 3);
-  cv::Mat bgr(height, width, CV_8UC3);
-  for (int y = 0; y < height; ++y) {
-    const std::uint8_t* in = rgb.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(width) * 3;
-    std::uint8_t* out = bgr.ptr<std::uint8_t>(y);
-    for (int x = 0; x < width; ++x, in += 3, out += 3) {
-      out[0] = in[2];
-      out[1] = in[1];
-      out[2] = in[0];
-    }
-  }
-  WriteEncoded(path, bgr, ".png", option);
+  ImageRaster raster = MakeRaster(width, height, 3, SampleType::kUint8);
+  raster.u8 = rgb;
+  WriteEncoded(path, raster, EncodePng, ".png", option);
 }
 
 void WriteFloatTiff(const std::string& path, int width, int height, const std::vector<float>& values,
                     const std::string& option) {
   FILMCOLOR_CHECK(width > 0 && height > 0);
   FILMCOLOR_CHECK_EQ(values.size(), static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
-  cv::Mat mat(height, width, CV_32FC1);
-  for (int y = 0; y < height; ++y)
-    std::copy_n(values.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(width),
-                static_cast<std::size_t>(width), mat.ptr<float>(y));
-  WriteEncoded(path, mat, ".tiff", option);
+  ImageRaster raster = MakeRaster(width, height, 1, SampleType::kFloat32);
+  raster.f32 = values;
+  WriteEncoded(path, raster, EncodeTiff, ".tiff", option);
 }
 
 void WriteRgbPng(const std::string& path, const RgbImage& image, const std::string& option) {
   FILMCOLOR_CHECK(image.bits == 8 || image.bits == 16);
   FILMCOLOR_CHECK(image.width > 0 && image.height > 0);
   FILMCOLOR_CHECK_EQ(image.rgb.size(), image.pixel_count() * 3);
-  cv::Mat bgr(image.height, image.width, image.bits == 8 ? CV_8UC3 : CV_16UC3);
-  for (int y = 0; y < image.height; ++y) {
-    const std::uint16_t* in =
-        image.rgb.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) * 3;
-    if (image.bits == 8) {
-      std::uint8_t* out = bgr.ptr<std::uint8_t>(y);
-      for (int x = 0; x < image.width; ++x, in += 3, out += 3) {
-        FILMCOLOR_CHECK(in[0] <= 255 && in[1] <= 255 && in[2] <= 255);
-        out[0] = static_cast<std::uint8_t>(in[2]);
-        out[1] = static_cast<std::uint8_t>(in[1]);
-        out[2] = static_cast<std::uint8_t>(in[0]);
-      }
-    } else {
-      std::uint16_t* out = bgr.ptr<std::uint16_t>(y);
-      for (int x = 0; x < image.width; ++x, in += 3, out += 3) {
-        out[0] = in[2];
-        out[1] = in[1];
-        out[2] = in[0];
-      }
-    }
+  if (image.bits == 16) {
+    ImageRaster raster = MakeRaster(image.width, image.height, 3, SampleType::kUint16);
+    raster.u16 = image.rgb;
+    WriteEncoded(path, raster, EncodePng, ".png", option);
+    return;
   }
-  WriteEncoded(path, bgr, ".png", option);
+  ImageRaster raster = MakeRaster(image.width, image.height, 3, SampleType::kUint8);
+  for (std::size_t i = 0; i < image.rgb.size(); ++i) {
+    FILMCOLOR_CHECK_LE(image.rgb[i], 255);
+    raster.u8[i] = static_cast<std::uint8_t>(image.rgb[i]);
+  }
+  WriteEncoded(path, raster, EncodePng, ".png", option);
 }
 
 }  // namespace filmcolor

@@ -1,15 +1,16 @@
 // Microscope images and height maps (issue 3, "Inputs").
 //
-// Images: PNG, TIFF, BMP or JPEG through OpenCV imgcodecs, 8- or 16-bit, 3 or
-// 4 channels (alpha ignored).  A grey (1-channel) image is refused: the
-// inversion needs colour.  Pixels are stored as R, G, B code values in
-// row-major order, [y][x][c].
+// Images: PNG, TIFF, BMP or JPEG (common/io/image_codecs.h says exactly which
+// variants), 8- or 16-bit, 3 or 4 channels (alpha ignored).  A grey image (1
+// channel, or 2 with alpha) is refused: the inversion needs colour.  Pixels are
+// stored as R, G, B code values in row-major order, [y][x][c].
 //
-// Height maps: 32-bit float TIFF (values in `unit`), 16-bit PNG/TIFF (code ·
-// scale in `unit`), a CSV matrix (comma, tab or semicolon separated, as
-// microscope software exports it; empty cells and "nan" are missing), or an
-// HDF5 dataset named "file.h5:/path".  Heights are returned in nm; missing or
-// non-finite heights are NaN (masked, never silently zero).
+// Height maps: 32-bit float TIFF (values in `unit`; 64-bit float accepted),
+// 16-bit PNG/TIFF (code · scale in `unit`), a CSV matrix (comma, tab or
+// semicolon separated, as microscope software exports it; empty cells and
+// "nan" are missing), or an HDF5 dataset named "file.h5:/path".  Heights are
+// returned in nm; missing or non-finite heights are NaN (masked, never
+// silently zero).
 #pragma once
 
 #include <cstdint>

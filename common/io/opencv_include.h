@@ -1,6 +1,6 @@
-// OpenCV's headers (core, imgproc, imgcodecs: the only modules the project
-// uses) are not clean under this project's warning set; include them through
-// this file only.
+// OpenCV's headers (core and imgproc: the only modules the project uses; image
+// files go through common/io/image_codecs.h) are not clean under this
+// project's warning set; include them through this file only.
 #pragma once
 
 #pragma GCC diagnostic push
@@ -8,6 +8,5 @@
 #pragma GCC diagnostic ignored "-Wshadow"
 #pragma GCC diagnostic ignored "-Wpedantic"
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #pragma GCC diagnostic pop

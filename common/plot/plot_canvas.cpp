@@ -6,11 +6,15 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "common/io/opencv_include.h"
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/io/image_codecs.h"
 
 namespace filmcolor {
 
@@ -198,19 +202,46 @@ void DrawFrame(cv::Mat& img, int x, int y, int w, int h) {
 // ---------------------------------------------------------------------------
 // Output
 
+namespace {
+
+// `img` (OpenCV's B, G, R(, A) or grey, 8 or 16 bit) as an R, G, B(, A) raster;
+// false for another type.
+bool MatToRaster(const cv::Mat& img, ImageRaster* raster) {
+  const int channels = img.channels(), depth = img.depth();
+  if (img.empty() || (depth != CV_8U && depth != CV_16U) || channels == 2 || channels > 4) return false;
+  *raster = MakeRaster(img.cols, img.rows, channels, depth == CV_8U ? SampleType::kUint8 : SampleType::kUint16);
+  const auto c = static_cast<std::size_t>(channels);
+  const std::size_t row_samples = static_cast<std::size_t>(img.cols) * c;
+  for (int y = 0; y < img.rows; ++y) {
+    const std::size_t start = static_cast<std::size_t>(y) * row_samples;
+    if (depth == CV_8U) std::copy_n(img.ptr<std::uint8_t>(y), row_samples, raster->u8.begin() + start);
+    else std::copy_n(img.ptr<std::uint16_t>(y), row_samples, raster->u16.begin() + start);
+  }
+  if (channels < 3) return true;
+  for (std::size_t i = 0; i < raster->pixel_count(); ++i) {  // B, G, R -> R, G, B
+    if (depth == CV_8U) std::swap(raster->u8[c * i], raster->u8[c * i + 2]);
+    else std::swap(raster->u16[c * i], raster->u16[c * i + 2]);
+  }
+  return true;
+}
+
+}  // namespace
+
 void WritePngAtomic(const cv::Mat& img, const std::string& path, const std::string& option, const std::string& what) {
   const std::string where = option + " " + path;
   AtomicOutput out(path, option);  // checks the folder first
+  ImageRaster raster;
+  if (!MatToRaster(img, &raster))
+    throw InputError(where + ": could not encode the " + what + " as PNG: the image is " + std::to_string(img.cols) +
+                     "x" + std::to_string(img.rows) + " with " + std::to_string(img.channels()) +
+                     " channels of OpenCV depth " + std::to_string(img.depth()) +
+                     "; expected 8- or 16-bit grey, BGR or BGRA");
   std::vector<std::uint8_t> bytes;
-  bool ok = false;
-  std::string detail;
   try {
-    ok = cv::imencode(".png", img, bytes);
-  } catch (const cv::Exception& e) {
-    detail = std::string(": ") + e.what();
-    std::replace(detail.begin(), detail.end(), '\n', ' ');
+    bytes = EncodePng(raster);
+  } catch (const InputError& e) {
+    throw InputError(where + ": libpng could not encode the " + what + " as PNG: " + e.what());
   }
-  if (!ok || bytes.empty()) throw InputError(where + ": OpenCV could not encode the " + what + " as PNG" + detail);
   {
     std::ofstream file(out.temp_path(), std::ios::binary | std::ios::trunc);
     if (!file) throw InputError(where + ": cannot create the temporary file '" + out.temp_path() + "'");
