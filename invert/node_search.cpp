@@ -49,6 +49,8 @@
 
 #include <omp.h>
 
+#include <parallel/algorithm>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -360,7 +362,9 @@ NodeSearch::NodeSearch(const std::vector<float>& lab, const std::vector<std::uin
     const std::array<float, 3> p = {lab[3 * i], lab[3 * i + 1], lab[3 * i + 2]};
     if (std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2])) entries.push_back({p, nodes[i], i});
   }
-  std::sort(entries.begin(), entries.end(), [](const Entry& x, const Entry& y) {
+  // A total order (the input index breaks every tie), so the parallel sort
+  // (libstdc++'s parallel mode, on OpenMP) gives the same order as std::sort.
+  __gnu_parallel::sort(entries.begin(), entries.end(), [](const Entry& x, const Entry& y) {
     if (x.lab != y.lab) return x.lab < y.lab;
     return x.node != y.node ? x.node < y.node : x.index < y.index;
   });
