@@ -33,7 +33,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
                      const std::string& command_line, const std::string& path);
 
 // Which quick-look PNGs invert writes (--quicklooks).  kBasic: the θm
-// histogram (paper Fig. 4.2), the D0 sweep and the mask, small figures;
+// histogram (paper Fig. 4.2), the D0 sweep and the mask map;
 // kAll: also the full-size θm, thickness, ΔE00 and ambiguity-gap maps and the
 // grain histogram.  Encoded in parallel, one PNG per thread.
 enum class QuickLooks { kNone, kBasic, kAll };
