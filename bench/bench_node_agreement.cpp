@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/table_like_points.h"
 #include "common/colour/colour.h"
 #include "common/io/image_io.h"
 #include "common/io/table_io.h"
@@ -37,36 +38,11 @@
 namespace filmcolor {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 struct QuerySet {
   std::string name;
   std::vector<Vec3> lab;
 };
-
-// The table-like set of bench_node_search.cpp (no physics).
-SliceNodes TableLikeSet(std::size_t n_d0, std::size_t n_theta, std::size_t n_alpha) {
-  const Vec3 white = SrgbWhiteXyz();
-  SliceNodes s;
-  for (std::size_t i = 0; i < n_d0; ++i) {
-    const double D0 = 98.0 + 40.0 * static_cast<double>(i) / static_cast<double>(n_d0 - 1);
-    for (std::size_t j = 0; j < n_theta; ++j) {
-      const double theta = (-12.0 + 24.0 * static_cast<double>(j) / static_cast<double>(n_theta - 1)) * (kPi / 180.0);
-      const double D = D0 + 200.0 * std::tan(theta);
-      const double phi = 2.0 * kPi * D / 90.0;
-      const double C = 15.0 + 35.0 * std::clamp((D - 40.0) / 160.0, 0.0, 1.0);
-      const double L0 = 55.0 + 12.0 * std::sin(2.0 * kPi * D / 140.0);
-      const Vec3 xyz0 = LabToXyz({L0, C * std::cos(phi), C * std::sin(phi)}, white);
-      for (std::size_t k = 0; k < n_alpha; ++k) {
-        const double w = std::pow(std::cos(theta), 2.0 * static_cast<double>(k));
-        const Vec3 lab = XyzToLab({w * xyz0[0], w * xyz0[1], w * xyz0[2]}, white);
-        for (int c = 0; c < 3; ++c) s.lab.push_back(static_cast<float>(lab[c]));
-        s.nodes.push_back(static_cast<std::uint32_t>((i * n_theta + j) * n_alpha + k));
-      }
-    }
-  }
-  return s;
-}
 
 // Node colours plus noise of magnitude U(0, max_de) ΔE*ab in a random direction.
 std::vector<Vec3> NoisyQueries(const SliceNodes& s, std::size_t n, double max_de, std::uint64_t seed) {
@@ -143,7 +119,7 @@ int Run(int argc, char** argv) {
   Vec3 white = SrgbWhiteXyz();
   std::string set_name;
   if (table_path.empty()) {
-    set = TableLikeSet(81, 241, 40);
+    set = TableLikePoints(81, 241, 40);
     set_name = "table-like set (no physics), 81 × 241 × 40 nodes";
   } else {
     const Table t = ReadTableHdf5(table_path);

@@ -845,7 +845,7 @@ void InversionRun::Statistics() {
   }
   result_.valid_pixels = static_cast<std::size_t>(pixels);
   if (residual_weight.empty())
-    throw InputError("every pixel is masked (" + MaskSummary(result_.mask) + "); check --max-de");
+    throw InputError("every pixel is masked (" + MaskSummary(result_.mask) + "); expected at least one answered pixel");
   result_.mean_delta_e00 = sum / pixels;
   std::sort(residual_weight.begin(), residual_weight.end());
   // The residual at 0-based rank floor(N/2) of the sorted valid pixels (the
