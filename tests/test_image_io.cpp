@@ -457,6 +457,25 @@ TEST_F(ImageIoTest, Hdf5MissingDatasetRefused) {
   EXPECT_INPUT_ERROR(LoadHeightMap(Path("fake.h5") + ":/heights", {}), Path("fake.h5"), "not an HDF5 file");
 }
 
+// Issue 13: a small file claiming a 20000² height map (chunks never written)
+// cost 25-45 s and 4.75 GB before the size check; now refused before reading.
+TEST_F(ImageIoTest, Hdf5HeightDatasetClaimingMoreThanItHoldsRefused) {
+  const std::string file = Path("claims.h5");
+  const hid_t f = H5Fcreate(file.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  const hsize_t dims[2] = {20000, 20000}, chunk[2] = {256, 256};
+  const hid_t space = H5Screate_simple(2, dims, nullptr);
+  const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+  H5Pset_chunk(dcpl, 2, chunk);
+  const hid_t d = H5Dcreate2(f, "/z", H5T_IEEE_F64LE, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+  ASSERT_GE(d, 0);
+  H5Dclose(d);
+  H5Pclose(dcpl);
+  H5Sclose(space);
+  H5Fclose(f);
+  EXPECT_LT(std::filesystem::file_size(file), 100000u);
+  EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/z", {}), file, "[20000, 20000] has 0 of 6241 chunks written");
+}
+
 TEST_F(ImageIoTest, Hdf5WrongRankRefused) {
   const std::string file = Path("f.h5");
   const hid_t f = H5Fcreate(file.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);

@@ -286,4 +286,28 @@ bool ReadBoxParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& 
   return true;
 }
 
+ChunkCount CountChunks(hid_t dataset, const FailFn& fail) {
+  ChunkCount c;
+  const H5Id dcpl(H5Dget_create_plist(dataset), H5Pclose);
+  if (!dcpl.valid()) fail("cannot read the dataset's layout");
+  if (H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return c;
+  c.chunked = true;
+  const H5Id space(H5Dget_space(dataset), H5Sclose);
+  const int rank = space.valid() ? H5Sget_simple_extent_ndims(space.get()) : -1;
+  if (rank <= 0) fail("cannot read the dataset's shape");
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank)), chunk(dims.size());
+  if (H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr) < 0 || H5Pget_chunk(dcpl.get(), rank, chunk.data()) != rank)
+    fail("cannot read the chunk shape");
+  c.needed = 1;
+  for (std::size_t d = 0; d < dims.size(); ++d) {
+    if (chunk[d] == 0) fail("a chunk dimension is 0");
+    if (__builtin_mul_overflow(c.needed, static_cast<std::size_t>((dims[d] + chunk[d] - 1) / chunk[d]), &c.needed))
+      fail("its chunk grid has more chunks than any file holds");
+  }
+  hsize_t stored = 0;
+  if (H5Dget_num_chunks(dataset, space.get(), &stored) < 0) fail("cannot count the stored chunks");
+  c.stored = static_cast<std::size_t>(stored);
+  return c;
+}
+
 }  // namespace filmcolor

@@ -58,4 +58,17 @@ bool ReadBoxParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& 
                      const std::vector<hsize_t>& count, void* out,
                      const std::function<void(const std::string&)>& fail);
 
+// A chunked dataset's stored chunks against the chunks its shape needs.
+// Unwritten chunks read as the fill value, so a file of a few bytes could
+// claim any size; with every chunk stored, a dataset's size is bounded by
+// the file's size times deflate's largest ratio (about 1000).
+struct ChunkCount {
+  bool chunked = false;        // false: contiguous or compact (always complete)
+  std::size_t stored = 0, needed = 0;
+  bool complete() const { return !chunked || stored == needed; }
+};
+// Calls `fail` when the dataset's layout or chunk index cannot be read or
+// its chunk grid overflows.
+ChunkCount CountChunks(hid_t dataset, const std::function<void(const std::string&)>& fail);
+
 }  // namespace filmcolor

@@ -19,6 +19,7 @@
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
 #include "common/core/text.h"
+#include "common/io/hdf5_chunks.h"
 #include "common/io/hdf5_util.h"
 #include "common/io/image_codecs.h"
 
@@ -329,6 +330,14 @@ HeightMap LoadHeightMapHdf5(const std::string& file, const std::string& dataset,
     throw InputError(where + ": height dataset has shape [" + std::to_string(dims[0]) + ", " +
                      std::to_string(dims[1]) + "]; expected a non-empty 2-D matrix");
 
+  // Work in proportion to the file, not to what it claims: every chunk stored.
+  const ChunkCount chunks = CountChunks(d.get(), [&](const std::string& what) {
+    throw InputError(where + ": height dataset: " + what);
+  });
+  if (!chunks.complete())
+    throw InputError(where + ": height dataset [" + std::to_string(dims[0]) + ", " + std::to_string(dims[1]) +
+                     "] has " + std::to_string(chunks.stored) + " of " + std::to_string(chunks.needed) +
+                     " chunks written; expected a complete dataset");
   // HDF5 converts any float or integer type to double on read.
   std::vector<double> values(static_cast<std::size_t>(dims[0]) * static_cast<std::size_t>(dims[1]));
   if (H5Dread(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0)

@@ -434,31 +434,13 @@ class TableFileReader {
     return dataset;
   }
 
-  // Refuses a chunked dataset with unwritten chunks: their elements would
-  // read as the fill value (zeros) though the file never held them, and a
-  // file of a few bytes could claim any size.  After this, a dataset's
-  // logical size is bounded by its file size times deflate's largest ratio.
+  // Refuses a chunked dataset with unwritten chunks (common/io/hdf5_chunks.h, CountChunks).
   void RequireEveryChunkStored(hid_t dataset, const std::string& dataset_path) const {
-    const H5Id dcpl(H5Dget_create_plist(dataset), H5Pclose);
-    if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return;
-    const std::vector<hsize_t> dims = Shape(dataset, dataset_path);
-    std::vector<hsize_t> chunk(dims.size());
-    if (H5Pget_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()) != static_cast<int>(chunk.size()))
-      FailHdf5("cannot read the chunk shape of dataset `" + dataset_path + "`");
-    std::vector<hsize_t> grid(dims.size());
-    for (std::size_t d = 0; d < dims.size(); ++d) {
-      if (chunk[d] == 0) FailRegenerate("dataset `" + dataset_path + "` has a zero chunk dimension");
-      grid[d] = (dims[d] + chunk[d] - 1) / chunk[d];
-    }
-    const std::optional<std::size_t> expected = CheckedElementCount(grid, 1);
-    const H5Id space(H5Dget_space(dataset), H5Sclose);
-    hsize_t stored = 0;
-    if (!space.valid() || H5Dget_num_chunks(dataset, space.get(), &stored) < 0)
-      FailHdf5("cannot count the chunks of dataset `" + dataset_path + "`");
-    if (!expected || stored != *expected)
-      FailRegenerate("dataset `" + dataset_path + "` has " + std::to_string(stored) + " of " +
-                     (expected ? std::to_string(*expected) : std::string("too many")) +
-                     " chunks written; the rest would read as zeros");
+    const ChunkCount c = CountChunks(
+        dataset, [&](const std::string& what) { FailHdf5("dataset `" + dataset_path + "`: " + what); });
+    if (!c.complete())
+      FailRegenerate("dataset `" + dataset_path + "` has " + std::to_string(c.stored) + " of " +
+                     std::to_string(c.needed) + " chunks written; the rest would read as zeros");
   }
 
   // Reads the hyperslab [start, start + count) of `dataset` (row-major over `count`).
