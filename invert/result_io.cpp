@@ -362,6 +362,18 @@ const char* QuickLooksName(QuickLooks q) {
 
 namespace {
 
+// A bar chart of (x, y); nothing is written for no bars.
+void WriteBarsPng(const std::string& path, const std::vector<double>& x, const std::vector<double>& y,
+                  const char* title, const char* x_label, const char* y_label) {
+  if (x.empty()) return;
+  CurvePlot plot;
+  plot.title = title;
+  plot.x_label = x_label;
+  plot.y_label = y_label;
+  plot.bars = true;
+  WriteCurvePng(path, x, y, plot);
+}
+
 // Histogram of recovered θm (paper Fig. 4.2), one bar per distinct value;
 // continuous (refined) values are binned at 0.1°.
 void WriteThetaHistogram(const InversionResult& r, const std::string& path) {
@@ -381,12 +393,7 @@ void WriteThetaHistogram(const InversionResult& r, const std::string& path) {
     y.push_back(static_cast<double>(j - i));
     i = j;
   }
-  CurvePlot hist;
-  hist.title = "recovered facet normals (paper Fig. 4.2)";
-  hist.x_label = "theta_m (deg)";
-  hist.y_label = "pixels";
-  hist.bars = true;
-  if (!x.empty()) WriteCurvePng(path, x, y, hist);
+  WriteBarsPng(path, x, y, "recovered facet normals (paper Fig. 4.2)", "theta_m (deg)", "pixels");
 }
 
 void WriteGrainHistogram(const GrainFit& grains, const std::string& path) {
@@ -396,12 +403,7 @@ void WriteGrainHistogram(const GrainFit& grains, const std::string& path) {
     gx.push_back(h.first_edge_nm + (static_cast<double>(b) + 0.5) * h.bin_nm);
     gy.push_back(static_cast<double>(h.count[b]));
   }
-  CurvePlot gh;
-  gh.title = "grain thickness histogram";
-  gh.x_label = "grain thickness (nm)";
-  gh.y_label = "grains";
-  gh.bars = true;
-  if (!gx.empty()) WriteCurvePng(path, gx, gy, gh);
+  WriteBarsPng(path, gx, gy, "grain thickness histogram", "grain thickness (nm)", "grains");
 }
 
 void WriteSweepCurve(const D0Sweep& sweep, const std::string& path) {
