@@ -30,7 +30,21 @@ double WeightedMeanDeltaE00ToColour(const FitSample& sample, double gain, const 
 
 }  // namespace
 
-FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, std::uint64_t seed) {
+std::vector<char> ChannelClippedAtZero(const DistinctColours& colours) {
+  std::vector<char> clipped(colours.rgb.size(), 0);
+  for (std::size_t c = 0; c < colours.rgb.size(); ++c) {
+    const auto& rgb = colours.rgb[c];
+    clipped[c] = rgb[0] == 0 || rgb[1] == 0 || rgb[2] == 0;
+  }
+  return clipped;
+}
+
+FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, std::uint64_t seed,
+                        const std::vector<char>& excluded) {
+  FILMCOLOR_CHECK(excluded.empty() || excluded.size() == colours.count.size());
+  const auto count = [&](std::size_t c) -> std::uint64_t { return excluded.empty() || !excluded[c] ? colours.count[c] : 0; };
+  std::uint64_t usable = 0;
+  for (std::size_t c = 0; c < colours.count.size(); ++c) usable += count(c);
   FitSample s;
   std::unordered_map<std::uint32_t, std::size_t> slot;
   auto add = [&](std::uint32_t colour, double w) {
@@ -41,15 +55,16 @@ FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, 
     }
     s.weight[it->second] += w;
   };
-  if (colours.valid_pixels <= max_pixels) {
-    for (std::uint32_t c = 0; c < colours.count.size(); ++c) add(c, colours.count[c]);
+  if (usable <= max_pixels) {
+    for (std::uint32_t c = 0; c < colours.count.size(); ++c)
+      if (count(c) > 0) add(c, static_cast<double>(count(c)));
     return s;
   }
   // Sample pixels (not colours): draw pixel ranks and map them through the
   // cumulative counts of the distinct colours.
   std::vector<std::uint64_t> cumulative(colours.count.size());
   std::uint64_t total = 0;
-  for (std::size_t c = 0; c < colours.count.size(); ++c) cumulative[c] = (total += colours.count[c]);
+  for (std::size_t c = 0; c < colours.count.size(); ++c) cumulative[c] = (total += count(c));
   std::mt19937_64 rng(seed);
   std::uniform_int_distribution<std::uint64_t> pick(0, total - 1);
   for (std::size_t i = 0; i < max_pixels; ++i) {

@@ -30,8 +30,21 @@ struct FitSample {
   std::vector<double> weight;  // sums to the number of sampled pixels
 };
 // Draws up to `max_pixels` valid pixels uniformly (std::mt19937_64 `seed`)
-// and merges them by distinct colour; all of them when fewer.
-FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, std::uint64_t seed);
+// and merges them by distinct colour; all of them when fewer.  Colours
+// marked in `excluded` (one flag per distinct colour; empty: none) are left
+// out, as if masked.
+FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, std::uint64_t seed,
+                        const std::vector<char>& excluded = {});
+
+// Per distinct colour: a channel at code 0.  The camera clipped it, so the
+// pixel's colour is not the scene's (a film colour outside the camera's
+// gamut — saturated interference colours of strongly tilted, dark facets —
+// or below its black level), and its residual to any model colour is
+// biased, not noise.  Measured on a scene with facets uniform within the
+// escape cutoff at α = 8 (bench/results/error_vs_runtime.txt, row
+// uniform-g1.2-sat): 11 % of the pixels, mean ΔE00 2.1 at the true globals
+// against 0.38 for the rest, enough to pull the joint fit's D0 by 0.6 nm.
+std::vector<char> ChannelClippedAtZero(const DistinctColours& colours);
 
 // Valid nodes of a table slice: D0 index fixed (or all when unset), α index
 // fixed (or all), θm all.  lab is [n][3] as the table stores it.

@@ -395,12 +395,27 @@ void InversionRun::FitPaperJoint() {
   jo.film_index = o_.film_index;
   const auto ml = table_.number_attrs.find("min_lightness");
   jo.min_lightness = ml != table_.number_attrs.end() ? ml->second : 1.0;
-  const FitSample coarse = MakeFitSample(colours_, jo.coarse_pixels, o_.seed + 1);
+  // The fit leaves out colours with a channel clipped at zero (global_fit.h
+  // ChannelClippedAtZero) unless that would leave nothing; the pixels are
+  // still solved.  The sweep's curve, for the record, keeps the paper's
+  // sample.
+  std::vector<char> clipped = ChannelClippedAtZero(colours_);
+  std::size_t clipped_pixels = 0;
+  for (std::size_t c = 0; c < clipped.size(); ++c)
+    if (clipped[c]) clipped_pixels += colours_.count[c];
+  if (clipped_pixels == colours_.valid_pixels) {
+    clipped.clear();
+    clipped_pixels = 0;
+  }
+  const FitSample sample = MakeFitSample(colours_, o_.fit_sample_pixels, o_.seed, clipped);
+  const FitSample coarse = MakeFitSample(colours_, jo.coarse_pixels, o_.seed + 1, clipped);
   const TableAxes& ax = table_.axes;
-  if (!o_.d0_nm && std::abs(ax.theta_m_deg[NearestIndex(ax.theta_m_deg, 0.0)]) <= 1e-9) SweepPaperD0(coarse);
+  if (!o_.d0_nm && std::abs(ax.theta_m_deg[NearestIndex(ax.theta_m_deg, 0.0)]) <= 1e-9)
+    SweepPaperD0(MakeFitSample(colours_, jo.coarse_pixels, o_.seed + 1));
   const CieData& cie = Cie();
   const FacetFilmModel base = ModelFromTable(table_, cie);
-  result_.joint_fit = FitJointGlobals(table_, base, cie, sample_, coarse, jo);
+  result_.joint_fit = FitJointGlobals(table_, base, cie, sample, coarse, jo);
+  result_.joint_fit->clipped_pixels_left_out = clipped_pixels;
   const JointFit& f = *result_.joint_fit;
   result_.d0_at_table_edge = f.d0_at_edge;
   result_.roughness_at_table_edge = f.roughness_at_edge;

@@ -288,7 +288,12 @@ class ColumnSource {
     return model_->config().film->Index(550.0).real();
   }
 
-  ColumnColours Colours(double p, double d0_nm, double alpha) {
+  // The column at (p, D0, α) in two parts, so that an evaluation of the
+  // objective is one parallel region (ResidualsAt): SetThickness outside it
+  // (it may fill the interpolation lattice, itself in parallel), then
+  // ColumnAt inside it, every thread calling it (an orphaned worksharing
+  // loop over the θm nodes; called outside a region, it runs serially).
+  void SetThickness(double p, double d0_nm) {
     Select(p);
     if (!(d0_nm == d0_nm_)) {
       if (film_model_) {
@@ -298,26 +303,33 @@ class ColumnSource {
       }
       d0_nm_ = d0_nm;
     }
-    // Per node in parallel (the lobe weight, Lab and the screen's metric
-    // cost about a microsecond each), then gathered in θm order.
+    const std::size_t nT = theta_m_deg_.size();
+    lab_.resize(nT);
+    metric_.resize(nT);
+    ok_.resize(nT);
+  }
+  // Per node (the lobe weight, Lab and the screen's metric cost about a
+  // microsecond each), then gathered in θm order by one thread into `c`;
+  // returns after the gather's barrier.
+  void ColumnAt(double alpha, ColumnColours& c) {
     const Vec3& white = model_->white_xyz();
     const std::size_t nT = theta_m_deg_.size();
-    std::vector<Vec3> lab(nT);
-    std::vector<ScreenMetric> metric(nT);
-    std::vector<char> ok(nT, 0);
-#pragma omp parallel for schedule(static) if (omp_get_level() == 0)
+#pragma omp for schedule(static)
     for (std::size_t it = 0; it < nT; ++it) {
+      ok_[it] = 0;
       if (std::isnan(xyz_r_[it][0])) continue;
       const double w = LobeWeight(DegToRad(theta_m_deg_[it]), alpha);
-      lab[it] = XyzToLab({w * xyz_r_[it][0], w * xyz_r_[it][1], w * xyz_r_[it][2]}, white);
-      if (!(lab[it][0] >= min_lightness_) || !std::isfinite(lab[it][1]) || !std::isfinite(lab[it][2])) continue;
-      metric[it] = LinearisedDeltaE2000(lab[it]);
-      ok[it] = 1;
+      lab_[it] = XyzToLab({w * xyz_r_[it][0], w * xyz_r_[it][1], w * xyz_r_[it][2]}, white);
+      if (!(lab_[it][0] >= min_lightness_) || !std::isfinite(lab_[it][1]) || !std::isfinite(lab_[it][2])) continue;
+      metric_[it] = LinearisedDeltaE2000(lab_[it]);
+      ok_[it] = 1;
     }
-    ColumnColours c;
-    for (std::size_t it = 0; it < nT; ++it)
-      if (ok[it]) AddNode(c, lab[it], static_cast<std::uint32_t>(it), metric[it]);
-    return c;
+#pragma omp single
+    {
+      c = ColumnColours{};
+      for (std::size_t it = 0; it < nT; ++it)
+        if (ok_[it]) AddNode(c, lab_[it], static_cast<std::uint32_t>(it), metric_[it]);
+    }
   }
 
  private:
@@ -412,6 +424,9 @@ class ColumnSource {
   std::vector<FacetColumn> prepared_;
   std::vector<Vec3> xyz_r_;
   std::map<long, std::vector<Vec3>> lattice_;  // exact X_R columns at D0 = k · kLatticeNm
+  std::vector<Vec3> lab_;                       // ColumnAt's per-node scratch
+  std::vector<ScreenMetric> metric_;
+  std::vector<char> ok_;
 
  public:
   static constexpr double kLatticeNm = 0.25;
@@ -528,22 +543,33 @@ PreparedSample PrepareSample(const FitSample& sample, const Vec3& white) {
   return p;
 }
 
+namespace {
+
+// The pixel loop of BestResiduals as an orphaned worksharing loop, shared by
+// the threads of the innermost enclosing region.  Callers inside another
+// region's task (the coarse grid) must open an inactive region of their own
+// (BestResiduals with threads = 1), or the loop would bind to that team.
+void BestResidualsInto(const PreparedSample& sample, const ColumnColours& column, double gain, int candidates,
+                       bool far_exhaustive, SampleResiduals& r) {
+  const std::size_t n = sample.xyz.size();
+  const double cbrt_gain = std::cbrt(gain);
+  std::vector<float> q;
+#pragma omp for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    // XYZ_model = g · XYZ_image · 100 (camera.h XyzImageToLab).
+    r.delta_e00[i] =
+        BestOverColumn(ScaledXyzToLab(sample.xyz[i], gain, cbrt_gain), column, candidates, far_exhaustive, q);
+  }
+}
+
+}  // namespace
+
 SampleResiduals BestResiduals(const PreparedSample& sample, const ColumnColours& column, double gain, int candidates,
                               int threads, bool far_exhaustive) {
-  const std::size_t n = sample.xyz.size();
   SampleResiduals r;
-  r.delta_e00.resize(n);
-  const double cbrt_gain = std::cbrt(gain);
+  r.delta_e00.resize(sample.xyz.size());
 #pragma omp parallel num_threads(threads) if (threads > 1)
-  {
-    std::vector<float> q;
-#pragma omp for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
-      // XYZ_model = g · XYZ_image · 100 (camera.h XyzImageToLab).
-      r.delta_e00[i] =
-          BestOverColumn(ScaledXyzToLab(sample.xyz[i], gain, cbrt_gain), column, candidates, far_exhaustive, q);
-    }
-  }
+  BestResidualsInto(sample, column, gain, candidates, far_exhaustive, r);
   return r;
 }
 
@@ -802,8 +828,19 @@ class JointFitRun {
   }
   SampleResiduals ResidualsAt(const Globals& g) {
     ++fit_.evaluations;
-    const ColumnColours column = source_.Colours(g.p, g.d0_nm, g.alpha);
-    return BestResiduals(*active_, column, g.gain, o_.screen_candidates, threads_);
+    // One parallel region per evaluation (the local search makes hundreds):
+    // on a machine whose cores are busy, every fork and join waits for a
+    // descheduled thread, so the regions, not the work, set the time.
+    source_.SetThickness(g.p, g.d0_nm);
+    ColumnColours column;
+    SampleResiduals r;
+    r.delta_e00.resize(active_->xyz.size());
+#pragma omp parallel num_threads(threads_) if (threads_ > 1)
+    {
+      source_.ColumnAt(g.alpha, column);
+      BestResidualsInto(*active_, column, g.gain, o_.screen_candidates, true, r);
+    }
+    return r;
   }
   double ObjectiveAt(const Globals& g) {
     if (!Feasible(g)) return kInf;

@@ -126,6 +126,7 @@ struct JointFit {
   // Step 1: the coarse grid, objective [iD0][iα] (NaN where not evaluated) and its gains.
   std::vector<double> coarse_d0_nm, coarse_roughness, coarse_objective, coarse_gain;
   std::size_t sample_colours = 0, coarse_colours = 0;
+  std::size_t clipped_pixels_left_out = 0;  // valid pixels with a channel at 0, not sampled (set by the caller)
   int evaluations = 0, coarse_evaluations = 0, local_evaluations = 0;  // objective evaluations (all, steps 1, 2)
   double coarse_s = 0, local_s = 0, profile_s = 0;                     // wall time per step
 };

@@ -69,6 +69,7 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                         {"layout", "objective[i_d0 * n_roughness + i_roughness]"}}},
                       {"sample_colours", f.sample_colours},
                       {"coarse_colours", f.coarse_colours},
+                      {"clipped_pixels_left_out", f.clipped_pixels_left_out},
                       {"evaluations", f.evaluations},
                       {"evaluations_coarse", f.coarse_evaluations},
                       {"evaluations_local", f.local_evaluations},

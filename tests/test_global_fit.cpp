@@ -86,6 +86,30 @@ TEST(MakeFitSample, WeightsAreCountsOrSampledPixels) {
   EXPECT_DOUBLE_EQ(total, 2.0);
 }
 
+TEST(MakeFitSample, LeavesOutExcludedColours) {
+  RgbImage img;
+  img.width = 5;
+  img.height = 1;
+  img.bits = 8;
+  img.rgb = {10, 20, 30, 10, 20, 30, 0, 20, 30, 200, 0, 50, 200, 100, 50};
+  const DistinctColours c = Compact(img);
+  const std::vector<char> clipped = ChannelClippedAtZero(c);
+  ASSERT_EQ(clipped, (std::vector<char>{0, 1, 1, 0}));
+  const FitSample all = MakeFitSample(c, 100, 1, clipped);
+  ASSERT_EQ(all.xyz_image.size(), 2u);
+  EXPECT_DOUBLE_EQ(all.weight[0], 2.0);
+  EXPECT_DOUBLE_EQ(all.weight[1], 1.0);
+  EXPECT_EQ(all.xyz_image[1], c.xyz_image[3]);
+  // Sampled (fewer pixels asked than usable): never an excluded colour.
+  const FitSample some = MakeFitSample(c, 2, 7, clipped);
+  double total = 0;
+  for (std::size_t i = 0; i < some.xyz_image.size(); ++i) {
+    total += some.weight[i];
+    EXPECT_TRUE(some.xyz_image[i] == c.xyz_image[0] || some.xyz_image[i] == c.xyz_image[3]);
+  }
+  EXPECT_DOUBLE_EQ(total, 2.0);
+}
+
 TEST(SweepD0, FindsTheRenderedThicknessAndGain) {
   const Table& t = filmcolor_test::FixtureTable();
   const double gain = 0.8;

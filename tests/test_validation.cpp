@@ -720,6 +720,16 @@ INSTANTIATE_TEST_SUITE_P(
                        s.noise_dn = 2;
                        s.saturate_fraction = 0.21;
                      }},
+        // Facets up to the cutoff at a narrow lobe: the dark, strongly tilted
+        // facets' colours leave sRGB's gamut and a channel clips at 0 (about a
+        // tenth of the pixels), which the fit must leave out
+        // (global_fit.h ChannelClippedAtZero); with them D0 moved by 0.6 nm
+        // on the 256² study scene.
+        MatrixFamily{"UniformNarrowLobeGain12ClippedAtBlack", 127, 8, 1.2,
+                     [](SceneOptions& s) {
+                       s.tilt_distribution = TiltDistribution::kUniform;
+                       s.saturate_fraction = 0.05;
+                     }},
         MatrixFamily{"OneSidedSixteenBitThreeDn", 124, 40, 0.9,
                      [](SceneOptions& s) {
                        s.tilt_centre_weight = 0.3;
