@@ -675,6 +675,20 @@ class JointFitRun {
 
     t0 = Clock::now();
     Profiles();
+    // A profile point below the optimum means the local search stopped in a
+    // shallow side basin of a flat valley (seen on a scene with 86 % of its
+    // pixels saturated: D0 107.0 where 103 fits better by 1e-3 ΔE00): polish
+    // from that point and redo the profiles, at most twice.
+    for (int restart = 0; restart < 2 && better_f_ < best_f_ - kProfileImprovement; ++restart) {
+      const Globals start = better_;
+      better_f_ = kInf;
+      const auto [g, f] = LocalSearch(start, fixed_, 0.25, 100);
+      if (!(f < best_f_)) break;
+      SetOptimum(g, f);
+      ++fit_.profile_restarts;
+      fit_.profiles.clear();
+      Profiles();
+    }
     fit_.profile_s = SecondsSince(t0);
     return fit_;
   }
@@ -954,6 +968,13 @@ class JointFitRun {
       best_ = g2;
       best_f_ = f2;
     }
+    SetOptimum(best_, best_f_);
+  }
+
+  // The optimum's globals and flags in fit_.
+  void SetOptimum(const Globals& g, double f) {
+    best_ = g;
+    best_f_ = f;
     fit_.d0_nm = best_.d0_nm;
     fit_.roughness = best_.alpha;
     fit_.gain = best_.gain;
@@ -1157,6 +1178,10 @@ class JointFitRun {
     warm = g;
     const SampleResiduals r = ResidualsAt(g);
     const double f = RobustMean(r.delta_e00, sample_.weight, o_.objective, o_.trim_fraction);
+    if (f < better_f_) {
+      better_ = g;
+      better_f_ = f;
+    }
     ProfilePoint pt{v, f, PairedDifference(r.delta_e00, at_best.delta_e00, sample_.weight, cap)};
     pt.stats.mean = f - best_f_;  // the objective's own difference (trimmed or mean)
     return pt;
@@ -1270,6 +1295,11 @@ class JointFitRun {
   double d0_cell_ = 1, a_cell_ = 1;                                           // the coarse cells' sizes
   Globals fixed_, best_;
   double best_f_ = kInf;
+  Globals better_;  // the lowest profile point (step 3), a restart when below the optimum
+  double better_f_ = kInf;
+  // How far below the optimum a profile point must be to restart: the local
+  // search's own f tolerance, so that rounding never restarts it.
+  static constexpr double kProfileImprovement = 1e-5;
   // Step 3's quadratic model at the optimum: x*, ∇F, H (row-major nx × nx).
   std::vector<double> x_best_, grad_, hess_;
 };
