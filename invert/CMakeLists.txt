@@ -12,6 +12,7 @@ add_library(invert_lib
   invert_files.cpp
   joint_fit.cpp
   invert_app.cpp
+  map_export.cpp
   node_search.cpp
   quicklook.cpp
   refine.cpp

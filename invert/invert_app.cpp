@@ -14,6 +14,7 @@
 #include "common/core/errors.h"
 #include "invert/invert_files.h"
 #include "invert/inversion.h"
+#include "invert/map_export.h"
 #include "invert/result_io.h"
 #include "common/core/text.h"
 #include "common/core/timing.h"
@@ -109,7 +110,7 @@ struct CliSettings {
   int threads = 0;
   std::string out_dir, mode = "paper", roi, gain = "auto", search = "kdtree", d0, roughness, max_de;
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
-  std::string quicklooks = "basic";
+  std::string quicklooks = "basic", export_formats = "none";
   std::string fit_extra, film_index_model = "scale", film_index_range;
 };
 
@@ -122,6 +123,22 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
                  "Quick-look PNGs: none, basic (theta_m histogram, D0 sweep, mask) or all (also the full-size "
                  "theta_m, thickness, dE00 and ambiguity maps); the maps themselves are in result.h5")
       ->check(CLI::IsMember({"none", "basic", "all"}))
+      ->capture_default_str();
+  app.add_option("--export", c.export_formats,
+                 "Maps for Fiji/ImageJ and napari besides result.h5: none, or a comma-separated list of: tiff "
+                 "(one float32 TIFF per map, NaN where masked, calibrated in um when --pixel-size is given; "
+                 "docs/invert.md)")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            try {
+              ParseExportFormats(text, "--export");
+              return {};
+            } catch (const InputError& e) {  // CLI11 names the option itself
+              const std::string message = e.what();
+              return message.substr(message.find(": ") + 2);
+            }
+          },
+          "none|" + ExportFormatNames() + "[,...]"))
       ->capture_default_str();
   app.add_option("--mode", c.mode,
                  "paper: global D0, roughness, gain; free: every pixel over all axes; grain: one thickness per "
@@ -364,7 +381,9 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     const QuickLooks quicklooks = c.quicklooks == "none"  ? QuickLooks::kNone
                                   : c.quicklooks == "all" ? QuickLooks::kAll
                                                           : QuickLooks::kBasic;
-    WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir, quicklooks, print_stage);
+    MapExportOptions exports{ParseExportFormats(c.export_formats), std::nullopt};
+    if (app.count("--pixel-size") > 0) exports.pixel_size_nm = c.o.pixel_size_nm;  // the default is not a calibration
+    WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir, quicklooks, print_stage, exports);
     PrintSummaryTable(r, c.out_dir, quicklooks != QuickLooks::kNone, SecondsSince(start), out);
     return 0;
   } catch (const InputError& e) {

@@ -487,7 +487,7 @@ void WriteQuickLooks(const InversionResult& r, const std::function<std::string(c
 
 void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                            const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
-                           const StageObserver& on_stage) {
+                           const StageObserver& on_stage, const MapExportOptions& exports) {
   auto t0 = std::chrono::steady_clock::now();
   const auto done = [&](const std::string& stage) {
     r.timings_s.emplace_back(stage, SecondsSince(t0));
@@ -502,6 +502,10 @@ void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const 
   const auto stage = [&](const char* name) { return staged.Stage(final_path(name), "--out"); };
   WriteQuickLooks(r, stage, quicklooks);
   done("write_quicklooks");
+  if (!exports.formats.empty()) {
+    WriteMapExports(r, exports, stage);
+    done("write_export");
+  }
   {
     std::ofstream f(stage("summary.json"));
     f << SummaryJson(r, o, files).dump(2) << "\n";
@@ -511,6 +515,7 @@ void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const 
   WriteResultHdf5(r, o, files, command_line, stage("result.h5"));  // staged last: committed last
   std::vector<std::string> stale;
   for (const char* name : kQuickLookNames) stale.push_back(final_path(name));
+  for (const std::string& name : ExportFileNames()) stale.push_back(final_path(name.c_str()));
   staged.CommitAll(stale);
   done("write_result");
 }

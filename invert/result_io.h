@@ -12,6 +12,7 @@
 //                     (prefixed "table_").
 //   DIR/summary.json  the numbers of the run.
 //   DIR/*.png         quick-looks (--quicklooks, see QuickLooks below).
+//   DIR/*.tif         the maps for Fiji and napari (--export tiff, invert/map_export.h).
 #pragma once
 
 #include <functional>
@@ -21,6 +22,7 @@
 
 #include "invert/invert_files.h"
 #include "invert/inversion.h"
+#include "invert/map_export.h"
 
 namespace filmcolor {
 
@@ -44,14 +46,16 @@ void WriteQuickLooks(const InversionResult& r, const std::function<std::string(c
 
 // All of the above into `dir` (which must exist), in this order, each write a
 // stage of its own appended to r.timings_s and reported to `on_stage`:
-// "write_quicklooks", "write_summary" (summary.json, with the times of the
-// stages before it), "write_result" (result.h5; its attributes hold every
-// stage but its own).  Every file is staged and the set moved into place
-// only when all were written (result.h5 last), and an earlier run's
-// quick-looks that this run does not write are removed: the folder holds
-// one run, the earlier one untouched if this one fails.
+// "write_quicklooks", "write_export" (the maps of `exports`, e.g. the TIFFs
+// of --export tiff, invert/map_export.h; only when it has a format),
+// "write_summary" (summary.json, with the times of the stages before it),
+// "write_result" (result.h5; its attributes hold every stage but its own).
+// Every file is staged and the set moved into place only when all were
+// written (result.h5 last), and an earlier run's quick-looks and exported
+// maps that this run does not write are removed: the folder holds one run,
+// the earlier one untouched if this one fails.
 void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                            const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
-                           const StageObserver& on_stage = {});
+                           const StageObserver& on_stage = {}, const MapExportOptions& exports = {});
 
 }  // namespace filmcolor

@@ -18,6 +18,7 @@ packages=(
   libflann-dev liblz4-dev         # kd-tree search (invert)
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
   python3 python3-numpy python3-matplotlib python3-h5py python3-pil  # scripts/ plots and the report
+  python3-tifffile                # reading invert --export tiff as napari does (scripts/tiff_export_check.py)
 )
 
 sudo_cmd=()

@@ -35,6 +35,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_hdf5_chunks:filmcolor_io"
   "test_image_io:filmcolor_io"
   "test_image_codecs:filmcolor_io"
+  "test_tiff_writer:filmcolor_io"
   "test_grid_spec:lutgen_lib"
   "test_chart:lutgen_lib"
   "test_lutgen_cli:lutgen_lib"
@@ -109,3 +110,14 @@ set_tests_properties(model_comparison_quick PROPERTIES TIMEOUT 300 FIXTURES_SETU
                      ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 set_tests_properties(model_comparison_quick_check PROPERTIES TIMEOUT 60 DEPENDS model_comparison_quick
                      FIXTURES_REQUIRED model_comparison_csv)
+
+# invert --export tiff as Python and napari users read it
+# (scripts/tiff_export_check.py, Debian's python3 with h5py and
+# python3-tifffile): a 48 x 32 scene inverted with and without --pixel-size and
+# in grain mode on a small L = 0 table,
+# every TIFF's values checked against result.h5 and its calibration (resolution
+# tags in pixels per cm, ImageJ unit um).
+add_test(NAME tiff_export_tifffile
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/tiff_export_check.py
+                 --table ${FILMCOLOR_FIXTURE_TABLE} --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>)
+set_tests_properties(tiff_export_tifffile PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})

@@ -2,6 +2,7 @@
 // table nodes, each mask, each bad input, and the outputs other tools rely on.
 #include <gtest/gtest.h>
 #include <hdf5.h>
+#include <tiffio.h>
 
 #include <algorithm>
 
@@ -17,6 +18,7 @@
 #include "common/io/truth_io.h"
 #include "invert/camera.h"
 #include "invert/invert_app.h"
+#include "invert/map_export.h"
 #include "lutgen/lutgen_app.h"
 #include "tests/invert_test_util.h"
 
@@ -656,6 +658,176 @@ TEST_F(InvertCli, OutputFolderHoldsOneRunOrTheEarlierOneUntouched) {
   failing[5] = dir_ / "new_run";
   EXPECT_NE(Run(failing), 0);
   EXPECT_FALSE(fs::exists(dir_ / "new_run"));
+}
+
+// --export tiff (invert/map_export.h): one TIFF per map of result.h5, read
+// back with the project's decoder and libtiff and compared with result.h5.
+class InvertExport : public InvertCli {
+ protected:
+  // The exported file names present in the output folder.
+  std::vector<std::string> Tiffs(const std::string& folder) {
+    std::vector<std::string> found;
+    for (const auto& e : fs::directory_iterator(folder))
+      if (e.path().extension() == ".tif" || e.path().string().find(".tif.tmp.") != std::string::npos)
+        found.push_back(e.path().filename().string());
+    std::sort(found.begin(), found.end());
+    return found;
+  }
+  // The TIFF's description and its XResolution (pixels per cm; 0 = none) and ResolutionUnit.
+  struct Tags {
+    std::string description, software;
+    float x_res = 0;
+    std::uint16_t res_unit = 0;
+  };
+  Tags ReadTags(const std::string& path) {
+    Tags t;
+    TIFF* tif = TIFFOpen(path.c_str(), "r");
+    EXPECT_NE(tif, nullptr) << path;
+    if (!tif) return t;
+    char* text = nullptr;
+    if (TIFFGetField(tif, TIFFTAG_IMAGEDESCRIPTION, &text) == 1) t.description = text;
+    if (TIFFGetField(tif, TIFFTAG_SOFTWARE, &text) == 1) t.software = text;
+    if (TIFFGetField(tif, TIFFTAG_XRESOLUTION, &t.x_res) != 1) t.x_res = 0;
+    TIFFGetField(tif, TIFFTAG_RESOLUTIONUNIT, &t.res_unit);
+    TIFFClose(tif);
+    return t;
+  }
+  static bool Has(const std::string& text, const std::string& line) { return text.find(line) != std::string::npos; }
+};
+
+TEST_F(InvertExport, EveryMapOfResultH5IsATiffWithItsValuesAndThePixelSize) {
+  const int w = 24, h = 16;
+  const Scene s = Render(w, h, NAN, NAN, 1.0, 21);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  std::vector<float> heights(static_cast<std::size_t>(w * h));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) heights[static_cast<std::size_t>(y * w + x)] = 0.02f * static_cast<float>(x + y % 3);
+  heights[5] = NAN;  // one pixel without a height: mask code 3, NaN in every float map
+  WriteFloatTiff(dir_ / "h.tiff", w, h, heights);
+  auto args = Base(dir_ / "img.png");
+  args.insert(args.end(), {"--mode", "free", "--gain", "1", "--height", dir_ / "h.tiff", "--pixel-size", "250",
+                           "--ambiguity", "on", "--quicklooks", "none", "--export", "tiff"});
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  // A file for every image-shaped scalar map of result.h5 (node_index aside), and none for maps it does not hold.
+  std::size_t exported = 0;
+  for (const std::string& file : ExportFileNames()) {
+    const std::string stem = file.substr(0, file.size() - 4);
+    EXPECT_EQ(fs::exists(dir_ / file), HasDataset(stem)) << file;
+    if (!fs::exists(dir_ / file)) continue;
+    ++exported;
+    const ImageRaster tiff = DecodeImageFile(dir_ / file);
+    ASSERT_EQ(tiff.width, w) << file;
+    ASSERT_EQ(tiff.height, h) << file;
+    ASSERT_EQ(tiff.channels, 1) << file;
+    if (stem == "mask" || stem == "order_ambiguous") {
+      ASSERT_EQ(tiff.type, SampleType::kUint8) << file;
+      EXPECT_EQ(tiff.u8, ReadMap<std::uint8_t>(stem, H5T_NATIVE_UINT8)) << file;
+    } else {
+      ASSERT_EQ(tiff.type, SampleType::kFloat32) << file;
+      const auto ref = ReadMap<float>(stem, H5T_NATIVE_FLOAT);
+      ASSERT_EQ(tiff.f32.size(), ref.size()) << file;
+      EXPECT_EQ(std::memcmp(tiff.f32.data(), ref.data(), ref.size() * sizeof(float)), 0) << file << ": not bit-exact";
+    }
+    // Calibrated: 250 nm = 0.25 µm a pixel = 40 000 pixels per cm; ImageJ's unit and the quantity.
+    const Tags t = ReadTags(dir_ / file);
+    EXPECT_EQ(t.x_res, 40000.0f) << file;
+    EXPECT_EQ(t.res_unit, RESUNIT_CENTIMETER) << file;
+    EXPECT_EQ(t.description.rfind("ImageJ=", 0), 0u) << t.description;
+    EXPECT_TRUE(Has(t.description, "\nunit=um\n")) << t.description;
+    EXPECT_TRUE(Has(t.description, "\npixel_size_um=0.25\n")) << t.description;
+    EXPECT_TRUE(Has(t.description, "\ndataset=" + stem + " of result.h5\n")) << t.description;
+    EXPECT_TRUE(Has(t.description, "\nmode=free\n")) << t.description;
+    EXPECT_EQ(t.software.rfind("filmcolor ", 0), 0u) << t.software;
+  }
+  EXPECT_GE(exported, 12u);  // θm, D, ΔE00, mask, D0, α, tilt, height and the four ambiguity maps
+  for (const char* file : {"theta_m_deg.tif", "d0_nm.tif", "roughness.tif", "tilt_deg.tif", "height_nm.tif",
+                           "ambiguity_gap_de00.tif", "alternative_theta_m_deg.tif"})
+    EXPECT_TRUE(fs::exists(dir_ / file)) << file;
+  EXPECT_EQ(ReadMap<std::uint8_t>("mask", H5T_NATIVE_UINT8)[5], kMaskNonFiniteHeight);
+  EXPECT_TRUE(std::isnan(DecodeImageFile(dir_ / "thickness_nm.tif").f32[5]));
+  EXPECT_TRUE(Has(ReadTags(dir_ / "thickness_nm.tif").description, "\nvunit=nm\n"));
+  EXPECT_TRUE(Has(ReadTags(dir_ / "theta_m_deg.tif").description, "\nvunit=deg\n"));
+  // The export is a write stage of its own, before summary.json.
+  EXPECT_TRUE(Summary()["timings_s"].contains("write_export")) << Summary()["timings_s"].dump();
+  EXPECT_GE(RootDouble("time_write_export_s"), 0.0);
+}
+
+TEST_F(InvertExport, WithoutPixelSizeTheTiffsAreUncalibratedAndPaperModeNotesItsGlobals) {
+  const Scene s = Render(16, 12, 118, 30, 0.8, 23);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  auto args = Base(dir_ / "img.png");
+  args.insert(args.end(), {"--d0", "118", "--roughness", "30", "--gain", "0.8", "--d0-method", "sweep",
+                           "--export", "tiff"});
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  EXPECT_EQ(Tiffs(dir_.str()), (std::vector<std::string>{"alternative_d0_nm.tif", "alternative_theta_m_deg.tif",
+                                                          "alternative_thickness_nm.tif", "ambiguity_gap_de00.tif",
+                                                          "delta_e00.tif", "mask.tif", "theta_m_deg.tif",
+                                                          "thickness_nm.tif"}));
+  const Tags t = ReadTags(dir_ / "thickness_nm.tif");
+  EXPECT_EQ(t.x_res, 0.0f);  // no resolution tags: the default pitch is not a calibration
+  EXPECT_FALSE(Has(t.description, "\nunit="));
+  EXPECT_TRUE(Has(t.description, "\npixel_size=unknown (invert was not given --pixel-size)\n")) << t.description;
+  // Paper mode's D0 and α are one value each: in every file's description, not maps.
+  EXPECT_TRUE(Has(t.description, "\nmode=paper\n")) << t.description;
+  EXPECT_TRUE(Has(t.description, "\nd0_nm=118\n")) << t.description;
+  EXPECT_TRUE(Has(t.description, "\nroughness=30\n")) << t.description;
+  const ImageRaster d = DecodeImageFile(dir_ / "thickness_nm.tif");
+  EXPECT_EQ(std::memcmp(d.f32.data(), ReadMap<float>("thickness_nm", H5T_NATIVE_FLOAT).data(), d.f32.size() * 4), 0);
+}
+
+// The TIFFs are staged with the other outputs: a run that fails publishes
+// none, an earlier run's stay untouched, and a run without --export removes them.
+TEST_F(InvertExport, FailedRunPublishesNoTiffAndTheFolderHoldsOneRun) {
+  const Scene s = Render(16, 12, NAN, NAN, 1.0, 29);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  auto args = Base(dir_ / "img.png");
+  args.insert(args.end(), {"--mode", "free", "--gain", "1", "--quicklooks", "none", "--export", "tiff"});
+  // A run that fails at its last write (result.h5 cannot be written: a folder
+  // holds its name), after the TIFFs were written: no TIFF, no temporary.
+  const std::string fresh = dir_ / "fresh";
+  fs::create_directories(fs::path(fresh) / "result.h5");
+  args[5] = fresh;
+  EXPECT_NE(Run(args), 0);
+  EXPECT_NE(err_.str().find("result.h5: is an existing folder"), std::string::npos) << err_.str();
+  EXPECT_TRUE(Tiffs(fresh).empty()) << Tiffs(fresh).size();
+  EXPECT_EQ(std::distance(fs::directory_iterator(fresh), fs::directory_iterator()), 1);  // result.h5/ only
+  // An earlier run's TIFFs survive a failing run byte for byte.
+  const std::string out = dir_ / "run";
+  args[5] = out;
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  const std::vector<std::string> before = Tiffs(out);
+  ASSERT_FALSE(before.empty());
+  const auto bytes = [&](const std::string& file) {
+    std::ifstream f(fs::path(out) / file, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  };
+  const std::string theta_before = bytes("theta_m_deg.tif");
+  fs::remove(fs::path(out) / "result.h5");
+  fs::create_directory(fs::path(out) / "result.h5");
+  EXPECT_NE(Run(args), 0);
+  EXPECT_EQ(Tiffs(out), before);
+  EXPECT_EQ(bytes("theta_m_deg.tif"), theta_before);
+  fs::remove(fs::path(out) / "result.h5");
+  // A run without --export replaces the set: the earlier TIFFs go.
+  args.erase(args.end() - 2, args.end());
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  EXPECT_TRUE(Tiffs(out).empty());
+  std::ifstream summary(fs::path(out) / "summary.json");
+  EXPECT_FALSE(nlohmann::json::parse(summary)["timings_s"].contains("write_export"));
+}
+
+TEST_F(InvertExport, UnknownFormatsAreRefusedInOneLine) {
+  const Scene s = Render(8, 6, NAN, NAN, 1.0, 31);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  for (const char* value : {"foo", "tiff,tiff", "tiff,", "none,tiff", "TIFF", ""}) {
+    auto args = Base(dir_ / "img.png");
+    args.insert(args.end(), {"--mode", "free", "--gain", "1", "--export", value});
+    ExpectFailsCleanly(args, "--export");
+    EXPECT_NE(err_.str().find("expected none or a comma-separated list of tiff"), std::string::npos) << err_.str();
+    EXPECT_TRUE(Tiffs(dir_.str()).empty());
+  }
+  EXPECT_EQ(ParseExportFormats(" tiff "), std::vector<ExportFormat>{ExportFormat::kTiff});
+  EXPECT_TRUE(ParseExportFormats("none").empty());
 }
 
 }  // namespace
