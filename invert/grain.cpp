@@ -8,6 +8,7 @@
 #include <sstream>
 #include <string>
 
+#include "common/core/raster.h"
 #include "common/core/errors.h"
 
 namespace filmcolor {
@@ -64,7 +65,7 @@ GrainMap GroupGrains(int width, int height, const std::vector<float>& thickness_
     os << "grain grouping: the image is " << width << " x " << height << ", expected width and height >= 1";
     throw InputError(os.str());
   }
-  const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  const std::size_t n = PixelCount(width, height);
   if (thickness_nm.size() != n) {
     std::ostringstream os;
     os << "grain grouping: the thickness map has " << thickness_nm.size() << " values but the image is " << width

@@ -5,6 +5,7 @@
 #include <limits>
 #include <memory>
 
+#include "common/core/raster.h"
 #include "common/core/errors.h"
 #include "common/table/axis_lookup.h"
 #include "invert/golden_section.h"
@@ -206,7 +207,7 @@ GrainFit FitGrains(const Table& table, int width, int height, const std::vector<
   GrainFit fit;
   fit.map = GroupGrains(width, height, estimate_nm, options.grouping);
   const std::size_t n_grains = fit.map.grains();
-  const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  const std::size_t n = PixelCount(width, height);
   const float nan = std::numeric_limits<float>::quiet_NaN();
   fit.pixel.assign(n, GrainPixelAnswer{NodeMatch::kNone, nan, nan, nan, nan, nan, nan, nan, nan});
   fit.thickness_nm.assign(n_grains, std::numeric_limits<double>::quiet_NaN());

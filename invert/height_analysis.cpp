@@ -9,6 +9,7 @@
 #include <sstream>
 #include <string>
 
+#include "common/core/raster.h"
 #include "common/core/errors.h"
 #include "common/core/stencil.h"
 #include "common/core/units.h"
@@ -17,10 +18,6 @@ namespace filmcolor {
 namespace {
 
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
-
-std::size_t PixelCount(int width, int height) {
-  return static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
-}
 
 // Throws InputError unless `value` is finite and > 0 (`what` names it).
 void RequirePositive(double value, const char* what, const char* function) {

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "common/core/errors.h"
+#include "common/core/statistics.h"
 #include "common/core/text.h"
 #include "common/plot/plot_canvas.h"
 
@@ -131,17 +132,6 @@ cv::Vec3b Interpolate(const std::array<Rgb, N>& anchors, double t) {
 // Colour of t ∈ [0, 1] (clamped) as BGR.
 cv::Vec3b MapColour(ColourMap map, double t) {
   return map == ColourMap::kDiverging ? Interpolate(kDivergingAnchors, t) : Interpolate(kViridisAnchors, t);
-}
-
-// Percentile p ∈ [0, 1] of `v` (reordered), linear between order statistics.
-double Percentile(std::vector<float>& v, double p) {
-  const double f = p * static_cast<double>(v.size() - 1);
-  const std::size_t lo = static_cast<std::size_t>(std::floor(f));
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(lo), v.end());
-  const double a = v[lo];
-  if (lo + 1 >= v.size()) return a;
-  const double b = *std::min_element(v.begin() + static_cast<std::ptrdiff_t>(lo + 1), v.end());
-  return a + (f - static_cast<double>(lo)) * (b - a);
 }
 
 struct ColourRange {

@@ -276,7 +276,7 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, 
 void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                      const std::string& command_line, const std::string& path) {
   const Hdf5ErrorSilencer silence;
-  AtomicOutput out(path, "--out");
+  AtomicOutput out(path, "result file");
   const Hdf5Writer w(path);
   {
     const H5Id file = w.Check(H5Fcreate(out.temp_path().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
@@ -499,7 +499,7 @@ void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const 
   // removed then: the folder always holds one run.
   StagedOutputs staged;
   const auto final_path = [&](const char* name) { return (std::filesystem::path(dir) / name).string(); };
-  const auto stage = [&](const char* name) { return staged.Stage(final_path(name), "--out"); };
+  const auto stage = [&](const char* name) { return staged.Stage(final_path(name), "output"); };
   WriteQuickLooks(r, stage, quicklooks);
   done("write_quicklooks");
   if (!exports.formats.empty()) {

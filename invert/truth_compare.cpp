@@ -6,20 +6,11 @@
 
 #include "common/colour/ciede2000.h"
 #include "common/core/errors.h"
+#include "common/core/statistics.h"
 #include "invert/camera.h"
 #include "invert/inversion.h"
 
 namespace filmcolor {
-namespace {
-
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const std::size_t k = std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size())));
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  return v[k];
-}
-
-}  // namespace
 
 TruthComparison CompareWithTruth(const SceneTruth& truth, int full_width, int full_height, const RgbImage& image,
                                  const InversionResult& result, const Vec3& white) {

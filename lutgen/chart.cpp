@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "common/table/axis_lookup.h"
 #include "common/core/errors.h"
 #include "common/core/text.h"
 #include "common/plot/plot_canvas.h"
@@ -47,15 +48,8 @@ double FractionalIndex(const std::vector<double>& v, double x) {
 }
 
 void CheckAxis(const std::vector<double>& v, const std::string& where, const std::string& name) {
-  if (v.empty()) throw InputError(where + ": the " + name + " axis is empty, expected at least one value");
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    if (!std::isfinite(v[i]))
-      throw InputError(where + ": the " + name + " axis has a non-finite value at index " + std::to_string(i));
-    if (i > 0 && !(v[i] > v[i - 1]))
-      throw InputError(where + ": the " + name + " axis is not strictly ascending at index " +
-                       std::to_string(i) + " (" + FormatTick(v[i - 1], 1e-6) + " then " +
-                       FormatTick(v[i], 1e-6) + ")");
-  }
+  if (const std::string defect = AxisDefect(v); !defect.empty())
+    throw InputError(where + ": the " + name + " axis " + defect + ", expected at least one finite value, ascending");
 }
 
 // Ticks of one axis, at most `max_ticks`: one per node when the axis has that

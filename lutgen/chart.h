@@ -53,8 +53,9 @@ struct ChartOptions {
   // thin-film model (paper Fig. 4.1)" / "Principle model ... (paper Fig. 2.5)").
   // The second title line (α, film and substrate ids) is always drawn.
   std::string title;
-  // Option name used in error messages and passed to AtomicOutput.
-  std::string option = "--chart";
+  // What names the output in error messages and AtomicOutput (the CLI
+  // passes its flag: "--out" for lutgen chart, "--chart" for lutgen table).
+  std::string option = "chart";
 };
 
 // Where a chart's plot area lies in the image, for a grid of n_rows × n_cols

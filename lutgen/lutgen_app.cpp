@@ -356,8 +356,10 @@ int RunTable(const TableOptions& o, const std::vector<std::string>& args, const 
 
   if (!o.chart.empty()) {
     t0 = Clock::now();
+    ChartOptions chart;
+    chart.option = "--chart";
     WriteMicrofacetChartPng(table, NearestIndex(table.axes.roughness, o.chart_roughness),
-                            staged.Stage(o.chart, "--chart"));
+                            staged.Stage(o.chart, "--chart"), chart);
     t.chart = SecondsSince(t0);
   }
   staged.CommitAll();
@@ -376,16 +378,18 @@ struct ChartOptionsCli {
 
 int RunChart(const ChartOptionsCli& o, std::ostream& out) {
   CheckOutputFolder(o.out, "--out");
+  ChartOptions chart;
+  chart.option = "--out";
   if (o.principle) {
     if (!o.table.empty()) throw InputError("--principle draws from the model, not a table: drop --table");
     const CieData cie = LoadCieData(o.model.colord_dir);
     const FacetFilmModel model = o.model.Model(o.model.ToConfig(), cie);
     WritePrincipleChartPng(model, ParseAxisSpec(o.thickness, "--thickness"), ParseAxisSpec(o.angle, "--angle"),
-                           o.out);
+                           o.out, chart);
   } else {
     if (o.table.empty()) throw InputError("--table: give the table to draw (or --principle)");
     const Table table = ReadTableHdf5(o.table);
-    WriteMicrofacetChartPng(table, NearestIndex(table.axes.roughness, o.roughness), o.out);
+    WriteMicrofacetChartPng(table, NearestIndex(table.axes.roughness, o.roughness), o.out, chart);
   }
   out << "chart: " << o.out << "\n";
   return 0;

@@ -12,6 +12,7 @@
 #include <limits>
 #include <utility>
 
+#include "common/core/raster.h"
 #include "common/core/errors.h"
 #include "common/core/stencil.h"
 #include "common/core/text.h"
@@ -22,10 +23,6 @@ namespace filmcolor {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-std::size_t PixelCount(int width, int height) {
-  return static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
-}
 
 // Keys of the counter-based streams (per-pixel randomness), one per use.
 constexpr std::uint64_t kJitterStream = 0x6a69747465720001ull;  // grain model: per-pixel θm jitter

@@ -51,11 +51,11 @@ SceneFilePaths SceneFiles(const std::string& dir);
 // Writes the three files.  `dir` must be an existing folder (InputError naming
 // `option` otherwise); each file is complete or absent.
 void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
-                     const std::string& dir, const std::string& option = "--out");
+                     const std::string& dir, const std::string& option = "output");
 
 // truth.h5 alone.
 void WriteSceneTruthHdf5(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
-                         const std::string& path, const std::string& option = "--out");
+                         const std::string& path, const std::string& option = "output");
 
 
 }  // namespace filmcolor

@@ -22,6 +22,7 @@ add_custom_target(fixture_table ALL DEPENDS ${FILMCOLOR_FIXTURE_TABLE})
 set(FILMCOLOR_TEST_LAYERS
   "test_text:filmcolor_core"
   "test_stencil:filmcolor_core"
+  "test_statistics:filmcolor_core"
   "test_colour:filmcolor_colour"
   "test_ciede2000:filmcolor_colour"
   "test_wavelength_grid:filmcolor_colour"

@@ -39,5 +39,15 @@ TEST(NearestIndex, AgreesWithExhaustiveSearchOnANonUniformAxis) {
   }
 }
 
+TEST(AxisDefect, NamesWhatKeepsAnAxisFromBeingATableAxis) {
+  EXPECT_EQ(AxisDefect({1.0}), "");
+  EXPECT_EQ(AxisDefect({-1.0, 0.0, 2.5}), "");
+  EXPECT_EQ(AxisDefect({}), "has no values");
+  EXPECT_EQ(AxisDefect({0.0, std::numeric_limits<double>::quiet_NaN()}), "has a non-finite value at index 1");
+  EXPECT_EQ(AxisDefect({std::numeric_limits<double>::infinity()}), "has a non-finite value at index 0");
+  EXPECT_EQ(AxisDefect({0.0, 1.5, 1.5}), "is not strictly ascending at index 2 (1.5 then 1.5)");
+  EXPECT_EQ(AxisDefect({3.0, 2.0}), "is not strictly ascending at index 1 (3 then 2)");
+}
+
 }  // namespace
 }  // namespace filmcolor

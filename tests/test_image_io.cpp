@@ -566,8 +566,8 @@ TEST_F(ImageIoTest, WritesIntoMissingFolderLeaveNoFile) {
   RgbImage image;
   image.width = image.height = 1;
   image.rgb = {1, 2, 3};
-  EXPECT_INPUT_ERROR(WriteRgbPng(missing, image), "--out", "does not exist");
-  EXPECT_INPUT_ERROR(WriteFloatTiff(Path("no_such_folder/h.tiff"), 1, 1, {1.0f}), "--out", "does not exist");
+  EXPECT_INPUT_ERROR(WriteRgbPng(missing, image), "output", "does not exist");
+  EXPECT_INPUT_ERROR(WriteFloatTiff(Path("no_such_folder/h.tiff"), 1, 1, {1.0f}), "output", "does not exist");
   EXPECT_TRUE(FolderEntries().empty());
 }
 

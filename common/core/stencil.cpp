@@ -1,3 +1,4 @@
+#include "common/core/raster.h"
 #include "common/core/stencil.h"
 
 #include "common/core/errors.h"
@@ -22,7 +23,7 @@ FivePointStencil StencilAt(int width, int height, int x, int y, double pitch) {
 
 std::vector<float> StencilTiltDeg(int width, int height, const std::vector<double>& height_nm,
                                   double pixel_size_nm) {
-  FILMCOLOR_CHECK_EQ(height_nm.size(), static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+  FILMCOLOR_CHECK_EQ(height_nm.size(), PixelCount(width, height));
   std::vector<float> tilt(height_nm.size());
 #pragma omp parallel for schedule(static)
   for (int y = 0; y < height; ++y)

@@ -14,7 +14,7 @@
 
 namespace filmcolor {
 
-// `where` names the destination in messages ("--out DIR/result.h5").
+// `where` names the destination in messages ("output DIR/result.h5").
 // HDF5 file and memory types of the element types the writers store.
 template <typename T> hid_t FileType();
 template <typename T> hid_t MemType();

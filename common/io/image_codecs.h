@@ -43,6 +43,7 @@
 #include <vector>
 
 #include "common/core/errors.h"
+#include "common/core/raster.h"
 
 namespace filmcolor {
 
@@ -64,7 +65,7 @@ struct ImageRaster {
   std::vector<float> f32;
   std::vector<double> f64;
 
-  std::size_t pixel_count() const { return static_cast<std::size_t>(width) * static_cast<std::size_t>(height); }
+  std::size_t pixel_count() const { return PixelCount(width, height); }
   std::size_t sample_count() const { return pixel_count() * static_cast<std::size_t>(channels); }
 };
 

@@ -50,13 +50,13 @@ HeightMap LoadHeightMap(const std::string& spec, const HeightMapOptions& options
 HeightMap CropHeightMap(const HeightMap& map, const Roi& roi);
 
 // Writes 8-bit RGB ([y][x][3]) as PNG through AtomicOutput (`option` names
-// the output in errors).
+// the output in errors: the CLI passes its flag, e.g. "--out").
 void WriteRgb8Png(const std::string& path, int width, int height, const std::vector<std::uint8_t>& rgb,
-                  const std::string& option = "--out");
+                  const std::string& option = "output");
 // Writes a float32 single-channel TIFF (for synthetic height maps).
 void WriteFloatTiff(const std::string& path, int width, int height, const std::vector<float>& values,
-                    const std::string& option = "--out");
+                    const std::string& option = "output");
 // Writes an RGB image (8 or 16 bit) as PNG.
-void WriteRgbPng(const std::string& path, const RgbImage& image, const std::string& option = "--out");
+void WriteRgbPng(const std::string& path, const RgbImage& image, const std::string& option = "output");
 
 }  // namespace filmcolor

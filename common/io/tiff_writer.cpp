@@ -1,3 +1,4 @@
+#include "common/core/raster.h"
 #include "common/io/tiff_writer.h"
 
 #include <tiffio.h>
@@ -175,14 +176,14 @@ std::string ImageJDescription(const TiffMapInfo& info, bool is_float) {
 void WriteMapTiff(const std::string& path, int width, int height, const std::vector<float>& values,
                   const TiffMapInfo& info) {
   FILMCOLOR_CHECK(width > 0 && height > 0);
-  FILMCOLOR_CHECK_EQ(values.size(), static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+  FILMCOLOR_CHECK_EQ(values.size(), PixelCount(width, height));
   WriteSamples(path, width, height, reinterpret_cast<const unsigned char*>(values.data()), 32, info);
 }
 
 void WriteMapTiff(const std::string& path, int width, int height, const std::vector<std::uint8_t>& values,
                   const TiffMapInfo& info) {
   FILMCOLOR_CHECK(width > 0 && height > 0);
-  FILMCOLOR_CHECK_EQ(values.size(), static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+  FILMCOLOR_CHECK_EQ(values.size(), PixelCount(width, height));
   WriteSamples(path, width, height, values.data(), 8, info);
 }
 

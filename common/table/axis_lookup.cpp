@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "common/core/errors.h"
+#include "common/core/text.h"
 
 namespace filmcolor {
 
@@ -14,6 +15,17 @@ std::size_t NearestIndex(const std::vector<double>& axis, double value) {
   for (std::size_t i = 1; i < axis.size(); ++i)
     if (std::abs(axis[i] - value) < std::abs(axis[best] - value)) best = i;
   return best;
+}
+
+std::string AxisDefect(const std::vector<double>& axis) {
+  if (axis.empty()) return "has no values";
+  for (std::size_t i = 0; i < axis.size(); ++i) {
+    if (!std::isfinite(axis[i])) return "has a non-finite value at index " + std::to_string(i);
+    if (i > 0 && !(axis[i] > axis[i - 1]))
+      return "is not strictly ascending at index " + std::to_string(i) + " (" + FormatNumber(axis[i - 1]) +
+             " then " + FormatNumber(axis[i]) + ")";
+  }
+  return {};
 }
 
 }  // namespace filmcolor

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "common/colour/ciede2000.h"
+#include "common/table/axis_lookup.h"
 #include "common/core/errors.h"
 #include "common/core/units.h"
 
@@ -15,11 +16,7 @@ namespace filmcolor {
 namespace {
 
 void CheckAxis(const std::vector<double>& axis, const char* quantity) {
-  if (axis.empty()) throw QuantityError(quantity, "the axis has no values");
-  for (std::size_t i = 0; i < axis.size(); ++i) {
-    if (!std::isfinite(axis[i])) throw QuantityError(quantity, "non-finite axis value");
-    if (i > 0 && !(axis[i] > axis[i - 1])) throw QuantityError(quantity, "axis values must be strictly ascending");
-  }
+  if (const std::string defect = AxisDefect(axis); !defect.empty()) throw QuantityError(quantity, "the axis " + defect);
 }
 
 MaterialTable SampledMaterial(const Material& m, const std::vector<ComplexIndex>& N, const WavelengthGrid& grid) {
