@@ -108,6 +108,97 @@ double Total(const InversionResult& r) {
   return s;
 }
 
+// The setting's per-pixel work: colours, index, solve and maps.
+double SolveSeconds(const InversionResult& r) {
+  return Stage(r, "colours") + Stage(r, "build_index") + Stage(r, "solve_pixels") + Stage(r, "maps");
+}
+
+void ReportStages(const InversionResult& r, std::ostream& rep) {
+  for (const auto& [stage, s] : r.timings_s) rep << "  " << stage << ": " << s << " s\n";
+}
+
+// Paper mode, every global fitted (the joint fit, the default).
+void ReportPaper(const InversionResult& paper, double mpx, std::size_t pixels, std::ostream& rep) {
+  const double fit_s = Stage(paper, "fit_joint") + Stage(paper, "fit_d0_sweep") + Stage(paper, "fit_roughness_gain");
+  rep << "\n## paper mode (D0, alpha, gain fitted)\n"
+      << "fitted: D0 " << paper.d0_fit_nm << " nm (truth 118), alpha " << paper.roughness_fit
+      << " (truth 30), gain " << paper.gain_fit << " (truth 0.8), mean dE00 " << paper.mean_delta_e00 << "\n"
+      << "distinct colours: " << paper.distinct_colours << " of " << pixels << " pixels\n";
+  ReportStages(paper, rep);
+  rep << "global fit (joint fit and the sweep's curve): " << fit_s << " s\n"
+      << "per-pixel theta_m solve (colours + index + solve + maps): " << mpx / SolveSeconds(paper) << " Mpx/s\n"
+      << "whole run: " << Total(paper) << " s = " << mpx / Total(paper) << " Mpx/s\n"
+      << "ambiguity search and maps: " << Stage(paper, "ambiguity") + Stage(paper, "ambiguity_maps") << " s, "
+      << (paper.ambiguity ? paper.ambiguity->ambiguous_pixels : 0) << " ambiguous pixels\n";
+}
+
+// Paper mode with the globals fixed (what a known sample needs).
+void ReportFixed(const InversionFiles& files, const InversionOptions& o, double mpx, std::ostream& rep) {
+  InversionOptions fixed = o;
+  fixed.d0_nm = 118;
+  fixed.roughness = 30;
+  fixed.gain = 0.8;
+  const InversionResult pf = InvertFiles(files, fixed);
+  rep << "\n## paper mode, globals fixed (reads one table slice)\n";
+  ReportStages(pf, rep);
+  rep << "theta_m solve: " << mpx / SolveSeconds(pf) << " Mpx/s; whole run " << mpx / Total(pf) << " Mpx/s\n";
+}
+
+// Free mode, gain fixed, kd-tree with the colour cache, and without it.
+InversionResult ReportFree(const InversionFiles& files, const InversionOptions& free, double mpx, std::ostream& rep) {
+  InversionResult fr = InvertFiles(files, free);
+  rep << "\n## free mode (gain fixed 0.8), kd-tree k = 8 + colour cache\n";
+  ReportStages(fr, rep);
+  rep << "search points " << fr.search_points << " (valid nodes merged by identical Lab)\n"
+      << "solve: " << mpx / SolveSeconds(fr) << " Mpx/s; whole run " << mpx / Total(fr) << " Mpx/s\n"
+      << "ambiguity search and maps: " << Stage(fr, "ambiguity") + Stage(fr, "ambiguity_maps") << " s, "
+      << (fr.ambiguity ? fr.ambiguity->ambiguous_pixels : 0) << " ambiguous pixels\n";
+  InversionOptions nocache = free;
+  nocache.colour_cache = false;
+  const InversionResult nc = InvertFiles(files, nocache);
+  rep << "free mode without the colour cache: solve " << mpx / SolveSeconds(nc) << " Mpx/s\n";
+  return fr;
+}
+
+// The straightforward design on a pixel sample, against free mode's nodes.
+void ReportStraightforward(const Table& table, const RgbImage& img, const InversionResult& fr, double mpx,
+                           std::size_t sample, std::ostream& rep) {
+  const Straightforward sf = RunStraightforward(table, img, 0.8, sample);
+  const double sf_mpx_s = static_cast<double>(sf.pixels) / 1e6 / sf.seconds;
+  std::size_t same = 0;
+  for (std::size_t p = 0; p < sf.pixels; ++p) same += static_cast<std::int64_t>(sf.node[p]) == fr.node_index[p];
+  rep << "\n## straightforward design (one FLANN query per pixel, raw table, k = 8, re-rank, no cache)\n"
+      << sf.pixels << " pixels in " << sf.seconds << " s = " << sf_mpx_s << " Mpx/s\n"
+      << "free mode vs straightforward: " << (mpx / SolveSeconds(fr)) / sf_mpx_s << " x faster; same node for "
+      << 100.0 * static_cast<double>(same) / static_cast<double>(sf.pixels) << " % of pixels\n";
+}
+
+// kd-tree + re-rank against the exhaustive CIEDE2000 minimum (free mode) on a corner.
+void ReportExactness(const InversionFiles& files, const InversionOptions& free, bool quick, std::ostream& rep) {
+  InversionOptions ex = free;
+  ex.search.exhaustive = true;
+  ex.roi = Roi{0, 0, quick ? 20 : 40, quick ? 10 : 30};
+  InversionOptions kd = free;
+  kd.roi = ex.roi;
+  const auto t_ex = Clock::now();
+  const InversionResult re = InvertFiles(files, ex);
+  const double ex_s = Since(t_ex);
+  const InversionResult rk = InvertFiles(files, kd);
+  std::size_t n = 0, agree = 0;
+  double excess_sum = 0, excess_max = 0;
+  for (std::size_t p = 0; p < re.node_index.size(); ++p) {
+    if (re.node_index[p] < 0) continue;
+    ++n;
+    agree += re.node_index[p] == rk.node_index[p];
+    const double excess = rk.delta_e00[p] - re.delta_e00[p];
+    excess_sum += excess;
+    excess_max = std::max(excess_max, excess);
+  }
+  rep << "\n## kd-tree (k = 8) + CIEDE2000 re-rank vs exhaustive CIEDE2000, free mode, " << n << " pixels\n"
+      << "same node: " << 100.0 * static_cast<double>(agree) / static_cast<double>(n) << " %; dE00 excess mean "
+      << excess_sum / static_cast<double>(n) << ", max " << excess_max << "; exhaustive took " << ex_s << " s\n";
+}
+
 }  // namespace
 }  // namespace filmcolor
 
@@ -140,97 +231,20 @@ int main(int argc, char** argv) {
   InversionFiles files;
   files.image = dir + "/image.png";
   files.table = dir + "/table.h5";
-
-  // Paper mode, every global fitted.
   InversionResult paper = InvertFiles(files, o);
   if (!keep_dir.empty()) {
     std::filesystem::create_directories(keep_dir);
     WriteInversionOutputs(paper, o, files, "bench_invert", keep_dir, QuickLooks::kAll);
   }
-  const double fit_s = Stage(paper, "fit_d0_sweep") + Stage(paper, "fit_roughness_gain");
-  rep << "\n## paper mode (D0, alpha, gain fitted)\n"
-      << "fitted: D0 " << paper.d0_fit_nm << " nm (truth 118), alpha " << paper.roughness_fit
-      << " (truth 30), gain " << paper.gain_fit << " (truth 0.8), mean dE00 " << paper.mean_delta_e00 << "\n"
-      << "distinct colours: " << paper.distinct_colours << " of " << img.pixel_count() << " pixels\n";
-  for (const auto& [stage, s] : paper.timings_s) rep << "  " << stage << ": " << s << " s\n";
-  rep << "global fit: " << fit_s << " s\n"
-      << "per-pixel theta_m solve (colours + index + solve + maps): "
-      << mpx / (Stage(paper, "colours") + Stage(paper, "build_index") + Stage(paper, "solve_pixels") +
-                Stage(paper, "maps"))
-      << " Mpx/s\n"
-      << "whole run: " << Total(paper) << " s = " << mpx / Total(paper) << " Mpx/s\n"
-      << "ambiguity search and maps (on by default; --no-ambiguity skips it): "
-      << Stage(paper, "ambiguity") + Stage(paper, "ambiguity_maps") << " s, "
-      << (paper.ambiguity ? paper.ambiguity->ambiguous_pixels : 0) << " ambiguous pixels\n";
-
-  // Paper mode with the globals fixed (what a known sample needs).
-  InversionOptions fixed = o;
-  fixed.d0_nm = 118;
-  fixed.roughness = 30;
-  fixed.gain = 0.8;
-  const InversionResult pf = InvertFiles(files, fixed);
-  rep << "\n## paper mode, globals fixed (reads one table slice)\n";
-  for (const auto& [stage, s] : pf.timings_s) rep << "  " << stage << ": " << s << " s\n";
-  const double pf_solve = Stage(pf, "colours") + Stage(pf, "build_index") + Stage(pf, "solve_pixels") + Stage(pf, "maps");
-  rep << "theta_m solve: " << mpx / pf_solve << " Mpx/s; whole run " << mpx / Total(pf) << " Mpx/s\n";
-
-  // Free mode, gain fixed, kd-tree with the colour cache.
+  ReportPaper(paper, mpx, img.pixel_count(), rep);
+  ReportFixed(files, o, mpx, rep);
   InversionOptions free = o;
   free.mode = InversionMode::kFree;
   free.gain = 0.8;
-  const InversionResult fr = InvertFiles(files, free);
-  const double fr_solve = Stage(fr, "colours") + Stage(fr, "build_index") + Stage(fr, "solve_pixels") + Stage(fr, "maps");
-  rep << "\n## free mode (gain fixed 0.8), kd-tree k = 8 + colour cache\n";
-  for (const auto& [stage, s] : fr.timings_s) rep << "  " << stage << ": " << s << " s\n";
-  rep << "search points " << fr.search_points << " (valid nodes merged by identical Lab)\n"
-      << "solve: " << mpx / fr_solve << " Mpx/s; whole run " << mpx / Total(fr) << " Mpx/s\n"
-      << "ambiguity search and maps (kd-tree candidates, 64): "
-      << Stage(fr, "ambiguity") + Stage(fr, "ambiguity_maps") << " s, " << (fr.ambiguity ? fr.ambiguity->ambiguous_pixels : 0)
-      << " ambiguous pixels\n";
+  const InversionResult fr = ReportFree(files, free, mpx, rep);
+  ReportStraightforward(table, img, fr, mpx, quick ? 20000 : 200000, rep);
+  ReportExactness(files, free, quick, rep);
 
-  // Free mode without the colour cache (every pixel queried).
-  InversionOptions nocache = free;
-  nocache.colour_cache = false;
-  const InversionResult nc = InvertFiles(files, nocache);
-  const double nc_solve = Stage(nc, "colours") + Stage(nc, "build_index") + Stage(nc, "solve_pixels") + Stage(nc, "maps");
-  rep << "free mode without the colour cache: solve " << mpx / nc_solve << " Mpx/s\n";
-
-  // The straightforward design on a pixel sample.
-  const std::size_t sample = quick ? 20000 : 200000;  // straightforward-design pixels
-  const Straightforward sf = RunStraightforward(table, img, 0.8, sample);
-  const double sf_mpx_s = static_cast<double>(sf.pixels) / 1e6 / sf.seconds;
-  std::size_t same = 0;
-  for (std::size_t p = 0; p < sf.pixels; ++p) same += static_cast<std::int64_t>(sf.node[p]) == fr.node_index[p];
-  rep << "\n## straightforward design (one FLANN query per pixel, raw table, k = 8, re-rank, no cache)\n"
-      << sf.pixels << " pixels in " << sf.seconds << " s = " << sf_mpx_s << " Mpx/s\n"
-      << "free mode vs straightforward: " << (mpx / fr_solve) / sf_mpx_s << " x faster; same node for "
-      << 100.0 * static_cast<double>(same) / static_cast<double>(sf.pixels) << " % of pixels\n";
-
-  // kd-tree + re-rank against the exhaustive CIEDE2000 minimum (free mode).
-  {
-    InversionOptions ex = free;
-    ex.search.exhaustive = true;
-    ex.roi = Roi{0, 0, quick ? 20 : 40, quick ? 10 : 30};
-    InversionOptions kd = free;
-    kd.roi = ex.roi;
-    const auto t_ex = Clock::now();
-    const InversionResult re = InvertFiles(files, ex);
-    const double ex_s = Since(t_ex);
-    const InversionResult rk = InvertFiles(files, kd);
-    std::size_t n = 0, agree = 0;
-    double excess_sum = 0, excess_max = 0;
-    for (std::size_t p = 0; p < re.node_index.size(); ++p) {
-      if (re.node_index[p] < 0) continue;
-      ++n;
-      agree += re.node_index[p] == rk.node_index[p];
-      const double excess = rk.delta_e00[p] - re.delta_e00[p];
-      excess_sum += excess;
-      excess_max = std::max(excess_max, excess);
-    }
-    rep << "\n## kd-tree (k = 8) + CIEDE2000 re-rank vs exhaustive CIEDE2000, free mode, " << n << " pixels\n"
-        << "same node: " << 100.0 * static_cast<double>(agree) / static_cast<double>(n) << " %; dE00 excess mean "
-        << excess_sum / static_cast<double>(n) << ", max " << excess_max << "; exhaustive took " << ex_s << " s\n";
-  }
   std::cout << rep.str();
   if (!out_path.empty()) {
     std::filesystem::create_directories(std::filesystem::path(out_path).parent_path());

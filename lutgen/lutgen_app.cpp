@@ -559,13 +559,9 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
 }
 }  // namespace
 
-int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::ostream& err) {
-  CLI::App app{"lutgen: tabulates simulated CIELAB colours of anodized titanium (TiO2 on Ti) over film "
-               "thickness D0, facet tilt theta_m and lobe roughness alpha"};
-  app.require_subcommand(1);
-  app.set_version_flag("--version", std::string("lutgen ") + FILMCOLOR_VERSION);
-
-  TableOptions t;
+// `lutgen table`'s options into `t`; a recipe (tables/*.toml) holds them
+// under a [table] section.
+CLI::App* AddTableOptions(CLI::App& app, TableOptions& t) {
   CLI::App* table = app.add_subcommand("table", "Tabulate the forward model into an HDF5 table");
   // A recipe (tables/*.toml) holds the options of `table` under a [table]
   // section; --config belongs to the top-level app and falls through from the
@@ -612,8 +608,11 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   table->add_option("--chart-roughness", t.chart_roughness, "alpha of the chart (nearest axis value)")
       ->check(FiniteIn(0, 1e6))
       ->capture_default_str();
+  return table;
+}
 
-  ChartOptionsCli c;
+// `lutgen chart`'s options into `c`.
+CLI::App* AddChartOptions(CLI::App& app, ChartOptionsCli& c) {
   CLI::App* chart = app.add_subcommand("chart", "Draw a colour chart (PNG) of a table or of the principle model");
   chart->add_option("--table", c.table, "Table (.h5) to draw: theta_m across, D0 down, one alpha");
   chart->add_option("--out", c.out, "Output PNG")->required();
@@ -625,26 +624,25 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   chart->add_option("--thickness", c.thickness, "Thickness axis in nm for --principle")->capture_default_str();
   chart->add_option("--angle", c.angle, "Incidence angle axis in degrees for --principle")->capture_default_str();
   c.model.AddTo(chart);
+  return chart;
+}
 
-  SceneCli sc;
-  CLI::App* scene = app.add_subcommand(
-      "scene", "Render a synthetic microscope image, height map and truth from the forward model (for invert)");
-  AddSceneOptions(scene, sc);
-  scene->allow_config_extras(CLI::config_extras_mode::error);
-
-  const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
+// Parses `args` (argv[0] first); an exit code when the run ends here (help,
+// version, or a parse error reported on `err`), nothing to go on.
+using ParseOutcome = std::optional<int>;
+ParseOutcome Parse(CLI::App& app, const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
   try {
     std::vector<std::string> reversed(args.rbegin(), args.rend() - 1);  // CLI11 wants reverse order, no argv[0]
     app.parse(reversed);
   } catch (const CLI::CallForHelp&) {
     out << app.help();
-    return 0;
+    return ParseOutcome{0};
   } catch (const CLI::CallForAllHelp&) {
     out << app.help("", CLI::AppFormatMode::All);
-    return 0;
+    return ParseOutcome{0};
   } catch (const CLI::CallForVersion&) {
     out << "lutgen " << FILMCOLOR_VERSION << "\n";
-    return 0;
+    return ParseOutcome{0};
   } catch (const CLI::ConfigError& e) {
     // CLI11 says "INI was not able to parse KEY"; say what a recipe holds.
     std::string key = e.what();
@@ -652,11 +650,32 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
     if (key.rfind(prefix, 0) == 0) key = key.substr(prefix.size());
     err << "lutgen: --config: unknown key or section '" << key
         << "'; expected the options of `lutgen table` or `lutgen scene` under [table] or [scene] (see tables/)\n";
-    return 2;
+    return ParseOutcome{2};
   } catch (const CLI::ParseError& e) {
     err << "lutgen: " << e.what() << "\n";
-    return e.get_exit_code() == 0 ? 2 : e.get_exit_code();
+    return ParseOutcome{e.get_exit_code() == 0 ? 2 : e.get_exit_code()};
   }
+  return std::nullopt;
+}
+
+int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::ostream& err) {
+  CLI::App app{"lutgen: tabulates simulated CIELAB colours of anodized titanium (TiO2 on Ti) over film "
+               "thickness D0, facet tilt theta_m and lobe roughness alpha"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("lutgen ") + FILMCOLOR_VERSION);
+
+  TableOptions t;
+  CLI::App* table = AddTableOptions(app, t);
+  ChartOptionsCli c;
+  CLI::App* chart = AddChartOptions(app, c);
+  SceneCli sc;
+  CLI::App* scene = app.add_subcommand(
+      "scene", "Render a synthetic microscope image, height map and truth from the forward model (for invert)");
+  AddSceneOptions(scene, sc);
+  scene->allow_config_extras(CLI::config_extras_mode::error);
+
+  const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
+  if (const ParseOutcome done = Parse(app, args, out, err)) return *done;
   try {
     if (table->parsed()) return RunTable(t, args, table->config_to_str(true, false), out, err);
     if (chart->parsed()) return RunChart(c, out);
