@@ -84,8 +84,9 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
   return j;
 }
 
-// summary.json's blocks of the parts that are types of their own (found by
-// nlohmann::json through argument-dependent lookup).
+// summary.json's blocks of the parts that are types of their own and need
+// nothing else (found by nlohmann::json through argument-dependent lookup);
+// the blocks that also report options are the functions below.
 void to_json(nlohmann::json& j, const FilmIndexFit& f) {
   j = {{"model", FilmIndexModelName(f.model)},
        {"parameter", f.parameter},
@@ -98,6 +99,21 @@ void to_json(nlohmann::json& j, const FilmIndexFit& f) {
        {"evaluations", f.evaluations},
        {"profile", {{"parameter", f.profile_parameter}, {"mean_delta_e00", f.profile_objective}}},
        {"node_index", "refers to the regenerated theta_m column at the fitted index"}};
+}
+
+void to_json(nlohmann::json& j, const D0Sweep& s) {
+  j = {{"d0_nm", s.d0_nm},
+       {"mean_delta_e00", s.mean_delta_e00},
+       {"threshold", s.threshold},
+       {"below_threshold_nm", {NumberOrNull(s.below_lo_nm), NumberOrNull(s.below_hi_nm)}}};
+}
+
+void to_json(nlohmann::json& j, const D0Refinement& d) {
+  j = {{"d0_nm", d.d0_nm}, {"mean_delta_e00", d.objective}};
+}
+
+void to_json(nlohmann::json& j, const RoughnessGainFit& f) {
+  j = {{"roughness", f.roughness}, {"mean_delta_e00", f.objective_per_alpha}, {"gain", f.gain_per_alpha}};
 }
 
 void to_json(nlohmann::json& j, const TruthComparison& t) {
@@ -164,21 +180,10 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
 
 // The paper mode's sweep, the α/gain fit, the D0 refinement and --refine.
 void FitsJson(nlohmann::json& j, const InversionResult& r, const InversionOptions& o) {
-  if (r.d0_sweep) {
-    const D0Sweep& s = *r.d0_sweep;
-    j["d0_sweep"] = {{"d0_nm", s.d0_nm},
-                     {"mean_delta_e00", s.mean_delta_e00},
-                     {"threshold", s.threshold},
-                     {"below_threshold_nm", {NumberOrNull(s.below_lo_nm), NumberOrNull(s.below_hi_nm)}}};
-  }
+  if (r.d0_sweep) j["d0_sweep"] = *r.d0_sweep;
   if (o.refine) j["refine"] = {{"colours_tried", r.refine_queries}, {"colours_improved", r.refined_colours}};
-  if (r.d0_refinement)
-    j["d0_refinement"] = {{"d0_nm", r.d0_refinement->d0_nm}, {"mean_delta_e00", r.d0_refinement->objective}};
-  if (r.roughness_gain) {
-    j["roughness_fit"] = {{"roughness", r.roughness_gain->roughness},
-                          {"mean_delta_e00", r.roughness_gain->objective_per_alpha},
-                          {"gain", r.roughness_gain->gain_per_alpha}};
-  }
+  if (r.d0_refinement) j["d0_refinement"] = *r.d0_refinement;
+  if (r.roughness_gain) j["roughness_fit"] = *r.roughness_gain;
 }
 
 // The order check and the ambiguity.
