@@ -12,7 +12,7 @@
 #   plot    raster figures (OpenCV)
 #
 # optics and colour use the standard library only (and OpenMP).
-add_library(filmcolor_core core/atomic_file.cpp core/mask_codes.cpp core/stencil.cpp core/text.cpp)
+add_library(filmcolor_core core/atomic_file.cpp core/input_file.cpp core/mask_codes.cpp core/stencil.cpp core/text.cpp)
 target_include_directories(filmcolor_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(filmcolor_core PUBLIC OpenMP::OpenMP_CXX PRIVATE filmcolor_warnings)
 target_compile_definitions(filmcolor_core PUBLIC FILMCOLOR_VERSION="${PROJECT_VERSION}")

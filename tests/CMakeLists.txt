@@ -23,6 +23,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_text:filmcolor_core"
   "test_stencil:filmcolor_core"
   "test_statistics:filmcolor_core"
+  "test_input_file:filmcolor_core"
   "test_colour:filmcolor_colour"
   "test_ciede2000:filmcolor_colour"
   "test_wavelength_grid:filmcolor_colour"

@@ -29,6 +29,7 @@
 
 #include "common/colour/wavelength_grid.h"
 #include "common/core/errors.h"
+#include "common/core/input_file.h"
 #include "common/core/text.h"
 
 namespace filmcolor {
@@ -450,9 +451,8 @@ std::shared_ptr<const Material> MaterialFromSpec(const std::string& spec, const 
     throw InputError(what + ": unknown material '" + spec + "' (expected one of: " + names +
                      " or a .yml/.yaml/.csv path)");
   }
-  std::error_code ec;
-  if (!std::filesystem::exists(spec, ec))
-    throw InputError(what + ": material file '" + spec + "' does not exist");
+  if (const std::string problem = InputFileProblem(spec); !problem.empty())
+    throw InputError(what + ": material file '" + spec + "' " + problem);
   try {
     return yaml ? LoadRefractiveIndexInfoYaml(spec) : LoadNkCsv(spec);
   } catch (const InputError& e) {

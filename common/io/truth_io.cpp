@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "common/core/errors.h"
+#include "common/core/input_file.h"
 #include "common/io/hdf5_util.h"
 
 namespace filmcolor {
@@ -13,11 +14,8 @@ namespace {
 class TruthReader {
  public:
   explicit TruthReader(std::string path) : path_(std::move(path)) {
-    namespace fs = std::filesystem;
-    std::error_code ec;
-    const fs::file_status status = fs::status(path_, ec);
-    if (!fs::exists(status)) Fail("the file does not exist");
-    if (fs::is_directory(status)) Fail("is a folder, expected a truth.h5 file");
+    if (const std::string problem = InputFileProblem(path_); !problem.empty())
+      Fail(problem + ", expected a truth.h5 file");
     if (H5Fis_hdf5(path_.c_str()) <= 0) {
       TakeHdf5ErrorDetail();
       Fail("not an HDF5 file");
