@@ -2,6 +2,8 @@
 # result files; a thin main.
 add_library(invert_lib
   ambiguity.cpp
+  batch.cpp
+  batch_io.cpp
   camera.cpp
   film_index_fit.cpp
   global_fit.cpp

@@ -6,6 +6,7 @@
 #include <limits>
 #include <memory>
 #include <sstream>
+#include <tuple>
 
 #include "common/core/errors.h"
 #include "common/core/units.h"
@@ -84,13 +85,15 @@ constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
 // One run of the inversion (Invert), one method per stage in the
 // order Run() calls them; each stage leaves its products in the members for
 // the stages after it.  Not copyable or movable: the AlternativeFinder keeps
-// references to table_, slice_ and *search_.
+// references to table_, slice_ and *search_ (which a SearchIndexCache may
+// share with other runs).
 class InversionRun {
  public:
   InversionRun(const InversionInputs& in, const InversionOptions& o, const StageObserver& on_stage);
   InversionRun(const InversionRun&) = delete;
   InversionRun& operator=(const InversionRun&) = delete;
   InversionResult Run();  // every stage in order; the result
+  JointFitSamples Samples(std::size_t coarse_pixels);  // the stages up to the colours; the joint fit's samples
 
  private:
   // The answer for one query (a distinct colour, or a pixel without the cache).
@@ -114,6 +117,7 @@ class InversionRun {
   void FitPaperGlobals();        // paper mode: the joint fit, or the sweep, α/g and D0 refinement
   void SweepPaperD0(const FitSample& sample);  // paper mode: the D0 sweep at θm = 0
   void FitPaperJoint();          // paper mode, --d0-method joint: every global at once
+  JointFitSamples JointSamples(std::size_t coarse_pixels) const;  // the joint fit's samples of the colours
   void FitPaperRoughnessGain();  // paper mode: α and the gain at the swept D0
   void RefinePaperD0();          // paper mode: --d0-refine, then α and g again
   void FitGrainGain();           // grain mode: α (given or fitted) and the gain's valley edge
@@ -164,7 +168,7 @@ class InversionRun {
   double gain_ = 1.0;
   FitSample sample_;
   SliceNodes slice_;
-  std::unique_ptr<NodeSearch> search_;
+  std::shared_ptr<const NodeSearch> search_;
   // The per-pixel solve.
   std::vector<Vec3> query_lab_;
   std::vector<std::uint32_t> pixel_query_;
@@ -205,6 +209,16 @@ InversionResult InversionRun::Run() {
   return std::move(result_);
 }
 
+JointFitSamples InversionRun::Samples(std::size_t coarse_pixels) {
+  CheckModeOptions();
+  ReadInputs();
+  ReadTable();
+  InitialMasks();
+  if (o_.roi_flat) AnalyseHeights();  // the flat square crops the region; nothing else here needs the heights
+  CompactPixelColours();
+  return JointSamples(coarse_pixels);
+}
+
 void InversionRun::CheckModeOptions() {
   if (o_.fit_film_index && o_.mode != InversionMode::kPaper)
     throw QuantityError(q::kFilmIndexFit, "needs the paper mode (the index is a global of the paper fit)");
@@ -216,6 +230,16 @@ void InversionRun::CheckModeOptions() {
   if (joint) CheckJointFitOptions(o_.joint);
   if (grain_mode_ && o_.d0_nm)
     throw QuantityError(q::kFixedD0, "not in grain mode (every grain fits its own thickness)");
+  if (o_.given_globals) {
+    const InversionOptions::GivenGlobals& g = *o_.given_globals;
+    if (!joint)
+      throw InputError("given globals (D0, alpha and gain of another fit) need the paper mode and the joint D0 method");
+    if (o_.d0_nm || o_.roughness || o_.gain || o_.fit_film_index)
+      throw InputError("given globals (D0, alpha and gain of another fit) do not go with a fixed D0, alpha or gain "
+                       "or with the film-index fit");
+    if (!std::isfinite(g.d0_nm) || !std::isfinite(g.roughness) || !(g.gain > 0 && std::isfinite(g.gain)))
+      throw InputError("given globals: expected a finite D0 and alpha and a gain > 0");
+  }
   if (grain_mode_ && o_.order_check == InversionOptions::OrderCheck::kOn)
     throw QuantityError(q::kOrderCheck, "not in grain mode (the ambiguity maps cover the grain slices)");
   // Checked before any work (they are used only at the end of the run).
@@ -391,26 +415,30 @@ void InversionRun::FitPaperJoint() {
   jo.d0_nm = o_.d0_nm;
   jo.roughness = o_.roughness;
   jo.gain = o_.gain;
+  if (o_.given_globals) {
+    const InversionOptions::GivenGlobals& g = *o_.given_globals;
+    const TableAxes& ax = table_.axes;
+    if (g.d0_nm < ax.d0_nm.front() || g.d0_nm > ax.d0_nm.back() || g.roughness < ax.roughness.front() ||
+        g.roughness > ax.roughness.back()) {
+      std::ostringstream os;
+      os << in_.table.Name() << ": the given globals D0 " << g.d0_nm << " nm, alpha " << g.roughness
+         << " lie outside the table's axes (D0 " << ax.d0_nm.front() << ".." << ax.d0_nm.back() << " nm, alpha "
+         << ax.roughness.front() << ".." << ax.roughness.back() << ")";
+      throw InputError(os.str());
+    }
+    jo.d0_nm = g.d0_nm;
+    jo.roughness = g.roughness;
+    jo.gain = g.gain;
+  }
   jo.fit_film_index = o_.fit_film_index;
   jo.film_index = o_.film_index;
-  const auto ml = table_.number_attrs.find("min_lightness");
-  jo.min_lightness = ml != table_.number_attrs.end() ? ml->second : 1.0;
-  // The fit leaves out colours with a channel clipped at zero (global_fit.h
-  // ChannelClippedAtZero) unless that would leave nothing; the pixels are
-  // still solved.  The sweep's curve, for the record, keeps the paper's
-  // sample.
-  std::vector<char> clipped = ChannelClippedAtZero(colours_);
-  std::size_t clipped_pixels = 0;
-  for (std::size_t c = 0; c < clipped.size(); ++c)
-    if (clipped[c]) clipped_pixels += colours_.count[c];
-  if (clipped_pixels == colours_.valid_pixels) {
-    clipped.clear();
-    clipped_pixels = 0;
-  }
-  const FitSample sample = MakeFitSample(colours_, o_.fit_sample_pixels, o_.seed, clipped);
-  const FitSample coarse = MakeFitSample(colours_, jo.coarse_pixels, o_.seed + 1, clipped);
+  const JointFitSamples samples = JointSamples(jo.coarse_pixels);
+  jo.min_lightness = samples.min_lightness;
+  const FitSample& sample = samples.sample;
+  const FitSample& coarse = samples.coarse;
+  const std::size_t clipped_pixels = samples.clipped_pixels_left_out;
   const TableAxes& ax = table_.axes;
-  if (!o_.d0_nm && std::abs(ax.theta_m_deg[NearestIndex(ax.theta_m_deg, 0.0)]) <= 1e-9)
+  if (!o_.d0_nm && !o_.given_globals && std::abs(ax.theta_m_deg[NearestIndex(ax.theta_m_deg, 0.0)]) <= 1e-9)
     SweepPaperD0(MakeFitSample(colours_, jo.coarse_pixels, o_.seed + 1));
   const CieData& cie = Cie();
   const FacetFilmModel base = ModelFromTable(table_, cie);
@@ -444,6 +472,29 @@ void InversionRun::FitPaperJoint() {
   d0_index_ = alpha_index_ = 0;
   gain_ = f.gain;
   timer_.Done("fit_joint");
+}
+
+// The fit leaves out colours with a channel clipped at zero (global_fit.h
+// ChannelClippedAtZero) unless that would leave nothing; the pixels are
+// still solved.  (The sweep's curve, for the record, keeps the paper's
+// sample.)
+JointFitSamples InversionRun::JointSamples(std::size_t coarse_pixels) const {
+  std::vector<char> clipped = ChannelClippedAtZero(colours_);
+  std::size_t clipped_pixels = 0;
+  for (std::size_t c = 0; c < clipped.size(); ++c)
+    if (clipped[c]) clipped_pixels += colours_.count[c];
+  if (clipped_pixels == colours_.valid_pixels) {
+    clipped.clear();
+    clipped_pixels = 0;
+  }
+  JointFitSamples s;
+  s.sample = MakeFitSample(colours_, o_.fit_sample_pixels, o_.seed, clipped);
+  s.coarse = MakeFitSample(colours_, coarse_pixels, o_.seed + 1, clipped);
+  s.valid_pixels = colours_.valid_pixels;
+  s.clipped_pixels_left_out = clipped_pixels;
+  const auto ml = table_.number_attrs.find("min_lightness");
+  s.min_lightness = ml != table_.number_attrs.end() ? ml->second : 1.0;
+  return s;
 }
 
 // α and the gain at the D0 (starting from the sweep's gain there).
@@ -501,13 +552,37 @@ void InversionRun::FitGrainGain() {
   }
 }
 
-// The searched slice (the fitted / fixed D0 and α, or all) and its index.
+// The searched slice (the fitted / fixed D0 and α, or all) and its index;
+// a slice of the source's table from the shared indices when there are
+// (the joint fit's regenerated column is this run's own).
 void InversionRun::BuildSearch() {
-  slice_ = CollectValidNodes(table_, d0_index_, alpha_index_);
-  if (slice_.nodes.empty())
-    throw InputError(in_.table.Name() +
-                     ": no valid node in the selected slice; regenerate the table or choose other --d0/--roughness");
-  search_ = std::make_unique<NodeSearch>(slice_.lab, slice_.nodes, o_.search);
+  const auto empty_slice = [&] {
+    return InputError(in_.table.Name() +
+                      ": no valid node in the selected slice; regenerate the table or choose other --d0/--roughness");
+  };
+  if (in_.search_indices && !result_.joint_fit) {
+    SearchIndexCache::Key key;
+    key.d0_first = d0_offset_;
+    key.d0_count = table_.axes.nD0();
+    key.alpha_first = alpha_offset_;
+    key.alpha_count = table_.axes.nAlpha();
+    key.d0_index = d0_index_;
+    key.alpha_index = alpha_index_;
+    key.knn = o_.search.knn;
+    key.certified = o_.search.certified;
+    key.exhaustive = o_.search.exhaustive;
+    const std::shared_ptr<const SearchIndexCache::Entry> entry = in_.search_indices->Get(key, o_.search, [&] {
+      SliceNodes slice = CollectValidNodes(table_, d0_index_, alpha_index_);
+      if (slice.nodes.empty()) throw empty_slice();
+      return slice;
+    });
+    slice_ = entry->slice;
+    search_ = std::shared_ptr<const NodeSearch>(entry, entry->search.get());  // keeps the entry alive
+  } else {
+    slice_ = CollectValidNodes(table_, d0_index_, alpha_index_);
+    if (slice_.nodes.empty()) throw empty_slice();
+    search_ = std::make_shared<const NodeSearch>(slice_.lab, slice_.nodes, o_.search);
+  }
   result_.search_points = search_->point_count();
   timer_.Done("build_index");
 }
@@ -885,6 +960,53 @@ void InversionRun::Statistics() {
 
 InversionResult Invert(const InversionInputs& inputs, const InversionOptions& options, const StageObserver& on_stage) {
   return InversionRun(inputs, options, on_stage).Run();
+}
+
+JointFitSamples DrawJointFitSamples(const InversionInputs& inputs, const InversionOptions& options,
+                                    std::size_t coarse_pixels) {
+  return InversionRun(inputs, options, {}).Samples(coarse_pixels);
+}
+
+bool SearchIndexCache::Key::operator<(const Key& o) const {
+  return std::tie(d0_first, d0_count, alpha_first, alpha_count, d0_index, alpha_index, knn, certified, exhaustive) <
+         std::tie(o.d0_first, o.d0_count, o.alpha_first, o.alpha_count, o.d0_index, o.alpha_index, o.knn, o.certified,
+                  o.exhaustive);
+}
+
+// One key's index: built once under its own lock, so that runs asking for
+// other keys do not wait for it.
+struct SearchIndexCache::Slot {
+  std::mutex mutex;
+  std::shared_ptr<const Entry> entry;
+};
+
+std::shared_ptr<const SearchIndexCache::Entry> SearchIndexCache::Get(const Key& key, const SearchOptions& search,
+                                                                     const std::function<SliceNodes()>& make) {
+  std::shared_ptr<Slot> slot;
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    std::shared_ptr<Slot>& s = slots_[key];
+    if (!s) s = std::make_shared<Slot>();
+    slot = s;
+  }
+  const std::lock_guard<std::mutex> lock(slot->mutex);
+  if (!slot->entry) {
+    auto entry = std::make_shared<Entry>();
+    entry->slice = make();
+    entry->search = std::make_unique<NodeSearch>(entry->slice.lab, entry->slice.nodes, search);
+    slot->entry = std::move(entry);
+  }
+  return slot->entry;
+}
+
+std::size_t SearchIndexCache::size() const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  std::size_t n = 0;
+  for (const auto& [key, slot] : slots_) {
+    const std::lock_guard<std::mutex> slot_lock(slot->mutex);
+    n += slot->entry != nullptr;
+  }
+  return n;
 }
 
 }  // namespace filmcolor

@@ -8,6 +8,8 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -86,6 +88,18 @@ struct InversionOptions {
   // Grain mode (invert/grain_fit.h): grouping rule and D0 window.
   GrainGroupingOptions grain_grouping;
   double grain_window_nm = 3.0;
+  // Paper mode, --d0-method joint: D0 (nm), α and g given as continuous
+  // values — not nodes of the table's axes, unlike d0_nm and roughness —
+  // e.g. the globals of one joint fit over many frames (invert --images
+  // --shared-globals, invert/batch.h).  The run treats them as fixed: the
+  // whole table is read, the D0 sweep is skipped, the joint fit only
+  // evaluates this image's objective there (no profiles) and the per-pixel
+  // solve runs on their θm column.  D0 and α must lie within the table's
+  // axes; not with d0_nm, roughness, gain or fit_film_index.
+  struct GivenGlobals {
+    double d0_nm = 0, roughness = 0, gain = 1;
+  };
+  std::optional<GivenGlobals> given_globals;
 };
 
 // The height-map analysis (docs/model.md §5): per pixel of the region its
@@ -154,6 +168,42 @@ struct InversionResult {
   std::size_t pixels_in_grains = 0;
 };
 
+// Search indices over slices of one table source, shared by the runs on it
+// (invert --images: every frame of a batch searches the same table, and in
+// free mode each would otherwise build the same kd-tree over the whole
+// table).  An index is built by the first run that asks for it; runs on
+// other threads that ask meanwhile wait for it.  Thread-safe.  Only slices
+// of the source's table are shared: the joint fit's θm column is
+// regenerated at each run's own globals.
+class SearchIndexCache {
+ public:
+  struct Entry {
+    SliceNodes slice;
+    std::unique_ptr<NodeSearch> search;
+  };
+  // The read selection (first index and count per axis, as read from the
+  // source), the slice within it (unset: every value of the axis) and the
+  // search method.
+  struct Key {
+    std::size_t d0_first = 0, d0_count = 0, alpha_first = 0, alpha_count = 0;
+    std::optional<std::size_t> d0_index, alpha_index;
+    int knn = 0;
+    bool certified = false, exhaustive = false;
+    bool operator<(const Key& other) const;
+  };
+  // The index of `key`, made by `make` (which returns the slice; the index
+  // is built over it) when absent.  An exception from `make` leaves the
+  // entry absent (the next caller tries again).
+  std::shared_ptr<const Entry> Get(const Key& key, const SearchOptions& search,
+                                   const std::function<SliceNodes()>& make);
+  std::size_t size() const;  // indices built
+
+ private:
+  struct Slot;
+  mutable std::mutex mutex_;
+  std::map<Key, std::shared_ptr<Slot>> slots_;
+};
+
 // What one inversion works on: data, not files (invert/invert_files.h reads
 // them).  The table is a source because a run reads only the slices it needs
 // (a fixed D0 or α: one slice).
@@ -163,6 +213,8 @@ struct InversionInputs {
   const CieData& cie;                   // for the stages that evaluate the forward model
   const HeightMap* heights = nullptr;   // optional: the image's or the ROI's size
   const SceneTruth* truth = nullptr;    // optional: lutgen scene's truth, compared (validation)
+  // Optional: indices shared with the other runs on `table` (invert/batch.h).
+  SearchIndexCache* search_indices = nullptr;
 };
 
 // Called after each stage with its wall time (also in InversionResult::timings_s).
@@ -172,5 +224,21 @@ using StageObserver = std::function<void(const std::string& stage, double second
 // was wrong and what was expected).  Opens no file and prints nothing.
 InversionResult Invert(const InversionInputs& inputs, const InversionOptions& options,
                        const StageObserver& on_stage = {});
+
+// The fit samples the paper mode's joint fit of this image would draw (the
+// stages of Invert up to "colours", then the samples of FitPaperJoint), for a
+// joint fit over several images (invert --images --shared-globals): `sample`
+// of options.fit_sample_pixels pixels (seed options.seed) and `coarse` of
+// `coarse_pixels` (seed + 1), both without the colours with a channel
+// clipped at zero (global_fit.h ChannelClippedAtZero) unless that would
+// leave none.  Throws InputError as Invert does (e.g. every pixel masked).
+struct JointFitSamples {
+  FitSample sample, coarse;
+  std::size_t valid_pixels = 0;             // of the region, before the clipped ones are left out
+  std::size_t clipped_pixels_left_out = 0;  // valid pixels with a channel at 0, not sampled
+  double min_lightness = 1.0;               // the table's (JointFitOptions::min_lightness)
+};
+JointFitSamples DrawJointFitSamples(const InversionInputs& inputs, const InversionOptions& options,
+                                    std::size_t coarse_pixels);
 
 }  // namespace filmcolor

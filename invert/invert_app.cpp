@@ -2,16 +2,24 @@
 
 #include <omp.h>
 
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
+#include <iostream>
+#include <optional>
 #include <ostream>
+#include <sstream>
 
 #include "common/cli/cli_util.h"
 #include "common/cli/cli_validators.h"
 #include "common/io/image_io.h"
 #include "common/core/errors.h"
+#include "invert/batch.h"
+#include "invert/batch_io.h"
 #include "invert/invert_files.h"
 #include "invert/inversion.h"
 #include "invert/map_export.h"
@@ -106,6 +114,10 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, bool pn
 struct CliSettings {
   InversionOptions o;
   InversionFiles files;
+  std::vector<std::string> images;  // --image, once (a single run) or more (a batch)
+  std::string image_list;           // --images LIST (a batch)
+  bool shared_globals = false;
+  int frames_at_once = 0;
   bool quiet = false, no_cache = false, no_ambiguity = false;
   int threads = 0;
   std::string out_dir, mode = "paper", roi, gain = "auto", search = "kdtree", d0, roughness, max_de;
@@ -116,7 +128,10 @@ struct CliSettings {
 
 // Inputs, outputs, the fixed globals, masks and the search.
 void AddInputOptions(CLI::App& app, CliSettings& c) {
-  app.add_option("--image", c.files.image, "Microscope image (PNG/TIFF/BMP/JPEG, 8/16-bit RGB)")->required();
+  app.add_option("--image", c.images,
+                 "Microscope image (PNG/TIFF/BMP/JPEG, 8/16-bit RGB); given more than once, a batch (as --images)")
+      ->take_all()
+      ->expected(1);
   app.add_option("--table", c.files.table, "Table from `lutgen table` (.h5)")->required();
   app.add_option("--out", c.out_dir, "Output folder (created if missing; its parent must exist)")->required();
   app.add_option("--quicklooks", c.quicklooks,
@@ -178,6 +193,21 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--seed", c.o.seed, "Seed of the fit sample")->capture_default_str();
   app.add_option("--threads", c.threads, "OpenMP threads (0 = all cores)")->capture_default_str();
   app.add_flag("--quiet", c.quiet, "No progress on stderr");
+}
+
+// Many frames in one process (invert/batch.h, docs/invert.md "Many frames").
+void AddBatchOptions(CLI::App& app, CliSettings& c) {
+  app.add_option("--images", c.image_list,
+                 "A batch: a text file of image[,height-map] lines (blank lines and # comments skipped, paths "
+                 "relative to the file's folder); --out then holds one folder per frame and batch_summary.csv/json. "
+                 "Exit code 3 when some frames failed");
+  app.add_flag("--shared-globals", c.shared_globals,
+               "Batch, paper mode: fit D0, roughness and gain once, jointly over a sample of every frame (one "
+               "sample, one anodizing run), then invert every frame with them; default: fitted per frame");
+  app.add_option("--frames-at-once", c.frames_at_once,
+                 "Batch: frames inverted at once, the threads split between them (0 = one per thread)")
+      ->check(CLI::Range(0, 4096))
+      ->capture_default_str();
 }
 
 // The global fits (joint and sweep) and --refine.
@@ -325,6 +355,67 @@ void ApplySettings(CliSettings& c) {
   if (c.o.fit_sample_pixels == 0) throw InputError("--fit-sample: expected at least 1 pixel");
 }
 
+// A batch: --images, or --image more than once.
+bool IsBatch(const CliSettings& c) { return !c.image_list.empty() || c.images.size() > 1; }
+
+// The options that do not go with a batch, or that a batch needs.
+void CheckBatchOptions(const CliSettings& c, const CLI::App& app) {
+  if (!c.image_list.empty() && !c.images.empty())
+    throw InputError("--images: not with --image (list every frame in the file)");
+  if (app.count("--height") > 0)
+    throw InputError("--height: not in a batch; give each frame's height map in the --images list "
+                     "(image,height-map)");
+  if (!c.files.truth.empty()) throw InputError("--truth: not in a batch (one truth belongs to one image)");
+}
+
+// The frames of --images LIST or of the --image values.
+std::vector<BatchFrame> BatchFrames(const CliSettings& c) {
+  if (!c.image_list.empty()) return ReadImageList(c.image_list);
+  std::vector<BatchFrame> frames;
+  for (const std::string& image : c.images) frames.push_back(BatchFrame{image, "", 0});
+  return frames;
+}
+
+// One line per frame, then the batch's totals.
+void PrintBatchTable(const BatchResult& r, const std::string& dir, std::ostream& out) {
+  std::size_t width = 5;
+  for (const FrameOutcome& f : r.frames) width = std::max(width, f.folder.size());
+  const auto value = [](const std::optional<double>& v, int precision) {
+    std::ostringstream os;
+    if (v) os << std::setprecision(precision) << *v;
+    else os << "-";
+    return os.str();
+  };
+  out << std::left << std::setw(static_cast<int>(width) + 2) << "frame" << std::setw(8) << "status" << std::setw(10)
+      << "D0 nm" << std::setw(10) << "alpha" << std::setw(10) << "gain" << std::setw(11) << "mean dE00"
+      << std::setw(9) << "valid" << "time s\n";
+  for (const FrameOutcome& f : r.frames) {
+    out << std::left << std::setw(static_cast<int>(width) + 2) << f.folder << std::setw(8) << (f.ok ? "ok" : "failed");
+    if (!f.ok) {
+      out << f.error << "\n";
+      continue;
+    }
+    const double pixels = static_cast<double>(f.region_pixels);
+    std::ostringstream valid;
+    valid << std::fixed << std::setprecision(1)
+          << (f.region_pixels ? 100.0 * static_cast<double>(f.valid_pixels) / pixels : 0.0) << "%";
+    out << std::setw(10) << value(f.d0_nm, 5) << std::setw(10) << value(f.roughness, 5) << std::setw(10)
+        << value(f.gain, 5) << std::setw(11) << value(f.mean_delta_e00, 4) << std::setw(9) << valid.str()
+        << std::setprecision(3) << f.seconds << "\n";
+  }
+  out << std::right << std::setprecision(5);
+  if (r.shared) {
+    const JointFit& s = r.shared->fit;
+    out << "shared globals  D0 " << s.d0_nm << " nm, alpha " << s.roughness << ", gain " << s.gain << " from "
+        << r.shared->frames << " frames (intervals in batch_summary.json)\n";
+  }
+  const double total = r.total_s;
+  out << "batch           " << r.frames.size() << " frames, " << r.failed() << " failed, " << std::setprecision(4)
+      << total << " s (" << (total > 0 ? static_cast<double>(r.frames.size()) / total : 0.0) << " frames/s), "
+      << r.workers << " at once x " << r.threads_per_worker << " thread(s)\n"
+      << "outputs         " << dir << "/{<frame>/, " << kBatchSummaryCsv << ", " << kBatchSummaryJson << "}\n";
+}
+
 // --out DIR: an existing folder, or a new one in an existing parent.
 void PrepareOutputFolder(const std::string& dir, bool& created) {
   namespace fs = std::filesystem;
@@ -348,28 +439,64 @@ void RemoveIfCreated(const std::string& dir, bool created) {
   if (created) std::filesystem::remove(dir, ec);
 }
 
-}  // namespace
+QuickLooks ParseQuickLooks(const std::string& text) {
+  return text == "none" ? QuickLooks::kNone : text == "all" ? QuickLooks::kAll : QuickLooks::kBasic;
+}
 
-int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::ostream& err) {
-  const auto start = std::chrono::steady_clock::now();
+// A batch (invert/batch.h): exit 0 when every frame succeeded, 4 when some
+// failed (each with its error in the batch summary), 1 when the batch itself
+// is bad, 3 on an internal error (as for one image).
+int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::string>& args, std::ostream& out,
+                   std::ostream& err) {
   bool created_out_dir = false;
-  CLI::App app{"invert: maps every pixel of a microscope image of anodized titanium to the nearest simulated "
-               "table colour (CIEDE2000) and recovers facet tilt theta_m and film thickness D"};
-  CliSettings c;
-  AddInputOptions(app, c);
-  AddFitOptions(app, c);
-  AddAnalysisOptions(app, c);
-  const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
   try {
-    std::vector<std::string> reversed(args.rbegin(), args.rend() - 1);
-    app.parse(reversed);
-  } catch (const CLI::CallForHelp&) {
-    out << app.help();
-    return 0;
-  } catch (const CLI::ParseError& e) {
-    err << "invert: " << e.what() << "\n";
-    return e.get_exit_code() == 0 ? 2 : e.get_exit_code();
+    ApplyThreadCount(c.threads, err, "invert");
+    CheckBatchOptions(c, app);
+    const std::vector<BatchFrame> frames = BatchFrames(c);
+    PrepareOutputFolder(c.out_dir, created_out_dir);
+    ApplySettings(c);
+    BatchOptions b;
+    b.inversion = c.o;
+    b.height_options = c.files.height_options;
+    b.table = c.files.table;
+    b.out_dir = c.out_dir;
+    b.quicklooks = ParseQuickLooks(c.quicklooks);
+    b.exports = MapExportOptions{ParseExportFormats(c.export_formats), std::nullopt};
+    if (app.count("--pixel-size") > 0) b.exports.pixel_size_nm = c.o.pixel_size_nm;
+    b.command_line = JoinArgs(args);
+    b.shared_globals = c.shared_globals;
+    b.workers = c.frames_at_once;
+    b.flags = kFlagsByQuantity;
+    b.flags[inversion_quantity::kHeightMap] = "height map";  // from the list, not --height
+    const bool terminal = &err == &std::cerr && isatty(STDERR_FILENO) != 0;
+    const BatchResult r = InvertBatch(frames, b, BatchProgressPrinter(err, terminal, c.quiet));
+    PrintBatchTable(r, c.out_dir, out);
+    if (r.failed() == 0) return 0;
+    err << "invert: " << r.failed() << " of " << r.frames.size() << " frames failed; see "
+        << (std::filesystem::path(c.out_dir) / kBatchSummaryCsv).string() << "\n";
+    return 4;
+  } catch (const InputError& e) {
+    RemoveIfCreated(c.out_dir, created_out_dir);
+    err << "invert: error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    RemoveIfCreated(c.out_dir, created_out_dir);
+    err << "invert: internal error: " << e.what() << "\n";
+    return 3;
   }
+}
+
+// One image, as before batches existed: exit 0, 1 for bad input, 3 on an
+// internal error.  `start`: when the command line was received (the
+// printed time is the whole run).
+int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::string>& args, std::ostream& out,
+                    std::ostream& err, std::chrono::steady_clock::time_point start) {
+  bool created_out_dir = false;
+  if (c.shared_globals) {
+    err << "invert: error: --shared-globals: needs a batch (--images LIST or several --image)\n";
+    return 1;
+  }
+  c.files.image = c.images.front();
   try {
     ApplyThreadCount(c.threads, err, "invert");
     PrepareOutputFolder(c.out_dir, created_out_dir);
@@ -378,9 +505,7 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";
     };
     InversionResult r = WithFlagNames(kFlagsByQuantity, [&] { return InvertFiles(c.files, c.o, print_stage); });
-    const QuickLooks quicklooks = c.quicklooks == "none"  ? QuickLooks::kNone
-                                  : c.quicklooks == "all" ? QuickLooks::kAll
-                                                          : QuickLooks::kBasic;
+    const QuickLooks quicklooks = ParseQuickLooks(c.quicklooks);
     MapExportOptions exports{ParseExportFormats(c.export_formats), std::nullopt};
     if (app.count("--pixel-size") > 0) exports.pixel_size_nm = c.o.pixel_size_nm;  // the default is not a calibration
     WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir, quicklooks, print_stage, exports);
@@ -395,6 +520,41 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
     err << "invert: internal error: " << e.what() << "\n";
     return 3;
   }
+}
+
+// Parses `args` into `c`; an exit code when the run ends here: 0 for
+// --help, 2 for a command line CLI11 refuses (whatever its own code).
+std::optional<int> ParseCommandLine(CLI::App& app, CliSettings& c, const std::vector<std::string>& args,
+                                    std::ostream& out, std::ostream& err) {
+  try {
+    std::vector<std::string> reversed(args.rbegin(), args.rend() - 1);
+    app.parse(reversed);
+    if (c.images.empty() && c.image_list.empty()) throw CLI::RequiredError("--image or --images");
+  } catch (const CLI::CallForHelp&) {
+    out << app.help();
+    return 0;
+  } catch (const CLI::ParseError& e) {
+    err << "invert: " << e.what() << "\n";
+    return 2;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::ostream& err) {
+  const auto start = std::chrono::steady_clock::now();
+  CLI::App app{"invert: maps every pixel of a microscope image of anodized titanium to the nearest simulated "
+               "table colour (CIEDE2000) and recovers facet tilt theta_m and film thickness D"};
+  CliSettings c;
+  AddInputOptions(app, c);
+  AddFitOptions(app, c);
+  AddAnalysisOptions(app, c);
+  AddBatchOptions(app, c);
+  const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
+  if (const std::optional<int> code = ParseCommandLine(app, c, args, out, err)) return *code;
+  if (IsBatch(c)) return RunInvertBatch(c, app, args, out, err);
+  return RunInvertSingle(c, app, args, out, err, start);
 }
 
 }  // namespace filmcolor

@@ -5,9 +5,12 @@
 // "read_truth" when a truth is given).
 #pragma once
 
+#include <optional>
 #include <string>
 
+#include "common/colour/cie_data.h"
 #include "common/io/image_io.h"
+#include "common/table/table_source.h"
 #include "invert/inversion.h"
 
 namespace filmcolor {
@@ -23,5 +26,47 @@ struct InversionFiles {
 // height map) for anything unreadable.
 InversionResult InvertFiles(const InversionFiles& files, const InversionOptions& options,
                             const StageObserver& on_stage = {});
+
+// The same with the table and the CIE data already loaded, for many images
+// on one table (invert --images, invert/batch.h): `table` stands for
+// files.table (whose path is still what the outputs record), and
+// `search_indices` (optional) shares the search indices with the other runs
+// on `table`.  Reads only the image, the height map and the truth.
+InversionResult InvertFiles(const InversionFiles& files, const TableSource& table, const CieData& cie,
+                            const InversionOptions& options, const StageObserver& on_stage = {},
+                            SearchIndexCache* search_indices = nullptr);
+
+// The image and the optional height map of `files` (InputError as above).
+struct ImageFiles {
+  RgbImage image;
+  std::optional<HeightMap> heights;
+};
+ImageFiles ReadImageFiles(const InversionFiles& files);
+
+// A table file read once and kept in memory, served as a TableSource: Read()
+// cuts the selected sub-table out of the loaded one, with the axes, arrays
+// and errors of Hdf5TableFile's (common/io/table_io.h) for the same
+// selection.  Loads what `load` asks for (the default: no XYZ and no
+// reflectance, all the inversion reads); a selection that asks for an array
+// not loaded is a programming error (std::logic_error).  Read() is const and
+// may be called from several threads at once.
+class LoadedTable final : public TableSource {
+ public:
+  explicit LoadedTable(std::string path, const TableSelection& load = NoXyz());
+  TableAxes Axes() const override { return table_.axes; }
+  Table Read(const TableSelection& selection) const override;
+  std::string Name() const override { return path_; }
+  const Table& table() const { return table_; }
+
+ private:
+  static TableSelection NoXyz() {
+    TableSelection s;
+    s.read_xyz = false;
+    return s;
+  }
+  std::string path_;
+  Table table_;
+  bool has_xyz_ = false, has_reflectance_ = false;
+};
 
 }  // namespace filmcolor

@@ -50,6 +50,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_joint_fit:invert_lib"
   "test_global_fit:invert_lib,lutgen_lib"
   "test_invert_cli:invert_lib,lutgen_lib"
+  "test_invert_batch:invert_lib,lutgen_lib"
   "test_scene:invert_lib,lutgen_lib"
   "test_validation:invert_lib,lutgen_lib"
 )

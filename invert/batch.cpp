@@ -1,0 +1,433 @@
+#include "invert/batch.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <ostream>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "common/colour/cie_data.h"
+#include "common/core/errors.h"
+#include "common/core/text.h"
+#include "common/core/timing.h"
+#include "common/io/cie_files.h"
+#include "invert/batch_io.h"
+#include "invert/invert_files.h"
+#include "invert/refine.h"
+
+namespace filmcolor {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+// The coarse step's sample per frame never drops below this many pixels.
+constexpr std::size_t kMinCoarsePixelsPerFrame = 16;
+
+// One-line message of an exception (a frame's error).
+std::string OneLine(const std::string& message) {
+  std::string s = message;
+  std::replace(s.begin(), s.end(), '\n', ' ');
+  std::replace(s.begin(), s.end(), '\r', ' ');
+  return s;
+}
+
+// The per-frame samples merged: identical colours (of different frames) are
+// one entry with the weights added, in order of first appearance.
+FitSample MergeFitSamples(const std::vector<const FitSample*>& samples) {
+  FitSample merged;
+  std::map<std::array<double, 3>, std::size_t> index;
+  for (const FitSample* s : samples)
+    for (std::size_t i = 0; i < s->xyz_image.size(); ++i) {
+      const Vec3& x = s->xyz_image[i];
+      const auto [it, inserted] = index.emplace(std::array<double, 3>{x[0], x[1], x[2]}, merged.xyz_image.size());
+      if (inserted) {
+        merged.xyz_image.push_back(x);
+        merged.weight.push_back(s->weight[i]);
+      } else {
+        merged.weight[it->second] += s->weight[i];
+      }
+    }
+  return merged;
+}
+
+std::optional<GlobalInterval> IntervalOf(const JointFit& fit, const std::string& parameter) {
+  for (const GlobalProfile& p : fit.profiles)
+    if (p.parameter == parameter) return GlobalInterval{p.lo, p.hi, p.lo_open, p.hi_open};
+  return std::nullopt;
+}
+
+// One batch: the shared inputs, the schedule, the frames' outcomes.
+class BatchRun {
+ public:
+  BatchRun(const std::vector<BatchFrame>& frames, const BatchOptions& o, const BatchObserver& observer)
+      : frames_(frames), o_(o), observer_(observer), folders_(FrameFolderNames(frames)) {}
+
+  BatchResult Run() {
+    const auto start = Clock::now();
+    if (frames_.empty()) throw InputError("no frames to invert; expected at least one image");
+    CheckOptions();
+    Schedule();
+    const auto t0 = Clock::now();
+    table_ = std::make_unique<LoadedTable>(o_.table);
+    cie_ = LoadCieData();
+    result_.read_table_s = SecondsSince(t0);
+    result_.frames.resize(frames_.size());
+    for (std::size_t i = 0; i < frames_.size(); ++i) {
+      result_.frames[i].index = i;
+      result_.frames[i].frame = frames_[i];
+      result_.frames[i].folder = folders_[i];
+    }
+    frame_options_ = o_.inversion;
+    recorded_options_ = o_.inversion;
+    std::vector<std::size_t> todo(frames_.size());
+    for (std::size_t i = 0; i < todo.size(); ++i) todo[i] = i;
+    if (o_.shared_globals) todo = FitSharedGlobals(todo);
+    InvertFrames(todo);
+    result_.search_indices_built = indices_.size();
+    result_.total_s = SecondsSince(start);
+    WriteBatchSummary(result_, o_, o_.out_dir);
+    return std::move(result_);
+  }
+
+ private:
+  void CheckOptions() const {
+    const InversionOptions& io = o_.inversion;
+    if (!o_.shared_globals) return;
+    if (io.mode != InversionMode::kPaper || io.d0_method != InversionOptions::D0Method::kJoint)
+      throw InputError("--shared-globals: needs the paper mode and --d0-method joint (the globals of one joint fit)");
+    if (io.fit_film_index)
+      throw InputError("--shared-globals: not with --fit film-index (the index would be a fourth shared global)");
+    if (io.d0_nm && io.roughness && io.gain)
+      throw InputError("--shared-globals: D0, alpha and the gain are all fixed; there is nothing to fit");
+  }
+
+  // Frames at once and threads each: all threads to one frame when there is
+  // one, else `workers` frames (DefaultBatchWorkers) with the threads split.
+  void Schedule() {
+    const int threads = std::max(1, omp_get_max_threads());
+    int workers = o_.workers > 0 ? o_.workers : DefaultBatchWorkers(threads, frames_.size());
+    workers = std::max(1, std::min<int>(workers, static_cast<int>(frames_.size())));
+    result_.workers = workers;
+    result_.threads_per_worker = std::max(1, threads / workers);
+  }
+
+  InversionFiles FilesOf(std::size_t i) const {
+    InversionFiles f;
+    f.image = frames_[i].image;
+    f.height = frames_[i].height;
+    f.height_options = o_.height_options;
+    f.table = o_.table;
+    return f;
+  }
+
+  // Runs work(i) for every i of `todo`, result_.workers at a time (fewer
+  // when there are fewer frames), each with its share of the threads; the
+  // observer is told after each.  `work` must not throw.
+  void ForEachFrame(const std::vector<std::size_t>& todo, BatchProgress::Phase phase,
+                    const std::function<void(std::size_t)>& work) {
+    if (todo.empty()) return;
+    const int threads = std::max(1, omp_get_max_threads());
+    const int workers = std::max(1, std::min<int>(result_.workers, static_cast<int>(todo.size())));
+    const int per_worker = std::max(1, threads / workers);
+    const auto start = Clock::now();
+    std::atomic<std::size_t> next{0};
+    std::size_t done = 0;
+    std::mutex progress_mutex;
+    const auto loop = [&] {
+      for (std::size_t k = next++; k < todo.size(); k = next++) {
+        work(todo[k]);
+        const std::lock_guard<std::mutex> lock(progress_mutex);
+        ++done;
+        if (observer_)
+          observer_(BatchProgress{phase, done, todo.size(), &result_.frames[todo[k]], SecondsSince(start)});
+      }
+    };
+    if (workers == 1) {
+      loop();  // on this thread, with all of its threads
+      return;
+    }
+    std::vector<std::thread> pool;
+    for (int w = 0; w < workers; ++w)
+      pool.emplace_back([&] {
+        omp_set_num_threads(per_worker);  // a new thread starts from OpenMP's defaults
+        loop();
+      });
+    for (std::thread& t : pool) t.join();
+  }
+
+  // --shared-globals: every frame's fit samples, one joint fit over them;
+  // the frames that could be sampled are returned (the others failed).
+  std::vector<std::size_t> FitSharedGlobals(const std::vector<std::size_t>& todo) {
+    SharedGlobalsFit& shared = shared_.emplace();
+    JointFitOptions& jo = shared.options;
+    jo = o_.inversion.joint;
+    jo.d0_nm = o_.inversion.d0_nm;
+    jo.roughness = o_.inversion.roughness;
+    jo.gain = o_.inversion.gain;
+    jo.fit_film_index = false;
+    shared.coarse_pixels_per_frame = std::max(
+        kMinCoarsePixelsPerFrame, (jo.coarse_pixels + todo.size() - 1) / std::max<std::size_t>(1, todo.size()));
+    std::vector<std::optional<JointFitSamples>> samples(frames_.size());
+    auto t0 = Clock::now();
+    ForEachFrame(todo, BatchProgress::Phase::kSampling, [&](std::size_t i) {
+      FrameOutcome& f = result_.frames[i];
+      const auto frame_start = Clock::now();
+      try {
+        const ImageFiles images = ReadImageFiles(FilesOf(i));
+        const InversionInputs in{images.image, *table_, cie_, images.heights ? &*images.heights : nullptr, nullptr};
+        samples[i] = WithFlagNames(o_.flags, [&] {
+          return DrawJointFitSamples(in, o_.inversion, shared.coarse_pixels_per_frame);
+        });
+        f.ok = true;
+      } catch (const std::exception& e) {
+        Fail(f, e);
+      }
+      f.seconds = SecondsSince(frame_start);  // the inversion adds its own
+    });
+    shared.sampling_s = SecondsSince(t0);
+    std::vector<std::size_t> sampled;
+    std::vector<const FitSample*> fine, coarse;
+    std::size_t clipped = 0;
+    for (std::size_t i : todo)
+      if (samples[i]) {
+        sampled.push_back(i);
+        fine.push_back(&samples[i]->sample);
+        coarse.push_back(&samples[i]->coarse);
+        clipped += samples[i]->clipped_pixels_left_out;
+        for (double w : samples[i]->sample.weight) shared.sampled_pixels += static_cast<std::size_t>(w);
+        jo.min_lightness = samples[i]->min_lightness;
+      }
+    if (sampled.empty()) {
+      shared_.reset();
+      return sampled;
+    }
+    shared.frames = sampled.size();
+    t0 = Clock::now();
+    const Table& table = table_->table();
+    const FacetFilmModel model = ModelFromTable(table, cie_);
+    shared.fit = FitJointGlobals(table, model, cie_, MergeFitSamples(fine), MergeFitSamples(coarse), jo);
+    shared.fit.clipped_pixels_left_out = clipped;
+    shared.fit_s = SecondsSince(t0);
+    // Every frame then runs with the fit's globals fixed, and its files say
+    // so as if --d0 --roughness --gain had been given.
+    frame_options_.d0_nm.reset();
+    frame_options_.roughness.reset();
+    frame_options_.gain.reset();
+    frame_options_.given_globals = InversionOptions::GivenGlobals{shared.fit.d0_nm, shared.fit.roughness,
+                                                                  shared.fit.gain};
+    recorded_options_.d0_nm = shared.fit.d0_nm;
+    recorded_options_.roughness = shared.fit.roughness;
+    recorded_options_.gain = shared.fit.gain;
+    result_.shared = shared_;
+    return sampled;
+  }
+
+  static void Fail(FrameOutcome& f, const std::exception& e) {
+    f.ok = false;
+    f.error = dynamic_cast<const InputError*>(&e) ? OneLine(e.what()) : "internal error: " + OneLine(e.what());
+  }
+
+  void InvertFrames(const std::vector<std::size_t>& todo) {
+    ForEachFrame(todo, BatchProgress::Phase::kInverting, [&](std::size_t i) { InvertFrame(result_.frames[i]); });
+  }
+
+  // One frame into out_dir/<folder>: exactly a single run's outputs.  A
+  // folder this batch created is removed again when the frame fails (every
+  // output is staged, so it is empty); an existing one keeps what it held.
+  void InvertFrame(FrameOutcome& f) {
+    const auto start = Clock::now();
+    const fs::path dir = fs::path(o_.out_dir) / f.folder;
+    bool created = false;
+    try {
+      std::error_code ec;
+      const fs::file_status status = fs::status(dir, ec);
+      if (fs::exists(status) && !fs::is_directory(status))
+        throw InputError("'" + dir.string() + "' exists and is not a folder; expected the frame's output folder");
+      if (!fs::exists(status)) {
+        if (!fs::create_directory(dir, ec) || ec)
+          throw InputError("cannot create the folder '" + dir.string() + "'" + (ec ? ": " + ec.message() : ""));
+        created = true;
+      }
+      const InversionFiles files = FilesOf(f.index);
+      InversionResult r = WithFlagNames(o_.flags, [&] {
+        return InvertFiles(files, *table_, cie_, frame_options_, {}, &indices_);
+      });
+      WriteInversionOutputs(r, recorded_options_, files, o_.command_line, dir.string(), o_.quicklooks, {},
+                            o_.exports);
+      Record(f, r);
+      f.ok = true;
+    } catch (const std::exception& e) {
+      Fail(f, e);
+      std::error_code ec;
+      if (created) fs::remove(dir, ec);
+    }
+    f.seconds += SecondsSince(start);
+  }
+
+  // The row of a frame that succeeded (the globals as summary.json gives them).
+  void Record(FrameOutcome& f, const InversionResult& r) const {
+    const InversionOptions& o = recorded_options_;
+    f.mode = r.mode_name;
+    if (r.d0_sweep || o.d0_nm || r.joint_fit) f.d0_nm = r.d0_fit_nm;
+    if (r.roughness_gain || o.roughness || r.joint_fit) f.roughness = r.roughness_fit;
+    f.gain = r.gain_fit;
+    if (r.joint_fit && !o_.shared_globals) {
+      f.d0_interval = IntervalOf(*r.joint_fit, "d0_nm");
+      f.roughness_interval = IntervalOf(*r.joint_fit, "roughness");
+      f.gain_interval = IntervalOf(*r.joint_fit, "gain");
+    }
+    f.valid_pixels = r.valid_pixels;
+    f.region_pixels = static_cast<std::size_t>(r.width) * static_cast<std::size_t>(r.height);
+    f.mean_delta_e00 = r.mean_delta_e00;
+    f.median_delta_e00 = r.median_delta_e00;
+  }
+
+  const std::vector<BatchFrame>& frames_;
+  const BatchOptions& o_;
+  const BatchObserver& observer_;
+  const std::vector<std::string> folders_;
+  std::unique_ptr<LoadedTable> table_;
+  CieData cie_;
+  SearchIndexCache indices_;
+  InversionOptions frame_options_;     // what every frame runs with
+  InversionOptions recorded_options_;  // what its files record (the shared globals as fixed ones)
+  std::optional<SharedGlobalsFit> shared_;
+  BatchResult result_;
+};
+
+}  // namespace
+
+std::vector<BatchFrame> ParseImageList(std::istream& in, const std::string& name, const std::string& base_dir) {
+  std::vector<BatchFrame> frames;
+  const auto resolve = [&](const std::string& p) {
+    if (base_dir.empty() || fs::path(p).is_absolute()) return p;
+    return (fs::path(base_dir) / p).string();
+  };
+  std::string line;
+  for (int number = 1; std::getline(in, line); ++number) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const std::string text = Trim(line);
+    if (text.empty() || text[0] == '#') continue;
+    const std::vector<std::string> fields = SplitOn(text, ',');
+    const std::string where = name + ":" + std::to_string(number) + ": ";
+    if (fields.size() > 2)
+      throw InputError(where + "expected image[,height-map], found " + std::to_string(fields.size()) +
+                       " comma-separated fields in '" + text + "'");
+    BatchFrame f;
+    f.line = number;
+    const std::string image = Trim(fields[0]);
+    if (image.empty())
+      throw InputError(where + "the image field is empty in '" + text + "'; expected image[,height-map]");
+    f.image = resolve(image);
+    if (fields.size() == 2) {
+      const std::string height = Trim(fields[1]);
+      if (height.empty())
+        throw InputError(where + "the height-map field after the comma is empty in '" + text +
+                         "'; expected image[,height-map]");
+      f.height = resolve(height);
+    }
+    frames.push_back(std::move(f));
+  }
+  if (frames.empty())
+    throw InputError(name + ": no frames (only blank lines and comments); expected one image[,height-map] per line");
+  return frames;
+}
+
+std::vector<BatchFrame> ReadImageList(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec))
+    throw InputError("--images: the list file '" + path + "' does not exist or is not a file");
+  std::ifstream in(path);
+  if (!in) throw InputError("--images: cannot read the list file '" + path + "'");
+  return ParseImageList(in, path, fs::path(path).parent_path().string());
+}
+
+std::vector<std::string> FrameFolderNames(const std::vector<BatchFrame>& frames) {
+  std::set<std::string> taken = {kBatchSummaryCsv, kBatchSummaryJson, "", ".", ".."};
+  std::vector<std::string> names;
+  for (const BatchFrame& f : frames) {
+    std::string stem = fs::path(f.image).stem().string();
+    if (stem.empty() || stem == "." || stem == "..") stem = "frame";
+    std::string name = stem;
+    for (int k = 2; taken.count(name); ++k) name = stem + "_" + std::to_string(k);
+    taken.insert(name);
+    names.push_back(name);
+  }
+  return names;
+}
+
+int DefaultBatchWorkers(int threads, std::size_t frames) {
+  return std::max(1, static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(std::max(1, threads)), frames)));
+}
+
+std::size_t BatchResult::failed() const {
+  std::size_t n = 0;
+  for (const FrameOutcome& f : frames) n += !f.ok;
+  return n;
+}
+
+BatchResult InvertBatch(const std::vector<BatchFrame>& frames, const BatchOptions& options,
+                        const BatchObserver& on_progress) {
+  return BatchRun(frames, options, on_progress).Run();
+}
+
+namespace {
+
+// Draws BatchProgress on a stream (BatchProgressPrinter).
+class ProgressPrinter {
+ public:
+  ProgressPrinter(std::ostream& err, bool terminal) : err_(err), terminal_(terminal) {}
+  void operator()(const BatchProgress& p) {
+    const bool sampling = p.phase == BatchProgress::Phase::kSampling;
+    const double rate = p.elapsed_s > 0 ? static_cast<double>(p.done) / p.elapsed_s : 0.0;
+    const double eta = rate > 0 ? static_cast<double>(p.total - p.done) / rate : 0.0;
+    std::ostringstream speed;
+    speed << std::setprecision(3) << rate << " frames/s, " << std::fixed << std::setprecision(0) << p.elapsed_s
+          << " s elapsed, ETA " << eta << " s";
+    const char* what = sampling ? "sampling for the shared globals" : "frames";
+    const FrameOutcome* f = p.frame;
+    if (terminal_) {
+      if (f && !f->ok) err_ << "\r\033[K" << "invert: " << f->folder << " failed: " << f->error << "\n";
+      err_ << "\r\033[K" << "invert: " << what << " " << p.done << "/" << p.total << ", " << speed.str();
+      if (p.done == p.total) err_ << "\n";
+      err_.flush();
+      return;
+    }
+    err_ << "invert: " << (sampling ? "sampled " : "frame ") << p.done << "/" << p.total;
+    if (f) {
+      err_ << " " << f->folder << ": ";
+      if (f->ok)
+        err_ << "ok, " << std::setprecision(3) << f->seconds << " s";
+      else
+        err_ << "failed: " << f->error;
+    }
+    err_ << " (" << speed.str() << ")\n";
+    err_.flush();
+  }
+
+ private:
+  std::ostream& err_;
+  bool terminal_;
+};
+
+}  // namespace
+
+BatchObserver BatchProgressPrinter(std::ostream& err, bool terminal, bool quiet) {
+  if (quiet) return {};
+  auto printer = std::make_shared<ProgressPrinter>(err, terminal);
+  return [printer](const BatchProgress& p) { (*printer)(p); };
+}
+
+}  // namespace filmcolor

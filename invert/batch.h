@@ -1,0 +1,154 @@
+// Many frames of one sample in one process (`invert --images LIST`, or
+// several `--image`s; issue 14, "Batch inversion in one process").
+//
+// What is shared and what is per frame: the table is read once (LoadedTable,
+// invert/invert_files.h) and so are the CIE tables; the search indices over
+// slices of the table are built once and shared (SearchIndexCache,
+// invert/inversion.h: free mode's kd-tree over the whole table, the fitted
+// or fixed slices of the sweep and grain modes).  Per frame: the image and
+// its height map, the masks, the global fits (unless shared) and, in paper
+// mode's joint fit, the θm column regenerated at the frame's globals and its
+// index (a few hundred nodes, built in well under a millisecond).
+//
+// Globals: fitted per frame as a single run fits them, or (shared_globals)
+// fitted once by the joint fit (invert/joint_fit.h) over a sample drawn from
+// every frame — each frame contributes the sample a single run of it draws
+// (options.fit_sample_pixels pixels, the same seed; all its valid pixels when
+// it has fewer), so frames count equally whatever their size, and the coarse
+// step's sample is split between the frames (coarse_pixels / frames each, at
+// least 16) so that its cost does not grow with the batch — and then every
+// frame is inverted with them fixed (InversionOptions::given_globals).
+// Identical colours of different frames are merged, their weights added; the
+// weights stay counts of sampled pixels, so the profiles' paired standard
+// errors (and the intervals) are those of the whole sample.
+//
+// Frames run `workers` at a time, each with threads / workers OpenMP threads
+// (docs/invert.md "Many frames" gives the measurement behind the default).
+// A frame that fails (unreadable image, every pixel masked, a height map of
+// another size, ...) is reported with its one-line error and does not stop
+// the others; its folder is removed when this batch created it.
+#pragma once
+
+#include <cstddef>
+#include <functional>
+#include <iosfwd>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/cli/cli_util.h"
+#include "invert/inversion.h"
+#include "invert/map_export.h"
+#include "invert/result_io.h"
+
+namespace filmcolor {
+
+struct BatchFrame {
+  std::string image, height;  // as opened (list entries resolved against the list file's folder); height may be empty
+  int line = 0;               // 1-based line of the list file; 0: an --image of the command line
+};
+
+// The list file: one frame per line, `image[,height-map]`; leading and
+// trailing blanks of each field are dropped, blank lines and lines whose
+// first non-blank character is '#' are skipped, relative paths are taken
+// relative to `base_dir` (the list file's folder; "" = as written).  A
+// height-map field may be an HDF5 dataset, `file.h5:/dataset`.  Paths with
+// a comma cannot be listed.  Throws InputError "NAME:LINE: ..." for a line
+// with more than two fields or an empty field, and "NAME: ..." for a list
+// without frames.
+std::vector<BatchFrame> ParseImageList(std::istream& in, const std::string& name, const std::string& base_dir);
+// The same from a file (InputError naming it when it cannot be read).
+std::vector<BatchFrame> ReadImageList(const std::string& path);
+
+// One output folder name per frame: the image's file stem ("tile_03" for
+// ".../tile_03.png"); a stem already taken by an earlier frame of the list
+// gets the first free "_2", "_3", ... suffix, so the names depend only on the
+// list's order.  Names that would clash with the batch's own files
+// (batch_summary.csv, batch_summary.json) or are empty are treated as taken
+// ("frame" for an empty stem).
+std::vector<std::string> FrameFolderNames(const std::vector<BatchFrame>& frames);
+
+struct BatchOptions {
+  InversionOptions inversion;  // every frame's (fixed globals apply to every frame)
+  HeightMapOptions height_options;
+  std::string table;           // the table file, read once
+  std::string out_dir;         // an existing folder: one subfolder per frame, the batch summary
+  QuickLooks quicklooks = QuickLooks::kBasic;
+  MapExportOptions exports;
+  std::string command_line;    // recorded in every frame's result.h5
+  bool shared_globals = false; // one joint fit over every frame (paper mode, joint method)
+  int workers = 0;             // frames at once; 0 = DefaultBatchWorkers
+  FlagsByQuantity flags;       // how a frame's QuantityErrors are named (the front end's flags)
+};
+
+// The default number of frames at once for `threads` OpenMP threads and
+// `frames` frames: one frame per thread (measured on 2 cores: frames in
+// parallel with one thread each beat frames one after another with both
+// threads; docs/invert.md "Many frames").
+int DefaultBatchWorkers(int threads, std::size_t frames);
+
+// A global's interval from the joint fit's profile (joint_fit.h GlobalProfile).
+struct GlobalInterval {
+  double lo = 0, hi = 0;
+  bool lo_open = false, hi_open = false;
+};
+
+struct FrameOutcome {
+  std::size_t index = 0;  // in the list
+  BatchFrame frame;
+  std::string folder;     // under the batch's out_dir
+  bool ok = false;
+  std::string error;      // one line, when failed
+  // When ok: the mode's globals (unset where the mode has none, e.g. D0 and
+  // α in free mode), their intervals (per-frame joint fit only), the
+  // residuals and the pixel counts of the inverted region.
+  std::string mode;
+  std::optional<double> d0_nm, roughness, gain;
+  std::optional<GlobalInterval> d0_interval, roughness_interval, gain_interval;
+  std::size_t valid_pixels = 0, region_pixels = 0;
+  double mean_delta_e00 = 0, median_delta_e00 = 0;
+  double seconds = 0;  // wall time of the frame: reading, inverting, writing
+};
+
+// The shared globals' joint fit (shared_globals).
+struct SharedGlobalsFit {
+  JointFit fit;
+  JointFitOptions options;    // as fitted (fixed globals, min_lightness filled in)
+  std::size_t frames = 0;     // frames whose samples entered the fit
+  std::size_t sampled_pixels = 0, coarse_pixels_per_frame = 0;
+  double sampling_s = 0, fit_s = 0;
+};
+
+struct BatchResult {
+  std::vector<FrameOutcome> frames;  // in list order
+  std::optional<SharedGlobalsFit> shared;  // shared_globals, when at least one frame could be sampled
+  int workers = 1, threads_per_worker = 1;
+  std::size_t search_indices_built = 0;
+  double read_table_s = 0, total_s = 0;
+  std::size_t failed() const;
+};
+
+// Progress, called after each frame (serialised; from the workers' threads).
+struct BatchProgress {
+  enum class Phase { kSampling, kInverting } phase = Phase::kInverting;
+  std::size_t done = 0, total = 0;
+  const FrameOutcome* frame = nullptr;  // the frame just finished (inverting), or failed while sampled
+  double elapsed_s = 0;                 // since the phase began
+};
+using BatchObserver = std::function<void(const BatchProgress&)>;
+
+// Inverts every frame into options.out_dir/<folder>/ (exactly a single run's
+// outputs, WriteInversionOutputs) and then writes the batch summary
+// (invert/batch_io.h) there, last.  Throws InputError when the batch itself
+// cannot run (the table or the CIE data unreadable, no frames, options that
+// do not go with shared globals); then nothing is written.
+BatchResult InvertBatch(const std::vector<BatchFrame>& frames, const BatchOptions& options,
+                        const BatchObserver& on_progress = {});
+
+// A front end's progress on `err` (STYLE.md, "Command lines and progress"):
+// on a terminal one line redrawn in place after each frame — frames done /
+// total, frames/s, time elapsed, ETA — with failed frames as lines above it;
+// elsewhere one plain line per frame; nothing when `quiet`.
+BatchObserver BatchProgressPrinter(std::ostream& err, bool terminal, bool quiet);
+
+}  // namespace filmcolor

@@ -1,0 +1,182 @@
+#include "invert/batch_io.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/core/atomic_file.h"
+#include "common/core/errors.h"
+#include "common/core/text.h"
+
+namespace filmcolor {
+namespace {
+
+const char* const kCsvColumns[] = {
+    "frame",          "folder",        "image",      "height_map",       "status",           "error",
+    "globals",        "mode",          "d0_nm",      "d0_lo_nm",         "d0_hi_nm",         "roughness",
+    "roughness_lo",   "roughness_hi",  "gain",       "gain_lo",          "gain_hi",          "valid_pixels",
+    "region_pixels",  "valid_fraction", "mean_delta_e00", "median_delta_e00", "seconds"};
+
+std::string CsvField(const std::string& s) {
+  const bool quote = s.find_first_of(",\"\r\n") != std::string::npos ||
+                     (!s.empty() && (s.front() == ' ' || s.back() == ' '));
+  if (!quote) return s;
+  std::string q = "\"";
+  for (char c : s) {
+    if (c == '"') q += '"';
+    q += c;
+  }
+  return q + "\"";
+}
+
+std::string Number(double v) { return std::isfinite(v) ? FormatNumber(v, 10) : std::string(); }
+std::string Number(const std::optional<double>& v) { return v ? Number(*v) : std::string(); }
+
+double ValidFraction(const FrameOutcome& f) {
+  return f.region_pixels ? static_cast<double>(f.valid_pixels) / static_cast<double>(f.region_pixels) : NAN;
+}
+
+nlohmann::json OrNull(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); }
+
+nlohmann::json IntervalJson(const std::optional<GlobalInterval>& i) {
+  if (!i) return nullptr;
+  return {{"interval", {i->lo, i->hi}}, {"interval_open", {i->lo_open, i->hi_open}}};
+}
+
+nlohmann::json FrameJson(const FrameOutcome& f, bool shared) {
+  nlohmann::json j = {{"frame", f.index + 1},
+                      {"folder", f.folder},
+                      {"image", f.frame.image},
+                      {"height_map", f.frame.height.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.frame.height)},
+                      {"list_line", f.frame.line ? nlohmann::json(f.frame.line) : nlohmann::json(nullptr)},
+                      {"status", f.ok ? "ok" : "failed"},
+                      {"error", f.ok ? nlohmann::json(nullptr) : nlohmann::json(f.error)},
+                      {"seconds", f.seconds}};
+  if (!f.ok) return j;
+  j["globals"] = shared ? "shared" : "frame";
+  j["mode"] = f.mode;
+  j["d0_nm"] = OrNull(f.d0_nm);
+  j["roughness"] = OrNull(f.roughness);
+  j["gain"] = OrNull(f.gain);
+  j["intervals"] = {{"d0_nm", IntervalJson(f.d0_interval)},
+                    {"roughness", IntervalJson(f.roughness_interval)},
+                    {"gain", IntervalJson(f.gain_interval)}};
+  j["valid_pixels"] = f.valid_pixels;
+  j["region_pixels"] = f.region_pixels;
+  j["valid_fraction"] = ValidFraction(f);
+  j["mean_delta_e00"] = f.mean_delta_e00;
+  j["median_delta_e00"] = f.median_delta_e00;
+  return j;
+}
+
+void WriteText(const std::string& path, const std::string& text, const std::string& shown) {
+  std::ofstream f(path, std::ios::binary);
+  f << text;
+  f.close();
+  if (!f) throw InputError("cannot write " + shown);
+}
+
+}  // namespace
+
+std::string BatchSummaryCsv(const BatchResult& r) {
+  std::ostringstream os;
+  bool first = true;
+  for (const char* c : kCsvColumns) {
+    os << (first ? "" : ",") << c;
+    first = false;
+  }
+  os << "\n";
+  const bool shared = r.shared.has_value();
+  for (const FrameOutcome& f : r.frames) {
+    const auto lo = [](const std::optional<GlobalInterval>& i) { return i ? Number(i->lo) : std::string(); };
+    const auto hi = [](const std::optional<GlobalInterval>& i) { return i ? Number(i->hi) : std::string(); };
+    const std::vector<std::string> fields = {
+        std::to_string(f.index + 1),
+        f.folder,
+        f.frame.image,
+        f.frame.height,
+        f.ok ? "ok" : "failed",
+        f.ok ? std::string() : f.error,
+        f.ok ? (shared ? "shared" : "frame") : "",
+        f.ok ? f.mode : "",
+        f.ok ? Number(f.d0_nm) : "",
+        lo(f.d0_interval),
+        hi(f.d0_interval),
+        f.ok ? Number(f.roughness) : "",
+        lo(f.roughness_interval),
+        hi(f.roughness_interval),
+        f.ok ? Number(f.gain) : "",
+        lo(f.gain_interval),
+        hi(f.gain_interval),
+        f.ok ? std::to_string(f.valid_pixels) : "",
+        f.ok ? std::to_string(f.region_pixels) : "",
+        f.ok ? Number(ValidFraction(f)) : "",
+        f.ok ? Number(f.mean_delta_e00) : "",
+        f.ok ? Number(f.median_delta_e00) : "",
+        Number(f.seconds)};
+    for (std::size_t k = 0; k < fields.size(); ++k) os << (k ? "," : "") << CsvField(fields[k]);
+    os << "\n";
+  }
+  return os.str();
+}
+
+nlohmann::json BatchSummaryJson(const BatchResult& r, const BatchOptions& o) {
+  const std::size_t failed = r.failed();
+  nlohmann::json j = {{"format", kBatchSummaryFormat},
+                      {"format_version", kBatchSummaryVersion},
+                      {"table", o.table},
+                      {"out", o.out_dir},
+                      {"command_line", o.command_line},
+                      {"frames_total", r.frames.size()},
+                      {"frames_ok", r.frames.size() - failed},
+                      {"frames_failed", failed},
+                      {"globals", o.shared_globals ? "shared" : "per_frame"},
+                      {"schedule", {{"frames_at_once", r.workers}, {"threads_per_frame", r.threads_per_worker}}},
+                      {"search_indices_built", r.search_indices_built},
+                      {"seconds", {{"read_table", r.read_table_s}, {"total", r.total_s}}}};
+  if (r.shared) {
+    const SharedGlobalsFit& s = *r.shared;
+    const auto interval = [&](const char* parameter) -> nlohmann::json {
+      for (const GlobalProfile& p : s.fit.profiles)
+        if (p.parameter == parameter)
+          return {{"interval", {p.lo, p.hi}}, {"interval_open", {p.lo_open, p.hi_open}}};
+      return nullptr;
+    };
+    j["shared_globals"] = {
+        {"d0_nm", s.fit.d0_nm},
+        {"roughness", s.fit.roughness},
+        {"gain", s.fit.gain},
+        {"fitted", {{"d0", !s.options.d0_nm}, {"roughness", !s.options.roughness}, {"gain", !s.options.gain}}},
+        {"intervals", {{"d0_nm", interval("d0_nm")}, {"roughness", interval("roughness")}, {"gain", interval("gain")}}},
+        {"frames", s.frames},
+        {"sampled_pixels", s.sampled_pixels},
+        {"coarse_pixels_per_frame", s.coarse_pixels_per_frame},
+        {"weighting",
+         "each frame contributes the sample a single run of it draws (--fit-sample pixels, --seed; all its valid "
+         "pixels when fewer); identical colours merged, weights = sampled pixels"},
+        {"seconds", {{"sampling", s.sampling_s}, {"fit", s.fit_s}}},
+        {"global_fit", JointFitJson(s.fit, s.options)}};
+  } else {
+    j["shared_globals"] = nullptr;
+  }
+  nlohmann::json frames = nlohmann::json::array();
+  for (const FrameOutcome& f : r.frames) frames.push_back(FrameJson(f, r.shared.has_value()));
+  j["frames"] = frames;
+  return j;
+}
+
+void WriteBatchSummary(const BatchResult& r, const BatchOptions& o, const std::string& dir) {
+  namespace fs = std::filesystem;
+  const std::string csv_path = (fs::path(dir) / kBatchSummaryCsv).string();
+  const std::string json_path = (fs::path(dir) / kBatchSummaryJson).string();
+  StagedOutputs staged;
+  const std::string csv_temp = staged.Stage(csv_path, "--out");
+  const std::string json_temp = staged.Stage(json_path, "--out");
+  WriteText(csv_temp, BatchSummaryCsv(r), csv_path);
+  const nlohmann::json j = BatchSummaryJson(r, o);
+  WriteText(json_temp, j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n", json_path);
+  staged.CommitAll();
+}
+
+}  // namespace filmcolor
