@@ -679,7 +679,8 @@ class JointFitRun {
     // shallow side basin of a flat valley (seen on a scene with 86 % of its
     // pixels saturated: D0 107.0 where 103 fits better by 1e-3 ΔE00): polish
     // from that point and redo the profiles, at most twice.
-    for (int restart = 0; restart < 2 && better_f_ < best_f_ - kProfileImprovement; ++restart) {
+    const double improvement = std::max(kMinProfileImprovement, 0.1 * o_.interval_min_de);
+    for (int restart = 0; restart < 2 && better_f_ < best_f_ - improvement; ++restart) {
       const Globals start = better_;
       better_f_ = kInf;
       const auto [g, f] = LocalSearch(start, fixed_, 0.25, 100);
@@ -1297,9 +1298,12 @@ class JointFitRun {
   double best_f_ = kInf;
   Globals better_;  // the lowest profile point (step 3), a restart when below the optimum
   double better_f_ = kInf;
-  // How far below the optimum a profile point must be to restart: the local
-  // search's own f tolerance, so that rounding never restarts it.
-  static constexpr double kProfileImprovement = 1e-5;
+  // How far below the optimum a profile point must be to restart: a tenth of
+  // the interval's floor (--interval-de, 0.005 ΔE00: a difference the
+  // intervals could not resolve anyway), at least this.  At the local
+  // search's own f tolerance (1e-5) two of three well-identified scenes
+  // restarted for nothing; the flat valley that needed it was 1e-3 lower.
+  static constexpr double kMinProfileImprovement = 1e-4;
   // Step 3's quadratic model at the optimum: x*, ∇F, H (row-major nx × nx).
   std::vector<double> x_best_, grad_, hess_;
 };
