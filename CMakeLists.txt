@@ -58,6 +58,23 @@ if(FILMCOLOR_NATIVE)
   add_compile_options(-march=native)
 endif()
 
+# libFuzzer build (tests/fuzz; scripts/fuzz.sh, and scripts/sanitize.sh, whose
+# tests run in the same build): clang only (Debian's clang, libclang-rt-14-dev,
+# libomp-dev).  Everything is compiled with libFuzzer's coverage
+# instrumentation and AddressSanitizer + UndefinedBehaviorSanitizer (undefined
+# behaviour aborts, so a fuzzer or a test sees it); the fuzz_<target> programs
+# link libFuzzer's main, every other program runs as usual, sanitized
+# (tests/fuzz/CMakeLists.txt).  Optimisation and debug info: the build type's.
+option(FILMCOLOR_FUZZ "Build the libFuzzer programs fuzz_<target> (clang; -fsanitize=fuzzer,address,undefined)" OFF)
+if(FILMCOLOR_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "FILMCOLOR_FUZZ needs clang for libFuzzer: configure with CC=clang CXX=clang++")
+  endif()
+  set(FILMCOLOR_FUZZ_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=undefined)
+  add_compile_options(-fsanitize=fuzzer-no-link ${FILMCOLOR_FUZZ_SANITIZERS} -fno-omit-frame-pointer)
+  add_link_options(${FILMCOLOR_FUZZ_SANITIZERS})
+endif()
+
 add_subdirectory(common)
 add_subdirectory(lutgen)
 add_subdirectory(invert)

@@ -114,6 +114,9 @@ set_tests_properties(model_comparison_quick PROPERTIES TIMEOUT 300 FIXTURES_SETU
 set_tests_properties(model_comparison_quick_check PROPERTIES TIMEOUT 60 DEPENDS model_comparison_quick
                      FIXTURES_REQUIRED model_comparison_csv)
 
+# Fuzz targets and their replay tests (tests/fuzz/CMakeLists.txt).
+add_subdirectory(fuzz)
+
 # invert --export tiff as Python and napari users read it
 # (scripts/tiff_export_check.py, Debian's python3 with h5py and
 # python3-tifffile): a 48 x 32 scene inverted with and without --pixel-size and

@@ -684,6 +684,56 @@ TEST(DecodeTiff, UnsupportedVariantsRefusedSayingWhat) {
   EXPECT_TRUE(RefusedCleanly(LibtiffWrite(two_extra), "x.tif", {"5 samples per pixel", "not supported"}));
 }
 
+// Found by fuzz_image (tests/fuzz): a TIFF of a few hundred bytes claiming a
+// 16384 x 16384 RGB image, or a 16 x 16777216 tile, made the decoder allocate
+// 768 MiB (and with other compressions up to 34 GB) for the raster or a tile
+// before finding the data short.  The image is now checked against the file's
+// size first (uncompressed, deflate, LZW, PackBits), and tiles against the
+// image (any compression).
+TEST(DecodeTiff, ImageClaimingMoreThanTheFileHoldsRefusedBeforeDecoding) {
+  for (const int compression : {COMPRESSION_NONE, COMPRESSION_ADOBE_DEFLATE, COMPRESSION_LZW}) {
+    const std::string path = TempPath(".tif");
+    TIFF* tif = TIFFOpen(path.c_str(), "wl");
+    ASSERT_NE(tif, nullptr);
+    const std::uint32_t side = 16384;
+    TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, side);
+    TIFFSetField(tif, TIFFTAG_IMAGELENGTH, side);
+    TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, 3);
+    TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, 8);
+    TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_RGB);
+    TIFFSetField(tif, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG);
+    TIFFSetField(tif, TIFFTAG_COMPRESSION, compression);
+    TIFFSetField(tif, TIFFTAG_ROWSPERSTRIP, side);
+    Bytes strip(64, 0);  // one short strip written as stored bytes
+    ASSERT_EQ(TIFFWriteRawStrip(tif, 0, strip.data(), static_cast<tmsize_t>(strip.size())), 64);
+    TIFFClose(tif);
+    const Bytes bytes = ReadFileBytes(path);
+    fs::remove(path);
+    ASSERT_LT(bytes.size(), 1000u);
+    EXPECT_TRUE(RefusedCleanly(bytes, "claims.tif", {"the 16384x16384 image claims 805306368 bytes",
+                                                     "more than a file of", "can hold"}))
+        << "compression " << compression;
+  }
+  // A 16 x 18 image in one deflated tile claiming 16 x 16777216 pixels.
+  const std::string path = TempPath(".tif");
+  TIFF* tif = TIFFOpen(path.c_str(), "wl");
+  ASSERT_NE(tif, nullptr);
+  TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, 16);
+  TIFFSetField(tif, TIFFTAG_IMAGELENGTH, 18);
+  TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, 3);
+  TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, 8);
+  TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_RGB);
+  TIFFSetField(tif, TIFFTAG_COMPRESSION, COMPRESSION_ADOBE_DEFLATE);
+  TIFFSetField(tif, TIFFTAG_TILEWIDTH, 16);
+  TIFFSetField(tif, TIFFTAG_TILELENGTH, 16777216);
+  Bytes tile(64, 0);
+  ASSERT_EQ(TIFFWriteRawTile(tif, 0, tile.data(), static_cast<tmsize_t>(tile.size())), 64);
+  TIFFClose(tif);
+  const Bytes bytes = ReadFileBytes(path);
+  fs::remove(path);
+  EXPECT_TRUE(RefusedCleanly(bytes, "tile.tif", {"tiles of 16x16777216 pixels for a 16x18 image"}));
+}
+
 // ---------------------------------------------------------------------------
 // BMP decoding: bitmaps laid out byte by byte (Microsoft's BITMAPFILEHEADER,
 // BITMAPINFOHEADER and its V3/V5 extensions) and one written by PIL

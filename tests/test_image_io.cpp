@@ -12,9 +12,11 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <random>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "common/core/errors.h"
@@ -474,6 +476,74 @@ TEST_F(ImageIoTest, Hdf5HeightDatasetClaimingMoreThanItHoldsRefused) {
   H5Fclose(f);
   EXPECT_LT(std::filesystem::file_size(file), 100000u);
   EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/z", {}), file, "[20000, 20000] has 0 of 6241 chunks written");
+}
+
+// Found by fuzz_height_map (tests/fuzz): a deflated chunk that decodes to fewer
+// bytes than the chunk holds made HDF5 1.10's H5Dread copy past its buffer
+// (SIGSEGV).  Deflated chunks are now decoded and size-checked by
+// ReadBoxParallel; sound ones of any sample type read as before.
+TEST_F(ImageIoTest, Hdf5DeflatedChunksReadExactlyAndAShortChunkIsRefused) {
+  const std::string file = Path("chunks.h5");
+  const hid_t f = H5Fcreate(file.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  const hsize_t dims[2] = {3, 5}, chunk[2] = {2, 4};
+  const hid_t space = H5Screate_simple(2, dims, nullptr);
+  const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+  H5Pset_chunk(dcpl, 2, chunk);
+  H5Pset_shuffle(dcpl);
+  H5Pset_deflate(dcpl, 6);
+  std::vector<double> values(15);
+  for (std::size_t i = 0; i < values.size(); ++i) values[i] = 0.25 * static_cast<double>(i) - 1.0;
+  std::vector<double> codes(values.size());  // integers, for the int16 dataset
+  for (std::size_t i = 0; i < values.size(); ++i) codes[i] = 4 * values[i];
+  for (const auto& [name, type, data] : {std::tuple<const char*, hid_t, const double*>{"/f32", H5T_IEEE_F32BE, values.data()},
+                                         {"/i16", H5T_STD_I16LE, codes.data()}}) {
+    const hid_t d = H5Dcreate2(f, name, type, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    ASSERT_GE(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), 0);
+    H5Dclose(d);
+  }
+  // A single chunk [2, 2] of float32 (16 bytes) whose zlib stream holds 10
+  // zero bytes: one stored deflate block (RFC 1951 §3.2.4), Adler-32 0x000a0001.
+  const hsize_t small_dims[2] = {2, 2};
+  const hid_t small_space = H5Screate_simple(2, small_dims, nullptr);
+  const hid_t small_dcpl = H5Pcreate(H5P_DATASET_CREATE);
+  H5Pset_chunk(small_dcpl, 2, small_dims);
+  H5Pset_deflate(small_dcpl, 1);
+  const hid_t short_chunk = H5Dcreate2(f, "/short", H5T_IEEE_F32LE, small_space, H5P_DEFAULT, small_dcpl, H5P_DEFAULT);
+  std::vector<std::uint8_t> zlib = {0x78, 0x01, 0x01, 10, 0, 0xf5, 0xff};
+  zlib.insert(zlib.end(), 10, 0);
+  zlib.insert(zlib.end(), {0x00, 0x0a, 0x00, 0x01});
+  const hsize_t origin[2] = {0, 0};
+  ASSERT_GE(H5Dwrite_chunk(short_chunk, H5P_DEFAULT, 0, origin, zlib.size(), zlib.data()), 0);
+  H5Dclose(short_chunk);
+  H5Pclose(small_dcpl);
+  H5Sclose(small_space);
+  H5Pclose(dcpl);
+  H5Sclose(space);
+  H5Fclose(f);
+
+  const HeightMap floats = LoadHeightMap(file + ":/f32", {"nm", 1.0});
+  ASSERT_EQ(floats.width, 5);
+  ASSERT_EQ(floats.height, 3);
+  for (std::size_t i = 0; i < values.size(); ++i) EXPECT_EQ(floats.height_nm[i], static_cast<float>(values[i])) << i;
+  const HeightMap ints = LoadHeightMap(file + ":/i16", {"nm", 1.0});
+  for (std::size_t i = 0; i < values.size(); ++i) EXPECT_EQ(ints.height_nm[i], static_cast<float>(codes[i])) << i;
+  EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/short", {}), file + ":/short", "decodes to 10 bytes, expected 16");
+}
+
+// Found by fuzz_height_map (tests/fuzz/regressions/height_map_chunk_claims_4GiB,
+// whose first byte picks the format): a chunk index claiming 4294967091
+// stored bytes for a chunk of a 4 KB file, which the chunk reader allocated
+// before reading.  Stored sizes are now checked against the file.
+TEST_F(ImageIoTest, Hdf5ChunkClaimingMoreStoredBytesThanTheFileRefused) {
+  std::ifstream in(std::string(FILMCOLOR_SOURCE_DIR) + "/tests/fuzz/regressions/height_map_chunk_claims_4GiB",
+                   std::ios::binary);
+  const std::string input((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(input.size(), 1u);
+  const std::string file = Path("claims.h5");
+  std::ofstream(file, std::ios::binary) << input.substr(1);
+  EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/height", {}), file + ":/height",
+                     "the chunk at [0, 0] claims 4294967091 stored bytes, more than the file's 4118");
 }
 
 TEST_F(ImageIoTest, Hdf5WrongRankRefused) {

@@ -657,6 +657,60 @@ TEST_F(LyingTableTest, UnwrittenChunksAndImpossibleNodeCounts) {
   ExpectContains(Refusal(path), {path, "the axes give 4194304 x 2097152 x 2097152 nodes, more than the 4294967295"});
 }
 
+// Found by fuzz_table_file (tests/fuzz): an axis whose shape was patched to
+// 2^39 + 3 values made the reader allocate what the file claimed
+// (std::bad_alloc).  Every dataset is now checked against what its file can
+// hold (deflate's 1032:1 at most) before anything is allocated; here an
+// unwritten contiguous axis of 2^27 values (1 GiB) in a file of a few KB.
+TEST_F(LyingTableTest, DatasetsClaimingMoreThanTheFileHolds) {
+  const std::string path = WriteGoodTable();
+  {
+    TestH5 file(H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose);
+    ASSERT_GE(H5Ldelete(file.get(), "/axes/roughness", H5P_DEFAULT), 0);
+    const hsize_t n = hsize_t{1} << 27;
+    TestH5 space(H5Screate_simple(1, &n, nullptr), H5Sclose);
+    TestH5 dataset(H5Dcreate2(file.get(), "/axes/roughness", H5T_IEEE_F64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT,
+                              H5P_DEFAULT),
+                   H5Dclose);
+    ASSERT_GE(dataset.get(), 0);
+  }
+  ASSERT_LT(std::filesystem::file_size(path), std::uintmax_t{1} << 20);
+  ExpectContains(InputErrorMessage([&] { ReadTableAxes(path); }),
+                 {path, "dataset `/axes/roughness` claims [134217728] elements, more than its", "-byte file can hold"});
+}
+
+// Found by fuzz_table_file (tests/fuzz): a /lab whose chunk shape claimed far
+// more than the dataset (here 1 x 4 x 5 x 3 floats in chunks of 1 GiB, each
+// stored as a 20-byte zlib stream) made the chunk reader allocate two
+// chunk-sized buffers per thread before decoding (a timeout under ASan).
+// Each chunk's stored size now bounds its decoded size first.
+TEST_F(LyingTableTest, ChunksClaimingMoreThanTheyStore) {
+  const std::string path = WriteGoodTable();
+  {
+    TestH5 file(H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose);
+    ASSERT_GE(H5Ldelete(file.get(), "/lab", H5P_DEFAULT), 0);
+    const hsize_t dims[4] = {3, 4, 5, 3}, unlimited[4] = {H5S_UNLIMITED, H5S_UNLIMITED, H5S_UNLIMITED, H5S_UNLIMITED};
+    const hsize_t chunk[4] = {1, 1024, 1024, 255};  // 1 GiB of float32
+    TestH5 space(H5Screate_simple(4, dims, unlimited), H5Sclose);
+    TestH5 dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+    ASSERT_GE(H5Pset_chunk(dcpl.get(), 4, chunk), 0);
+    ASSERT_GE(H5Pset_deflate(dcpl.get(), 1), 0);
+    TestH5 lab(H5Dcreate2(file.get(), "/lab", H5T_IEEE_F32LE, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+               H5Dclose);
+    ASSERT_GE(lab.get(), 0);
+    // 10 zero bytes as one stored deflate block (RFC 1951 §3.2.4) in a zlib stream, Adler-32 0x000a0001.
+    std::vector<std::uint8_t> zlib = {0x78, 0x01, 0x01, 10, 0, 0xf5, 0xff};
+    zlib.insert(zlib.end(), 10, 0);
+    zlib.insert(zlib.end(), {0x00, 0x0a, 0x00, 0x01});
+    for (hsize_t d0 = 0; d0 < dims[0]; ++d0) {
+      const hsize_t origin[4] = {d0, 0, 0, 0};
+      ASSERT_GE(H5Dwrite_chunk(lab.get(), H5P_DEFAULT, 0, origin, zlib.size(), zlib.data()), 0);
+    }
+  }
+  ExpectContains(Refusal(path), {path, "dataset `/lab`: the chunk at [0, 0, 0, 0] stores 21 bytes, which cannot "
+                                 "decode to its 1069547520 bytes"});
+}
+
 TEST_F(LyingTableTest, ImpossibleMaterials) {
   for (const auto& [n, k, says] : {std::tuple<double, double, const char*>{1.5, -0.1, "k -0.1"},
                                    {0.0, 0.1, "n 0, k 0.1"}, {-2.0, 0.0, "n -2"}}) {

@@ -15,6 +15,9 @@ using FailFn = std::function<void(const std::string&)>;
 
 // Raw chunk bytes kept in memory at once (compressed or not) per batch.
 constexpr std::size_t kBatchBytes = std::size_t{64} << 20;
+// Deflate's largest compression ratio: a zlib stream of N bytes decodes to at
+// most about 1032·N bytes (RFC 1951: 258 bytes for a 2-bit code at best).
+constexpr std::size_t kMaxDeflateRatio = 1032;
 
 std::string Coordinates(const std::vector<hsize_t>& v) {
   std::string s = "[";
@@ -233,11 +236,27 @@ bool ReadBoxParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& 
   }
   const std::size_t element_size = H5Tget_size(mem_type);
   const std::vector<std::vector<hsize_t>> origins = ChunkOrigins(start, count, p.chunk);
-  const std::size_t chunk_bytes = Product(p.chunk) * element_size;
+  std::size_t chunk_bytes = element_size;  // the chunk shape comes from the file: checked
+  for (hsize_t c : p.chunk)
+    if (__builtin_mul_overflow(chunk_bytes, static_cast<std::size_t>(c), &chunk_bytes))
+      fail("its chunk shape " + Coordinates(p.chunk) + " holds more bytes than any memory");
+  hsize_t file_bytes = 0;  // the chunk index's sizes come from the file: each must fit in it
+  {
+    const H5Id file(H5Iget_file_id(dataset), H5Fclose);
+    if (!file.valid() || H5Fget_filesize(file.get(), &file_bytes) < 0) return false;
+  }
   std::vector<hsize_t> stored_bytes(origins.size());
   for (std::size_t i = 0; i < origins.size(); ++i) {
     if (H5Dget_chunk_storage_size(dataset, origins[i].data(), &stored_bytes[i]) < 0 || stored_bytes[i] == 0)
       return false;  // unallocated (fill value) or unreadable: HDF5's own path decides
+    if (stored_bytes[i] > file_bytes)
+      fail("the chunk at " + Coordinates(origins[i]) + " claims " + std::to_string(stored_bytes[i]) +
+           " stored bytes, more than the file's " + std::to_string(file_bytes));
+    // Before any chunk-sized buffer: a chunk stored raw or deflated decodes to
+    // at most deflate's largest ratio (about 1032:1) of its stored bytes.
+    if (chunk_bytes / kMaxDeflateRatio > stored_bytes[i])
+      fail("the chunk at " + Coordinates(origins[i]) + " stores " + std::to_string(stored_bytes[i]) +
+           " bytes, which cannot decode to its " + std::to_string(chunk_bytes) + " bytes");
   }
   const std::size_t batch = std::max<std::size_t>(1, kBatchBytes / std::max<std::size_t>(1, chunk_bytes));
   std::vector<std::vector<std::uint8_t>> raw(std::min(batch, origins.size()));

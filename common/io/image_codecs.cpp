@@ -536,6 +536,51 @@ bool TiffExactType(const TiffLayout& layout, SampleType* type) {
   return true;
 }
 
+// Work in proportion to the file, not to what it claims: with no compression
+// the strips or tiles hold every sample; deflate, LZW and PackBits decode to at
+// most about 1032, 4096 and 64 times their bytes (a zlib stream; a 9-bit code
+// for a string of up to 4096 bytes; 2 bytes for a run of 128).  Other
+// compressions (CCITT fax, JPEG, ...) have no such bound (0) and keep the
+// 2^28-pixel limit.
+std::uint64_t TiffLargestExpansion(TIFF* tif) {
+  std::uint16_t compression = COMPRESSION_NONE;
+  TIFFGetFieldDefaulted(tif, TIFFTAG_COMPRESSION, &compression);
+  switch (compression) {
+    case COMPRESSION_NONE: return 1;
+    case COMPRESSION_ADOBE_DEFLATE:
+    case COMPRESSION_DEFLATE: return 1032;
+    case COMPRESSION_LZW: return 4096;
+    case COMPRESSION_PACKBITS: return 64;
+    default: return 0;
+  }
+}
+
+// Refuses `what` (the image, or one strip or tile) when its `bytes` exceed
+// what a file of `size` bytes can decode to.
+void CheckTiffClaim(TIFF* tif, std::uint64_t bytes, std::uint64_t size, const std::string& what,
+                    const std::string& name) {
+  const std::uint64_t ratio = TiffLargestExpansion(tif);
+  if (ratio != 0 && bytes / ratio > size)
+    Refuse(name, "TIFF: " + what + " claims " + std::to_string(bytes) + " bytes, more than a file of " +
+                     std::to_string(size) + " bytes can hold (truncated or corrupt)");
+}
+
+// Tiles are at most the image's size rounded up to a multiple of 16 (TIFF 6.0
+// §15: tile sides are multiples of 16), or 1024 pixels, in each direction:
+// libtiff decodes a whole tile into one buffer, so a tile side the file
+// claims is an allocation whatever the compression.
+void CheckTiffTiles(TIFF* tif, const TiffLayout& layout, const std::string& name) {
+  if (!TIFFIsTiled(tif)) return;
+  std::uint32_t tile_width = 0, tile_length = 0;
+  TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tile_width);
+  TIFFGetField(tif, TIFFTAG_TILELENGTH, &tile_length);
+  const auto largest = [](std::uint32_t side) { return std::max<std::uint64_t>(1024, (std::uint64_t{side} + 15) / 16 * 16); };
+  if (tile_width > largest(layout.width) || tile_length > largest(layout.height))
+    Refuse(name, "TIFF: tiles of " + SizeText(tile_width, tile_length) + " pixels for a " +
+                     SizeText(layout.width, layout.height) +
+                     " image; expected tiles no larger than the image (or 1024 pixels) in each direction");
+}
+
 // One strip or tile: its top-left pixel, its stored width (a tile's full
 // width, a strip's image width) and the rows and columns inside the image.
 struct TiffBlock {
@@ -579,6 +624,7 @@ void ReadTiffExact(TIFF* tif, const TiffLayout& layout, const TiffStream& stream
   const tmsize_t block_size = tiled ? TIFFTileSize(tif) : TIFFStripSize(tif);
   if (block_width == 0 || block_height == 0 || block_size <= 0)
     Refuse(name, "TIFF: " + TiffMessage(stream, std::string("the ") + (tiled ? "tile" : "strip") + " size is invalid"));
+  CheckTiffClaim(tif, static_cast<std::uint64_t>(block_size), stream.size, tiled ? "a tile" : "a strip", name);
   std::vector<unsigned char> block(static_cast<std::size_t>(block_size));
   const std::size_t block_pixel = BytesPerSample(raster.type) * (planar ? 1 : layout.samples);
   const std::uint16_t planes = planar ? layout.samples : 1;
@@ -660,6 +706,9 @@ ImageRaster DecodeTiff(const std::uint8_t* data, std::size_t size, const std::st
   CheckTiffDirectoryComplete(tif.get(), data, size, name);
   const TiffLayout layout = ReadTiffLayout(tif.get(), stream, name);
   CheckDimensions(name, "TIFF", layout.width, layout.height);
+  CheckTiffClaim(tif.get(), std::uint64_t{layout.width} * layout.height * layout.samples * layout.bits / 8, size,
+                 "the " + SizeText(layout.width, layout.height) + " image", name);
+  CheckTiffTiles(tif.get(), layout, name);
   SampleType type = SampleType::kUint8;
   if (TiffExactType(layout, &type)) {
     ImageRaster raster =

@@ -285,6 +285,24 @@ HeightMap LoadHeightMapCsv(const std::string& path, double unit_to_nm) {
 // ---------------------------------------------------------------------------
 // Height maps from HDF5 datasets
 
+// Reads the whole [rows][columns] dataset into `values` through
+// ReadBoxParallel (common/io/hdf5_chunks.h) in the file's own sample type,
+// converted to double in place; false when that path does not apply (not
+// chunked, other filters), so the caller reads with H5Dread.
+bool ReadHeightsChunked(hid_t dataset, const hsize_t dims[2], std::vector<double>& values, const std::string& where) {
+  const H5Id file_type(H5Dget_type(dataset), H5Tclose);
+  const std::size_t sample_bytes = file_type.valid() ? H5Tget_size(file_type.get()) : 0;
+  if (sample_bytes == 0 || sample_bytes > sizeof(double)) return false;
+  // H5Tconvert converts in place in a buffer that holds the larger type.
+  std::vector<double> buffer(values.size());
+  const auto corrupt = [&](const std::string& what) { throw InputError(where + ": height dataset: " + what); };
+  if (!ReadBoxParallel(dataset, file_type.get(), {0, 0}, {dims[0], dims[1]}, buffer.data(), corrupt)) return false;
+  if (H5Tconvert(file_type.get(), H5T_NATIVE_DOUBLE, values.size(), buffer.data(), nullptr, H5P_DEFAULT) < 0)
+    throw InputError(where + ": cannot convert the height samples to double: " + TakeHdf5ErrorDetail());
+  values.swap(buffer);
+  return true;
+}
+
 HeightMap LoadHeightMapHdf5(const std::string& file, const std::string& dataset, double unit_to_nm) {
   const std::string where = file + ":" + dataset;
   RequireExistingFile(file, "height map");
@@ -338,9 +356,14 @@ HeightMap LoadHeightMapHdf5(const std::string& file, const std::string& dataset,
     throw InputError(where + ": height dataset [" + std::to_string(dims[0]) + ", " + std::to_string(dims[1]) +
                      "] has " + std::to_string(chunks.stored) + " of " + std::to_string(chunks.needed) +
                      " chunks written; expected a complete dataset");
-  // HDF5 converts any float or integer type to double on read.
+  // Deflated chunks are decoded by ReadBoxParallel, which refuses a chunk that
+  // does not decode to exactly its size (HDF5 1.10's own filter pipeline reads
+  // past such a chunk); the samples, read in the file's type, are then
+  // converted to double.  Other layouts and filters go through H5Dread, which
+  // converts any float or integer type to double.
   std::vector<double> values(static_cast<std::size_t>(dims[0]) * static_cast<std::size_t>(dims[1]));
-  if (H5Dread(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0)
+  if (!ReadHeightsChunked(d.get(), dims, values, where) &&
+      H5Dread(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0)
     throw InputError(where + ": cannot read the height dataset: " + TakeHdf5ErrorDetail());
 
   HeightMap map;

@@ -22,6 +22,9 @@ namespace filmcolor {
 namespace {
 
 constexpr const char* kRegenerateHint = "regenerate the table with `lutgen table`";
+// Deflate's largest compression ratio (a zlib stream of N bytes decodes to at
+// most about 1032·N bytes; RFC 1951 length codes).
+constexpr std::size_t kMaxDeflateRatio = 1032;
 
 // Root attribute names that the format itself owns; provenance attributes may
 // not use them.
@@ -274,6 +277,7 @@ class TableFileReader {
       TakeHdf5ErrorDetail();
       throw InputError(cannot_open + ": no HDF5 signature)");
     }
+    file_bytes_ = fs::file_size(path_, ec);
     file_ = H5Id(H5Fopen(path_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
     if (!file_.valid()) {
       const std::string detail = TakeHdf5ErrorDetail();
@@ -338,6 +342,9 @@ class TableFileReader {
       return value;
     }
     const std::size_t size = H5Tget_size(type.get());
+    if (size > file_bytes_)  // an attribute's value is stored in the file itself
+      FailRegenerate(what + " claims " + std::to_string(size) + " characters, more than the file's " +
+                     std::to_string(file_bytes_) + " bytes");
     std::vector<char> buffer(size + 1, '\0');
     if (H5Aread(attr, type.get(), buffer.data()) < 0) FailHdf5("cannot read " + what);
     return std::string(buffer.data(), strnlen(buffer.data(), size));
@@ -451,6 +458,12 @@ class TableFileReader {
     if (!n) FailRegenerate("dataset `" + dataset_path + "` claims " + ShapeToString(count) + " elements, more than "
                            "any memory holds");
     RequireEveryChunkStored(dataset, dataset_path);
+    // Work in proportion to the file, not to what it claims: stored data
+    // (raw, or deflated chunks, every one present) cannot decode to more than
+    // deflate's largest ratio, 1032:1, of the file.
+    if (*n / kMaxDeflateRatio > file_bytes_ / sizeof(T) + 1)
+      FailRegenerate("dataset `" + dataset_path + "` claims " + ShapeToString(count) + " elements, more than its " +
+                     std::to_string(file_bytes_) + "-byte file can hold");
     std::vector<T> values(*n);
     if (values.empty()) return values;
     const std::string what = "cannot read dataset `" + dataset_path + "`";
@@ -578,6 +591,7 @@ class TableFileReader {
 
  private:
   std::string path_;
+  std::uintmax_t file_bytes_ = 0;
   H5Id file_;  // declared before root_: destroyed after it
   H5Id root_;
 };
