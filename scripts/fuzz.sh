@@ -25,7 +25,7 @@ while [ $# -gt 0 ]; do
     --quick) seconds=20 ;;
     --seconds) seconds="$2"; shift ;;
     --configure-only) configure_only=1 ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     -*) echo "fuzz.sh: unknown option $1" >&2; exit 2 ;;
     *) build_dir="$1" ;;
   esac

@@ -23,6 +23,7 @@ packages=(
   # comes from libclang-rt-14-dev; libfuzzer-14-dev is the stand-alone libFuzzer),
   # LLVM's OpenMP for clang, llvm-symbolizer for readable sanitizer stacks
   clang libclang-rt-14-dev libfuzzer-14-dev libomp-dev llvm
+  ninja-build                     # scripts/fuzz.sh, sanitize.sh: builds several targets at once
 )
 
 sudo_cmd=()
