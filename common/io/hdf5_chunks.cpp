@@ -15,9 +15,6 @@ using FailFn = std::function<void(const std::string&)>;
 
 // Raw chunk bytes kept in memory at once (compressed or not) per batch.
 constexpr std::size_t kBatchBytes = std::size_t{64} << 20;
-// Deflate's largest compression ratio: a zlib stream of N bytes decodes to at
-// most about 1032·N bytes (RFC 1951: 258 bytes for a 2-bit code at best).
-constexpr std::size_t kMaxDeflateRatio = 1032;
 
 std::string Coordinates(const std::vector<hsize_t>& v) {
   std::string s = "[";

@@ -23,6 +23,11 @@
 
 namespace filmcolor {
 
+// Deflate's largest compression ratio: a zlib stream of N bytes decodes to at
+// most about 1032·N bytes (RFC 1951: 258 bytes for a 2-bit code at best).
+// Stored data that would have to decode past it is a file that lies.
+inline constexpr std::size_t kMaxDeflateRatio = 1032;
+
 struct ChunkFilters {
   int deflate_level = 1;  // 0 = stored raw (no filter), 1 (fast) .. 12 (libdeflate's smallest)
   bool shuffle = true;    // byte shuffle before deflate (only with deflate_level > 0)

@@ -18,6 +18,7 @@
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/core/input_file.h"
 #include "common/core/text.h"
 #include "common/io/hdf5_chunks.h"
 #include "common/io/hdf5_util.h"
@@ -43,10 +44,8 @@ bool EndsWith(const std::string& s, const std::string& suffix) {
 
 // Refuses a path that does not name an existing regular file.
 void RequireExistingFile(const std::string& path, const std::string& what) {
-  std::error_code ec;
-  const fs::file_status status = fs::status(path, ec);
-  if (!fs::exists(status)) throw InputError(path + ": " + what + " does not exist");
-  if (fs::is_directory(status)) throw InputError(path + ": is a folder, expected the " + what + " file");
+  if (const std::string problem = InputFileProblem(path); !problem.empty())
+    throw InputError(path + ": the " + std::string(what) + " path " + problem);
 }
 
 // The decoded image file at `path` (common/io/image_codecs.h); InputError

@@ -14,6 +14,7 @@
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/core/input_file.h"
 #include "common/core/text.h"
 #include "common/io/hdf5_chunks.h"
 #include "common/io/hdf5_util.h"
@@ -22,9 +23,6 @@ namespace filmcolor {
 namespace {
 
 constexpr const char* kRegenerateHint = "regenerate the table with `lutgen table`";
-// Deflate's largest compression ratio (a zlib stream of N bytes decodes to at
-// most about 1032·N bytes; RFC 1951 length codes).
-constexpr std::size_t kMaxDeflateRatio = 1032;
 
 // Root attribute names that the format itself owns; provenance attributes may
 // not use them.
@@ -269,14 +267,13 @@ class TableFileReader {
   explicit TableFileReader(std::string path) : path_(std::move(path)) {
     namespace fs = std::filesystem;
     const std::string cannot_open = path_ + ": not a filmcolor table (cannot open as HDF5";
-    std::error_code ec;
-    const fs::file_status status = fs::status(path_, ec);
-    if (!fs::exists(status)) throw InputError(cannot_open + ": the file does not exist)");
-    if (fs::is_directory(status)) throw InputError(cannot_open + ": it is a folder)");
+    if (const std::string problem = InputFileProblem(path_); !problem.empty())
+      throw InputError(cannot_open + ": the path " + problem + ")");
     if (H5Fis_hdf5(path_.c_str()) <= 0) {
       TakeHdf5ErrorDetail();
       throw InputError(cannot_open + ": no HDF5 signature)");
     }
+    std::error_code ec;
     file_bytes_ = fs::file_size(path_, ec);
     file_ = H5Id(H5Fopen(path_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
     if (!file_.valid()) {
