@@ -3,7 +3,7 @@
 #
 #   core    errors, units, text (number parsing/formatting), atomic files, progress sink,
 #           the shared raster types and mask codes, the 5-point stencil of a raster
-#   cli     front-end helpers: command-line joins, the terminal progress bar
+#   cli     front-end helpers: command-line joins, the terminal progress bar, huge pages at start-up
 #   colour  wavelength grids, CIE data and colorimetry, CIELAB, CIEDE2000
 #   optics  materials and dispersion formulas, the thin film, the facet model
 #   table   the in-memory colour table, look-ups on its axes and its generator
@@ -17,7 +17,7 @@ target_include_directories(filmcolor_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(filmcolor_core PUBLIC OpenMP::OpenMP_CXX PRIVATE filmcolor_warnings)
 target_compile_definitions(filmcolor_core PUBLIC FILMCOLOR_VERSION="${PROJECT_VERSION}")
 
-add_library(filmcolor_cli cli/cli_util.cpp cli/progress.cpp)
+add_library(filmcolor_cli cli/cli_util.cpp cli/huge_pages.cpp cli/progress.cpp)
 target_link_libraries(filmcolor_cli PUBLIC filmcolor_core PRIVATE filmcolor_warnings)
 
 add_library(filmcolor_colour colour/wavelength_grid.cpp colour/cie_data.cpp colour/colour.cpp colour/ciede2000.cpp

@@ -24,6 +24,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_stencil:filmcolor_core"
   "test_statistics:filmcolor_core"
   "test_input_file:filmcolor_core"
+  "test_huge_pages:filmcolor_cli"
   "test_colour:filmcolor_colour"
   "test_ciede2000:filmcolor_colour"
   "test_wavelength_grid:filmcolor_colour"
@@ -74,6 +75,12 @@ foreach(t IN LISTS FILMCOLOR_TESTS)
   add_dependencies(${t} fixture_table)
   gtest_discover_tests(${t} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 endforeach()
+
+# A program that starts as lutgen and invert do, for test_huge_pages.
+add_executable(huge_pages_probe huge_pages_probe.cpp)
+target_link_libraries(huge_pages_probe PRIVATE filmcolor_cli filmcolor_warnings)
+add_dependencies(test_huge_pages huge_pages_probe)
+target_compile_definitions(test_huge_pages PRIVATE FILMCOLOR_HUGE_PAGES_PROBE="$<TARGET_FILE:huge_pages_probe>")
 
 # The error-against-run-time study (scripts/error_vs_runtime, Debian's python3
 # with numpy, matplotlib, h5py): the --quick sweep, then its CSV checked for the
