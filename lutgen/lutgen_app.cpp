@@ -168,7 +168,7 @@ struct TableOptions {
   double max_memory_gib = 16.0;
   bool strict = false;
   std::size_t step_check_pairs = 256;
-  int deflate = 1;
+  int deflate = 0;  // uncompressed by default: docs/performance.md ("The table's compression")
   int threads = 0;
   unsigned long long seed = 1;
   bool quiet = false;
@@ -723,7 +723,10 @@ CLI::App* AddTableOptions(CLI::App& app, TableOptions& t) {
                     "(D0, theta_m) pairs re-evaluated at half the wavelength step (0 = skip)")
       ->check(CountIn(0, 1000000))
       ->capture_default_str();
-  table->add_option("--deflate", t.deflate, "HDF5 deflate level 0..9")->capture_default_str();
+  table->add_option("--deflate", t.deflate,
+                    "HDF5 deflate level 0..9 (0 = uncompressed: fastest to write and to read; 1 makes the file about "
+                    "2/3 the size, for shared storage or archives)")
+      ->capture_default_str();
   table->add_option("--threads", t.threads, "OpenMP threads (0 = all cores)")->capture_default_str();
   table->add_option("--seed", t.seed, "Seed for the step-check sample")->capture_default_str();
   table->add_flag("--quiet", t.quiet, "No progress or estimates on stderr");
