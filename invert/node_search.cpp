@@ -87,7 +87,9 @@ constexpr double kRadiusAbs = 1e-3;
 // (relative), so rounding in the bound never drops a tie.
 constexpr double kBoundSlackRel = 1e-9;
 
-using KdIndex = flann::Index<flann::L2<float>>;
+// The kd-tree itself (not flann::Index's wrapper), so that the certified
+// search can hand it a result set of its own (findNeighbors).
+using KdIndex = flann::KDTreeSingleIndex<flann::L2<float>>;
 constexpr std::size_t kNoCandidate = std::numeric_limits<std::size_t>::max();
 
 bool IsFinite(const Vec3& v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
@@ -270,19 +272,56 @@ struct NodeSearch::Impl {
     const double limit = delta_e00 * (1 + kBoundSlackRel);
     return lb_sq <= limit * limit;
   }
+  class CertifiedBall;
   NodeMatch CertifiedNearest(const Vec3& q) const;
   std::vector<std::pair<NodeMatch, std::uint32_t>> CertifiedCandidates(const Vec3& q, std::size_t k) const;
   std::vector<std::pair<NodeMatch, std::uint32_t>> KnnCandidates(const Vec3& q, std::size_t k) const;
 };
 
+// FLANN result set of the certified search: every point the tree search
+// finds within the ball is tested by the per-pair bound against the running
+// best and, if it may beat or tie it, evaluated on the spot; when the best
+// improves, the ball shrinks to the certified radius of the new best (which
+// the tree search sees at its next leaf), so no list of the ball is built.
+// A knn candidate met again is evaluated again, which cannot change the best.
+class NodeSearch::Impl::CertifiedBall : public flann::ResultSet<float> {
+ public:
+  CertifiedBall(const Impl& impl, const Vec3& q, BestMatch& best, double radius,
+                const Ciede2000LowerBound::Weights& w)
+      : impl_(impl), q_(q), qp_(Polar(q)), best_(best), w_(w), radius_sq_(static_cast<float>(radius * radius)) {}
+  bool full() const override { return true; }
+  float worstDist() const override { return radius_sq_; }
+  void addPoint(float dist, std::size_t point) override {
+    if (dist > radius_sq_ || !impl_.MayReach(w_, q_, qp_, point, best_.delta_e00())) return;
+    const double before = best_.delta_e00();
+    best_.Offer(point);
+    if (best_.delta_e00() < before) {
+      Ciede2000LowerBound::Weights w;
+      const double r = impl_.SearchRadius(q_, best_.delta_e00(), w);
+      if (std::isfinite(r) && static_cast<float>(r * r) < radius_sq_) {
+        radius_sq_ = static_cast<float>(r * r);
+        w_ = w;
+      }
+    }
+  }
+
+ private:
+  const Impl& impl_;
+  Vec3 q_;
+  PointPolar qp_;
+  BestMatch& best_;
+  Ciede2000LowerBound::Weights w_;
+  float radius_sq_;
+};
+
 // The exact ΔE00 minimum: knn candidates in φ re-ranked, then, unless they
 // cover the certified ball, every point of the ball that the per-pair bound
-// cannot rule out (against the running best).  Neither a second stage of
-// 8·knn candidates nor visiting the ball in order of the bound was faster on
-// a real table.
+// cannot rule out (against the running best; CertifiedBall).  Neither a
+// second stage of 8·knn candidates nor visiting the ball in order of the
+// bound was faster on a real table.
 NodeMatch NodeSearch::Impl::CertifiedNearest(const Vec3& q) const {
   const std::size_t k = Knn();
-  thread_local std::vector<std::size_t> cand, ball;
+  thread_local std::vector<std::size_t> cand;
   thread_local std::vector<float> dist;
   Knn(q, k, cand, dist);
   BestMatch best(lab.data(), node.data(), q);
@@ -295,13 +334,9 @@ NodeMatch NodeSearch::Impl::CertifiedNearest(const Vec3& q) const {
   if (m.node == NodeMatch::kNone || !std::isfinite(radius))
     return ScanNearest(lab.data(), node.data(), point_count(), q);
   if (k == point_count() || static_cast<double>(dist[k - 1]) > radius * radius) return m;  // the knn cover the ball
-  Ball(q, radius, ball);
-  std::sort(cand.begin(), cand.end());
-  const PointPolar qp = Polar(q);
-  for (const std::size_t i : ball) {
-    if (std::binary_search(cand.begin(), cand.end(), i)) continue;
-    if (MayReach(w, q, qp, i, best.delta_e00())) best.Offer(i);
-  }
+  CertifiedBall ball(*this, q, best, radius, w);
+  const std::array<float, 3> x = IndexQuery(q);
+  index->findNeighbors(ball, x.data(), Params(1));
   return best.Result();
 }
 
