@@ -19,6 +19,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
   python3 python3-numpy python3-matplotlib python3-h5py python3-pil  # scripts/ plots and the report
   python3-tifffile                # reading invert --export tiff as napari does (scripts/tiff_export_check.py)
+  imagej default-jdk-headless     # ... and as Fiji/ImageJ does (its ij.jar; java runs tests/imagej/ImageJProbe.java)
   # scripts/fuzz.sh: clang with its sanitizer and libFuzzer runtimes (-fsanitize=fuzzer
   # comes from libclang-rt-14-dev; libfuzzer-14-dev is the stand-alone libFuzzer),
   # LLVM's OpenMP for clang, llvm-symbolizer for readable sanitizer stacks

@@ -20,11 +20,20 @@ with its height map and ``--pixel-size 250 --export tiff``, and checks every
 then inverts once more without ``--pixel-size`` and checks that the TIFFs
 carry no resolution tags, no ``unit`` and say ``pixel_size=unknown``, and
 once in grain mode on a small L = 0 table (``grain_id.tif``: the ids as
-float32, NaN for no grain). The CTest ``tiff_export_tifffile``. Exits
-non-zero with one line per failure.
+float32, NaN for no grain). The CTest ``tiff_export_tifffile``.
+
+With ``--imagej IJ_JAR`` (Debian's ``imagej``: ``/usr/share/java/ij.jar``)
+every TIFF of the calibrated and the uncalibrated run is also opened by
+ImageJ's own reader, headless (``tests/imagej/ImageJProbe.java``, run by
+``java`` as a single-file program, which needs a JDK), and ImageJ must see
+the unit µm and a pixel of 0.25 µm (no unit and 1 pixel without
+``--pixel-size``) and every value of result.h5 bit for bit: what a Fiji user
+measures. The CTest ``tiff_export_imagej``. Exits non-zero with one line per
+failure.
 """
 
 import shutil
+import subprocess
 import sys
 import tempfile
 from argparse import ArgumentParser
@@ -115,11 +124,60 @@ def check_run(run, calibrated):
     return errors
 
 
+IMAGEJ_PROBE = Path(__file__).resolve().parent.parent / "tests" / "imagej" / "ImageJProbe.java"
+
+
+def imagej_views(jar, paths):
+    """What ImageJ sees in each TIFF: {path name: (header dict, float32 array)} (ImageJProbe's output)."""
+    p = subprocess.run(["java", "-Djava.awt.headless=true", "-cp", str(jar), str(IMAGEJ_PROBE), *map(str, paths)],
+                       capture_output=True, text=True)
+    if p.returncode != 0:
+        raise ToolError(f"ImageJProbe failed ({p.returncode}): {p.stderr.strip()[-300:]}")
+    views, lines, i = {}, p.stdout.splitlines(), 0
+    while i < len(lines):
+        words = lines[i].split(" ")
+        if words[0] != "file" or len(words) != 14:
+            raise ToolError(f"ImageJProbe: unexpected line {lines[i][:80]!r}")
+        head = dict(zip(words[2::2], words[3::2]))
+        head["path"] = words[1]
+        h, w = int(head["height"]), int(head["width"])
+        rows = [np.array(line.split(" "), dtype=np.float32) for line in lines[i + 1:i + 1 + h]]
+        views[Path(words[1]).name] = (head, np.vstack(rows).reshape(h, w))
+        i += 1 + h
+    return views
+
+
+def check_imagej(run, calibrated, jar):
+    """The failures of ImageJ's reading of one output folder's TIFFs (see the module doc)."""
+    errors = []
+    tifs = sorted(run.glob("*.tif"))
+    views = imagej_views(jar, tifs)
+    with h5py.File(run / "result.h5", "r") as h5:
+        for path in tifs:
+            head, data = views[path.name]
+            name = path.stem
+            ref = h5[name][()]
+            if name == "grain_id":
+                ref = np.where(ref < 0, np.nan, ref)
+            if not same_bits(data, ref.astype(np.float32)):
+                errors.append(f"{path.name}: ImageJ's values differ from result.h5 {name}")
+            if calibrated:
+                if head["unit"] not in ("\u00b5m", "um", "micron") or abs(float(head["pixel_width"]) - 0.25) > 1e-9 or \
+                        abs(float(head["pixel_height"]) - 0.25) > 1e-9:
+                    errors.append(f"{path.name}: ImageJ sees unit {head['unit']!r}, pixel "
+                                  f"{head['pixel_width']} x {head['pixel_height']}; expected um, 0.25 x 0.25")
+            elif float(head["pixel_width"]) != 1.0 or head["unit"] not in ("pixel", "pixels"):
+                errors.append(f"{path.name}: ImageJ sees unit {head['unit']!r}, pixel {head['pixel_width']}; "
+                              "expected an uncalibrated image")
+    return errors
+
+
 def main():
     ap = ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--table", required=True, help="a table covering lutgen scene's defaults (D0 118 nm, alpha 30)")
     ap.add_argument("--lutgen", default=str(built_tool("lutgen")), help="lutgen binary (default: %(default)s)")
     ap.add_argument("--invert", default=str(built_tool("invert")), help="invert binary (default: %(default)s)")
+    ap.add_argument("--imagej", metavar="IJ_JAR", help="also read every TIFF with ImageJ (ij.jar; needs a JDK)")
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tiff_export_check."))
     errors = []
@@ -144,13 +202,20 @@ def main():
         errors += [f"grain/{e}" for e in check_run(tmp / "grain", True)]
         if not (tmp / "grain" / "grain_id.tif").exists():
             errors.append("grain: no grain_id.tif")
+        if a.imagej:
+            try:
+                errors += [f"imagej calibrated/{e}" for e in check_imagej(tmp / "calibrated", True, a.imagej)]
+                errors += [f"imagej uncalibrated/{e}" for e in check_imagej(tmp / "uncalibrated", False, a.imagej)]
+            except ToolError as e:
+                errors.append(str(e))
         files = len(list((tmp / "calibrated").glob("*.tif")))
         if files < 6:
             errors.append(f"calibrated: only {files} TIFFs")
     for e in errors:
         print(f"tiff_export_check: {e}", file=sys.stderr)
     if not errors:
-        print(f"tiff_export_check: ok ({files} maps, tifffile {tifffile.__version__})")
+        print(f"tiff_export_check: ok ({files} maps, tifffile {tifffile.__version__}"
+              f"{', and ImageJ' if a.imagej else ''})")
         shutil.rmtree(tmp)
     sys.exit(1 if errors else 0)
 

@@ -136,5 +136,14 @@ add_test(NAME tiff_export_tifffile
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/tiff_export_check.py
                  --table ${FILMCOLOR_FIXTURE_TABLE} --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>)
 set_tests_properties(tiff_export_tifffile PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
+# ... and as Fiji/ImageJ users read it: the same runs, every TIFF also opened
+# by ImageJ's own reader, headless (Debian's imagej, its ij.jar, and a JDK for
+# the single-file probe tests/imagej/ImageJProbe.java; scripts/setup.sh
+# installs both): the unit um, the pixel size and every value.
+add_test(NAME tiff_export_imagej
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/tiff_export_check.py
+                 --table ${FILMCOLOR_FIXTURE_TABLE} --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
+                 --imagej /usr/share/java/ij.jar)
+set_tests_properties(tiff_export_imagej PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 include(report_browser.cmake)
 include(cluster.cmake)
