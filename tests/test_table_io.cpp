@@ -336,6 +336,25 @@ TEST_F(TableIoTest, ReadsAlphaSubRange) {
   ExpectTablesIdentical(ExpectedSubTable(t, 0, 3, 2, 5), ReadTableHdf5(path, sel));
 }
 
+// lutgen's default (--deflate 0): the node arrays are contiguous, not
+// chunked, and a D0 and α window still reads exactly its nodes.
+TEST_F(TableIoTest, UncompressedNodeArraysAreContiguousAndReadByWindow) {
+  const Table t = MakeRandomTable(5, 4, 7, /*with_reflectance=*/true, 4242);
+  const std::string path = PathIn("plain.h5");
+  TableWriteOptions options;
+  options.deflate_level = 0;
+  WriteTableHdf5(t, path, options);
+  for (const char* name : {"/lab", "/xyz", "/valid", "/flags", "/reflectance"}) {
+    EXPECT_TRUE(ChunkDims(path, name).empty()) << name;
+    EXPECT_TRUE(Filters(path, name).empty()) << name;
+  }
+  TableSelection sel;
+  sel.d0_range = {{1, 4}};
+  sel.alpha_range = {{2, 6}};
+  sel.read_reflectance = true;
+  ExpectTablesIdentical(ExpectedSubTable(t, 1, 4, 2, 6), ReadTableHdf5(path, sel));
+}
+
 TEST_F(TableIoTest, ReadsD0AndAlphaWindowWithoutXyz) {
   // nθ = 1500 makes the α chunk shorter than the α axis (cα = 3 of 8), so the
   // window cuts through chunks.

@@ -84,6 +84,7 @@ const char* TypeClassName(H5T_class_t c) {
 class TableFileWriter {
  public:
   TableFileWriter(std::string where, const TableWriteOptions& opt) : where_(std::move(where)), opt_(opt) {}
+  bool Compressed() const { return opt_.deflate_level > 0; }
 
   [[noreturn]] void Fail(const std::string& what) const { throw InputError(where_ + ": " + what); }
 
@@ -232,26 +233,30 @@ void WriteTableContents(const TableFileWriter& w, hid_t file, const Table& t) {
     w.WriteDataset(axes.get(), "roughness", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {nAlpha}, {}, a.roughness.data());
   }
 
-  // Node arrays, chunked by D0 slice (see the chunk rule in table_io.h).
+  // Node arrays, chunked by D0 slice (see the chunk rule in table_io.h) when
+  // compressed; uncompressed they are contiguous, D0 the slowest axis, so a
+  // D0 window is still one byte range (and HDF5 writes each in one go).
+  const bool chunked = w.Compressed();
+  const auto chunk = [&](std::vector<hsize_t> c) { return chunked ? c : std::vector<hsize_t>{}; };
   const hsize_t colour_chunk_alpha = AlphaChunkLength(a.nTheta(), a.nAlpha(), 3 * sizeof(float));
   const hsize_t byte_chunk_alpha = AlphaChunkLength(a.nTheta(), a.nAlpha(), 1);
   // lab, xyz: [nD0][nθ][nα][3]
   w.WriteDataset(file, "lab", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, {nD0, nTheta, nAlpha, 3},
-                 {1, nTheta, colour_chunk_alpha, 3}, t.lab.data());
+                 chunk({1, nTheta, colour_chunk_alpha, 3}), t.lab.data());
   w.WriteDataset(file, "xyz", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, {nD0, nTheta, nAlpha, 3},
-                 {1, nTheta, colour_chunk_alpha, 3}, t.xyz.data());
+                 chunk({1, nTheta, colour_chunk_alpha, 3}), t.xyz.data());
   // valid, flags: [nD0][nθ][nα]
   w.WriteDataset(file, "valid", H5T_STD_U8LE, H5T_NATIVE_UINT8, {nD0, nTheta, nAlpha},
-                 {1, nTheta, byte_chunk_alpha}, t.valid.data());
+                 chunk({1, nTheta, byte_chunk_alpha}), t.valid.data());
   w.WriteDataset(file, "flags", H5T_STD_U8LE, H5T_NATIVE_UINT8, {nD0, nTheta, nAlpha},
-                 {1, nTheta, byte_chunk_alpha}, t.flags.data());
+                 chunk({1, nTheta, byte_chunk_alpha}), t.flags.data());
   if (!t.reflectance.empty()) {
     // reflectance: [nD0][nθ][nλ]
     const hsize_t nLambda = t.grid.size();
     const hsize_t theta_chunk =
         std::min<hsize_t>(nTheta, std::max<hsize_t>(1, kTableChunkTargetBytes / (nLambda * sizeof(float))));
     w.WriteDataset(file, "reflectance", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, {nD0, nTheta, nLambda},
-                   {1, theta_chunk, nLambda}, t.reflectance.data());
+                   chunk({1, theta_chunk, nLambda}), t.reflectance.data());
   }
 
   // Materials actually used.

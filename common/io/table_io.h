@@ -16,7 +16,10 @@
 //   /materials/film, /materials/substrate   float64 [nm, 3], rows (λ nm, n, k),
 //                       attributes `id` and `source_hash` (strings)
 //
-// Chunk rule (so a D0 slice, or a D0 window, is read without the rest):
+// Layout: uncompressed (deflate_level 0, lutgen's default) the node arrays and
+// the reflectance are contiguous; D0 is their slowest axis, so a D0 window is
+// one byte range.  Compressed they are chunked by this rule (so a D0 slice,
+// or a D0 window, is read without the rest):
 //   lab, xyz      chunk [1, nθ, cα, 3],  cα = AlphaChunkLength(nθ, nα, 12)
 //   valid, flags  chunk [1, nθ, cα, ],   cα = AlphaChunkLength(nθ, nα, 1)
 //   reflectance   chunk [1, cθ, nλ],     cθ = min(nθ, max(1, 65536 / (nλ·4)))
