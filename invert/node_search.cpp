@@ -39,11 +39,14 @@
 //     w(θm, α) = 1: θm = 0 has one colour for every α.  The merged point
 //     carries the lowest node of its group, which is what "ties → lower node"
 //     gives on the unmerged set, and the group's members are kept as CSR
-//     arrays (group_offsets / group_members).  The merge is one pass with a
-//     hash table in input order (the nodes ascend): on the 161 × 481 × 40
-//     table (3.1 M nodes) a parallel sort and regrouping took about four
-//     times as long, mostly cache misses and page faults (measured while
-//     other jobs ran; bench/results/end_to_end.md has the whole stage).
+//     arrays (group_offsets / group_members).  The merge hashes the colours
+//     in two steps (FirstOfEqualColours): the entries are scattered into
+//     1024 partitions by the top bits of their hash, in input order, and each
+//     partition is deduplicated on its own with a table that stays in cache,
+//     on every core.  On the 161 × 481 × 40 table (3.1 M nodes) one hash
+//     table over everything took 0.16 s, most of it cache misses, the two
+//     steps 0.08 s; a parallel sort and regrouping took four times as long
+//     as the one table.
 //   - Non-finite points (invalid nodes hold NaN) are left out of the search:
 //     ΔE00 to them is NaN, so the exhaustive scan never picks them either.
 //   - Queries with a non-finite component return NodeMatch{} (node = kNone)
@@ -189,6 +192,86 @@ void SortAndTruncate(std::vector<std::pair<NodeMatch, std::uint32_t>>& found, st
            (a.first.delta_e00 == b.first.delta_e00 && a.first.node < b.first.node);
   });
   if (found.size() > k) found.resize(k);
+}
+
+// For entries k = 0 .. n−1 visited in order (entry k is input(k), its
+// colour key(input(k))): first[k] = the first k' ≤ k with the same colour
+// bits, or kNoPoint when the colour is not finite (NodeSearch's merge).
+template <typename Input, typename Key>
+std::vector<std::uint32_t> FirstOfEqualColours(std::size_t n, const Input& input, const Key& key, int cores) {
+  constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+  constexpr int kPartitionBits = 10;
+  constexpr std::size_t kPartitions = std::size_t{1} << kPartitionBits;
+  std::vector<std::uint64_t> hash(n);
+  std::vector<std::uint32_t> first(n, kNone);
+  const int threads = std::max(1, std::min(cores, static_cast<int>(n / 65536) + 1));
+  // Counts per (thread, partition) over contiguous ranges of k, then a
+  // stable scatter: each partition lists its entries in visiting order.
+  std::vector<std::size_t> count(static_cast<std::size_t>(threads) * kPartitions + 1, 0);
+  const auto range = [&](int t) {
+    return std::pair<std::size_t, std::size_t>{n * static_cast<std::size_t>(t) / static_cast<std::size_t>(threads),
+                                               n * static_cast<std::size_t>(t + 1) / static_cast<std::size_t>(threads)};
+  };
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    const auto [b, e] = range(t);
+    for (std::size_t k = b; k < e; ++k) {
+      const std::array<float, 3> p = key(input(k));
+      if (!(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]))) {
+        hash[k] = 0;
+        continue;
+      }
+      first[k] = 0;  // finite
+      hash[k] = LabBitsHash(p);
+      ++count[1 + (hash[k] >> (64 - kPartitionBits)) * static_cast<std::size_t>(threads) + static_cast<std::size_t>(t)];
+    }
+  }
+  for (std::size_t c = 1; c < count.size(); ++c) count[c] += count[c - 1];  // [partition][thread] starts
+  std::vector<std::uint32_t> listed(count.back());
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    const auto [b, e] = range(t);
+    for (std::size_t k = b; k < e; ++k) {
+      if (first[k] == kNone) continue;
+      listed[count[(hash[k] >> (64 - kPartitionBits)) * static_cast<std::size_t>(threads) +
+                   static_cast<std::size_t>(t)]++] = static_cast<std::uint32_t>(k);
+    }
+  }
+  // Each counter now holds the end of its (partition, thread) list, so
+  // partition q's list ends at count[(q + 1)·threads − 1] and starts where
+  // partition q − 1's ends.  Deduplicate each partition in visiting order.
+#pragma omp parallel num_threads(threads)
+  {
+    std::vector<std::uint32_t> slot;
+#pragma omp for schedule(dynamic, 8)
+    for (std::ptrdiff_t qs = 0; qs < static_cast<std::ptrdiff_t>(kPartitions); ++qs) {
+      const std::size_t q = static_cast<std::size_t>(qs);
+      const std::size_t b = q == 0 ? 0 : count[q * static_cast<std::size_t>(threads) - 1];
+      const std::size_t e = count[(q + 1) * static_cast<std::size_t>(threads) - 1];
+      std::size_t capacity = 16;
+      while (capacity < 2 * (e - b)) capacity *= 2;  // load ≤ 1/2
+      slot.assign(capacity, kNone);
+      const std::size_t mask = capacity - 1;
+      for (std::size_t j = b; j < e; ++j) {
+        const std::uint32_t k = listed[j];
+        const std::array<float, 3> p = key(input(k));
+        for (std::size_t h = hash[k] & mask;; h = (h + 1) & mask) {
+          const std::uint32_t other = slot[h];
+          if (other == kNone) {
+            slot[h] = first[k] = k;
+            break;
+          }
+          if (hash[other] == hash[k] && key(input(other)) == p) {
+            first[k] = other;
+            break;
+          }
+        }
+      }
+    }
+  }
+  return first;
 }
 
 std::pair<NodeMatch, std::uint32_t> Evaluate(const float* lab, const std::uint32_t* nodes, const Vec3& q,
@@ -407,14 +490,11 @@ NodeSearch::NodeSearch(const std::vector<float>& lab, const std::vector<std::uin
   m.node_count = nodes.size();
   m.certified = options.certified || options.exhaustive;
   m.phi_space = m.certified || options.knn_space == SearchOptions::KnnSpace::kCiede2000;
-  // Merge identical points in one pass over the input, in its (ascending
-  // node) order: a point's first node is its lowest, the representative, and
-  // the points come out numbered in input order of their representatives.
-  // An open-addressing hash table over the three floats finds the earlier
-  // twin (a sort of the whole set did the same 3× slower on a 3.1 M-node
-  // table, most of it in cache misses and page faults).
-  // Nodes out of order (outside the header's contract, but the rule is on
-  // the node, not the position) are visited in ascending node order.
+  // Merge identical points: a point's first node in ascending node order is
+  // its lowest, the representative, and the points come out numbered in that
+  // order of their representatives.  Nodes out of order (outside the
+  // header's contract, but the rule is on the node, not the position) are
+  // visited in ascending node order.
   std::vector<std::size_t> order;
   if (!std::is_sorted(nodes.begin(), nodes.end())) {
     order.resize(nodes.size());
@@ -424,36 +504,37 @@ NodeSearch::NodeSearch(const std::vector<float>& lab, const std::vector<std::uin
   const auto input = [&](std::size_t k) { return order.empty() ? k : order[k]; };
   constexpr std::uint32_t kNoPoint = std::numeric_limits<std::uint32_t>::max();
   FILMCOLOR_CHECK_LE(nodes.size(), static_cast<std::size_t>(kNoPoint));
-  std::size_t capacity = 16;
-  while (capacity < 2 * nodes.size()) capacity *= 2;  // load ≤ 1/2
-  const std::size_t slot_mask = capacity - 1;
-  std::vector<std::uint32_t> slot(capacity, kNoPoint);  // point id, or kNoPoint
+  // + 0.0f turns −0 into +0: equal floats, equal bits, equal hash.
+  const auto key = [&](std::size_t i) -> std::array<float, 3> {
+    return {lab[3 * i] + 0.0f, lab[3 * i + 1] + 0.0f, lab[3 * i + 2] + 0.0f};
+  };
+  // first[k]: the position (in visiting order) of the first entry with the
+  // colour of entry k (k itself for a representative), kNoPoint for a
+  // non-finite one.  Found by hashing in two steps, because one hash table
+  // over all 3 M colours of a large table spends its time in cache misses
+  // (0.16 s of the build there): the entries are first scattered, in
+  // visiting order, into kPartitions partitions by the top bits of their
+  // hash (equal colours, equal partition), then each partition is
+  // deduplicated with a small table that stays in cache, on every core.
+  const std::vector<std::uint32_t> first = FirstOfEqualColours(nodes.size(), input, key,
+                                                               ResolveCores(options.cores));
   std::vector<std::uint32_t> point_of(nodes.size(), kNoPoint);  // per input entry
   m.lab.reserve(3 * nodes.size());
   m.node.reserve(nodes.size());
   std::size_t n_merged = 0;  // finite entries
   for (std::size_t k = 0; k < nodes.size(); ++k) {
-    const std::size_t i = input(k);
-    // + 0.0f turns −0 into +0: equal floats, equal bits, equal hash.
-    const std::array<float, 3> p = {lab[3 * i] + 0.0f, lab[3 * i + 1] + 0.0f, lab[3 * i + 2] + 0.0f};
-    if (!(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]))) continue;
+    if (first[k] == kNoPoint) continue;
     ++n_merged;
-    std::size_t h = LabBitsHash(p) & slot_mask;
-    for (;; h = (h + 1) & slot_mask) {
-      const std::uint32_t q = slot[h];
-      if (q == kNoPoint) {
-        slot[h] = point_of[i] = static_cast<std::uint32_t>(m.node.size());
-        m.lab.insert(m.lab.end(), p.begin(), p.end());
-        m.node.push_back(nodes[i]);
-        break;
-      }
-      if (m.lab[3 * q] == p[0] && m.lab[3 * q + 1] == p[1] && m.lab[3 * q + 2] == p[2]) {
-        point_of[i] = q;
-        break;
-      }
+    const std::size_t i = input(k);
+    if (first[k] == k) {
+      point_of[i] = static_cast<std::uint32_t>(m.node.size());
+      const std::array<float, 3> p = key(i);
+      m.lab.insert(m.lab.end(), p.begin(), p.end());
+      m.node.push_back(nodes[i]);
+    } else {
+      point_of[i] = point_of[input(first[k])];  // an earlier entry: numbered already
     }
   }
-  std::vector<std::uint32_t>().swap(slot);
   const std::size_t n_points = m.node.size();
   // The groups as CSR, members ascending.
   m.group_offsets.assign(n_points + 1, 0);
@@ -495,7 +576,7 @@ NodeSearch::NodeSearch(const std::vector<float>& lab, const std::vector<std::uin
       if (m.certified) m.bound = std::make_unique<Ciede2000LowerBound>(LabRange{l_min, l_max, c_max});
       data = m.space.data();
     }
-    const flann::Matrix<float> points(data, n_points, 3);
+      const flann::Matrix<float> points(data, n_points, 3);
     m.index = std::make_unique<KdIndex>(points, flann::KDTreeSingleIndexParams(kLeafMaxSize));
     m.index->buildIndex();
   }

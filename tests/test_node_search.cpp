@@ -19,7 +19,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <limits>
+#include <map>
 #include <memory>
 #include <numeric>
 #include <random>
@@ -672,6 +674,55 @@ TEST(NodeSearch, DuplicateMergingReducesPointCount) {
   EXPECT_EQ(d.node_count(), 4u);
   EXPECT_EQ(d.Nearest(Vec3{50, 0, 1}).node, 2u);
   EXPECT_EQ(d.Nearest(Vec3{51, 0, 1}).node, 8u);
+}
+
+// The merge on a set large enough to be partitioned and deduplicated on
+// several threads: 300 000 entries drawn from 40 000 colours (−0 and +0
+// mixed, NaN entries among them), against a std::map of the colours' bits:
+// one point per distinct colour, its representative the lowest node, its
+// members every node of that colour, ascending.
+TEST(NodeSearch, MergeOfALargeSetEqualsAMapOfTheColours) {
+  constexpr std::size_t kEntries = 300000, kColours = 40000;
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<float> l(0, 100), ab(-60, 60);
+  std::vector<std::array<float, 3>> colours(kColours);
+  for (auto& c : colours) c = {l(rng), ab(rng), ab(rng)};
+  colours[0] = {50, 0.0f, 0.0f};
+  std::uniform_int_distribution<std::size_t> pick(0, kColours - 1);
+  std::vector<float> lab(3 * kEntries);
+  std::vector<std::uint32_t> nodes(kEntries);
+  std::map<std::array<std::uint32_t, 3>, std::vector<std::uint32_t>> groups;
+  for (std::size_t i = 0; i < kEntries; ++i) {
+    nodes[i] = static_cast<std::uint32_t>(3 * i + 1);
+    std::array<float, 3> c = colours[pick(rng)];
+    if (i % 997 == 0) c = {std::numeric_limits<float>::quiet_NaN(), 0, 0};
+    if (c[0] == 50 && c[1] == 0 && i % 2 == 1) c[1] = -0.0f;  // −0 merges with +0
+    std::copy(c.begin(), c.end(), lab.begin() + static_cast<std::ptrdiff_t>(3 * i));
+    if (std::isnan(c[0])) continue;
+    std::array<std::uint32_t, 3> bits;
+    const std::array<float, 3> plus = {c[0] + 0.0f, c[1] + 0.0f, c[2] + 0.0f};
+    std::memcpy(bits.data(), plus.data(), sizeof bits);
+    groups[bits].push_back(nodes[i]);
+  }
+  for (const SearchOptions& o : {Knn(8, 2), Certified(8, 2)}) {
+    const NodeSearch ns(lab, nodes, o);
+    EXPECT_EQ(ns.point_count(), groups.size());
+    EXPECT_EQ(ns.node_count(), kEntries);
+    std::size_t checked = 0;
+    for (const auto& [bits, members] : groups) {
+      if (checked++ % 40 != 0) continue;  // 1000 of the colours
+      std::array<float, 3> c;
+      std::memcpy(c.data(), bits.data(), sizeof c);
+      const Vec3 q = {c[0], c[1], c[2]};
+      std::vector<std::uint32_t> points;
+      const std::vector<NodeMatch> m = ns.Candidates(q, 1, &points);
+      ASSERT_EQ(m.size(), 1u);
+      EXPECT_EQ(m[0].node, members.front());
+      EXPECT_EQ(m[0].delta_e00, 0.0);
+      const auto [b, e] = ns.Members(points[0]);
+      EXPECT_EQ(std::vector<std::uint32_t>(b, e), members);
+    }
+  }
 }
 
 TEST(NodeSearch, MatchFieldsAreTheNodesDifferences) {
