@@ -4,10 +4,14 @@
 Makes the paper-sized table (161 x 481 x 40 = 3.1 M nodes) and a 1600 x 1200
 8-bit frame once, then times, best of --repeat runs each, in one run:
 
-- ``lutgen table`` at its defaults and with ``--deflate 0`` (its stages
-  ``generate_s``, ``write_s`` and ``total_s``, and the file size);
-- ``invert --mode free --gain G`` at its defaults, and with every output on
-  (``--quicklooks all --ambiguity on``);
+- ``lutgen table`` at its defaults (uncompressed), with ``--deflate 1``, and
+  with ordinary 4 KiB pages (``FILMCOLOR_HUGE_PAGES=0``, common/cli/huge_pages.h)
+  (its stages ``generate_s``, ``write_s`` and ``total_s``, and the file size);
+- the numpy reference of the same table (``bench/numpy_table.py``, a process
+  of its own: interpreter, imports, inputs, compute, nothing written);
+- ``invert --mode free --gain G`` at its defaults, on the deflated table,
+  with ordinary pages, with ``--search certified`` (the exact minimum), and
+  with every output on (``--quicklooks all --ambiguity on``);
 - ``invert`` in its default paper mode (the joint global fit);
 - the straightforward design (``bench_straightforward``: one FLANN query per
   pixel on the raw table, k = 8, CIEDE2000 re-rank, no colour cache; reading
@@ -16,7 +20,9 @@ Makes the paper-sized table (161 x 481 x 40 = 3.1 M nodes) and a 1600 x 1200
 Wall times are the whole process (``time.perf_counter`` around the
 subprocess); invert's own stages come from its stderr.  Free mode's answers
 are compared with the straightforward design's per pixel: the share of
-pixels whose ΔE00 is at most the straightforward one + 0.01.
+pixels whose ΔE00 is at most the straightforward one + 0.01; and with the
+certified run's, which is the exact CIEDE2000 minimum by proof: the share of
+pixels where the default kd-tree found that minimum.
 
     /usr/bin/python3 bench/end_to_end.py [--quick] [--build build] [--repeat 3]
                      [--out bench/results/end_to_end.md]
@@ -39,19 +45,19 @@ QUICK = {"table": ["--d0", "100:140:1", "--theta=-12:12:0.1", "--roughness", "0:
 GAIN = "0.95"
 
 
-def run(cmd):
-    """Runs cmd; returns (wall seconds, stdout, stderr); a failure stops the study."""
+def run(cmd, env=None):
+    """Runs cmd (with `env` added to the environment); returns (wall seconds, stdout, stderr); a failure stops the study."""
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True)
+    p = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **(env or {})})
     wall = time.perf_counter() - t0
     if p.returncode != 0:
         sys.exit(f"end_to_end: {' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()}")
     return wall, p.stdout, p.stderr
 
 
-def best_of(cmd, repeat):
+def best_of(cmd, repeat, env=None):
     """The fastest of `repeat` runs: (wall, stdout, stderr)."""
-    return min((run(cmd) for _ in range(repeat)), key=lambda r: r[0])
+    return min((run(cmd, env) for _ in range(repeat)), key=lambda r: r[0])
 
 
 def key_values(text):
@@ -100,26 +106,42 @@ def main():
         image = f"{scene}/image.png"
         rows, lines = [], []
         lut = {}
-        for label, extra in (("defaults", []), ("--deflate 0", ["--deflate", "0"])):
-            wall, out, _ = best_of([lutgen, "table", "--out", table, *spec["table"], "--quiet", *extra], repeat)
+        small_pages = {"FILMCOLOR_HUGE_PAGES": "0"}
+        deflated = f"{work}/table_deflate1.h5"
+        for label, path, extra, env in (("defaults", table, [], None),
+                                        ("--deflate 1", deflated, ["--deflate", "1"], None),
+                                        ("defaults, 4 KiB pages", table, [], small_pages)):
+            wall, out, _ = best_of([lutgen, "table", "--out", path, *spec["table"], "--quiet", *extra], repeat, env)
             kv = key_values(out)
-            lut[label] = (wall, kv, os.path.getsize(table))
-            rows.append((f"lutgen table, {label} ({os.path.getsize(table) / 1e6:.1f} MB)", wall,
+            lut[label] = (wall, kv, os.path.getsize(path))
+            rows.append((f"lutgen table, {label} ({os.path.getsize(path) / 1e6:.1f} MB)", wall,
                          [(k, kv[k]) for k in ("generate_s", "write_s", "total_s") if k in kv]))
-        run([lutgen, "table", "--out", table, *spec["table"], "--quiet"])  # the default file for invert
+        numpy_axes = [spec["table"][0] + "=" + spec["table"][1], spec["table"][2], spec["table"][3] + "=" + spec["table"][4]]
+        numpy_wall, out, _ = best_of([sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                                   "numpy_table.py"), *numpy_axes], repeat)
+        rows.append(("numpy reference of the same table (`bench/numpy_table.py`, writes nothing)", numpy_wall,
+                     [(k, v) for k, v in key_values(out).items() if k == "numpy_compute_s"]))
         jobs = {
-            "free": ["--mode", "free", "--gain", GAIN],
-            "free_all": ["--mode", "free", "--gain", GAIN, "--quicklooks", "all", "--ambiguity", "on"],
-            "paper": [],
+            "free": (["--mode", "free", "--gain", GAIN], table, None),
+            "free_deflated": (["--mode", "free", "--gain", GAIN], deflated, None),
+            "free_small_pages": (["--mode", "free", "--gain", GAIN], table, small_pages),
+            "free_certified": (["--mode", "free", "--gain", GAIN, "--search", "certified"], table, None),
+            "free_all": (["--mode", "free", "--gain", GAIN, "--quicklooks", "all", "--ambiguity", "on"], table, None),
+            "paper": ([], table, None),
+            "paper_small_pages": ([], table, small_pages),
         }
         names = {"free": "invert --mode free (defaults)",
+                 "free_deflated": "invert --mode free, the --deflate 1 table",
+                 "free_small_pages": "invert --mode free, 4 KiB pages",
+                 "free_certified": "invert --mode free --search certified (exact)",
                  "free_all": "invert --mode free --quicklooks all --ambiguity on",
-                 "paper": "invert, paper mode (joint fit)"}
+                 "paper": "invert, paper mode (joint fit)",
+                 "paper_small_pages": "invert, paper mode, 4 KiB pages"}
         walls = {}
-        for key, extra in jobs.items():
+        for key, (extra, path, env) in jobs.items():
             out_dir = f"{work}/out_{key}"
             os.makedirs(out_dir, exist_ok=True)
-            wall, _, err = best_of([invert, "--image", image, "--table", table, "--out", out_dir, *extra], repeat)
+            wall, _, err = best_of([invert, "--image", image, "--table", path, "--out", out_dir, *extra], repeat, env)
             walls[key] = wall
             rows.append((names[key], wall, invert_stages(err)))
         de_path = f"{work}/straightforward_de00.f32"
@@ -130,8 +152,12 @@ def main():
         sf_de = np.fromfile(de_path, dtype=np.float32).reshape(h, w)
         with h5py.File(f"{work}/out_free/result.h5", "r") as f:
             free_de = f["delta_e00"][...]
+        with h5py.File(f"{work}/out_free_certified/result.h5", "r") as f:
+            exact_de = f["delta_e00"][...]
         both = np.isfinite(sf_de) & np.isfinite(free_de)
         as_good = float(np.mean(free_de[both] <= sf_de[both] + 0.01)) if both.any() else float("nan")
+        both = np.isfinite(exact_de) & np.isfinite(free_de)
+        exact = float(np.mean(free_de[both] <= exact_de[both])) if both.any() else float("nan")
         cpu = ""
         try:
             cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
@@ -140,15 +166,21 @@ def main():
         now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
         lines += [f"# End to end, whole processes ({'quick' if a.quick else 'full'})", "",
                   f"{now}, {os.cpu_count()} cores ({cpu}); `bench/end_to_end.py{' --quick' if a.quick else ''}`, "
-                  f"best of {repeat}. Table `{' '.join(spec['table'])}`, frame {w} x {h} 8-bit "
+                  f"best of {repeat}, OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', '(unset)')}. Table `{' '.join(spec['table'])}`, frame {w} x {h} 8-bit "
                   f"(`lutgen scene --d0 118 --gain {GAIN}`).", ""]
         lines += stage_table(rows)
         lines += ["", "| ratio | value |", "|---|---|",
                   f"| straightforward / invert free mode | {wall / walls['free']:.1f} x |",
                   f"| straightforward / invert paper mode | {wall / walls['paper']:.1f} x |",
                   f"| free-mode pixels with dE00 <= straightforward + 0.01 | {100 * as_good:.3f} % |",
-                  f"| lutgen table --deflate 0 / defaults (wall) | {lut['--deflate 0'][0] / lut['defaults'][0]:.2f} |",
-                  f"| file size defaults / --deflate 0 | {lut['defaults'][2] / lut['--deflate 0'][2]:.2f} |"]
+                  f"| free-mode pixels where the kd-tree found the exact minimum (= certified dE00) | {100 * exact:.2f} % |",
+                  f"| invert free mode --search certified / defaults (wall) | {walls['free_certified'] / walls['free']:.2f} |",
+                  f"| numpy reference / lutgen table defaults (wall) | {numpy_wall / lut['defaults'][0]:.1f} x |",
+                  f"| lutgen table --deflate 1 / defaults (wall) | {lut['--deflate 1'][0] / lut['defaults'][0]:.2f} |",
+                  f"| file size --deflate 1 / defaults | {lut['--deflate 1'][2] / lut['defaults'][2]:.2f} |",
+                  f"| 4 KiB pages / huge pages: lutgen table, invert free, invert paper (wall) | "
+                  f"{lut['defaults, 4 KiB pages'][0] / lut['defaults'][0]:.2f}, "
+                  f"{walls['free_small_pages'] / walls['free']:.2f}, {walls['paper_small_pages'] / walls['paper']:.2f} |"]
         text = "\n".join(lines) + "\n"
         print(text)
         os.makedirs(os.path.dirname(out_path) or ".", exist_ok=True)
