@@ -24,6 +24,7 @@
 #include <random>
 #include <sstream>
 
+#include "common/cli/huge_pages.h"
 #include "common/colour/ciede2000.h"
 #include "common/table/table_generator.h"
 #include "common/io/table_io.h"
@@ -203,6 +204,7 @@ void ReportExactness(const InversionFiles& files, const InversionOptions& free, 
 }  // namespace filmcolor
 
 int main(int argc, char** argv) {
+  filmcolor::UseTransparentHugePages(argv);  // as lutgen and invert start (common/cli/huge_pages.h)
   using namespace filmcolor;
   bool quick = false;
   std::string out_path = "bench/results/invert.txt", keep_dir;

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "common/cli/huge_pages.h"
 #include "common/optics/material.h"
 #include "lutgen/scene.h"
 #include "lutgen/scene_io.h"
@@ -167,4 +168,7 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace filmcolor
 
-int main(int argc, char** argv) { return filmcolor::Main(argc, argv); }
+int main(int argc, char** argv) {
+  filmcolor::UseTransparentHugePages(argv);  // as lutgen and invert start (common/cli/huge_pages.h)
+  return filmcolor::Main(argc, argv);
+}

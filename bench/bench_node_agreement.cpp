@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "common/cli/huge_pages.h"
 #include "bench/table_like_points.h"
 #include "common/colour/colour.h"
 #include "common/io/image_io.h"
@@ -211,6 +212,7 @@ int Run(int argc, char** argv) {
 }  // namespace filmcolor
 
 int main(int argc, char** argv) {
+  filmcolor::UseTransparentHugePages(argv);  // as lutgen and invert start (common/cli/huge_pages.h)
   try {
     return filmcolor::Run(argc, argv);
   } catch (const std::exception& e) {
