@@ -16,6 +16,7 @@
 
 #include "common/cli/cli_util.h"
 #include "common/cli/cli_validators.h"
+#include "common/core/atomic_file.h"
 #include "common/io/camera_profile_io.h"
 #include "common/io/image_io.h"
 #include "common/core/errors.h"
@@ -481,29 +482,6 @@ void PrintBatchTable(const BatchResult& r, const std::string& dir, std::ostream&
       << "outputs         " << dir << "/{<frame>/, " << kBatchSummaryCsv << ", " << kBatchSummaryJson << "}\n";
 }
 
-// --out DIR: an existing folder, or a new one in an existing parent.
-void PrepareOutputFolder(const std::string& dir, bool& created) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  const fs::file_status status = fs::status(dir, ec);
-  if (fs::is_directory(status)) return;
-  if (fs::exists(status)) throw InputError("--out: '" + dir + "' is a file; expected a folder for the outputs");
-  fs::path parent = fs::path(dir).parent_path();
-  if (parent.empty()) parent = ".";
-  if (!fs::is_directory(parent, ec))
-    throw InputError("--out: the parent folder '" + parent.string() + "' of '" + dir + "' does not exist");
-  if (!fs::create_directory(dir, ec) || ec)
-    throw InputError("--out: cannot create the folder '" + dir + "'" + (ec ? ": " + ec.message() : ""));
-  created = true;
-}
-
-// A folder this run created is removed again when the run fails (it is empty:
-// every output is staged and only committed at the end).
-void RemoveIfCreated(const std::string& dir, bool created) {
-  std::error_code ec;
-  if (created) std::filesystem::remove(dir, ec);
-}
-
 QuickLooks ParseQuickLooks(const std::string& text) {
   return text == "none" ? QuickLooks::kNone : text == "all" ? QuickLooks::kAll : QuickLooks::kBasic;
 }
@@ -518,7 +496,7 @@ int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::s
     ApplyThreadCount(c.threads, err, "invert");
     CheckBatchOptions(c, app);
     const std::vector<BatchFrame> frames = BatchFrames(c);
-    PrepareOutputFolder(c.out_dir, created_out_dir);
+    PrepareOutputFolder(c.out_dir, "--out", created_out_dir);
     ApplySettings(c);
     BatchOptions b;
     b.inversion = c.o;
@@ -565,7 +543,7 @@ int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::
   c.files.image = c.images.front();
   try {
     ApplyThreadCount(c.threads, err, "invert");
-    PrepareOutputFolder(c.out_dir, created_out_dir);
+    PrepareOutputFolder(c.out_dir, "--out", created_out_dir);
     ApplySettings(c);
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";

@@ -420,7 +420,7 @@ void AddSceneOptions(CLI::App* app, SceneCli& c) {
     c.flags[quantity] = flag;
     return app->add_option(flag, value, help)->capture_default_str();
   };
-  app->add_option("--out", c.out, "Output folder (must exist): image.png, height.tiff, truth.h5 (with --chart: "
+  app->add_option("--out", c.out, "Output folder (created in an existing parent): image.png, height.tiff, truth.h5 (with --chart: "
                                   "chart.png, chart.json)")
       ->required();
   app->add_option("--camera", c.camera,
@@ -590,10 +590,9 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
   const auto t_start = Clock::now();
   // Everything is checked before anything is written.
   if (c.out.empty()) throw InputError("--out: an output folder is required");
-  if (!std::filesystem::exists(c.out))
-    throw InputError("--out: the output folder '" + c.out + "' does not exist");
-  if (!std::filesystem::is_directory(c.out))
+  if (std::filesystem::exists(c.out) && !std::filesystem::is_directory(c.out))
     throw InputError("--out: '" + c.out + "' is not a folder (scene writes image.png, height.tiff and truth.h5 into it)");
+  OutputFolderGuard folder(c.out, "--out");  // a new folder in an existing parent; removed if the run fails
   ApplyThreadCount(c.threads, err, "lutgen");
   if (!c.camera.empty()) {
     try {
@@ -602,7 +601,11 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
       throw InputError("--camera: " + std::string(e.what()));
     }
   }
-  if (c.chart) return RunChartScene(c, args, out, err);
+  if (c.chart) {
+    const int rc = RunChartScene(c, args, out, err);
+    folder.Keep();
+    return rc;
+  }
   c.scene.model = ParseSceneModel(c.model_name, "--model");
   c.scene.tilt_distribution = ParseTiltDistribution(c.tilt_distribution_name, "--tilt-distribution");
   WithFlagNames(c.flags, [&] { ValidateSceneOptions(c.scene); });
@@ -648,6 +651,7 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
 
   const auto t_write = Clock::now();
   WriteSceneFiles(scene, s, prov, c.out, "--out");
+  folder.Keep();
   const double write_s = SecondsSince(t_write);
   const double total_s = SecondsSince(t_start);
 

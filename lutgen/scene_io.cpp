@@ -21,14 +21,15 @@ SceneFilePaths SceneFiles(const std::string& dir) {
 
 void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
                      const std::string& dir, const std::string& option) {
-  std::error_code ec;
   if (dir.empty()) throw InputError(option + ": an output folder is required");
-  if (!std::filesystem::is_directory(dir, ec))
-    throw InputError(option + ": the output folder '" + dir + "' does not exist");
+  OutputFolderGuard folder(dir, option);
+  StagedOutputs staged;  // the three files appear together or not at all
   const SceneFilePaths files = SceneFiles(dir);
-  WriteRgbPng(files.image, scene.image, option);
-  WriteFloatTiff(files.height, scene.width, scene.height, scene.height_um, option);
-  WriteSceneTruthHdf5(scene, o, provenance, files.truth, option);
+  WriteRgbPng(staged.Stage(files.image, option), scene.image, option);
+  WriteFloatTiff(staged.Stage(files.height, option), scene.width, scene.height, scene.height_um, option);
+  WriteSceneTruthHdf5(scene, o, provenance, staged.Stage(files.truth, option), option);
+  staged.CommitAll();
+  folder.Keep();
 }
 
 void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProvenance& provenance,

@@ -48,8 +48,10 @@ struct SceneFilePaths {
 // DIR/image.png, DIR/height.tiff, DIR/truth.h5.
 SceneFilePaths SceneFiles(const std::string& dir);
 
-// Writes the three files.  `dir` must be an existing folder (InputError naming
-// `option` otherwise); each file is complete or absent.
+// Writes the three files into `dir`: an existing folder, or a new one in an
+// existing parent (created here, removed again if the writing fails;
+// InputError naming `option` otherwise).  The three are staged and appear
+// together, only when all are written.
 void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
                      const std::string& dir, const std::string& option = "output");
 

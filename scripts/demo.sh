@@ -10,7 +10,7 @@ invert=build/invert/invert
 "$lutgen" table --config tables/nd-sheet-82.5V.toml --out tables/nd-sheet-82.5V.h5 \
   --chart tables/nd-sheet-82.5V.png
 "$lutgen" chart --principle --out tables/principle-model.png
-mkdir -p demo/scene demo/result
+mkdir -p demo  # lutgen scene and invert create their --out folders in it
 "$lutgen" scene --out demo/scene --width 512 --height 512 --d0 118 --roughness 30 --gain 0.8 \
   --noise 1 --bits 8 --model vgroove --grain-size 4 --seed 1 --height-step 0.01
 "$invert" --image demo/scene/image.png --table tables/nd-sheet-82.5V.h5 --out demo/result \

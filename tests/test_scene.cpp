@@ -619,15 +619,38 @@ TEST_F(SceneCli, BadInputIsOneLineNonZeroAndWritesNothing) {
     EXPECT_NE(err_.str().find(message), std::string::npos) << err_.str();
     EXPECT_EQ(FileCount("bad"), 0u) << message;
   }
-  // A missing output folder.
+  // An output folder whose parent is missing.
   out_.str("");
   err_.str("");
-  const int rc = RunLutgen({"lutgen", "scene", "--out", Path("missing"), "--quiet"}, out_, err_);
+  const int rc = RunLutgen({"lutgen", "scene", "--out", Path("missing/sub"), "--quiet"}, out_, err_);
   EXPECT_NE(rc, 0);
   const std::string e = err_.str();
+  EXPECT_NE(e.find("--out: the parent folder"), std::string::npos) << e;
   EXPECT_NE(e.find("does not exist"), std::string::npos) << e;
   EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
   EXPECT_FALSE(fs::exists(Path("missing")));
+}
+
+// --out names a folder that does not exist yet (in an existing parent): the
+// scene creates it; a run that fails removes the folder it created, and a
+// failing run into a folder with an earlier scene leaves that scene as it was.
+TEST_F(SceneCli, OutCreatesItsFolderAndAFailedRunLeavesTheEarlierScene) {
+  const std::vector<std::string> small = {"lutgen", "scene", "--quiet", "--width", "24", "--height", "16"};
+  std::vector<std::string> args = small;
+  args.insert(args.end(), {"--out", Path("new")});
+  ASSERT_EQ(RunLutgen(args, out_, err_), 0) << err_.str();
+  EXPECT_EQ(FileCount("new"), 3u);
+  const SceneTruth before = Truth("new");
+  // A failure the render finds (the cutoff margin leaves no tilt), after the folder exists.
+  args = small;
+  args.insert(args.end(), {"--out", Path("fresh"), "--cutoff-margin", "11"});
+  EXPECT_NE(RunLutgen(args, out_, err_), 0);
+  EXPECT_FALSE(fs::exists(Path("fresh"))) << "a failed run removes the folder it created";
+  args = small;
+  args.insert(args.end(), {"--out", Path("new"), "--cutoff-margin", "11", "--seed", "9"});
+  EXPECT_NE(RunLutgen(args, out_, err_), 0);
+  EXPECT_EQ(FileCount("new"), 3u);
+  ExpectSameTruth(before, Truth("new"));
 }
 
 // ---- Building blocks -------------------------------------------------------

@@ -147,4 +147,24 @@ void StagedOutputs::CommitAll(const std::vector<std::string>& stale) {
     if (written(*o)) o->Commit();
 }
 
+void PrepareOutputFolder(const std::string& dir, const std::string& option, bool& created) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status status = fs::status(dir, ec);
+  if (fs::is_directory(status)) return;
+  if (fs::exists(status)) throw InputError(option + ": '" + dir + "' is a file; expected a folder for the outputs");
+  fs::path parent = fs::path(dir).parent_path();
+  if (parent.empty()) parent = ".";
+  if (!fs::is_directory(parent, ec))
+    throw InputError(option + ": the parent folder '" + parent.string() + "' of '" + dir + "' does not exist");
+  if (!fs::create_directory(dir, ec) || ec)
+    throw InputError(option + ": cannot create the folder '" + dir + "'" + (ec ? ": " + ec.message() : ""));
+  created = true;
+}
+
+void RemoveIfCreated(const std::string& dir, bool created) {
+  std::error_code ec;
+  if (created) std::filesystem::remove(dir, ec);
+}
+
 }  // namespace filmcolor

@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace filmcolor {
@@ -50,6 +51,34 @@ class StagedOutputs {
 
  private:
   std::vector<std::unique_ptr<AtomicOutput>> outputs_;
+};
+
+// An output folder named on a command line (`option`, e.g. "--out"): an
+// existing folder, or a new one in an existing parent, which is created now
+// and `created` set (InputError naming the option otherwise: a file of that
+// name, a missing parent, no permission).
+void PrepareOutputFolder(const std::string& dir, const std::string& option, bool& created);
+// Removes the folder again when `created` (a failed run's: it is empty, as
+// every output is staged and only committed at the end).
+void RemoveIfCreated(const std::string& dir, bool created);
+
+// PrepareOutputFolder, and RemoveIfCreated when the run ends without Keep()
+// (an exception on the way out).
+class OutputFolderGuard {
+ public:
+  OutputFolderGuard(std::string dir, const std::string& option) : dir_(std::move(dir)) {
+    PrepareOutputFolder(dir_, option, created_);
+  }
+  ~OutputFolderGuard() {
+    if (!kept_) RemoveIfCreated(dir_, created_);
+  }
+  OutputFolderGuard(const OutputFolderGuard&) = delete;
+  OutputFolderGuard& operator=(const OutputFolderGuard&) = delete;
+  void Keep() { kept_ = true; }
+
+ private:
+  std::string dir_;
+  bool created_ = false, kept_ = false;
 };
 
 }  // namespace filmcolor
