@@ -148,7 +148,7 @@ void ReportFixed(const InversionFiles& files, const InversionOptions& o, double 
 // Free mode, gain fixed, kd-tree with the colour cache, and without it.
 InversionResult ReportFree(const InversionFiles& files, const InversionOptions& free, double mpx, std::ostream& rep) {
   InversionResult fr = InvertFiles(files, free);
-  rep << "\n## free mode (gain fixed 0.8), kd-tree k = 8 + colour cache\n";
+  rep << "\n## free mode (gain fixed 0.8), kd-tree k = " << free.search.knn << " (the default) + colour cache\n";
   ReportStages(fr, rep);
   rep << "search points " << fr.search_points << " (valid nodes merged by identical Lab)\n"
       << "solve: " << mpx / SolveSeconds(fr) << " Mpx/s; whole run " << mpx / Total(fr) << " Mpx/s\n"
@@ -195,7 +195,8 @@ void ReportExactness(const InversionFiles& files, const InversionOptions& free, 
     excess_sum += excess;
     excess_max = std::max(excess_max, excess);
   }
-  rep << "\n## kd-tree (k = 8) + CIEDE2000 re-rank vs exhaustive CIEDE2000, free mode, " << n << " pixels\n"
+  rep << "\n## kd-tree (k = " << free.search.knn << ", the default) + CIEDE2000 re-rank vs exhaustive CIEDE2000, free mode, "
+      << n << " pixels\n"
       << "same node: " << 100.0 * static_cast<double>(agree) / static_cast<double>(n) << " %; dE00 excess mean "
       << excess_sum / static_cast<double>(n) << ", max " << excess_max << "; exhaustive took " << ex_s << " s\n";
 }

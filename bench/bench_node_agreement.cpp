@@ -1,6 +1,6 @@
 // NodeSearch agreement with the exhaustive CIEDE2000 minimum and query rate,
-// in one run, for the knn method at k = 8 (the default, in φ) and 16, in CIELAB at 8 and 128, the certified
-// method and the exhaustive reference (docs/performance.md, "kd-tree
+// in one run, for the knn method in φ at k = 8, 32 (the default) and 128, in CIELAB at 8 and 128, the
+// certified method and the exhaustive reference (docs/performance.md, "kd-tree
 // against the exact minimum").  Writes a Markdown report.
 //
 //   build/bench/bench_node_agreement [--table T.h5] [--image I.png --gain G]...
@@ -137,15 +137,18 @@ int Run(int argc, char** argv) {
     query_sets.push_back({name.str(), ImageQueries(path, gain, white, n_queries)});
   }
 
-  SearchOptions knn8, knn16, lab8, lab128, certified, exhaustive;
-  knn16.knn = 16;
+  // The rates are compared with the first row, φ at k = 8 (the default until
+  // 2026-12-22, and the knn of the rate target).
+  SearchOptions knn8, knn_default, knn128, lab8, lab128, certified, exhaustive;
+  knn8.knn = lab8.knn = certified.knn = 8;
+  knn128.knn = lab128.knn = 128;
   lab8.knn_space = lab128.knn_space = SearchOptions::KnnSpace::kCielab;
-  lab128.knn = 128;
   certified.certified = true;
   exhaustive.exhaustive = true;
-  const std::vector<MethodRow> methods = {{"knn in φ, k = 8 (default)", knn8},
-                                          {"knn in φ, k = 16", knn16},
-                                          {"knn in CIELAB, k = 8 (kdtree-lab)", lab8},
+  const std::vector<MethodRow> methods = {{"knn in φ, k = 8", knn8},
+                                          {"knn in φ, k = " + std::to_string(knn_default.knn) + " (default)", knn_default},
+                                          {"knn in φ, k = 128", knn128},
+                                          {"knn in CIELAB, k = 8 (kdtree-lab --knn 8)", lab8},
                                           {"knn in CIELAB, k = 128", lab128},
                                           {"certified, knn = 8 (exact)", certified},
                                           {"exhaustive", exhaustive}};
@@ -166,7 +169,7 @@ int Run(int argc, char** argv) {
   for (const QuerySet& qs : query_sets) {
     std::vector<NodeMatch> ref = searches.back()->Nearest(qs.lab);  // all cores
     md << "## " << qs.name << " (" << qs.lab.size() << " queries)\n\n"
-       << "| method | same node as exhaustive | mean / max excess ΔE00 | queries/s | vs the default | build s |\n"
+       << "| method | same node as exhaustive | mean / max excess ΔE00 | queries/s | vs φ, k = 8 | build s |\n"
        << "|---|---|---|---|---|---|\n";
     double rate_knn8 = 0;
     for (std::size_t mi = 0; mi < methods.size(); ++mi) {

@@ -199,7 +199,9 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--roughness", c.roughness, "Fix the lobe exponent alpha (a node of the table's axis)");
   app.add_option("--shadow-l", c.o.shadow_l, "Pixels with image L* (gain 1) below this are shadow")->capture_default_str();
   app.add_option("--max-de", c.max_de, "Mask pixels whose best dE00 exceeds this (default: none)");
-  app.add_option("--knn", c.o.search.knn, "kd-tree candidates re-ranked by CIEDE2000")
+  app.add_option("--knn", c.o.search.knn,
+                 "kd-tree candidates re-ranked by CIEDE2000 (more: the exact minimum more often, a slower solve; "
+                 "docs/performance.md)")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
   app.add_option("--search", c.search,

@@ -7,8 +7,12 @@
 //     paper-sized table at knn = 8, 82–90 % of noisy table colours and image
 //     colours get the exact node in φ against 29–49 % in CIELAB, with a mean
 //     excess ΔE00 of 0.0004–0.009 against 0.02–0.06, at about the same query
-//     rate (0.9–1.4× CIELAB's in two runs on a loaded machine);
-//     bench/results/node_search.md.
+//     rate (bench/results/node_search.md).  The default knn = 32: on the
+//     1600 × 1200 end-to-end frame (bench/end_to_end.py) the exact node for
+//     88 / 92 / 95.2 / 97.8 / 99.3 % of the pixels at knn = 8 / 16 / 32 / 64 /
+//     128, the solve 0.08 / 0.10 / 0.13 / 0.18 / 0.32 s of a 1.2 s run; on the
+//     error-against-run-time study's table 94.8 % at 8 and 99.7 % at 32 for
+//     6 % more run time (bench/results/error_vs_runtime.txt, rows `knn`).
 //   - certified: a FLANN kd-tree (`flann::KDTreeSingleIndexParams`,
 //     exact) over the points mapped to the search space φ of
 //     common/colour/ciede2000_bound.h, whose Euclidean distance bounds CIEDE2000
@@ -18,8 +22,10 @@
 //     radius search (skipped when the knn-th candidate is already beyond R)
 //     with a per-point lower bound before each CIEDE2000 evaluation finds the
 //     exact CIEDE2000 minimum.  knn only changes the speed.  Not the default:
-//     on a dense real table it runs at 0.01–0.4× the rate of knn = 8 (the
-//     ball holds thousands of near-ties), see bench/results/node_search.md.
+//     on a dense real table it runs at 0.26–0.63× the rate of knn = 8 per
+//     query (the ball holds thousands of near-ties), see
+//     bench/results/node_search.md, and about 1.5× the whole free-mode run
+//     (bench/results/end_to_end.md).
 //   - exhaustive: CIEDE2000 to every point, the reference (`ExhaustiveNearest`).
 //
 // Identical Lab points (θm = 0 has one colour for every α) are merged into
@@ -44,7 +50,7 @@ struct NodeMatch {
 };
 
 struct SearchOptions {
-  int knn = 8;              // kd-tree candidates re-ranked by CIEDE2000 (≥ 1); certified: the first ones, speed only
+  int knn = 32;             // kd-tree candidates re-ranked by CIEDE2000 (≥ 1); certified: the first ones, speed only
   // The kd-tree's space for the knn method (the certified method is always in φ).
   enum class KnnSpace {
     kCiede2000,  // φ of common/colour/ciede2000_bound.h, L* and C*ab compressed as CIEDE2000 weighs them

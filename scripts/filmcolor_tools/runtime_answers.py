@@ -245,10 +245,11 @@ def new_family_lines(rows):
                 text += (f" vs refined {f(q, 'd_rms_nm'):.3f} nm, dE00 {f(q, 'mean_residual_de00'):.3f} at "
                          f"{run_time_s(q):.2f} s")
             lines.append(text)
-        base = next((r for r in rows if r["family"] == "knn" and r["setting"] == "8"), None)
+        # Free mode on the base table at invert's defaults (the colour cache on, the default --knn).
+        base = next((r for r in rows if r["family"] == "colour_cache" and r["setting"] == "on"), None)
         if base is not None:
             lines.append(f"  base table (D0 {BASE_D0_STEP_NM:g} nm, theta_m {BASE_THETA_STEP_DEG:g} deg, "
-                         f"{int(float(base['table_nodes']))} nodes, k = 8): D RMS {f(base, 'd_rms_nm'):.3f} nm, "
+                         f"{int(float(base['table_nodes']))} nodes, default k): D RMS {f(base, 'd_rms_nm'):.3f} nm, "
                          f"dE00 {f(base, 'mean_residual_de00'):.3f} at {run_time_s(base):.2f} s")
         if refined:
             coarsest = max(refined, key=float)

@@ -339,13 +339,14 @@ class Sweep:
                                 self.npix)
             self.add(make_row("knn", str(k), base, r, agreement(r)))
         kd_roi = tools.inversion("free_kdtree_roi", self.image, base.path, self.truth,
-                                 free + ["--knn", "8", "--roi", roi_arg], w * h)
-        self.add(make_row("search", f"kdtree k=8 roi {w}x{h}", base, kd_roi,
+                                 free + ["--roi", roi_arg], w * h)
+        default_knn = (kd_roi.summary.get("search") or {}).get("knn", "?")  # invert's default --knn
+        self.add(make_row("search", f"kdtree k={default_knn} roi {w}x{h}", base, kd_roi,
                           agreement_fraction(kd_roi.node_index, reference)))
         self.add(make_row("search", f"exhaustive roi {w}x{h}", base, exhaustive, 1.0))
         for setting, extra in (("on", []), ("off", ["--no-colour-cache"])):
             r = tools.inversion(f"free_cache_{setting}", self.image, base.path, self.truth,
-                                free + ["--knn", "8"] + extra, self.npix)
+                                free + extra, self.npix)
             self.add(make_row("colour_cache", setting, base, r, agreement(r)))
 
     def free_coarse_families(self):
