@@ -1,6 +1,6 @@
 # Benchmarks (Google Benchmark): timings are measured here, never asserted in tests.
 add_executable(bench_lutgen bench_lutgen.cpp)
-target_link_libraries(bench_lutgen PRIVATE filmcolor_io filmcolor_warnings benchmark::benchmark)
+target_link_libraries(bench_lutgen PRIVATE filmcolor_io filmcolor_cli filmcolor_warnings benchmark::benchmark)
 add_executable(bench_invert bench_invert.cpp)
 target_link_libraries(bench_invert PRIVATE invert_lib filmcolor_warnings flann::flann_cpp ${FILMCOLOR_LZ4})
 add_executable(bench_node_search bench_node_search.cpp)

@@ -8,6 +8,7 @@
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
+#include "common/cli/huge_pages.h"
 #include "common/table/table_generator.h"
 #include "common/io/table_io.h"
 #include "common/core/units.h"
@@ -123,4 +124,13 @@ BENCHMARK(BM_WriteTable)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseReal
 }  // namespace
 }  // namespace filmcolor
 
-BENCHMARK_MAIN();
+// Google Benchmark's main, after starting as lutgen does (huge pages,
+// common/cli/huge_pages.h), so that the in-memory figures are the program's.
+int main(int argc, char** argv) {
+  filmcolor::UseTransparentHugePages(argv);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
