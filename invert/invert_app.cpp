@@ -493,12 +493,11 @@ QuickLooks ParseQuickLooks(const std::string& text) {
 // is bad, 3 on an internal error (as for one image).
 int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::string>& args, std::ostream& out,
                    std::ostream& err) {
-  bool created_out_dir = false;
   try {
     ApplyThreadCount(c.threads, err, "invert");
     CheckBatchOptions(c, app);
     const std::vector<BatchFrame> frames = BatchFrames(c);
-    PrepareOutputFolder(c.out_dir, "--out", created_out_dir);
+    OutputFolderGuard folder(c.out_dir, "--out");  // a folder this run creates goes again if the batch itself fails
     ApplySettings(c);
     BatchOptions b;
     b.inversion = c.o;
@@ -516,17 +515,16 @@ int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::s
     b.flags[inversion_quantity::kHeightMap] = "height map";  // from the list, not --height
     const bool terminal = &err == &std::cerr && isatty(STDERR_FILENO) != 0;
     const BatchResult r = InvertBatch(frames, b, BatchProgressPrinter(err, terminal, c.quiet));
+    folder.Keep();
     PrintBatchTable(r, c.out_dir, out);
     if (r.failed() == 0) return 0;
     err << "invert: " << r.failed() << " of " << r.frames.size() << " frames failed; see "
         << (std::filesystem::path(c.out_dir) / kBatchSummaryCsv).string() << "\n";
     return 4;
   } catch (const InputError& e) {
-    RemoveIfCreated(c.out_dir, created_out_dir);
     err << "invert: error: " << e.what() << "\n";
     return 1;
   } catch (const std::exception& e) {
-    RemoveIfCreated(c.out_dir, created_out_dir);
     err << "invert: internal error: " << e.what() << "\n";
     return 3;
   }
@@ -537,7 +535,6 @@ int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::s
 // printed time is the whole run).
 int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::string>& args, std::ostream& out,
                     std::ostream& err, std::chrono::steady_clock::time_point start) {
-  bool created_out_dir = false;
   if (c.shared_globals) {
     err << "invert: error: --shared-globals: needs a batch (--images LIST or several --image)\n";
     return 1;
@@ -545,7 +542,7 @@ int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::
   c.files.image = c.images.front();
   try {
     ApplyThreadCount(c.threads, err, "invert");
-    PrepareOutputFolder(c.out_dir, "--out", created_out_dir);
+    OutputFolderGuard folder(c.out_dir, "--out");  // a folder this run creates goes again if the run fails
     ApplySettings(c);
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";
@@ -555,14 +552,13 @@ int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::
     MapExportOptions exports{ParseExportFormats(c.export_formats), std::nullopt};
     if (app.count("--pixel-size") > 0) exports.pixel_size_nm = c.o.pixel_size_nm;  // the default is not a calibration
     WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir, quicklooks, print_stage, exports);
+    folder.Keep();
     PrintSummaryTable(r, c.out_dir, quicklooks != QuickLooks::kNone, SecondsSince(start), out);
     return 0;
   } catch (const InputError& e) {
-    RemoveIfCreated(c.out_dir, created_out_dir);
     err << "invert: error: " << e.what() << "\n";
     return 1;
   } catch (const std::exception& e) {
-    RemoveIfCreated(c.out_dir, created_out_dir);
     err << "invert: internal error: " << e.what() << "\n";
     return 3;
   }

@@ -147,24 +147,24 @@ void StagedOutputs::CommitAll(const std::vector<std::string>& stale) {
     if (written(*o)) o->Commit();
 }
 
-void PrepareOutputFolder(const std::string& dir, const std::string& option, bool& created) {
+OutputFolderGuard::OutputFolderGuard(std::string dir, const std::string& option) : dir_(std::move(dir)) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  const fs::file_status status = fs::status(dir, ec);
+  const fs::file_status status = fs::status(dir_, ec);
   if (fs::is_directory(status)) return;
-  if (fs::exists(status)) throw InputError(option + ": '" + dir + "' is a file; expected a folder for the outputs");
-  fs::path parent = fs::path(dir).parent_path();
+  if (fs::exists(status)) throw InputError(option + ": '" + dir_ + "' is a file; expected a folder for the outputs");
+  fs::path parent = fs::path(dir_).parent_path();
   if (parent.empty()) parent = ".";
   if (!fs::is_directory(parent, ec))
-    throw InputError(option + ": the parent folder '" + parent.string() + "' of '" + dir + "' does not exist");
-  if (!fs::create_directory(dir, ec) || ec)
-    throw InputError(option + ": cannot create the folder '" + dir + "'" + (ec ? ": " + ec.message() : ""));
-  created = true;
+    throw InputError(option + ": the parent folder '" + parent.string() + "' of '" + dir_ + "' does not exist");
+  if (!fs::create_directory(dir_, ec) || ec)
+    throw InputError(option + ": cannot create the folder '" + dir_ + "'" + (ec ? ": " + ec.message() : ""));
+  created_ = true;
 }
 
-void RemoveIfCreated(const std::string& dir, bool created) {
+OutputFolderGuard::~OutputFolderGuard() {
   std::error_code ec;
-  if (created) std::filesystem::remove(dir, ec);
+  if (created_ && !kept_) std::filesystem::remove(dir_, ec);
 }
 
 }  // namespace filmcolor

@@ -54,24 +54,15 @@ class StagedOutputs {
 };
 
 // An output folder named on a command line (`option`, e.g. "--out"): an
-// existing folder, or a new one in an existing parent, which is created now
-// and `created` set (InputError naming the option otherwise: a file of that
-// name, a missing parent, no permission).
-void PrepareOutputFolder(const std::string& dir, const std::string& option, bool& created);
-// Removes the folder again when `created` (a failed run's: it is empty, as
-// every output is staged and only committed at the end).
-void RemoveIfCreated(const std::string& dir, bool created);
-
-// PrepareOutputFolder, and RemoveIfCreated when the run ends without Keep()
-// (an exception on the way out).
+// existing folder, or a new one in an existing parent, created by the
+// constructor (InputError naming the option otherwise: a file of that name,
+// a missing parent, no permission).  A folder it created is removed again
+// when the guard goes without Keep() (a failed run's: it is empty, as every
+// output is staged and only committed at the end).
 class OutputFolderGuard {
  public:
-  OutputFolderGuard(std::string dir, const std::string& option) : dir_(std::move(dir)) {
-    PrepareOutputFolder(dir_, option, created_);
-  }
-  ~OutputFolderGuard() {
-    if (!kept_) RemoveIfCreated(dir_, created_);
-  }
+  OutputFolderGuard(std::string dir, const std::string& option);
+  ~OutputFolderGuard();
   OutputFolderGuard(const OutputFolderGuard&) = delete;
   OutputFolderGuard& operator=(const OutputFolderGuard&) = delete;
   void Keep() { kept_ = true; }
