@@ -40,8 +40,9 @@ import time
 import h5py
 import numpy as np
 
-FULL = {"table": ["--d0", "100:180:0.5", "--theta=-12:12:0.05", "--roughness", "0:78:2"], "size": (1600, 1200)}
-QUICK = {"table": ["--d0", "100:140:1", "--theta=-12:12:0.1", "--roughness", "0:78:4"], "size": (320, 240)}
+# The table's axes, as `--d0=… --theta=… --roughness=…` for lutgen table and bench/numpy_table.py alike.
+FULL = {"table": ["--d0=100:180:0.5", "--theta=-12:12:0.05", "--roughness=0:78:2"], "size": (1600, 1200)}
+QUICK = {"table": ["--d0=100:140:1", "--theta=-12:12:0.1", "--roughness=0:78:4"], "size": (320, 240)}
 GAIN = "0.95"
 
 
@@ -116,9 +117,8 @@ def main():
             lut[label] = (wall, kv, os.path.getsize(path))
             rows.append((f"lutgen table, {label} ({os.path.getsize(path) / 1e6:.1f} MB)", wall,
                          [(k, kv[k]) for k in ("generate_s", "write_s", "total_s") if k in kv]))
-        numpy_axes = [spec["table"][0] + "=" + spec["table"][1], spec["table"][2], spec["table"][3] + "=" + spec["table"][4]]
         numpy_wall, out, _ = best_of([sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)),
-                                                                   "numpy_table.py"), *numpy_axes], repeat)
+                                                                   "numpy_table.py"), *spec["table"]], repeat)
         rows.append(("numpy reference of the same table (`bench/numpy_table.py`, writes nothing)", numpy_wall,
                      [(k, v) for k, v in key_values(out).items() if k == "numpy_compute_s"]))
         jobs = {
