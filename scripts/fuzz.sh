@@ -7,7 +7,7 @@
 #     --seconds N       fuzzing time per target (default 120)
 #     --quick           20 s per target
 #     --seed N          libFuzzer's -seed (default: its own, from the clock); scripts/test.sh
-#                       fixes it so that a CI run's mutations are the same every time
+#                       fixes it, which does not make time-limited runs repeatable
 #     --configure-only  only configure BUILD_DIR (scripts/sanitize.sh runs its tests there)
 # A finding's input is kept as BUILD_DIR/fuzz-findings/<target>-crash-* (or
 # leak-, timeout-, oom-); `BUILD_DIR/tests/fuzz/fuzz_<target> FILE` reproduces
@@ -98,7 +98,8 @@ fuzz_one() {
   for seeds in "$@"; do
     if [ -d "$seeds" ]; then cp "$seeds"/* "$corpus"/; else cp "$seeds" "$corpus"/; fi
   done
-  # Memory: the readers accept up to 2^28 pixels (a 2 GiB raster at most).
+  # Memory: the table readers take the programs' limits; the image and height-map
+  # targets read within 128 MiB (tests/fuzz/fuzz_target.h, kFuzzReadLimits).
   local args=(-timeout=5 -rss_limit_mb=3584 -malloc_limit_mb=2560 -print_final_stats=1 -max_len=65536
               "-artifact_prefix=$findings/$t-")
   [ "$dict" != - ] && args+=("-dict=$dict")

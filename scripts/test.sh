@@ -19,8 +19,9 @@ ctest_done=$(date +%s)
 if [ "$fast" -eq 0 ]; then
   # The sanitizer build (build-fuzz/) is shared by both steps: it is built once.
   scripts/sanitize.sh --quick
-  # 10 s per target with a fixed seed: the same mutations on every run, so a
-  # CI failure is a new defect, not a lucky draw (longer runs: scripts/fuzz.sh).
+  # 10 s per target with a fixed seed (longer runs: scripts/fuzz.sh).  The
+  # seed does not make runs repeatable across machines: libFuzzer's mutations
+  # depend on how many inputs run in the time (docs/validation.md, "Reliability").
   scripts/fuzz.sh --seconds 10 --seed 1
 fi
 end=$(date +%s)

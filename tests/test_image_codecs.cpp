@@ -695,10 +695,10 @@ TEST(DecodeTiff, UnsupportedVariantsRefusedSayingWhat) {
 // 16384 x 16384 RGB image, or a 16 x 16777216 tile, made the decoder allocate
 // 768 MiB (and with other compressions up to 34 GB) for the raster or a tile
 // before finding the data short.  The image is now checked against the file's
-// size first (uncompressed, deflate, LZW, PackBits), and tiles against the
-// image (any compression).
+// size first (uncompressed, deflate, LZW, PackBits, JPEG), and tiles against
+// the image (any compression).
 TEST(DecodeTiff, ImageClaimingMoreThanTheFileHoldsRefusedBeforeDecoding) {
-  for (const int compression : {COMPRESSION_NONE, COMPRESSION_ADOBE_DEFLATE, COMPRESSION_LZW}) {
+  for (const int compression : {COMPRESSION_NONE, COMPRESSION_ADOBE_DEFLATE, COMPRESSION_LZW, COMPRESSION_JPEG}) {
     const std::string path = TempPath(".tif");
     TIFF* tif = TIFFOpen(path.c_str(), "wl");
     ASSERT_NE(tif, nullptr);
@@ -1308,4 +1308,18 @@ TEST(DecodeTiff, UndecodableCompressionRefusedBeforeTheRaster) {
 }
 
 }  // namespace
+// Found by fuzzing (the CI run of 2026-12-22; the input is
+// tests/fuzz/regressions/image_tiff_ojpeg_claims_200M_pixels): 198 bytes of
+// old-style JPEG claiming 4 x 50 331 651 RGB pixels.  libjpeg decodes a stream
+// cut short as grey, so the file was accepted after 3.8 s and 1.5 GB; JPEG's
+// bound on its expansion (image_codecs.cpp, TiffLargestExpansion) now refuses
+// it before anything is allocated.
+TEST(DecodeTiff, OldStyleJpegClaimingMoreThanTheFileHoldsRefused) {
+  std::ifstream in(std::string(FILMCOLOR_SOURCE_DIR) + "/tests/fuzz/regressions/image_tiff_ojpeg_claims_200M_pixels",
+                   std::ios::binary);
+  const Bytes file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_EQ(file.size(), 198u);
+  EXPECT_TRUE(RefusedCleanly(file, "ojpeg.tif", {"the 4x50331651 image claims 603979812 bytes", "more than a file of 198 bytes"}));
+}
+
 }  // namespace filmcolor

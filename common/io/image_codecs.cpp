@@ -637,9 +637,17 @@ bool TiffExactType(const TiffLayout& layout, SampleType* type) {
 // Work in proportion to the file, not to what it claims: with no compression
 // the strips or tiles hold every sample; deflate, LZW and PackBits decode to at
 // most about 1032, 4096 and 64 times their bytes (a zlib stream; a 9-bit code
-// for a string of up to 4096 bytes; 2 bytes for a run of 128).  Other
-// compressions (CCITT fax, JPEG, ...) have no such bound (0) and keep the
-// 2^28-pixel limit.
+// for a string of up to 4096 bytes; 2 bytes for a run of 128).  JPEG (new and
+// old style) codes every 8 x 8 block of every component with at least one bit
+// (a baseline block's DC code and end-of-block; a progressive DC scan's code
+// per block), and the largest MCU of ITU T.81 (4 x 4 luma blocks, one block of
+// each chroma) is 18 blocks for 32 x 32 pixels of 3 samples, so at most 1366
+// samples, 2731 bytes at 12 bits decoded to 16, per byte: the bound 4096 holds.
+// libjpeg decodes a stream cut short as grey rather than failing, so without
+// it a file of 200 bytes claiming 4 x 50 M pixels was accepted (found by
+// fuzzing; regressions/image_tiff_ojpeg_claims_200M_pixels).  Other
+// compressions (CCITT fax: a blank row costs one bit whatever its width; the
+// rest) have no such bound (0) and keep the 2^28-pixel limit.
 std::uint64_t TiffLargestExpansion(TIFF* tif) {
   std::uint16_t compression = COMPRESSION_NONE;
   TIFFGetFieldDefaulted(tif, TIFFTAG_COMPRESSION, &compression);
@@ -649,6 +657,8 @@ std::uint64_t TiffLargestExpansion(TIFF* tif) {
     case COMPRESSION_DEFLATE: return 1032;
     case COMPRESSION_LZW: return 4096;
     case COMPRESSION_PACKBITS: return 64;
+    case COMPRESSION_JPEG:
+    case COMPRESSION_OJPEG: return 4096;
     default: return 0;
   }
 }

@@ -5,6 +5,7 @@
 // 0.001 or 1); the rest is the file, read as "height.EXT" (the HDF5 file as
 // "height.h5:/height").  A map that is read must have a positive size and
 // width x height heights; every height is finite or NaN (missing), never inf.
+// It reads within kFuzzReadLimits (fuzz_target.h says why).
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -23,7 +24,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   options.scale = (choice & 8) ? 1.0 : 0.001;
   const std::string path = filmcolor_fuzz::WriteScratchFile("height" + ext, data + 1, size - 1);
   return filmcolor_fuzz::RefusingInputErrors([&] {
-    const filmcolor::HeightMap map = filmcolor::LoadHeightMap(ext == ".h5" ? path + ":/height" : path, options);
+    const filmcolor::HeightMap map = filmcolor::LoadHeightMap(ext == ".h5" ? path + ":/height" : path, options,
+                                                              filmcolor_fuzz::kFuzzReadLimits);
     using filmcolor_fuzz::CheckPromise;
     CheckPromise(map.width > 0 && map.height > 0, "height map size");
     CheckPromise(map.height_nm.size() == static_cast<std::size_t>(map.width) * static_cast<std::size_t>(map.height),

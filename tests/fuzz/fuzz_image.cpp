@@ -6,6 +6,7 @@
 // holding width x height x channels samples).  A colour raster is then read
 // again from a file by LoadRgbImage, which must give 3 samples per pixel of at
 // most its bit depth's largest code; grey is refused with an InputError.
+// Both read within kFuzzReadLimits (fuzz_target.h says why).
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -35,11 +36,11 @@ void CheckRaster(const ImageRaster& r) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   return filmcolor_fuzz::RefusingInputErrors([&] {
-    const ImageRaster raster = filmcolor::DecodeImage(data, size, "fuzz input");
+    const ImageRaster raster = filmcolor::DecodeImage(data, size, "fuzz input", filmcolor_fuzz::kFuzzReadLimits);
     CheckRaster(raster);
     if (raster.channels < 3) return;
     const std::string path = filmcolor_fuzz::WriteScratchFile("image", data, size);
-    const filmcolor::RgbImage image = filmcolor::LoadRgbImage(path);
+    const filmcolor::RgbImage image = filmcolor::LoadRgbImage(path, filmcolor_fuzz::kFuzzReadLimits);
     CheckPromise(image.width == raster.width && image.height == raster.height, "LoadRgbImage size");
     CheckPromise(image.bits == 8 || image.bits == 16, "LoadRgbImage depth");
     CheckPromise(image.rgb.size() == image.pixel_count() * 3, "LoadRgbImage holds 3 samples per pixel");
