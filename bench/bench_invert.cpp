@@ -205,7 +205,7 @@ void ReportExactness(const InversionFiles& files, const InversionOptions& free, 
 }  // namespace filmcolor
 
 int main(int argc, char** argv) {
-  filmcolor::UseTransparentHugePages(argv);  // as lutgen and invert start (common/cli/huge_pages.h)
+  filmcolor::UseTransparentHugePages(argv);  // huge pages, as lutgen and invert run (common/cli/huge_pages.h)
   using namespace filmcolor;
   bool quick = false;
   std::string out_path = "bench/results/invert.txt", keep_dir;

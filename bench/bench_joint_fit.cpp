@@ -169,6 +169,6 @@ int Main(int argc, char** argv) {
 }  // namespace filmcolor
 
 int main(int argc, char** argv) {
-  filmcolor::UseTransparentHugePages(argv);  // as lutgen and invert start (common/cli/huge_pages.h)
+  filmcolor::UseTransparentHugePages(argv);  // huge pages, as lutgen and invert run (common/cli/huge_pages.h)
   return filmcolor::Main(argc, argv);
 }

@@ -215,7 +215,7 @@ int Run(int argc, char** argv) {
 }  // namespace filmcolor
 
 int main(int argc, char** argv) {
-  filmcolor::UseTransparentHugePages(argv);  // as lutgen and invert start (common/cli/huge_pages.h)
+  filmcolor::UseTransparentHugePages(argv);  // huge pages, as lutgen and invert run (common/cli/huge_pages.h)
   try {
     return filmcolor::Run(argc, argv);
   } catch (const std::exception& e) {

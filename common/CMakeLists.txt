@@ -17,8 +17,26 @@ target_include_directories(filmcolor_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(filmcolor_core PUBLIC OpenMP::OpenMP_CXX PRIVATE filmcolor_warnings)
 target_compile_definitions(filmcolor_core PUBLIC FILMCOLOR_VERSION="${PROJECT_VERSION}")
 
-add_library(filmcolor_cli cli/cli_util.cpp cli/huge_pages.cpp cli/progress.cpp)
-target_link_libraries(filmcolor_cli PUBLIC filmcolor_core PRIVATE filmcolor_warnings)
+# Huge pages at start-up (cli/huge_pages.h), on its own: the launchers link
+# nothing else, not even OpenMP.
+add_library(filmcolor_huge_pages STATIC cli/huge_pages.cpp)
+target_include_directories(filmcolor_huge_pages PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_link_libraries(filmcolor_huge_pages PRIVATE filmcolor_warnings)
+
+add_library(filmcolor_cli cli/cli_util.cpp cli/progress.cpp)
+target_link_libraries(filmcolor_cli PUBLIC filmcolor_core filmcolor_huge_pages PRIVATE filmcolor_warnings)
+
+# filmcolor_add_launcher(NAME PROGRAM): the executable NAME, which starts the
+# executable target PROGRAM (defined in the same folder, so built beside it) with huge pages
+# (cli/launcher_main.cpp).  libstdc++ and libgcc are linked statically so the
+# launcher loads libc alone.
+function(filmcolor_add_launcher name program)
+  add_executable(${name} ${PROJECT_SOURCE_DIR}/common/cli/launcher_main.cpp)
+  target_compile_definitions(${name} PRIVATE FILMCOLOR_LAUNCHED="$<TARGET_FILE_NAME:${program}>")
+  target_link_libraries(${name} PRIVATE filmcolor_huge_pages filmcolor_warnings)
+  target_link_options(${name} PRIVATE -static-libstdc++ -static-libgcc)
+  add_dependencies(${name} ${program})
+endfunction()
 
 add_library(filmcolor_colour colour/wavelength_grid.cpp colour/cie_data.cpp colour/colour.cpp colour/ciede2000.cpp
                                    colour/ciede2000_bound.cpp)

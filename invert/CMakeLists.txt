@@ -27,5 +27,8 @@ add_library(invert_lib
 target_link_libraries(invert_lib
   PUBLIC filmcolor nlohmann_json::nlohmann_json
   PRIVATE filmcolor_warnings flann::flann_cpp ${FILMCOLOR_LZ4} CLI11::CLI11 filmcolor_hdf5 filmcolor_opencv)
-add_executable(invert main.cpp)
-target_link_libraries(invert PRIVATE invert_lib filmcolor_warnings)
+# The program proper is invert-core; `invert` is the launcher users run, which
+# starts it with huge pages (common/cli/huge_pages.h).
+add_executable(invert-core main.cpp)
+target_link_libraries(invert-core PRIVATE invert_lib filmcolor_warnings)
+filmcolor_add_launcher(invert invert-core)

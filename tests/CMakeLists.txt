@@ -80,7 +80,11 @@ endforeach()
 add_executable(huge_pages_probe huge_pages_probe.cpp)
 target_link_libraries(huge_pages_probe PRIVATE filmcolor_cli filmcolor_warnings)
 add_dependencies(test_huge_pages huge_pages_probe)
-target_compile_definitions(test_huge_pages PRIVATE FILMCOLOR_HUGE_PAGES_PROBE="$<TARGET_FILE:huge_pages_probe>")
+# The probe behind a launcher, as lutgen-core is behind lutgen.
+filmcolor_add_launcher(huge_pages_probe_launcher huge_pages_probe)
+add_dependencies(test_huge_pages huge_pages_probe_launcher)
+target_compile_definitions(test_huge_pages PRIVATE FILMCOLOR_HUGE_PAGES_PROBE="$<TARGET_FILE:huge_pages_probe>"
+                           FILMCOLOR_HUGE_PAGES_LAUNCHER="$<TARGET_FILE:huge_pages_probe_launcher>")
 
 # The error-against-run-time study (scripts/error_vs_runtime, Debian's python3
 # with numpy, matplotlib, h5py): the --quick sweep, then its CSV checked for the

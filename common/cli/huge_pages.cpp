@@ -40,14 +40,23 @@ bool BuiltWithSanitizer() {
 #endif
 }
 
+std::optional<std::string> HugePageTunablesHere() {
+  return HugePageTunables(std::getenv("FILMCOLOR_HUGE_PAGES"), std::getenv("GLIBC_TUNABLES"),
+                          TransparentHugePageMode(), BuiltWithSanitizer());
+}
+
+void ExecWithTransparentHugePages(const char* program, char** argv) {
+  const std::optional<std::string> with = HugePageTunablesHere();
+  if (with) setenv("GLIBC_TUNABLES", with->c_str(), 1);
+  execv(program, argv);
+}
+
 void UseTransparentHugePages(char** argv) {
   if (argv == nullptr || argv[0] == nullptr) return;
   const char* previous = std::getenv("GLIBC_TUNABLES");
   const std::string kept = previous != nullptr ? previous : "";
-  const std::optional<std::string> with =
-      HugePageTunables(std::getenv("FILMCOLOR_HUGE_PAGES"), previous, TransparentHugePageMode(), BuiltWithSanitizer());
-  if (!with || setenv("GLIBC_TUNABLES", with->c_str(), 1) != 0) return;
-  execv("/proc/self/exe", argv);
+  if (!HugePageTunablesHere()) return;
+  ExecWithTransparentHugePages("/proc/self/exe", argv);
   // The exec failed (no /proc, a sandbox): carry on with ordinary pages.
   if (previous != nullptr)
     setenv("GLIBC_TUNABLES", kept.c_str(), 1);

@@ -11,17 +11,22 @@
 // table), 1.58 s instead of 1.96 s (invert --mode free) and 1.07 s instead of
 // 1.42 s (paper mode); bench/results/end_to_end.md has the rows.
 //
-// glibc reads its tunables only when a process starts, so a program that
-// wants them re-executes itself once with the tunable added to
-// GLIBC_TUNABLES, at the very start of main, before any thread or file
-// exists.  Nothing happens when:
+// glibc reads its tunables only when a process starts, so the tunable must be
+// in GLIBC_TUNABLES before the program does.  `lutgen` and `invert` are
+// launchers (common/cli/launcher_main.cpp, linked with nothing but libc) that
+// add it and execute the program proper, `lutgen-core` and `invert-core` in
+// the same folder: a start of the programs' 64 shared libraries costs 25 ms on
+// the benchmark machine, and the first design, re-executing the program from
+// its own main, paid it twice.  The benchmarks still re-execute themselves
+// (UseTransparentHugePages), where a start does not count.  The tunable is not
+// added when:
 //   - FILMCOLOR_HUGE_PAGES=0 is set (the opt-out),
 //   - GLIBC_TUNABLES already names glibc.malloc.hugetlb (the user's choice,
 //     or the re-executed process itself),
 //   - the kernel's THP mode is not "madvise" ("always" needs no advice,
 //     "never" or no THP support cannot use it),
 //   - the build has a sanitizer (its allocator is not glibc's).
-// If the exec fails the program simply carries on with ordinary pages.
+// If a re-exec fails the program simply carries on with ordinary pages.
 #pragma once
 
 #include <optional>
@@ -45,8 +50,17 @@ std::string TransparentHugePageMode();
 // Whether this build has a sanitizer (ASan, TSan, MSan).
 bool BuiltWithSanitizer();
 
+// The GLIBC_TUNABLES value this process should start a program with
+// (HugePageTunables on this environment, kernel and build), or nullopt.
+std::optional<std::string> HugePageTunablesHere();
+
 // Re-executes the running program with glibc.malloc.hugetlb=1 when it helps
 // (see above); returns only when it does not.  Call first thing in main.
 void UseTransparentHugePages(char** argv);
+
+// Executes `program` with `argv` (argv[0] kept), with glibc.malloc.hugetlb=1
+// added to its GLIBC_TUNABLES when it helps.  Returns only when the exec
+// failed, with errno set.
+void ExecWithTransparentHugePages(const char* program, char** argv);
 
 }  // namespace filmcolor
