@@ -47,7 +47,7 @@ std::optional<std::string> HugePageTunablesHere() {
 
 void ExecWithTransparentHugePages(const char* program, char** argv) {
   const std::optional<std::string> with = HugePageTunablesHere();
-  if (with) setenv("GLIBC_TUNABLES", with->c_str(), 1);
+  if (with) setenv("GLIBC_TUNABLES", with->c_str(), 1);  // if it fails, the program runs with 4 KiB pages
   execv(program, argv);
 }
 
@@ -55,8 +55,11 @@ void UseTransparentHugePages(char** argv) {
   if (argv == nullptr || argv[0] == nullptr) return;
   const char* previous = std::getenv("GLIBC_TUNABLES");
   const std::string kept = previous != nullptr ? previous : "";
-  if (!HugePageTunablesHere()) return;
-  ExecWithTransparentHugePages("/proc/self/exe", argv);
+  const std::optional<std::string> with = HugePageTunablesHere();
+  // Only with the tunable in place: the re-executed process must see it, or
+  // it would execute itself again.
+  if (!with || setenv("GLIBC_TUNABLES", with->c_str(), 1) != 0) return;
+  execv("/proc/self/exe", argv);
   // The exec failed (no /proc, a sandbox): carry on with ordinary pages.
   if (previous != nullptr)
     setenv("GLIBC_TUNABLES", kept.c_str(), 1);

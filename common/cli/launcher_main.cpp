@@ -2,7 +2,8 @@
 // why): it executes the program proper, FILMCOLOR_LAUNCHED ("lutgen-core",
 // "invert-core"), from its own folder with the same arguments, with 2 MiB
 // pages for the heap when they help.  It links only huge_pages.cpp (and libc;
-// libstdc++ statically), so its own start costs about a millisecond.
+// libstdc++ statically), so it adds about 3 ms to a start (25 ms for the
+// programs' own shared libraries on the benchmark machine).
 #include <unistd.h>
 
 #include <cerrno>
