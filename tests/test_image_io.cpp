@@ -654,6 +654,25 @@ TEST_F(ImageIoTest, Hdf5ChunkClaimingMoreStoredBytesThanTheFileRefused) {
                      "the chunk at [0, 0] claims 4294967091 stored bytes, more than the file's 4118");
 }
 
+// Found by fuzz_height_map in CI (2026-12-22; the input is
+// tests/fuzz/regressions/height_map_unfiltered_chunk_claims_49_bytes): an
+// unfiltered dataset of 2 x 5 float chunks (40 bytes) whose chunk index
+// records 49 and 51 stored bytes.  H5Dget_chunk_storage_size reports 40 for
+// an unfiltered chunk, H5Dread_chunk reads 49, and the 40-byte buffer
+// overflowed (AddressSanitizer).  The index's own size is now used, so the
+// chunk reads whole and is refused for its size.
+TEST_F(ImageIoTest, Hdf5UnfilteredChunkWhoseIndexClaimsMoreBytesRefused) {
+  std::ifstream in(std::string(FILMCOLOR_SOURCE_DIR) +
+                       "/tests/fuzz/regressions/height_map_unfiltered_chunk_claims_49_bytes",
+                   std::ios::binary);
+  const std::string input((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(input.size(), 1u);
+  const std::string file = Path("unfiltered.h5");
+  std::ofstream(file, std::ios::binary) << input.substr(1);
+  EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/height", {}), file + ":/height",
+                     "the chunk at [0, 0] decodes to 49 bytes, expected 40 bytes");
+}
+
 TEST_F(ImageIoTest, Hdf5WrongRankRefused) {
   const std::string file = Path("f.h5");
   const hid_t f = H5Fcreate(file.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);

@@ -122,6 +122,21 @@ struct Pipeline {
   int shuffle = -1, deflate = -1;  // filter index, -1 = absent
   std::vector<hsize_t> chunk;
 };
+// The stored bytes of the chunk at `origin` as its index records them, which
+// is what H5Dread_chunk reads (0: not allocated); false if the index cannot be
+// read.  Not H5Dget_chunk_storage_size: for a dataset without filters HDF5
+// 1.10.8 reports the chunk's nominal size there, whatever the index says, so
+// a buffer of that size overflowed when the index claimed more (found by
+// fuzz_height_map; tests/fuzz/regressions/height_map_unfiltered_chunk_claims_49_bytes).
+bool StoredChunkBytes(hid_t dataset, const hsize_t* origin, hsize_t* bytes) {
+  unsigned filter_mask = 0;
+  haddr_t address = HADDR_UNDEF;
+  *bytes = 0;
+  if (H5Dget_chunk_info_by_coord(dataset, origin, &filter_mask, &address, bytes) < 0) return false;
+  if (address == HADDR_UNDEF) *bytes = 0;
+  return true;
+}
+
 bool ReadPipeline(hid_t dataset, Pipeline& p) {
   const H5Id dcpl(H5Dget_create_plist(dataset), H5Pclose);
   if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return false;
@@ -244,7 +259,7 @@ bool ReadBoxParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& 
   }
   std::vector<hsize_t> stored_bytes(origins.size());
   for (std::size_t i = 0; i < origins.size(); ++i) {
-    if (H5Dget_chunk_storage_size(dataset, origins[i].data(), &stored_bytes[i]) < 0 || stored_bytes[i] == 0)
+    if (!StoredChunkBytes(dataset, origins[i].data(), &stored_bytes[i]) || stored_bytes[i] == 0)
       return false;  // unallocated (fill value) or unreadable: HDF5's own path decides
     if (stored_bytes[i] > file_bytes)
       fail("the chunk at " + Coordinates(origins[i]) + " claims " + std::to_string(stored_bytes[i]) +
@@ -442,7 +457,7 @@ CheckedRead PlanCheckedRead(hid_t dataset, hid_t mem_type, const std::vector<hsi
     for (bool done = false; !done;) {
       for (std::size_t d = 0; d < rank; ++d) origin[d] = c[d] * chunk[d];
       hsize_t stored = 0;
-      if (H5Dget_chunk_storage_size(dataset, origin.data(), &stored) < 0)
+      if (!StoredChunkBytes(dataset, origin.data(), &stored))
         fail("cannot read the chunk index at " + Coordinates(origin));
       if (stored == 0) fail("the chunk at " + Coordinates(origin) + " is not written; it would read as the fill value");
       if (stored > file_bytes)
