@@ -68,17 +68,27 @@ rm -rf "$findings" "$logs"
 mkdir -p "$findings" "$known_dir" "$logs"
 
 # True when the log's first stack trace starts, past libFuzzer, the sanitizer
-# runtime and the C/C++ runtime (malloc, memcpy, the signal trampoline), in a
-# frame of library $2.
+# runtime and the C/C++ runtime (malloc, the string and memory functions that
+# AddressSanitizer intercepts, the signal trampoline), in a frame of library
+# $2, and the memory the report is about (its "allocated by" / "freed by"
+# traces, if any) was also allocated or freed inside $2.  So an overflow of
+# our own buffer that libhdf5 writes into (pread into a buffer we sized) is a
+# finding, and a string read past the end of HDF5's own object header (strdup
+# in H5MM_xstrdup, from a damaged attribute message) is a known crash.
 crash_is_in() {
   awk -v lib="$2" '
-    /^ *#[0-9]+ 0x/ {
-      if ($0 ~ /compiler-rt|sanitizer_common|libFuzzer|fuzzer::|__sanitizer|__asan|__ubsan|__interceptor|libc\.so|sysdeps\/|csu\/|nptl\/|libstdc\+\+|libgcc_s| in (malloc|calloc|realloc|free|abort|raise|operator new)/)
-        next
-      found = index($0, lib) > 0
-      exit
+    function runtime(line) {
+      return line ~ /compiler-rt|sanitizer_common|libFuzzer|fuzzer::|__sanitizer|__asan|__ubsan|__interceptor|libc\.so|sysdeps\/|csu\/|nptl\/|libstdc\+\+|libgcc_s| in (malloc|calloc|realloc|free|abort|raise|operator new|operator delete)/ ||
+             line ~ / in (strdup|strndup|strlen|strnlen|strcpy|strncpy|strcat|strncat|strcmp|strncmp|strchr|strrchr|memcpy|memmove|memset|memcmp|memchr|pread|pread64|read|fread|__memcpy_chk|__memmove_chk|__memset_chk) /
     }
-    END { exit found ? 0 : 1 }' "$1"
+    /(allocated|freed) by thread/ { memory = 1; decided = 0; next }
+    /^ *#[0-9]+ 0x/ {
+      if (runtime($0) || decided) next
+      decided = 1
+      if (!memory) { started = 1; found = index($0, lib) > 0 }
+      else if (index($0, lib) == 0) elsewhere = 1
+    }
+    END { exit started && found && !elsewhere ? 0 : 1 }' "$1"
 }
 
 # Inputs run by the libFuzzer run that wrote log $1 (its final statistics,
