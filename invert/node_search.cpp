@@ -12,9 +12,12 @@
 //     radius R = CertifiedRadius(q, d*) contains every point with ΔE00 ≤ d*;
 //     it is widened by kRadiusRel and kRadiusAbs for φ's float rounding.  The
 //     radius search is skipped when the knn-th candidate already lies beyond
-//     R; otherwise each point of the ball is first tested by the per-pair
-//     lower bound (Weights::LowerBoundSq, from ΔL*, ΔC*ab and the hue chord,
-//     stored per point) and evaluated only if it could beat or tie the best.
+//     R; otherwise the tree is walked over the ellipsoid inside that ball
+//     where the bound's per-part weights allow ΔE00 ≤ d* (c_l on ℓ, c_ab on
+//     the chroma plane; AxisWeightedL2, CertifiedBall), and each point found
+//     is first tested by the per-pair lower bound (Weights::LowerBoundSq,
+//     from ΔL*, ΔC*ab and the hue chord, stored per point) and evaluated
+//     only if it could beat or tie the best.
 //     On a dense table the ball still holds thousands of near-ties, which is
 //     why this method is not the default (bench/results/node_search.md).
 //   - Knn method (certified = false): the only approximation is the change
@@ -90,9 +93,62 @@ constexpr double kRadiusAbs = 1e-3;
 // (relative), so rounding in the bound never drops a tie.
 constexpr double kBoundSlackRel = 1e-9;
 
+// FLANN's squared L2, with a weight per axis while the certified search walks
+// the tree (AxisWeightScope): its region is then the ellipsoid
+// c_l²·Δℓ² + c_ab²·‖Δ(a_s, b_s)‖² ≤ d*² of Ciede2000LowerBound::Weights
+// instead of the ball ‖Δφ‖ ≤ d*/min(c_l, c_ab) that holds it.  FLANN copies
+// its functor into the index, so the weights are per thread, not in the
+// functor.  Inactive (the default, and the knn method, Ball and every other
+// search) it is flann::L2 itself, bit for bit.
+struct AxisWeightedL2 {
+  typedef bool is_kdtree_distance;
+  typedef float ElementType;
+  typedef float ResultType;
+  struct Weights {
+    bool active = false;
+    std::array<float, 3> w{1.0f, 1.0f, 1.0f};
+  };
+  static Weights& Current() {
+    thread_local Weights weights;
+    return weights;
+  }
+  template <typename Iterator1, typename Iterator2>
+  ResultType operator()(Iterator1 a, Iterator2 b, std::size_t size, ResultType worst_dist = -1) const {
+    const Weights& c = Current();
+    if (!c.active) return flann::L2<float>()(a, b, size, worst_dist);
+    ResultType result = 0;
+    for (std::size_t d = 0; d < size; ++d) {
+      const ResultType diff = static_cast<ResultType>(a[d] - b[d]);
+      result += c.w[d] * (diff * diff);
+    }
+    return result;
+  }
+  template <typename U, typename V>
+  ResultType accum_dist(const U& a, const V& b, int dim) const {
+    const Weights& c = Current();
+    const ResultType sq = static_cast<ResultType>((a - b) * (a - b));
+    return c.active ? c.w[static_cast<std::size_t>(dim)] * sq : sq;
+  }
+};
+
+// Turns the weights on for one tree walk on this thread; Set may only raise
+// them (FLANN keeps partial distances of cells computed with the earlier
+// weights, which then stay lower bounds).
+class AxisWeightScope {
+ public:
+  AxisWeightScope() { AxisWeightedL2::Current().active = true; }
+  ~AxisWeightScope() { AxisWeightedL2::Current() = AxisWeightedL2::Weights{}; }
+  AxisWeightScope(const AxisWeightScope&) = delete;
+  AxisWeightScope& operator=(const AxisWeightScope&) = delete;
+  void Set(double c_l, double c_ab) {
+    std::array<float, 3>& w = AxisWeightedL2::Current().w;
+    w = {static_cast<float>(c_l * c_l), static_cast<float>(c_ab * c_ab), static_cast<float>(c_ab * c_ab)};
+  }
+};
+
 // The kd-tree itself (not flann::Index's wrapper), so that the certified
 // search can hand it a result set of its own (findNeighbors).
-using KdIndex = flann::KDTreeSingleIndex<flann::L2<float>>;
+using KdIndex = flann::KDTreeSingleIndex<AxisWeightedL2>;
 constexpr std::size_t kNoCandidate = std::numeric_limits<std::size_t>::max();
 
 bool IsFinite(const Vec3& v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
@@ -362,46 +418,64 @@ struct NodeSearch::Impl {
 };
 
 // FLANN result set of the certified search: every point the tree search
-// finds within the ball is tested by the per-pair bound against the running
+// finds within the region is tested by the per-pair bound against the running
 // best and, if it may beat or tie it, evaluated on the spot; when the best
-// improves, the ball shrinks to the certified radius of the new best (which
-// the tree search sees at its next leaf), so no list of the ball is built.
-// A knn candidate met again is evaluated again, which cannot change the best.
+// improves, the region shrinks to that of the new best (which the tree search
+// sees at its next leaf), so no list of it is built.  The region is the
+// ellipsoid c_l²·Δℓ² + c_ab²·‖Δ(a_s, b_s)‖² ≤ (d*(1 + kRadiusRel) +
+// max(c_l, c_ab)·kRadiusAbs)² (widened for φ's float rounding as the ball's
+// radius is): every point with ΔE00 ≤ d* lies within the certified radius
+// R(d*), where the weights of R hold, and so in it.  Each part's weight is
+// the largest that a radius of this search gave (each holds for the points
+// that matter), so the weights only rise.  A knn candidate met again is
+// evaluated again, which cannot change the best.
 class NodeSearch::Impl::CertifiedBall : public flann::ResultSet<float> {
  public:
-  CertifiedBall(const Impl& impl, const Vec3& q, BestMatch& best, double radius,
-                const Ciede2000LowerBound::Weights& w)
-      : impl_(impl), q_(q), qp_(Polar(q)), best_(best), w_(w), radius_sq_(static_cast<float>(radius * radius)) {}
+  CertifiedBall(const Impl& impl, const Vec3& q, BestMatch& best, const Ciede2000LowerBound::Weights& w,
+                AxisWeightScope& scope)
+      : impl_(impl), q_(q), qp_(Polar(q)), best_(best), w_(w), scope_(scope), c_l_(w.c_l), c_ab_(w.c_ab) {
+    Shrink();
+  }
   bool full() const override { return true; }
-  float worstDist() const override { return radius_sq_; }
+  float worstDist() const override { return threshold_sq_; }
   void addPoint(float dist, std::size_t point) override {
-    if (dist > radius_sq_ || !impl_.MayReach(w_, q_, qp_, point, best_.delta_e00())) return;
+    if (dist > threshold_sq_ || !impl_.MayReach(w_, q_, qp_, point, best_.delta_e00())) return;
     const double before = best_.delta_e00();
     best_.Offer(point);
     if (best_.delta_e00() < before) {
       Ciede2000LowerBound::Weights w;
       const double r = impl_.SearchRadius(q_, best_.delta_e00(), w);
-      if (std::isfinite(r) && static_cast<float>(r * r) < radius_sq_) {
-        radius_sq_ = static_cast<float>(r * r);
+      if (std::isfinite(r)) {
         w_ = w;
+        c_l_ = std::max(c_l_, w.c_l);
+        c_ab_ = std::max(c_ab_, w.c_ab);
       }
+      Shrink();
     }
   }
 
  private:
+  // The region of the current best and weights.
+  void Shrink() {
+    scope_.Set(c_l_, c_ab_);
+    const double t = best_.delta_e00() * (1 + kRadiusRel) + std::max(c_l_, c_ab_) * kRadiusAbs;
+    threshold_sq_ = static_cast<float>(t * t);
+  }
   const Impl& impl_;
   Vec3 q_;
   PointPolar qp_;
   BestMatch& best_;
-  Ciede2000LowerBound::Weights w_;
-  float radius_sq_;
+  Ciede2000LowerBound::Weights w_;  // the per-pair bound's, of the current best
+  AxisWeightScope& scope_;
+  double c_l_, c_ab_;               // the tree walk's weights
+  float threshold_sq_ = 0;
 };
 
 // The exact ΔE00 minimum: knn candidates in φ re-ranked, then, unless they
-// cover the certified ball, every point of the ball that the per-pair bound
-// cannot rule out (against the running best; CertifiedBall).  Neither a
-// second stage of 8·knn candidates nor visiting the ball in order of the
-// bound was faster on a real table.
+// cover the certified ball, every point of the certified region that the
+// per-pair bound cannot rule out (against the running best; CertifiedBall).
+// Neither a second stage of 8·knn candidates nor visiting the ball in order
+// of the bound was faster on a real table.
 NodeMatch NodeSearch::Impl::CertifiedNearest(const Vec3& q) const {
   const std::size_t k = Knn();
   thread_local std::vector<std::size_t> cand;
@@ -417,9 +491,10 @@ NodeMatch NodeSearch::Impl::CertifiedNearest(const Vec3& q) const {
   if (m.node == NodeMatch::kNone || !std::isfinite(radius))
     return ScanNearest(lab.data(), node.data(), point_count(), q);
   if (k == point_count() || static_cast<double>(dist[k - 1]) > radius * radius) return m;  // the knn cover the ball
-  CertifiedBall ball(*this, q, best, radius, w);
+  AxisWeightScope scope;
+  CertifiedBall region(*this, q, best, w, scope);
   const std::array<float, 3> x = IndexQuery(q);
-  index->findNeighbors(ball, x.data(), Params(1));
+  index->findNeighbors(region, x.data(), Params(1));
   return best.Result();
 }
 

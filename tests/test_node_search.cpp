@@ -375,8 +375,9 @@ TEST(NodeSearch, Knn8AgreementWithExhaustiveOnTableLikeSet) {
 // The bound of ciede2000_bound.h by brute force: random pairs (q, p), p at
 // log-uniform distances 1e-3..10 from q (1 % achromatic), q in and out of
 // the set's L* range (the bound assumes the range for p only): ΔE00 is at
-// least factor·‖Δφ‖ and LowerBoundSq with the weights of any ball holding p,
-// and the certified radius for ΔE00(q, p) holds p.
+// least factor·‖Δφ‖, the per-part bound (c_l on Δℓ, c_ab on the chroma
+// plane) and LowerBoundSq with the weights of any ball holding p, and the
+// certified radius for ΔE00(q, p) holds p.
 TEST(Ciede2000Bound, HoldsOnRandomPairs) {
   constexpr double kRoundingRel = 1e-12;  // double rounding of ΔE00 and of the bound
   const LabRange range{0.0, 100.0, 130.0};
@@ -401,6 +402,13 @@ TEST(Ciede2000Bound, HoldsOnRandomPairs) {
       const Ciede2000LowerBound::Weights w = bound.Local(q, ball);
       ASSERT_GE(dE, w.factor * rho * (1 - kRoundingRel)) << "q " << q[0] << " " << q[1] << " " << q[2] << " p " << p[0]
                                                          << " " << p[1] << " " << p[2] << " ball " << ball;
+      // Per part of φ: c_l on Δℓ, c_ab on the chroma plane (the certified search's ellipsoid).
+      const Vec3 fq = LabToCiede2000SearchSpace(q), fp = LabToCiede2000SearchSpace(p);
+      const Vec3 dphi = {fq[0] - fp[0], fq[1] - fp[1], fq[2] - fp[2]};
+      ASSERT_GE(dE * dE, (w.c_l * w.c_l * dphi[0] * dphi[0] + w.c_ab * w.c_ab * (dphi[1] * dphi[1] + dphi[2] * dphi[2])) *
+                             (1 - kRoundingRel))
+          << "q " << q[0] << " " << q[1] << " " << q[2] << " p " << p[0] << " " << p[1] << " " << p[2] << " ball " << ball;
+      ASSERT_EQ(w.factor, std::min(w.c_l, w.c_ab));
       const double Cp = std::hypot(p[1], p[2]);
       double chord_sq = 0;
       if (Cq > 0 && Cp > 0) {

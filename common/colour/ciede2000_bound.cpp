@@ -29,7 +29,8 @@
 //   x² + y² ≥ ΔC*ab²/S1² + C_q C_p |Δu|²·max(cos²(Δh_max/2)/S_H,max², 1/S1²).
 //   In φ, ‖Δφ_ab‖² = Δκ² + κ_q κ_p |Δu|² with Δκ² ≤ ΔC*ab²/(1 + 0.045 C_lo)²
 //   and κ_q κ_p ≤ τ(C_q)·τ(C_lo)·C_q C_p, τ(C) = κ/C decreasing.
-// Together ΔE00² ≥ c²‖Δφ‖² with c² the least of the three coefficient ratios.
+// Together ΔE00² ≥ c_L²·Δℓ² + c_ab²·‖Δφ_ab‖², c_ab² the lesser of the radial
+// and tangential ratios, and so ΔE00² ≥ c²‖Δφ‖² with c = min(c_L, c_ab).
 #include "common/colour/ciede2000_bound.h"
 
 #include <algorithm>
@@ -184,7 +185,9 @@ Ciede2000LowerBound::Weights Ciede2000LowerBound::Local(const Vec3& q, double rh
   const double tau_max = ChromaRatio(Cq) * ChromaRatio(C_lo);
   const double c_rad_sq = w.rt_factor * w.inv_s1_sq / (kappa_slope_max * kappa_slope_max);
   const double c_tan_sq = w.rt_factor * w.tangential / tau_max;
-  w.factor = std::sqrt(std::min({c_l * c_l, c_rad_sq, c_tan_sq}));
+  w.c_l = c_l;
+  w.c_ab = std::sqrt(std::min(c_rad_sq, c_tan_sq));
+  w.factor = std::min(w.c_l, w.c_ab);
   return w;
 }
 

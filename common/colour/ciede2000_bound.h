@@ -44,6 +44,11 @@ class Ciede2000LowerBound {
     double tangential = 1;     // max(cos²(Δh_max/2)/S_H,max², 1/S1²)
     double rt_factor = 1;      // 1 − |R_T|max/2 (the rotation term, eq. 22)
     double factor = 0;         // c(q, ρ): ΔE00 ≥ factor·‖Δφ‖
+    // The same bound per part of φ = (ℓ, a_s, b_s): ΔE00² ≥ c_l²·Δℓ² +
+    // c_ab²·‖Δ(a_s, b_s)‖², factor = min(c_l, c_ab).  Each term bounds its
+    // own part of ΔE00² (lightness; chroma and hue), so the c_l of one ρ and
+    // the c_ab of another may be combined where both hold.
+    double c_l = 0, c_ab = 0;
     // Squared lower bound of ΔE00 from the pair's ΔL*, ΔC*ab and
     // C*ab,q·C*ab,p·|u_q − u_p|² (u the unit hue vectors): sharper than
     // (factor·‖Δφ‖)², same validity.
