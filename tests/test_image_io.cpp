@@ -639,17 +639,24 @@ TEST_F(ImageIoTest, Hdf5DeflatedChunksReadExactlyAndAShortChunkIsRefused) {
   EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/short", {}), file + ":/short", "decodes to 10 bytes, expected 16");
 }
 
+// Writes the file of a fuzz_height_map regression input (tests/fuzz/regressions/
+// NAME; its first byte picks the format and is dropped) to `path`; false if
+// the input is missing or empty.
+bool WriteHeightMapRegression(const std::string& name, const std::string& path) {
+  std::ifstream in(std::string(FILMCOLOR_SOURCE_DIR) + "/tests/fuzz/regressions/" + name, std::ios::binary);
+  const std::string input((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (input.size() <= 1) return false;
+  std::ofstream(path, std::ios::binary) << input.substr(1);
+  return true;
+}
+
 // Found by fuzz_height_map (tests/fuzz/regressions/height_map_chunk_claims_4GiB,
 // whose first byte picks the format): a chunk index claiming 4294967091
 // stored bytes for a chunk of a 4 KB file, which the chunk reader allocated
 // before reading.  Stored sizes are now checked against the file.
 TEST_F(ImageIoTest, Hdf5ChunkClaimingMoreStoredBytesThanTheFileRefused) {
-  std::ifstream in(std::string(FILMCOLOR_SOURCE_DIR) + "/tests/fuzz/regressions/height_map_chunk_claims_4GiB",
-                   std::ios::binary);
-  const std::string input((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  ASSERT_GT(input.size(), 1u);
   const std::string file = Path("claims.h5");
-  std::ofstream(file, std::ios::binary) << input.substr(1);
+  ASSERT_TRUE(WriteHeightMapRegression("height_map_chunk_claims_4GiB", file));
   EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/height", {}), file + ":/height",
                      "the chunk at [0, 0] claims 4294967091 stored bytes, more than the file's 4118");
 }
@@ -662,13 +669,8 @@ TEST_F(ImageIoTest, Hdf5ChunkClaimingMoreStoredBytesThanTheFileRefused) {
 // overflowed (AddressSanitizer).  The index's own size is now used, so the
 // chunk reads whole and is refused for its size.
 TEST_F(ImageIoTest, Hdf5UnfilteredChunkWhoseIndexClaimsMoreBytesRefused) {
-  std::ifstream in(std::string(FILMCOLOR_SOURCE_DIR) +
-                       "/tests/fuzz/regressions/height_map_unfiltered_chunk_claims_49_bytes",
-                   std::ios::binary);
-  const std::string input((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  ASSERT_GT(input.size(), 1u);
   const std::string file = Path("unfiltered.h5");
-  std::ofstream(file, std::ios::binary) << input.substr(1);
+  ASSERT_TRUE(WriteHeightMapRegression("height_map_unfiltered_chunk_claims_49_bytes", file));
   EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/height", {}), file + ":/height",
                      "the chunk at [0, 0] decodes to 49 bytes, expected 40 bytes");
 }
