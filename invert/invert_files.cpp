@@ -105,8 +105,14 @@ Table LoadedTable::Read(const TableSelection& sel) const {
   if (sel.read_reflectance && !has_reflectance_)
     throw std::logic_error("LoadedTable " + path_ + ": reflectance asked for but not loaded");
   const TableAxes& ax = table_.axes;
-  const auto [d0_first, d0_last] = SelectedRange(path_, sel.d0_range, ax.nD0(), "D0");
-  const auto [alpha_first, alpha_last] = SelectedRange(path_, sel.alpha_range, ax.nAlpha(), "alpha");
+  // Plain variables, not structured bindings: the lambdas below capture them,
+  // which C++17 (and clang 14, the sanitizer build's compiler) does not allow
+  // for bindings.
+  const std::pair<std::size_t, std::size_t> d0_range = SelectedRange(path_, sel.d0_range, ax.nD0(), "D0");
+  const std::pair<std::size_t, std::size_t> alpha_range =
+      SelectedRange(path_, sel.alpha_range, ax.nAlpha(), "alpha");
+  const std::size_t d0_first = d0_range.first, d0_last = d0_range.second;
+  const std::size_t alpha_first = alpha_range.first, alpha_last = alpha_range.second;
   if (d0_first == 0 && d0_last == ax.nD0() && alpha_first == 0 && alpha_last == ax.nAlpha()) {
     Table t = table_;
     if (!sel.read_xyz) t.xyz.clear();

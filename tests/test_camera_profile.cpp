@@ -189,7 +189,9 @@ TEST(CameraProfileFile, RefusesBadProfilesInOneLine) {
       {ProfileText("\"linearisation\": {\"curve\": \"srgb\"}, \"matrix\": [[1e999, 0, 0], [0, 1, 0], [0, 0, 1]]"),
        "is not valid JSON (number overflow"},
   };
-  for (const auto& [text, expected] : cases) {
+  for (const auto& c : cases) {
+    const std::string& text = c.first;  // not a structured binding: the lambda captures it (clang 14)
+    const std::string& expected = c.second;
     const std::string message = ErrorOf([&] { ParseCameraProfileJson(text, "bad.json"); });
     EXPECT_NE(message.find(expected), std::string::npos) << "got: " << message << "\nfor: " << text;
     EXPECT_EQ(message.find('\n'), std::string::npos) << message;
