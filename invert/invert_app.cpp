@@ -565,7 +565,7 @@ int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::
 }
 
 // Parses `args` into `c`; an exit code when the run ends here: 0 for
-// --help, 2 for a command line CLI11 refuses (whatever its own code).
+// --help and --version, 2 for a command line CLI11 refuses (whatever its own code).
 std::optional<int> ParseCommandLine(CLI::App& app, CliSettings& c, const std::vector<std::string>& args,
                                     std::ostream& out, std::ostream& err) {
   try {
@@ -574,6 +574,9 @@ std::optional<int> ParseCommandLine(CLI::App& app, CliSettings& c, const std::ve
     if (c.images.empty() && c.image_list.empty()) throw CLI::RequiredError("--image or --images");
   } catch (const CLI::CallForHelp&) {
     out << app.help();
+    return 0;
+  } catch (const CLI::CallForVersion&) {
+    out << "invert " << FILMCOLOR_VERSION << "\n";
     return 0;
   } catch (const CLI::ParseError& e) {
     err << "invert: " << e.what() << "\n";
@@ -591,6 +594,7 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
   CLI::App app{"invert: maps every pixel of a microscope image of anodized titanium to the nearest simulated "
                "table colour (CIEDE2000) and recovers facet tilt theta_m and film thickness D"};
   app.footer("Subcommand: `invert calibrate --help` fits a camera profile (--camera) to a ColorChecker image.");
+  app.set_version_flag("--version", std::string("invert ") + FILMCOLOR_VERSION);
   CliSettings c;
   AddInputOptions(app, c);
   AddFitOptions(app, c);

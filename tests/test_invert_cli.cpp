@@ -117,6 +117,13 @@ class InvertCli : public ::testing::Test {
   std::ostringstream out_, err_;
 };
 
+// --version needs no other option (it was refused with "--table is required").
+TEST_F(InvertCli, VersionPrintsTheVersionAlone) {
+  EXPECT_EQ(Run({"--version"}), 0) << err_.str();
+  EXPECT_EQ(out_.str(), std::string("invert ") + FILMCOLOR_VERSION + "\n");
+  EXPECT_EQ(err_.str(), "");
+}
+
 TEST_F(InvertCli, FreeModeRoundTripRecoversTheRenderedNodes) {
   const Scene s = Render(24, 16, NAN, NAN, 1.0, 3);
   WriteRgbPng(dir_ / "img.png", s.image);

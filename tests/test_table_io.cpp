@@ -70,6 +70,14 @@ class TempDirTest : public ::testing::Test {
   }
 
   std::string PathIn(const std::string& name) const { return (dir_ / name).string(); }
+  // Writes `t` with deflate_level 0 (lutgen's default) as `name`; its path.
+  std::string WriteUncompressed(const Table& t, const std::string& name) const {
+    const std::string path = PathIn(name);
+    TableWriteOptions options;
+    options.deflate_level = 0;
+    WriteTableHdf5(t, path, options);
+    return path;
+  }
   std::vector<std::string> FolderEntries() const {
     std::vector<std::string> names;
     for (const auto& entry : fs::directory_iterator(dir_)) names.push_back(entry.path().filename().string());
@@ -294,10 +302,7 @@ TEST_F(TableIoTest, RoundTripIsBitExact) {
 
 TEST_F(TableIoTest, RoundTripWithoutReflectanceOrCompression) {
   const Table t = MakeRandomTable(3, 2, 1, /*with_reflectance=*/false, 777);
-  const std::string path = PathIn("plain.h5");
-  TableWriteOptions options;
-  options.deflate_level = 0;
-  WriteTableHdf5(t, path, options);
+  const std::string path = WriteUncompressed(t, "plain.h5");
   TableSelection sel;
   sel.read_reflectance = true;  // none stored: comes back empty
   const Table back = ReadTableHdf5(path, sel);
@@ -340,10 +345,7 @@ TEST_F(TableIoTest, ReadsAlphaSubRange) {
 // chunked, and a D0 and α window still reads exactly its nodes.
 TEST_F(TableIoTest, UncompressedNodeArraysAreContiguousAndReadByWindow) {
   const Table t = MakeRandomTable(5, 4, 7, /*with_reflectance=*/true, 4242);
-  const std::string path = PathIn("plain.h5");
-  TableWriteOptions options;
-  options.deflate_level = 0;
-  WriteTableHdf5(t, path, options);
+  const std::string path = WriteUncompressed(t, "plain.h5");
   for (const char* name : {"/lab", "/xyz", "/valid", "/flags", "/reflectance"}) {
     EXPECT_TRUE(ChunkDims(path, name).empty()) << name;
     EXPECT_TRUE(Filters(path, name).empty()) << name;
