@@ -139,19 +139,21 @@ int Run(int argc, char** argv) {
 
   // The rates are compared with the first row, φ at k = 8 (the default until
   // 2026-12-22, and the knn of the rate target).
+  // The certified row runs at invert's defaults (SearchOptions{}).
   SearchOptions knn8, knn_default, knn128, lab8, lab128, certified, exhaustive;
-  knn8.knn = lab8.knn = certified.knn = 8;
+  for (SearchOptions* o : {&knn8, &knn_default, &knn128, &lab8, &lab128}) o->certified = false;
+  knn8.knn = lab8.knn = 8;
   knn128.knn = lab128.knn = 128;
   lab8.knn_space = lab128.knn_space = SearchOptions::KnnSpace::kCielab;
-  certified.certified = true;
   exhaustive.exhaustive = true;
-  const std::vector<MethodRow> methods = {{"knn in φ, k = 8", knn8},
-                                          {"knn in φ, k = " + std::to_string(knn_default.knn) + " (default)", knn_default},
-                                          {"knn in φ, k = 128", knn128},
-                                          {"knn in CIELAB, k = 8 (kdtree-lab --knn 8)", lab8},
-                                          {"knn in CIELAB, k = 128", lab128},
-                                          {"certified, knn = 8 (exact)", certified},
-                                          {"exhaustive", exhaustive}};
+  const std::vector<MethodRow> methods = {
+      {"knn in φ, k = 8 (kdtree --knn 8)", knn8},
+      {"knn in φ, k = " + std::to_string(knn_default.knn) + " (kdtree)", knn_default},
+      {"knn in φ, k = 128", knn128},
+      {"knn in CIELAB, k = 8 (kdtree-lab --knn 8)", lab8},
+      {"knn in CIELAB, k = 128", lab128},
+      {"certified, knn = " + std::to_string(certified.knn) + " (exact; the default)", certified},
+      {"exhaustive", exhaustive}};
   std::vector<std::unique_ptr<NodeSearch>> searches;
   for (const MethodRow& m : methods) searches.push_back(std::make_unique<NodeSearch>(set.lab, set.nodes, m.options));
 

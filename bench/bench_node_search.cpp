@@ -150,6 +150,7 @@ const NodeSearch& Searcher(int set, int knn, bool exhaustive, int cores) {
     if (e.set == set && e.knn == knn && e.exhaustive == exhaustive && e.cores == cores) return *e.search;
   SearchOptions o;
   o.knn = knn;
+  o.certified = false;  // the knn method (or the exhaustive reference)
   o.exhaustive = exhaustive;
   o.cores = cores;
   cache.push_back({set, knn, exhaustive, cores, std::make_unique<NodeSearch>(Set(set).lab, Set(set).nodes, o)});
@@ -163,7 +164,9 @@ void BM_Build(benchmark::State& state) {
   double build_s = 0;
   std::size_t points = 0;
   for (auto _ : state) {
-    const NodeSearch ns(s.lab, s.nodes, SearchOptions{});
+    SearchOptions knn;
+    knn.certified = false;  // the kd-tree alone, without the certified method's per-point terms
+    const NodeSearch ns(s.lab, s.nodes, knn);
     build_s = ns.build_seconds();
     points = ns.point_count();
     benchmark::DoNotOptimize(points);

@@ -9,9 +9,16 @@ Makes the paper-sized table (161 x 481 x 40 = 3.1 M nodes) and a 1600 x 1200
   (its stages ``generate_s``, ``write_s`` and ``total_s``, and the file size);
 - the numpy reference of the same table (``bench/numpy_table.py``, a process
   of its own: interpreter, imports, inputs, compute, nothing written);
-- ``invert --mode free --gain G`` at its defaults, on the deflated table,
-  with ordinary pages, with ``--search certified`` (the exact minimum), and
-  with every output on (``--quicklooks all --ambiguity on``);
+- ``invert --mode free --gain G`` at its defaults (``--search certified``,
+  the exact CIEDE2000 minimum), on the deflated table, with ordinary pages,
+  with the approximate kd-tree (``--search kdtree`` at its default k = 32 and
+  at k = 8), with the certified proof's limit raised to 2 ΔE00
+  (``--certify-max-de 2``), and with every output on (``--quicklooks all
+  --ambiguity on``);
+- free mode on a frame of uniformly random 8-bit colours (nothing like a
+  film: the worst case of the certified search, whose work its
+  ``--certify-max-de`` limit bounds) at the defaults, with ``--search
+  kdtree`` and with ``--certify-max-de 2``;
 - ``invert`` in its default paper mode (the joint global fit);
 - the straightforward design (``bench_straightforward``: one FLANN query per
   pixel on the raw table, k = 8, CIEDE2000 re-rank, no colour cache; reading
@@ -20,15 +27,16 @@ Makes the paper-sized table (161 x 481 x 40 = 3.1 M nodes) and a 1600 x 1200
 Wall times are the whole process (``time.perf_counter`` around the
 subprocess); invert's own stages come from its stderr.  Free mode's answers
 are compared with the straightforward design's per pixel: the share of
-pixels whose ΔE00 is at most the straightforward one + 0.01; and with the
-certified run's, which is the exact CIEDE2000 minimum by proof: the share of
-pixels where the default kd-tree found that minimum.
+pixels whose ΔE00 is at most the straightforward one + 0.01; and the
+approximate kd-tree runs' with the default's, which is the exact CIEDE2000
+minimum by proof: the share of pixels where the kd-tree found that minimum.
 
     /usr/bin/python3 bench/end_to_end.py [--quick] [--build build] [--repeat 3]
                      [--out bench/results/end_to_end.md]
 """
 import argparse
 import datetime
+import json
 import os
 import re
 import shutil
@@ -39,10 +47,13 @@ import time
 
 import h5py
 import numpy as np
+import tifffile
 
 # The table's axes, as `--d0=… --theta=… --roughness=…` for lutgen table and bench/numpy_table.py alike.
 FULL = {"table": ["--d0=100:180:0.5", "--theta=-12:12:0.05", "--roughness=0:78:2"], "size": (1600, 1200)}
 QUICK = {"table": ["--d0=100:140:1", "--theta=-12:12:0.1", "--roughness=0:78:4"], "size": (320, 240)}
+# The side of the random-colour frame (full, quick).
+NOISE_SIDE = {"full": 128, "quick": 32}
 GAIN = "0.95"
 
 
@@ -105,6 +116,10 @@ def main():
         run([lutgen, "scene", "--out", scene, "--width", str(w), "--height", str(h), "--d0", "118", "--gain", GAIN,
              "--quiet"])
         image = f"{scene}/image.png"
+        side = NOISE_SIDE["quick" if a.quick else "full"]
+        noise = f"{work}/random_colours.tiff"
+        tifffile.imwrite(noise, np.random.default_rng(1).integers(0, 256, (side, side, 3), dtype=np.uint8),
+                         photometric="rgb")
         rows, lines = [], []
         lut = {}
         small_pages = {"FILMCOLOR_HUGE_PAGES": "0"}
@@ -125,39 +140,57 @@ def main():
             "free": (["--mode", "free", "--gain", GAIN], table, None),
             "free_deflated": (["--mode", "free", "--gain", GAIN], deflated, None),
             "free_small_pages": (["--mode", "free", "--gain", GAIN], table, small_pages),
-            "free_certified": (["--mode", "free", "--gain", GAIN, "--search", "certified"], table, None),
+            "free_kdtree": (["--mode", "free", "--gain", GAIN, "--search", "kdtree"], table, None),
+            "free_kdtree8": (["--mode", "free", "--gain", GAIN, "--search", "kdtree", "--knn", "8"], table, None),
+            "free_limit2": (["--mode", "free", "--gain", GAIN, "--certify-max-de", "2"], table, None),
+            "noise": (["--mode", "free", "--gain", "1"], table, None, noise),
+            "noise_kdtree": (["--mode", "free", "--gain", "1", "--search", "kdtree"], table, None, noise),
+            "noise_limit2": (["--mode", "free", "--gain", "1", "--certify-max-de", "2"], table, None, noise),
             "free_all": (["--mode", "free", "--gain", GAIN, "--quicklooks", "all", "--ambiguity", "on"], table, None),
             "paper": ([], table, None),
             "paper_small_pages": ([], table, small_pages),
         }
-        names = {"free": "invert --mode free (defaults)",
+        names = {"free": "invert --mode free (defaults: --search certified, exact)",
                  "free_deflated": "invert --mode free, the --deflate 1 table",
                  "free_small_pages": "invert --mode free, 4 KiB pages",
-                 "free_certified": "invert --mode free --search certified (exact)",
+                 "free_kdtree": "invert --mode free --search kdtree (k = 32, approximate)",
+                 "free_kdtree8": "invert --mode free --search kdtree --knn 8 (approximate)",
+                 "free_limit2": "invert --mode free --certify-max-de 2",
+                 "noise": f"invert --mode free, {side}² random colours (defaults)",
+                 "noise_kdtree": f"invert --mode free, {side}² random colours, --search kdtree",
+                 "noise_limit2": f"invert --mode free, {side}² random colours, --certify-max-de 2",
                  "free_all": "invert --mode free --quicklooks all --ambiguity on",
                  "paper": "invert, paper mode (joint fit)",
                  "paper_small_pages": "invert, paper mode, 4 KiB pages"}
         walls = {}
-        for key, (extra, path, env) in jobs.items():
+        proved = {}  # share of the valid pixels whose node is proved exact
+        for key, (extra, path, env, *frame) in jobs.items():
             out_dir = f"{work}/out_{key}"
             os.makedirs(out_dir, exist_ok=True)
-            wall, _, err = best_of([invert, "--image", image, "--table", path, "--out", out_dir, *extra], repeat, env)
+            wall, _, err = best_of([invert, "--image", frame[0] if frame else image, "--table", path, "--out", out_dir,
+                                    *extra], repeat, env)
             walls[key] = wall
             rows.append((names[key], wall, invert_stages(err)))
+            with open(f"{out_dir}/summary.json") as f:
+                summary = json.load(f)
+            proved[key] = summary["search"]["proved_exact_pixels"] / summary["valid_pixels"]
         de_path = f"{work}/straightforward_de00.f32"
         wall, out, _ = best_of([straight, image, table, GAIN, de_path], repeat)
         kv = key_values(out)
         rows.append(("straightforward design (writes nothing)", wall,
                      [(k, kv[k]) for k in ("read_s", "query_s", "total_s") if k in kv]))
         sf_de = np.fromfile(de_path, dtype=np.float32).reshape(h, w)
-        with h5py.File(f"{work}/out_free/result.h5", "r") as f:
-            free_de = f["delta_e00"][...]
-        with h5py.File(f"{work}/out_free_certified/result.h5", "r") as f:
-            exact_de = f["delta_e00"][...]
-        both = np.isfinite(sf_de) & np.isfinite(free_de)
-        as_good = float(np.mean(free_de[both] <= sf_de[both] + 0.01)) if both.any() else float("nan")
-        both = np.isfinite(exact_de) & np.isfinite(free_de)
-        exact = float(np.mean(free_de[both] <= exact_de[both])) if both.any() else float("nan")
+        def de00(key):
+            with h5py.File(f"{work}/out_{key}/result.h5", "r") as f:
+                return f["delta_e00"][...]
+
+        def share(de, reference, slack):  # pixels with dE00 <= reference + slack
+            both = np.isfinite(de) & np.isfinite(reference)
+            return float(np.mean(de[both] <= reference[both] + slack)) if both.any() else float("nan")
+
+        exact_de = de00("free")
+        as_good = share(exact_de, sf_de, 0.01)
+        exact = {k: share(de00(k), exact_de, 0.0) for k in ("free_kdtree", "free_kdtree8")}
         cpu = ""
         try:
             cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
@@ -172,9 +205,18 @@ def main():
         lines += ["", "| ratio | value |", "|---|---|",
                   f"| straightforward / invert free mode | {wall / walls['free']:.1f} x |",
                   f"| straightforward / invert paper mode | {wall / walls['paper']:.1f} x |",
+                  f"| straightforward / invert free mode --search kdtree | {wall / walls['free_kdtree']:.1f} x |",
                   f"| free-mode pixels with dE00 <= straightforward + 0.01 | {100 * as_good:.3f} % |",
-                  f"| free-mode pixels where the kd-tree found the exact minimum (= certified dE00) | {100 * exact:.2f} % |",
-                  f"| invert free mode --search certified / defaults (wall) | {walls['free_certified'] / walls['free']:.2f} |",
+                  f"| free-mode pixels where --search kdtree (k = 32 / k = 8) found the exact minimum (the default's dE00) | "
+                  f"{100 * exact['free_kdtree']:.2f} % / {100 * exact['free_kdtree8']:.2f} % |",
+                  f"| invert free mode, defaults (exact) / --search kdtree, k = 32 / k = 8 (wall) | "
+                  f"{walls['free'] / walls['free_kdtree']:.2f} / {walls['free'] / walls['free_kdtree8']:.2f} |",
+                  f"| free-mode pixels proved exact: defaults / --certify-max-de 2 | "
+                  f"{100 * proved['free']:.3f} % / {100 * proved['free_limit2']:.3f} % |",
+                  f"| random colours: defaults / --search kdtree, --certify-max-de 2 / --search kdtree (wall) | "
+                  f"{walls['noise'] / walls['noise_kdtree']:.2f}, {walls['noise_limit2'] / walls['noise_kdtree']:.2f} |",
+                  f"| random colours: pixels proved exact, defaults / --certify-max-de 2 | "
+                  f"{100 * proved['noise']:.2f} % / {100 * proved['noise_limit2']:.2f} % |",
                   f"| numpy reference / lutgen table defaults (wall) | {numpy_wall / lut['defaults'][0]:.1f} x |",
                   f"| lutgen table --deflate 1 / defaults (wall) | {lut['--deflate 1'][0] / lut['defaults'][0]:.2f} |",
                   f"| file size --deflate 1 / defaults | {lut['--deflate 1'][2] / lut['defaults'][2]:.2f} |",

@@ -105,10 +105,16 @@ SliceNodes CollectValidNodes(const Table& table, std::optional<std::size_t> d0_i
   return s;
 }
 
+SearchOptions FitSearchOptions(const SearchOptions& search) {
+  SearchOptions fit = search;
+  fit.certified = false;
+  return fit;
+}
+
 double MeanBestDeltaE00(const FitSample& sample, double gain, const NodeSearch& search, const Vec3& white) {
   std::vector<Vec3> labs(sample.xyz_image.size());
   for (std::size_t i = 0; i < labs.size(); ++i) labs[i] = XyzImageToLab(sample.xyz_image[i], gain, white);
-  const std::vector<NodeMatch> matches = search.Nearest(labs);
+  const std::vector<NodeMatch> matches = search.NearestKnn(labs);
   double sum = 0, wsum = 0;
   for (std::size_t i = 0; i < matches.size(); ++i) {
     if (matches[i].node == NodeMatch::kNone) continue;
@@ -244,7 +250,7 @@ RoughnessGainFit FitRoughnessAndGain(const Table& table, std::optional<std::size
   fit.roughness = ax.roughness;
   fit.objective_per_alpha.assign(ax.nAlpha(), std::numeric_limits<double>::quiet_NaN());
   fit.gain_per_alpha.assign(ax.nAlpha(), std::numeric_limits<double>::quiet_NaN());
-  SearchOptions one_thread = search;
+  SearchOptions one_thread = FitSearchOptions(search);
   one_thread.cores = 1;  // parallel over α instead
   std::vector<std::uint8_t> gain_at_bound(ax.nAlpha(), 0);
   const double lo = gain_hint ? *gain_hint / 8 : kGainSearchLo, hi = gain_hint ? *gain_hint * 8 : kGainSearchHi;

@@ -55,8 +55,20 @@ struct SliceNodes {
 SliceNodes CollectValidNodes(const Table& table, std::optional<std::size_t> d0_index,
                              std::optional<std::size_t> alpha_index);
 
-// Weighted mean over the sample of ΔE00 to the nearest node (by `search`) at gain g.
+// Weighted mean over the sample of ΔE00 to the nearest node at gain g, by
+// the knn method on `search`'s index (NodeSearch::NearestKnn; exhaustive
+// stays exhaustive).  The global fits score every hypothesis this way, also
+// when the per-pixel answers are certified (FitSearchOptions): the fits
+// evaluate many wrong hypotheses, where the residuals are large and the
+// certified search costs most, and the objective is a mean over thousands
+// of colours, which the knn approximation moves by about 10⁻³ ΔE00 (the
+// exact answer lowers a pixel's ΔE00 by 0.003 on average where it differs,
+// docs/performance.md).
 double MeanBestDeltaE00(const FitSample& sample, double gain, const NodeSearch& search, const Vec3& white);
+
+// The options the global fits build their indices with: `search` with the
+// certified method off (the knn method at search.knn; exhaustive kept).
+SearchOptions FitSearchOptions(const SearchOptions& search);
 
 struct GainFit {
   double gain = 1.0;

@@ -595,7 +595,7 @@ void InversionRun::FitGrainGain() {
   if (!alpha_index_) alpha_index_ = 0;
   if (!o_.gain) {
     const SliceNodes all_d0 = CollectValidNodes(table_, std::nullopt, alpha_index_);
-    const NodeSearch fit_search(all_d0.lab, all_d0.nodes, o_.search);
+    const NodeSearch fit_search(all_d0.lab, all_d0.nodes, FitSearchOptions(o_.search));
     const auto objective = [&](double gg) { return MeanBestDeltaE00(sample_, gg, fit_search, white_); };
     const GainFit valley = FitGain(objective, kGainSearchLo, kGainSearchHi);
     const GainFit edge = GainAtValleyEdge(objective, valley, kGainSearchHi, kGrainGainMargin);
@@ -624,6 +624,8 @@ void InversionRun::BuildSearch() {
     key.knn = o_.search.knn;
     key.certified = o_.search.certified;
     key.exhaustive = o_.search.exhaustive;
+    key.knn_space = o_.search.knn_space;
+    key.certify_max_de00 = o_.search.certify_max_de00;
     const std::shared_ptr<const SearchIndexCache::Entry> entry = in_.search_indices->Get(key, o_.search, [&] {
       SliceNodes slice = CollectValidNodes(table_, d0_index_, alpha_index_);
       if (slice.nodes.empty()) throw empty_slice();
@@ -987,6 +989,10 @@ void InversionRun::Statistics() {
     pixels += w;
   }
   result_.valid_pixels = static_cast<std::size_t>(pixels);
+  double proved = 0;
+  for (std::size_t q = 0; q < answers_.size(); ++q)
+    if (answers_[q].mask == kMaskValid && matches_[q].exact) proved += query_weight_[q];
+  result_.proved_exact_pixels = static_cast<std::size_t>(proved);
   if (residual_weight.empty())
     throw InputError("every pixel is masked (" + MaskSummary(result_.mask) + "); expected at least one answered pixel");
   result_.mean_delta_e00 = sum / pixels;
@@ -1022,9 +1028,10 @@ JointFitSamples DrawJointFitSamples(const InversionInputs& inputs, const Inversi
 }
 
 bool SearchIndexCache::Key::operator<(const Key& o) const {
-  return std::tie(d0_first, d0_count, alpha_first, alpha_count, d0_index, alpha_index, knn, certified, exhaustive) <
+  return std::tie(d0_first, d0_count, alpha_first, alpha_count, d0_index, alpha_index, knn, certified, exhaustive,
+                  knn_space, certify_max_de00) <
          std::tie(o.d0_first, o.d0_count, o.alpha_first, o.alpha_count, o.d0_index, o.alpha_index, o.knn, o.certified,
-                  o.exhaustive);
+                  o.exhaustive, o.knn_space, o.certify_max_de00);
 }
 
 // One key's index: built once under its own lock, so that runs asking for

@@ -163,6 +163,10 @@ struct InversionResult {
   std::size_t refined_colours = 0, refine_queries = 0;  // improved / tried (with options.refine)
   double mean_delta_e00 = 0, median_delta_e00 = 0;
   std::size_t distinct_colours = 0, search_points = 0, table_nodes_read = 0;
+  // Valid pixels whose node is proved the exact CIEDE2000 minimum of the
+  // searched slice (NodeMatch::exact: the certified search within its limit,
+  // or exhaustive; none with the knn method).
+  std::size_t proved_exact_pixels = 0;
   // CIE 1931 chromaticity (x, y) of every inverted pixel, [y][x][2] (NaN
   // where masked before the search), for the report's chromaticity analysis.
   std::vector<float> pixel_xy;
@@ -206,6 +210,8 @@ class SearchIndexCache {
     std::optional<std::size_t> d0_index, alpha_index;
     int knn = 0;
     bool certified = false, exhaustive = false;
+    SearchOptions::KnnSpace knn_space = SearchOptions::KnnSpace::kCiede2000;
+    double certify_max_de00 = 0;
     bool operator<(const Key& other) const;
   };
   // The index of `key`, made by `make` (which returns the slice; the index

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <optional>
 #include <ostream>
 #include <sstream>
@@ -76,6 +77,10 @@ void PrintSummaryTable(const InversionResult& r, const std::string& dir, bool pn
       << "mean dE00       " << r.mean_delta_e00 << "\n"
       << "median dE00     " << r.median_delta_e00 << "\n"
       << "valid pixels    " << r.valid_pixels << "\n";
+  if (r.proved_exact_pixels < r.valid_pixels)
+    out << "not proved      " << r.valid_pixels - r.proved_exact_pixels
+        << " (valid pixels whose node is not proved the exact dE00 minimum: --search kdtree, or beyond "
+           "--certify-max-de)\n";
   for (const auto& [reason, n] : r.masked_by_reason)
     if (n) out << "masked " << std::left << std::setw(9) << reason.substr(0, 9) << std::right << n << " (" << reason << ")\n";
   if (r.height_analysis && r.height_analysis->flat_region) {
@@ -135,7 +140,8 @@ struct CliSettings {
   bool quiet = false, no_cache = false, no_ambiguity = false;
   int threads = 0;
   double max_memory_gib = 16.0;  // --max-memory: what one file read may hold (ReadLimits)
-  std::string out_dir, mode = "paper", roi, gain = "auto", search = "kdtree", d0, roughness, max_de;
+  std::string out_dir, mode = "paper", roi, gain = "auto", search = "certified", d0, roughness, max_de,
+              certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
   std::string quicklooks = "basic", export_formats = "none";
   std::vector<std::string> fit_extra;  // --fit film-index,white-balance
@@ -200,16 +206,22 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--shadow-l", c.o.shadow_l, "Pixels with image L* (gain 1) below this are shadow")->capture_default_str();
   app.add_option("--max-de", c.max_de, "Mask pixels whose best dE00 exceeds this (default: none)");
   app.add_option("--knn", c.o.search.knn,
-                 "kd-tree candidates re-ranked by CIEDE2000 (more: the exact minimum more often, a slower solve; "
-                 "docs/performance.md)")
+                 "kd-tree candidates re-ranked by CIEDE2000 (certified: the first ones, speed only; kdtree: more "
+                 "finds the exact minimum more often, a slower solve; docs/performance.md)")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
   app.add_option("--search", c.search,
-                 "kdtree (FLANN over the CIEDE2000-compressed space phi + CIEDE2000 re-rank of --knn candidates), "
-                 "kdtree-lab (the same over CIELAB: candidates by dE*ab, as before; less often the exact minimum), "
-                 "certified (kdtree widened until a proved CIEDE2000 bound makes the answer the exact minimum; "
-                 "slower) or exhaustive (exact CIEDE2000 to every node)")
+                 "certified (the exact CIEDE2000 minimum: the kd-tree's --knn candidates, widened until a proved "
+                 "bound rules out every other node), kdtree (FLANN over the CIEDE2000-compressed space phi + "
+                 "CIEDE2000 re-rank of --knn candidates: approximate, faster in free mode), kdtree-lab (the same "
+                 "over CIELAB, as the first releases; less often the exact minimum) or exhaustive (exact CIEDE2000 "
+                 "to every node, the reference)")
       ->check(CLI::IsMember({"kdtree", "kdtree-lab", "certified", "exhaustive"}))
+      ->capture_default_str();
+  app.add_option("--certify-max-de", c.certify_max_de,
+                 "certified: prove the answer for pixels whose exact minimum is within this dE00 (inf: every "
+                 "pixel); a pixel with no node that close keeps the best found within it, reported as not "
+                 "proved. The search's work grows as the cube of this")
       ->capture_default_str();
   app.add_flag("--no-colour-cache", c.no_cache, "Invert every pixel, not every distinct colour once (for timing)");
   app.add_option("--flat-max-tilt", c.o.flat_max_tilt_deg, "Largest tilt in the flat region (deg)")->check(FiniteIn(0, 89))
@@ -375,6 +387,13 @@ void ApplySettings(CliSettings& c) {
     throw InputError("--max-de: expected a finite dE00 >= 0, got " + c.max_de);
   c.o.search.exhaustive = c.search == "exhaustive";
   c.o.search.certified = c.search == "certified";
+  if (c.certify_max_de == "inf") {
+    c.o.search.certify_max_de00 = std::numeric_limits<double>::infinity();
+  } else {
+    c.o.search.certify_max_de00 = ParseNumber(c.certify_max_de, "--certify-max-de");
+    if (!(c.o.search.certify_max_de00 > 0 && std::isfinite(c.o.search.certify_max_de00)))
+      throw InputError("--certify-max-de: expected a dE00 > 0 or inf, got " + c.certify_max_de);
+  }
   c.o.search.knn_space =
       c.search == "kdtree-lab" ? SearchOptions::KnnSpace::kCielab : SearchOptions::KnnSpace::kCiede2000;
   c.o.colour_cache = !c.no_cache;

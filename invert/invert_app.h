@@ -3,7 +3,7 @@
 //   invert --image IMG --table T.h5 --out DIR [--mode paper|free] [--roi x,y,w,h|flat]
 //          [--height H --height-unit um|nm --height-scale S --pixel-size NM]
 //          [--gain V|auto] [--d0 NM] [--roughness A] [--shadow-l L] [--max-de E]
-//          [--knn K] [--search kdtree|exhaustive] [--no-colour-cache] [--camera PROFILE.json] ...
+//          [--knn K] [--search certified|kdtree|kdtree-lab|exhaustive] [--no-colour-cache] [--camera PROFILE.json] ...
 //   invert calibrate --image CHART --corners x0,y0,...,x3,y3 --out PROFILE.json ...  (invert/calibrate_app.h)
 #pragma once
 

@@ -19,7 +19,9 @@
 //     from ΔL*, ΔC*ab and the hue chord, stored per point) and evaluated
 //     only if it could beat or tie the best.
 //     On a dense table the ball still holds thousands of near-ties, which is
-//     why this method is not the default (bench/results/node_search.md).
+//     why it is slower per query than the knn method
+//     (bench/results/node_search.md); it is the default all the same, since
+//     its answer is the exhaustive one.
 //   - Knn method (certified = false): the only approximation is the change
 //     of metric from the index space's Euclidean distance to ΔE00.  In CIELAB
 //     (knn_space kCielab) it is not small on a table: with knn = 8 the chosen
@@ -193,7 +195,9 @@ NodeMatch ScanNearest(const float* lab, const std::uint32_t* nodes, std::size_t 
   if (!IsFinite(query)) return NodeMatch{};
   BestMatch best(lab, nodes, query);
   for (std::size_t i = 0; i < n; ++i) best.Offer(i);
-  return best.Result();
+  NodeMatch m = best.Result();
+  m.exact = m.node != NodeMatch::kNone;
+  return m;
 }
 
 // Re-rank the kd-tree candidates `cand[0..k)` (point indices, kNoCandidate
@@ -401,6 +405,11 @@ struct NodeSearch::Impl {
     w = bound->Local(q, r);
     return r;
   }
+  // The ΔE00 up to which the certified method proves its answers (the
+  // exhaustive method's Candidates share its code, with no limit).
+  double CertifyLimit() const {
+    return options.exhaustive ? std::numeric_limits<double>::infinity() : options.certify_max_de00;
+  }
   // Whether point i could have ΔE00 ≤ delta_e00 to q (by the lower bound).
   bool MayReach(const Ciede2000LowerBound::Weights& w, const Vec3& q, const PointPolar& qp, std::size_t i,
                 double delta_e00) const {
@@ -415,6 +424,7 @@ struct NodeSearch::Impl {
   NodeMatch CertifiedNearest(const Vec3& q) const;
   std::vector<std::pair<NodeMatch, std::uint32_t>> CertifiedCandidates(const Vec3& q, std::size_t k) const;
   std::vector<std::pair<NodeMatch, std::uint32_t>> KnnCandidates(const Vec3& q, std::size_t k) const;
+  std::vector<NodeMatch> KnnBatch(const std::vector<Vec3>& labs, int cores) const;
 };
 
 // FLANN result set of the certified search: every point the tree search
@@ -425,26 +435,30 @@ struct NodeSearch::Impl {
 // ellipsoid c_l²·Δℓ² + c_ab²·‖Δ(a_s, b_s)‖² ≤ (d*(1 + kRadiusRel) +
 // max(c_l, c_ab)·kRadiusAbs)² (widened for φ's float rounding as the ball's
 // radius is): every point with ΔE00 ≤ d* lies within the certified radius
-// R(d*), where the weights of R hold, and so in it.  Each part's weight is
-// the largest that a radius of this search gave (each holds for the points
-// that matter), so the weights only rise.  A knn candidate met again is
-// evaluated again, which cannot change the best.
+// R(d*), where the weights of R hold, and so in it.  d* is capped at
+// `limit` (SearchOptions::certify_max_de00): the region never grows beyond
+// that of the limit, and what it proves is only that every point with ΔE00
+// ≤ min(best, limit) is found.  Each part's weight is the largest that a
+// radius of this search gave (each holds for the points that matter), so the
+// weights only rise.  A knn candidate met again is evaluated again, which
+// cannot change the best.
 class NodeSearch::Impl::CertifiedBall : public flann::ResultSet<float> {
  public:
-  CertifiedBall(const Impl& impl, const Vec3& q, BestMatch& best, const Ciede2000LowerBound::Weights& w,
-                AxisWeightScope& scope)
-      : impl_(impl), q_(q), qp_(Polar(q)), best_(best), w_(w), scope_(scope), c_l_(w.c_l), c_ab_(w.c_ab) {
+  CertifiedBall(const Impl& impl, const Vec3& q, BestMatch& best, double limit,
+                const Ciede2000LowerBound::Weights& w, AxisWeightScope& scope)
+      : impl_(impl), q_(q), qp_(Polar(q)), best_(best), limit_(limit), w_(w), scope_(scope), c_l_(w.c_l),
+        c_ab_(w.c_ab) {
     Shrink();
   }
   bool full() const override { return true; }
   float worstDist() const override { return threshold_sq_; }
   void addPoint(float dist, std::size_t point) override {
-    if (dist > threshold_sq_ || !impl_.MayReach(w_, q_, qp_, point, best_.delta_e00())) return;
-    const double before = best_.delta_e00();
+    if (dist > threshold_sq_ || !impl_.MayReach(w_, q_, qp_, point, Target())) return;
+    const double before = Target();
     best_.Offer(point);
-    if (best_.delta_e00() < before) {
+    if (Target() < before) {
       Ciede2000LowerBound::Weights w;
-      const double r = impl_.SearchRadius(q_, best_.delta_e00(), w);
+      const double r = impl_.SearchRadius(q_, Target(), w);
       if (std::isfinite(r)) {
         w_ = w;
         c_l_ = std::max(c_l_, w.c_l);
@@ -455,17 +469,20 @@ class NodeSearch::Impl::CertifiedBall : public flann::ResultSet<float> {
   }
 
  private:
-  // The region of the current best and weights.
+  // The ΔE00 the region is for: the current best, capped at the limit.
+  double Target() const { return std::min(best_.delta_e00(), limit_); }
+  // The region of the current target and weights.
   void Shrink() {
     scope_.Set(c_l_, c_ab_);
-    const double t = best_.delta_e00() * (1 + kRadiusRel) + std::max(c_l_, c_ab_) * kRadiusAbs;
+    const double t = Target() * (1 + kRadiusRel) + std::max(c_l_, c_ab_) * kRadiusAbs;
     threshold_sq_ = static_cast<float>(t * t);
   }
   const Impl& impl_;
   Vec3 q_;
   PointPolar qp_;
   BestMatch& best_;
-  Ciede2000LowerBound::Weights w_;  // the per-pair bound's, of the current best
+  double limit_;
+  Ciede2000LowerBound::Weights w_;  // the per-pair bound's, of the current target
   AxisWeightScope& scope_;
   double c_l_, c_ab_;               // the tree walk's weights
   float threshold_sq_ = 0;
@@ -474,6 +491,8 @@ class NodeSearch::Impl::CertifiedBall : public flann::ResultSet<float> {
 // The exact ΔE00 minimum: knn candidates in φ re-ranked, then, unless they
 // cover the certified ball, every point of the certified region that the
 // per-pair bound cannot rule out (against the running best; CertifiedBall).
+// The ball is that of min(d*, CertifyLimit()); the answer is proved (exact)
+// when its ΔE00 is within the limit.
 // Neither a second stage of 8·knn candidates nor visiting the ball in order
 // of the bound was faster on a real table.
 NodeMatch NodeSearch::Impl::CertifiedNearest(const Vec3& q) const {
@@ -484,23 +503,32 @@ NodeMatch NodeSearch::Impl::CertifiedNearest(const Vec3& q) const {
   BestMatch best(lab.data(), node.data(), q);
   for (const std::size_t c : cand)
     if (c != kNoCandidate) best.Offer(c);
-  const NodeMatch m = best.Result();
+  NodeMatch m = best.Result();
+  const double limit = CertifyLimit();
   Ciede2000LowerBound::Weights w;
-  const double radius = m.node == NodeMatch::kNone ? 0.0 : SearchRadius(q, m.delta_e00, w);
+  const double radius = m.node == NodeMatch::kNone ? 0.0 : SearchRadius(q, std::min(m.delta_e00, limit), w);
   // No candidate (FLANN's float distance overflowed) or no finite bound: scan.
   if (m.node == NodeMatch::kNone || !std::isfinite(radius))
     return ScanNearest(lab.data(), node.data(), point_count(), q);
-  if (k == point_count() || static_cast<double>(dist[k - 1]) > radius * radius) return m;  // the knn cover the ball
-  AxisWeightScope scope;
-  CertifiedBall region(*this, q, best, w, scope);
-  const std::array<float, 3> x = IndexQuery(q);
-  index->findNeighbors(region, x.data(), Params(1));
-  return best.Result();
+  if (k == point_count()) {  // every point was a candidate
+    m.exact = true;
+    return m;
+  }
+  if (static_cast<double>(dist[k - 1]) <= radius * radius) {  // the knn do not cover the ball: walk it
+    AxisWeightScope scope;
+    CertifiedBall region(*this, q, best, limit, w, scope);
+    const std::array<float, 3> x = IndexQuery(q);
+    index->findNeighbors(region, x.data(), Params(1));
+    m = best.Result();
+  }
+  m.exact = m.delta_e00 <= limit;
+  return m;
 }
 
-// The exact k nearest by ΔE00: the k-th best of max(k, knn) candidates in φ
-// sets the certified radius; every point of the ball that may beat it is
-// evaluated.
+// The exact k nearest by ΔE00: the k-th best of max(k, knn) candidates in φ,
+// capped at CertifyLimit(), sets the certified radius; every point of the
+// ball that may beat it is evaluated.  Every point within the limit that
+// belongs among the k is then found, so those candidates are exact.
 std::vector<std::pair<NodeMatch, std::uint32_t>> NodeSearch::Impl::CertifiedCandidates(const Vec3& q,
                                                                                        std::size_t k) const {
   std::vector<std::pair<NodeMatch, std::uint32_t>> found;
@@ -513,11 +541,18 @@ std::vector<std::pair<NodeMatch, std::uint32_t>> NodeSearch::Impl::CertifiedCand
   found.erase(std::remove_if(found.begin(), found.end(), [](const auto& f) { return std::isnan(f.first.delta_e00); }),
               found.end());
   SortAndTruncate(found, k);
+  const double limit = CertifyLimit();
+  // Within the limit the order is proved; every point was a candidate: all.
+  const auto mark_exact = [&](double up_to) {
+    for (auto& f : found) f.first.exact = f.first.delta_e00 <= up_to;
+    return found;
+  };
+  if (kk == point_count()) return mark_exact(std::numeric_limits<double>::infinity());
   Ciede2000LowerBound::Weights w;
   const double radius = found.size() < k ? std::numeric_limits<double>::infinity()
-                                         : SearchRadius(q, found.back().first.delta_e00, w);
-  if (kk == point_count() || (std::isfinite(radius) && static_cast<double>(dist[kk - 1]) > radius * radius))
-    return found;  // every point, or the candidates cover the ball
+                                         : SearchRadius(q, std::min(found.back().first.delta_e00, limit), w);
+  if (std::isfinite(radius) && static_cast<double>(dist[kk - 1]) > radius * radius)
+    return mark_exact(limit);  // the candidates cover the ball
   if (std::isfinite(radius)) {
     Ball(q, radius, ball);
   } else {
@@ -525,7 +560,7 @@ std::vector<std::pair<NodeMatch, std::uint32_t>> NodeSearch::Impl::CertifiedCand
     std::iota(ball.begin(), ball.end(), std::size_t{0});
   }
   const bool bounded = std::isfinite(radius);  // w holds only then
-  const double kth = bounded ? found.back().first.delta_e00 : 0.0;
+  const double kth = bounded ? std::min(found.back().first.delta_e00, limit) : 0.0;
   std::sort(cand.begin(), cand.end());
   const PointPolar qp = Polar(q);
   for (const std::size_t i : ball) {
@@ -535,7 +570,7 @@ std::vector<std::pair<NodeMatch, std::uint32_t>> NodeSearch::Impl::CertifiedCand
     if (!std::isnan(f.first.delta_e00)) found.push_back(f);
   }
   SortAndTruncate(found, k);
-  return found;
+  return mark_exact(bounded ? limit : std::numeric_limits<double>::infinity());  // unbounded: every point seen
 }
 
 // The k nearest by ΔE*ab (knn method), sorted by ΔE00.
@@ -716,7 +751,20 @@ std::vector<NodeMatch> NodeSearch::Nearest(const std::vector<Vec3>& labs) const 
     for (std::ptrdiff_t i = 0; i < n_queries; ++i) out[i] = Nearest(labs[i]);
     return out;
   }
+  return m.KnnBatch(labs, cores);
+}
 
+std::vector<NodeMatch> NodeSearch::NearestKnn(const std::vector<Vec3>& labs) const {
+  const Impl& m = *impl_;
+  if (m.options.exhaustive || m.point_count() == 0 || labs.empty()) return Nearest(labs);
+  return m.KnnBatch(labs, ResolveCores(m.options.cores));
+}
+
+// The knn method for a batch: one FLANN call for every finite query, then
+// the CIEDE2000 re-rank in parallel.
+std::vector<NodeMatch> NodeSearch::Impl::KnnBatch(const std::vector<Vec3>& labs, int cores) const {
+  const Impl& m = *this;
+  std::vector<NodeMatch> out(labs.size());
   // Only finite queries go to FLANN; the others stay NodeMatch{}.
   std::vector<std::size_t> finite;
   finite.reserve(labs.size());

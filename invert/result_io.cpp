@@ -204,7 +204,12 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
                             : o.search.knn_space == SearchOptions::KnnSpace::kCielab ? "kdtree-lab"
                                                                                      : "kdtree"},
                  {"knn", o.search.knn},
-                 {"colour_cache", o.colour_cache}};
+                 {"colour_cache", o.colour_cache},
+                 {"proved_exact_pixels", r.proved_exact_pixels}};
+  if (o.search.certified && !o.search.exhaustive) {
+    const double limit = o.search.certify_max_de00;
+    j["search"]["certify_max_de00"] = std::isfinite(limit) ? nlohmann::json(limit) : nlohmann::json("inf");
+  }
   nlohmann::json timings = nlohmann::json::object();
   double total = 0;
   for (const auto& [stage, s] : r.timings_s) {

@@ -48,6 +48,12 @@ Checks, each failure printed with what was found and what was expected:
 7. Ambiguity: the ``ambiguity`` row ``off`` (``--no-ambiguity``) has no
    ambiguity stage time (``ambiguity_s`` empty) and the row ``on`` has one
    (> 0).
+   Search: the ``search`` rows of invert's default (the certified search,
+   setting ``certified (default) ...``) and of ``--search kdtree`` (setting
+   ``kdtree ...``) are present, and the default agrees with the exhaustive
+   search on at least as many ROI pixels as the kd-tree: it starts from the
+   same candidates and keeps the best of them or a better node, so wherever
+   the kd-tree found the exact node it did too.
 8. Joint fit (family ``joint_fit``, issue 10): the rows of the quick plan's
    scenes ``JOINT_QUICK_SCENES`` (as in ``scripts/error_vs_runtime``;
    the full plan has them too) are present; every ``joint_fit`` row has all
@@ -146,6 +152,7 @@ def check_rows(header, rows):
     fails += check_free_refinement(values)
     fails += check_film_index(values)
     fails += check_ambiguity(values)
+    fails += check_search(values)
     fails += check_joint_fit(values)
     return fails
 
@@ -254,6 +261,21 @@ def check_ambiguity(values):
     if not (on.get("ambiguity_s") or 0) > 0:
         fails.append(f"ambiguity on: ambiguity_s = {on.get('ambiguity_s')}, expected the stage's time (> 0)")
     return fails
+
+
+def check_search(values):
+    """Failures of the search rows' check (the certified default against the kd-tree)."""
+    rows = {r["setting"].split(" ", 1)[0]: v for r, v in values if r["family"] == "search"}
+    certified, kdtree = rows.get("certified"), rows.get("kdtree")
+    if certified is None or kdtree is None:
+        return [f"search: rows 'certified (default) ...' and 'kdtree ...' are both required, found {sorted(rows)}"]
+    a, b = certified.get("agreement_exhaustive"), kdtree.get("agreement_exhaustive")
+    if a is None or b is None:
+        return ["search: agreement_exhaustive is required on the certified and kdtree rows"]
+    if a < b:
+        return [f"search: the certified default agrees with the exhaustive search on {a:.4f} of the ROI, "
+                f"expected at least the kd-tree's {b:.4f}"]
+    return []
 
 
 def check_theta_trend(points, family="theta_step"):

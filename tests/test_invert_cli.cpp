@@ -19,6 +19,7 @@
 #include "invert/camera.h"
 #include "invert/invert_app.h"
 #include "invert/map_export.h"
+#include "invert/node_search.h"
 #include "lutgen/lutgen_app.h"
 #include "tests/invert_test_util.h"
 
@@ -296,12 +297,62 @@ TEST_F(InvertCli, NonsenseOptionValuesAreRefusedBeforeAnyWork) {
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"--fit-sample", "-1"}, {"--ambiguity-candidates", "-1"}, {"--max-de", "nan"},   {"--order-de", "nan"},
       {"--d0-refine-window", "nan"}, {"--gain", "1e-300"},       {"--gain", "inf"},     {"--pixel-size", "0"},
-      {"--tilt-bin", "0"},       {"--grain-min-px", "-5"},       {"--ambiguity-theta", "nan"}};
+      {"--tilt-bin", "0"},       {"--grain-min-px", "-5"},       {"--ambiguity-theta", "nan"},
+      {"--certify-max-de", "0"}, {"--certify-max-de", "nan"}};
   for (const auto& [flag, value] : cases) {
     auto args = Base(dir_ / "img.png");
     args.insert(args.end(), {flag, value});
     ExpectFailsCleanly(args, flag);
   }
+}
+
+// The default search (certified within --certify-max-de) against the
+// exhaustive one, on pixels on and off the table: every pixel within the
+// limit has the exhaustive node and is counted as proved, and no other is;
+// --search kdtree proves none.
+TEST_F(InvertCli, DefaultSearchProvesExactlyThePixelsWithinTheCertifyLimit) {
+  Scene s = Render(24, 16, NAN, NAN, 1.0, 7);
+  // Every third pixel's red raised by a varying amount: off the table by
+  // anything from a fraction of a ΔE00 to several.
+  for (std::size_t i = 0; i < s.node.size(); i += 3) {
+    std::uint16_t& red = s.image.rgb[3 * i];
+    red = static_cast<std::uint16_t>(std::min<std::size_t>(65535, red + 40 * i));
+  }
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const auto run = [&](std::vector<std::string> extra) {
+    auto args = Base(dir_ / "img.png");
+    args.insert(args.end(), {"--mode", "free", "--gain", "1"});
+    args.insert(args.end(), extra.begin(), extra.end());
+    EXPECT_EQ(Run(args), 0) << err_.str();
+  };
+  run({"--search", "exhaustive"});
+  const auto exhaustive_node = ReadMap<std::int64_t>("node_index", H5T_NATIVE_INT64);
+  const auto exhaustive_de = ReadMap<float>("delta_e00", H5T_NATIVE_FLOAT);
+  const std::size_t valid = Summary()["valid_pixels"];
+  EXPECT_EQ(Summary()["search"]["proved_exact_pixels"], valid);
+  run({});
+  const nlohmann::json search = Summary()["search"];
+  EXPECT_EQ(search["method"], "certified");
+  const double limit = search["certify_max_de00"];
+  EXPECT_EQ(limit, SearchOptions{}.certify_max_de00);
+  const auto node = ReadMap<std::int64_t>("node_index", H5T_NATIVE_INT64);
+  const auto de = ReadMap<float>("delta_e00", H5T_NATIVE_FLOAT);
+  std::size_t within = 0;
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    if (!(exhaustive_de[i] <= limit)) continue;  // beyond the limit, or masked (NaN)
+    ++within;
+    EXPECT_EQ(node[i], exhaustive_node[i]) << i;
+    EXPECT_EQ(de[i], exhaustive_de[i]) << i;
+  }
+  EXPECT_EQ(search["proved_exact_pixels"], within);
+  EXPECT_GT(within, valid / 2);
+  EXPECT_LT(within, valid);  // the limit is crossed
+  run({"--certify-max-de", "inf"});
+  EXPECT_EQ(Summary()["search"]["certify_max_de00"], "inf");
+  EXPECT_EQ(Summary()["search"]["proved_exact_pixels"], valid);
+  EXPECT_EQ(ReadMap<std::int64_t>("node_index", H5T_NATIVE_INT64), exhaustive_node);
+  run({"--search", "kdtree"});
+  EXPECT_EQ(Summary()["search"]["proved_exact_pixels"], 0);
 }
 
 TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {

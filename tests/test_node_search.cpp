@@ -20,11 +20,13 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <iostream>
 #include <limits>
 #include <map>
 #include <memory>
 #include <numeric>
 #include <random>
+#include <set>
 #include <stdexcept>
 #include <utility>
 #include <vector>
@@ -136,11 +138,14 @@ SearchOptions KnnPhi(int knn, int cores = 0) {
   return o;
 }
 
-// The certified method with `knn` first candidates.
-SearchOptions Certified(int knn = 8, int cores = 0) {
+// The certified method with `knn` first candidates, proving every answer
+// (no certify_max_de00 limit) unless one is given.
+SearchOptions Certified(int knn = 8, int cores = 0,
+                        double limit_de00 = std::numeric_limits<double>::infinity()) {
   SearchOptions o;
   o.knn = knn;
   o.certified = true;
+  o.certify_max_de00 = limit_de00;
   o.cores = cores;
   return o;
 }
@@ -470,9 +475,80 @@ TEST(NodeSearch, CertifiedEqualsExhaustiveOnEveryQuery) {
       ASSERT_EQ(got.node, ref[q].node) << "knn " << knn << " query " << q;
       EXPECT_EQ(got.delta_e00, ref[q].delta_e00) << "knn " << knn << " query " << q;
       EXPECT_EQ(got.delta_e76_sq, ref[q].delta_e76_sq) << "knn " << knn << " query " << q;
+      EXPECT_TRUE(got.exact) << "knn " << knn << " query " << q;
       EXPECT_EQ(batch[q].node, ref[q].node) << "batch, knn " << knn << " query " << q;
     }
   }
+}
+
+// With a limit (invert's default, SearchOptions::certify_max_de00): a query
+// whose exhaustive minimum is within it gets that node, marked exact; one
+// beyond it gets a node no better than the exhaustive one, marked not exact.
+// The same queries as above, so both sides of the limit occur; the knn
+// method never claims exactness.
+TEST(NodeSearch, CertifiedWithALimitProvesExactlyTheAnswersWithinIt) {
+  const PointSet s = TableLikeSet(12, 41, 10);
+  std::vector<Vec3> queries;
+  for (const double sigma : {0.3, 1.0, 3.0}) {
+    const auto q = NearQueries(s, 500, sigma, 90 + static_cast<std::uint64_t>(sigma * 10));
+    queries.insert(queries.end(), q.begin(), q.end());
+  }
+  const auto box = UniformQueries(300, 93);
+  queries.insert(queries.end(), box.begin(), box.end());
+  const double limit = SearchOptions{}.certify_max_de00;
+  ASSERT_TRUE(SearchOptions{}.certified);  // the default method
+  const NodeSearch knn(s.lab, s.nodes, KnnPhi(8));
+  std::vector<NodeMatch> ref(queries.size());
+  for (std::size_t q = 0; q < queries.size(); ++q) ref[q] = ExhaustiveNearest(s.lab, s.nodes, queries[q]);
+  // knn = 1 leaves most of the proof to the walk of the certified region.
+  for (const int k : {1, 8}) {
+    const NodeSearch ns(s.lab, s.nodes, Certified(k, 0, limit));
+    const auto batch = ns.Nearest(queries);
+    std::size_t within = 0, beyond = 0;
+    for (std::size_t q = 0; q < queries.size(); ++q) {
+      const NodeMatch got = ns.Nearest(queries[q]);
+      EXPECT_EQ(batch[q].node, got.node) << "knn " << k << " query " << q;
+      EXPECT_EQ(batch[q].exact, got.exact) << "knn " << k << " query " << q;
+      if (ref[q].delta_e00 <= limit) {
+        ++within;
+        EXPECT_TRUE(got.exact) << "knn " << k << " query " << q;
+        EXPECT_EQ(got.node, ref[q].node) << "knn " << k << " query " << q;
+        EXPECT_EQ(got.delta_e00, ref[q].delta_e00) << "knn " << k << " query " << q;
+      } else {
+        ++beyond;
+        EXPECT_FALSE(got.exact) << "knn " << k << " query " << q;
+        EXPECT_GE(got.delta_e00, ref[q].delta_e00) << "knn " << k << " query " << q;
+        EXPECT_GT(got.delta_e00, limit) << "knn " << k << " query " << q;
+      }
+    }
+    EXPECT_GT(within, 300u) << "knn " << k;  // both sides are exercised
+    EXPECT_GT(beyond, 300u) << "knn " << k;
+  }
+  for (std::size_t q = 0; q < queries.size(); ++q) EXPECT_FALSE(knn.Nearest(queries[q]).exact) << "query " << q;
+}
+
+// NearestKnn, the global fits' answers: on a certified index, the knn method
+// in φ (the same nodes as a knn index's Nearest); on an exhaustive one, the
+// exhaustive answers.
+TEST(NodeSearch, NearestKnnIsTheKnnMethodOnAnyIndexExceptTheExhaustive) {
+  const PointSet s = TableLikeSet(12, 41, 10);
+  const auto queries = NearQueries(s, 600, 3.0, 88);
+  const NodeSearch certified(s.lab, s.nodes, Certified(8));
+  const NodeSearch knn(s.lab, s.nodes, KnnPhi(8));
+  const NodeSearch exhaustive(s.lab, s.nodes, Exhaustive());
+  const auto a = certified.NearestKnn(queries), b = knn.Nearest(queries), c = knn.NearestKnn(queries);
+  const auto exact = certified.Nearest(queries), e = exhaustive.NearestKnn(queries);
+  std::size_t differ = 0;
+  for (std::size_t q = 0; q < queries.size(); ++q) {
+    EXPECT_EQ(a[q].node, b[q].node) << q;
+    EXPECT_EQ(a[q].delta_e00, b[q].delta_e00) << q;
+    EXPECT_EQ(c[q].node, b[q].node) << q;
+    EXPECT_FALSE(a[q].exact) << q;
+    EXPECT_EQ(e[q].node, exact[q].node) << q;
+    EXPECT_TRUE(e[q].exact) << q;
+    differ += a[q].node != exact[q].node;
+  }
+  EXPECT_GT(differ, 0u);  // the knn method is not the certified one here
 }
 
 // Certified Candidates(k) are the k nearest by (ΔE00, node) of a brute-force
@@ -498,6 +574,49 @@ TEST(NodeSearch, CertifiedCandidatesAreTheExactKNearestByDeltaE00) {
   }
   EXPECT_EQ(ns.Candidates(Vec3{50, 0, 0}, 5000).size(), s.size());
   EXPECT_TRUE(ns.Candidates(Vec3{kNaN, 0, 0}, 5).empty());
+}
+
+// With a limit, every candidate within it is the brute-force one of its rank
+// and marked exact; the ones beyond it are marked not exact and are no
+// closer than the brute-force one of their rank.
+TEST(NodeSearch, CertifiedCandidatesWithALimitAreExactWithinIt) {
+  // The table-like set without its duplicate colours, so that ranks are
+  // points (Candidates returns one per merged point).
+  const PointSet table = TableLikeSet(12, 41, 10);
+  PointSet s;
+  std::set<std::array<float, 3>> seen;
+  for (std::size_t i = 0; i < table.size(); ++i) {
+    const std::array<float, 3> p{table.lab[3 * i], table.lab[3 * i + 1], table.lab[3 * i + 2]};
+    if (!seen.insert(p).second) continue;
+    s.lab.insert(s.lab.end(), p.begin(), p.end());
+    s.nodes.push_back(table.nodes[i]);
+  }
+  ASSERT_LT(s.size(), table.size());
+  const double limit = 2.0;
+  const NodeSearch ns(s.lab, s.nodes, Certified(8, 0, limit));
+  std::size_t exact = 0, not_exact = 0;
+  for (const Vec3& q : NearQueries(s, 60, 1.0, 97)) {
+    std::vector<std::pair<double, std::uint32_t>> all;
+    for (std::size_t i = 0; i < s.size(); ++i) all.emplace_back(DeltaE2000(q, s.At(i)), s.nodes[i]);
+    std::sort(all.begin(), all.end());
+    const std::size_t k = 40;
+    const std::vector<NodeMatch> c = ns.Candidates(q, k);
+    ASSERT_EQ(c.size(), k);
+    for (std::size_t j = 0; j < k; ++j) {
+      EXPECT_EQ(c[j].exact, c[j].delta_e00 <= limit) << "rank " << j;
+      if (c[j].exact) {
+        ++exact;
+        EXPECT_EQ(c[j].node, all[j].second) << "rank " << j;
+        EXPECT_EQ(c[j].delta_e00, all[j].first) << "rank " << j;
+      } else {
+        ++not_exact;
+        EXPECT_GE(c[j].delta_e00, all[j].first) << "rank " << j;
+      }
+    }
+  }
+  std::cout << "candidates within / beyond the limit: " << exact << " / " << not_exact << "\n";
+  EXPECT_GT(exact, 100u);
+  EXPECT_GT(not_exact, 100u);
 }
 
 // ---------------------------------------------------------------------------

@@ -245,7 +245,7 @@ def new_family_lines(rows):
                 text += (f" vs refined {f(q, 'd_rms_nm'):.3f} nm, dE00 {f(q, 'mean_residual_de00'):.3f} at "
                          f"{run_time_s(q):.2f} s")
             lines.append(text)
-        # Free mode on the base table at invert's defaults (the colour cache on, the default --knn).
+        # Free mode on the base table at invert's defaults (the colour cache on, the default --search).
         base = next((r for r in rows if r["family"] == "colour_cache" and r["setting"] == "on"), None)
         if base is not None:
             lines.append(f"  base table (D0 {BASE_D0_STEP_NM:g} nm, theta_m {BASE_THETA_STEP_DEG:g} deg, "

@@ -334,15 +334,21 @@ class Sweep:
         def agreement(r):  # free mode with a fixed gain solves each pixel alone: the crop is the ROI run
             return agreement_fraction(r.node_index[y:y + h, x:x + w], reference)
 
+        # The approximate kd-tree (--search kdtree) at each k; invert's default is the certified search.
         for k in self.plan.knn:
-            r = tools.inversion(f"free_knn{k}", self.image, base.path, self.truth, free + ["--knn", str(k)],
-                                self.npix)
+            r = tools.inversion(f"free_knn{k}", self.image, base.path, self.truth,
+                                free + ["--search", "kdtree", "--knn", str(k)], self.npix)
             self.add(make_row("knn", str(k), base, r, agreement(r)))
         kd_roi = tools.inversion("free_kdtree_roi", self.image, base.path, self.truth,
-                                 free + ["--roi", roi_arg], w * h)
+                                 free + ["--search", "kdtree", "--roi", roi_arg], w * h)
         default_knn = (kd_roi.summary.get("search") or {}).get("knn", "?")  # invert's default --knn
         self.add(make_row("search", f"kdtree k={default_knn} roi {w}x{h}", base, kd_roi,
                           agreement_fraction(kd_roi.node_index, reference)))
+        certified_roi = tools.inversion("free_certified_roi", self.image, base.path, self.truth,
+                                        free + ["--roi", roi_arg], w * h)
+        method = (certified_roi.summary.get("search") or {}).get("method", "?")  # invert's default --search
+        self.add(make_row("search", f"{method} (default) roi {w}x{h}", base, certified_roi,
+                          agreement_fraction(certified_roi.node_index, reference)))
         self.add(make_row("search", f"exhaustive roi {w}x{h}", base, exhaustive, 1.0))
         for setting, extra in (("on", []), ("off", ["--no-colour-cache"])):
             r = tools.inversion(f"free_cache_{setting}", self.image, base.path, self.truth,
