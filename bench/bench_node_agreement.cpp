@@ -152,7 +152,8 @@ int Run(int argc, char** argv) {
       {"knn in φ, k = 128", knn128},
       {"knn in CIELAB, k = 8 (kdtree-lab --knn 8)", lab8},
       {"knn in CIELAB, k = 128", lab128},
-      {"certified, knn = " + std::to_string(certified.knn) + " (exact; the default)", certified},
+      {"certified, knn = " + std::to_string(certified.knn) + " (the default: exact within --certify-max-de)",
+       certified},
       {"exhaustive", exhaustive}};
   std::vector<std::unique_ptr<NodeSearch>> searches;
   for (const MethodRow& m : methods) searches.push_back(std::make_unique<NodeSearch>(set.lab, set.nodes, m.options));

@@ -12,7 +12,7 @@
 //     CIEDE2000 evaluation finds the exact CIEDE2000 minimum.  knn only
 //     changes the speed.  The proof is bounded by certify_max_de00: a query
 //     with no node within it gets the best found within that radius, marked
-//     not exact (NodeMatch::exact).  Per query it runs at 0.24–0.62× the rate of the knn
+//     not exact (NodeMatch::exact).  Per query it runs at 0.25–0.51× the rate of the knn
 //     method at knn = 8 on a dense real table (the ball holds thousands of
 //     near-ties; bench/results/node_search.md); as a whole free-mode process
 //     the ratio is in bench/results/end_to_end.md.  It is the default because
