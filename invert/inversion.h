@@ -165,7 +165,8 @@ struct InversionResult {
   std::size_t distinct_colours = 0, search_points = 0, table_nodes_read = 0;
   // Valid pixels whose node is proved the exact CIEDE2000 minimum of the
   // searched slice (NodeMatch::exact: the certified search within its limit,
-  // or exhaustive; none with the knn method).
+  // or exhaustive; none with the knn method).  Grain mode: of the per-pixel
+  // search before each grain's D0 is chosen.
   std::size_t proved_exact_pixels = 0;
   // CIE 1931 chromaticity (x, y) of every inverted pixel, [y][x][2] (NaN
   // where masked before the search), for the report's chromaticity analysis.
