@@ -10,6 +10,9 @@ whole processes, in one run:
   another, each with every core (what a user without --images runs);
 - ``batch``: one ``invert --images LIST`` (the table read and the index built
   once, frames inverted in parallel, globals per frame);
+- ``batch_serial``: the same with ``--frames-at-once 1`` (one frame after
+  another, every thread on each), which separates what the process saves
+  from what running a frame per core saves;
 - ``shared``: the same with ``--shared-globals`` (one joint fit over a sample
   drawn from every frame);
 - both batches again with ``--interval-de 0`` (untimed), for the intervals'
@@ -108,6 +111,8 @@ def main():
         for i, img in enumerate(frames):
             t_separate += run([invert, "--image", img, "--table", table, "--out", f"{work}/separate/{i:03d}"])
         t_batch = run([invert, "--images", listing, "--table", table, "--out", f"{work}/batch"])
+        t_serial = run([invert, "--images", listing, "--table", table, "--out", f"{work}/batch_serial",
+                        "--frames-at-once", "1"])
         t_shared = run([invert, "--images", listing, "--table", table, "--out", f"{work}/shared", "--shared-globals"])
 
         # The intervals without their ΔE00 floor (--interval-de 0): the
@@ -143,8 +148,10 @@ def main():
             "| job | wall (s) | per frame (s) | vs separate |",
             "|---|---|---|---|",
             f"| {n} separate `invert` processes | {t_separate:.2f} | {t_separate / n:.3f} | 1.00× |",
-            f"| one `invert --images` (globals per frame) | {t_batch:.2f} | {t_batch / n:.3f} | "
-            f"{t_separate / t_batch:.2f}× |",
+            f"| one `invert --images --frames-at-once 1` (one frame after another, every thread on it) | "
+            f"{t_serial:.2f} | {t_serial / n:.3f} | {t_separate / t_serial:.2f}× |",
+            f"| one `invert --images` (globals per frame; a frame per thread, the default) | {t_batch:.2f} | "
+            f"{t_batch / n:.3f} | {t_separate / t_batch:.2f}× |",
             f"| one `invert --images --shared-globals` | {t_shared:.2f} | {t_shared / n:.3f} | "
             f"{t_separate / t_shared:.2f}× |",
             "",
