@@ -213,6 +213,7 @@ def main():
                   f"{walls['free'] / walls['free_kdtree']:.2f} / {walls['free'] / walls['free_kdtree8']:.2f} |",
                   f"| free-mode pixels proved exact: defaults / --certify-max-de 2 | "
                   f"{100 * proved['free']:.3f} % / {100 * proved['free_limit2']:.3f} % |",
+                  f"| paper-mode pixels proved exact (one θm column: every pixel) | {100 * proved['paper']:.3f} % |",
                   f"| random colours: defaults / --search kdtree, --certify-max-de 2 / --search kdtree (wall) | "
                   f"{walls['noise'] / walls['noise_kdtree']:.2f}, {walls['noise_limit2'] / walls['noise_kdtree']:.2f} |",
                   f"| random colours: pixels proved exact, defaults / --certify-max-de 2 | "

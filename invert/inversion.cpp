@@ -621,12 +621,8 @@ void InversionRun::BuildSearch() {
     key.alpha_count = table_.axes.nAlpha();
     key.d0_index = d0_index_;
     key.alpha_index = alpha_index_;
-    key.knn = o_.search.knn;
-    key.certified = o_.search.certified;
-    key.exhaustive = o_.search.exhaustive;
-    key.knn_space = o_.search.knn_space;
-    key.certify_max_de00 = o_.search.certify_max_de00;
-    const std::shared_ptr<const SearchIndexCache::Entry> entry = in_.search_indices->Get(key, o_.search, [&] {
+    key.search = o_.search;
+    const std::shared_ptr<const SearchIndexCache::Entry> entry = in_.search_indices->Get(key, [&] {
       SliceNodes slice = CollectValidNodes(table_, d0_index_, alpha_index_);
       if (slice.nodes.empty()) throw empty_slice();
       return slice;
@@ -1028,10 +1024,15 @@ JointFitSamples DrawJointFitSamples(const InversionInputs& inputs, const Inversi
 }
 
 bool SearchIndexCache::Key::operator<(const Key& o) const {
-  return std::tie(d0_first, d0_count, alpha_first, alpha_count, d0_index, alpha_index, knn, certified, exhaustive,
-                  knn_space, certify_max_de00) <
-         std::tie(o.d0_first, o.d0_count, o.alpha_first, o.alpha_count, o.d0_index, o.alpha_index, o.knn, o.certified,
-                  o.exhaustive, o.knn_space, o.certify_max_de00);
+  // Every search option that changes the index or its answers; not `cores`
+  // (threads of a batch query), so frames given different thread counts
+  // share an index.
+  const auto tie = [](const Key& k) {
+    const SearchOptions& s = k.search;
+    return std::tie(k.d0_first, k.d0_count, k.alpha_first, k.alpha_count, k.d0_index, k.alpha_index, s.knn,
+                    s.knn_space, s.certified, s.exhaustive, s.certify_max_de00, s.certify_every_query_up_to_points);
+  };
+  return tie(*this) < tie(o);
 }
 
 // One key's index: built once under its own lock, so that runs asking for
@@ -1041,7 +1042,7 @@ struct SearchIndexCache::Slot {
   std::shared_ptr<const Entry> entry;
 };
 
-std::shared_ptr<const SearchIndexCache::Entry> SearchIndexCache::Get(const Key& key, const SearchOptions& search,
+std::shared_ptr<const SearchIndexCache::Entry> SearchIndexCache::Get(const Key& key,
                                                                      const std::function<SliceNodes()>& make) {
   std::shared_ptr<Slot> slot;
   {
@@ -1054,7 +1055,7 @@ std::shared_ptr<const SearchIndexCache::Entry> SearchIndexCache::Get(const Key& 
   if (!slot->entry) {
     auto entry = std::make_shared<Entry>();
     entry->slice = make();
-    entry->search = std::make_unique<NodeSearch>(entry->slice.lab, entry->slice.nodes, search);
+    entry->search = std::make_unique<NodeSearch>(entry->slice.lab, entry->slice.nodes, key.search);
     slot->entry = std::move(entry);
   }
   return slot->entry;

@@ -209,17 +209,13 @@ class SearchIndexCache {
   struct Key {
     std::size_t d0_first = 0, d0_count = 0, alpha_first = 0, alpha_count = 0;
     std::optional<std::size_t> d0_index, alpha_index;
-    int knn = 0;
-    bool certified = false, exhaustive = false;
-    SearchOptions::KnnSpace knn_space = SearchOptions::KnnSpace::kCiede2000;
-    double certify_max_de00 = 0;
+    SearchOptions search;  // the index is built with these
     bool operator<(const Key& other) const;
   };
   // The index of `key`, made by `make` (which returns the slice; the index
   // is built over it) when absent.  An exception from `make` leaves the
   // entry absent (the next caller tries again).
-  std::shared_ptr<const Entry> Get(const Key& key, const SearchOptions& search,
-                                   const std::function<SliceNodes()>& make);
+  std::shared_ptr<const Entry> Get(const Key& key, const std::function<SliceNodes()>& make);
   std::size_t size() const;  // indices built
 
  private:

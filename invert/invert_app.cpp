@@ -219,9 +219,12 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
       ->check(CLI::IsMember({"kdtree", "kdtree-lab", "certified", "exhaustive"}))
       ->capture_default_str();
   app.add_option("--certify-max-de", c.certify_max_de,
-                 "certified: prove the answer for pixels whose exact minimum is within this dE00 (inf: every "
-                 "pixel); a pixel with no node that close keeps the best found within it, reported as not "
-                 "proved. The search's work grows as the cube of this")
+                 "certified, on a searched slice of more than " +
+                     std::to_string(SearchOptions{}.certify_every_query_up_to_points) +
+                     " nodes (free mode's table; a smaller one, as paper mode's, is proved for every pixel): prove "
+                     "the answer for pixels whose exact minimum is within this dE00 (inf: every pixel); a pixel "
+                     "with no node that close keeps the best found within it, reported as not proved. The "
+                     "search's work grows as the cube of this")
       ->capture_default_str();
   app.add_flag("--no-colour-cache", c.no_cache, "Invert every pixel, not every distinct colour once (for timing)");
   app.add_option("--flat-max-tilt", c.o.flat_max_tilt_deg, "Largest tilt in the flat region (deg)")->check(FiniteIn(0, 89))

@@ -405,10 +405,13 @@ struct NodeSearch::Impl {
     w = bound->Local(q, r);
     return r;
   }
-  // The ΔE00 up to which the certified method proves its answers (the
-  // exhaustive method's Candidates share its code, with no limit).
+  // The ΔE00 up to which the certified method proves its answers: no limit
+  // on a small set (SearchOptions::certify_every_query_up_to_points) or for
+  // the exhaustive method, whose Candidates share this code.
   double CertifyLimit() const {
-    return options.exhaustive ? std::numeric_limits<double>::infinity() : options.certify_max_de00;
+    return options.exhaustive || point_count() <= options.certify_every_query_up_to_points
+               ? std::numeric_limits<double>::infinity()
+               : options.certify_max_de00;
   }
   // Whether point i could have ΔE00 ≤ delta_e00 to q (by the lower bound).
   bool MayReach(const Ciede2000LowerBound::Weights& w, const Vec3& q, const PointPolar& qp, std::size_t i,

@@ -10,9 +10,10 @@
 //     radius R = d*/c of φ(q), so a radius search (skipped when the knn-th
 //     candidate is already beyond R) with a per-point lower bound before each
 //     CIEDE2000 evaluation finds the exact CIEDE2000 minimum.  knn only
-//     changes the speed.  The proof is bounded by certify_max_de00: a query
-//     with no node within it gets the best found within that radius, marked
-//     not exact (NodeMatch::exact).  Per query it runs at 0.25–0.51× the rate of the knn
+//     changes the speed.  On a large set the proof is bounded by
+//     certify_max_de00: a query with no node within it gets the best found
+//     within that radius, marked not exact (NodeMatch::exact); a small set
+//     (certify_every_query_up_to_points) is proved for every query.  Per query it runs at 0.25–0.51× the rate of the knn
 //     method at knn = 8 on a dense real table (the ball holds thousands of
 //     near-ties; bench/results/node_search.md); as a whole free-mode process
 //     the ratio is in bench/results/end_to_end.md.  It is the default because
@@ -49,7 +50,8 @@ struct NodeMatch {
   double delta_e00 = 0;        // CIEDE2000 to the query
   double delta_e76_sq = 0;     // squared ΔE*ab to the query
   // Proved the exact CIEDE2000 minimum (exhaustive; certified with
-  // delta_e00 ≤ SearchOptions::certify_max_de00).  Never for the knn method.
+  // delta_e00 ≤ the limit, SearchOptions::certify_max_de00, or any on a
+  // small set).  Never for the knn method.
   bool exact = false;
 };
 
@@ -70,6 +72,12 @@ struct SearchOptions {
   // every node (a model mismatch, a foreign object) would otherwise be
   // compared with most of the table.  Infinity: the proof for every query.
   double certify_max_de00 = 1.0;
+  // A set of at most this many points is proved for every query whatever
+  // certify_max_de00: the region never holds more points than the set, so
+  // the proof costs at most a scan of it (paper mode's θm column, grain
+  // mode's D0 slices; on paper-mode frames the solve took the same time with
+  // the limit and without it).
+  std::size_t certify_every_query_up_to_points = 4096;
   bool exhaustive = false;  // exact by a scan of every point (the reference; overrides `certified`)
   int cores = 0;            // FLANN / OpenMP threads for batch queries (0 = all)
 };

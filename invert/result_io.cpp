@@ -209,6 +209,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
   if (o.search.certified && !o.search.exhaustive) {
     const double limit = o.search.certify_max_de00;
     j["search"]["certify_max_de00"] = std::isfinite(limit) ? nlohmann::json(limit) : nlohmann::json("inf");
+    j["search"]["certify_every_query_up_to_points"] = o.search.certify_every_query_up_to_points;
   }
   nlohmann::json timings = nlohmann::json::object();
   double total = 0;

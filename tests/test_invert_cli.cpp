@@ -335,6 +335,8 @@ TEST_F(InvertCli, DefaultSearchProvesExactlyThePixelsWithinTheCertifyLimit) {
   EXPECT_EQ(search["method"], "certified");
   const double limit = search["certify_max_de00"];
   EXPECT_EQ(limit, SearchOptions{}.certify_max_de00);
+  // The fixture table is above the size that is proved whatever the limit.
+  ASSERT_GT(Summary()["search_points"], SearchOptions{}.certify_every_query_up_to_points);
   const auto node = ReadMap<std::int64_t>("node_index", H5T_NATIVE_INT64);
   const auto de = ReadMap<float>("delta_e00", H5T_NATIVE_FLOAT);
   std::size_t within = 0;
@@ -353,6 +355,14 @@ TEST_F(InvertCli, DefaultSearchProvesExactlyThePixelsWithinTheCertifyLimit) {
   EXPECT_EQ(ReadMap<std::int64_t>("node_index", H5T_NATIVE_INT64), exhaustive_node);
   run({"--search", "kdtree"});
   EXPECT_EQ(Summary()["search"]["proved_exact_pixels"], 0);
+  // Paper mode searches one θm column, which is proved for every pixel.
+
+  {
+    auto args = Base(dir_ / "img.png");
+    EXPECT_EQ(Run(args), 0) << err_.str();
+    EXPECT_EQ(Summary()["search"]["proved_exact_pixels"], Summary()["valid_pixels"]);
+    EXPECT_LE(Summary()["search_points"], SearchOptions{}.certify_every_query_up_to_points);
+  }
 }
 
 TEST_F(InvertCli, AmbiguityMapMaskAndSummaryAgree) {

@@ -139,13 +139,15 @@ SearchOptions KnnPhi(int knn, int cores = 0) {
 }
 
 // The certified method with `knn` first candidates, proving every answer
-// (no certify_max_de00 limit) unless one is given.
+// (no certify_max_de00 limit) unless one is given, which then applies to a
+// set of any size.
 SearchOptions Certified(int knn = 8, int cores = 0,
                         double limit_de00 = std::numeric_limits<double>::infinity()) {
   SearchOptions o;
   o.knn = knn;
   o.certified = true;
   o.certify_max_de00 = limit_de00;
+  o.certify_every_query_up_to_points = 0;
   o.cores = cores;
   return o;
 }
@@ -525,6 +527,44 @@ TEST(NodeSearch, CertifiedWithALimitProvesExactlyTheAnswersWithinIt) {
     EXPECT_GT(beyond, 300u) << "knn " << k;
   }
   for (std::size_t q = 0; q < queries.size(); ++q) EXPECT_FALSE(knn.Nearest(queries[q]).exact) << "query " << q;
+}
+
+// The default options on a set no larger than
+// certify_every_query_up_to_points (paper mode's θm column): every query is
+// proved, also the ones far beyond certify_max_de00, and equals the
+// exhaustive answer; one point more and the limit applies again.
+TEST(NodeSearch, CertifiedDefaultsProveEveryQueryOnASmallSet) {
+  const SearchOptions defaults;
+  const PointSet table = TableLikeSet(12, 41, 10);
+  PointSet s;
+  const std::size_t n = defaults.certify_every_query_up_to_points;
+  ASSERT_LT(n, table.size());
+  // Every 7th node with θm ≠ 0 (no duplicate colours), n of them, then one more.
+  for (std::size_t i = 0; s.size() < n + 1; i += 7) {
+    if ((table.nodes[i % table.size()] / 10) % 41 == 20) continue;
+    const std::size_t j = i % table.size();
+    s.lab.insert(s.lab.end(), table.lab.begin() + 3 * j, table.lab.begin() + 3 * j + 3);
+    s.nodes.push_back(table.nodes[j]);
+  }
+  std::vector<Vec3> queries = UniformQueries(200, 95);  // mostly far from every point
+  PointSet small = s;
+  small.lab.resize(3 * n);
+  small.nodes.resize(n);
+  const NodeSearch ns(small.lab, small.nodes, defaults);
+  ASSERT_EQ(ns.point_count(), n);
+  std::size_t beyond = 0;
+  for (const Vec3& q : queries) {
+    const NodeMatch got = ns.Nearest(q), ref = ExhaustiveNearest(small.lab, small.nodes, q);
+    EXPECT_TRUE(got.exact);
+    EXPECT_EQ(got.node, ref.node);
+    beyond += ref.delta_e00 > defaults.certify_max_de00;
+  }
+  EXPECT_GT(beyond, 100u);
+  const NodeSearch larger(s.lab, s.nodes, defaults);
+  ASSERT_EQ(larger.point_count(), n + 1);
+  std::size_t not_proved = 0;
+  for (const Vec3& q : queries) not_proved += !larger.Nearest(q).exact;
+  EXPECT_GT(not_proved, 100u);
 }
 
 // NearestKnn, the global fits' answers: on a certified index, the knn method

@@ -45,9 +45,19 @@ std::optional<std::string> HugePageTunablesHere() {
                           TransparentHugePageMode(), BuiltWithSanitizer());
 }
 
-void ExecWithTransparentHugePages(const char* program, char** argv) {
+namespace {
+
+// Puts the tunable into this process's GLIBC_TUNABLES when it helps; true if
+// it is now there.
+bool AddHugePageTunable() {
   const std::optional<std::string> with = HugePageTunablesHere();
-  if (with) setenv("GLIBC_TUNABLES", with->c_str(), 1);  // if it fails, the program runs with 4 KiB pages
+  return with && setenv("GLIBC_TUNABLES", with->c_str(), 1) == 0;
+}
+
+}  // namespace
+
+void ExecWithTransparentHugePages(const char* program, char** argv) {
+  AddHugePageTunable();  // without it the program runs with 4 KiB pages
   execv(program, argv);
 }
 
@@ -55,10 +65,9 @@ void UseTransparentHugePages(char** argv) {
   if (argv == nullptr || argv[0] == nullptr) return;
   const char* previous = std::getenv("GLIBC_TUNABLES");
   const std::string kept = previous != nullptr ? previous : "";
-  const std::optional<std::string> with = HugePageTunablesHere();
   // Only with the tunable in place: the re-executed process must see it, or
   // it would execute itself again.
-  if (!with || setenv("GLIBC_TUNABLES", with->c_str(), 1) != 0) return;
+  if (!AddHugePageTunable()) return;
   execv("/proc/self/exe", argv);
   // The exec failed (no /proc, a sandbox): carry on with ordinary pages.
   if (previous != nullptr)
