@@ -34,8 +34,8 @@ namespace filmcolor_fuzz {
 
 // The memory limit the image and height-map targets read with: 128 MiB
 // instead of the programs' 16 GiB.  Under AddressSanitizer a file of a few
-// hundred bytes that truly claims 2^28 pixels (CCITT fax or JPEG, whose
-// expansion has no bound, see image_codecs.cpp) spends longer than the
+// hundred bytes that truly claims 2^28 pixels (CCITT fax, whose expansion
+// has no bound, see image_codecs.cpp) spends longer than the
 // fuzzer's timeout in zeroing and freeing its 1-2 GiB of buffers, which is no
 // defect; above this limit the readers' limit check is what gets fuzzed (found
 // by the CI run of 2026-12-22: timeouts in ReadTiffRgba and ReadTiffExact).
