@@ -184,7 +184,8 @@ void WriteMapExports(const InversionResult& r, const MapExportOptions& e,
   std::vector<Job> jobs;  // staged first, on this thread (the stager need not be thread-safe)
   for (ExportFormat f : e.formats)
     for (const ExportedMap& m : maps) jobs.push_back({&m, f, path_of((m.name + FileExtension(f)).c_str())});
-  std::exception_ptr first;
+  std::exception_ptr first;  // of the first failing job in order, not in time
+  std::size_t first_at = jobs.size();
 #pragma omp parallel for schedule(dynamic)
   for (std::size_t i = 0; i < jobs.size(); ++i) {
     try {
@@ -201,7 +202,10 @@ void WriteMapExports(const InversionResult& r, const MapExportOptions& e,
       }
     } catch (...) {
 #pragma omp critical(filmcolor_map_export_error)
-      if (!first) first = std::current_exception();
+      if (i < first_at) {
+        first_at = i;
+        first = std::current_exception();
+      }
     }
   }
   if (first) std::rethrow_exception(first);

@@ -492,17 +492,22 @@ const std::array<const char*, 8> kQuickLookNames = {
     "theta_m_histogram.png", "d0_sweep.png", "mask.png",      "theta_m.png", "thickness.png",
     "delta_e00.png",         "ambiguity_gap.png", "grain_thickness_histogram.png"};
 
-// Runs independent writes on all threads; the first failure is rethrown
-// after every job has finished (each output is atomic on its own).
+// Runs independent writes on all threads; the failure of the first failing
+// job in order (not in time, so the message does not depend on the schedule)
+// is rethrown after every job has finished (each output is atomic on its own).
 void RunInParallel(const std::vector<std::function<void()>>& jobs) {
   std::exception_ptr first;
+  std::size_t first_at = jobs.size();
 #pragma omp parallel for schedule(dynamic)
   for (std::size_t i = 0; i < jobs.size(); ++i) {
     try {
       jobs[i]();
     } catch (...) {
 #pragma omp critical(filmcolor_quicklook_error)
-      if (!first) first = std::current_exception();
+      if (i < first_at) {
+        first_at = i;
+        first = std::current_exception();
+      }
     }
   }
   if (first) std::rethrow_exception(first);

@@ -280,7 +280,10 @@ bool ReadBoxParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& 
       raw[i].resize(static_cast<std::size_t>(stored_bytes[first + i]));
       if (H5Dread_chunk(dataset, H5P_DEFAULT, origins[first + i].data(), &masks[i], raw[i].data()) < 0) return false;
     }
+    // The first bad chunk in order, whichever thread meets it first, so that
+    // the message does not depend on the schedule.
     std::string error;
+    std::size_t error_at = n;
 #pragma omp parallel
     {
       const std::unique_ptr<libdeflate_decompressor, DecompressorDeleter> z(libdeflate_alloc_decompressor());
@@ -298,10 +301,12 @@ bool ReadBoxParallel(hid_t dataset, hid_t mem_type, const std::vector<hsize_t>& 
           std::memcpy(plain.data(), raw[i].data(), chunk_bytes);
         if (!ok || actual != chunk_bytes) {
 #pragma omp critical(filmcolor_chunk_error)
-          if (error.empty())
+          if (i < error_at) {
+            error_at = i;
             error = "the chunk at " + Coordinates(origins[first + i]) + " decodes to " +
-                    (ok ? std::to_string(actual) + " bytes" : std::string("more bytes or invalid deflate data")) + ", expected " +
-                    std::to_string(chunk_bytes) + " bytes";
+                    (ok ? std::to_string(actual) + " bytes" : std::string("more bytes or invalid deflate data")) +
+                    ", expected " + std::to_string(chunk_bytes) + " bytes";
+          }
           continue;
         }
         std::uint8_t* chunk_data = plain.data();
