@@ -16,6 +16,7 @@ add_library(invert_lib
   inversion.cpp
   invert_files.cpp
   joint_fit.cpp
+  noise_model.cpp
   invert_app.cpp
   map_export.cpp
   node_search.cpp

@@ -44,11 +44,13 @@ std::string OneLine(const std::string& message) {
 }
 
 // The per-frame samples merged: identical colours (of different frames) are
-// one entry with the weights added, in order of first appearance.
+// one entry with the weights added, in order of first appearance; each
+// frame's tiles stay its own (numbered after the previous frames').
 FitSample MergeFitSamples(const std::vector<const FitSample*>& samples) {
   FitSample merged;
   std::map<std::array<double, 3>, std::size_t> index;
-  for (const FitSample* s : samples)
+  for (const FitSample* s : samples) {
+    std::vector<std::uint32_t> slot(s->xyz_image.size());
     for (std::size_t i = 0; i < s->xyz_image.size(); ++i) {
       const Vec3& x = s->xyz_image[i];
       const auto [it, inserted] = index.emplace(std::array<double, 3>{x[0], x[1], x[2]}, merged.xyz_image.size());
@@ -58,7 +60,12 @@ FitSample MergeFitSamples(const std::vector<const FitSample*>& samples) {
       } else {
         merged.weight[it->second] += s->weight[i];
       }
+      slot[i] = static_cast<std::uint32_t>(it->second);
     }
+    for (const FitSample::TileCount& t : s->tiles)
+      merged.tiles.push_back({slot[t.colour], merged.tile_count + t.tile, t.count});
+    merged.tile_count += s->tile_count;
+  }
   return merged;
 }
 

@@ -39,9 +39,15 @@ std::vector<char> ChannelClippedAtZero(const DistinctColours& colours) {
   return clipped;
 }
 
+int FitTileSidePx(int width, int height) {
+  const double side = std::sqrt(static_cast<double>(width) * static_cast<double>(height) / 64.0);
+  return std::clamp(static_cast<int>(std::floor(side)), 8, 64);
+}
+
 FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, std::uint64_t seed,
-                        const std::vector<char>& excluded) {
+                        const std::vector<char>& excluded, int width) {
   FILMCOLOR_CHECK(excluded.empty() || excluded.size() == colours.count.size());
+  FILMCOLOR_CHECK(width >= 0);
   const auto count = [&](std::size_t c) -> std::uint64_t { return excluded.empty() || !excluded[c] ? colours.count[c] : 0; };
   std::uint64_t usable = 0;
   for (std::size_t c = 0; c < colours.count.size(); ++c) usable += count(c);
@@ -54,24 +60,59 @@ FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, 
       s.weight.push_back(0);
     }
     s.weight[it->second] += w;
+    return static_cast<std::uint32_t>(it->second);
+  };
+  // Tiles: the drawn pixels' (slot, tile) counts, merged.
+  const bool with_tiles = width > 0 && !colours.pixel_colour.empty();
+  const std::size_t n_pixels = colours.pixel_colour.size();
+  const int height = with_tiles ? static_cast<int>(n_pixels / static_cast<std::size_t>(width)) : 0;
+  const int side = with_tiles ? FitTileSidePx(width, height) : 1;
+  const std::uint32_t tiles_x = with_tiles ? static_cast<std::uint32_t>((width + side - 1) / side) : 0;
+  std::unordered_map<std::uint64_t, std::size_t> tile_slot;
+  const auto add_tile = [&](std::uint32_t colour_slot, std::size_t pixel) {
+    const auto x = static_cast<std::uint32_t>(pixel % static_cast<std::size_t>(width)) / static_cast<std::uint32_t>(side);
+    const auto y = static_cast<std::uint32_t>(pixel / static_cast<std::size_t>(width)) / static_cast<std::uint32_t>(side);
+    const std::uint32_t tile = y * tiles_x + x;
+    s.tile_count = std::max(s.tile_count, tile + 1);
+    const std::uint64_t key = (static_cast<std::uint64_t>(colour_slot) << 32) | tile;
+    auto [it, inserted] = tile_slot.emplace(key, s.tiles.size());
+    if (inserted) s.tiles.push_back({colour_slot, tile, 0.0});
+    s.tiles[it->second].count += 1;
   };
   if (usable <= max_pixels) {
     for (std::uint32_t c = 0; c < colours.count.size(); ++c)
       if (count(c) > 0) add(c, static_cast<double>(count(c)));
+    if (with_tiles)
+      for (std::size_t p = 0; p < n_pixels; ++p) {
+        const std::uint32_t c = colours.pixel_colour[p];
+        if (c != DistinctColours::kNone && count(c) > 0) add_tile(static_cast<std::uint32_t>(slot.at(c)), p);
+      }
     return s;
   }
   // Sample pixels (not colours): draw pixel ranks and map them through the
-  // cumulative counts of the distinct colours.
+  // cumulative counts of the distinct colours.  The rank within a colour
+  // names one of its pixels (in scan order): that pixel's tile.
   std::vector<std::uint64_t> cumulative(colours.count.size());
   std::uint64_t total = 0;
   for (std::size_t c = 0; c < colours.count.size(); ++c) cumulative[c] = (total += count(c));
+  std::vector<std::uint32_t> by_colour;  // the usable pixels grouped by colour, scan order within
+  if (with_tiles) {
+    by_colour.resize(total);
+    std::vector<std::uint64_t> next(colours.count.size());
+    for (std::size_t c = 0; c < next.size(); ++c) next[c] = cumulative[c] - count(c);
+    for (std::size_t p = 0; p < n_pixels; ++p) {
+      const std::uint32_t c = colours.pixel_colour[p];
+      if (c != DistinctColours::kNone && count(c) > 0) by_colour[next[c]++] = static_cast<std::uint32_t>(p);
+    }
+  }
   std::mt19937_64 rng(seed);
   std::uniform_int_distribution<std::uint64_t> pick(0, total - 1);
   for (std::size_t i = 0; i < max_pixels; ++i) {
     const std::uint64_t r = pick(rng);
     const auto c = static_cast<std::uint32_t>(std::upper_bound(cumulative.begin(), cumulative.end(), r) -
                                               cumulative.begin());
-    add(c, 1.0);
+    const std::uint32_t colour_slot = add(c, 1.0);
+    if (with_tiles) add_tile(colour_slot, by_colour[r]);
   }
   return s;
 }

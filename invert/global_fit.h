@@ -28,13 +28,32 @@ namespace filmcolor {
 struct FitSample {
   std::vector<Vec3> xyz_image;
   std::vector<double> weight;  // sums to the number of sampled pixels
+  // Where the sampled pixels lie, when known: per (colour, tile) the number
+  // of sampled pixels of that colour in that square tile of the image
+  // (tiles numbered 0 .. tile_count − 1; in a batch, frame after frame).
+  // The joint fit's standard errors are clustered by tile (joint_fit.h,
+  // step 3): neighbouring pixels share a grain's colour and, on real
+  // cameras, demosaiced noise, so they are not independent.
+  struct TileCount {
+    std::uint32_t colour = 0, tile = 0;
+    double count = 0;
+  };
+  std::vector<TileCount> tiles;
+  std::uint32_t tile_count = 0;
 };
+
+// The side of the fit sample's tiles for a width × height frame: about 64
+// tiles a frame (enough clusters for a variance), between 8 and 64 px.
+int FitTileSidePx(int width, int height);
+
 // Draws up to `max_pixels` valid pixels uniformly (std::mt19937_64 `seed`)
 // and merges them by distinct colour; all of them when fewer.  Colours
 // marked in `excluded` (one flag per distinct colour; empty: none) are left
-// out, as if masked.
+// out, as if masked.  With the frame's width (> 0) the sample also records
+// the tile of every drawn pixel (FitSample::tiles); the colours drawn and
+// their weights are the same either way.
 FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, std::uint64_t seed,
-                        const std::vector<char>& excluded = {});
+                        const std::vector<char>& excluded = {}, int width = 0);
 
 // Per distinct colour: a channel at code 0.  The camera clipped it, so the
 // pixel's colour is not the scene's (a film colour outside the camera's

@@ -137,6 +137,7 @@ class InversionRun {
   void AnalyseHeights();         // normals, tilt histogram and fit, --roi flat crop
   void CompactPixelColours();    // the distinct colours of the valid pixels
   void FitGlobals();             // every global fit and the search index
+  void EstimateNoise();          // the frame's camera noise and its ΔE00 at the fitted gain
   void FitPaperGlobals();        // paper mode: the joint fit, or the sweep, α/g and D0 refinement
   void SweepPaperD0(const FitSample& sample);  // paper mode: the D0 sweep at θm = 0
   void FitPaperJoint();          // paper mode, --d0-method joint: every global at once
@@ -222,6 +223,7 @@ InversionResult InversionRun::Run() {
   AnalyseHeights();
   CompactPixelColours();
   FitGlobals();
+  EstimateNoise();
   BuildQueries();
   SolvePixels();
   RefineAnswers();
@@ -416,6 +418,34 @@ void InversionRun::FitGlobals() {
   result_.gain_fit = gain_;
 }
 
+// The frame's noise (noise_model.h) over the valid pixels, then its
+// predicted ΔE00 per distinct colour at the fitted gain (at most 8192
+// colours, every k-th, weighted by their pixel counts).
+void InversionRun::EstimateNoise() {
+  result_.noise = EstimateFrameNoise(image_, mask_);
+  if (result_.noise.estimated() && !colours_.rgb.empty()) {
+    const CameraDecoder decoder(result_.camera, image_.max_code());
+    const std::size_t n = colours_.rgb.size(), stride = std::max<std::size_t>(1, n / 8192);
+    std::vector<std::pair<double, double>> de;  // (predicted ΔE00, weight)
+    for (std::size_t c = 0; c < n; c += stride)
+      de.emplace_back(PredictedDeltaE00Noise(colours_.rgb[c], result_.noise, decoder, gain_, white_),
+                      static_cast<double>(colours_.count[c]));
+    std::sort(de.begin(), de.end());
+    double total = 0;
+    for (const auto& [v, w] : de) total += w;
+    const auto quantile = [&](double q) {
+      double seen = 0;
+      for (const auto& [v, w] : de)
+        if ((seen += w) >= q * total) return v;
+      return de.back().first;
+    };
+    result_.noise_de00_median = quantile(0.5);
+    result_.noise_de00_p10 = quantile(0.1);
+    result_.noise_de00_p90 = quantile(0.9);
+  }
+  timer_.Done("noise");
+}
+
 // Paper mode: the joint fit (default; with the film index when asked), or
 // the paper's sweep for D0 (optionally refined), then α and the gain.
 void InversionRun::FitPaperGlobals() {
@@ -541,7 +571,7 @@ JointFitSamples InversionRun::JointSamples(std::size_t coarse_pixels) const {
     clipped_pixels = 0;
   }
   JointFitSamples s;
-  s.sample = MakeFitSample(colours_, o_.fit_sample_pixels, o_.seed, clipped);
+  s.sample = MakeFitSample(colours_, o_.fit_sample_pixels, o_.seed, clipped, image_.width);
   s.coarse = MakeFitSample(colours_, coarse_pixels, o_.seed + 1, clipped);
   s.valid_pixels = colours_.valid_pixels;
   s.clipped_pixels_left_out = clipped_pixels;

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -27,6 +28,7 @@
 #include "invert/height_analysis.h"
 #include "invert/joint_fit.h"
 #include "invert/node_search.h"
+#include "invert/noise_model.h"
 #include "invert/quantities.h"
 #include "invert/truth_compare.h"
 
@@ -163,6 +165,13 @@ struct InversionResult {
   std::size_t refined_colours = 0, refine_queries = 0;  // improved / tried (with options.refine)
   double mean_delta_e00 = 0, median_delta_e00 = 0;
   std::size_t distinct_colours = 0, search_points = 0, table_nodes_read = 0;
+  // The frame's camera noise (noise_model.h) over the valid pixels, and the
+  // predicted RMS ΔE00 of that noise at the fitted gain: the count-weighted
+  // median and 10th / 90th percentiles over the distinct colours.
+  FrameNoise noise;
+  double noise_de00_median = std::numeric_limits<double>::quiet_NaN();
+  double noise_de00_p10 = std::numeric_limits<double>::quiet_NaN();
+  double noise_de00_p90 = std::numeric_limits<double>::quiet_NaN();
   // Valid pixels whose node is proved the exact CIEDE2000 minimum of the
   // searched slice (NodeMatch::exact: the certified search within its limit,
   // or exhaustive; none with the knn method).  Grain mode: of the per-pixel

@@ -268,13 +268,14 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--fit-trim", c.o.joint.trim_fraction, "Joint fit: share of the worst sampled pixels left out")
       ->check(CLI::Range(0.0, 0.49))
       ->capture_default_str();
-  app.add_option("--interval-z", c.o.joint.interval_z,
-                 "Joint fit: a global's interval holds the values whose paired objective difference to the optimum "
-                 "is within this many standard errors")
-      ->check(CLI::Range(0.1, 10.0))
+  app.add_option("--interval-level", c.o.joint.interval_level,
+                 "Joint fit: the two-sided confidence level of every global's interval (profile rule with the "
+                 "sandwich threshold, standard errors clustered by image tile)")
+      ->check(CLI::Range(0.5, 0.9999))
       ->capture_default_str();
   app.add_option("--interval-de", c.o.joint.interval_min_de,
-                 "Joint fit: ... or whose objective rise is at most this dE00 (the floor of the interval's test)")
+                 "Joint fit: an optional floor: a value is also inside its interval while its objective rise is at "
+                 "most this dE00 (0: the data alone set the interval)")
       ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
   app.add_option("--mismatch-de", c.o.joint.mismatch_de,

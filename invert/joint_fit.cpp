@@ -15,6 +15,7 @@
 
 #include "common/colour/ciede2000.h"
 #include "common/core/errors.h"
+#include "common/core/statistics.h"
 #include "common/table/axis_lookup.h"
 #include "common/table/table_generator.h"
 #include "common/core/timing.h"
@@ -312,6 +313,9 @@ class ColumnSource {
                std::optional<FilmIndexModel> film_model, double min_lightness)
       : base_(base), cie_(cie), theta_m_deg_(theta_m_deg), film_model_(film_model), min_lightness_(min_lightness) {}
 
+  const FacetFilmModel& base() const { return base_; }
+  const CieData& cie() const { return cie_; }
+
   // Re n of the film at 550 nm for parameter p.
   double FilmIndex550(double p) {
     Select(p);
@@ -510,26 +514,53 @@ struct PairedStats {
   double mean = 0, se = 0;
 };
 
-// Paired difference of two residual vectors, each capped at `cap` (the trim
-// threshold at the optimum; +∞ for the plain mean).
-PairedStats PairedDifference(const std::vector<double>& e, const std::vector<double>& e_best,
-                             const std::vector<double>& weight, double cap) {
+// The mean over the sample of per-colour values v (weights w) and its
+// standard error: clustered by tile where the sample knows its pixels'
+// tiles (SE² = T/(T − 1) Σ_t S_t² / W², S_t = Σ_{pixels in t} (v − mean),
+// T the tiles with pixels; Liang & Zeger 1986), else with the pixels
+// independent (SE² = Σ w (v − mean)² / (W (W − 1))).
+PairedStats WeightedMeanAndSe(const std::vector<double>& v, const FitSample& sample) {
+  const std::vector<double>& weight = sample.weight;
   double sw = 0, sd = 0;
-  for (std::size_t i = 0; i < e.size(); ++i) {
-    const double d = std::min(e[i], cap) - std::min(e_best[i], cap);
+  for (std::size_t i = 0; i < v.size(); ++i) {
     sw += weight[i];
-    sd += weight[i] * d;
+    sd += weight[i] * v[i];
   }
   PairedStats s;
   if (!(sw > 1)) return s;
   s.mean = sd / sw;
+  if (!sample.tiles.empty()) {
+    std::vector<double> sum(sample.tile_count, 0.0);
+    std::vector<char> used(sample.tile_count, 0);
+    for (const FitSample::TileCount& t : sample.tiles) {
+      sum[t.tile] += t.count * (v[t.colour] - s.mean);
+      used[t.tile] = 1;
+    }
+    double ss = 0;
+    for (double x : sum) ss += x * x;
+    const double tiles = static_cast<double>(std::count(used.begin(), used.end(), 1));
+    if (tiles > 1) {
+      s.se = std::sqrt(tiles / (tiles - 1) * ss) / sw;
+      return s;
+    }
+  }
   double var = 0;
-  for (std::size_t i = 0; i < e.size(); ++i) {
-    const double d = std::min(e[i], cap) - std::min(e_best[i], cap) - s.mean;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const double d = v[i] - s.mean;
     var += weight[i] * d * d;
   }
   s.se = std::sqrt(var / sw / (sw - 1));
   return s;
+}
+
+// Paired difference of two residual vectors, each capped at `cap` (the trim
+// threshold at the optimum; +∞ for the plain mean), with its standard error
+// (WeightedMeanAndSe).
+PairedStats PairedDifference(const std::vector<double>& e, const std::vector<double>& e_best,
+                             const FitSample& sample, double cap) {
+  std::vector<double> d(e.size());
+  for (std::size_t i = 0; i < e.size(); ++i) d[i] = std::min(e[i], cap) - std::min(e_best[i], cap);
+  return WeightedMeanAndSe(d, sample);
 }
 
 // The residual below which the (1 − trim) share of the weight lies.
@@ -549,6 +580,8 @@ double TrimThreshold(const std::vector<double>& residual, const std::vector<doub
 
 }  // namespace
 
+double IntervalZ(double level) { return NormalQuantile(0.5 * (1 + level)); }
+
 const char* FitObjectiveName(FitObjective o) { return o == FitObjective::kMean ? "mean" : "trimmed"; }
 
 void CheckJointFitOptions(const JointFitOptions& o) {
@@ -558,8 +591,8 @@ void CheckJointFitOptions(const JointFitOptions& o) {
   if (o.coarse_d0_max < 2 || o.coarse_alpha_max < 2) throw InputError("coarse grid: expected at least 2 values per axis");
   if (o.profile_points < 3 || o.profile_points % 2 == 0)
     throw InputError("profile points: expected an odd count >= 3, got " + std::to_string(o.profile_points));
-  if (!(o.interval_z > 0) || !std::isfinite(o.interval_z))
-    throw InputError("interval z: expected a finite value > 0");
+  if (!(o.interval_level > 0 && o.interval_level < 1))
+    throw InputError("interval level: expected a two-sided confidence level in (0, 1), e.g. 0.95");
   if (!(o.interval_min_de >= 0) || !std::isfinite(o.interval_min_de))
     throw InputError("interval floor: expected a finite Delta E00 >= 0");
   if (!(o.mismatch_de > 0)) throw InputError("model-mismatch level: expected a Delta E00 > 0");
@@ -739,6 +772,8 @@ class JointFitRun {
         film_model_(o.fit_film_index ? std::optional<FilmIndexModel>(o.film_index.model) : std::nullopt),
         source_(model, cie, ax_.theta_m_deg, film_model_, o.min_lightness) {
     fit_.sample_colours = sample.xyz_image.size();
+    fit_.sampled_pixels = std::accumulate(sample.weight.begin(), sample.weight.end(), 0.0);
+    fit_.sample_tiles = sample.tiles.empty() ? 0 : sample.tile_count;
     fit_.coarse_colours = coarse_sample.xyz_image.size();
   }
 
@@ -1008,12 +1043,14 @@ class JointFitRun {
            g.alpha <= a_hi_ && g.gain >= kGainSearchLo && g.gain <= kGainSearchHi && g.wr >= w_lo_ &&
            g.wr <= w_hi_ && g.wb >= w_lo_ && g.wb <= w_hi_;
   }
-  SampleResiduals ResidualsAt(const Globals& g) {
+  SampleResiduals ResidualsAt(const Globals& g) { return ResidualsWith(source_, g); }
+  // The same with the columns of `source` (step 3's finer θm column).
+  SampleResiduals ResidualsWith(ColumnSource& source, const Globals& g) {
     ++fit_.evaluations;
     // One parallel region per evaluation (the local search makes hundreds):
     // on a machine whose cores are busy, every fork and join waits for a
     // descheduled thread, so the regions, not the work, set the time.
-    source_.SetThickness(g.p, g.d0_nm);
+    source.SetThickness(g.p, g.d0_nm);
     ColumnColours column;
     SampleResiduals r;
     r.delta_e00.resize(active_->xyz.size());
@@ -1021,7 +1058,7 @@ class JointFitRun {
     const WhiteBalanceTrial* white_balance = o_.fit_white_balance ? &trial : nullptr;
 #pragma omp parallel num_threads(threads_) if (threads_ > 1)
     {
-      source_.ColumnAt(g.alpha, column);
+      source.ColumnAt(g.alpha, column);
       BestResidualsInto(*active_, column, g.gain, o_.screen_candidates, true, r, white_balance);
     }
     return r;
@@ -1180,6 +1217,14 @@ class JointFitRun {
   // ---- Step 3: profiles and intervals --------------------------------------
 
   void Profiles() {
+    all_ = fitted_;
+    QuadraticModel();
+    // Newton steps on the quadratic model (at most kNewtonSteps, each kept
+    // only where F falls): Nelder–Mead stops within its tolerances (0.02 nm,
+    // 0.1, 5e-4 in log g), which on 16-bit frames are many standard errors
+    // and on 8-bit ones about one (measured: scripts/interval_coverage, the
+    // errors' spread 1.4–3.6 standard errors before these steps).
+    for (int k = 0; k < kNewtonSteps && NewtonStep(); ++k) QuadraticModel();
     const SampleResiduals at_best = ResidualsAt(best_);
     const double cap = o_.objective == FitObjective::kTrimmed
                            ? TrimThreshold(at_best.delta_e00, sample_.weight, o_.trim_fraction)
@@ -1195,9 +1240,9 @@ class JointFitRun {
     // The gains in log steps of 0.5 % (as g).
     if (fitted_.wr) axes.push_back({"white_balance_r", 0.005, w_lo_, w_hi_, &Globals::wr, true});
     if (fitted_.wb) axes.push_back({"white_balance_b", 0.005, w_lo_, w_hi_, &Globals::wb, true});
-    all_ = fitted_;
-    QuadraticModel();
     for (const ProfileAxis& a : axes) fit_.profiles.push_back(Profile(a, at_best, cap));
+    Sandwich(cap, axes);
+    if (o_.resolution) Resolution(axes);
     // A global is at the table's edge when its optimum is, or when its
     // interval reaches the axis' end: the table may be cutting the answer.
     for (const GlobalProfile& p : fit_.profiles) {
@@ -1247,21 +1292,33 @@ class JointFitRun {
     if (all_.wb) hx.push_back(0.005);
     grad_.assign(nx, 0.0);
     hess_.assign(nx * nx, 0.0);
+    hx_ = hx;
+    score_plus_.assign(nx, {});
+    score_minus_.assign(nx, {});
     const auto f_at = [&](std::vector<double> x) { return ObjectiveAt(Decode(x, best_, all_)); };
+    // The same, keeping the per-pixel residuals (the scores of Sandwich).
+    const auto f_keep = [&](std::vector<double> x, std::vector<double>& residuals) {
+      const Globals g = Decode(x, best_, all_);
+      if (!Feasible(g)) return kInf;
+      residuals = ResidualsAt(g).delta_e00;
+      return RobustMean(residuals, active_->weight, o_.objective, o_.trim_fraction);
+    };
     std::vector<double> f_side(nx);  // f(x* + side_i·h_i e_i)
     std::vector<double> side(nx, 1.0);
     for (std::size_t i = 0; i < nx; ++i) {
       std::vector<double> x = x_best_;
       x[i] += hx[i];
-      const double fp = f_at(x);
+      const double fp = f_keep(x, score_plus_[i]);
       x[i] -= 2 * hx[i];
-      const double fm = f_at(x);
+      const double fm = f_keep(x, score_minus_[i]);
       if (std::isfinite(fp) && std::isfinite(fm)) {
         grad_[i] = (fp - fm) / (2 * hx[i]);
         hess_[i * nx + i] = (fp - 2 * best_f_ + fm) / (hx[i] * hx[i]);
         f_side[i] = fp;
         continue;
       }
+      score_plus_[i].clear();  // one-sided: no score (Sandwich)
+      score_minus_[i].clear();
       side[i] = std::isfinite(fp) ? 1.0 : -1.0;
       const double f1 = side[i] > 0 ? fp : fm;
       x = x_best_;
@@ -1279,6 +1336,192 @@ class JointFitRun {
         hess_[i * nx + j] = hess_[j * nx + i] =
             (f_at(x) - f_side[i] - f_side[j] + best_f_) / (side[i] * hx[i] * side[j] * hx[j]);
       }
+  }
+
+  // The inverse of the quadratic model's Hessian (row-major), empty unless
+  // it is finite and positive definite.
+  std::vector<double> InverseHessian() const {
+    const std::size_t nx = x_best_.size();
+    if (!std::all_of(hess_.begin(), hess_.end(), [](double v) { return std::isfinite(v); })) return {};
+    std::vector<double> l = hess_;
+    if (!CholeskyInPlace(l, nx)) return {};
+    std::vector<double> inv(nx * nx);
+    for (std::size_t j = 0; j < nx; ++j) {
+      std::vector<double> e(nx, 0.0);
+      e[j] = 1;
+      CholeskySolve(l, nx, e);
+      for (std::size_t i = 0; i < nx; ++i) inv[i * nx + j] = e[i];
+    }
+    return inv;
+  }
+
+  // The quadratic model's minimum x* − H⁻¹ ∇F in the search coordinates;
+  // empty where H is not positive definite.
+  std::vector<double> NewtonDelta() const {
+    const std::size_t nx = x_best_.size();
+    const std::vector<double> inv = InverseHessian();
+    if (inv.empty() || !std::all_of(grad_.begin(), grad_.end(), [](double v) { return std::isfinite(v); })) return {};
+    std::vector<double> d(nx, 0.0);
+    for (std::size_t i = 0; i < nx; ++i)
+      for (std::size_t j = 0; j < nx; ++j) d[i] -= inv[i * nx + j] * grad_[j];
+    return d;
+  }
+  // One Newton step from the optimum, taken when F there is lower.
+  bool NewtonStep() {
+    const std::vector<double> d = NewtonDelta();
+    if (d.empty()) return false;
+    std::vector<double> x = x_best_;
+    for (std::size_t i = 0; i < x.size(); ++i) x[i] += d[i];
+    const Globals g = Decode(x, best_, all_);
+    if (!Feasible(g)) return false;
+    const double f = ObjectiveAt(g);
+    if (!(f < best_f_)) return false;
+    SetOptimum(g, f);
+    ++fit_.newton_steps;
+    return true;
+  }
+
+  // The search coordinates' names (JointFit::covariance_coordinates).
+  std::vector<std::string> CoordinateNames() const {
+    std::vector<std::string> n;
+    if (all_.film) n.emplace_back("film_parameter");
+    if (all_.d0) n.emplace_back(all_.film ? "optical_thickness_nm" : "d0_nm");
+    if (all_.alpha) n.emplace_back("roughness");
+    if (all_.gain) n.emplace_back("log_gain");
+    if (all_.wr) n.emplace_back("log_white_balance_r");
+    if (all_.wb) n.emplace_back("log_white_balance_b");
+    return n;
+  }
+
+  // A search coordinate's standard deviation (or any spread) in the global's
+  // own unit at the optimum: the gains from log g by g·σ; D0 from T = n·D0
+  // by σ/n (p held, to first order).
+  double InGlobalUnit(double Globals::*field, double spread) {
+    if (field == &Globals::gain) return best_.gain * spread;
+    if (field == &Globals::wr) return best_.wr * spread;
+    if (field == &Globals::wb) return best_.wb * spread;
+    if (field == &Globals::d0_nm && all_.film) return spread / source_.FilmIndex550(best_.p);
+    return spread;
+  }
+  // The search coordinate that carries a global (D0's is T with the film index).
+  std::optional<std::size_t> CarrierIndex(double Globals::*field) const {
+    if (field == &Globals::d0_nm && all_.film && all_.d0) return 1;
+    return SearchIndex(field);
+  }
+
+  // Step 3's sandwich (joint_fit.h): per-pixel scores from QuadraticModel's
+  // central differences of the (capped) residuals, their tile-clustered
+  // covariance V of the mean score, Cov = H⁻¹ V H⁻¹; per profile its
+  // standard error and the effective pixels of the score along its
+  // direction H⁻¹ e_j.  Nothing where a coordinate's difference was
+  // one-sided or the Hessian is not positive definite.
+  void Sandwich(double cap, const std::vector<ProfileAxis>& axes) {
+    const std::size_t nx = x_best_.size(), nc = sample_.weight.size();
+    fit_.covariance_coordinates = CoordinateNames();
+    fit_.covariance.clear();
+    const std::vector<double> inv = InverseHessian();
+    if (inv.empty()) return;
+    for (std::size_t i = 0; i < nx; ++i)
+      if (score_plus_[i].size() != nc || score_minus_[i].size() != nc) return;
+    // Scores along each coordinate, then along each column of H⁻¹.
+    std::vector<std::vector<double>> score(nx, std::vector<double>(nc));
+    for (std::size_t i = 0; i < nx; ++i)
+      for (std::size_t c = 0; c < nc; ++c) {
+        const double d = std::min(score_plus_[i][c], cap) - std::min(score_minus_[i][c], cap);
+        score[i][c] = std::isfinite(d) ? d / (2 * hx_[i]) : 0.0;
+      }
+    // V_ij = Cov(mean s_i, mean s_j), clustered, by polarisation of the
+    // variances of sums of scores (WeightedMeanAndSe on s_i + s_j).
+    const auto se_of = [&](const std::vector<double>& v, bool clustered) {
+      if (clustered) return WeightedMeanAndSe(v, sample_).se;
+      FitSample flat;
+      flat.weight = sample_.weight;
+      return WeightedMeanAndSe(v, flat).se;
+    };
+    std::vector<double> var(nx * nx);
+    for (std::size_t i = 0; i < nx; ++i) {
+      const double si = se_of(score[i], true);
+      var[i * nx + i] = si * si;
+    }
+    for (std::size_t i = 0; i < nx; ++i)
+      for (std::size_t j = i + 1; j < nx; ++j) {
+        std::vector<double> sum(nc);
+        for (std::size_t c = 0; c < nc; ++c) sum[c] = score[i][c] + score[j][c];
+        const double ss = se_of(sum, true);
+        var[i * nx + j] = var[j * nx + i] = 0.5 * (ss * ss - var[i * nx + i] - var[j * nx + j]);
+      }
+    std::vector<double> cov(nx * nx, 0.0);
+    for (std::size_t i = 0; i < nx; ++i)
+      for (std::size_t j = 0; j < nx; ++j) {
+        double v = 0;
+        for (std::size_t a = 0; a < nx; ++a)
+          for (std::size_t b = 0; b < nx; ++b) v += inv[i * nx + a] * var[a * nx + b] * inv[b * nx + j];
+        cov[i * nx + j] = v;
+      }
+    for (std::size_t i = 0; i < nx; ++i)  // symmetric to the last bit (the products round apart)
+      for (std::size_t j = i + 1; j < nx; ++j) cov[i * nx + j] = cov[j * nx + i] = 0.5 * (cov[i * nx + j] + cov[j * nx + i]);
+    fit_.covariance = cov;
+    for (const ProfileAxis& a : axes) {
+      const std::optional<std::size_t> j = CarrierIndex(a.field);
+      if (!j) continue;
+      GlobalProfile* prof = ProfileNamed(a.name);
+      if (!prof) continue;
+      prof->standard_error = InGlobalUnit(a.field, std::sqrt(std::max(0.0, cov[*j * nx + *j])));
+      std::vector<double> along(nc, 0.0);
+      for (std::size_t i = 0; i < nx; ++i)
+        for (std::size_t c = 0; c < nc; ++c) along[c] += inv[i * nx + *j] * score[i][c];
+      const double clustered = se_of(along, true), independent = se_of(along, false);
+      if (clustered > 0) prof->effective_pixels = fit_.sampled_pixels * (independent * independent) / (clustered * clustered);
+    }
+  }
+
+  GlobalProfile* ProfileNamed(const std::string& name) {
+    for (GlobalProfile& p : fit_.profiles)
+      if (p.parameter == name) return &p;
+    return nullptr;
+  }
+
+  // Step 3's resolution (joint_fit.h): the gradient of F on a θm column with
+  // every interval halved, by the same central differences as the model's;
+  // δ = −H⁻¹ (∇F_fine − ∇F); resolution = 4/3 |δ| per global.
+  void Resolution(const std::vector<ProfileAxis>& axes) {
+    const std::size_t nx = x_best_.size();
+    const std::vector<double> inv = InverseHessian();
+    const std::vector<double>& theta = ax_.theta_m_deg;
+    if (inv.empty() || theta.size() < 2) return;
+    for (std::size_t i = 0; i < nx; ++i)
+      if (score_plus_[i].empty()) return;  // one-sided: the gradient is not comparable
+    fine_theta_.clear();
+    for (std::size_t it = 0; it < theta.size(); ++it) {
+      if (it > 0) fine_theta_.push_back(0.5 * (theta[it - 1] + theta[it]));
+      fine_theta_.push_back(theta[it]);
+    }
+    ColumnSource fine(source_.base(), source_.cie(), fine_theta_, film_model_, o_.min_lightness);
+    std::vector<double> grad_fine(nx);
+    for (std::size_t i = 0; i < nx; ++i) {
+      std::vector<double> x = x_best_;
+      x[i] += hx_[i];
+      const double fp = RobustMean(ResidualsWith(fine, Decode(x, best_, all_)).delta_e00, active_->weight,
+                                   o_.objective, o_.trim_fraction);
+      x[i] -= 2 * hx_[i];
+      const double fm = RobustMean(ResidualsWith(fine, Decode(x, best_, all_)).delta_e00, active_->weight,
+                                   o_.objective, o_.trim_fraction);
+      grad_fine[i] = (fp - fm) / (2 * hx_[i]);
+    }
+    // The convergence left: the Newton step the model would still take.
+    const std::vector<double> remaining = NewtonDelta();
+    for (const ProfileAxis& a : axes) {
+      const std::optional<std::size_t> j = CarrierIndex(a.field);
+      if (!j) continue;
+      GlobalProfile* prof = ProfileNamed(a.name);
+      if (!prof) continue;
+      double delta = 0;
+      for (std::size_t i = 0; i < nx; ++i) delta -= inv[*j * nx + i] * (grad_fine[i] - grad_[i]);
+      const double convergence = remaining.empty() ? 0.0 : std::abs(remaining[*j]);
+      prof->resolution_theta_column = InGlobalUnit(a.field, 4.0 / 3.0 * std::abs(delta));
+      prof->resolution_convergence = InGlobalUnit(a.field, convergence);
+      prof->resolution = prof->resolution_theta_column + prof->resolution_convergence;
+    }
   }
 
   // The quadratic model's rise gᵀd + ½ dᵀHd at search point x (d = x − x*).
@@ -1440,7 +1683,7 @@ class JointFitRun {
       better_ = g;
       better_f_ = f;
     }
-    ProfilePoint pt{v, f, PairedDifference(r.delta_e00, at_best.delta_e00, sample_.weight, cap)};
+    ProfilePoint pt{v, f, PairedDifference(r.delta_e00, at_best.delta_e00, sample_, cap)};
     pt.stats.mean = f - best_f_;  // the objective's own difference (trimmed or mean)
     return pt;
   }
@@ -1487,7 +1730,7 @@ class JointFitRun {
       return std::clamp(v, a.lo, a.hi);
     };
     const auto closed = [&](const ProfilePoint& pt) {
-      return pt.stats.mean > std::max(o_.interval_z * pt.stats.se, o_.interval_min_de);
+      return pt.stats.mean > IntervalLevelAt(pt.stats);
     };
     const auto held = [&](double v) { return a.log ? std::log(v) : v; };
     for (int side : {-1, 1}) {
@@ -1533,9 +1776,16 @@ class JointFitRun {
     return prof;
   }
 
+  // The rise a profile point may have and stay inside the interval:
+  // (z/2)·SE of its paired difference (joint_fit.h, step 3), or the
+  // optional floor.
+  double IntervalLevelAt(const PairedStats& stats) const {
+    return std::max(0.5 * IntervalZ(o_.interval_level) * stats.se, o_.interval_min_de);
+  }
+
   // The profile's points ascending and its interval: the bound on each side
-  // where r = mean / max(z·SE, interval_min_de), which rises from 0 at the
-  // optimum (mean ∝ Δ², SE ∝ |Δ| there), crosses 1, interpolated linearly.
+  // where r = mean / IntervalLevelAt, which rises from 0 at the optimum
+  // (mean ∝ Δ², SE ∝ |Δ| there), crosses 1, interpolated linearly.
   void AssembleProfile(const ProfileAxis& a, const std::vector<ProfilePoint>& lower,
                        const std::vector<ProfilePoint>& upper, GlobalProfile& prof) const {
     for (auto it = lower.rbegin(); it != lower.rend(); ++it) {
@@ -1557,7 +1807,7 @@ class JointFitRun {
     const auto bound = [&](const std::vector<ProfilePoint>& pts, bool& open) {
       double prev_v = prof.best, prev_r = 0;
       for (const ProfilePoint& pt : pts) {
-        const double level = std::max(o_.interval_z * pt.stats.se, o_.interval_min_de);
+        const double level = IntervalLevelAt(pt.stats);
         const double r = level > 0 ? pt.stats.mean / level : (pt.stats.mean > 0 ? kInf : 0.0);
         if (r > 1) {
           open = false;
@@ -1606,10 +1856,16 @@ class JointFitRun {
   // search's own f tolerance (1e-5) two of three well-identified scenes
   // restarted for nothing; the flat valley that needed it was 1e-3 lower.
   static constexpr double kMinProfileImprovement = 1e-4;
+  static constexpr int kNewtonSteps = 2;  // Profiles: Newton steps on the quadratic model before the profiles
   static constexpr double kModelRiseFactor = 2.0;  // F's rise beyond this × the model's: polish (EvaluateProfilePoint)
   static constexpr int kContinuationEvaluations = 40;  // per profile point with the white balance (EvaluateProfilePoint)
   // Step 3's quadratic model at the optimum: x*, ∇F, H (row-major nx × nx).
   std::vector<double> x_best_, grad_, hess_;
+  // Its difference steps and the per-pixel residuals at x* ± h_i e_i (empty
+  // where the difference was one-sided): the scores of Sandwich.
+  std::vector<double> hx_;
+  std::vector<std::vector<double>> score_plus_, score_minus_;
+  std::vector<double> fine_theta_;  // Resolution's θm axis (a ColumnSource keeps a reference)
 };
 
 }  // namespace

@@ -37,19 +37,57 @@
 //     through its constraint linearised in (p, T)); where the reduced Hessian
 //     is not positive definite (a flat valley) each point is re-optimised by
 //     Nelder–Mead, and points beyond the grid are polished by a short
-//     Nelder–Mead.  The interval is the set of values
-//     that a paired test over the fit sample cannot tell from the optimum:
-//     with d_i the difference of pixel i's residual at the profile point
-//     and at the optimum, the value is inside while mean(d) ≤ z·SE(mean d)
-//     (z = interval_z = 2, one-sided ≈ 98 %) — or mean(d) ≤ interval_min_de
-//     (0.005 ΔE00), whichever is larger — interpolated linearly between
-//     profile points.  A paired test is used because the two objectives share
-//     their pixels: their difference is far less noisy than either (a
-//     bootstrap would cost a refit per replicate).  An interval that reaches
+//     Nelder–Mead.
+//     The interval, at a stated two-sided level (interval_level, 0.95;
+//     z = Φ⁻¹((1 + level)/2) = 1.96), is the set of values whose paired
+//     rise over the optimum satisfies
+//
+//       mean(d) ≤ (z/2) · SE(mean d),
+//
+//     d_i the difference of pixel i's residual at the profile point and at
+//     the optimum, interpolated linearly between profile points.  Why z/2:
+//     F is an M-estimator's objective, F(θ) = Σ w_i ρ_i(θ) / Σ w_i.  Along
+//     the profile (the others re-optimised) mean(d) ≈ ½ H_p Δ² and
+//     SE(mean d) ≈ |Δ| σ_s/√n, with H_p the profile's curvature and s_i
+//     pixel i's score along the profile's path; the rule then holds for
+//     |Δ| ≤ z σ_s/(H_p √n), and σ_s²/(n H_p²) is exactly the sandwich
+//     variance (H⁻¹ V H⁻¹)_jj/n of the global (Huber 1967; with H u = H_p e_j
+//     for the path's direction u).  So the interval is the sandwich Wald
+//     interval where F is quadratic, and follows the profile's own shape
+//     where it is not.  (The rule mean(d) ≤ z·SE gives about 2z standard
+//     errors.)  The paired difference is far less noisy than either
+//     objective, and no refit per replicate is needed (as a bootstrap
+//     would).  SE(mean d) is clustered by image tile (FitSample::tiles,
+//     the cluster-robust "sandwich" of Liang & Zeger 1986):
+//     SE² = T/(T − 1) Σ_t S_t² / n², S_t = Σ_{i in tile t} (d_i − mean d),
+//     so that neighbouring pixels that share a grain's colour or demosaiced
+//     noise count as what they are; without tiles, the pixels are taken as
+//     independent.  The fit sample is every valid pixel up to fit_sample
+//     (4096 a frame by default) and, with --shared-globals, every frame's, so
+//     the intervals narrow as 1/√(frames).  An interval that reaches
 //     the end of its profile is open there (the true interval is wider;
 //     the profile is extended by up to four doubling steps first); a global
 //     whose interval is open on both sides, or open on a side short of the
 //     axis' end, is flagged not identifiable.
+//     Also reported per global: its sandwich standard error (the covariance
+//     H⁻¹ V H⁻¹ of all fitted coordinates, V the tile-clustered covariance
+//     of the per-pixel scores, from the same central differences as H), the
+//     effective number of independent pixels of its score (n · iid
+//     variance / clustered variance), and its resolution — the systematic
+//     error the fit's θm column leaves (the per-pixel minimum runs along
+//     chords between θm nodes): one Newton step of the objective on a
+//     column with every θm interval halved, δ = −H⁻¹ (∇F_fine − ∇F), is the
+//     change the finer column would make; the chord error is O(h²), so the
+//     bias of the fit is about 4/3 · |δ| (Richardson), reported as the
+//     chord part of the resolution; its other part is the convergence left,
+//     the Newton step −H⁻¹ ∇F the quadratic model would still take.  Both
+//     are reported, apart from the statistical interval.  D0 and α are
+//     continuous in the fit (no node spacing of theirs enters).  Before the
+//     profiles, up to two Newton steps on that model are taken where they
+//     lower F: Nelder–Mead stops within tolerances that are many standard
+//     errors on nearly noise-free (16-bit) frames.
+//     interval_min_de (0 by default) adds an optional fixed floor: a value is
+//     also inside while mean(d) ≤ interval_min_de.
 //
 // White balance (`--fit white-balance`, issue 15 item 3): per-channel gains
 // w = (w_R, w_G, w_B) of the camera model (common/colour/camera_profile.h)
@@ -102,6 +140,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -152,13 +191,15 @@ struct JointFitOptions {
   std::size_t coarse_pixels = 256;
   std::size_t coarse_d0_max = 14, coarse_alpha_max = 5;
   int profile_points = 5;  // per global, odd, ≥ 3 (more where the interval is still open)
-  double interval_z = 2.0;
-  // A value is inside the interval while its objective rise is within
-  // max(z·SE, interval_min_de): the paired SE collapses when the pixels
-  // repeat one colour (every facet flat), where the data cannot tell the
-  // values apart however small the SE.  0.005 ΔE00 is far below what a
-  // camera resolves.
-  double interval_min_de = 0.005;
+  // The intervals' two-sided confidence level, in (0, 1) (step 3).
+  double interval_level = 0.95;
+  // An optional floor: a value is also inside the interval while its
+  // objective rise is at most this (ΔE00).  0 (the default): the data alone
+  // set the interval; the systematic part is reported apart (resolution).
+  double interval_min_de = 0.0;
+  // Step 3's resolution estimate (one Newton step on a θm column twice as
+  // fine, about 2·n + 1 evaluations at twice a column's cost).
+  bool resolution = true;
   double mismatch_de = 2.0;  // objective above this: model_mismatch
   int screen_candidates = 8;
   double min_lightness = 1.0;  // model nodes darker than this L* are not candidates (the table's rule)
@@ -173,7 +214,20 @@ struct GlobalProfile {
   double best = 0, lo = 0, hi = 0;           // the optimum and its interval
   bool lo_open = false, hi_open = false;     // the interval reaches the profile's end there
   bool identifiable = true;                  // see the file comment, step 3
+  // Step 3, in the global's own unit (NaN where not computed): the sandwich
+  // standard error, the θm column's systematic resolution (≈ 4/3 |δ|) and
+  // the effective number of independent pixels of the global's score.
+  double standard_error = std::numeric_limits<double>::quiet_NaN();
+  double resolution = std::numeric_limits<double>::quiet_NaN();
+  // Its two parts: the θm column's chord error (4/3 |δ|) and the
+  // convergence left (the Newton step the quadratic model would still take).
+  double resolution_theta_column = std::numeric_limits<double>::quiet_NaN();
+  double resolution_convergence = std::numeric_limits<double>::quiet_NaN();
+  double effective_pixels = std::numeric_limits<double>::quiet_NaN();
 };
+
+// The z of a two-sided level: Φ⁻¹((1 + level)/2).
+double IntervalZ(double level);
 
 struct JointFit {
   double d0_nm = 0, roughness = 0, gain = 1, objective = 0;
@@ -189,6 +243,15 @@ struct JointFit {
   bool white_balance_at_bound = false;  // w_R or w_B (or its interval) at the search range's end
   bool model_mismatch = false;
   std::vector<GlobalProfile> profiles;
+  // Step 3's sandwich covariance H⁻¹ V H⁻¹ of the fitted search coordinates
+  // (names in covariance_coordinates: "film_parameter", "d0_nm" or, with the
+  // film index, "optical_thickness_nm", "roughness", "log_gain",
+  // "log_white_balance_r", "log_white_balance_b"), row-major; empty where
+  // the Hessian is not positive definite.
+  std::vector<std::string> covariance_coordinates;
+  std::vector<double> covariance;
+  double sampled_pixels = 0;       // Σ of the sample's weights
+  std::uint32_t sample_tiles = 0;  // tiles the sample's pixels lie in (0: not known, taken as independent)
   // Step 1: the coarse grid, objective [iD0][iα] (NaN where not evaluated) and its gains.
   std::vector<double> coarse_d0_nm, coarse_roughness, coarse_objective, coarse_gain;
   std::size_t sample_colours = 0, coarse_colours = 0;
@@ -197,6 +260,7 @@ struct JointFit {
   // Step 3: profile points re-optimised where the quadratic model was poor
   // (with the white balance: every point, by continuation).
   int profile_polished_points = 0;
+  int newton_steps = 0;      // step 3: Newton steps on the quadratic model taken before the profiles
   int profile_restarts = 0;  // step 3 found a lower point and the fit moved there (at most 2)
   double coarse_s = 0, local_s = 0, profile_s = 0;                     // wall time per step
 };

@@ -58,6 +58,12 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                              {"best", p.best},
                              {"interval", {p.lo, p.hi}},
                              {"interval_open", {p.lo_open, p.hi_open}},
+                             {"standard_error", NumberOrNull(p.standard_error)},
+                             {"resolution", NumberOrNull(p.resolution)},
+                             {"resolution_parts",
+                              {{"theta_column", NumberOrNull(p.resolution_theta_column)},
+                               {"convergence", NumberOrNull(p.resolution_convergence)}}},
+                             {"effective_pixels", NumberOrNull(p.effective_pixels)},
                              {"identifiable", p.identifiable}};
     identifiable = identifiable && p.identifiable;
   }
@@ -80,11 +86,21 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                         {"identifiable", identifiable}}},
                       {"mismatch_de", o.mismatch_de},
                       {"interval",
-                       {{"method", "paired"},
-                        {"z", o.interval_z},
+                       {{"method", "profile, sandwich threshold"},
+                        {"level", o.interval_level},
+                        {"z", IntervalZ(o.interval_level)},
+                        {"floor_de00", o.interval_min_de},
                         {"rule",
-                         "values whose objective exceeds the optimum's by at most z standard errors of the paired "
-                         "per-pixel difference over the fit sample"}}},
+                         "two-sided interval at `level`: the values whose objective exceeds the optimum's by at most "
+                         "z/2 standard errors of the paired per-pixel difference over the fit sample (the sandwich "
+                         "Wald interval where the objective is quadratic), standard errors clustered by image tile; "
+                         "`resolution` per global is the systematic error of the fit's theta_m column, apart"},
+                        {"sampled_pixels", f.sampled_pixels},
+                        {"tiles", f.sample_tiles}}},
+                      {"covariance",
+                       {{"coordinates", f.covariance_coordinates},
+                        {"matrix", f.covariance},
+                        {"layout", "matrix[i * n + j], the fitted search coordinates (log for the gains)"}}},
                       {"profiles", profiles},
                       {"coarse",
                        {{"d0_nm", f.coarse_d0_nm},
@@ -98,6 +114,7 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                       {"evaluations_coarse", f.coarse_evaluations},
                       {"evaluations_local", f.local_evaluations},
                       {"profile_restarts", f.profile_restarts},
+                      {"newton_steps", f.newton_steps},
                       {"profile_polished_points", f.profile_polished_points},
                       {"seconds", {{"coarse", f.coarse_s}, {"local", f.local_s}, {"profiles", f.profile_s}}},
                       {"node_index", "refers to the theta_m column regenerated at the fitted globals"}};
@@ -189,6 +206,19 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
   j["valid_pixels"] = r.valid_pixels;
   j["masked_pixels"] = r.masked_by_reason;
   j["distinct_colours"] = r.distinct_colours;
+  j["noise"] = {{"sigma_dn", {NumberOrNull(r.noise.sigma_dn[0]), NumberOrNull(r.noise.sigma_dn[1]),
+                              NumberOrNull(r.noise.sigma_dn[2])}},
+                {"channels", {"R", "G", "B"}},
+                {"pairs", r.noise.pairs},
+                {"pairs_rejected_as_edges", r.noise.rejected},
+                {"predicted_delta_e00", {{"median", NumberOrNull(r.noise_de00_median)},
+                                         {"p10", NumberOrNull(r.noise_de00_p10)},
+                                         {"p90", NumberOrNull(r.noise_de00_p90)}}},
+                {"estimator",
+                 "per channel, sigma = s / sqrt(2), s the SD of the core of the differences d of horizontal and "
+                 "vertical neighbours (valid, no channel at 0 or full scale), by iterated truncation at 2.5 s with "
+                 "the truncated normal's variance share corrected, from the MAD's scale; the predicted dE00 of a colour is sqrt(sum_c sigma_c^2 (dE00 per code of channel c)^2) "
+                 "through the camera decode at the fitted gain"}};
   j["search_points"] = r.search_points;
   j["table_nodes_read"] = r.table_nodes_read;
   const CameraProfileRecord camera = RecordOf(o.camera);

@@ -50,6 +50,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_node_search:invert_lib"
   "test_quicklook:invert_lib"
   "test_joint_fit:invert_lib"
+  "test_noise_model:invert_lib"
   "test_global_fit:invert_lib,lutgen_lib"
   "test_invert_cli:invert_lib,lutgen_lib"
   "test_calibration:invert_lib,lutgen_lib"

@@ -2,10 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 
 #include "invert/golden_section.h"
 #include "common/io/table_io.h"
 #include "common/core/units.h"
+#include "common/core/mask_codes.h"
 #include "invert/global_fit.h"
 #include "tests/invert_test_util.h"
 
@@ -108,6 +110,55 @@ TEST(MakeFitSample, LeavesOutExcludedColours) {
     EXPECT_TRUE(some.xyz_image[i] == c.xyz_image[0] || some.xyz_image[i] == c.xyz_image[3]);
   }
   EXPECT_DOUBLE_EQ(total, 2.0);
+}
+
+TEST(MakeFitSample, TilesRecordWhereTheDrawnPixelsLieWithoutChangingTheDraw) {
+  // A 100 × 70 frame of 12 colours in horizontal bands (so a colour's
+  // pixels lie in known rows), a masked column and an excluded colour.
+  RgbImage img;
+  img.width = 100;
+  img.height = 70;
+  img.bits = 8;
+  std::mt19937_64 rng(3);
+  for (int y = 0; y < 70; ++y)
+    for (int x = 0; x < 100; ++x) {
+      const auto band = static_cast<std::uint16_t>(10 + 15 * ((y / 6 + (rng() % 2 == 0 && x % 7 == 0)) % 12));
+      for (const std::uint16_t v : {band, static_cast<std::uint16_t>(band + 1), static_cast<std::uint16_t>(90)})
+        img.rgb.push_back(v);
+    }
+  std::vector<std::uint8_t> mask(img.pixel_count(), kMaskValid);
+  for (int y = 0; y < 70; ++y) mask[static_cast<std::size_t>(y) * 100 + 3] = kMaskShadow;
+  const DistinctColours c = CompactColours(img, mask);
+  std::vector<char> excluded(c.count.size(), 0);
+  excluded[1] = 1;
+  const int side = FitTileSidePx(100, 70);
+  EXPECT_EQ(side, 10);  // √(7000/64) = 10.5
+  for (const std::size_t max_pixels : {std::size_t{500}, std::size_t{1000000}}) {
+    const FitSample plain = MakeFitSample(c, max_pixels, 9, excluded);
+    const FitSample tiled = MakeFitSample(c, max_pixels, 9, excluded, 100);
+    EXPECT_EQ(plain.xyz_image, tiled.xyz_image) << max_pixels;
+    EXPECT_EQ(plain.weight, tiled.weight) << max_pixels;
+    EXPECT_TRUE(plain.tiles.empty());
+    ASSERT_FALSE(tiled.tiles.empty());
+    EXPECT_LE(tiled.tile_count, 10u * 7u);
+    // Per colour the tiles' counts add up to its weight, and every tile
+    // holds pixels of that colour.
+    std::vector<double> sum(tiled.weight.size(), 0.0);
+    for (const FitSample::TileCount& t : tiled.tiles) {
+      ASSERT_LT(t.colour, tiled.weight.size());
+      ASSERT_LT(t.tile, tiled.tile_count);
+      sum[t.colour] += t.count;
+      bool found = false;
+      const int tx = static_cast<int>(t.tile % 10), ty = static_cast<int>(t.tile / 10);
+      for (int y = ty * side; y < std::min(70, (ty + 1) * side) && !found; ++y)
+        for (int x = tx * side; x < std::min(100, (tx + 1) * side) && !found; ++x) {
+          const std::uint32_t k = c.pixel_colour[static_cast<std::size_t>(y) * 100 + x];
+          found = k != DistinctColours::kNone && c.xyz_image[k] == tiled.xyz_image[t.colour];
+        }
+      EXPECT_TRUE(found) << "tile " << t.tile;
+    }
+    for (std::size_t i = 0; i < sum.size(); ++i) EXPECT_DOUBLE_EQ(sum[i], tiled.weight[i]) << i;
+  }
 }
 
 TEST(SweepD0, FindsTheRenderedThicknessAndGain) {

@@ -273,7 +273,10 @@ TEST(JointFitOptions, OutOfRangeValuesAreRefusedNamingTheQuantity) {
   o.profile_points = 4;
   EXPECT_THROW(CheckJointFitOptions(o), InputError);
   o = JointFitOptions{};
-  o.interval_z = std::nan("");
+  o.interval_level = std::nan("");
+  EXPECT_THROW(CheckJointFitOptions(o), InputError);
+  o = JointFitOptions{};
+  o.interval_level = 1.0;  // a two-sided level is below 1
   EXPECT_THROW(CheckJointFitOptions(o), InputError);
   o = JointFitOptions{};
   o.screen_candidates = 17;

@@ -1,6 +1,8 @@
 // common/core/statistics.h against numpy's percentile (definition 7 of
 // Hyndman & Fan 1996, numpy's default "linear"), whose values for these
-// inputs are worked out by hand below, and against a sort on random data.
+// inputs are worked out by hand below, and against a sort on random data;
+// the normal quantile and the χ² tail against published tables and their
+// closed forms.
 #include "common/core/statistics.h"
 
 #include <gtest/gtest.h>
@@ -43,6 +45,41 @@ TEST(Percentile, EqualsTheSortedDefinitionOnRandomData) {
       EXPECT_NEAR(Percentile(copy, p), expected, 1e-12) << n << " " << p;
     }
   }
+}
+
+TEST(NormalQuantile, PublishedValuesAndSymmetry) {
+  // Φ⁻¹ at the usual levels (Abramowitz & Stegun 1964, table 26.5, to the
+  // digits given there and beyond by the identity Φ(Φ⁻¹(p)) = p below).
+  EXPECT_NEAR(NormalQuantile(0.975), 1.959963984540054, 1e-13);
+  EXPECT_NEAR(NormalQuantile(0.995), 2.575829303548901, 1e-13);
+  EXPECT_NEAR(NormalQuantile(0.5), 0.0, 1e-15);
+  EXPECT_NEAR(NormalQuantile(0.841344746068543), 1.0, 1e-12);
+  for (const double p : {1e-12, 1e-6, 0.01, 0.3, 0.7, 0.99, 1 - 1e-9}) {
+    const double x = NormalQuantile(p);
+    EXPECT_NEAR(0.5 * std::erfc(-x / std::sqrt(2.0)), p, 1e-14 + 1e-12 * p) << p;
+    // (1 − p is exact in double only where p is not tiny.)
+    if (p >= 1e-6 && p <= 1 - 1e-6) {
+      EXPECT_NEAR(NormalQuantile(1 - p), -x, 1e-9 * std::max(1.0, std::abs(x))) << p;
+    }
+  }
+  EXPECT_TRUE(std::isnan(NormalQuantile(0.0)));
+  EXPECT_TRUE(std::isnan(NormalQuantile(1.0)));
+  EXPECT_TRUE(std::isnan(NormalQuantile(std::nan(""))));
+}
+
+TEST(ChiSquareSurvival, ClosedFormsAndPublishedCriticalValues) {
+  // k = 2: Q = exp(−x/2); k = 1: Q = erfc(√(x/2)).
+  for (const double x : {0.1, 1.0, 4.0, 20.0}) {
+    EXPECT_NEAR(ChiSquareSurvival(x, 2), std::exp(-x / 2), 1e-13) << x;
+    EXPECT_NEAR(ChiSquareSurvival(x, 1), std::erfc(std::sqrt(x / 2)), 1e-13) << x;
+  }
+  // Critical values at 5 % and 1 % (NIST/SEMATECH e-Handbook, table 1.3.6.7.4).
+  EXPECT_NEAR(ChiSquareSurvival(3.841, 1), 0.05, 1e-4);
+  EXPECT_NEAR(ChiSquareSurvival(11.345, 3), 0.01, 1e-4);
+  EXPECT_NEAR(ChiSquareSurvival(23.209, 10), 0.01, 1e-4);
+  EXPECT_NEAR(ChiSquareSurvival(67.505, 50), 0.05, 1e-4);
+  EXPECT_DOUBLE_EQ(ChiSquareSurvival(0.0, 4), 1.0);
+  EXPECT_TRUE(std::isnan(ChiSquareSurvival(1.0, 0.0)));
 }
 
 }  // namespace

@@ -167,6 +167,48 @@ TEST_F(Validation, EightBitOneDnPaperModeMeetsTheIssueTargets) {
   EXPECT_FALSE(r.result.roughness_at_table_edge);
 }
 
+TEST_F(Validation, IntervalsAreTheSandwichWaldIntervalAtTheirLevelAndTheNoiseIsEstimated) {
+  // A 128² 8-bit frame with 1 DN of noise.  Two independent computations of
+  // the same precision: the profile rule (mean rise ≤ (z/2)·SE of the
+  // paired difference) and the sandwich covariance H⁻¹VH⁻¹ from the
+  // per-pixel scores.  Where F is quadratic the profile's half-width is
+  // z·SE = 1.96·SE (joint_fit.h, step 3); the former rule (rise ≤ z·SE)
+  // gave about 2z·SE, twice this.  The frame's noise is found from the
+  // frame: 1 DN of Gaussian noise plus the codes' rounding.
+  SceneOptions so;
+  so.width = so.height = 128;
+  so.noise_dn = 1.0;
+  const SceneRun r = RenderAndInvert(dir_, base_table_, so);
+  ASSERT_TRUE(r.result.joint_fit.has_value());
+  const JointFit& f = *r.result.joint_fit;
+  ASSERT_EQ(f.profiles.size(), 3u);
+  ASSERT_EQ(f.covariance.size(), 9u);
+  EXPECT_GT(f.sample_tiles, 30u);
+  for (std::size_t k = 0; k < f.profiles.size(); ++k) {
+    const GlobalProfile& p = f.profiles[k];
+    ASSERT_TRUE(std::isfinite(p.standard_error)) << p.parameter;
+    const double half_width = 0.5 * (p.hi - p.lo);
+    EXPECT_GT(half_width / (1.96 * p.standard_error), 0.75) << p.parameter;
+    EXPECT_LT(half_width / (1.96 * p.standard_error), 1.5) << p.parameter;
+    // The effective pixels of a score are at most a few times the sample
+    // (the clustered variance can fall below the independent one by
+    // chance) and at least a tenth of it on this frame of small grains.
+    EXPECT_GT(p.effective_pixels, 0.1 * f.sampled_pixels) << p.parameter;
+    EXPECT_LT(p.effective_pixels, 3.0 * f.sampled_pixels) << p.parameter;
+    EXPECT_GE(p.resolution, 0.0) << p.parameter;
+    EXPECT_NEAR(p.resolution, p.resolution_theta_column + p.resolution_convergence, 1e-12) << p.parameter;
+  }
+  // The covariance is symmetric with positive variances.
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_GT(f.covariance[i * 3 + i], 0.0);
+    for (std::size_t j = 0; j < 3; ++j) EXPECT_DOUBLE_EQ(f.covariance[i * 3 + j], f.covariance[j * 3 + i]);
+  }
+  const double code_noise = std::sqrt(1.0 + 1.0 / 12.0);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(r.result.noise.sigma_dn[c] / code_noise, 1.0, 0.1) << c;
+  EXPECT_GT(r.result.noise_de00_median, 0.2);
+  EXPECT_LT(r.result.noise_de00_median, 1.0);
+}
+
 TEST_F(Validation, FacetsNearTheEscapeCutoff) {
   SceneOptions so;
   so.width = so.height = 48;
