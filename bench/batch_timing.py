@@ -15,13 +15,13 @@ whole processes, in one run:
   from what running a frame per core saves;
 - ``shared``: the same with ``--shared-globals`` (one joint fit over a sample
   drawn from every frame);
-- both batches again with ``--interval-de 0`` (untimed), for the intervals'
-  statistical part.
+- both batches again with ``--interval-de 0.005`` (untimed): the former
+  default's fixed ΔE00 floor, which more data could not narrow.
 
 Checked in the same run: every frame's ``theta_m_deg`` and ``thickness_nm``
 of ``batch`` equal the separate run's (bit for bit, NaN where masked), and the
 widths of the globals' intervals of ``shared`` against the narrowest of any
-single frame, with the interval's ΔE00 floor and without it. Writes a Markdown file (default bench/results/batch.md).
+single frame, at the defaults (no floor) and with the former floor. Writes a Markdown file (default bench/results/batch.md).
 
     OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 bench/batch_timing.py [--quick] [--frames N] [--size S]
                      [--build build] [--out FILE]
@@ -115,11 +115,11 @@ def main():
                         "--frames-at-once", "1"])
         t_shared = run([invert, "--images", listing, "--table", table, "--out", f"{work}/shared", "--shared-globals"])
 
-        # The intervals without their ΔE00 floor (--interval-de 0): the
-        # statistical part, which more data narrows (the floor caps both).
-        run([invert, "--images", listing, "--table", table, "--out", f"{work}/batch0", "--interval-de", "0"])
+        # The intervals with the former default's ΔE00 floor (--interval-de
+        # 0.005), which caps both and which more data cannot narrow.
+        run([invert, "--images", listing, "--table", table, "--out", f"{work}/batch0", "--interval-de", "0.005"])
         run([invert, "--images", listing, "--table", table, "--out", f"{work}/shared0", "--shared-globals",
-             "--interval-de", "0"])
+             "--interval-de", "0.005"])
         batch = json.load(open(f"{work}/batch/batch_summary.json"))["frames"]
         identical = 0
         for i, fr in enumerate(batch):
@@ -128,8 +128,8 @@ def main():
             mb, ms = maps(f"{work}/batch/{fr['folder']}/result.h5"), maps(f"{work}/separate/{i:03d}/result.h5")
             identical += all(same(mb[k], ms[k]) for k in mb)
         width_rows = []
-        for label, per_frame, shared_dir in (("--interval-de 0.005 (default)", "batch", "shared"),
-                                             ("--interval-de 0", "batch0", "shared0")):
+        for label, per_frame, shared_dir in (("defaults (no floor)", "batch", "shared"),
+                                             ("--interval-de 0.005 (former floor)", "batch0", "shared0")):
             frames_w = [interval_widths(fr) for fr in json.load(open(f"{work}/{per_frame}/batch_summary.json"))["frames"]]
             shared_w = interval_widths(json.load(open(f"{work}/{shared_dir}/batch_summary.json"))["shared_globals"])
             for g in GLOBALS:

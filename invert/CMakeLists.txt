@@ -13,6 +13,7 @@ add_library(invert_lib
   grain.cpp
   grain_fit.cpp
   height_analysis.cpp
+  homogeneity.cpp
   inversion.cpp
   invert_files.cpp
   joint_fit.cpp

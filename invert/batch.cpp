@@ -57,6 +57,7 @@ FitSample MergeFitSamples(const std::vector<const FitSample*>& samples) {
       if (inserted) {
         merged.xyz_image.push_back(x);
         merged.weight.push_back(s->weight[i]);
+        if (i < s->codes.size()) merged.codes.push_back(s->codes[i]);
       } else {
         merged.weight[it->second] += s->weight[i];
       }
@@ -66,12 +67,21 @@ FitSample MergeFitSamples(const std::vector<const FitSample*>& samples) {
       merged.tiles.push_back({slot[t.colour], merged.tile_count + t.tile, t.count});
     merged.tile_count += s->tile_count;
   }
+  // Codes only where every frame had them, at one full scale.
+  bool one_scale = !samples.empty();
+  for (const FitSample* s : samples) one_scale = one_scale && s->max_code == samples.front()->max_code && s->max_code > 0;
+  if (one_scale && merged.codes.size() == merged.xyz_image.size()) {
+    merged.max_code = samples.front()->max_code;
+  } else {
+    merged.codes.clear();
+  }
   return merged;
 }
 
 std::optional<GlobalInterval> IntervalOf(const JointFit& fit, const std::string& parameter) {
   for (const GlobalProfile& p : fit.profiles)
-    if (p.parameter == parameter) return GlobalInterval{p.lo, p.hi, p.lo_open, p.hi_open};
+    if (p.parameter == parameter)
+      return GlobalInterval{p.lo, p.hi, p.lo_open, p.hi_open, p.standard_error, p.resolution};
   return std::nullopt;
 }
 
@@ -102,6 +112,7 @@ class BatchRun {
     for (std::size_t i = 0; i < todo.size(); ++i) todo[i] = i;
     if (o_.shared_globals) todo = FitSharedGlobals(todo);
     InvertFrames(todo);
+    if (!o_.shared_globals) TestFramesForOneSample();
     result_.search_indices_built = indices_.size();
     result_.total_s = SecondsSince(start);
     WriteBatchSummary(result_, o_, o_.out_dir);
@@ -208,13 +219,27 @@ class BatchRun {
     std::vector<std::size_t> sampled;
     std::vector<const FitSample*> fine, coarse;
     std::size_t clipped = 0;
+    // The noise of the merged sample: per channel the RMS of the frames'
+    // estimates, weighted by their sampled pixels (frames of one sample
+    // and one camera: alike).
+    std::array<double, 3> noise_sq{0.0, 0.0, 0.0};
+    double noise_weight = 0;
+    bool noise_known = true;
     for (std::size_t i : todo)
       if (samples[i]) {
         sampled.push_back(i);
         fine.push_back(&samples[i]->sample);
         coarse.push_back(&samples[i]->coarse);
         clipped += samples[i]->clipped_pixels_left_out;
-        for (double w : samples[i]->sample.weight) shared.sampled_pixels += static_cast<std::size_t>(w);
+        double frame_pixels = 0;
+        for (double w : samples[i]->sample.weight) {
+          shared.sampled_pixels += static_cast<std::size_t>(w);
+          frame_pixels += w;
+        }
+        noise_known = noise_known && samples[i]->noise.estimated();
+        for (std::size_t c = 0; c < 3; ++c)
+          noise_sq[c] += frame_pixels * samples[i]->noise.sigma_dn[c] * samples[i]->noise.sigma_dn[c];
+        noise_weight += frame_pixels;
         jo.min_lightness = samples[i]->min_lightness;
       }
     if (sampled.empty()) {
@@ -222,6 +247,8 @@ class BatchRun {
       return sampled;
     }
     shared.frames = sampled.size();
+    if (noise_known && noise_weight > 0)
+      for (std::size_t c = 0; c < 3; ++c) jo.noise_sigma_dn[c] = std::sqrt(noise_sq[c] / noise_weight);
     t0 = Clock::now();
     const Table& table = table_->table();
     const FacetFilmModel model = ModelFromTable(table, cie_);
@@ -245,6 +272,23 @@ class BatchRun {
   static void Fail(FrameOutcome& f, const std::exception& e) {
     f.ok = false;
     f.error = dynamic_cast<const InputError*>(&e) ? OneLine(e.what()) : "internal error: " + OneLine(e.what());
+  }
+
+  // The frames' own joint-fit globals (those with intervals) tested for
+  // one sample (homogeneity.h); nothing with fewer than two such frames.
+  void TestFramesForOneSample() {
+    const std::vector<std::string> names = {"d0_nm", "roughness", "gain"};
+    std::vector<std::vector<GlobalEstimate>> estimates(names.size());
+    for (const FrameOutcome& f : result_.frames) {
+      if (!f.ok) continue;
+      const std::optional<double> values[] = {f.d0_nm, f.roughness, f.gain};
+      const std::optional<GlobalInterval>* intervals[] = {&f.d0_interval, &f.roughness_interval, &f.gain_interval};
+      for (std::size_t g = 0; g < names.size(); ++g)
+        if (values[g] && *intervals[g])
+          estimates[g].push_back({*values[g], (*intervals[g])->standard_error, (*intervals[g])->resolution});
+    }
+    const Homogeneity h = TestHomogeneity(names, estimates);
+    if (!h.tests.empty()) result_.homogeneity = h;
   }
 
   void InvertFrames(const std::vector<std::size_t>& todo) {

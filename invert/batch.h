@@ -38,6 +38,7 @@
 
 #include "common/cli/cli_util.h"
 #include "common/io/read_limits.h"
+#include "invert/homogeneity.h"
 #include "invert/inversion.h"
 #include "invert/map_export.h"
 #include "invert/result_io.h"
@@ -93,6 +94,7 @@ int DefaultBatchWorkers(int threads, std::size_t frames);
 struct GlobalInterval {
   double lo = 0, hi = 0;
   bool lo_open = false, hi_open = false;
+  double standard_error = 0, resolution = 0;  // the joint fit's (NaN where not computed)
 };
 
 struct FrameOutcome {
@@ -126,6 +128,9 @@ struct BatchResult {
   std::optional<SharedGlobalsFit> shared;  // shared_globals, when at least one frame could be sampled
   int workers = 1, threads_per_worker = 1;
   std::size_t search_indices_built = 0;
+  // The frames' own joint-fit globals tested for one sample (homogeneity.h);
+  // per-frame globals only (with --shared-globals the frames have none).
+  std::optional<Homogeneity> homogeneity;
   double read_table_s = 0, total_s = 0;
   std::size_t failed() const;
 };

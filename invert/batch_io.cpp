@@ -160,6 +160,27 @@ nlohmann::json BatchSummaryJson(const BatchResult& r, const BatchOptions& o) {
   } else {
     j["shared_globals"] = nullptr;
   }
+  if (r.homogeneity) {
+    const Homogeneity& h = *r.homogeneity;
+    nlohmann::json tests = nlohmann::json::object();
+    for (const HomogeneityTest& t : h.tests)
+      tests[t.parameter] = {{"frames", t.frames},
+                            {"weighted_mean", t.weighted_mean},
+                            {"chi_square", t.chi_square},
+                            {"degrees_of_freedom", t.degrees_of_freedom},
+                            {"p_value", t.p_value},
+                            {"rejected", t.rejected}};
+    j["homogeneity"] = {{"frames_not_one_sample", h.frames_not_one_sample},
+                        {"level", h.level},
+                        {"per_test_level", h.per_test_level},
+                        {"tests", tests},
+                        {"method",
+                         "chi-square of each global's frame estimates about their precision-weighted mean, variance "
+                         "per frame = standard_error^2 + resolution^2, K - 1 degrees of freedom, Bonferroni over the "
+                         "globals tested"}};
+  } else {
+    j["homogeneity"] = nullptr;
+  }
   nlohmann::json frames = nlohmann::json::array();
   for (const FrameOutcome& f : r.frames) frames.push_back(FrameJson(f, r.shared.has_value()));
   j["frames"] = frames;

@@ -134,6 +134,7 @@ DistinctColours CompactColours(const RgbImage& image, const std::vector<std::uin
   FILMCOLOR_CHECK_LE(n, static_cast<std::size_t>(DistinctColours::kNone));
 
   DistinctColours out;
+  out.max_code = image.max_code();
   out.pixel_colour.assign(n, DistinctColours::kNone);
   const std::uint16_t* rgb = image.rgb.data();
 
@@ -178,14 +179,15 @@ std::vector<Vec3> DistinctLab(const DistinctColours& colours, double gain, const
 }
 
 void ApplyColourMasks(const RgbImage& image, const Vec3& white, double shadow_l, std::vector<std::uint8_t>& mask,
-                      const CameraProfile& camera) {
+                      const CameraProfile& camera, int saturation_code) {
   CheckImage(image);
+  if (saturation_code <= 0 || saturation_code > image.max_code()) saturation_code = image.max_code();
   const std::size_t n = image.pixel_count();
   // A longer mask belongs to another image: a programming error.
   FILMCOLOR_CHECK_LE(mask.size(), n);
   mask.resize(n, kMaskValid);
   const std::uint16_t* rgb = image.rgb.data();
-  const auto max_code = static_cast<std::uint16_t>(image.max_code());
+  const auto saturated = static_cast<std::uint16_t>(saturation_code);
   const CameraDecoder decoder(camera, image.max_code());
   // Y_image at which L* (gain 1, relative to `white`) equals shadow_l.
   const double y_shadow = LabToXyz({shadow_l, 0, 0}, white)[1] / 100.0;
@@ -194,7 +196,7 @@ void ApplyColourMasks(const RgbImage& image, const Vec3& white, double shadow_l,
     if (mask[i] != kMaskValid) continue;  // an earlier mask stands
     const std::uint16_t r = rgb[3 * i], g = rgb[3 * i + 1], b = rgb[3 * i + 2];
     // Saturation wins over shadow: check it first.
-    if (r == max_code || g == max_code || b == max_code) {
+    if (r >= saturated || g >= saturated || b >= saturated) {
       mask[i] = kMaskSaturated;
       continue;
     }

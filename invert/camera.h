@@ -43,6 +43,7 @@ struct DistinctColours {
   std::vector<std::uint32_t> count;             // pixels per distinct colour
   std::vector<Vec3> xyz_image;                  // per distinct colour
   std::size_t valid_pixels = 0;
+  int max_code = 0;  // the image's full scale
 };
 
 // Groups the pixels whose mask is kMaskValid by RGB triplet (an
@@ -54,11 +55,12 @@ DistinctColours CompactColours(const RgbImage& image, const std::vector<std::uin
 // Lab of every distinct colour under gain g.
 std::vector<Vec3> DistinctLab(const DistinctColours& colours, double gain, const Vec3& white);
 
-// Initial masks: saturated (any channel == max_code) and shadow (L* of the
-// pixel at gain 1 relative to `white`, through `camera`, below shadow_l).
+// Initial masks: saturated (any channel at or above saturation_code; 0 or
+// beyond full scale: full scale, max_code) and shadow (L* of the pixel at
+// gain 1 relative to `white`, through `camera`, below shadow_l).
 // Saturation wins when both apply.  `mask` is resized to the pixel count;
 // pixels already non-zero are left as they are.
 void ApplyColourMasks(const RgbImage& image, const Vec3& white, double shadow_l, std::vector<std::uint8_t>& mask,
-                      const CameraProfile& camera = SrgbCameraProfile());
+                      const CameraProfile& camera = SrgbCameraProfile(), int saturation_code = 0);
 
 }  // namespace filmcolor

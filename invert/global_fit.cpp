@@ -52,12 +52,14 @@ FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, 
   std::uint64_t usable = 0;
   for (std::size_t c = 0; c < colours.count.size(); ++c) usable += count(c);
   FitSample s;
+  s.max_code = colours.max_code;
   std::unordered_map<std::uint32_t, std::size_t> slot;
   auto add = [&](std::uint32_t colour, double w) {
     auto [it, inserted] = slot.emplace(colour, s.xyz_image.size());
     if (inserted) {
       s.xyz_image.push_back(colours.xyz_image[colour]);
       s.weight.push_back(0);
+      if (colour < colours.rgb.size()) s.codes.push_back(colours.rgb[colour]);
     }
     s.weight[it->second] += w;
     return static_cast<std::uint32_t>(it->second);
@@ -79,6 +81,12 @@ FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, 
     if (inserted) s.tiles.push_back({colour_slot, tile, 0.0});
     s.tiles[it->second].count += 1;
   };
+  const auto finish = [&]() {
+    if (s.codes.size() != s.xyz_image.size() || s.max_code <= 0) {
+      s.codes.clear();
+      s.max_code = 0;
+    }
+  };
   if (usable <= max_pixels) {
     for (std::uint32_t c = 0; c < colours.count.size(); ++c)
       if (count(c) > 0) add(c, static_cast<double>(count(c)));
@@ -87,6 +95,7 @@ FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, 
         const std::uint32_t c = colours.pixel_colour[p];
         if (c != DistinctColours::kNone && count(c) > 0) add_tile(static_cast<std::uint32_t>(slot.at(c)), p);
       }
+    finish();
     return s;
   }
   // Sample pixels (not colours): draw pixel ranks and map them through the
@@ -114,6 +123,7 @@ FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, 
     const std::uint32_t colour_slot = add(c, 1.0);
     if (with_tiles) add_tile(colour_slot, by_colour[r]);
   }
+  finish();
   return s;
 }
 

@@ -13,6 +13,7 @@
 // per-pixel solve afterwards uses every pixel.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -40,6 +41,10 @@ struct FitSample {
   };
   std::vector<TileCount> tiles;
   std::uint32_t tile_count = 0;
+  // The camera codes of each colour and their full scale (0: not known):
+  // the joint fit's noise-bias estimate adds noise to them.
+  std::vector<std::array<std::uint16_t, 3>> codes;
+  int max_code = 0;
 };
 
 // The side of the fit sample's tiles for a width × height frame: about 64

@@ -137,7 +137,8 @@ class InversionRun {
   void AnalyseHeights();         // normals, tilt histogram and fit, --roi flat crop
   void CompactPixelColours();    // the distinct colours of the valid pixels
   void FitGlobals();             // every global fit and the search index
-  void EstimateNoise();          // the frame's camera noise and its ΔE00 at the fitted gain
+  void EstimateNoise();          // the frame's camera noise (noise_model.h)
+  void PredictNoiseDeltaE00();   // ... and its ΔE00 at the fitted gain
   void FitPaperGlobals();        // paper mode: the joint fit, or the sweep, α/g and D0 refinement
   void SweepPaperD0(const FitSample& sample);  // paper mode: the D0 sweep at θm = 0
   void FitPaperJoint();          // paper mode, --d0-method joint: every global at once
@@ -219,11 +220,12 @@ InversionResult InversionRun::Run() {
   result_.camera = o_.camera;
   ReadInputs();
   ReadTable();
+  EstimateNoise();
   InitialMasks();
   AnalyseHeights();
   CompactPixelColours();
   FitGlobals();
-  EstimateNoise();
+  PredictNoiseDeltaE00();
   BuildQueries();
   SolvePixels();
   RefineAnswers();
@@ -240,10 +242,13 @@ JointFitSamples InversionRun::Samples(std::size_t coarse_pixels) {
   CheckModeOptions();
   ReadInputs();
   ReadTable();
+  EstimateNoise();
   InitialMasks();
   if (o_.roi_flat) AnalyseHeights();  // the flat square crops the region; nothing else here needs the heights
   CompactPixelColours();
-  return JointSamples(coarse_pixels);
+  JointFitSamples s = JointSamples(coarse_pixels);
+  s.noise = result_.noise;
+  return s;
 }
 
 void InversionRun::CheckModeOptions() {
@@ -351,7 +356,16 @@ void InversionRun::ReadTable() {
 // Masks: saturated, shadow, non-finite height.
 void InversionRun::InitialMasks() {
   mask_.assign(image_.pixel_count(), kMaskValid);
-  ApplyColourMasks(image_, white_, o_.shadow_l, mask_, o_.camera);
+  const int full = image_.max_code();
+  int level = full;
+  if (o_.saturation_level) {
+    if (*o_.saturation_level > 0) level = std::min(full, *o_.saturation_level);
+  } else if (result_.noise.estimated()) {
+    const double sigma = std::max({result_.noise.sigma_dn[0], result_.noise.sigma_dn[1], result_.noise.sigma_dn[2]});
+    level = full - static_cast<int>(std::ceil(std::min(kSaturationMarginSd * sigma, kSaturationMarginMax * full)));
+  }
+  result_.saturation_code = level;
+  ApplyColourMasks(image_, white_, o_.shadow_l, mask_, o_.camera, level);
   if (heights_)
     for (std::size_t i = 0; i < mask_.size(); ++i)
       if (mask_[i] == kMaskValid && !std::isfinite(heights_->height_nm[i])) mask_[i] = kMaskNonFiniteHeight;
@@ -418,11 +432,17 @@ void InversionRun::FitGlobals() {
   result_.gain_fit = gain_;
 }
 
-// The frame's noise (noise_model.h) over the valid pixels, then its
-// predicted ΔE00 per distinct colour at the fitted gain (at most 8192
-// colours, every k-th, weighted by their pixel counts).
+// The frame's noise (noise_model.h) over the region's pixels with no
+// channel at 0 or full scale (before the masks, whose saturation level it
+// sets): the joint fit's noise-bias estimate uses it too.
 void InversionRun::EstimateNoise() {
-  result_.noise = EstimateFrameNoise(image_, mask_);
+  result_.noise = EstimateFrameNoise(image_, {});
+  timer_.Done("noise");
+}
+
+// The noise's predicted ΔE00 per distinct colour at the fitted gain (at
+// most 8192 colours, every k-th, weighted by their pixel counts).
+void InversionRun::PredictNoiseDeltaE00() {
   if (result_.noise.estimated() && !colours_.rgb.empty()) {
     const CameraDecoder decoder(result_.camera, image_.max_code());
     const std::size_t n = colours_.rgb.size(), stride = std::max<std::size_t>(1, n / 8192);
@@ -443,7 +463,7 @@ void InversionRun::EstimateNoise() {
     result_.noise_de00_p10 = quantile(0.1);
     result_.noise_de00_p90 = quantile(0.9);
   }
-  timer_.Done("noise");
+  timer_.Done("noise_delta_e00");
 }
 
 // Paper mode: the joint fit (default; with the film index when asked), or
@@ -501,6 +521,7 @@ void InversionRun::FitPaperJoint() {
   jo.film_index = o_.film_index;
   jo.fit_white_balance = o_.fit_white_balance;
   jo.camera = o_.camera;
+  if (result_.noise.estimated()) jo.noise_sigma_dn = result_.noise.sigma_dn;
   if (o_.fit_white_balance && !o_.white_balance_any_theta_step) CheckWhiteBalanceThetaStep(table_.axes);
   const JointFitSamples samples = JointSamples(jo.coarse_pixels);
   jo.min_lightness = samples.min_lightness;

@@ -49,6 +49,14 @@ struct InversionOptions {
   // Image L* (gain 1) below this is shadow.  10: a pit lit at 2 % of the
   // terrace radiance (lutgen scene --shadows) has L* ≈ 7, which 5 missed.
   double shadow_l = 10.0;
+  // Pixels with a channel at or above this code are masked saturated; 0
+  // (the default): exactly full scale; unset (`auto`): full scale less 3 ×
+  // the frame's noise SD (noise_model.h), rounded up, at most 5 % of full
+  // scale — a channel within 3 σ of full scale has its noise clipped, so its
+  // colour is biased.  Not the default: it also masks pixels that are only
+  // bright, which moves grain mode's gain (set by the brightest pixels) and
+  // every mask that the scene truth counts at full scale.
+  std::optional<int> saturation_level = 0;
   std::optional<double> max_de; // pixels whose best ΔE00 exceeds this are masked
   SearchOptions search;
   bool colour_cache = true;     // invert each distinct colour once
@@ -169,6 +177,7 @@ struct InversionResult {
   // predicted RMS ΔE00 of that noise at the fitted gain: the count-weighted
   // median and 10th / 90th percentiles over the distinct colours.
   FrameNoise noise;
+  int saturation_code = 0;  // the code at and above which a channel was masked saturated
   double noise_de00_median = std::numeric_limits<double>::quiet_NaN();
   double noise_de00_p10 = std::numeric_limits<double>::quiet_NaN();
   double noise_de00_p90 = std::numeric_limits<double>::quiet_NaN();
@@ -266,6 +275,7 @@ struct JointFitSamples {
   std::size_t valid_pixels = 0;             // of the region, before the clipped ones are left out
   std::size_t clipped_pixels_left_out = 0;  // valid pixels with a channel at 0, not sampled
   double min_lightness = 1.0;               // the table's (JointFitOptions::min_lightness)
+  FrameNoise noise;                         // the frame's camera noise (noise_model.h)
 };
 JointFitSamples DrawJointFitSamples(const InversionInputs& inputs, const InversionOptions& options,
                                     std::size_t coarse_pixels);

@@ -143,6 +143,7 @@ struct CliSettings {
   std::string out_dir, mode = "paper", roi, gain = "auto", search = "certified", d0, roughness, max_de,
               certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
+  std::string noise_bias = "on", saturation_level = "0";
   std::string quicklooks = "basic", export_formats = "none";
   std::vector<std::string> fit_extra;  // --fit film-index,white-balance
   std::string film_index_model = "scale", film_index_range, white_balance_range;
@@ -204,6 +205,10 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--d0", c.d0, "Fix the macro thickness D0 (nm; a node of the table's axis)");
   app.add_option("--roughness", c.roughness, "Fix the lobe exponent alpha (a node of the table's axis)");
   app.add_option("--shadow-l", c.o.shadow_l, "Pixels with image L* (gain 1) below this are shadow")->capture_default_str();
+  app.add_option("--saturation-level", c.saturation_level,
+                 "Pixels with a channel at or above this code are saturated: 0 (exactly full scale), a code, or auto "
+                 "(full scale less 3 noise SDs of the frame, estimated from it, at most 5 % of full scale)")
+      ->capture_default_str();
   app.add_option("--max-de", c.max_de, "Mask pixels whose best dE00 exceeds this (default: none)");
   app.add_option("--knn", c.o.search.knn,
                  "kd-tree candidates re-ranked by CIEDE2000 (certified: the first ones, speed only; kdtree: more "
@@ -272,6 +277,11 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "Joint fit: the two-sided confidence level of every global's interval (profile rule with the "
                  "sandwich threshold, standard errors clustered by image tile)")
       ->check(CLI::Range(0.5, 0.9999))
+      ->capture_default_str();
+  app.add_option("--noise-bias", c.noise_bias,
+                 "Joint fit: correct D0, roughness and gain for the bias that the frame's noise gives a "
+                 "distance objective (first-order SIMEX with the noise estimated from the frame), or off")
+      ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
   app.add_option("--interval-de", c.o.joint.interval_min_de,
                  "Joint fit: an optional floor: a value is also inside its interval while its objective rise is at "
@@ -424,6 +434,16 @@ void ApplySettings(CliSettings& c) {
   }
   c.o.d0_method = c.d0_method == "sweep" ? InversionOptions::D0Method::kSweep : InversionOptions::D0Method::kJoint;
   c.o.joint.objective = c.fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
+  c.o.joint.noise_bias_correction = c.noise_bias == "on";
+  if (c.saturation_level == "auto") {
+    c.o.saturation_level.reset();
+  } else {
+    const std::optional<double> v = ParseWholeNumber(c.saturation_level);
+    if (!v || !std::isfinite(*v) || *v < 0 || *v > 65535 || *v != std::floor(*v))
+      throw InputError("--saturation-level: expected auto or a code 0..65535 (0: exactly full scale), got '" +
+                       c.saturation_level + "'");
+    c.o.saturation_level = static_cast<int>(*v);
+  }
   c.o.film_index.model = c.film_index_model == "void" ? FilmIndexModel::kVoidFraction : FilmIndexModel::kScale;
   if (c.o.film_index.model == FilmIndexModel::kVoidFraction) {
     c.o.film_index.lo = 0.0;

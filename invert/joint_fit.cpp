@@ -10,6 +10,7 @@
 #include <limits>
 #include <map>
 #include <numeric>
+#include <random>
 #include <sstream>
 #include <tuple>
 
@@ -593,6 +594,12 @@ void CheckJointFitOptions(const JointFitOptions& o) {
     throw InputError("profile points: expected an odd count >= 3, got " + std::to_string(o.profile_points));
   if (!(o.interval_level > 0 && o.interval_level < 1))
     throw InputError("interval level: expected a two-sided confidence level in (0, 1), e.g. 0.95");
+  if (o.noise_bias_replicates < 1 || o.noise_bias_replicates > 64)
+    throw InputError("noise-bias replicates: expected 1 to 64, got " + std::to_string(o.noise_bias_replicates));
+  if (!(o.noise_bias_identifiable_ratio > 0))
+    throw InputError("noise-bias identifiable ratio: expected a value > 0");
+  if (!(o.identifiable_de > 0) || !std::isfinite(o.identifiable_de))
+    throw InputError("identifiability level: expected a finite Delta E00 > 0");
   if (!(o.interval_min_de >= 0) || !std::isfinite(o.interval_min_de))
     throw InputError("interval floor: expected a finite Delta E00 >= 0");
   if (!(o.mismatch_de > 0)) throw InputError("model-mismatch level: expected a Delta E00 > 0");
@@ -805,6 +812,7 @@ class JointFitRun {
       fit_.profiles.clear();
       Profiles();
     }
+    ApplyNoiseBias();
     fit_.profile_s = SecondsSince(t0);
     return fit_;
   }
@@ -1225,6 +1233,7 @@ class JointFitRun {
     // and on 8-bit ones about one (measured: scripts/interval_coverage, the
     // errors' spread 1.4–3.6 standard errors before these steps).
     for (int k = 0; k < kNewtonSteps && NewtonStep(); ++k) QuadraticModel();
+    NoiseBias();
     const SampleResiduals at_best = ResidualsAt(best_);
     const double cap = o_.objective == FitObjective::kTrimmed
                            ? TrimThreshold(at_best.delta_e00, sample_.weight, o_.trim_fraction)
@@ -1244,9 +1253,12 @@ class JointFitRun {
     Sandwich(cap, axes);
     if (o_.resolution) Resolution(axes);
     // A global is at the table's edge when its optimum is, or when its
-    // interval reaches the axis' end: the table may be cutting the answer.
+    // interval or its identifiability range reaches the axis' end: the
+    // table may be cutting the answer.
     for (const GlobalProfile& p : fit_.profiles) {
-      const auto reaches = [&](double lo, double hi) { return p.lo <= lo + 1e-9 || p.hi >= hi - 1e-9; };
+      const auto reaches = [&](double lo, double hi) {
+        return std::min(p.lo, p.identifiable_lo) <= lo + 1e-9 || std::max(p.hi, p.identifiable_hi) >= hi - 1e-9;
+      };
       if (p.parameter == "d0_nm" && ax_.nD0() > 1) fit_.d0_at_edge = fit_.d0_at_edge || reaches(d0_lo_, d0_hi_);
       if (p.parameter == "roughness" && ax_.nAlpha() > 1)
         fit_.roughness_at_edge = fit_.roughness_at_edge || reaches(a_lo_, a_hi_);
@@ -1262,9 +1274,20 @@ class JointFitRun {
     // 126 nm) the interval stays closed but spans ±3.2 % and more, and the
     // optimum wanders inside it.
     for (GlobalProfile& p : fit_.profiles)
-      if ((p.parameter == "white_balance_r" || p.parameter == "white_balance_b") && p.lo > 0)
-        p.identifiable =
-            p.identifiable && 0.5 * std::log(p.hi / p.lo) <= std::log1p(o_.white_balance_identifiable_width);
+      if ((p.parameter == "white_balance_r" || p.parameter == "white_balance_b") && p.identifiable_lo > 0)
+        p.identifiable = p.identifiable && 0.5 * std::log(p.identifiable_hi / p.identifiable_lo) <=
+                                               std::log1p(o_.white_balance_identifiable_width);
+    // A global the data cannot pin reports its identifiability range as its
+    // interval: the statistical one is then narrow around an optimum that
+    // small systematic effects placed.
+    for (GlobalProfile& p : fit_.profiles)
+      if (!p.identifiable) {
+        p.lo = p.identifiable_lo;
+        p.hi = p.identifiable_hi;
+        p.lo_open = p.identifiable_lo_open;
+        p.hi_open = p.identifiable_hi_open;
+        p.interval_is_identifiability_range = true;
+      }
   }
 
   // The local quadratic model of F at the optimum in the search coordinates
@@ -1379,6 +1402,128 @@ class JointFitRun {
     SetOptimum(g, f);
     ++fit_.newton_steps;
     return true;
+  }
+
+  // The noise bias (joint_fit.h, step 3): δ₁ = −H⁻¹ (∇F₁ − ∇F₀) per
+  // replicate of added noise, their mean (bias_delta_) and the SD of the
+  // mean (bias_sd_), in the search coordinates.  Nothing (empty) without
+  // the noise, the codes, a positive definite Hessian or two-sided
+  // differences.
+  void NoiseBias() {
+    bias_delta_.clear();
+    bias_sd_.clear();
+    const std::array<double, 3>& sigma = o_.noise_sigma_dn;
+    const bool noise_known = std::all_of(sigma.begin(), sigma.end(), [](double v) { return v > 0 && std::isfinite(v); });
+    if (!o_.noise_bias_correction || !noise_known || o_.noise_bias_replicates < 1 || sample_.max_code <= 0 ||
+        sample_.codes.size() != sample_.xyz_image.size())
+      return;
+    const std::size_t nx = x_best_.size();
+    const std::vector<double> inv = InverseHessian();
+    if (inv.empty() || nx == 0) return;
+    for (std::size_t i = 0; i < nx; ++i)
+      if (score_plus_[i].empty()) return;
+    const CameraDecoder decoder(o_.camera, sample_.max_code);
+    std::mt19937_64 rng(o_.noise_bias_seed);
+    std::normal_distribution<double> unit(0.0, 1.0);
+    const auto replicates = static_cast<std::size_t>(o_.noise_bias_replicates);
+    std::vector<std::vector<double>> deltas;
+    for (std::size_t r = 0; r < replicates; ++r) {
+      // Noise per pixel, not per colour: a colour of weight w (w sampled
+      // pixels, in a batch often many) becomes min(w, kMaxNoisyCopies)
+      // copies, each with its own draw and an equal share of w; one draw
+      // per colour would move all its pixels together and make δ₁ far
+      // noisier (measured: 16 merged frames, δ₁'s SD 5 standard errors).
+      FitSample noisy;
+      for (std::size_t c = 0; c < sample_.codes.size(); ++c) {
+        const std::array<std::uint16_t, 3>& k = sample_.codes[c];
+        const double w = sample_.weight[c];
+        const int copies = std::clamp(static_cast<int>(std::lround(w)), 1, kMaxNoisyCopies);
+        for (int m = 0; m < copies; ++m) {
+          noisy.xyz_image.push_back(decoder.XyzAt(k[0] + sigma[0] * unit(rng), k[1] + sigma[1] * unit(rng),
+                                                  k[2] + sigma[2] * unit(rng)));
+          noisy.weight.push_back(w / copies);
+        }
+      }
+      const PreparedSample prepared = Prepare(noisy, table_, o_);
+      const PreparedSample* saved = active_;
+      active_ = &prepared;
+      std::vector<double> grad(nx);
+      bool finite = true;
+      for (std::size_t i = 0; i < nx && finite; ++i) {
+        std::vector<double> x = x_best_;
+        x[i] += hx_[i];
+        const double fp = ObjectiveAt(Decode(x, best_, all_));
+        x[i] -= 2 * hx_[i];
+        const double fm = ObjectiveAt(Decode(x, best_, all_));
+        grad[i] = (fp - fm) / (2 * hx_[i]);
+        finite = std::isfinite(grad[i]);
+      }
+      active_ = saved;
+      if (!finite) return;
+      std::vector<double> d(nx, 0.0);
+      for (std::size_t i = 0; i < nx; ++i)
+        for (std::size_t j = 0; j < nx; ++j) d[i] -= inv[i * nx + j] * (grad[j] - grad_[j]);
+      deltas.push_back(std::move(d));
+    }
+    bias_delta_.assign(nx, 0.0);
+    bias_sd_.assign(nx, 0.0);
+    const auto b = static_cast<double>(deltas.size());
+    for (const std::vector<double>& d : deltas)
+      for (std::size_t i = 0; i < nx; ++i) bias_delta_[i] += d[i] / b;
+    if (deltas.size() > 1) {
+      for (const std::vector<double>& d : deltas)
+        for (std::size_t i = 0; i < nx; ++i) bias_sd_[i] += (d[i] - bias_delta_[i]) * (d[i] - bias_delta_[i]);
+      for (std::size_t i = 0; i < nx; ++i) bias_sd_[i] = std::sqrt(bias_sd_[i] / (b - 1) / b);
+    }
+  }
+
+  // The correction x* − δ₁ applied to the answer and to every profile's
+  // optimum and interval (moved with it, widened by z·SD of δ₁ in
+  // quadrature on each side); the optimum's objective becomes F there.
+  // Where the corrected point leaves the search box, the bias is reported
+  // and nothing moves.
+  void ApplyNoiseBias() {
+    if (bias_delta_.empty()) return;
+    std::vector<double> x = x_best_;
+    for (std::size_t i = 0; i < x.size(); ++i) x[i] -= bias_delta_[i];
+    const Globals before = best_, after = Decode(x, best_, all_);
+    const bool move = Feasible(after);
+    const double z = IntervalZ(o_.interval_level);
+    const auto field_of = [](const std::string& name) -> double Globals::* {
+      if (name == "d0_nm") return &Globals::d0_nm;
+      if (name == "roughness") return &Globals::alpha;
+      if (name == "gain") return &Globals::gain;
+      if (name == "film_index") return &Globals::p;
+      if (name == "white_balance_r") return &Globals::wr;
+      return &Globals::wb;
+    };
+    for (GlobalProfile& p : fit_.profiles) {
+      double Globals::*field = field_of(p.parameter);
+      const std::optional<std::size_t> j = CarrierIndex(field);
+      if (!j) continue;
+      const bool log_axis = field == &Globals::gain || field == &Globals::wr || field == &Globals::wb;
+      p.noise_bias = before.*field - after.*field;
+      p.noise_bias_sd = InGlobalUnit(field, bias_sd_[*j]);
+      const double half_width = 0.5 * (p.hi - p.lo);
+      if (std::abs(p.noise_bias) > o_.noise_bias_identifiable_ratio * half_width) p.identifiable = false;
+      if (!move) continue;
+      const double widen = z * p.noise_bias_sd;
+      const auto shifted = [&](double v) { return log_axis ? v * (after.*field / before.*field) : v + (after.*field - before.*field); };
+      const double best = after.*field, lo = shifted(p.lo), hi = shifted(p.hi);
+      p.lo = best - std::hypot(best - lo, widen);
+      p.hi = best + std::hypot(hi - best, widen);
+      p.best = best;
+      p.noise_bias_corrected = true;
+    }
+    if (!move) return;
+    fit_.objective_uncorrected = best_f_;
+    const bool d0_edge = fit_.d0_at_edge, alpha_edge = fit_.roughness_at_edge, film_bound = fit_.film_at_bound,
+               wb_bound = fit_.white_balance_at_bound;
+    SetOptimum(after, ObjectiveAt(after));
+    fit_.d0_at_edge = fit_.d0_at_edge || d0_edge;
+    fit_.roughness_at_edge = fit_.roughness_at_edge || alpha_edge;
+    fit_.film_at_bound = fit_.film_at_bound || film_bound;
+    fit_.white_balance_at_bound = fit_.white_balance_at_bound || wb_bound;
   }
 
   // The search coordinates' names (JointFit::covariance_coordinates).
@@ -1729,8 +1874,9 @@ class JointFitRun {
       const double v = a.log ? prof.best * std::exp(a.step * step) : prof.best + a.step * step;
       return std::clamp(v, a.lo, a.hi);
     };
+    // Extended until both the interval and the identifiability range close.
     const auto closed = [&](const ProfilePoint& pt) {
-      return pt.stats.mean > IntervalLevelAt(pt.stats);
+      return pt.stats.mean > std::max(IntervalLevelAt(pt.stats), o_.identifiable_de);
     };
     const auto held = [&](double v) { return a.log ? std::log(v) : v; };
     for (int side : {-1, 1}) {
@@ -1804,10 +1950,10 @@ class JointFitRun {
       prof.delta_mean.push_back(pt.stats.mean);
       prof.delta_se.push_back(pt.stats.se);
     }
-    const auto bound = [&](const std::vector<ProfilePoint>& pts, bool& open) {
+    const auto bound = [&](const std::vector<ProfilePoint>& pts, bool& open, bool systematic) {
       double prev_v = prof.best, prev_r = 0;
       for (const ProfilePoint& pt : pts) {
-        const double level = IntervalLevelAt(pt.stats);
+        const double level = systematic ? o_.identifiable_de : IntervalLevelAt(pt.stats);
         const double r = level > 0 ? pt.stats.mean / level : (pt.stats.mean > 0 ? kInf : 0.0);
         if (r > 1) {
           open = false;
@@ -1819,14 +1965,19 @@ class JointFitRun {
       open = true;
       return prev_v;
     };
-    prof.lo = bound(lower, prof.lo_open);
-    prof.hi = bound(upper, prof.hi_open);
-    // Not identifiable: open on both sides, or open on a side short of the
-    // axis' end (the profile ran out of points before the data could tell
-    // the values apart).  Open only at an axis end is the edge flag's case.
-    const bool lo_short = prof.lo_open && prof.lo > a.lo + 1e-9 * std::max(1.0, std::abs(a.lo));
-    const bool hi_short = prof.hi_open && prof.hi < a.hi - 1e-9 * std::max(1.0, std::abs(a.hi));
-    prof.identifiable = !(prof.lo_open && prof.hi_open) && !lo_short && !hi_short;
+    prof.lo = bound(lower, prof.lo_open, false);
+    prof.hi = bound(upper, prof.hi_open, false);
+    bool& sys_lo_open = prof.identifiable_lo_open;
+    bool& sys_hi_open = prof.identifiable_hi_open;
+    prof.identifiable_lo = bound(lower, sys_lo_open, true);
+    prof.identifiable_hi = bound(upper, sys_hi_open, true);
+    // Not identifiable: the identifiability range (rise ≤ identifiable_de)
+    // open on both sides, or open on a side short of the axis' end (the
+    // profile ran out of points before the values could be told apart).
+    // Open only at an axis end is the edge flag's case.
+    const bool lo_short = sys_lo_open && prof.identifiable_lo > a.lo + 1e-9 * std::max(1.0, std::abs(a.lo));
+    const bool hi_short = sys_hi_open && prof.identifiable_hi < a.hi - 1e-9 * std::max(1.0, std::abs(a.hi));
+    prof.identifiable = !(sys_lo_open && sys_hi_open) && !lo_short && !hi_short;
   }
 
   const Table& table_;
@@ -1856,6 +2007,7 @@ class JointFitRun {
   // search's own f tolerance (1e-5) two of three well-identified scenes
   // restarted for nothing; the flat valley that needed it was 1e-3 lower.
   static constexpr double kMinProfileImprovement = 1e-4;
+  static constexpr int kMaxNoisyCopies = 16;  // NoiseBias: noisy copies of one colour at most
   static constexpr int kNewtonSteps = 2;  // Profiles: Newton steps on the quadratic model before the profiles
   static constexpr double kModelRiseFactor = 2.0;  // F's rise beyond this × the model's: polish (EvaluateProfilePoint)
   static constexpr int kContinuationEvaluations = 40;  // per profile point with the white balance (EvaluateProfilePoint)
@@ -1866,6 +2018,7 @@ class JointFitRun {
   std::vector<double> hx_;
   std::vector<std::vector<double>> score_plus_, score_minus_;
   std::vector<double> fine_theta_;  // Resolution's θm axis (a ColumnSource keeps a reference)
+  std::vector<double> bias_delta_, bias_sd_;  // NoiseBias: δ₁ and the SD of its mean, search coordinates
 };
 
 }  // namespace

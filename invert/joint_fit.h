@@ -86,8 +86,33 @@
 //     profiles, up to two Newton steps on that model are taken where they
 //     lower F: Nelder–Mead stops within tolerances that are many standard
 //     errors on nearly noise-free (16-bit) frames.
+//     Noise bias.  The residual is a distance from a noisy colour to a
+//     curve, and its expectation is not least at the true globals: noise of
+//     variance σ² moves the optimum by a bias b ∝ σ² (an errors-in-variables
+//     bias; measured on one scene at 1.5–6 DN: the gain's shift grew as σ²,
+//     about 2 standard errors at every noise level).  It is estimated by
+//     simulation–extrapolation (SIMEX, Cook & Stefanski 1994) to first
+//     order: noise of the frame's own SD (noise_sigma_dn, estimated from the
+//     frame) is added once more to every sampled colour's codes, which are
+//     decoded again; one Newton step from the optimum on that sample,
+//     δ₁ = −H⁻¹ (∇F₁ − ∇F₀), is the shift that doubling the noise variance
+//     makes, so b ≈ δ₁, and the answer extrapolated to no noise is x* − δ₁.
+//     The mean over noise_bias_replicates draws is used; the SD of that mean
+//     widens the interval (added in quadrature on each side).  Best, lo and
+//     hi move by the correction; the profile's own points stay as
+//     evaluated.  A global whose |b| exceeds noise_bias_identifiable_ratio
+//     times its half-width is flagged not identifiable: the noise, not the
+//     data, sets it (a flat valley: every facet flat).
 //     interval_min_de (0 by default) adds an optional fixed floor: a value is
 //     also inside while mean(d) ≤ interval_min_de.
+//     Identifiability is a separate test of the model, not of the data: the
+//     range of values whose rise is at most identifiable_de (0.005 ΔE00)
+//     must be closed.  Where a valley is flatter than that (every facet
+//     flat; the white balance over a narrow colour range) its optimum is set
+//     by small systematic effects and can be far off with a narrow
+//     statistical interval: measured, D0 116–140 nm for 118 on three seeds
+//     of an all-flat frame, each interval ±0.03 nm.  The range is reported
+//     (identifiable_lo, identifiable_hi) as what to quote for such a global.
 //
 // White balance (`--fit white-balance`, issue 15 item 3): per-channel gains
 // w = (w_R, w_G, w_B) of the camera model (common/colour/camera_profile.h)
@@ -139,6 +164,7 @@
 // continuous in θm along the segments to the best node's θm neighbours.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -197,9 +223,27 @@ struct JointFitOptions {
   // objective rise is at most this (ΔE00).  0 (the default): the data alone
   // set the interval; the systematic part is reported apart (resolution).
   double interval_min_de = 0.0;
+  // Identifiability (step 3): a global is identifiable when the range of
+  // values whose rise is at most this (ΔE00) is closed (and, for a
+  // white-balance gain, narrow).  It is a test of the model, not of the
+  // data: where a valley of the objective is flatter than this, its
+  // optimum is set by small systematic effects (a wrong answer with a
+  // narrow statistical interval, seen with every facet flat and with the
+  // white balance over a narrow colour range), so the global is flagged.
+  double identifiable_de = 0.005;
   // Step 3's resolution estimate (one Newton step on a θm column twice as
   // fine, about 2·n + 1 evaluations at twice a column's cost).
   bool resolution = true;
+  // The noise bias (step 3, "Noise bias"): the frame's camera noise per
+  // channel in codes (noise_model.h; 0 or NaN: not known, no correction),
+  // whether to correct the globals for it, the replicates of added noise
+  // it averages, and the sensitivity beyond which a global is flagged not
+  // identifiable (the estimated bias above this many of its half-widths).
+  std::array<double, 3> noise_sigma_dn{0.0, 0.0, 0.0};
+  bool noise_bias_correction = true;
+  int noise_bias_replicates = 4;
+  double noise_bias_identifiable_ratio = 3.0;
+  std::uint64_t noise_bias_seed = 1;
   double mismatch_de = 2.0;  // objective above this: model_mismatch
   int screen_candidates = 8;
   double min_lightness = 1.0;  // model nodes darker than this L* are not candidates (the table's rule)
@@ -214,6 +258,12 @@ struct GlobalProfile {
   double best = 0, lo = 0, hi = 0;           // the optimum and its interval
   bool lo_open = false, hi_open = false;     // the interval reaches the profile's end there
   bool identifiable = true;                  // see the file comment, step 3
+  // The identifiability range (rise ≤ JointFitOptions::identifiable_de);
+  // where the global is not identifiable, the answer may be anywhere in it
+  // (it, not the statistical interval, is then the range to quote).
+  double identifiable_lo = 0, identifiable_hi = 0;
+  bool identifiable_lo_open = false, identifiable_hi_open = false;
+  bool interval_is_identifiability_range = false;  // not identifiable: lo, hi are that range
   // Step 3, in the global's own unit (NaN where not computed): the sandwich
   // standard error, the θm column's systematic resolution (≈ 4/3 |δ|) and
   // the effective number of independent pixels of the global's score.
@@ -223,6 +273,13 @@ struct GlobalProfile {
   // convergence left (the Newton step the quadratic model would still take).
   double resolution_theta_column = std::numeric_limits<double>::quiet_NaN();
   double resolution_convergence = std::numeric_limits<double>::quiet_NaN();
+  // The noise bias (step 3): the estimated bias of the uncorrected optimum
+  // (uncorrected − corrected, in the global's unit; NaN where not
+  // estimated), the SD of that estimate over the replicates' mean, and
+  // whether `best`, `lo`, `hi` were corrected by it.
+  double noise_bias = std::numeric_limits<double>::quiet_NaN();
+  double noise_bias_sd = std::numeric_limits<double>::quiet_NaN();
+  bool noise_bias_corrected = false;
   double effective_pixels = std::numeric_limits<double>::quiet_NaN();
 };
 
@@ -261,6 +318,7 @@ struct JointFit {
   // (with the white balance: every point, by continuation).
   int profile_polished_points = 0;
   int newton_steps = 0;      // step 3: Newton steps on the quadratic model taken before the profiles
+  double objective_uncorrected = std::numeric_limits<double>::quiet_NaN();  // F at the optimum before the noise-bias correction
   int profile_restarts = 0;  // step 3 found a lower point and the fit moved there (at most 2)
   double coarse_s = 0, local_s = 0, profile_s = 0;                     // wall time per step
 };

@@ -43,12 +43,26 @@ inline constexpr double kNoiseCutSd = 2.5;  // the truncation of the estimator, 
 // any frame size (a few milliseconds).
 inline constexpr std::size_t kNoisePairs = std::size_t{1} << 18;
 
+// invert's automatic saturation level: full scale less this many noise SDs
+// (InversionOptions::saturation_level), at most kSaturationMarginMax of
+// full scale.
+inline constexpr double kSaturationMarginSd = 3.0;
+inline constexpr double kSaturationMarginMax = 0.05;
+inline constexpr std::size_t kNoiseMinPairs = 1000;  // FrameNoise::estimated
+
 struct FrameNoise {
   std::array<double, 3> sigma_dn{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN(),
                                  std::numeric_limits<double>::quiet_NaN()};
   std::array<std::size_t, 3> pairs{};     // neighbour differences kept per channel
   std::array<std::size_t, 3> rejected{};  // ... and left out as edges (|d| > 2.5 s)
-  bool estimated() const { return pairs[0] > 0 && pairs[1] > 0 && pairs[2] > 0; }
+  // Enough pairs kept (kNoiseMinPairs per channel), and at least half of
+  // each channel's pairs (a frame that is mostly edges — a few pixels of
+  // different colours, a test chart — gives no noise estimate).
+  bool estimated() const {
+    for (int c = 0; c < 3; ++c)
+      if (pairs[c] < kNoiseMinPairs || pairs[c] < rejected[c]) return false;
+    return true;
+  }
 };
 
 // The estimator above over the pixels whose mask is kMaskValid (`mask` one

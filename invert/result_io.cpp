@@ -64,7 +64,13 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                               {{"theta_column", NumberOrNull(p.resolution_theta_column)},
                                {"convergence", NumberOrNull(p.resolution_convergence)}}},
                              {"effective_pixels", NumberOrNull(p.effective_pixels)},
-                             {"identifiable", p.identifiable}};
+                             {"noise_bias", NumberOrNull(p.noise_bias)},
+                             {"noise_bias_sd", NumberOrNull(p.noise_bias_sd)},
+                             {"noise_bias_corrected", p.noise_bias_corrected},
+                             {"identifiable", p.identifiable},
+                             {"identifiable_range", {p.identifiable_lo, p.identifiable_hi}},
+                             {"interval_kind", p.interval_is_identifiability_range ? "identifiability range"
+                                                                                   : "statistical"}};
     identifiable = identifiable && p.identifiable;
   }
   nlohmann::json coarse_objective = nlohmann::json::array();
@@ -90,6 +96,7 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                         {"level", o.interval_level},
                         {"z", IntervalZ(o.interval_level)},
                         {"floor_de00", o.interval_min_de},
+                        {"identifiable_de00", o.identifiable_de},
                         {"rule",
                          "two-sided interval at `level`: the values whose objective exceeds the optimum's by at most "
                          "z/2 standard errors of the paired per-pixel difference over the fit sample (the sandwich "
@@ -115,6 +122,16 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                       {"evaluations_local", f.local_evaluations},
                       {"profile_restarts", f.profile_restarts},
                       {"newton_steps", f.newton_steps},
+                      {"objective_value_uncorrected", NumberOrNull(f.objective_uncorrected)},
+                      {"noise_bias",
+                       {{"correction", o.noise_bias_correction},
+                        {"sigma_dn", {o.noise_sigma_dn[0], o.noise_sigma_dn[1], o.noise_sigma_dn[2]}},
+                        {"replicates", o.noise_bias_replicates},
+                        {"identifiable_ratio", o.noise_bias_identifiable_ratio},
+                        {"method",
+                         "first-order SIMEX: the frame's noise added once more to the sample's codes; the Newton "
+                         "step on that sample is the bias, subtracted from best, lo and hi (widened by z times its "
+                         "replicates' SD)"}}},
                       {"profile_polished_points", f.profile_polished_points},
                       {"seconds", {{"coarse", f.coarse_s}, {"local", f.local_s}, {"profiles", f.profile_s}}},
                       {"node_index", "refers to the theta_m column regenerated at the fitted globals"}};
@@ -205,6 +222,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
   j["median_delta_e00"] = r.median_delta_e00;
   j["valid_pixels"] = r.valid_pixels;
   j["masked_pixels"] = r.masked_by_reason;
+  j["saturation_code"] = r.saturation_code;
   j["distinct_colours"] = r.distinct_colours;
   j["noise"] = {{"sigma_dn", {NumberOrNull(r.noise.sigma_dn[0]), NumberOrNull(r.noise.sigma_dn[1]),
                               NumberOrNull(r.noise.sigma_dn[2])}},

@@ -51,6 +51,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_quicklook:invert_lib"
   "test_joint_fit:invert_lib"
   "test_noise_model:invert_lib"
+  "test_homogeneity:invert_lib"
   "test_global_fit:invert_lib,lutgen_lib"
   "test_invert_cli:invert_lib,lutgen_lib"
   "test_calibration:invert_lib,lutgen_lib"
@@ -116,6 +117,11 @@ set_tests_properties(report_on_scene PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCO
 # with numpy, matplotlib, h5py, PIL): the --quick study (96 x 96 V-groove and
 # grain scenes, each inverted under both hypotheses), then its CSV checked for
 # the two verdicts.
+add_test(NAME interval_coverage_quick
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/interval_coverage --quick --no-plot
+                 --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/interval_coverage_quick)
+set_tests_properties(interval_coverage_quick PROPERTIES TIMEOUT 600 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 add_test(NAME model_comparison_quick
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/model_comparison --quick
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>

@@ -47,13 +47,13 @@ constexpr double kTrueD0 = 118, kTrueAlpha = 30, kTrueGain = 0.8;
 
 // A 64 x 64 V-groove scene of the true globals (lutgen scene's defaults
 // otherwise), `seed` drawing its surface: frames of one sample.
-void WriteScene(const std::string& dir, std::uint64_t seed, int side = 64) {
+void WriteScene(const std::string& dir, std::uint64_t seed, int side = 64, double d0_nm = kTrueD0) {
   fs::create_directories(dir);
   static const CieData cie = LoadCieData();
   const FacetFilmModel model(DefaultFacetModelConfig(), cie);
   SceneOptions so;
   so.width = so.height = side;
-  so.d0_nm = kTrueD0;
+  so.d0_nm = d0_nm;
   so.roughness = kTrueAlpha;
   so.gain = kTrueGain;
   so.seed = seed;
@@ -295,27 +295,53 @@ TEST_F(InvertBatch, ABrokenFrameIsReportedAndTheOthersSucceed) {
   EXPECT_NE(e.find("3 of 5 frames failed"), std::string::npos) << e;
 }
 
+TEST_F(InvertBatch, FramesOfAnotherSampleAreFlaggedByTheHomogeneityTest) {
+  // Per-frame globals: the three frames of one sample pass the χ² test of
+  // their D0, α and g (each p above the Bonferroni level 0.01/3); a fourth
+  // frame whose film is 1.5 nm thicker is flagged frames_not_one_sample,
+  // by its D0.
+  WriteScene(dir_ / "thicker", 99, 64, kTrueD0 + 1.5);
+  std::vector<std::string> args = Base(dir_ / "one", FineTable());
+  args.push_back("--images");
+  args.push_back(List(ThreeFrames()));
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  const nlohmann::json one = ReadJson(dir_ / "one/batch_summary.json")["homogeneity"];
+  ASSERT_FALSE(one.is_null());
+  EXPECT_FALSE(one["frames_not_one_sample"].get<bool>()) << one.dump();
+  EXPECT_EQ(one["tests"].size(), 3u);
+  EXPECT_DOUBLE_EQ(one["per_test_level"].get<double>(), 0.01 / 3);
+  for (const auto& [name, t] : one["tests"].items()) {
+    EXPECT_EQ(t["frames"], 3) << name;
+    EXPECT_GT(t["p_value"].get<double>(), 0.01 / 3) << name;
+  }
+  std::vector<std::string> lines = ThreeFrames();
+  lines.push_back(dir_ / "thicker/image.png");
+  std::vector<std::string> args2 = Base(dir_ / "two", FineTable());
+  args2.push_back("--images");
+  args2.push_back(List(lines, "two.txt"));
+  ASSERT_EQ(Run(args2), 0) << err_.str();
+  const nlohmann::json two = ReadJson(dir_ / "two/batch_summary.json")["homogeneity"];
+  EXPECT_TRUE(two["frames_not_one_sample"].get<bool>()) << two.dump();
+  EXPECT_TRUE(two["tests"]["d0_nm"]["rejected"].get<bool>());
+  EXPECT_LT(two["tests"]["d0_nm"]["p_value"].get<double>(), 1e-6);
+}
+
 TEST_F(InvertBatch, SharedGlobalsRecoverTheSampleAndNarrowTheIntervals) {
   // Three frames of one sample (D0 118 nm, α 30, g 0.8): --shared-globals
   // fits one D0, α, g over a sample of every frame, within the joint fit's
   // tolerances, and inverts every frame with them.
   //
-  // The intervals are compared at --interval-de 0: with the default floor
-  // (a value is inside while its objective rises by at most max(z·SE,
-  // 0.005 ΔE00)) the floor, not the sample's standard error, sets the
-  // intervals of these frames (z·SE ≈ 0.001 ΔE00 at ±0.25 nm), and the
-  // floor does not shrink with more data.  Without it the interval is the
-  // paired test's alone: three frames' sample gives intervals no wider than
-  // any single frame's (≈ 1/√3 of them).  On the finer table: the fixture's
-  // 0.5° θm step leaves each frame's fitted D0 off by more than its own
-  // paired-test interval (0.3 nm apart, intervals ±0.12 nm), and the shared
-  // interval, rightly, widens to cover the frames' disagreement.
-  const std::vector<std::string> z_only = {"--interval-de", "0"};
+  // The intervals at the defaults (no ΔE00 floor: joint_fit.h, step 3):
+  // three frames' sample gives intervals no wider than any single frame's
+  // (≈ 1/√3 of them).  On the finer table: the fixture's 0.5° θm step
+  // leaves each frame's fitted D0 off by more than its own interval, and
+  // the shared interval, rightly, widens to cover the frames' disagreement.
+  const std::vector<std::string> defaults = {};
   std::vector<std::string> args = Base(dir_ / "shared", FineTable());
   args.push_back("--images");
   args.push_back(List(ThreeFrames()));
   args.push_back("--shared-globals");
-  args.insert(args.end(), z_only.begin(), z_only.end());
+  args.insert(args.end(), defaults.begin(), defaults.end());
   ASSERT_EQ(Run(args), 0) << err_.str();
   const nlohmann::json j = ReadJson(dir_ / "shared/batch_summary.json");
   ASSERT_FALSE(j["shared_globals"].is_null());
@@ -335,7 +361,7 @@ TEST_F(InvertBatch, SharedGlobalsRecoverTheSampleAndNarrowTheIntervals) {
     EXPECT_EQ(f["fitted"], (nlohmann::json{{"d0", false}, {"roughness", false}, {"gain", false}})) << folder;
     EXPECT_FALSE(f.contains("d0_sweep")) << folder;
   }
-  RunSingles(z_only, FineTable());
+  RunSingles(defaults, FineTable());
   for (const char* global : {"d0_nm", "roughness", "gain"}) {
     const nlohmann::json& shared_interval = s["intervals"][global]["interval"];
     const double shared_width = shared_interval[1].get<double>() - shared_interval[0].get<double>();

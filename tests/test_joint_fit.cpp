@@ -186,7 +186,11 @@ TEST(JointFit, DefaultPathIsBitIdenticalToTheStoredValues) {
   // coarse grid and the intervals are compared exactly: the white balance
   // adds branches beside the default path, never arithmetic inside it.  (A
   // change of compiler or libm may move the last bits; then recompute them
-  // at that commit.)
+  // at that commit.)  The globals, the evaluations up to the profiles and
+  // the coarse grid are still those of 5b80682; the intervals are those of
+  // the interval rule at a stated level (rise ≤ (z/2)·SE, clustered SE, no
+  // floor), and the 7 evaluations more are step 3's resolution (6) and one
+  // Newton step tried and not taken.
   const CieData cie = LoadCieData();
   const Table& table = filmcolor_test::FixtureTable();
   const FacetFilmModel model = ModelFromTable(table, cie);
@@ -194,7 +198,8 @@ TEST(JointFit, DefaultPathIsBitIdenticalToTheStoredValues) {
   ASSERT_EQ(s.sample.xyz_image.size(), 2230u);
   ASSERT_EQ(s.coarse.xyz_image.size(), 251u);
   const JointFit f = FitJointGlobals(table, model, cie, s.sample, s.coarse, JointFitOptions{});
-  EXPECT_EQ(f.evaluations, 619);
+  EXPECT_EQ(f.evaluations, 626);
+  EXPECT_EQ(f.newton_steps, 0);
   EXPECT_EQ(f.local_evaluations, 184);
   EXPECT_EQ(f.d0_nm, 0x1.d5232a1b00078p+6);  // 117.28434030711821
   EXPECT_EQ(f.roughness, 0x1.afc896dd9a55p+4);
@@ -206,9 +211,9 @@ TEST(JointFit, DefaultPathIsBitIdenticalToTheStoredValues) {
     if (std::isfinite(v)) coarse_sum += v;
   EXPECT_EQ(coarse_sum, 0x1.2fff989bd524dp+6);
   const std::map<std::string, std::array<double, 2>> intervals = {
-      {"d0_nm", {0x1.d3f9c5bc9b634p+6, 0x1.d5c6b79cc2ab3p+6}},
-      {"roughness", {0x1.aa648c53deec2p+4, 0x1.b55d1bd715d9dp+4}},
-      {"gain", {0x1.b1dd2c9b3edd6p-1, 0x1.b46e80eaaa1a3p-1}}};
+      {"d0_nm", {0x1.d48553d555c4fp+6, 0x1.d5734dc96f13cp+6}},
+      {"roughness", {0x1.ad2461aed858cp+4, 0x1.b2848d0ce992fp+4}},
+      {"gain", {0x1.b2cd15fb967afp-1, 0x1.b37f4dcdeff2p-1}}};
   ASSERT_EQ(f.profiles.size(), 3u);
   for (const GlobalProfile& p : f.profiles) {
     ASSERT_EQ(intervals.count(p.parameter), 1u) << p.parameter;

@@ -240,6 +240,21 @@ double CameraEncoder::Signal(int channel, double linear) const {
   return LinearToSignal(profile_, channel, std::max(0.0, linear));
 }
 
+Vec3 CameraDecoder::XyzAt(double r, double g, double b) const {
+  const double top = static_cast<double>(max_code_);
+  const auto at = [&](int c, double code) {
+    const double v = std::clamp(std::isfinite(code) ? code : 0.0, 0.0, top);
+    const auto lo = static_cast<std::size_t>(std::min(std::floor(v), top - 1));
+    const double t = v - static_cast<double>(lo);
+    const std::vector<double>& table = table_[static_cast<std::size_t>(c)];
+    return table[lo] + t * (table[lo + 1] - table[lo]);
+  };
+  const Vec3 balanced{at(0, r), at(1, g), at(2, b)};
+  const Vec3 xyz = Multiply(matrix_, balanced);
+  if (!root_) return xyz;
+  return Add(xyz, Multiply(*root_, RootPolynomialTerms(balanced)));
+}
+
 Vec3 CameraDecoder::Xyz(std::uint16_t r, std::uint16_t g, std::uint16_t b) const {
   const Vec3 balanced = Balanced(r, g, b);
   const Vec3 xyz = Multiply(matrix_, balanced);

@@ -111,6 +111,10 @@ class CameraDecoder {
   // XYZ_image of one pixel; codes must be ≤ max_code (unchecked: this runs in
   // OpenMP loops).
   Vec3 Xyz(std::uint16_t r, std::uint16_t g, std::uint16_t b) const;
+  // The same at fractional codes (each channel's decode interpolated
+  // linearly between the neighbouring codes, clamped to [0, max_code]):
+  // the joint fit's noise-bias estimate adds noise to the codes.
+  Vec3 XyzAt(double r, double g, double b) const;
 
  private:
   int max_code_;
