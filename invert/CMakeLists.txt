@@ -18,6 +18,7 @@ add_library(invert_lib
   invert_files.cpp
   joint_fit.cpp
   noise_model.cpp
+  pixel_uncertainty.cpp
   invert_app.cpp
   map_export.cpp
   node_search.cpp

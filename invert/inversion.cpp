@@ -15,6 +15,7 @@
 #include "common/optics/facet_model.h"
 #include "common/table/axis_lookup.h"
 #include "invert/camera.h"
+#include "invert/pixel_uncertainty.h"
 #include "invert/refine.h"
 
 namespace filmcolor {
@@ -152,6 +153,7 @@ class InversionRun {
   void BuildQueries();           // the Lab of each query and each pixel's query
   void SolvePixels();            // nearest node and Answer per query
   void RefineAnswers();          // --refine outside grain mode
+  void PixelUncertainties();     // paper mode: per query, the SD of θm and D from the frame's noise
   void DecideOrderCheck();       // the order period and whether the order check runs
   void BuildFinder();            // the alternative finder and the ambiguity neighbourhood
   void FindAlternatives();       // order check and ambiguity per query
@@ -201,6 +203,7 @@ class InversionRun {
   std::vector<double> query_weight_;  // pixels per query
   std::vector<NodeMatch> matches_;
   std::vector<Answer> answers_;
+  std::vector<float> query_theta_sd_, query_thickness_sd_;  // PixelUncertainties (empty: not computed)
   std::optional<FacetFilmModel> model_;  // with --refine
   // Alternatives (after table_, slice_ and search_: destroyed before them).
   std::unique_ptr<AlternativeFinder> finder_;
@@ -229,6 +232,7 @@ InversionResult InversionRun::Run() {
   BuildQueries();
   SolvePixels();
   RefineAnswers();
+  PixelUncertainties();
   DecideOrderCheck();
   BuildFinder();
   FindAlternatives();
@@ -750,6 +754,55 @@ void InversionRun::SolvePixels() {
   timer_.Done("solve_pixels");
 }
 
+// Paper mode with a noise estimate: per query, the SD of θm and D that the
+// frame's noise gives its answer (pixel_uncertainty.h), the tangent from
+// the searched column's θm neighbours of the answer's node.
+void InversionRun::PixelUncertainties() {
+  query_theta_sd_.clear();
+  query_thickness_sd_.clear();
+  if (o_.mode != InversionMode::kPaper || !result_.noise.estimated()) return;
+  const TableAxes& ax = table_.axes;
+  const double L = table_.facet_length_nm;
+  const CameraDecoder decoder(result_.camera, image_.max_code());
+  query_theta_sd_.assign(answers_.size(), kNan);
+  query_thickness_sd_.assign(answers_.size(), kNan);
+  const auto lab_of = [&](std::size_t node) -> std::optional<Vec3> {
+    if (!table_.valid.empty() && !table_.valid[node]) return std::nullopt;
+    return Vec3{table_.lab[3 * node], table_.lab[3 * node + 1], table_.lab[3 * node + 2]};
+  };
+#pragma omp parallel for schedule(dynamic, 256)
+  for (std::size_t q = 0; q < answers_.size(); ++q) {
+    const Answer& a = answers_[q];
+    if (a.mask != kMaskValid || matches_[q].node == NodeMatch::kNone) continue;
+    const auto [id, it, ia] = table_.Coords(matches_[q].node);
+    const std::size_t lo_it = it > 0 ? it - 1 : it, hi_it = it + 1 < ax.nTheta() ? it + 1 : it;
+    if (lo_it == hi_it) continue;
+    const std::optional<Vec3> lo = lab_of(table_.NodeIndex(id, lo_it, ia)), hi = lab_of(table_.NodeIndex(id, hi_it, ia)),
+                              mid = lab_of(table_.NodeIndex(id, it, ia));
+    if (!lo || !hi || !mid) continue;
+    const double span = ax.theta_m_deg[hi_it] - ax.theta_m_deg[lo_it];
+    const Vec3 tangent{((*hi)[0] - (*lo)[0]) / span, ((*hi)[1] - (*lo)[1]) / span, ((*hi)[2] - (*lo)[2]) / span};
+    std::array<std::uint16_t, 3> codes;
+    if (o_.colour_cache) {
+      codes = colours_.rgb[q];
+    } else {
+      continue;  // without the colour cache the codes of a query are its pixel's (not kept here)
+    }
+    PixelUncertainty u = PixelThetaUncertainty(*mid, tangent, codes, result_.noise.sigma_dn, decoder, gain_, white_,
+                                               a.theta_m_deg, L);
+    // Without --refine the answer is a node: its rounding to the θm grid
+    // adds (spacing)²/12 (uniform within half a spacing either side).
+    if (!o_.refine && std::isfinite(u.theta_m_sd_deg)) {
+      const double h = 0.5 * span, scale = u.thickness_sd_nm / u.theta_m_sd_deg;
+      u.theta_m_sd_deg = std::sqrt(u.theta_m_sd_deg * u.theta_m_sd_deg + h * h / 12.0);
+      u.thickness_sd_nm = scale * u.theta_m_sd_deg;
+    }
+    query_theta_sd_[q] = static_cast<float>(u.theta_m_sd_deg);
+    query_thickness_sd_[q] = static_cast<float>(u.thickness_sd_nm);
+  }
+  timer_.Done("pixel_uncertainty");
+}
+
 // Continuous refinement (invert/refine.h): θm in paper mode, D0 and θm
 // jointly in free mode (grain mode refines per grain, in FitGrainsIfAny).
 void InversionRun::RefineAnswers() {
@@ -906,6 +959,10 @@ void InversionRun::FillAnswerMaps() {
     result_.node_index.assign(n, -1);
 #pragma omp section
     result_.pixel_xy.assign(2 * n, kNan);  // NaN for masked pixels
+#pragma omp section
+    if (!query_theta_sd_.empty()) result_.theta_m_sd_deg.assign(n, kNan);
+#pragma omp section
+    if (!query_thickness_sd_.empty()) result_.thickness_sd_nm.assign(n, kNan);
   }
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
@@ -916,6 +973,10 @@ void InversionRun::FillAnswerMaps() {
     mask_[i] = a.mask;
     result_.theta_m_deg[i] = a.theta_m_deg;
     result_.thickness_nm[i] = a.thickness_nm;
+    if (!query_theta_sd_.empty() && a.mask == kMaskValid) {
+      result_.theta_m_sd_deg[i] = query_theta_sd_[pixel_query_[i]];
+      result_.thickness_sd_nm[i] = query_thickness_sd_[pixel_query_[i]];
+    }
     result_.d0_nm[i] = a.d0_nm;
     result_.roughness[i] = a.roughness;
     result_.delta_e00[i] = a.delta_e00;

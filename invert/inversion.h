@@ -160,6 +160,10 @@ struct InversionResult {
   Roi region;                  // in the input image's pixels
   // Image-shaped maps [y][x]; NaN / -1 where masked.
   std::vector<float> theta_m_deg, thickness_nm, d0_nm, roughness, delta_e00;
+  // Per pixel, the SD of θm and of D that the frame's noise gives the
+  // answer (pixel_uncertainty.h; paper mode with a noise estimate, else
+  // empty): the globals held at their fitted values.
+  std::vector<float> theta_m_sd_deg, thickness_sd_nm;
   std::vector<std::int64_t> node_index;
   std::vector<std::uint8_t> mask;
   std::size_t valid_pixels = 0;

@@ -5,6 +5,8 @@
 // node_index (an index into the table, not a measurement):
 //   always                 theta_m_deg (deg), thickness_nm (nm), delta_e00,
 //                          mask (uint8 MaskCode)
+//   paper mode, noise      theta_m_sd_deg (deg), thickness_sd_nm (nm): the
+//   estimated              answer's SD from the frame's noise
 //   free and grain modes   d0_nm (nm), roughness (the lobe exponent α)
 //   with a height map      tilt_deg (deg), height_nm (nm)
 //   the ambiguity search   ambiguity_gap_de00, alternative_theta_m_deg,

@@ -386,6 +386,10 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
       w.Write(f, "roughness", dims, r.roughness);
     }
     w.Write(f, "delta_e00", dims, r.delta_e00);
+    if (!r.theta_m_sd_deg.empty()) {
+      w.Write(f, "theta_m_sd_deg", dims, r.theta_m_sd_deg);
+      w.Write(f, "thickness_sd_nm", dims, r.thickness_sd_nm);
+    }
     w.Write(f, "node_index", dims, r.node_index);
     w.Write(f, "mask", dims, r.mask);
     w.Write(f, "pixel_xy", {dims[0], dims[1], 2}, r.pixel_xy);

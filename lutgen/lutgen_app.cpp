@@ -50,7 +50,7 @@ using Clock = std::chrono::steady_clock;
 const std::vector<std::string> kSignedValueOptions = {
     "--theta",         "--d0",         "--roughness",      "--d0-offset",       "--angle",
     "--thickness",     "--voltage",    "--width",          "--height",          "--gain",
-    "--noise",         "--bits",       "--grain-size",     "--pixel-size",      "--correlation-length",
+    "--noise",         "--noise-correlation", "--bits",       "--grain-size",     "--pixel-size",      "--correlation-length",
     "--slope-fraction", "--slope-tilt", "--slope-tilt-sd", "--terrace-tilt",   "--pit-fraction",
     "--pit-radius",    "--pit-tilt",    "--pit-tilt-sd", "--height-step", "--tilt-centre-weight", "--tilt-centre-sd",
     "--tilt-side-mean", "--tilt-side-sd", "--tilt-positive-fraction", "--tilt-uniform-max", "--cutoff-margin",
@@ -443,6 +443,9 @@ void AddSceneOptions(CLI::App* app, SceneCli& c) {
                       "Camera exposure gain g: XYZ_image = XYZ / (100 g) (--chart: default 1.25, so that the white "
                       "patch stays below full scale)");
   add("--noise", s.noise_dn, Q::kNoise, "Gaussian camera noise SD in code values (DN)");
+  c.film_only.push_back(add("--noise-correlation", s.noise_correlation_px, Q::kNoiseCorrelation,
+                            "Noise shared by neighbours (a demosaiced or blurred sensor): the SD in px of the Gaussian "
+                            "filter of each channel's noise, rescaled to keep --noise per pixel; 0 = white"));
   add("--bits", s.bits, Q::kBits, "Image depth: 8 or 16");
   c.film_only.push_back(
       app->add_option("--model", c.model_name,

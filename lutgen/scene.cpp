@@ -537,6 +537,50 @@ SceneColours RenderColours(const FacetFilmModel& model, const SceneOptions& o, c
   return colours;
 }
 
+// The camera noise correlated between neighbours (scene.h step 5): the
+// same counter-based N(0, 1) values as white noise, per channel filtered
+// by a separable Gaussian of SD noise_correlation_px (truncated at 3 SD,
+// edges clamped) and divided by the root sum of the 2-D weights' squares,
+// so that each pixel keeps unit variance.  Empty for white noise.
+std::vector<float> CorrelatedNoise(const SceneOptions& o, std::uint64_t key) {
+  const double s = o.noise_correlation_px;
+  if (!(s > 0) || !(o.noise_dn > 0)) return {};
+  const int w = o.width, h = o.height;
+  const std::size_t n = PixelCount(w, h);
+  const int radius = std::max(1, static_cast<int>(std::ceil(3 * s)));
+  std::vector<double> weight(static_cast<std::size_t>(2 * radius + 1));
+  double sum = 0, sum_sq = 0;
+  for (int k = -radius; k <= radius; ++k) sum += weight[static_cast<std::size_t>(k + radius)] = std::exp(-0.5 * k * k / (s * s));
+  for (double& v : weight) {
+    v /= sum;
+    sum_sq += v * v;
+  }
+  const double scale = 1.0 / sum_sq;  // 1 / sqrt((Σ w²)²) for the separable 2-D filter
+  std::vector<float> out(3 * n);
+  std::vector<double> raw(n), row(n);
+  for (int c = 0; c < 3; ++c) {
+    for (std::size_t i = 0; i < n; ++i) raw[i] = CounterNormal(key, 3 * static_cast<std::uint64_t>(i) + static_cast<std::uint64_t>(c));
+    const auto at = [&](const std::vector<double>& f, int x, int y) {
+      return f[static_cast<std::size_t>(std::clamp(y, 0, h - 1)) * static_cast<std::size_t>(w) +
+               static_cast<std::size_t>(std::clamp(x, 0, w - 1))];
+    };
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        double v = 0;
+        for (int k = -radius; k <= radius; ++k) v += weight[static_cast<std::size_t>(k + radius)] * at(raw, x + k, y);
+        row[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)] = v;
+      }
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        double v = 0;
+        for (int k = -radius; k <= radius; ++k) v += weight[static_cast<std::size_t>(k + radius)] * at(row, x, y + k);
+        out[3 * (static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)) +
+            static_cast<std::size_t>(c)] = static_cast<float>(v * scale);
+      }
+  }
+  return out;
+}
+
 // Step 5 of scene.h, the camera: shadows, saturation, the camera's encoding, noise
 // and the truth mask.
 void RenderCamera(const SceneOptions& o, const SceneColours& colours, Scene& scene) {
@@ -568,6 +612,7 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, Scene& sce
   scene.xyz_model.assign(3 * n, 0.0f);
   const int max_code = scene.image.max_code();
   const std::uint64_t noise_key = StreamKey(o.seed, kNoiseStream);
+  const std::vector<float> correlated = CorrelatedNoise(o, noise_key);  // empty: white noise
   const CameraEncoder camera(o.camera);
   const double to_image = 1.0 / (100.0 * o.gain);  // XYZ_image = XYZ / (100 g)
   long long not_inverted = 0;  // root-polynomial profiles: Newton's method did not converge
@@ -589,7 +634,9 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, Scene& sce
       // Negative (out-of-gamut) linear values clip before encoding; values
       // above 1 run on the continued curve and clip after the noise.
       double code = camera.Signal(c, linear[static_cast<std::size_t>(c)]) * max_code;
-      if (o.noise_dn > 0) code += o.noise_dn * CounterNormal(noise_key, 3 * static_cast<std::uint64_t>(i) + c);
+      if (o.noise_dn > 0)
+        code += o.noise_dn * (correlated.empty() ? CounterNormal(noise_key, 3 * static_cast<std::uint64_t>(i) + c)
+                                                 : correlated[3 * i + static_cast<std::size_t>(c)]);
       const double q = std::clamp(std::round(code), 0.0, static_cast<double>(max_code));
       scene.image.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(q);
       saturated = saturated || q == max_code;
@@ -685,6 +732,8 @@ void ValidateSceneOptions(const SceneOptions& o) {
   ValidateCameraProfile(o.camera);  // QuantityError "camera profile: ..."
   Require(Finite(o.gain) && o.gain > 0, Q::kGain, "a finite exposure gain > 0", o.gain);
   Require(Finite(o.noise_dn) && o.noise_dn >= 0, Q::kNoise, "a finite noise SD >= 0 code values", o.noise_dn);
+  Require(Finite(o.noise_correlation_px) && o.noise_correlation_px >= 0 && o.noise_correlation_px <= 16,
+          Q::kNoiseCorrelation, "a filter SD in [0, 16] px", o.noise_correlation_px);
   Require(o.bits == 8 || o.bits == 16, Q::kBits, "8 or 16", o.bits);
   Require(o.shadow_tilt_deg > 0 && o.shadow_tilt_deg < 90, Q::kShadowTilt, "a tilt in (0, 90) deg",
           o.shadow_tilt_deg);

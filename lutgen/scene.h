@@ -100,7 +100,10 @@
 //      linear_c = balanced_c / gain_c (white-balance gains, 1 for sRGB);
 //      linear < 0 → 0;  V = curve⁻¹(linear) (sRGB: SrgbEncode);
 //      code = round(V · (2^bits − 1) + noise_dn · N(0, 1)), clamped to
-//      [0, 2^bits − 1].  The sRGB default gives the same bits as before
+//      [0, 2^bits − 1]; with noise_correlation_px > 0 the N(0, 1) field of
+//      each channel is first filtered by a Gaussian of that SD (truncated at
+//      3 SD) and divided by the filter's root sum of squared weights, so each
+//      pixel's noise stays N(0, noise_dn²) while neighbours share it.  The sRGB default gives the same bits as before
 //      profiles existed.
 //    Linear values above 1 are encoded on the continued sRGB curve and clipped
 //    only after the noise (a sensor clips after its noise), so a pixel driven
@@ -199,6 +202,11 @@ struct SceneOptions {
   CameraProfile camera = SrgbCameraProfile();  // the camera that takes the image (validated)
   double gain = 0.8;                    // exposure gain g, > 0
   double noise_dn = 1;                  // Gaussian noise SD in code values, ≥ 0
+  // Noise correlated between neighbours (a demosaiced or blurred sensor):
+  // each channel's white noise filtered by a Gaussian of this SD in px and
+  // rescaled so that every pixel keeps SD noise_dn; 0: white (the default,
+  // bit for bit as before).
+  double noise_correlation_px = 0;
   int bits = 8;                         // 8 or 16
   bool shadows = false;
   double shadow_tilt_deg = 20;          // macro tilt above which a pixel is shadowed, (0, 90)
@@ -240,6 +248,7 @@ inline constexpr char kThicknessSd[] = "grain thickness SD";
 inline constexpr char kPixelTiltJitter[] = "pixel tilt jitter";
 inline constexpr char kGain[] = "exposure gain g";
 inline constexpr char kNoise[] = "camera noise SD";
+inline constexpr char kNoiseCorrelation[] = "camera noise correlation length";
 inline constexpr char kBits[] = "image bit depth";
 inline constexpr char kShadowTilt[] = "shadow tilt";
 inline constexpr char kShadowFactor[] = "shadow factor";

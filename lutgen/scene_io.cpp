@@ -77,6 +77,7 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
         {"roughness", o.roughness},
         {"gain", o.gain},
         {"noise_dn", o.noise_dn},
+        {"noise_correlation_px", o.noise_correlation_px},
         {"pixel_size_nm", o.pixel_size_nm},
         {"correlation_length_px", o.correlation_length_px},
         {"slope_fraction", o.slope_fraction},

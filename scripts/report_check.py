@@ -454,7 +454,10 @@ def expected_global_cells(gf):
                      f"{k}.hi": None if p is None else float(p["interval"][1]),
                      f"{k}.open": None if p is None else list(p["interval_open"]),
                      f"{k}.at_edge": flags.get(GLOBAL_EDGE_FLAG.get(k, "")),
-                     f"{k}.identifiable": None if p is None else p["identifiable"]})
+                     f"{k}.identifiable": None if p is None else p["identifiable"],
+                     f"{k}.standard_error": None if p is None else p.get("standard_error"),
+                     f"{k}.resolution": None if p is None else p.get("resolution"),
+                     f"{k}.noise_bias": None if p is None else p.get("noise_bias")})
     want.update({"objective.kind": gf.get("objective"), "objective.trim_fraction": gf.get("trim_fraction"),
                  "objective.value": gf.get("objective_value"), "model_mismatch": flags.get("model_mismatch"),
                  "mismatch_de": gf.get("mismatch_de"), "identifiable": flags.get("identifiable"),

@@ -205,6 +205,22 @@ TEST_F(Validation, IntervalsAreTheSandwichWaldIntervalAtTheirLevelAndTheNoiseIsE
   }
   const double code_noise = std::sqrt(1.0 + 1.0 / 12.0);
   for (int c = 0; c < 3; ++c) EXPECT_NEAR(r.result.noise.sigma_dn[c] / code_noise, 1.0, 0.1) << c;
+  // Per pixel, θm's error against its SD from the noise (pixel_uncertainty.h
+  // plus the 0.1° grid's rounding): the robust SD of error / SD near 1 and
+  // about 95 % within ±1.96 SD.  (Measured on a 256² frame: 1.17 and 90 %
+  // without the rounding term, whose 0.029° is most of the difference.)
+  ASSERT_EQ(r.result.theta_m_sd_deg.size(), r.scene.theta_m_deg.size());
+  std::vector<double> z;
+  for (std::size_t i = 0; i < r.result.theta_m_sd_deg.size(); ++i)
+    if (r.result.mask[i] == kMaskValid && r.scene.mask[i] == kSceneMaskValid &&
+        std::isfinite(r.result.theta_m_sd_deg[i]))
+      z.push_back(std::abs(r.result.theta_m_deg[i] - r.scene.theta_m_deg[i]) / r.result.theta_m_sd_deg[i]);
+  ASSERT_GT(z.size(), r.scene.theta_m_deg.size() * 9 / 10);
+  std::size_t within = 0;
+  for (double v : z) within += v <= 1.96;
+  std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(z.size() / 2), z.end());
+  EXPECT_NEAR(1.4826 * z[z.size() / 2], 1.0, 0.2);
+  EXPECT_NEAR(static_cast<double>(within) / static_cast<double>(z.size()), 0.95, 0.04);
   EXPECT_GT(r.result.noise_de00_median, 0.2);
   EXPECT_LT(r.result.noise_de00_median, 1.0);
 }

@@ -104,10 +104,15 @@ def plot_d0_sweep(sweep, threshold, d0, **kw):
     return fig, ax
 
 
-def plot_theta_hist(theta, stats, c, s, **kw):
-    """Fig. 4.2: histogram of recovered θm with its symmetry numbers."""
+def plot_theta_hist(theta, stats, c, s, band=None, **kw):
+    """Fig. 4.2: histogram of recovered θm with its symmetry numbers; ``band`` (edges, low, high), when
+    given, is the per-bin range the pixels' own noise makes (drawn as a shaded step band)."""
     fig, ax = plt.subplots(figsize=(7, 4.5), **kw)
     ax.hist(theta, bins=np.arange(c[0] - 0.05, c[-1] + 0.1, 0.1), color="0.6", label="θm (0.1° bins)")
+    if band is not None:
+        edges, lo, hi = band
+        ax.fill_between(edges[:-1], lo, hi, step="post", color="tab:orange", alpha=0.35, lw=0,
+                        label="±2 SD from each pixel's σθm (noise)")
     ax.plot(c, s, "k", lw=1, label="5-bin moving average")
     ax.axvline(0, color="b", lw=0.8)
     ax.axvline(stats["mean_deg"], color="r", ls="--", label=f"mean {stats['mean_deg']:.3f}°")

@@ -102,6 +102,9 @@ def global_fit_table(gf):
         t[f"{k}.open"] = None if p is None else [bool(x) for x in p["interval_open"]]
         t[f"{k}.at_edge"] = flags.get(GLOBAL_EDGE_FLAG.get(k, ""))
         t[f"{k}.identifiable"] = None if p is None else bool(p["identifiable"])
+        t[f"{k}.standard_error"] = None if p is None else p.get("standard_error")
+        t[f"{k}.resolution"] = None if p is None else p.get("resolution")
+        t[f"{k}.noise_bias"] = None if p is None else p.get("noise_bias")
     sec = gf.get("seconds") or {}
     t.update({"objective.kind": gf.get("objective"), "objective.trim_fraction": gf.get("trim_fraction"),
               "objective.value": gf.get("objective_value"), "model_mismatch": flags.get("model_mismatch"),
@@ -134,10 +137,12 @@ def global_fit_table_html(gf, t, names):
         return f"<td data-key='{html.escape(key)}'>{html.escape(global_cell(t.get(key)))}</td>"
     head = "".join(f"<td><b>{html.escape(c)}</b></td>" for c in (
         "global", "fitted", "value", "interval low", "interval high", "interval ends",
-        "at table edge / search bound", "identifiable"))
+        "at table edge / search bound", "identifiable", "standard error", "resolution (systematic)",
+        "noise bias corrected"))
     rows = "".join(
         f"<tr><td>{html.escape(global_label(k, gf)[1])}</td>" + "".join(
-            td(f"{k}.{c}") for c in ("fitted", "value", "lo", "hi", "open", "at_edge", "identifiable")) + "</tr>"
+            td(f"{k}.{c}") for c in ("fitted", "value", "lo", "hi", "open", "at_edge", "identifiable",
+                                     "standard_error", "resolution", "noise_bias")) + "</tr>"
         for k in names)
     fit_rows = (("objective", "objective.kind"), ("trimmed share", "objective.trim_fraction"),
                 ("objective value (ΔE00)", "objective.value"), ("model mismatch", "model_mismatch"),
@@ -147,8 +152,12 @@ def global_fit_table_html(gf, t, names):
                 ("seconds: local fit", "seconds.local"), ("seconds: profiles", "seconds.profiles"))
     fit = "".join(f"<tr><td>{html.escape(label)}</td>{td(key)}</tr>" for label, key in fit_rows)
     iv = gf.get("interval") or {}
-    rule = (f"<p><i>interval: {html.escape(str(iv.get('method', '—')))} test, z = "
-            f"{html.escape(global_cell(iv.get('z')))}: {html.escape(str(iv.get('rule', '')))}</i></p>")
+    level = iv.get("level")
+    rule = (f"<p><i>interval: {html.escape(str(iv.get('method', '—')))}, "
+            f"{'' if level is None else html.escape(global_cell(100 * float(level))) + ' %, '}z = "
+            f"{html.escape(global_cell(iv.get('z')))}: {html.escape(str(iv.get('rule', '')))}; the resolution is "
+            "the systematic error of the fit (the θm column's chords and the convergence), to be added on both "
+            "sides, not a part of the interval</i></p>")
     return (f"<h3>joint global fit</h3><table id='global_fit_table'><tr>{head}</tr>{rows}</table>"
             f"<table id='global_fit_numbers'>{fit}</table>{rule}")
 
@@ -160,8 +169,13 @@ def plot_global_profiles(gf, names, **kw):
     n = len(names)
     fig, axs = plt.subplots(1, n, figsize=(4.4 * n + 0.6, 4.4), squeeze=False, **kw)
     axs = axs[0]
-    z = float((gf.get("interval") or {}).get("z", 2.0))
+    iv = gf.get("interval") or {}
+    z = float(iv.get("z", 2.0))
+    # The rule's threshold: (z/2)·SE for the sandwich rule, z·SE for the former one.
+    k_se = z / 2 if "sandwich" in str(iv.get("method", "")) else z
     best_obj = gf.get("objective_value")
+    # The profiles are relative to the objective's own minimum (before the noise-bias correction).
+    min_obj = gf.get("objective_value_uncorrected") if gf.get("objective_value_uncorrected") is not None else best_obj
     for a, k in zip(axs, names):
         p = prof[k]
         v, o = floats(p["value"]), floats(p["objective"])
@@ -175,6 +189,10 @@ def plot_global_profiles(gf, names, **kw):
         x0 = float(xs.min()) - (0.2 if lo_open else 0.06) * span
         x1 = float(xs.max()) + (0.2 if hi_open else 0.06) * span
         a.axvspan(lo, hi, color="tab:green", alpha=0.18, lw=0, label=f"interval {lo:.5g} – {hi:.5g}")
+        res = p.get("resolution")
+        if res is not None and res > 0:  # the systematic resolution, beyond the interval on both sides
+            a.axvspan(lo - res, lo, color="tab:orange", alpha=0.18, lw=0, label=f"± resolution {res:.2g}")
+            a.axvspan(hi, hi + res, color="tab:orange", alpha=0.18, lw=0)
         for side, bound, edge, opn in (("low", lo, x0, lo_open), ("high", hi, x1, hi_open)):
             if opn:  # the profile ended inside the interval: the true interval is wider on this side
                 a.axvspan(min(bound, edge), max(bound, edge), facecolor="none", edgecolor="tab:green",
@@ -185,12 +203,15 @@ def plot_global_profiles(gf, names, **kw):
             else:
                 a.axvline(bound, color="tab:green", lw=1.2)
         ok = np.isfinite(v) & np.isfinite(o)
-        a.errorbar(v[ok], o[ok], yerr=[z * np.nan_to_num(se[ok]), np.zeros(int(ok.sum()))], fmt="o-", ms=4,
+        a.errorbar(v[ok], o[ok], yerr=[k_se * np.nan_to_num(se[ok]), np.zeros(int(ok.sum()))], fmt="o-", ms=4,
                    color="tab:blue", ecolor="0.45", capsize=2, lw=1.2,
-                   label=f"profile (others re-optimised), − {z:g}·SE paired")
+                   label=f"profile (others re-optimised), − {k_se:.3g}·SE paired")
+        if min_obj is not None:
+            a.axhline(float(min_obj), color="r", lw=0.7, ls=":")
         if best_obj is not None:
-            a.axhline(float(best_obj), color="r", lw=0.7, ls=":")
-            a.plot(float(p["best"]), float(best_obj), "r*", ms=14, label=f"optimum {float(p['best']):.5g}")
+            a.plot(float(p["best"]), float(best_obj), "r*", ms=14,
+                   label=f"answer {float(p['best']):.5g}" + (" (noise bias corrected)" if p.get("noise_bias_corrected")
+                                                             else ""))
         a.set_xlim(x0, x1)
         ident = bool(p["identifiable"])
         a.set_title(f"{short}: {'identifiable' if ident else 'NOT identifiable'}", fontsize=10,

@@ -253,10 +253,25 @@ def add_theta_histogram(b, inp, valid):
           "skewness": skewness(th), "median_deg": float(np.median(th)),
           "side_peak_neg_deg": None if neg is None else round(neg, 4),
           "side_peak_pos_deg": None if pos is None else round(pos, 4)}
+    band, sd_numbers = None, {}
+    if "theta_m_sd_deg" in inp.run.result:
+        # The histogram's spread from each pixel's own noise: 20 replicates of
+        # θm + σθm·N(0, 1) (seeded), ±2 SD of each bin's count.
+        sd = inp.run.result["theta_m_sd_deg"][valid].astype(np.float64)
+        ok = np.isfinite(sd)
+        edges = np.arange(c[0] - 0.05, c[-1] + 0.1, 0.1)
+        rng = np.random.default_rng(1)
+        reps = np.array([np.histogram(th[ok] + sd[ok] * rng.standard_normal(int(ok.sum())), bins=edges)[0]
+                         for _ in range(20)], dtype=np.float64)
+        mean, spread = reps.mean(axis=0), reps.std(axis=0)
+        band = (edges, mean - 2 * spread, mean + 2 * spread)
+        ts["theta_m_sd_median_deg"] = float(np.median(sd[ok])) if ok.any() else None
+        sd_numbers = {"median σθm from noise (°)": (f"{ts['theta_m_sd_median_deg']:.4f}"
+                                                   if ts["theta_m_sd_median_deg"] is not None else "—")}
     b.block["theta_m"] = ts
-    fig, _ = plot_theta_hist(th, ts, c, s)
+    fig, _ = plot_theta_hist(th, ts, c, s, band=band)
     b.add_figure("Fig. 4.2 — recovered θm histogram and its symmetry", "fig4_2_theta_histogram.png", fig,
-                 {"valid pixels": ts["valid_pixels"], "mean θm (°)": f"{ts['mean_deg']:.4f}",
+                 {**sd_numbers, "valid pixels": ts["valid_pixels"], "mean θm (°)": f"{ts['mean_deg']:.4f}",
                   "median θm (°)": f"{ts['median_deg']:.4f}", "std (°)": f"{ts['std_deg']:.4f}",
                   "skewness": f"{ts['skewness']:.4f}",
                   "side peaks (°)": f"{ts['side_peak_neg_deg']} / {ts['side_peak_pos_deg']}",
