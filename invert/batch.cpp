@@ -255,6 +255,25 @@ class BatchRun {
     shared.fit = FitJointGlobals(table, model, cie_, MergeFitSamples(fine), MergeFitSamples(coarse), jo);
     shared.fit.clipped_pixels_left_out = clipped;
     shared.fit_s = SecondsSince(t0);
+    // Are the frames one sample, as the shared fit assumes?  Each frame's
+    // own globals near the shared ones (FitJointGlobalsNear), tested.
+    t0 = Clock::now();
+    if (!jo.fit_white_balance && !jo.fit_film_index) {
+      const std::vector<std::string> names = {"d0_nm", "roughness", "gain"};
+      std::vector<std::vector<GlobalEstimate>> estimates(names.size());
+      for (std::size_t i : sampled) {
+        JointFitOptions frame_options = jo;
+        frame_options.noise_sigma_dn =
+            samples[i]->noise.estimated() ? samples[i]->noise.sigma_dn : std::array<double, 3>{0.0, 0.0, 0.0};
+        const JointFit own = FitJointGlobalsNear(table, model, cie_, samples[i]->sample, shared.fit, frame_options);
+        for (std::size_t g = 0; g < names.size(); ++g)
+          for (const GlobalProfile& p : own.profiles)
+            if (p.parameter == names[g]) estimates[g].push_back({p.best, p.standard_error, p.resolution});
+      }
+      const Homogeneity h = TestHomogeneity(names, estimates);
+      if (!h.tests.empty()) result_.homogeneity = h;
+    }
+    shared.homogeneity_s = SecondsSince(t0);
     // Every frame then runs with the fit's globals fixed, and its files say
     // so as if --d0 --roughness --gain had been given.
     frame_options_.d0_nm.reset();

@@ -120,7 +120,7 @@ struct SharedGlobalsFit {
   JointFitOptions options;    // as fitted (fixed globals, min_lightness filled in)
   std::size_t frames = 0;     // frames whose samples entered the fit
   std::size_t sampled_pixels = 0, coarse_pixels_per_frame = 0;
-  double sampling_s = 0, fit_s = 0;
+  double sampling_s = 0, fit_s = 0, homogeneity_s = 0;
 };
 
 struct BatchResult {
@@ -128,8 +128,9 @@ struct BatchResult {
   std::optional<SharedGlobalsFit> shared;  // shared_globals, when at least one frame could be sampled
   int workers = 1, threads_per_worker = 1;
   std::size_t search_indices_built = 0;
-  // The frames' own joint-fit globals tested for one sample (homogeneity.h);
-  // per-frame globals only (with --shared-globals the frames have none).
+  // The frames' globals tested for one sample (homogeneity.h): their own
+  // joint fits, or with --shared-globals each frame's globals near the
+  // shared ones (FitJointGlobalsNear).
   std::optional<Homogeneity> homogeneity;
   double read_table_s = 0, total_s = 0;
   std::size_t failed() const;

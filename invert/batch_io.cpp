@@ -155,7 +155,7 @@ nlohmann::json BatchSummaryJson(const BatchResult& r, const BatchOptions& o) {
         {"weighting",
          "each frame contributes the sample a single run of it draws (--fit-sample pixels, --seed; all its valid "
          "pixels when fewer); identical colours merged, weights = sampled pixels"},
-        {"seconds", {{"sampling", s.sampling_s}, {"fit", s.fit_s}}},
+        {"seconds", {{"sampling", s.sampling_s}, {"fit", s.fit_s}, {"homogeneity", s.homogeneity_s}}},
         {"global_fit", JointFitJson(s.fit, s.options)}};
   } else {
     j["shared_globals"] = nullptr;

@@ -784,6 +784,59 @@ class JointFitRun {
     fit_.coarse_colours = coarse_sample.xyz_image.size();
   }
 
+  // FitJointGlobalsNear (joint_fit.h): from `start`'s globals, Newton steps
+  // on this sample's quadratic model, its sandwich standard errors, the
+  // convergence left and, with the noise, the noise-bias correction; the
+  // profiles hold the Wald intervals best ± z·SE.  No coarse grid, no
+  // local search, no profile points, no θm-column resolution.
+  JointFit RunFrom(const JointFit& start) {
+    const auto t0 = Clock::now();
+    SetUpLocalSearch();
+    Globals g = fixed_;
+    if (fitted_.d0) g.d0_nm = start.d0_nm;
+    if (fitted_.alpha) g.alpha = start.roughness;
+    if (fitted_.gain) g.gain = start.gain;
+    if (!Feasible(g)) return fit_;
+    // A short Nelder–Mead from the start on the subsample, polished on the
+    // whole sample (a frame of another sample can sit a nanometre or more
+    // away, beyond the quadratic model's reach: measured, one frame 1.5 nm
+    // thicker than its batch stayed at the shared D0 with Newton steps alone).
+    active_ = &subsample_;
+    g = LocalSearch(g, fixed_, 0.5, kNearEvaluations).first;
+    active_ = &prepared_;
+    const auto [polished, f] = LocalSearch(g, fixed_, 0.25, kNearEvaluations / 2);
+    SetOptimum(polished, f);
+    all_ = fitted_;
+    QuadraticModel();
+    for (int k = 0; k < kNewtonSteps && NewtonStep(); ++k) QuadraticModel();
+    NoiseBias();
+    const double z = IntervalZ(o_.interval_level);
+    std::vector<ProfileAxis> axes;
+    if (fitted_.d0) axes.push_back({"d0_nm", 0.25, d0_lo_, d0_hi_, &Globals::d0_nm, false});
+    if (fitted_.alpha) axes.push_back({"roughness", 1.0, a_lo_, a_hi_, &Globals::alpha, false});
+    if (fitted_.gain) axes.push_back({"gain", 0.005, kGainSearchLo, kGainSearchHi, &Globals::gain, true});
+    for (const ProfileAxis& a : axes) {
+      GlobalProfile p;
+      p.parameter = a.name;
+      p.best = best_.*a.field;
+      fit_.profiles.push_back(p);
+    }
+    Sandwich(kInf, axes);
+    const std::vector<double> remaining = NewtonDelta();
+    for (const ProfileAxis& a : axes) {
+      GlobalProfile* p = ProfileNamed(a.name);
+      const std::optional<std::size_t> j = CarrierIndex(a.field);
+      if (!p || !j) continue;
+      p->resolution_convergence = remaining.empty() ? kNaN : InGlobalUnit(a.field, std::abs(remaining[*j]));
+      p->resolution = p->resolution_convergence;
+      p->lo = p->best - z * p->standard_error;
+      p->hi = p->best + z * p->standard_error;
+    }
+    ApplyNoiseBias();
+    fit_.profile_s = SecondsSince(t0);
+    return fit_;
+  }
+
   JointFit Run() {
     auto t0 = Clock::now();
     const std::vector<std::size_t> starts = CoarseGrid();
@@ -2008,7 +2061,8 @@ class JointFitRun {
   // restarted for nothing; the flat valley that needed it was 1e-3 lower.
   static constexpr double kMinProfileImprovement = 1e-4;
   static constexpr int kMaxNoisyCopies = 16;  // NoiseBias: noisy copies of one colour at most
-  static constexpr int kNewtonSteps = 2;  // Profiles: Newton steps on the quadratic model before the profiles
+  static constexpr int kNewtonSteps = 2;
+  static constexpr int kNearEvaluations = 60;  // RunFrom: Nelder–Mead evaluations on the subsample (half on the whole)  // Profiles: Newton steps on the quadratic model before the profiles
   static constexpr double kModelRiseFactor = 2.0;  // F's rise beyond this × the model's: polish (EvaluateProfilePoint)
   static constexpr int kContinuationEvaluations = 40;  // per profile point with the white balance (EvaluateProfilePoint)
   // Step 3's quadratic model at the optimum: x*, ∇F, H (row-major nx × nx).
@@ -2027,6 +2081,13 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
                          const FitSample& sample, const FitSample& coarse_sample, const JointFitOptions& o) {
   CheckJointFitOptions(o);
   return JointFitRun(table, model, cie, sample, coarse_sample, o).Run();
+}
+
+JointFit FitJointGlobalsNear(const Table& table, const FacetFilmModel& model, const CieData& cie,
+                             const FitSample& sample, const JointFit& start, const JointFitOptions& o) {
+  CheckJointFitOptions(o);
+  FILMCOLOR_CHECK(!o.fit_film_index && !o.fit_white_balance);
+  return JointFitRun(table, model, cie, sample, sample, o).RunFrom(start);
 }
 
 Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,

@@ -332,6 +332,16 @@ void CheckJointFitOptions(const JointFitOptions& options);
 JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const CieData& cie,
                          const FitSample& sample, const FitSample& coarse_sample, const JointFitOptions& options);
 
+// One sample's own globals near another fit's (a frame of a shared fit,
+// for the batch's homogeneity test): a short Nelder–Mead from `start` (60
+// evaluations on the local subsample, 30 on the whole sample), Newton steps
+// on the sample's quadratic model, the sandwich standard errors, the
+// convergence left as the resolution and the noise-bias correction, with
+// the Wald intervals best ± z·SE in `profiles`; no coarse grid and no
+// profile points.  Neither the film index nor the white balance.
+JointFit FitJointGlobalsNear(const Table& table, const FacetFilmModel& model, const CieData& cie,
+                             const FitSample& sample, const JointFit& start, const JointFitOptions& options);
+
 // The θm column (one D0, one α; the table's θm axis) of the fitted model:
 // what the per-pixel solve then searches.
 Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,

@@ -299,7 +299,7 @@ TEST_F(InvertBatch, FramesOfAnotherSampleAreFlaggedByTheHomogeneityTest) {
   // Per-frame globals: the three frames of one sample pass the χ² test of
   // their D0, α and g (each p above the Bonferroni level 0.01/3); a fourth
   // frame whose film is 1.5 nm thicker is flagged frames_not_one_sample,
-  // by its D0.
+  // by its D0.  The same with --shared-globals.
   WriteScene(dir_ / "thicker", 99, 64, kTrueD0 + 1.5);
   std::vector<std::string> args = Base(dir_ / "one", FineTable());
   args.push_back("--images");
@@ -324,6 +324,21 @@ TEST_F(InvertBatch, FramesOfAnotherSampleAreFlaggedByTheHomogeneityTest) {
   EXPECT_TRUE(two["frames_not_one_sample"].get<bool>()) << two.dump();
   EXPECT_TRUE(two["tests"]["d0_nm"]["rejected"].get<bool>());
   EXPECT_LT(two["tests"]["d0_nm"]["p_value"].get<double>(), 1e-6);
+  // With --shared-globals the frames have no fit of their own: each one's
+  // globals near the shared ones (FitJointGlobalsNear) are tested the same
+  // way, and the shared fit over two samples is flagged.
+  std::vector<std::string> shared_one = Base(dir_ / "shared_one", FineTable());
+  shared_one.insert(shared_one.end(), {"--images", List(ThreeFrames(), "one.txt"), "--shared-globals"});
+  ASSERT_EQ(Run(shared_one), 0) << err_.str();
+  const nlohmann::json s1 = ReadJson(dir_ / "shared_one/batch_summary.json")["homogeneity"];
+  ASSERT_FALSE(s1.is_null());
+  EXPECT_FALSE(s1["frames_not_one_sample"].get<bool>()) << s1.dump();
+  std::vector<std::string> shared_two = Base(dir_ / "shared_two", FineTable());
+  shared_two.insert(shared_two.end(), {"--images", List(lines, "two_shared.txt"), "--shared-globals"});
+  ASSERT_EQ(Run(shared_two), 0) << err_.str();
+  const nlohmann::json s2 = ReadJson(dir_ / "shared_two/batch_summary.json")["homogeneity"];
+  EXPECT_TRUE(s2["frames_not_one_sample"].get<bool>()) << s2.dump();
+  EXPECT_LT(s2["tests"]["d0_nm"]["p_value"].get<double>(), 1e-6);
 }
 
 TEST_F(InvertBatch, SharedGlobalsRecoverTheSampleAndNarrowTheIntervals) {
