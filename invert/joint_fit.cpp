@@ -821,7 +821,10 @@ class JointFitRun {
       p.best = best_.*a.field;
       fit_.profiles.push_back(p);
     }
-    Sandwich(kInf, axes);
+    const double cap = o_.objective == FitObjective::kTrimmed
+                           ? TrimThreshold(ResidualsAt(best_).delta_e00, sample_.weight, o_.trim_fraction)
+                           : kInf;
+    Sandwich(cap, axes);
     const std::vector<double> remaining = NewtonDelta();
     for (const ProfileAxis& a : axes) {
       GlobalProfile* p = ProfileNamed(a.name);
