@@ -857,7 +857,7 @@ class JointFitRun {
     // shallow side basin of a flat valley (seen on a scene with 86 % of its
     // pixels saturated: D0 107.0 where 103 fits better by 1e-3 ΔE00): polish
     // from that point and redo the profiles, at most twice.
-    const double improvement = std::max(kMinProfileImprovement, 0.1 * o_.interval_min_de);
+    const double improvement = std::max(kMinProfileImprovement, 0.1 * o_.identifiable_de);
     for (int restart = 0; restart < 2 && better_f_ < best_f_ - improvement; ++restart) {
       const Globals start = better_;
       better_f_ = kInf;
@@ -1848,10 +1848,10 @@ class JointFitRun {
     // poor, F there overstates the profile and the interval comes out too
     // narrow — overconfident, the one error an interval must not make.  Where
     // F rose by more than kModelRiseFactor × the model's prediction (and by
-    // more than the interval's resolution), the point is re-optimised by a
-    // short Nelder–Mead from the prediction.
+    // more than half the identifiability level), the point is re-optimised
+    // by a short Nelder–Mead from the prediction.
     if (predicted_rise && !beyond_grid && fitted_.Count() > 0 &&
-        f - best_f_ > kModelRiseFactor * std::max(0.0, *predicted_rise) + 0.5 * o_.interval_min_de) {
+        f - best_f_ > kModelRiseFactor * std::max(0.0, *predicted_rise) + 0.5 * o_.identifiable_de) {
       // On the local step's subsample (a quarter of the cost on 4 k
       // colours), then evaluated once on the whole sample: any point's F
       // bounds the profile from above, so the subsample cannot make the
@@ -2058,8 +2058,8 @@ class JointFitRun {
   Globals better_;  // the lowest profile point (step 3), a restart when below the optimum
   double better_f_ = kInf;
   // How far below the optimum a profile point must be to restart: a tenth of
-  // the interval's floor (--interval-de, 0.005 ΔE00: a difference the
-  // intervals could not resolve anyway), at least this.  At the local
+  // the identifiability level (identifiable_de, 0.005 ΔE00: a difference
+  // below the model's own systematic effects), at least this.  At the local
   // search's own f tolerance (1e-5) two of three well-identified scenes
   // restarted for nothing; the flat valley that needed it was 1e-3 lower.
   static constexpr double kMinProfileImprovement = 1e-4;
