@@ -262,9 +262,11 @@ class BatchRun {
       const std::vector<std::string> names = {"d0_nm", "roughness", "gain"};
       std::vector<std::vector<GlobalEstimate>> estimates(names.size());
       for (std::size_t i : sampled) {
+        // Without the noise-bias correction: frames of one sample and one
+        // camera share their noise bias, which the test's differences
+        // cancel, and the correction is most of such a fit's cost.
         JointFitOptions frame_options = jo;
-        frame_options.noise_sigma_dn =
-            samples[i]->noise.estimated() ? samples[i]->noise.sigma_dn : std::array<double, 3>{0.0, 0.0, 0.0};
+        frame_options.noise_bias_correction = false;
         const JointFit own = FitJointGlobalsNear(table, model, cie_, samples[i]->sample, shared.fit, frame_options);
         for (std::size_t g = 0; g < names.size(); ++g)
           for (const GlobalProfile& p : own.profiles)
