@@ -204,6 +204,7 @@ class InversionRun {
   std::vector<NodeMatch> matches_;
   std::vector<Answer> answers_;
   std::vector<float> query_theta_sd_, query_thickness_sd_;  // PixelUncertainties (empty: not computed)
+  std::vector<std::size_t> query_pixel_;  // without the colour cache: each query's pixel
   std::optional<FacetFilmModel> model_;  // with --refine
   // Alternatives (after table_, slice_ and search_: destroyed before them).
   std::unique_ptr<AlternativeFinder> finder_;
@@ -716,6 +717,7 @@ void InversionRun::BuildQueries() {
     for (std::size_t i = 0; i < n; ++i)
       if (colours_.pixel_colour[i] != DistinctColours::kNone) {
         pixel_query_[i] = static_cast<std::uint32_t>(query_lab_.size());
+        query_pixel_.push_back(i);
         query_lab_.push_back(
             XyzImageToLab(decoder.Xyz(image_.rgb[i * 3], image_.rgb[i * 3 + 1], image_.rgb[i * 3 + 2]), gain_, white_));
       }
@@ -786,7 +788,8 @@ void InversionRun::PixelUncertainties() {
     if (o_.colour_cache) {
       codes = colours_.rgb[q];
     } else {
-      continue;  // without the colour cache the codes of a query are its pixel's (not kept here)
+      const std::size_t i = query_pixel_[q];
+      codes = {image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
     }
     PixelUncertainty u = PixelThetaUncertainty(*mid, tangent, codes, result_.noise.sigma_dn, decoder, gain_, white_,
                                                a.theta_m_deg, L);
