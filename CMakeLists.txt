@@ -50,7 +50,7 @@ target_link_libraries(filmcolor_hdf5 INTERFACE ${HDF5_C_LIBRARIES})
 target_include_directories(filmcolor_hdf5 SYSTEM INTERFACE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(filmcolor_hdf5 INTERFACE ${HDF5_C_DEFINITIONS})
 
-# Warnings live in one INTERFACE target (STYLE.md, "Layout and build").
+# Warnings live in one INTERFACE target (every target links it).
 add_library(filmcolor_warnings INTERFACE)
 target_compile_options(filmcolor_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)

@@ -1,4 +1,4 @@
-// NodeSearch throughput (docs/model.md §4; ARCHITECTURE.md "Performance shape"):
+// NodeSearch throughput (docs/model.md §4; docs/performance.md, "invert"):
 // queries per second on uniform random Lab points versus a table-like point
 // set of the same size (81 D0 × 241 θ × 40 α = 780 840 nodes), knn = 8,
 // single queries versus one batch call; the cost of a larger knn; FLANN's

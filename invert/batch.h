@@ -153,7 +153,7 @@ using BatchObserver = std::function<void(const BatchProgress&)>;
 BatchResult InvertBatch(const std::vector<BatchFrame>& frames, const BatchOptions& options,
                         const BatchObserver& on_progress = {});
 
-// A front end's progress on `err` (STYLE.md, "Command lines and progress"):
+// A front end's progress on `err` (as every program reports progress):
 // on a terminal one line redrawn in place after each frame — frames done /
 // total, frames/s, time elapsed, ETA — with failed frames as lines above it;
 // elsewhere one plain line per frame; nothing when `quiet`.

@@ -1,5 +1,5 @@
 // The `lutgen` command line, as a library function so tests can run it
-// in-process with temporary files (STYLE.md, "Command lines").
+// in-process with temporary files (so that tests run the whole program).
 //
 //   lutgen table --out FILE.h5 [--d0 SPEC | --voltage V --nm-per-volt R ...]
 //                [--theta SPEC] [--roughness SPEC] [--film SPEC] ...

@@ -1,4 +1,4 @@
-# One test program per module (STYLE.md), all registered with CTest.
+# One test program per module, all registered with CTest.
 
 # CTest runs two tests at once (-j2) on 2 cores, each with 2 OpenMP threads:
 # with libgomp's default (active) wait policy, threads that wait at a barrier
@@ -9,7 +9,7 @@
 set(FILMCOLOR_TEST_ENV "OMP_WAIT_POLICY=PASSIVE")
 
 # A tiny fixture table for invert's tests, made by lutgen in the build itself
-# (STYLE.md: the build can run the generator).
+# (the build can run the generator).
 set(FILMCOLOR_FIXTURE_TABLE ${CMAKE_CURRENT_BINARY_DIR}/fixture_table.h5)
 add_custom_command(OUTPUT ${FILMCOLOR_FIXTURE_TABLE}
   COMMAND lutgen table --out ${FILMCOLOR_FIXTURE_TABLE} --d0 100:136:2 --theta=-10:10:0.5

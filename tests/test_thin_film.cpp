@@ -1,5 +1,5 @@
 // Tests for common/thin_film: the Airy single-film formula and the
-// transfer-matrix routine checked against analytic limits (STYLE.md "Tests",
+// transfer-matrix routine checked against analytic limits (the project's rule for tests,
 // item 2) and against each other:
 //   * Airy == transfer matrix (complex r_s, r_p) for one layer, over angle,
 //     thickness and wavelength, on a dispersive absorbing (Drude) substrate,

@@ -1,5 +1,5 @@
 // A progress bar with elapsed and remaining time on stderr, drawn only when
-// stderr is a terminal (STYLE.md, "Command lines and progress").  Add() is
+// stderr is a terminal (every program reports progress this way).  Add() is
 // thread-safe and cheap; redraws happen at most every 0.2 s.
 #pragma once
 

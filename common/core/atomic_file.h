@@ -1,6 +1,6 @@
 // Outputs are written under a temporary name in the destination folder and
 // renamed into place, so an interrupted run never leaves a half-written file
-// under the final name (DEVELOPERS.md; ARCHITECTURE.md, "The table file").
+// under the final name (so that a failed run never leaves a half-written file nor destroys an earlier good one).
 #pragma once
 
 #include <memory>

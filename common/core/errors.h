@@ -1,4 +1,4 @@
-// Errors: bad input versus programming errors (STYLE.md, "Errors").
+// Errors: bad input versus programming errors (bad input gets one line naming what was wrong; a bug is an internal error).
 //
 // `InputError` is thrown for anything a user can get wrong: a missing or
 // malformed file, NaN in a material table, an impossible range.  Its message

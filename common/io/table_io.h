@@ -1,4 +1,4 @@
-// Reading and writing the colour table as HDF5 (ARCHITECTURE.md, "The table file").
+// Reading and writing the colour table as HDF5 (the layout: docs/file-formats.md, "The table").
 //
 // File layout, format_version 1:
 //   root attributes

@@ -1,6 +1,6 @@
 // The colour table: simulated CIELAB/XYZ over a (D0, θm, α) grid.
 //
-// Array axis order, everywhere (ARCHITECTURE.md, "The table file"):
+// Array axis order, everywhere (docs/file-formats.md, "The table"):
 //   lab, xyz     float32 [nD0][nθ][nα][3]   index ((iD0·nθ + iθ)·nα + iα)·3 + c
 //   valid, flags uint8   [nD0][nθ][nα]
 //   reflectance  float32 [nD0][nθ][nλ]     (optional)

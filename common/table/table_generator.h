@@ -4,8 +4,7 @@
 // terms and phase rates computed once per column), swept along a uniform D0
 // axis by the phasor recurrence (ColumnSweep), the α axis by scaling XYZ with
 // w = cos(θm)^α, OpenMP over (θm column, D0 block) tasks (docs/model.md
-// "Separability"; docs/performance.md "lutgen"; ARCHITECTURE.md "Performance
-// shape").
+// "Separability"; docs/performance.md "lutgen").
 #pragma once
 
 #include <cstddef>

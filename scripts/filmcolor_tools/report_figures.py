@@ -7,7 +7,7 @@ inverted region in its pixels. The numbers beside each figure are computed in
 
 References
 ----------
-MODEL.md §0, §5, §6; CIE 15:2004 (chromaticity); colour-science plotting
+docs/model.md §0, §5, §6; CIE 15:2004 (chromaticity); colour-science plotting
 conventions (return ``(fig, ax)``, ``**kwargs`` to ``plt.subplots``).
 """
 

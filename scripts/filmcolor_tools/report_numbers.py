@@ -8,7 +8,7 @@ top-left pixel) unless a docstring says otherwise; xy arrays are [n, 2]
 
 References
 ----------
-MODEL.md §5, §6; CIE 15:2004 (chromaticity, the D65 white point).
+docs/model.md §5, §6; CIE 15:2004 (chromaticity, the D65 white point).
 """
 
 import math
