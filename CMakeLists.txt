@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-# C is enabled so that FindHDF5 can probe the C wrapper (see issue 2).
+# C is enabled so that FindHDF5 can probe the C wrapper.
 project(filmcolor VERSION 0.1.0 LANGUAGES C CXX)
 
 option(FILMCOLOR_BUILD_TESTS "Build the GoogleTest suite" ON)

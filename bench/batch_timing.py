@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Many frames of one sample: one batch process against one process per frame (issue 14).
+"""Many frames of one sample: one batch process against one process per frame.
 
 Makes the joint-fit study's table (``--d0 100:140:0.5 --theta=-10.5:10.5:0.1
 --roughness 4:62:2``) and N frames of S x S pixels of one sample (``lutgen

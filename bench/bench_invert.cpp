@@ -1,4 +1,4 @@
-// invert throughput (issue 3, "Performance"): a 1600 × 1200 8-bit image (the
+// invert throughput: a 1600 × 1200 8-bit image (the
 // microscope's frame) against an 81 × 241 × 40 table, megapixels per second
 // per stage in paper and free mode, compared in the same run with the
 // straightforward design (one FLANN query per pixel on the raw table, k = 8,

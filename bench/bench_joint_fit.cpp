@@ -1,4 +1,4 @@
-// The joint global fit (issue 10): accuracy and cost on the scene families
+// The joint global fit: accuracy and cost on the scene families
 // that defeated the paper's θm = 0 sweep, against the sweep in the same run.
 // Writes a Markdown table (bench/results/joint_fit.md by default).
 //

@@ -1,4 +1,4 @@
-// lutgen throughput (issue 2, "Performance"): spectra per second at 5 nm and
+// lutgen throughput: spectra per second at 5 nm and
 // 1 nm, nodes per second along the α axis, the paper-sized 81 × 241 × 40
 // table, and the straightforward design (one full forward-model evaluation
 // per node) in the same run for the ratio.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Whole processes, as the user waits for them (issue 12, "End to end fast").
+"""Whole processes, as the user waits for them.
 
 Makes the paper-sized table (161 x 481 x 40 = 3.1 M nodes) and a 1600 x 1200
 8-bit frame once, then times, best of --repeat runs each, in one run:

@@ -8,7 +8,7 @@ weight and CIELAB.  It reads the same inputs as the generator — the CIE
 tables of Debian's ``colord-data`` (CGATS, docs/model.md §2 "Colour data")
 and a refractiveindex.info ``tabulated nk`` file for the substrate — and
 evaluates the film's built-in Sellmeier formula.  It shares no code with the
-C++ toolkit, so it is the "straightforward design" that issue 12 measures
+C++ toolkit, so it is the "straightforward design" that the speed targets measure
 ``lutgen table`` against, and a cross-check of the table's colours.
 
 Usage
@@ -19,7 +19,7 @@ Usage
     /usr/bin/python3 bench/numpy_table.py --table T.h5             # ... and compare with a lutgen table
 
 Options: ``--d0``, ``--theta``, ``--roughness`` (``START:STOP:STEP``, the
-defaults are the paper-sized 161 × 481 × 40 grid of issue 12, as
+defaults are the paper-sized 161 × 481 × 40 grid, as
 ``lutgen table --d0 100:180:0.5 --theta=-12:12:0.05 --roughness 0:78:2``);
 ``--wavelengths`` (380:780:5); ``--substrate FILE`` (default
 ``tests/data/optics/Ti_Rakic1998_LD.yml``; give lutgen the same file with

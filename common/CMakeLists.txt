@@ -40,7 +40,7 @@ endfunction()
 
 add_library(filmcolor_colour colour/wavelength_grid.cpp colour/cie_data.cpp colour/colour.cpp colour/ciede2000.cpp
                                    colour/ciede2000_bound.cpp)
-# The camera model (profiles, issue 15) and the reference colour charts.
+# The camera model (profiles) and the reference colour charts.
 target_sources(filmcolor_colour PRIVATE colour/camera_profile.cpp colour/colour_chart.cpp)
 target_link_libraries(filmcolor_colour PUBLIC filmcolor_core PRIVATE filmcolor_warnings)
 
@@ -56,7 +56,7 @@ target_sources(filmcolor_io PRIVATE io/tiff_writer.cpp)  # calibrated single-map
 target_link_libraries(filmcolor_io PUBLIC filmcolor_table PRIVATE filmcolor_warnings yaml-cpp filmcolor_hdf5
                                                             ${FILMCOLOR_DEFLATE} PNG::PNG TIFF::TIFF JPEG::JPEG)
 target_include_directories(filmcolor_io SYSTEM PRIVATE ${FILMCOLOR_DEFLATE_INCLUDE_DIR})
-# Camera-profile files (JSON) and the shipped ColorChecker reference (issue 15).
+# Camera-profile files (JSON) and the shipped ColorChecker reference.
 target_sources(filmcolor_io PRIVATE io/camera_profile_io.cpp io/colour_chart_io.cpp)
 target_link_libraries(filmcolor_io PRIVATE nlohmann_json::nlohmann_json)
 set_source_files_properties(io/colour_chart_io.cpp PROPERTIES COMPILE_DEFINITIONS

@@ -1,4 +1,4 @@
-// Per-pixel ambiguity (issue 6): the best answer outside the neighbourhood of
+// Per-pixel ambiguity: the best answer outside the neighbourhood of
 // the chosen one, and its CIEDE2000 gap to it.
 //
 // A table node (D0, θm, α) with local thickness D = D0 + L tan θm (paper

@@ -1,5 +1,5 @@
 // Many frames of one sample in one process (`invert --images LIST`, or
-// several `--image`s; issue 14, "Batch inversion in one process").
+// several `--image`s).
 //
 // What is shared and what is per frame: the table is read once (LoadedTable,
 // invert/invert_files.h) and so are the CIE tables; the search indices over

@@ -1,5 +1,5 @@
 // Camera characterisation from an image of a ColorChecker Classic 24
-// (`invert calibrate`, issue 15): sample each patch, fit a camera profile
+// (`invert calibrate`): sample each patch, fit a camera profile
 // (common/colour/camera_profile.h) to the patches' reference XYZ, report the
 // per-patch CIEDE2000.  A function of data: opens no file and prints nothing
 // (invert/calibrate_app.cpp does that).

@@ -11,7 +11,7 @@
 //
 // An 8-bit image has far fewer distinct colours than pixels: pixels are
 // compacted to their distinct RGB triplets first and everything per colour is
-// computed once (issue 3, "Search").
+// computed once.
 #pragma once
 
 #include <array>

@@ -1,4 +1,4 @@
-// `invert --mode grain` (issue 6; docs/model.md §4 "grain", the paper's future
+// `invert --mode grain` (docs/model.md §4 "grain", the paper's future
 // work): one film thickness per grain, one facet tilt per pixel, from a table
 // made at facet length L = 0 (D = D0 per node).
 //

@@ -1,4 +1,4 @@
-// The whole inversion of one microscope image (docs/model.md §3–§5; issue 3):
+// The whole inversion of one microscope image (docs/model.md §3–§5):
 // image → masks → distinct colours → global fits (paper mode) → per-pixel
 // nearest table node → maps, plus the height-map analysis when a height map
 // is given.  Nothing height-related is computed without one, and fixed

@@ -1,4 +1,4 @@
-// The joint global fit of paper mode (docs/model.md §4; issue 10), the default
+// The joint global fit of paper mode (docs/model.md §4), the default
 // `--d0-method joint`: D0, α and the exposure gain g (and, with
 // `--fit film-index`, the film-index parameter p; with `--fit white-balance`,
 // the channel gains w_R, w_B, below) minimise
@@ -114,7 +114,7 @@
 //     of an all-flat frame, each interval ±0.03 nm.  The range is reported
 //     (identifiable_lo, identifiable_hi) as what to quote for such a global.
 //
-// White balance (`--fit white-balance`, issue 15 item 3): per-channel gains
+// White balance (`--fit white-balance`): per-channel gains
 // w = (w_R, w_G, w_B) of the camera model (common/colour/camera_profile.h)
 //
 //   XYZ_image(w) = M · diag(w) · linear  [+ N · roots(diag(w) · linear)]

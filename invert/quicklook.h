@@ -1,4 +1,4 @@
-// PNG quick-looks of inversion results (issue 3, "Outputs"): false-colour
+// PNG quick-looks of inversion results: false-colour
 // maps with a colour bar and units, histograms, curves.  All written through
 // AtomicOutput; text in OpenCV Hershey fonts (ASCII only: "theta_m", "dE00").
 #pragma once

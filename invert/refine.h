@@ -1,4 +1,4 @@
-// Continuous refinement beyond the table's grid (issue 6; `invert --refine`):
+// Continuous refinement beyond the table's grid (`invert --refine`):
 // the forward model itself, rebuilt from the optical constants and wavelength
 // grid stored in the table, is evaluated between the neighbouring nodes of a
 // pixel's answer, minimising ΔE00(pixel, Lab(D0, θm, α)) with

@@ -1,4 +1,4 @@
-// The result files of `invert` (docs/file-formats.md, "result.h5"; issue 3,
+// The result files of `invert` (docs/file-formats.md, "result.h5";
 // "Outputs"), all under DIR and each written to a temporary name first:
 //   DIR/result.h5     image-shaped maps theta_m_deg, thickness_nm, delta_e00
 //                     (float32, NaN masked), d0_nm and roughness (free and

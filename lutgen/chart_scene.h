@@ -1,5 +1,5 @@
-// A synthetic image of a ColorChecker Classic through a camera (issue 15,
-// `lutgen scene --chart`), for `invert calibrate` and the end-to-end tests:
+// A synthetic image of a ColorChecker Classic through a camera
+// (`lutgen scene --chart`), for `invert calibrate` and the end-to-end tests:
 // the chart taken under the tables' illuminant (D65) by the camera of a
 // profile, with the scene's exposure gain, noise and quantisation
 // (scene.h step 5).

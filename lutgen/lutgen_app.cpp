@@ -238,7 +238,7 @@ void CheckTableMemory(const TableOptions& o, const TableSpec& spec, std::size_t 
 }
 
 // The wavelength-step check: the same nodes at half the step.  A step too
-// coarse (> 0.1 ΔE00, issue 2) is a warning, or an error with --strict.
+// coarse (> 0.1 ΔE00) is a warning, or an error with --strict.
 StepCheckResult CheckTableWavelengthStep(const TableOptions& o, const FacetModelConfig& config, const CieData& cie,
                                          const Table& table, std::ostream& err) {
   StepCheckResult check;
@@ -248,7 +248,7 @@ StepCheckResult CheckTableWavelengthStep(const TableOptions& o, const FacetModel
     const FacetFilmModel fine_model(fine, cie);
     check = CheckWavelengthStep(table, fine_model, o.step_check_pairs, o.seed);
   }
-  const double kStepTolerance = 0.1;  // ΔE00, issue 2
+  const double kStepTolerance = 0.1;  // ΔE00
   if (check.max_delta_e00 > kStepTolerance) {
     std::ostringstream os;
     os << "the wavelength step " << config.grid.step_nm << " nm is too coarse: the largest Delta E00 against half "

@@ -1,4 +1,4 @@
-// Synthetic microscope scenes (issue 4, `lutgen scene`): a microscope image, a
+// Synthetic microscope scenes (`lutgen scene`): a microscope image, a
 // registered height map and the per-pixel truth, rendered from the forward
 // model (docs/model.md §2) and the camera model (docs/model.md §3), so that `invert`
 // can be validated against known facet tilts and thicknesses.

@@ -1,4 +1,4 @@
-// Files of a synthetic scene (issue 4, `lutgen scene`), all written through
+// Files of a synthetic scene (`lutgen scene`), all written through
 // AtomicOutput into an existing folder DIR:
 //
 //   DIR/image.png    the microscope image, 8- or 16-bit RGB (WriteRgbPng)

@@ -55,7 +55,7 @@ EOF
   "$build"/lutgen/lutgen table --out "$work/s.h5" "${grid[@]}" --substrate "$substrate" --quiet >/dev/null
   "$python" bench/numpy_table.py "${grid[@]}" --table "$work/s.h5" | grep -E '^(valid_nodes|max_abs_delta_lab|validity_mismatches):'
   echo
-  echo "# ratios (issue 12 target: lutgen table >= 4x the numpy reference)"
+  echo "# ratios (target: lutgen table >= 4x the numpy reference)"
   "$python" -c "print(f'numpy_wall_s / lutgen_wall_s: {$numpy_s / $lutgen_s:.2f}')"
   "$python" -c "print(f'numpy_compute_s / lutgen_wall_s: {$numpy_compute_s / $lutgen_s:.2f}')"
 } | tee "$out"

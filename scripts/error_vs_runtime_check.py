@@ -54,7 +54,7 @@ Checks, each failure printed with what was found and what was expected:
    search on at least as many ROI pixels as the kd-tree: it starts from the
    same candidates and keeps the best of them or a better node, so wherever
    the kd-tree found the exact node it did too.
-8. Joint fit (family ``joint_fit``, issue 10): the rows of the quick plan's
+8. Joint fit (family ``joint_fit``): the rows of the quick plan's
    scenes ``JOINT_QUICK_SCENES`` (as in ``scripts/error_vs_runtime``;
    the full plan has them too) are present; every ``joint_fit`` row has all
    of ``JOINT_COLUMNS``, flags of 0 or 1, intervals with lo <= fitted <= hi,

@@ -1,4 +1,4 @@
-// Camera profiles in invert and lutgen, and `invert calibrate` (issue 15):
+// Camera profiles in invert and lutgen, and `invert calibrate`:
 // the sRGB default is bit for bit the camera model before profiles (against
 // the retained PixelToXyzImage and the scene's former sRGB encoding), the
 // chart geometry against a known projective map, the calibration of a
@@ -217,7 +217,7 @@ TEST(Calibration, NoiselessChartRecoversTheCamera) {
     co.corners = scene.corners;
     co.chart_gain = 1.25;
     const CalibrationResult r = CalibrateCamera(scene.image, f.chart, f.reference, f.white, co);
-    // Issue 15: mean ΔE00 below 1 on noiseless patches; 8-bit quantisation
+    // Mean ΔE00 below 1 on noiseless patches; 8-bit quantisation
     // (half a code) is what is left, 16 bits leave almost nothing.
     EXPECT_LT(r.mean_delta_e00, bits == 8 ? 1.0 : 0.05) << bits;
     EXPECT_LE(r.mean_delta_e00, r.least_squares_mean_delta_e00 + 1e-12);
@@ -363,7 +363,7 @@ TEST_F(CameraCli, BadChartInputsAreRefusedInOneLine) {
   ExpectOneLineError(Lutgen({"scene", "--chart", "--out", dir_.str(), "--width", "30"}), "--chart excludes --width");
 }
 
-// Issue 15, "Must show": scenes from a non-sRGB camera (the study camera:
+// scenes from a non-sRGB camera (the study camera:
 // its matrix, gamma 2.2, gains 1.08, 1, 0.9) invert badly under the sRGB
 // assumption and, with the profile `invert calibrate` fits to that camera's
 // chart, within the joint-fit tolerances of the same scene from an sRGB
@@ -389,7 +389,7 @@ TEST_F(CameraCli, CalibratedProfileRestoresTheInversionEndToEnd) {
               0)
         << err_.str();
   }
-  // Issue 15: the chart fit's mean ΔE00 below 1 on noiseless patches.
+  // The chart fit's mean ΔE00 below 1 on noiseless patches.
   const nlohmann::json cal = nlohmann::json::parse(std::ifstream(noiseless))["provenance"]["calibration"];
   EXPECT_LT(cal["mean_delta_e00"].get<double>(), 1.0);
 

@@ -450,7 +450,7 @@ TEST(FacetFilmModel, TrappedWavelengthsReflectNothing) {
   }
 }
 
-// Issue 13: sin 2|θm| falls again past 45°, so the bare index test let 80°
+// Sin 2|θm| falls again past 45°, so the bare index test let 80°
 // and 85° facets "escape" (Y = 445 and 298 against a white of 100).  Every
 // facet steeper than the cutoff is trapped, up to 90°, for any film index
 // (an index-matched film, n1 <= n0, has its cutoff at 45°).

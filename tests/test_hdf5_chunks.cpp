@@ -2,7 +2,7 @@
 // own filter pipeline: what WriteChunksParallel writes, H5Dread (the path
 // h5py and HDFView take) reads back bit-exactly, and what HDF5 writes through
 // its filters, ReadBoxParallel reads back bit-exactly; any box of any shape.
-// The checked read of untrusted files (ReadCheckedBox, issue 13) against the
+// The checked read of untrusted files (ReadCheckedBox) against the
 // values HDF5 wrote, in every layout and through type conversions, and its
 // refusals of what would have fallen back to HDF5's own filter pipeline; the
 // truth-file reader (common/io/truth_io.h) on top of it.
@@ -318,7 +318,7 @@ TEST_F(TruthFile, ReadsWhatWasWrittenAndRefusesSizesThatAreNotWholeNumbers) {
   EXPECT_NE(Thrown([&] { ReadSceneTruthHdf5(path_); }).find("root attribute `width` is 2.5"), std::string::npos);
 }
 
-// Issue 13's short chunk in a truth file: the truth was read with H5Dread,
+// The short chunk in a truth file: the truth was read with H5Dread,
 // through HDF5 1.10's pipeline, which reads past a chunk that decodes short.
 TEST_F(TruthFile, ChunkDecodingShortRefused) {
   Write(4);

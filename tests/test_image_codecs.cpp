@@ -12,7 +12,7 @@
 //  - refusals: every prefix of each kind of file (a file cut at any offset),
 //    seeded random byte damage, unsupported variants; each a one-line
 //    ImageDecodeError naming the file, nothing printed on stderr;
-//  - work in proportion to the file (issue 13): headers patched to claim more
+//  - work in proportion to the file: headers patched to claim more
 //    than the file's bytes can decode to (deflate's 1032:1 for PNG, a bit per
 //    8 x 8 block for Huffman JPEG) refused before decoding, and the memory
 //    limit (common/io/read_limits.h) against the bytes each decoder holds,
@@ -1084,7 +1084,7 @@ TEST(EncodeTiff, FileHoldsTheTagsAndSamplesLibtiffReads) {
 }
 
 // ---------------------------------------------------------------------------
-// Work in proportion to the file, and the memory limit (issue 13)
+// Work in proportion to the file, and the memory limit
 
 TEST(ReadLimits, DefaultFromGiBAndByteCountText) {
   EXPECT_EQ(ReadLimits{}.max_bytes, std::uint64_t{17179869184});  // 16 GiB

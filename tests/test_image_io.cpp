@@ -502,7 +502,7 @@ TEST_F(ImageIoTest, Hdf5MissingDatasetRefused) {
   EXPECT_INPUT_ERROR(LoadHeightMap(Path("fake.h5") + ":/heights", {}), Path("fake.h5"), "not an HDF5 file");
 }
 
-// Issue 13: a small file claiming a 20000² height map (chunks never written)
+// A small file claiming a 20000² height map (chunks never written)
 // cost 25-45 s and 4.75 GB before the size check; now refused before reading.
 TEST_F(ImageIoTest, Hdf5HeightDatasetClaimingMoreThanItHoldsRefused) {
   const std::string file = Path("claims.h5");
@@ -521,7 +521,7 @@ TEST_F(ImageIoTest, Hdf5HeightDatasetClaimingMoreThanItHoldsRefused) {
   EXPECT_INPUT_ERROR(LoadHeightMap(file + ":/z", {}), file, "[20000, 20000] has 0 of 6241 chunks written");
 }
 
-// Issue 13, the contiguous form of the claim above: a dataset never written
+// The contiguous form of the claim above: a dataset never written
 // has no storage, which HDF5 reads as fill values; the reader allocated what
 // it claimed (here 512 MiB of doubles) and returned zeros as heights.
 TEST_F(ImageIoTest, Hdf5HeightDatasetWithoutStoredDataRefused) {
@@ -539,7 +539,7 @@ TEST_F(ImageIoTest, Hdf5HeightDatasetWithoutStoredDataRefused) {
                                                              "stored in the file");
 }
 
-// Issue 13: a dataset that only HDF5's own filter pipeline can decode (HDF5
+// A dataset that only HDF5's own filter pipeline can decode (HDF5
 // 1.10 copies a whole chunk out of one that decoded short) is refused up
 // front, whatever the filter; before, it went through H5Dread.
 TEST_F(ImageIoTest, Hdf5HeightDatasetThroughAnotherFilterRefused) {

@@ -772,7 +772,7 @@ TEST(SampleIndexTest, GridBeyondRangeThrows) {
                    {"builtin:TiO2-Bodurov2016*scale=0.9", "300-800 nm", "360-830 nm"});
 }
 
-// Impossible media (issue 13): k < 0 amplifies (L* 127-222 in a table), n = 0
+// Impossible media: k < 0 amplifies (L* 127-222 in a table), n = 0
 // leaves no valid node, n < 0 is no medium; refused with the wavelength.
 TEST(SampleIndexTest, ImpossibleIndicesAreRefusedWithTheWavelength) {
   const std::vector<double> nm = {400, 500, 600};

@@ -1,4 +1,4 @@
-// `lutgen scene` (issue 4): synthetic images, height maps and truth, run
+// `lutgen scene`: synthetic images, height maps and truth, run
 // in-process with temporary folders.  Checked against: the paper's eq. 1 for
 // the truth, the forward model and the inverse camera (docs/model.md §3) for the
 // pixels, the 5-point-stencil arithmetic for the height map, brute force for

@@ -1,6 +1,6 @@
 // The tabulation path (column-prepared reflectance, separable α, float
 // storage) against the straightforward per-node forward model, and the stiff
-// and extreme cases of issue 2.
+// and extreme cases.
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -583,7 +583,7 @@ TEST_F(TableRefusalTest, DescendingAxis) {
                  {path, "axis `/axes/roughness` is not strictly ascending at index 2 (2 then 1)"});
 }
 
-// A file that lies about itself (issue 13): every field the solver computes
+// A file that lies about itself: every field the solver computes
 // with is checked, and the refusal names the file and the field.
 class LyingTableTest : public TableRefusalTest {
  protected:
@@ -753,7 +753,7 @@ void ReplaceLab(const std::string& path, hid_t file_type, const std::function<he
   ASSERT_GE(H5Dwrite(dataset.get(), H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, lab.data()), 0);
 }
 
-// Issue 13: a /lab chunk whose deflate stream decodes to 10 bytes made HDF5
+// A /lab chunk whose deflate stream decodes to 10 bytes made HDF5
 // 1.10.8 read past its buffer (ASan: heap over-read; Release: exit 0 with
 // garbage).  Float32 chunks were already decoded and checked by our own
 // reader; a /lab stored as float64 or big-endian float32 still went through
@@ -783,7 +783,7 @@ TEST_F(LyingTableTest, LabChunkDecodingShortRefusedWhateverItsStoredType) {
   }
 }
 
-// Issue 13: any other filter is refused before reading (before, HDF5's own
+// Any other filter is refused before reading (before, HDF5's own
 // pipeline decoded it: fletcher32, scaleoffset, nbit and szip all run inside
 // the library that reads past a short chunk), and so is a pipeline in another
 // order than shuffle, then deflate.
@@ -810,7 +810,7 @@ TEST_F(LyingTableTest, FiltersOtherThanShuffleAndDeflateRefused) {
   }
 }
 
-// Issue 13: a contiguous /lab that was never written has no storage, and
+// A contiguous /lab that was never written has no storage, and
 // HDF5 reads it as fill values: the table was accepted with every colour 0.
 // Compact storage (the data inside the object header) reads as written.
 TEST_F(LyingTableTest, ContiguousDataNotStoredInTheFileRefused) {

@@ -1,4 +1,4 @@
-// Issue 4's validation: `invert` on scenes rendered by `lutgen scene`'s
+// The validation: `invert` on scenes rendered by `lutgen scene`'s
 // renderer, whose truth is known — round trips at the numbers the issue
 // asks for, and the stiff and extreme cases.
 #include <gtest/gtest.h>
@@ -654,7 +654,7 @@ TEST_F(Validation, GrainModelSceneWithAFacetLengthZeroTable) {
   EXPECT_GT(mirrored, flanked * 9 / 10);
 }
 
-// ---- Issue 10: the joint global fit on scene families it was not designed
+// ---- the joint global fit on scene families it was not designed
 // around (tilt distributions, gains with saturation, noise, bit depths, D0
 // near the table's edge, α across the axis, another material).  Each family
 // is inverted twice: with the joint fit, and with the true globals given

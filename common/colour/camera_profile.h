@@ -1,5 +1,5 @@
 // The camera model (docs/model.md §3): from a pixel's code values to XYZ and
-// back, for the sRGB default and for a characterised camera (issue 15).
+// back, for the sRGB default and for a characterised camera.
 //
 //   V_c        = code_c / (2^bits − 1)                          c = R, G, B
 //   linear_c   = curve_c(V_c)        sRGB (IEC 61966-2-1), V^γ, or a 1-D LUT

@@ -1,4 +1,4 @@
-// Reference colour charts for camera characterisation (issue 15): the
+// Reference colour charts for camera characterisation: the
 // X-Rite (formerly Macbeth, GretagMacbeth) ColorChecker Classic, 24 patches
 // in 4 rows of 6 (McCamy, Marcus & Davidson, J. Appl. Photogr. Eng. 2, 95–99
 // (1976)), with a spectral reflectance per patch.  The reference colours are

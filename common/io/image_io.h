@@ -1,4 +1,4 @@
-// Microscope images and height maps (issue 3, "Inputs").
+// Microscope images and height maps.
 //
 // Images: PNG, TIFF, BMP or JPEG (common/io/image_codecs.h says exactly which
 // variants), 8- or 16-bit, 3 or 4 channels (alpha ignored).  A grey image (1

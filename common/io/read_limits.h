@@ -1,4 +1,4 @@
-// The memory budget of the readers (issue 13, "Limits on work"): every reader
+// The memory budget of the readers: every reader
 // of common/io that allocates from sizes a file claims takes a ReadLimits and
 // checks the bytes it is about to hold against it before allocating.
 //

@@ -1,6 +1,5 @@
 // One scalar map as a single-page TIFF that the field's viewers calibrate:
-// Fiji/ImageJ, napari through tifffile, and any libtiff reader (issue 14,
-// "Maps the field's viewers open").
+// Fiji/ImageJ, napari through tifffile, and any libtiff reader.
 //
 // The file (libtiff):
 //   - one page, one sample per pixel (MinIsBlack), rows top to bottom, in

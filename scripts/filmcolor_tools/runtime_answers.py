@@ -315,7 +315,7 @@ def joint_fit_lines(rows, size_px=None):
 
     d0_axis, theta_axis, alpha_axis = JOINT_TABLE.axes()
     size = f"{size_px} x {size_px} px scenes, " if size_px else ""
-    lines = [f"Joint global fit (issue 10; {size}table --d0 {d0_axis} --theta={theta_axis} --roughness {alpha_axis}):",
+    lines = [f"Joint global fit ({size}table --d0 {d0_axis} --theta={theta_axis} --roughness {alpha_axis}):",
              f"  {'setting':<24} {'truth D0 / a / g':<20} {'sat':>4} {'joint fit (a)':<24} {'sweep (b)':<24} "
              f"{'theta_m RMS a / b / floor (deg)':<31} {'fit_s':>6}  targets a, b"]
     misses = []

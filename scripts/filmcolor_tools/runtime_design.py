@@ -67,7 +67,7 @@ FREE_COARSE_THETA_STEP_DEG = 0.5
 # A setting's timing repeats stop once its runs have taken this long in total (s).
 REPEAT_BUDGET_S = 20.0
 
-# Family joint_fit (issue 10): the joint global fit's validation matrix.
+# Family joint_fit: the joint global fit's validation matrix.
 # Facet-tilt distributions (lutgen scene options; the mixture's centre SD and
 # the side SD are lutgen's defaults where not given).
 JOINT_TILTS = {

@@ -293,7 +293,7 @@ class Sweep:
             self.paper("ambiguity", setting, TableSpec(), extra, tag="ambiguity")
         self.film_index_family()
         self.theta_step_truth_family()
-        # The joint global fit's validation matrix (issue 10): other scenes, their own table.
+        # The joint global fit's validation matrix: other scenes, their own table.
         for row in joint_fit_rows(self.tools, self.plan):
             self.rows.append(row)
         self.combined_family()
@@ -309,7 +309,7 @@ class Sweep:
         for s in plan.refined_theta_steps_deg:
             self.paper("theta_step_refined", fmt(s), TableSpec(theta_step_deg=s),
                        ("--d0-method", "sweep", "--d0-refine"))
-        # Coarse tables plus the continuous θm refinement (invert --refine, issue 6).
+        # Coarse tables plus the continuous θm refinement (invert --refine).
         for s in plan.continuous_theta_steps_deg:
             self.paper("theta_step_continuous", fmt(s), TableSpec(theta_step_deg=s),
                        ("--d0-method", "sweep", "--d0-refine", "--refine"))
@@ -400,7 +400,7 @@ class Sweep:
 
 
 def joint_fit_rows(tools, plan):
-    """Family joint_fit: the joint global fit's validation matrix (issue 10).
+    """Family joint_fit: the joint global fit's validation matrix.
 
     Scenes of several tilt distributions, gains, noise, bit depths, D0, α and
     a second substrate (``plan.joint_fit_scenes``, keys of ``JOINT_SCENES``),
