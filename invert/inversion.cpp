@@ -154,6 +154,7 @@ class InversionRun {
   void SolvePixels();            // nearest node and Answer per query
   void RefineAnswers();          // --refine outside grain mode
   void PixelUncertainties();     // paper mode: per query, the SD of θm and D from the frame's noise
+  void CheckModelFit();          // paper mode: outliers masked, the residual against the noise's prediction
   void DecideOrderCheck();       // the order period and whether the order check runs
   void BuildFinder();            // the alternative finder and the ambiguity neighbourhood
   void FindAlternatives();       // order check and ambiguity per query
@@ -204,6 +205,7 @@ class InversionRun {
   std::vector<NodeMatch> matches_;
   std::vector<Answer> answers_;
   std::vector<float> query_theta_sd_, query_thickness_sd_;  // PixelUncertainties (empty: not computed)
+  std::vector<float> query_residual_rms_;                   // ... the predicted in-model residual
   std::vector<std::size_t> query_pixel_;  // without the colour cache: each query's pixel
   std::optional<FacetFilmModel> model_;  // with --refine
   // Alternatives (after table_, slice_ and search_: destroyed before them).
@@ -234,6 +236,7 @@ InversionResult InversionRun::Run() {
   SolvePixels();
   RefineAnswers();
   PixelUncertainties();
+  CheckModelFit();
   DecideOrderCheck();
   BuildFinder();
   FindAlternatives();
@@ -271,6 +274,7 @@ void InversionRun::CheckModeOptions() {
   if (o_.fit_white_balance && o_.given_globals)
     throw QuantityError(kWhiteBalanceFitQuantity, "not with given globals (the gains would be globals of that "
                                                   "other fit too); fit them per image");
+  CheckModelCheckOptions(o_.model_check);
   if (joint) {
     JointFitOptions jo = o_.joint;
     jo.fit_white_balance = o_.fit_white_balance;
@@ -762,12 +766,14 @@ void InversionRun::SolvePixels() {
 void InversionRun::PixelUncertainties() {
   query_theta_sd_.clear();
   query_thickness_sd_.clear();
+  query_residual_rms_.clear();
   if (o_.mode != InversionMode::kPaper || !result_.noise.estimated()) return;
   const TableAxes& ax = table_.axes;
   const double L = table_.facet_length_nm;
   const CameraDecoder decoder(result_.camera, image_.max_code());
   query_theta_sd_.assign(answers_.size(), kNan);
   query_thickness_sd_.assign(answers_.size(), kNan);
+  query_residual_rms_.assign(answers_.size(), kNan);
   const auto lab_of = [&](std::size_t node) -> std::optional<Vec3> {
     if (!table_.valid.empty() && !table_.valid[node]) return std::nullopt;
     return Vec3{table_.lab[3 * node], table_.lab[3 * node + 1], table_.lab[3 * node + 2]};
@@ -791,12 +797,14 @@ void InversionRun::PixelUncertainties() {
       const std::size_t i = query_pixel_[q];
       codes = {image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
     }
-    PixelUncertainty u = PixelThetaUncertainty(*mid, tangent, codes, result_.noise.sigma_dn, decoder, gain_, white_,
-                                               a.theta_m_deg, L);
     // Without --refine the answer is a node: its rounding to the θm grid
     // adds (spacing)²/12 (uniform within half a spacing either side).
+    const double h = 0.5 * span;
+    PixelUncertainty u = PixelThetaUncertainty(*mid, tangent, codes, result_.noise.sigma_dn, decoder, gain_, white_,
+                                               a.theta_m_deg, L, o_.refine ? 0.0 : h);
+    query_residual_rms_[q] = static_cast<float>(u.residual_rms_de00);
     if (!o_.refine && std::isfinite(u.theta_m_sd_deg)) {
-      const double h = 0.5 * span, scale = u.thickness_sd_nm / u.theta_m_sd_deg;
+      const double scale = u.thickness_sd_nm / u.theta_m_sd_deg;
       u.theta_m_sd_deg = std::sqrt(u.theta_m_sd_deg * u.theta_m_sd_deg + h * h / 12.0);
       u.thickness_sd_nm = scale * u.theta_m_sd_deg;
     }
@@ -804,6 +812,28 @@ void InversionRun::PixelUncertainties() {
     query_thickness_sd_[q] = static_cast<float>(u.thickness_sd_nm);
   }
   timer_.Done("pixel_uncertainty");
+}
+
+// Paper mode with a noise estimate (model_check.h): answers farther from the
+// column than --outlier-k of their predicted residuals are masked outliers
+// (no answer, their ΔE00 kept); the kept ones' residual ratio.
+void InversionRun::CheckModelFit() {
+  if (query_residual_rms_.empty()) return;
+  std::vector<float> de(answers_.size());
+  std::vector<std::uint8_t> answered(answers_.size()), outlier;
+  for (std::size_t q = 0; q < answers_.size(); ++q) {
+    de[q] = answers_[q].delta_e00;
+    answered[q] = answers_[q].mask == kMaskValid;
+  }
+  result_.model_check = CheckModel(de, query_residual_rms_, query_weight_, answered, o_.model_check, outlier);
+  for (std::size_t q = 0; q < answers_.size(); ++q) {
+    if (!outlier[q]) continue;
+    Answer& a = answers_[q];
+    a.theta_m_deg = a.thickness_nm = a.d0_nm = a.roughness = kNan;
+    a.node = -1;
+    a.mask = kMaskOutlier;
+  }
+  timer_.Done("model_check");
 }
 
 // Continuous refinement (invert/refine.h): θm in paper mode, D0 and θm
@@ -966,6 +996,8 @@ void InversionRun::FillAnswerMaps() {
     if (!query_theta_sd_.empty()) result_.theta_m_sd_deg.assign(n, kNan);
 #pragma omp section
     if (!query_thickness_sd_.empty()) result_.thickness_sd_nm.assign(n, kNan);
+#pragma omp section
+    if (!query_residual_rms_.empty()) result_.predicted_residual_de00.assign(n, kNan);
   }
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
@@ -980,6 +1012,8 @@ void InversionRun::FillAnswerMaps() {
       result_.theta_m_sd_deg[i] = query_theta_sd_[pixel_query_[i]];
       result_.thickness_sd_nm[i] = query_thickness_sd_[pixel_query_[i]];
     }
+    if (!query_residual_rms_.empty() && (a.mask == kMaskValid || a.mask == kMaskOutlier))
+      result_.predicted_residual_de00[i] = query_residual_rms_[pixel_query_[i]];
     result_.d0_nm[i] = a.d0_nm;
     result_.roughness[i] = a.roughness;
     result_.delta_e00[i] = a.delta_e00;

@@ -27,6 +27,7 @@
 #include "invert/grain_fit.h"
 #include "invert/height_analysis.h"
 #include "invert/joint_fit.h"
+#include "invert/model_check.h"
 #include "invert/node_search.h"
 #include "invert/noise_model.h"
 #include "invert/quantities.h"
@@ -58,6 +59,9 @@ struct InversionOptions {
   // every mask that the scene truth counts at full scale.
   std::optional<int> saturation_level = 0;
   std::optional<double> max_de; // pixels whose best ΔE00 exceeds this are masked
+  // Paper mode with a noise estimate: the outlier mask and the model check
+  // against each pixel's predicted in-model residual (model_check.h).
+  ModelCheckOptions model_check;
   SearchOptions search;
   bool colour_cache = true;     // invert each distinct colour once
   double flat_max_tilt_deg = 3.0;
@@ -164,6 +168,10 @@ struct InversionResult {
   // answer (pixel_uncertainty.h; paper mode with a noise estimate, else
   // empty): the globals held at their fitted values.
   std::vector<float> theta_m_sd_deg, thickness_sd_nm;
+  // Per pixel, its predicted in-model residual RMS ΔE00 (model_check.h;
+  // where theta_m_sd_deg is, and also at outliers).
+  std::vector<float> predicted_residual_de00;
+  ModelCheck model_check;  // ran = false outside paper mode or without a noise estimate
   std::vector<std::int64_t> node_index;
   std::vector<std::uint8_t> mask;
   std::size_t valid_pixels = 0;

@@ -144,6 +144,7 @@ struct CliSettings {
               certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
   std::string noise_bias = "on", saturation_level = "0";
+  std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
   std::string quicklooks = "basic", export_formats = "none";
   std::vector<std::string> fit_extra;  // --fit film-index,white-balance
   std::string film_index_model = "scale", film_index_range, white_balance_range;
@@ -292,6 +293,15 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "Joint fit: a fitted mean dE00 above this is flagged as model mismatch")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_option("--outlier-k", c.outlier_k,
+                 "Paper mode: mask a pixel as an outlier (code 7, no answer) when its dE00 exceeds this many times "
+                 "its predicted in-model residual from the frame's noise; inf = no outlier mask")
+      ->capture_default_str();
+  app.add_option("--mismatch-ratio", c.o.model_check.mismatch_ratio,
+                 "Paper mode: flag model_mismatch when the RMS residual of the kept pixels exceeds this many times "
+                 "the RMS the frame's noise predicts (1 on an in-model frame)")
+      ->check(CLI::Range(1.0001, 1e6))
+      ->capture_default_str();
   app.add_option("--profile-points", c.o.joint.profile_points, "Joint fit: points per global's profile (odd)")
       ->check(CLI::Range(3, 41))
       ->capture_default_str();
@@ -399,6 +409,13 @@ void ApplySettings(CliSettings& c) {
   if (!c.max_de.empty()) c.o.max_de = ParseNumber(c.max_de, "--max-de");
   if (c.o.max_de && !(*c.o.max_de >= 0 && std::isfinite(*c.o.max_de)))
     throw InputError("--max-de: expected a finite dE00 >= 0, got " + c.max_de);
+  if (c.outlier_k == "inf") {
+    c.o.model_check.outlier_k = std::numeric_limits<double>::infinity();
+  } else {
+    c.o.model_check.outlier_k = ParseNumber(c.outlier_k, "--outlier-k");
+    if (!(c.o.model_check.outlier_k > 0 && std::isfinite(c.o.model_check.outlier_k)))
+      throw InputError("--outlier-k: expected a number > 0 or inf, got " + c.outlier_k);
+  }
   c.o.search.exhaustive = c.search == "exhaustive";
   c.o.search.certified = c.search == "certified";
   if (c.certify_max_de == "inf") {

@@ -1,12 +1,13 @@
-// invert --export: the result's maps as files the field's viewers open (issue
-// 14, "Maps the field's viewers open"; docs/invert.md, "Maps for Fiji and
-// napari").  Each map is one file named as its result.h5 dataset and holding
+// invert --export: the result's maps as files the field's viewers open
+// (docs/invert.md, "Maps for Fiji and napari").  Each map is one file named as its result.h5 dataset and holding
 // the same values: every image-shaped scalar map of result.h5 except
 // node_index (an index into the table, not a measurement):
 //   always                 theta_m_deg (deg), thickness_nm (nm), delta_e00,
 //                          mask (uint8 MaskCode)
 //   paper mode, noise      theta_m_sd_deg (deg), thickness_sd_nm (nm): the
-//   estimated              answer's SD from the frame's noise
+//   estimated              answer's SD from the frame's noise;
+//                          predicted_residual_de00: the in-model residual
+//                          the noise predicts (model_check.h)
 //   free and grain modes   d0_nm (nm), roughness (the lobe exponent α)
 //   with a height map      tilt_deg (deg), height_nm (nm)
 //   the ambiguity search   ambiguity_gap_de00, alternative_theta_m_deg,

@@ -16,7 +16,8 @@ Vec3 Add(const Vec3& a, const Vec3& b, double s) { return {a[0] + s * b[0], a[1]
 PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent_lab_per_deg,
                                        const std::array<std::uint16_t, 3>& codes,
                                        const std::array<double, 3>& sigma_dn, const CameraDecoder& decoder,
-                                       double gain, const Vec3& white, double theta_m_deg, double facet_length_nm) {
+                                       double gain, const Vec3& white, double theta_m_deg, double facet_length_nm,
+                                       double rounding_spacing_deg) {
   constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
   // ⟨a, b⟩_G by polarisation at the node's colour.
   const auto inner = [&](const Vec3& a, const Vec3& b) {
@@ -28,11 +29,11 @@ PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent
   constexpr double kStepDeg = 0.01;
   const Vec3 t{kStepDeg * tangent_lab_per_deg[0], kStepDeg * tangent_lab_per_deg[1], kStepDeg * tangent_lab_per_deg[2]};
   const double tt = DeltaE2000(node_lab, Add(node_lab, t, 1));
-  if (!(tt > 0) || !std::isfinite(tt)) return {kNan, kNan};
-  double var = 0;
+  if (!(tt > 0) || !std::isfinite(tt)) return {kNan, kNan, kNan};
+  double var = 0, orthogonal = 0;
   for (int k = 0; k < 3; ++k) {
     const double s = sigma_dn[static_cast<std::size_t>(k)];
-    if (!(s > 0) || !std::isfinite(s)) return {kNan, kNan};
+    if (!(s > 0) || !std::isfinite(s)) return {kNan, kNan, kNan};
     std::array<double, 3> lo{static_cast<double>(codes[0]), static_cast<double>(codes[1]), static_cast<double>(codes[2])};
     std::array<double, 3> hi = lo;
     lo[static_cast<std::size_t>(k)] -= s;
@@ -42,11 +43,16 @@ PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent
     const Vec3 u{0.5 * (b[0] - a[0]), 0.5 * (b[1] - a[1]), 0.5 * (b[2] - a[2])};
     const double c = inner(t, u);
     var += c * c;
+    const double uu = DeltaE2000(node_lab, Add(node_lab, u, 1));
+    orthogonal += std::max(0.0, uu * uu - c * c / (tt * tt));
   }
+  // ⟨c′, c′⟩_G per deg² is (tt / step)²; the rounding along the curve.
+  const double along_per_deg = tt / kStepDeg;
+  const double rounding = rounding_spacing_deg * rounding_spacing_deg * along_per_deg * along_per_deg / 12.0;
   // Var θ̂ in units of the step: Σ ⟨t, u⟩² / ⟨t, t⟩²; ⟨t, t⟩ = tt².
   const double sd_deg = kStepDeg * std::sqrt(var) / (tt * tt);
   const double sec = 1.0 / std::cos(DegToRad(theta_m_deg));
-  return {sd_deg, facet_length_nm * sec * sec * DegToRad(sd_deg)};
+  return {sd_deg, facet_length_nm * sec * sec * DegToRad(sd_deg), std::sqrt(orthogonal + rounding)};
 }
 
 }  // namespace filmcolor

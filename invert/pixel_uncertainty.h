@@ -17,6 +17,20 @@
 // eq. 1), so σ_D = L sec²θm σ_θ (rad).  NaN where the column has no
 // neighbour or the curve does not move with θm.  invert adds the rounding
 // of an unrefined answer to the θm grid, spacing²/12.
+//
+// The predicted in-model residual.  The answer's ΔE00 is a distance from
+// the observed colour to the column (a curve in Lab), so the part of the
+// noise along the curve does not count: to first order the squared distance
+// is the noise's component orthogonal to c′ in the metric G,
+//
+//   E[r²] = Σ_k ( ⟨u_k, u_k⟩_G − ⟨c′, u_k⟩_G² / ⟨c′, c′⟩_G ),
+//
+// and an unrefined answer (a node, not the continuous minimum) adds its
+// distance along the curve to the node, uniform within half a θm spacing h
+// either side: h² ⟨c′, c′⟩_G / 12 (invert passes h; 0 with --refine).  The
+// square root is the RMS ΔE00 an in-model pixel of these codes would show;
+// invert's outlier mask and model check compare the answer's ΔE00 with it
+// (model_check.h).
 #pragma once
 
 #include <array>
@@ -29,14 +43,18 @@ namespace filmcolor {
 
 struct PixelUncertainty {
   double theta_m_sd_deg, thickness_sd_nm;
+  double residual_rms_de00;  // the predicted in-model residual (file comment)
 };
 
 // `node_lab` the answer's node colour, `tangent_lab_per_deg` dLab/dθm there,
 // `codes` the pixel's camera codes, `sigma_dn` the noise SD per channel,
-// decoded by `decoder` at exposure gain `gain` relative to `white`.
+// decoded by `decoder` at exposure gain `gain` relative to `white`;
+// `rounding_spacing_deg` the θm spacing h around an unrefined answer's node
+// (0: the answer is continuous), used by the residual only.
 PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent_lab_per_deg,
                                        const std::array<std::uint16_t, 3>& codes,
                                        const std::array<double, 3>& sigma_dn, const CameraDecoder& decoder,
-                                       double gain, const Vec3& white, double theta_m_deg, double facet_length_nm);
+                                       double gain, const Vec3& white, double theta_m_deg, double facet_length_nm,
+                                       double rounding_spacing_deg = 0.0);
 
 }  // namespace filmcolor

@@ -237,6 +237,28 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
                  "vertical neighbours (valid, no channel at 0 or full scale), by iterated truncation at 2.5 s with "
                  "the truncated normal's variance share corrected, from the MAD's scale; the predicted dE00 of a colour is sqrt(sum_c sigma_c^2 (dE00 per code of channel c)^2) "
                  "through the camera decode at the fitted gain"}};
+  {
+    const ModelCheck& m = r.model_check;
+    nlohmann::json check = {{"ran", m.ran}};
+    if (m.ran) {
+      check["outlier_k"] = std::isfinite(m.outlier_k) ? nlohmann::json(m.outlier_k) : nlohmann::json("inf");
+      check["outlier_pixels"] = m.outlier_pixels;
+      check["checked_pixels"] = m.checked_pixels;
+      check["unpredicted_pixels"] = m.unpredicted_pixels;
+      check["residual_rms_de00"] = m.residual_rms_de00;
+      check["predicted_rms_de00"] = m.predicted_rms_de00;
+      check["residual_ratio"] = m.residual_ratio;
+      check["residual_ratio_expected"] = 1.0;
+      check["residual_ratio_limit"] = m.mismatch_ratio_limit;
+      check["model_mismatch"] = m.model_mismatch;
+      check["rule"] =
+          "a pixel is an outlier (mask 7) when its dE00 exceeds outlier_k times its predicted in-model residual (the "
+          "frame's noise orthogonal to the fitted theta_m column, plus the answer's rounding to the theta_m grid); "
+          "residual_ratio = RMS dE00 / RMS predicted over the kept pixels, 1 on an in-model frame; above "
+          "residual_ratio_limit the frame does not fit the model";
+    }
+    j["model_check"] = check;
+  }
   j["search_points"] = r.search_points;
   j["table_nodes_read"] = r.table_nodes_read;
   const CameraProfileRecord camera = RecordOf(o.camera);
@@ -390,6 +412,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
       w.Write(f, "theta_m_sd_deg", dims, r.theta_m_sd_deg);
       w.Write(f, "thickness_sd_nm", dims, r.thickness_sd_nm);
     }
+    if (!r.predicted_residual_de00.empty()) w.Write(f, "predicted_residual_de00", dims, r.predicted_residual_de00);
     w.Write(f, "node_index", dims, r.node_index);
     w.Write(f, "mask", dims, r.mask);
     w.Write(f, "pixel_xy", {dims[0], dims[1], 2}, r.pixel_xy);
@@ -442,7 +465,8 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     w.Attr(f, "region_h", r.region.h);
     w.Attr(f, "mask_codes",
            "0 valid, 1 shadow, 2 saturated, 3 non_finite_height, 4 outside_region, 5 beyond_max_de, "
-           "6 ambiguous (answered; another answer within --ambiguity-de)");
+           "6 ambiguous (answered; another answer within --ambiguity-de), 7 outlier (dE00 beyond --outlier-k "
+           "times the pixel's predicted in-model residual; not answered)");
     w.Attr(f, "d0_nm", r.d0_fit_nm);
     w.Attr(f, "roughness", r.roughness_fit);
     w.Attr(f, "gain", r.gain_fit);

@@ -56,7 +56,8 @@ const std::vector<std::string> kSignedValueOptions = {
     "--tilt-side-mean", "--tilt-side-sd", "--tilt-positive-fraction", "--tilt-uniform-max", "--cutoff-margin",
     "--thickness-sd",  "--pixel-tilt-jitter",
     "--shadow-tilt",   "--shadow-factor", "--saturate",    "--saturate-level",  "--max-memory",
-    "--film-void-fraction"};
+    "--film-void-fraction", "--d0-gradient", "--d0-gradient-direction", "--vignetting", "--vignetting-axis-x",
+    "--vignetting-axis-y", "--dust", "--dust-radius", "--boundary-fraction", "--boundary-factor"};
 
 std::string MiB(double bytes) {
   std::ostringstream os;
@@ -493,6 +494,23 @@ void AddSceneOptions(CLI::App* app, SceneCli& c) {
   add("--shadow-factor", s.shadow_factor, Q::kShadowFactor, "Radiance factor of shadowed pixels");
   c.film_only.push_back(add("--saturate", s.saturate_fraction, Q::kSaturateFraction,
                             "Drive this fraction of the brightest pixels past full scale (mask 2)"));
+  c.film_only.push_back(add("--d0-gradient", s.d0_gradient_nm, Q::kD0Gradient,
+                            "Departure: D0 rises by this many nm across the frame (a plane; 0 = none)"));
+  c.film_only.push_back(add("--d0-gradient-direction", s.d0_gradient_direction_deg, Q::kD0GradientDirection,
+                            "Direction of the D0 rise in deg (0: left to right, 90: top to bottom)"));
+  c.film_only.push_back(add("--vignetting", s.vignetting, Q::kVignetting,
+                            "Departure: radiance x (1 - v (r / half-diagonal)^2) about the optical axis (0 = none)"));
+  c.film_only.push_back(add("--vignetting-axis-x", s.vignetting_x, Q::kVignettingX,
+                            "The optical axis' x as a fraction of the width"));
+  c.film_only.push_back(add("--vignetting-axis-y", s.vignetting_y, Q::kVignettingY,
+                            "The optical axis' y as a fraction of the height"));
+  c.film_only.push_back(add("--dust", s.dust_fraction, Q::kDustFraction,
+                            "Departure: grey dust discs over about this area fraction (mask 7 in the truth)"));
+  c.film_only.push_back(add("--dust-radius", s.dust_radius_px, Q::kDustRadius, "Mean radius of the dust discs in px"));
+  c.film_only.push_back(add("--boundary-fraction", s.boundary_fraction, Q::kBoundaryFraction,
+                            "Departure: share of grains whose boundary pixels are darkened (mask 7 in the truth)"));
+  c.film_only.push_back(add("--boundary-factor", s.boundary_factor, Q::kBoundaryFactor,
+                            "Radiance factor of those boundary pixels"));
   for (CLI::Option* option : c.film_only) chart_flag->excludes(option);
   add("--saturate-level", s.saturate_level, Q::kSaturateLevel, "Their largest linear channel, in units of full scale");
   add("--max-memory", s.max_memory_gib, Q::kMaxMemory, "Refuse scenes needing more memory than this (GiB)");

@@ -27,6 +27,8 @@ using Clock = std::chrono::steady_clock;
 // Keys of the counter-based streams (per-pixel randomness), one per use.
 constexpr std::uint64_t kJitterStream = 0x6a69747465720001ull;  // grain model: per-pixel θm jitter
 constexpr std::uint64_t kNoiseStream = 0x6e6f697365000002ull;   // camera noise
+constexpr std::uint64_t kDustStream = 0x6475737400000003ull;    // step 6: dust discs
+constexpr std::uint64_t kBoundaryStream = 0x626f756e64000004ull;  // step 6: grains with a boundary line
 std::uint64_t StreamKey(std::uint64_t seed, std::uint64_t stream) { return SplitMix64(seed ^ SplitMix64(stream)); }
 
 // QuantityError "QUANTITY: expected WHAT, got VALUE" unless ok.
@@ -38,6 +40,14 @@ bool Finite(double v) { return std::isfinite(v); }
 // Upper bound on |θ| that keeps every wavelength escaping (and its tie-break
 // at the cutoff itself, where IsBeyondCutoff already answers true).
 constexpr double kMaxTiltRad = DegToRad(89.0);
+
+// Step 6: D0's offset from o.d0_nm at pixel (x, y) (the plane).
+double D0OffsetNm(const SceneOptions& o, int x, int y) {
+  if (o.d0_gradient_nm == 0) return 0;
+  const double xh = (x + 0.5) / o.width - 0.5, yh = (y + 0.5) / o.height - 0.5;
+  const double phi = DegToRad(o.d0_gradient_direction_deg);
+  return o.d0_gradient_nm * (xh * std::cos(phi) + yh * std::sin(phi));
+}
 
 // Serial sum of per-row partial sums: the same bits for any thread count.
 template <typename RowSum>
@@ -477,7 +487,8 @@ std::vector<double> PixelFacets(const SceneOptions& o, const TiltBounds& bounds,
       pixel_theta[i] = theta;
     }
     scene.theta_m_deg[i] = static_cast<float>(RadToDeg(theta));
-    scene.thickness_nm[i] = static_cast<float>(grain_D[k]);
+    const int x = static_cast<int>(i % static_cast<std::size_t>(o.width)), y = static_cast<int>(i / static_cast<std::size_t>(o.width));
+    scene.thickness_nm[i] = static_cast<float>(std::max(0.0, grain_D[k] + D0OffsetNm(o, x, y)));
   }
   return pixel_theta;
 }
@@ -499,7 +510,7 @@ SceneColours RenderColours(const FacetFilmModel& model, const SceneOptions& o, c
                            const Scene& scene, ProgressSink* progress) {
   const std::size_t n_lambda = model.grid().size();
   SceneColours colours;
-  if (o.model == SceneModel::kVGroove) {
+  if (o.model == SceneModel::kVGroove && o.d0_gradient_nm == 0) {
     const std::size_t G = grain_theta.size();
     colours.grain_xyz.resize(G);
 #pragma omp parallel
@@ -523,9 +534,11 @@ SceneColours RenderColours(const FacetFilmModel& model, const SceneOptions& o, c
       for (int y = 0; y < H; ++y) {
         for (int x = 0; x < W; ++x) {
           const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
-          const double D = grain_D[static_cast<std::size_t>(scene.grain_id[i])];
-          model.Reflectance(D, pixel_theta[i], R.data());
-          const Vec3 xyz = model.ReflectanceToXyzScaled(R.data(), LobeWeight(pixel_theta[i], o.roughness));
+          // The pixel's D (the truth's, with the D0 plane) at its θm.
+          const double theta = pixel_theta.empty() ? grain_theta[static_cast<std::size_t>(scene.grain_id[i])] : pixel_theta[i];
+          const double D = std::max(0.0, grain_D[static_cast<std::size_t>(scene.grain_id[i])] + D0OffsetNm(o, x, y));
+          model.Reflectance(D, theta, R.data());
+          const Vec3 xyz = model.ReflectanceToXyzScaled(R.data(), LobeWeight(theta, o.roughness));
           for (int c = 0; c < 3; ++c)
             colours.pixel_xyz[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(xyz[c]);
         }
@@ -583,13 +596,63 @@ std::vector<float> CorrelatedNoise(const SceneOptions& o, std::uint64_t key) {
 
 // Step 5 of scene.h, the camera: shadows, saturation, the camera's encoding, noise
 // and the truth mask.
-void RenderCamera(const SceneOptions& o, const SceneColours& colours, Scene& scene) {
+// Step 6's dust: per pixel the reflectance of the disc covering it (the last
+// drawn wins), NaN where there is none; empty without dust.
+std::vector<float> DustReflectance(const SceneOptions& o, std::size_t& discs) {
+  discs = 0;
+  if (!(o.dust_fraction > 0)) return {};
+  const int W = o.width, H = o.height;
+  std::vector<float> rho(PixelCount(W, H), std::numeric_limits<float>::quiet_NaN());
+  const double r_mean = o.dust_radius_px;
+  discs = static_cast<std::size_t>(std::llround(o.dust_fraction * W * H / (kPi * r_mean * r_mean)));
+  const std::uint64_t key = StreamKey(o.seed, kDustStream);
+  for (std::size_t j = 0; j < discs; ++j) {
+    const double cx = CounterUniform(key, 4 * j) * W, cy = CounterUniform(key, 4 * j + 1) * H;
+    const double r = r_mean * (0.5 + CounterUniform(key, 4 * j + 2));
+    const float reflectance = static_cast<float>(0.05 + 0.45 * CounterUniform(key, 4 * j + 3));
+    const int x0 = std::max(0, static_cast<int>(std::floor(cx - r))), x1 = std::min(W - 1, static_cast<int>(std::ceil(cx + r)));
+    const int y0 = std::max(0, static_cast<int>(std::floor(cy - r))), y1 = std::min(H - 1, static_cast<int>(std::ceil(cy + r)));
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const double dx = x + 0.5 - cx, dy = y + 0.5 - cy;
+        if (dx * dx + dy * dy <= r * r)
+          rho[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x)] = reflectance;
+      }
+  }
+  return rho;
+}
+
+void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3& white, Scene& scene) {
   const std::size_t n = PixelCount(o.width, o.height);
+  const int W = o.width, H = o.height;
   const auto shadowed = [&](std::size_t i) { return o.shadows && scene.macro_tilt_deg[i] > o.shadow_tilt_deg; };
+  const std::vector<float> dust = DustReflectance(o, scene.stats.dust_discs);
+  // Step 6: a grain-boundary pixel (right or lower neighbour in another grain).
+  const std::uint64_t boundary_key = StreamKey(o.seed, kBoundaryStream);
+  const auto boundary = [&](std::size_t i) {
+    if (!(o.boundary_fraction > 0) ||
+        !(CounterUniform(boundary_key, static_cast<std::uint64_t>(scene.grain_id[i])) < o.boundary_fraction))
+      return false;
+    const std::size_t x = i % static_cast<std::size_t>(W), y = i / static_cast<std::size_t>(W);
+    return (x + 1 < static_cast<std::size_t>(W) && scene.grain_id[i + 1] != scene.grain_id[i]) ||
+           (y + 1 < static_cast<std::size_t>(H) && scene.grain_id[i + static_cast<std::size_t>(W)] != scene.grain_id[i]);
+  };
+  const auto outlier = [&](std::size_t i) { return (!dust.empty() && !std::isnan(dust[i])) || boundary(i); };
+  const double r_corner2 = 0.25 * (static_cast<double>(W) * W + static_cast<double>(H) * H);
   const auto radiance = [&](std::size_t i) -> Vec3 {
     Vec3 xyz = colours.OfPixel(i, scene.grain_id[i]);
+    if (!dust.empty() && !std::isnan(dust[i]))
+      for (int c = 0; c < 3; ++c) xyz[static_cast<std::size_t>(c)] = dust[i] * white[static_cast<std::size_t>(c)];
+    else if (boundary(i))
+      for (double& v : xyz) v *= o.boundary_factor;
     if (shadowed(i))
       for (double& v : xyz) v *= o.shadow_factor;
+    if (o.vignetting > 0) {
+      const double dx = static_cast<double>(i % static_cast<std::size_t>(W)) + 0.5 - o.vignetting_x * W;
+      const double dy = static_cast<double>(i / static_cast<std::size_t>(W)) + 0.5 - o.vignetting_y * H;
+      const double f = std::max(0.0, 1.0 - o.vignetting * (dx * dx + dy * dy) / r_corner2);
+      for (double& v : xyz) v *= f;
+    }
     return xyz;
   };
   // The brightest fraction by Y: threshold at the k-th largest Y.
@@ -641,7 +704,10 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, Scene& sce
       scene.image.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(q);
       saturated = saturated || q == max_code;
     }
-    scene.mask[i] = saturated ? kSceneMaskSaturated : shadowed(i) ? kSceneMaskShadow : kSceneMaskValid;
+    scene.mask[i] = saturated     ? kSceneMaskSaturated
+                    : shadowed(i) ? kSceneMaskShadow
+                    : outlier(i)  ? kSceneMaskOutlier
+                                  : kSceneMaskValid;
   }
   if (not_inverted > 0)
     throw QuantityError("camera profile", "its root-polynomial model could not be inverted for " +
@@ -661,6 +727,7 @@ void SummariseScene(Scene& scene) {
     stats.thickness_min_nm = std::min(stats.thickness_min_nm, static_cast<double>(scene.thickness_nm[i]));
     stats.thickness_max_nm = std::max(stats.thickness_max_nm, static_cast<double>(scene.thickness_nm[i]));
     stats.shadow_pixels += scene.mask[i] == kSceneMaskShadow;
+    stats.outlier_pixels += scene.mask[i] == kSceneMaskOutlier;
     stats.saturated_pixels += scene.mask[i] == kSceneMaskSaturated;
   }
 }
@@ -742,6 +809,23 @@ void ValidateSceneOptions(const SceneOptions& o) {
           o.saturate_fraction);
   Require(o.saturate_level > 1 && o.saturate_level <= 100, Q::kSaturateLevel, "a level in (1, 100] x full scale",
           o.saturate_level);
+  Require(Finite(o.d0_gradient_nm) && std::abs(o.d0_gradient_nm) <= 100, Q::kD0Gradient, "a rise in [-100, 100] nm",
+          o.d0_gradient_nm);
+  Require(Finite(o.d0_gradient_direction_deg) && std::abs(o.d0_gradient_direction_deg) <= 360,
+          Q::kD0GradientDirection, "a direction in [-360, 360] deg", o.d0_gradient_direction_deg);
+  Require(o.vignetting >= 0 && o.vignetting <= 0.9, Q::kVignetting, "a fall-off in [0, 0.9]", o.vignetting);
+  Require(o.vignetting_x >= -1 && o.vignetting_x <= 2, Q::kVignettingX, "a fraction of the width in [-1, 2]",
+          o.vignetting_x);
+  Require(o.vignetting_y >= -1 && o.vignetting_y <= 2, Q::kVignettingY, "a fraction of the height in [-1, 2]",
+          o.vignetting_y);
+  Require(o.dust_fraction >= 0 && o.dust_fraction <= 0.5, Q::kDustFraction, "a fraction in [0, 0.5]",
+          o.dust_fraction);
+  Require(o.dust_radius_px >= 0.5 && o.dust_radius_px <= 256, Q::kDustRadius, "a radius in [0.5, 256] px",
+          o.dust_radius_px);
+  Require(o.boundary_fraction >= 0 && o.boundary_fraction <= 1, Q::kBoundaryFraction, "a fraction in [0, 1]",
+          o.boundary_fraction);
+  Require(o.boundary_factor >= 0 && o.boundary_factor <= 1, Q::kBoundaryFactor, "a factor in [0, 1]",
+          o.boundary_factor);
   Require(Finite(o.max_memory_gib) && o.max_memory_gib > 0, Q::kMaxMemory, "a finite size > 0 GiB",
           o.max_memory_gib);
 }
@@ -765,7 +849,9 @@ std::size_t EstimateSceneBytes(const SceneOptions& o, std::size_t n_lambda) {
   const double grains = seeds * (8 + 8 + 4 + 4 + 4 + 4 + 8 + 8 + 3 * 8);
   // Colour: the grain model's per-pixel θm (double) and XYZ (float); the Y
   // copy for --saturate.
-  const double colour = (o.model == SceneModel::kGrain ? n * (8 + 12) : 0) + (o.saturate_fraction > 0 ? n * 4 : 0);
+  // Step 6: a D0 plane gives vgroove a per-pixel XYZ too; dust one float per pixel.
+  const double colour = (o.model == SceneModel::kGrain ? n * (8 + 12) : o.d0_gradient_nm != 0 ? n * 12 : 0) +
+                        (o.saturate_fraction > 0 ? n * 4 : 0) + (o.dust_fraction > 0 ? n * 4 : 0);
   // Writing: OpenCV's TIFF encoder holds the float image three times over
   // plus its output (measured: +200 MiB at 4096²); the PNG's BGR copy and
   // encoding are smaller.
@@ -945,14 +1031,14 @@ Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSi
   // per pixel (grain model).
   t0 = Clock::now();
   const SceneColours colours = RenderColours(model, o, grain_theta, grain_D, pixel_theta, scene, progress);
-  stats.spectra = o.model == SceneModel::kVGroove ? stats.grains : PixelCount(o.width, o.height);
+  stats.spectra = o.model == SceneModel::kVGroove && o.d0_gradient_nm == 0 ? stats.grains : PixelCount(o.width, o.height);
   pixel_theta.clear();
   pixel_theta.shrink_to_fit();
   stats.seconds["colour"] = SecondsSince(t0);
 
   // 5. Camera: shadows, saturation, sRGB encoding, noise, masks.
   t0 = Clock::now();
-  RenderCamera(o, colours, scene);
+  RenderCamera(o, colours, model.white_xyz(), scene);
   stats.seconds["camera"] = SecondsSince(t0);
 
   SummariseScene(scene);

@@ -113,6 +113,31 @@
 //    (the rule of invert's ApplyColourMasks, so it also catches a naturally
 //    bright pixel), else kSceneMaskShadow where shadowed, else kSceneMaskValid.
 //
+// 6. Departures from the model (all off by default; every output is then bit
+//    for bit as without them), for testing what invert does with frames
+//    that do not obey it:
+//    - A D0 plane: D0(x, y) = D0 + d0_gradient_nm · u, u = (x̂ cos φ +
+//      ŷ sin φ), x̂ = (x + ½)/W − ½ and ŷ = (y + ½)/H − ½, φ =
+//      d0_gradient_direction_deg (0: rising left to right, 90: top to
+//      bottom), so D0 rises by d0_gradient_nm from edge to edge along x at
+//      φ = 0.  Each pixel's D = D0(x, y) + L tan θm (vgroove; one spectrum per
+//      pixel then) or D_g + (D0(x, y) − D0) (grain model); the truth's
+//      thickness_nm is that D, grain_thickness_nm stays the grain's at D0.
+//    - Vignetting: the radiance × (1 − v (r/r_c)²), r the distance of the
+//      pixel centre from the optical axis (vignetting_x · W, vignetting_y ·
+//      H), r_c half the frame's diagonal, v = vignetting ∈ [0, 0.9]: a
+//      centred axis loses v in the corners.
+//    - Dust: discs covering about dust_fraction of the frame (Poisson count
+//      round(fraction · W · H / (π r̄²)), centres uniform, radius uniform in
+//      [½, 1½] r̄, r̄ = dust_radius_px), each a neutral grey of reflectance
+//      U(0.05, 0.5) under the model's white; truth mask kSceneMaskOutlier.
+//    - Grain-boundary lines: each grain is drawn with probability
+//      boundary_fraction (counter-based per grain); a pixel of a drawn
+//      grain whose right or lower neighbour lies in another grain has its
+//      radiance × boundary_factor (0.5); truth mask kSceneMaskOutlier.
+//    The dust and the boundaries are drawn from their own counter-based
+//    streams, so the serial draws (and every other pixel) are unchanged.
+//
 // Determinism: the surface and grain randomness is drawn serially from
 // std::mt19937_64(seed) in a fixed order (the three noise fields, the region
 // signs, the pits, the grain seeds, the grain tilts, the grain thicknesses);
@@ -143,6 +168,7 @@ namespace filmcolor {
 inline constexpr std::uint8_t kSceneMaskValid = 0;
 inline constexpr std::uint8_t kSceneMaskShadow = 1;
 inline constexpr std::uint8_t kSceneMaskSaturated = 2;
+inline constexpr std::uint8_t kSceneMaskOutlier = 7;  // dust, a darkened grain boundary (step 6)
 
 enum class SceneModel {
   kVGroove,  // the paper's V-groove facets: D = D0 + L tan θm per grain
@@ -214,6 +240,16 @@ struct SceneOptions {
   double saturate_fraction = 0;         // brightest fraction driven past full scale, [0, 1)
   double saturate_level = 1.25;         // their largest linear channel, > 1
 
+  // Departures from the model (step 6; all off by default).
+  double d0_gradient_nm = 0;            // D0's rise across the frame, [-100, 100] nm
+  double d0_gradient_direction_deg = 0; // its direction (0: left to right, 90: top to bottom), [-360, 360]
+  double vignetting = 0;                // radiance lost at a centred axis's corners, [0, 0.9]
+  double vignetting_x = 0.5, vignetting_y = 0.5;  // the optical axis, fractions of width / height, [-1, 2]
+  double dust_fraction = 0;             // area fraction of dust discs, [0, 0.5]
+  double dust_radius_px = 3;            // their mean radius, [0.5, 256] px
+  double boundary_fraction = 0;         // share of grains with a dark boundary line, [0, 1] (0 = none)
+  double boundary_factor = 0.5;         // radiance factor of their boundary pixels, [0, 1]
+
   double max_memory_gib = 4;            // refuse scenes needing more (EstimateSceneBytes)
 };
 
@@ -254,6 +290,15 @@ inline constexpr char kShadowTilt[] = "shadow tilt";
 inline constexpr char kShadowFactor[] = "shadow factor";
 inline constexpr char kSaturateFraction[] = "saturated fraction";
 inline constexpr char kSaturateLevel[] = "saturation level";
+inline constexpr char kD0Gradient[] = "D0 gradient";
+inline constexpr char kD0GradientDirection[] = "D0 gradient direction";
+inline constexpr char kVignetting[] = "vignetting";
+inline constexpr char kVignettingX[] = "vignetting axis x";
+inline constexpr char kVignettingY[] = "vignetting axis y";
+inline constexpr char kDustFraction[] = "dust fraction";
+inline constexpr char kDustRadius[] = "dust radius";
+inline constexpr char kBoundaryFraction[] = "grain-boundary fraction";
+inline constexpr char kBoundaryFactor[] = "grain-boundary factor";
 inline constexpr char kMaxMemory[] = "memory limit";
 }  // namespace scene_quantity
 
@@ -273,6 +318,7 @@ struct SceneStats {
   std::size_t spectra = 0;     // reflectance spectra computed
   std::size_t sloped_regions = 0, pits = 0;
   std::size_t shadow_pixels = 0, saturated_pixels = 0;  // by final mask code
+  std::size_t outlier_pixels = 0, dust_discs = 0;       // step 6: dust and boundary pixels (final mask), discs drawn
   double theta_m_min_deg = 0, theta_m_max_deg = 0;      // over pixels
   double thickness_min_nm = 0, thickness_max_nm = 0;    // over pixels
   double macro_tilt_max_deg = 0;

@@ -64,7 +64,7 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
 
     w.Attr(f, "format", kTruthFormatName);
     w.Attr(f, "format_version", kTruthFormatVersion);
-    w.Attr(f, "mask_codes", "0 valid, 1 shadow, 2 saturated (as invert's result.h5)");
+    w.Attr(f, "mask_codes", "0 valid, 1 shadow, 2 saturated, 7 outlier (dust or a darkened grain boundary; as invert's result.h5)");
     w.Attr(f, "model", SceneModelName(o.model));
     w.Attr(f, "tilt_distribution", TiltDistributionName(o.tilt_distribution));
     w.AttrInt(f, "width", o.width);
@@ -103,6 +103,17 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
         {"shadow_factor", o.shadow_factor},
         {"saturate_fraction", o.saturate_fraction},
         {"saturate_level", o.saturate_level},
+        {"d0_gradient_nm", o.d0_gradient_nm},
+        {"d0_gradient_direction_deg", o.d0_gradient_direction_deg},
+        {"vignetting", o.vignetting},
+        {"vignetting_x", o.vignetting_x},
+        {"vignetting_y", o.vignetting_y},
+        {"dust_fraction", o.dust_fraction},
+        {"dust_radius_px", o.dust_radius_px},
+        {"boundary_fraction", o.boundary_fraction},
+        {"boundary_factor", o.boundary_factor},
+        {"outlier_pixels", static_cast<double>(s.stats.outlier_pixels)},
+        {"dust_discs", static_cast<double>(s.stats.dust_discs)},
         {"escape_cutoff_deg", s.stats.escape_cutoff_deg},
         {"grain_tilt_max_deg", s.stats.grain_tilt_max_deg},
         {"tilt_uniform_half_width_deg", s.stats.tilt_uniform_half_width_deg},

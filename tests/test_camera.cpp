@@ -308,6 +308,7 @@ TEST(MaskCodeName, NamesEveryCode) {
   EXPECT_STREQ(MaskCodeName(kMaskOutsideRegion), "outside_region");
   EXPECT_STREQ(MaskCodeName(kMaskBeyondMaxDe), "beyond_max_de");
   EXPECT_STREQ(MaskCodeName(kMaskAmbiguous), "ambiguous");
+  EXPECT_STREQ(MaskCodeName(kMaskOutlier), "outlier");
   EXPECT_STREQ(MaskCodeName(kMaskCount), "unknown");
 }
 

@@ -41,6 +41,7 @@ namespace fs = std::filesystem;
 static_assert(kSceneMaskValid == kMaskValid, "scene and invert mask codes differ");
 static_assert(kSceneMaskShadow == kMaskShadow, "scene and invert mask codes differ");
 static_assert(kSceneMaskSaturated == kMaskSaturated, "scene and invert mask codes differ");
+static_assert(kSceneMaskOutlier == kMaskOutlier, "scene and invert mask codes differ");
 
 std::string FileBytes(const std::string& path) {
   std::ifstream f(path, std::ios::binary);

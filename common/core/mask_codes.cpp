@@ -11,6 +11,7 @@ const char* MaskCodeName(std::uint8_t code) {
     case kMaskOutsideRegion: return "outside_region";
     case kMaskBeyondMaxDe: return "beyond_max_de";
     case kMaskAmbiguous: return "ambiguous";
+    case kMaskOutlier: return "outlier";
     default: return "unknown";
   }
 }

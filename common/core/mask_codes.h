@@ -16,7 +16,8 @@ enum MaskCode : std::uint8_t {
   kMaskOutsideRegion = 4,   // outside the ROI / flat region
   kMaskBeyondMaxDe = 5,     // no valid table node within --max-de
   kMaskAmbiguous = 6,       // inverted, but another answer outside its neighbourhood is within --ambiguity-de
-  kMaskCount = 7,
+  kMaskOutlier = 7,         // ΔE00 to the model beyond --outlier-k × the pixel's predicted in-model residual
+  kMaskCount = 8,
 };
 // Codes whose pixels carry an answer in the maps (valid and ambiguous).
 inline bool HasAnswer(std::uint8_t code) { return code == kMaskValid || code == kMaskAmbiguous; }

@@ -21,7 +21,7 @@ D65_XY = (0.3127, 0.3290)  # CIE 15:2004 Table T.3, 2° observer
 # Debian's colord-data: the CIE 1931 2° colour-matching functions (CGATS text).
 CMF_FILE = Path("/usr/share/colord/cmf/CIE1931-2deg-XYZ.cmf")
 # invert's mask codes, in code order (result.h5 "mask").
-MASK_NAMES = ["valid", "shadow", "saturated", "non_finite_height", "outside_region", "beyond_max_de", "ambiguous"]
+MASK_NAMES = ["valid", "shadow", "saturated", "non_finite_height", "outside_region", "beyond_max_de", "ambiguous", "outlier"]
 
 
 def valid_pixels(res):
