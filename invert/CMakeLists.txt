@@ -17,6 +17,7 @@ add_library(invert_lib
   inversion.cpp
   invert_files.cpp
   joint_fit.cpp
+  field_check.cpp
   model_check.cpp
   noise_model.cpp
   pixel_uncertainty.cpp

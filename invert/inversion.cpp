@@ -155,6 +155,7 @@ class InversionRun {
   void RefineAnswers();          // --refine outside grain mode
   void PixelUncertainties();     // paper mode: per query, the SD of θm and D from the frame's noise
   void CheckModelFit();          // paper mode: outliers masked, the residual against the noise's prediction
+  void CheckFrameFields();       // paper mode, joint fit: D0 and the gain tile by tile (field_check.h)
   void DecideOrderCheck();       // the order period and whether the order check runs
   void BuildFinder();            // the alternative finder and the ambiguity neighbourhood
   void FindAlternatives();       // order check and ambiguity per query
@@ -208,6 +209,8 @@ class InversionRun {
   std::vector<float> query_residual_rms_;                   // ... the predicted in-model residual
   std::vector<std::size_t> query_pixel_;  // without the colour cache: each query's pixel
   std::optional<FacetFilmModel> model_;  // with --refine
+  std::optional<FacetFilmModel> joint_model_;  // the joint fit's forward model (FitPaperJoint)
+  double joint_min_lightness_ = 0;
   // Alternatives (after table_, slice_ and search_: destroyed before them).
   std::unique_ptr<AlternativeFinder> finder_;
   double order_period_nm_ = 0;     // λ/2n at 550 nm (DecideOrderCheck)
@@ -237,6 +240,7 @@ InversionResult InversionRun::Run() {
   RefineAnswers();
   PixelUncertainties();
   CheckModelFit();
+  CheckFrameFields();
   DecideOrderCheck();
   BuildFinder();
   FindAlternatives();
@@ -275,6 +279,7 @@ void InversionRun::CheckModeOptions() {
     throw QuantityError(kWhiteBalanceFitQuantity, "not with given globals (the gains would be globals of that "
                                                   "other fit too); fit them per image");
   CheckModelCheckOptions(o_.model_check);
+  CheckFieldCheckOptions(o_.field_check);
   if (joint) {
     JointFitOptions jo = o_.joint;
     jo.fit_white_balance = o_.fit_white_balance;
@@ -541,7 +546,8 @@ void InversionRun::FitPaperJoint() {
   if (!o_.d0_nm && !o_.given_globals && std::abs(ax.theta_m_deg[NearestIndex(ax.theta_m_deg, 0.0)]) <= 1e-9)
     SweepPaperD0(MakeFitSample(colours_, jo.coarse_pixels, o_.seed + 1));
   const CieData& cie = Cie();
-  const FacetFilmModel base = ModelFromTable(table_, cie);
+  const FacetFilmModel& base = joint_model_.emplace(ModelFromTable(table_, cie));
+  joint_min_lightness_ = jo.min_lightness;
   result_.joint_fit = FitJointGlobals(table_, base, cie, sample, coarse, jo);
   result_.joint_fit->clipped_pixels_left_out = clipped_pixels;
   const JointFit& f = *result_.joint_fit;
@@ -819,13 +825,32 @@ void InversionRun::PixelUncertainties() {
 // (no answer, their ΔE00 kept); the kept ones' residual ratio.
 void InversionRun::CheckModelFit() {
   if (query_residual_rms_.empty()) return;
-  std::vector<float> de(answers_.size());
+  std::vector<float> de(answers_.size()), predicted = query_residual_rms_;
   std::vector<std::uint8_t> answered(answers_.size()), outlier;
+  const int max_code = image_.max_code();
+  double clipped_noise = 0;
   for (std::size_t q = 0; q < answers_.size(); ++q) {
     de[q] = answers_[q].delta_e00;
     answered[q] = answers_[q].mask == kMaskValid;
+    // A channel within kSaturationMarginSd noise SDs of black or of full
+    // scale has its noise clipped, so its colour is biased and the
+    // prediction does not hold (measured: the strongly tilted facets'
+    // saturated colours, codes 1–6 on 8-bit frames): no test.
+    const std::array<std::uint16_t, 3> codes =
+        o_.colour_cache ? colours_.rgb[q]
+                        : std::array<std::uint16_t, 3>{image_.rgb[3 * query_pixel_[q]], image_.rgb[3 * query_pixel_[q] + 1],
+                                                       image_.rgb[3 * query_pixel_[q] + 2]};
+    for (int c = 0; c < 3; ++c) {
+      const double margin = kSaturationMarginSd * result_.noise.sigma_dn[static_cast<std::size_t>(c)];
+      if (codes[static_cast<std::size_t>(c)] <= margin || codes[static_cast<std::size_t>(c)] >= max_code - margin) {
+        if (answered[q] && std::isfinite(predicted[q])) clipped_noise += query_weight_[q];
+        predicted[q] = kNan;
+        break;
+      }
+    }
   }
-  result_.model_check = CheckModel(de, query_residual_rms_, query_weight_, answered, o_.model_check, outlier);
+  result_.model_check = CheckModel(de, predicted, query_weight_, answered, o_.model_check, outlier);
+  result_.model_check.clipped_noise_pixels = static_cast<std::size_t>(clipped_noise);
   for (std::size_t q = 0; q < answers_.size(); ++q) {
     if (!outlier[q]) continue;
     Answer& a = answers_[q];
@@ -834,6 +859,28 @@ void InversionRun::CheckModelFit() {
     a.mask = kMaskOutlier;
   }
   timer_.Done("model_check");
+}
+
+// Paper mode, joint fit (field_check.h): D0 and the gain tile by tile over
+// the answered, non-outlier pixels without a channel at 0, the other globals
+// held.
+void InversionRun::CheckFrameFields() {
+  if (!result_.joint_fit || !joint_model_) {
+    result_.field_check.reason = "only in paper mode with the joint fit";
+    return;
+  }
+  const std::size_t n = image_.pixel_count();
+  const std::vector<char> clipped = ChannelClippedAtZero(colours_);
+  std::vector<std::uint8_t> usable(n, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t q = pixel_query_[i], c = colours_.pixel_colour[i];
+    usable[i] = q != DistinctColours::kNone && c != DistinctColours::kNone && answers_[q].mask == kMaskValid &&
+                !clipped[c];
+  }
+  result_.field_check = CheckFields(*joint_model_, Cie(), *result_.joint_fit, table_.axes.theta_m_deg,
+                                    joint_min_lightness_, white_, image_.width, image_.height, colours_.pixel_colour,
+                                    colours_.xyz_image, usable, o_.field_check);
+  timer_.Done("field_check");
 }
 
 // Continuous refinement (invert/refine.h): θm in paper mode, D0 and θm

@@ -22,6 +22,7 @@
 #include "common/table/table.h"
 #include "common/table/table_source.h"
 #include "invert/ambiguity.h"
+#include "invert/field_check.h"
 #include "invert/film_index_fit.h"
 #include "invert/global_fit.h"
 #include "invert/grain_fit.h"
@@ -62,6 +63,9 @@ struct InversionOptions {
   // Paper mode with a noise estimate: the outlier mask and the model check
   // against each pixel's predicted in-model residual (model_check.h).
   ModelCheckOptions model_check;
+  // Paper mode, joint fit: is D0 the same over the frame, and the light
+  // (field_check.h)?
+  FieldCheckOptions field_check;
   SearchOptions search;
   bool colour_cache = true;     // invert each distinct colour once
   double flat_max_tilt_deg = 3.0;
@@ -172,6 +176,7 @@ struct InversionResult {
   // where theta_m_sd_deg is, and also at outliers).
   std::vector<float> predicted_residual_de00;
   ModelCheck model_check;  // ran = false outside paper mode or without a noise estimate
+  FieldCheck field_check;  // ran = false outside paper mode's joint fit (reason says why)
   std::vector<std::int64_t> node_index;
   std::vector<std::uint8_t> mask;
   std::size_t valid_pixels = 0;

@@ -145,6 +145,7 @@ struct CliSettings {
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
   std::string noise_bias = "on", saturation_level = "0";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
+  std::string field_check = "on";
   std::string quicklooks = "basic", export_formats = "none";
   std::vector<std::string> fit_extra;  // --fit film-index,white-balance
   std::string film_index_model = "scale", film_index_range, white_balance_range;
@@ -302,6 +303,17 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "the RMS the frame's noise predicts (1 on an in-model frame)")
       ->check(CLI::Range(1.0001, 1e6))
       ->capture_default_str();
+  app.add_option("--field-check", c.field_check,
+                 "Paper mode, joint fit: test per tile whether D0 and the light are the same over the frame "
+                 "(flags d0_not_constant, illumination_not_uniform), or off")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
+  app.add_option("--field-tiles", c.o.field_check.tiles_x, "The field check's tiles per side (N x N)")
+      ->check(CLI::Range(2, 64))
+      ->capture_default_str();
+  app.add_option("--field-pixels", c.o.field_check.pixels_per_tile, "The field check's pixels drawn per tile")
+      ->check(CLI::Range(16, 1 << 20))
+      ->capture_default_str();
   app.add_option("--profile-points", c.o.joint.profile_points, "Joint fit: points per global's profile (odd)")
       ->check(CLI::Range(3, 41))
       ->capture_default_str();
@@ -416,6 +428,8 @@ void ApplySettings(CliSettings& c) {
     if (!(c.o.model_check.outlier_k > 0 && std::isfinite(c.o.model_check.outlier_k)))
       throw InputError("--outlier-k: expected a number > 0 or inf, got " + c.outlier_k);
   }
+  c.o.field_check.enabled = c.field_check == "on";
+  c.o.field_check.tiles_y = c.o.field_check.tiles_x;
   c.o.search.exhaustive = c.search == "exhaustive";
   c.o.search.certified = c.search == "certified";
   if (c.certify_max_de == "inf") {

@@ -14,7 +14,11 @@
 //    shadowed pit that is not dark enough, a pixel mixing two grains).
 //    Where the residual is Gaussian in one dimension, an in-model pixel
 //    exceeds k = 5 RMS with probability 6e-7 (2e-11 in two); the measured
-//    rate on in-model frames is in docs/validation.md.
+//    rate on in-model frames is in docs/validation.md.  invert gives no
+//    prediction (so no test) to a pixel with a channel within 3 noise SDs
+//    of black or of full scale: its noise is clipped and its colour biased
+//    (the strongly tilted facets' saturated colours; masking them would cut
+//    the tilt histogram's tail).
 //  - The model check: the RMS of the kept pixels' ΔE00 over the RMS of
 //    their predicted residuals.  Its expected value on an in-model frame is
 //    1 (to first order in the noise; the prediction already removes the
@@ -39,7 +43,8 @@ struct ModelCheck {
   bool ran = false;                // paper mode with a noise estimate
   double outlier_k = 0, mismatch_ratio_limit = 0;
   std::size_t checked_pixels = 0;      // answered pixels with a prediction
-  std::size_t unpredicted_pixels = 0;  // answered pixels without one (column end, no tangent)
+  std::size_t unpredicted_pixels = 0;  // answered pixels without one (column end, no tangent, clipped noise)
+  std::size_t clipped_noise_pixels = 0;  // of those: a channel within 3 noise SDs of black or full scale (set by invert)
   std::size_t outlier_pixels = 0;
   double residual_rms_de00 = 0, predicted_rms_de00 = 0;  // over the kept pixels
   double residual_ratio = 0;                             // their ratio (expected 1 in-model)

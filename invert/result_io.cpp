@@ -194,6 +194,55 @@ namespace {
 
 // summary.json's blocks, one per part of the result (SummaryJson).
 
+nlohmann::json FieldTestJson(const FieldTest& t) {
+  nlohmann::json tiles = nlohmann::json::array();
+  for (const FieldTile& tile : t.tiles)
+    tiles.push_back({{"x", tile.x}, {"y", tile.y}, {"w", tile.w}, {"h", tile.h}, {"pixels", tile.pixels},
+                     {"value", NumberOrNull(tile.value)}, {"standard_error", NumberOrNull(tile.standard_error)},
+                     {"open", tile.open}, {"identifiable", tile.identifiable}});
+  return {{"parameter", t.parameter},
+          {"tiles", tiles},
+          {"tiles_used", t.tiles_used},
+          {"tiles_identifiable", t.tiles_identifiable},
+          {"weighted_mean", NumberOrNull(t.weighted_mean)},
+          {"chi_square", t.chi_square},
+          {"dof", t.dof},
+          {"p_value", t.p_value},
+          {"critical_value", NumberOrNull(t.critical_value)},
+          {"not_constant", t.not_constant},
+          {"plane",
+           {{"centre", NumberOrNull(t.plane_centre)},
+            {"slope_x", NumberOrNull(t.plane_slope_x)},
+            {"slope_y", NumberOrNull(t.plane_slope_y)},
+            {"centre_se", NumberOrNull(t.plane_centre_se)},
+            {"slope_x_se", NumberOrNull(t.plane_slope_x_se)},
+            {"slope_y_se", NumberOrNull(t.plane_slope_y_se)},
+            {"layout", "value = centre + slope_x * x + slope_y * y, x and y the region's coordinates scaled to "
+                       "[-0.5, 0.5]: a slope is the change across the region"}}},
+          {"power_against", t.detect},
+          {"power", t.power},
+          {"identifiable", t.identifiable}};
+}
+
+nlohmann::json FieldCheckJson(const FieldCheck& f) {
+  nlohmann::json j = {{"ran", f.ran}};
+  if (!f.ran) {
+    j["reason"] = f.reason;
+    return j;
+  }
+  j["level"] = f.level;
+  j["d0"] = FieldTestJson(f.d0);
+  j["gain"] = FieldTestJson(f.gain);
+  j["model_columns"] = f.model_columns;
+  j["newton_iterations"] = f.stencils;
+  j["residual_evaluations"] = f.residual_evaluations;
+  j["rule"] =
+      "per tile, D0 (then the gain) fitted with the other globals held, its sandwich standard error clustered by "
+      "8 x 8 px blocks; chi-square test of one value over the tiles at `level` (not_constant); identifiable when the "
+      "test's power against power_against across the region (D0 in nm, the gain as a fraction) is at least 50 %";
+  return j;
+}
+
 // The run: mode, inputs, region, the globals and their flags, the search and the timings.
 void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions& o, const InversionFiles& files) {
   j["mode"] = r.mode_name;
@@ -240,11 +289,16 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
   {
     const ModelCheck& m = r.model_check;
     nlohmann::json check = {{"ran", m.ran}};
+    if (!m.ran)
+      check["reason"] = r.mode_name != "paper" ? "only in paper mode"
+                                               : "no noise estimate of the frame (too few neighbour pairs inside "
+                                                 "grains, or no noise at all)";
     if (m.ran) {
       check["outlier_k"] = std::isfinite(m.outlier_k) ? nlohmann::json(m.outlier_k) : nlohmann::json("inf");
       check["outlier_pixels"] = m.outlier_pixels;
       check["checked_pixels"] = m.checked_pixels;
       check["unpredicted_pixels"] = m.unpredicted_pixels;
+      check["clipped_noise_pixels"] = m.clipped_noise_pixels;
       check["residual_rms_de00"] = m.residual_rms_de00;
       check["predicted_rms_de00"] = m.predicted_rms_de00;
       check["residual_ratio"] = m.residual_ratio;
@@ -258,6 +312,17 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
           "residual_ratio_limit the frame does not fit the model";
     }
     j["model_check"] = check;
+  }
+  j["field_check"] = FieldCheckJson(r.field_check);
+  {
+    const FieldCheck& f = r.field_check;
+    j["frame_flags"] = {
+        {"model_mismatch", r.model_check.model_mismatch || (r.joint_fit && r.joint_fit->model_mismatch)},
+        {"outliers", r.model_check.outlier_pixels},
+        {"d0_not_constant", f.ran && f.d0.identifiable && f.d0.not_constant},
+        {"d0_field_not_identifiable", f.ran && !f.d0.identifiable},
+        {"illumination_not_uniform", f.ran && f.gain.not_constant},
+        {"illumination_field_not_identifiable", f.ran && !f.gain.identifiable}};
   }
   j["search_points"] = r.search_points;
   j["table_nodes_read"] = r.table_nodes_read;

@@ -56,7 +56,7 @@ const std::vector<std::string> kSignedValueOptions = {
     "--tilt-side-mean", "--tilt-side-sd", "--tilt-positive-fraction", "--tilt-uniform-max", "--cutoff-margin",
     "--thickness-sd",  "--pixel-tilt-jitter",
     "--shadow-tilt",   "--shadow-factor", "--saturate",    "--saturate-level",  "--max-memory",
-    "--film-void-fraction", "--d0-gradient", "--d0-gradient-direction", "--vignetting", "--vignetting-axis-x",
+    "--film-void-fraction", "--d0-gradient", "--d0-gradient-direction", "--tilt-ramp", "--vignetting", "--vignetting-axis-x",
     "--vignetting-axis-y", "--dust", "--dust-radius", "--boundary-fraction", "--boundary-factor"};
 
 std::string MiB(double bytes) {
@@ -498,6 +498,8 @@ void AddSceneOptions(CLI::App* app, SceneCli& c) {
                             "Departure: D0 rises by this many nm across the frame (a plane; 0 = none)"));
   c.film_only.push_back(add("--d0-gradient-direction", s.d0_gradient_direction_deg, Q::kD0GradientDirection,
                             "Direction of the D0 rise in deg (0: left to right, 90: top to bottom)"));
+  c.film_only.push_back(add("--tilt-ramp", s.tilt_ramp_deg, Q::kTiltRamp,
+                            "Control: vgroove theta_m rises by this many deg across the frame (D follows eq. 1)"));
   c.film_only.push_back(add("--vignetting", s.vignetting, Q::kVignetting,
                             "Departure: radiance x (1 - v (r / half-diagonal)^2) about the optical axis (0 = none)"));
   c.film_only.push_back(add("--vignetting-axis-x", s.vignetting_x, Q::kVignettingX,

@@ -49,6 +49,16 @@ double D0OffsetNm(const SceneOptions& o, int x, int y) {
   return o.d0_gradient_nm * (xh * std::cos(phi) + yh * std::sin(phi));
 }
 
+// A pixel's film thickness D with step 6's departures: its grain's D
+// (vgroove: D0 + L tan θg; grain model: D_g) plus the D0 plane's offset,
+// or with a θm ramp (vgroove) D0 + offset + L tan θm at the pixel's own θm;
+// ≥ 0.  Without departures exactly the grain's D.
+double PixelThicknessNm(const SceneOptions& o, double grain_d_nm, double theta_rad, double L, int x, int y) {
+  if (o.model == SceneModel::kVGroove && o.tilt_ramp_deg != 0)
+    return std::max(0.0, LocalThicknessNm(o.d0_nm + D0OffsetNm(o, x, y), theta_rad, L));
+  return std::max(0.0, grain_d_nm + D0OffsetNm(o, x, y));
+}
+
 // Serial sum of per-row partial sums: the same bits for any thread count.
 template <typename RowSum>
 double SumRows(int height, RowSum&& row_sum) {
@@ -460,13 +470,14 @@ void DrawGrainFacets(const SceneOptions& o, const TiltBounds& bounds, double L, 
 // jitter, redrawn 16 times then clamped) and D into the truth maps.  Returns
 // the grain model's per-pixel θm in radians (empty for vgroove).
 std::vector<double> PixelFacets(const SceneOptions& o, const TiltBounds& bounds, const std::vector<double>& grain_theta,
-                                const std::vector<double>& grain_D, Scene& scene) {
+                                const std::vector<double>& grain_D, double L, Scene& scene) {
   const std::size_t n = PixelCount(o.width, o.height);
   const bool vgroove = o.model == SceneModel::kVGroove;
   scene.theta_m_deg.resize(n);
   scene.thickness_nm.resize(n);
   std::vector<double> pixel_theta;
-  if (!vgroove) pixel_theta.resize(n);
+  const bool ramp = vgroove && o.tilt_ramp_deg != 0;  // step 6: a true θm ramp, one θm per pixel
+  if (!vgroove || ramp) pixel_theta.resize(n);
   const std::uint64_t jitter_key = StreamKey(o.seed, kJitterStream);
   const double jitter_rad = DegToRad(o.pixel_tilt_jitter_deg);
 #pragma omp parallel for schedule(static)
@@ -486,9 +497,13 @@ std::vector<double> PixelFacets(const SceneOptions& o, const TiltBounds& bounds,
       }
       pixel_theta[i] = theta;
     }
-    scene.theta_m_deg[i] = static_cast<float>(RadToDeg(theta));
     const int x = static_cast<int>(i % static_cast<std::size_t>(o.width)), y = static_cast<int>(i / static_cast<std::size_t>(o.width));
-    scene.thickness_nm[i] = static_cast<float>(std::max(0.0, grain_D[k] + D0OffsetNm(o, x, y)));
+    if (ramp) {
+      theta = std::clamp(theta + DegToRad(o.tilt_ramp_deg) * ((x + 0.5) / o.width - 0.5), bounds.lo_vgroove, bounds.hi);
+      pixel_theta[i] = theta;
+    }
+    scene.theta_m_deg[i] = static_cast<float>(RadToDeg(theta));
+    scene.thickness_nm[i] = static_cast<float>(PixelThicknessNm(o, grain_D[k], theta, L, x, y));
   }
   return pixel_theta;
 }
@@ -510,7 +525,7 @@ SceneColours RenderColours(const FacetFilmModel& model, const SceneOptions& o, c
                            const Scene& scene, ProgressSink* progress) {
   const std::size_t n_lambda = model.grid().size();
   SceneColours colours;
-  if (o.model == SceneModel::kVGroove && o.d0_gradient_nm == 0) {
+  if (o.model == SceneModel::kVGroove && o.d0_gradient_nm == 0 && o.tilt_ramp_deg == 0) {
     const std::size_t G = grain_theta.size();
     colours.grain_xyz.resize(G);
 #pragma omp parallel
@@ -536,7 +551,8 @@ SceneColours RenderColours(const FacetFilmModel& model, const SceneOptions& o, c
           const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
           // The pixel's D (the truth's, with the D0 plane) at its θm.
           const double theta = pixel_theta.empty() ? grain_theta[static_cast<std::size_t>(scene.grain_id[i])] : pixel_theta[i];
-          const double D = std::max(0.0, grain_D[static_cast<std::size_t>(scene.grain_id[i])] + D0OffsetNm(o, x, y));
+          const double D = PixelThicknessNm(o, grain_D[static_cast<std::size_t>(scene.grain_id[i])], theta,
+                                            model.config().facet_length_nm, x, y);
           model.Reflectance(D, theta, R.data());
           const Vec3 xyz = model.ReflectanceToXyzScaled(R.data(), LobeWeight(theta, o.roughness));
           for (int c = 0; c < 3; ++c)
@@ -813,6 +829,8 @@ void ValidateSceneOptions(const SceneOptions& o) {
           o.d0_gradient_nm);
   Require(Finite(o.d0_gradient_direction_deg) && std::abs(o.d0_gradient_direction_deg) <= 360,
           Q::kD0GradientDirection, "a direction in [-360, 360] deg", o.d0_gradient_direction_deg);
+  Require(Finite(o.tilt_ramp_deg) && std::abs(o.tilt_ramp_deg) <= 20, Q::kTiltRamp, "a ramp in [-20, 20] deg",
+          o.tilt_ramp_deg);
   Require(o.vignetting >= 0 && o.vignetting <= 0.9, Q::kVignetting, "a fall-off in [0, 0.9]", o.vignetting);
   Require(o.vignetting_x >= -1 && o.vignetting_x <= 2, Q::kVignettingX, "a fraction of the width in [-1, 2]",
           o.vignetting_x);
@@ -850,7 +868,9 @@ std::size_t EstimateSceneBytes(const SceneOptions& o, std::size_t n_lambda) {
   // Colour: the grain model's per-pixel θm (double) and XYZ (float); the Y
   // copy for --saturate.
   // Step 6: a D0 plane gives vgroove a per-pixel XYZ too; dust one float per pixel.
-  const double colour = (o.model == SceneModel::kGrain ? n * (8 + 12) : o.d0_gradient_nm != 0 ? n * 12 : 0) +
+  const double colour = (o.model == SceneModel::kGrain || o.tilt_ramp_deg != 0 ? n * (8 + 12)
+                         : o.d0_gradient_nm != 0                               ? n * 12
+                                                                               : 0) +
                         (o.saturate_fraction > 0 ? n * 4 : 0) + (o.dust_fraction > 0 ? n * 4 : 0);
   // Writing: OpenCV's TIFF encoder holds the float image three times over
   // plus its output (measured: +200 MiB at 4096²); the PNG's BGR copy and
@@ -1024,14 +1044,16 @@ Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSi
   AssignGrains(o, rng, scene);
   std::vector<double> grain_theta, grain_D;
   DrawGrainFacets(o, bounds, model.config().facet_length_nm, rng, scene, grain_theta, grain_D);
-  std::vector<double> pixel_theta = PixelFacets(o, bounds, grain_theta, grain_D, scene);
+  std::vector<double> pixel_theta = PixelFacets(o, bounds, grain_theta, grain_D, model.config().facet_length_nm, scene);
   stats.seconds["grains"] = SecondsSince(t0);
 
   // 4. Colour at the exact (D, θm, α): one spectrum per grain (vgroove) or
   // per pixel (grain model).
   t0 = Clock::now();
   const SceneColours colours = RenderColours(model, o, grain_theta, grain_D, pixel_theta, scene, progress);
-  stats.spectra = o.model == SceneModel::kVGroove && o.d0_gradient_nm == 0 ? stats.grains : PixelCount(o.width, o.height);
+  stats.spectra = o.model == SceneModel::kVGroove && o.d0_gradient_nm == 0 && o.tilt_ramp_deg == 0
+                      ? stats.grains
+                      : PixelCount(o.width, o.height);
   pixel_theta.clear();
   pixel_theta.shrink_to_fit();
   stats.seconds["colour"] = SecondsSince(t0);

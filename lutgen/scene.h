@@ -123,6 +123,10 @@
 //      φ = 0.  Each pixel's D = D0(x, y) + L tan θm (vgroove; one spectrum per
 //      pixel then) or D_g + (D0(x, y) − D0) (grain model); the truth's
 //      thickness_nm is that D, grain_thickness_nm stays the grain's at D0.
+//    - A true θm ramp (the control a D0 plane must not be confused with):
+//      vgroove pixels get θm = θg + tilt_ramp_deg · x̂ (clamped to the
+//      grains' tilt bounds) and D = D0 + L tan θm at that θm, so the film
+//      obeys the model everywhere while the tilts drift across the frame.
 //    - Vignetting: the radiance × (1 − v (r/r_c)²), r the distance of the
 //      pixel centre from the optical axis (vignetting_x · W, vignetting_y ·
 //      H), r_c half the frame's diagonal, v = vignetting ∈ [0, 0.9]: a
@@ -243,6 +247,7 @@ struct SceneOptions {
   // Departures from the model (step 6; all off by default).
   double d0_gradient_nm = 0;            // D0's rise across the frame, [-100, 100] nm
   double d0_gradient_direction_deg = 0; // its direction (0: left to right, 90: top to bottom), [-360, 360]
+  double tilt_ramp_deg = 0;             // vgroove: θm rises by this across the frame (x), [-20, 20]
   double vignetting = 0;                // radiance lost at a centred axis's corners, [0, 0.9]
   double vignetting_x = 0.5, vignetting_y = 0.5;  // the optical axis, fractions of width / height, [-1, 2]
   double dust_fraction = 0;             // area fraction of dust discs, [0, 0.5]
@@ -292,6 +297,7 @@ inline constexpr char kSaturateFraction[] = "saturated fraction";
 inline constexpr char kSaturateLevel[] = "saturation level";
 inline constexpr char kD0Gradient[] = "D0 gradient";
 inline constexpr char kD0GradientDirection[] = "D0 gradient direction";
+inline constexpr char kTiltRamp[] = "tilt ramp";
 inline constexpr char kVignetting[] = "vignetting";
 inline constexpr char kVignettingX[] = "vignetting axis x";
 inline constexpr char kVignettingY[] = "vignetting axis y";

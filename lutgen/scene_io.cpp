@@ -105,6 +105,7 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
         {"saturate_level", o.saturate_level},
         {"d0_gradient_nm", o.d0_gradient_nm},
         {"d0_gradient_direction_deg", o.d0_gradient_direction_deg},
+        {"tilt_ramp_deg", o.tilt_ramp_deg},
         {"vignetting", o.vignetting},
         {"vignetting_x", o.vignetting_x},
         {"vignetting_y", o.vignetting_y},

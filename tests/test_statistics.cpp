@@ -82,5 +82,18 @@ TEST(ChiSquareSurvival, ClosedFormsAndPublishedCriticalValues) {
   EXPECT_TRUE(std::isnan(ChiSquareSurvival(1.0, 0.0)));
 }
 
+TEST(ChiSquareUpperQuantile, PublishedCriticalValuesAndTheInverse) {
+  // NIST/SEMATECH e-Handbook, table 1.3.6.7.4 (3 decimals).
+  EXPECT_NEAR(ChiSquareUpperQuantile(0.01, 3), 11.345, 1e-3);
+  EXPECT_NEAR(ChiSquareUpperQuantile(0.01, 15), 30.578, 1e-3);
+  EXPECT_NEAR(ChiSquareUpperQuantile(0.05, 1), 3.841, 1e-3);
+  EXPECT_NEAR(ChiSquareUpperQuantile(0.05, 50), 67.505, 1e-3);
+  for (const double k : {0.5, 2.0, 13.0, 400.0})
+    for (const double q : {1e-6, 0.01, 0.5, 0.99})
+      EXPECT_NEAR(ChiSquareSurvival(ChiSquareUpperQuantile(q, k), k), q, 1e-9 * std::max(1.0, q)) << k << " " << q;
+  EXPECT_TRUE(std::isnan(ChiSquareUpperQuantile(0.0, 3)));
+  EXPECT_TRUE(std::isnan(ChiSquareUpperQuantile(0.5, -1)));
+}
+
 }  // namespace
 }  // namespace filmcolor

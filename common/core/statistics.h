@@ -94,4 +94,17 @@ inline double ChiSquareSurvival(double x, double k) {
   return std::min(1.0, std::exp(log_prefix) * h);
 }
 
+// The x at which ChiSquareSurvival(x, k) = q, q in (0, 1): bisection on the
+// monotone survival function (to 1e-12 relative).  NaN for bad arguments.
+inline double ChiSquareUpperQuantile(double q, double k) {
+  if (!(q > 0 && q < 1) || !(k > 0) || !std::isfinite(k)) return std::numeric_limits<double>::quiet_NaN();
+  double lo = 0, hi = k + 10 * std::sqrt(2 * k) + 50;
+  while (ChiSquareSurvival(hi, k) > q) hi *= 2;
+  for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (ChiSquareSurvival(mid, k) > q ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
 }  // namespace filmcolor
