@@ -58,6 +58,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_invert_batch:invert_lib,lutgen_lib"
   "test_scene:invert_lib,lutgen_lib"
   "test_validation:invert_lib,lutgen_lib"
+  "test_frame_checks:invert_lib,lutgen_lib"
 )
 set(FILMCOLOR_TESTS)
 foreach(entry IN LISTS FILMCOLOR_TEST_LAYERS)

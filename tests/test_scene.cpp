@@ -475,6 +475,90 @@ TEST_F(SceneCli, ShadowsAreDarkAndMaskedWhereTheMacroTiltIsSteep) {
   EXPECT_EQ(t.number_attrs.at("shadow_pixels"), static_cast<double>(shadows));
 }
 
+TEST_F(SceneCli, DepartureOptionsOffByDefaultAndEachDoesWhatItSays) {
+  // Off (the defaults written out) gives the same bits as without them.
+  ASSERT_EQ(Scene("plain", {"--width", "64", "--height", "48"}), 0) << err_.str();
+  ASSERT_EQ(Scene("off", {"--width", "64", "--height", "48", "--d0-gradient", "0", "--tilt-ramp", "0", "--vignetting",
+                          "0", "--dust", "0", "--boundary-fraction", "0"}),
+            0)
+      << err_.str();
+  EXPECT_EQ(Image("plain").rgb, Image("off").rgb);
+  ExpectSameTruth(Truth("plain"), Truth("off"));
+  const SceneTruth plain = Truth("plain");
+  const double L = 200.0;
+  // A D0 plane of 3 nm left to right: D − (D0 + L tan θm) is the plane,
+  // (x + ½)/W − ½ times 3 nm, at every pixel; θm unchanged.
+  ASSERT_EQ(Scene("plane", {"--width", "64", "--height", "48", "--d0-gradient", "3"}), 0) << err_.str();
+  const SceneTruth plane = Truth("plane");
+  EXPECT_EQ(plane.theta_m_deg, plain.theta_m_deg);
+  for (std::size_t i = 0; i < plane.mask.size(); ++i) {
+    const double x = static_cast<double>(i % 64);
+    const double offset = 3.0 * ((x + 0.5) / 64 - 0.5);
+    const double eq1 = 118.0 + L * std::tan(DegToRad(plane.theta_m_deg[i]));
+    ASSERT_NEAR(plane.thickness_nm[i] - eq1, offset, 2e-4) << i;
+  }
+  // Vertical: the same along y.
+  ASSERT_EQ(Scene("vplane", {"--width", "64", "--height", "48", "--d0-gradient", "3", "--d0-gradient-direction", "90"}),
+            0);
+  const SceneTruth vplane = Truth("vplane");
+  for (std::size_t i = 0; i < vplane.mask.size(); ++i) {
+    const double y = static_cast<double>(i / 64);
+    const double eq1 = 118.0 + L * std::tan(DegToRad(vplane.theta_m_deg[i]));
+    ASSERT_NEAR(vplane.thickness_nm[i] - eq1, 3.0 * ((y + 0.5) / 48 - 0.5), 2e-4) << i;
+  }
+  // A θm ramp of 4°: θm − θg = 4° (x̂) unless clamped, and D follows eq. 1.
+  ASSERT_EQ(Scene("ramp", {"--width", "64", "--height", "48", "--tilt-ramp", "4"}), 0) << err_.str();
+  const SceneTruth ramp = Truth("ramp");
+  std::size_t unclamped = 0;
+  for (std::size_t i = 0; i < ramp.mask.size(); ++i) {
+    const double x = static_cast<double>(i % 64);
+    const double shift = ramp.theta_m_deg[i] - plain.theta_m_deg[i];
+    if (std::abs(shift - 4.0 * ((x + 0.5) / 64 - 0.5)) < 1e-4) ++unclamped;
+    ASSERT_NEAR(ramp.thickness_nm[i], 118.0 + L * std::tan(DegToRad(ramp.theta_m_deg[i])), 2e-4) << i;
+  }
+  EXPECT_GT(unclamped, ramp.mask.size() * 9 / 10);
+  // Vignetting 0.2 about an off-centre axis: the radiance factor 1 − v r²/r_c².
+  ASSERT_EQ(Scene("vig", {"--width", "64", "--height", "48", "--vignetting", "0.2", "--vignetting-axis-x", "0.25"}), 0);
+  const SceneTruth vig = Truth("vig");
+  const double rc2 = 0.25 * (64.0 * 64 + 48.0 * 48);
+  for (std::size_t i = 0; i < vig.mask.size(); ++i) {
+    const double dx = static_cast<double>(i % 64) + 0.5 - 16.0, dy = static_cast<double>(i / 64) + 0.5 - 24.0;
+    const double f = 1 - 0.2 * (dx * dx + dy * dy) / rc2;
+    ASSERT_NEAR(vig.xyz_model[3 * i + 1] / plain.xyz_model[3 * i + 1], f, 1e-5) << i;
+  }
+  // Dust: about the fraction asked, grey (X:Y:Z of the white), mask 7; the
+  // rest of the frame as before.
+  ASSERT_EQ(Scene("dust", {"--width", "64", "--height", "48", "--dust", "0.05", "--dust-radius", "2"}), 0);
+  const SceneTruth dust = Truth("dust");
+  std::size_t dusty = 0;
+  for (std::size_t i = 0; i < dust.mask.size(); ++i) {
+    if (dust.mask[i] == kSceneMaskOutlier) {
+      ++dusty;
+      const double y = dust.xyz_model[3 * i + 1];
+      ASSERT_NEAR(dust.xyz_model[3 * i] / y, 95.047 / 100.0, 0.01) << i;
+      ASSERT_GE(y, 5.0 - 1e-3);
+      ASSERT_LE(y, 50.0 + 1e-3);
+    } else {
+      ASSERT_EQ(dust.xyz_model[3 * i + 1], plain.xyz_model[3 * i + 1]) << i;
+    }
+  }
+  // Overlapping discs cover a little less than the drawn area.
+  EXPECT_GT(static_cast<double>(dusty), 0.025 * static_cast<double>(dust.mask.size()));
+  EXPECT_LT(static_cast<double>(dusty), 0.06 * static_cast<double>(dust.mask.size()));
+  EXPECT_EQ(dust.number_attrs.at("outlier_pixels"), static_cast<double>(dusty));
+  // Every grain's boundary (fraction 1): a pixel is darkened (× 0.5) and
+  // masked exactly when its right or lower neighbour is in another grain.
+  ASSERT_EQ(Scene("edges", {"--width", "64", "--height", "48", "--boundary-fraction", "1"}), 0);
+  const SceneTruth edges = Truth("edges");
+  for (std::size_t i = 0; i < edges.mask.size(); ++i) {
+    const std::size_t x = i % 64, y = i / 64;
+    const bool boundary = (x + 1 < 64 && edges.grain_id[i + 1] != edges.grain_id[i]) ||
+                          (y + 1 < 48 && edges.grain_id[i + 64] != edges.grain_id[i]);
+    ASSERT_EQ(edges.mask[i] == kSceneMaskOutlier, boundary) << i;
+    ASSERT_NEAR(edges.xyz_model[3 * i + 1], plain.xyz_model[3 * i + 1] * (boundary ? 0.5f : 1.0f), 1e-4) << i;
+  }
+}
+
 TEST_F(SceneCli, SaturatedPixelsAreAtFullScaleAndMasked) {
   ASSERT_EQ(Scene("s", {"--width", "128", "--height", "128", "--saturate", "0.02", "--noise", "3"}), 0)
       << err_.str();
@@ -561,6 +645,16 @@ TEST_F(SceneCli, EveryCheckedOptionIsRefusedUnderItsFlag) {
       {"--saturate", "1"},
       {"--saturate-level", "1"},
       {"--max-memory", "0"},
+      {"--d0-gradient", "101"},
+      {"--d0-gradient-direction", "400"},
+      {"--tilt-ramp", "21"},
+      {"--vignetting", "0.95"},
+      {"--vignetting-axis-x", "3"},
+      {"--vignetting-axis-y", "-2"},
+      {"--dust", "0.6"},
+      {"--dust-radius", "0.1"},
+      {"--boundary-fraction", "1.5"},
+      {"--boundary-factor", "-0.5"},
   };
   for (const auto& [flag, value] : bad) {
     EXPECT_NE(Scene("bad", {flag, value}), 0) << flag;

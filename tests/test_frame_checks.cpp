@@ -1,0 +1,274 @@
+// What invert does with frames that break the model: the predicted
+// in-model residual (invert/pixel_uncertainty.h) against a Monte Carlo, the
+// outlier mask and the residual ratio (invert/model_check.h) against
+// counts done by hand, and the field check (invert/field_check.h) on scenes
+// that carry each departure (lutgen/scene.h step 6) and on its controls.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "common/colour/ciede2000.h"
+#include "common/core/mask_codes.h"
+#include "common/io/cie_files.h"
+#include "common/io/table_io.h"
+#include "common/table/table_generator.h"
+#include "invert/brent_minimum.h"
+#include "invert/camera.h"
+#include "invert/invert_files.h"
+#include "invert/inversion.h"
+#include "invert/model_check.h"
+#include "invert/pixel_uncertainty.h"
+#include "lutgen/scene.h"
+#include "lutgen/scene_io.h"
+#include "tests/invert_test_util.h"
+
+namespace filmcolor {
+namespace {
+
+using filmcolor_test::TempDir;
+
+const CieData& Cie() {
+  static const CieData cie = LoadCieData();
+  return cie;
+}
+
+FacetFilmModel DefaultModel() { return FacetFilmModel(DefaultFacetModelConfig(), Cie()); }
+
+std::vector<double> Range(double a, double b, double step) {
+  std::vector<double> v;
+  for (int i = 0; a + step * i <= b + 1e-9; ++i) v.push_back(std::round((a + step * i) * 1e9) / 1e9);
+  return v;
+}
+
+Vec3 Along(const Vec3& p, const Vec3& t, double s) { return {p[0] + s * t[0], p[1] + s * t[1], p[2] + s * t[2]}; }
+
+// ---- The predicted in-model residual ----------------------------------------
+
+TEST(PredictedResidual, IsTheRmsDistanceOfNoisyColoursToTheCurve) {
+  // A 16-bit colour with 40 codes of noise per channel, and a straight
+  // "column" through its colour in three directions: the RMS over 3000
+  // noisy copies of the exact ΔE00 distance to the line (Brent over the
+  // line's parameter) against the prediction (no rounding).
+  const CameraProfile camera = SrgbCameraProfile();
+  const CameraDecoder decoder(camera, 65535);
+  const Vec3 white{95.047, 100.0, 108.883};
+  const std::array<double, 3> sigma{40.0, 40.0, 40.0};
+  const double gain = 1.0;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> e(0, 40.0);
+  const std::array<std::uint16_t, 3> rgb{30000, 20000, 12000};
+  const Vec3 lab0 = XyzImageToLab(decoder.Xyz(rgb[0], rgb[1], rgb[2]), gain, white);
+  for (const Vec3& tangent : {Vec3{0.0, 3.0, -2.0}, Vec3{1.5, 0.5, 0.5}, Vec3{0.2, -0.4, 4.0}}) {
+    const PixelUncertainty u =
+        PixelThetaUncertainty(lab0, tangent, rgb, sigma, decoder, gain, white, 0.0, 200.0, 0.0);
+    double sum = 0;
+    const int n = 3000;
+    for (int i = 0; i < n; ++i) {
+      const Vec3 lab = XyzImageToLab(
+          decoder.XyzAt(rgb[0] + e(rng), rgb[1] + e(rng), rgb[2] + e(rng)), gain, white);
+      const double d =
+          BrentMinimum([&](double s) { return DeltaE2000(lab, Along(lab0, tangent, s)); }, -2.0, 2.0, 1e-7).second;
+      sum += d * d;
+    }
+    EXPECT_NEAR(u.residual_rms_de00 / std::sqrt(sum / n), 1.0, 0.05) << tangent[0] << "," << tangent[2];
+    // Less than the full noise (its part along the curve does not count).
+    EXPECT_LT(u.residual_rms_de00, 1.0);
+  }
+}
+
+TEST(PredictedResidual, TheRoundingToNodesAddsSpacingSquaredOverTwelve) {
+  // Noise of a hundredth of a code: the residual is the distance along the
+  // line to the nearest node, uniform within ± h/2, RMS h |t|_G / √12.
+  const CameraProfile camera = SrgbCameraProfile();
+  const CameraDecoder decoder(camera, 65535);
+  const Vec3 white{95.047, 100.0, 108.883};
+  const std::array<std::uint16_t, 3> rgb{30000, 20000, 12000};
+  const Vec3 lab0 = XyzImageToLab(decoder.Xyz(rgb[0], rgb[1], rgb[2]), 1.0, white);
+  const Vec3 tangent{0.0, 3.0, -2.0};  // Lab per degree
+  const double h = 0.1;
+  const PixelUncertainty u =
+      PixelThetaUncertainty(lab0, tangent, rgb, {0.01, 0.01, 0.01}, decoder, 1.0, white, 0.0, 200.0, h);
+  // The same by hand: the RMS over offsets uniform in ±h/2 of ΔE00 along the line.
+  double sum = 0;
+  const int n = 2001;
+  for (int i = 0; i < n; ++i) {
+    const double s = -0.5 * h + h * i / (n - 1);
+    const double d = DeltaE2000(lab0, Along(lab0, tangent, s));
+    sum += d * d;
+  }
+  EXPECT_NEAR(u.residual_rms_de00 / std::sqrt(sum / n), 1.0, 0.01);
+}
+
+// ---- The outlier mask and the residual ratio ---------------------------------
+
+TEST(ModelCheck, MasksBeyondKTimesTheOwnPredictionAndRatiosTheRest) {
+  const std::vector<float> de{0.5f, 2.49f, 2.51f, 1.0f, 9.0f, 0.3f};
+  const std::vector<float> predicted{0.5f, 0.5f, 0.5f, std::numeric_limits<float>::quiet_NaN(), 1.0f, 0.3f};
+  const std::vector<double> weight{10, 1, 2, 5, 3, 4};
+  const std::vector<std::uint8_t> answered{1, 1, 1, 1, 1, 0};
+  ModelCheckOptions o;
+  o.outlier_k = 5.0;
+  o.mismatch_ratio = 1.5;
+  std::vector<std::uint8_t> outlier;
+  const ModelCheck c = CheckModel(de, predicted, weight, answered, o, outlier);
+  EXPECT_EQ(outlier, (std::vector<std::uint8_t>{0, 0, 1, 0, 1, 0}));
+  EXPECT_EQ(c.outlier_pixels, 5u);       // 2 + 3
+  EXPECT_EQ(c.unpredicted_pixels, 5u);   // the NaN prediction
+  EXPECT_EQ(c.checked_pixels, 16u);      // 10 + 1 + 2 + 3
+  // Kept: 0 (w 10) and 1 (w 1).
+  const double r2 = (10 * 0.25 + 1 * 2.49 * 2.49) / 11, p2 = (10 * 0.25 + 1 * 0.25) / 11;
+  EXPECT_NEAR(c.residual_rms_de00, std::sqrt(r2), 1e-6);
+  EXPECT_NEAR(c.predicted_rms_de00, std::sqrt(p2), 1e-6);
+  EXPECT_NEAR(c.residual_ratio, std::sqrt(r2 / p2), 1e-6);
+  EXPECT_TRUE(c.model_mismatch);  // 1.69 > 1.5
+  o.mismatch_ratio = 2.0;
+  EXPECT_FALSE(CheckModel(de, predicted, weight, answered, o, outlier).model_mismatch);
+  o.outlier_k = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(CheckModel(de, predicted, weight, answered, o, outlier).outlier_pixels, 0u);
+  EXPECT_THROW(CheckModelCheckOptions(ModelCheckOptions{0.0, 1.5}), InputError);
+  EXPECT_THROW(CheckModelCheckOptions(ModelCheckOptions{5.0, 1.0}), InputError);
+}
+
+// ---- Scenes with the departures ----------------------------------------------
+
+struct FrameRun {
+  Scene scene;
+  InversionResult result;
+};
+
+class FrameChecks : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = std::filesystem::temp_directory_path() / ("fc_frame_checks_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir_);
+    table_ = (dir_ / "table.h5").string();
+    TableSpec spec;
+    spec.axes.d0_nm = Range(104, 132, 0.5);
+    spec.axes.theta_m_deg = Range(-10.5, 10.5, 0.1);
+    spec.axes.roughness = Range(6, 50, 2);
+    Table t = GenerateTable(DefaultModel(), spec);
+    t.text_attrs["film"] = t.film.id;
+    WriteTableHdf5(t, table_);
+  }
+  static void TearDownTestSuite() { std::filesystem::remove_all(dir_); }
+
+  // A 128² 8-bit frame of 1 DN at the defaults (D0 118, α 30, g 0.8), with
+  // `change` applied, inverted at the defaults.
+  FrameRun RenderAndInvert(const std::function<void(SceneOptions&)>& change, std::uint64_t seed = 3) {
+    SceneOptions so;
+    so.width = so.height = 128;
+    so.seed = seed;
+    change(so);
+    FrameRun r;
+    r.scene = RenderScene(DefaultModel(), so);
+    WriteSceneFiles(r.scene, so, SceneProvenance{}, tmp_.str());
+    InversionFiles files;
+    files.image = tmp_ / "image.png";
+    files.table = table_;
+    r.result = InvertFiles(files, InversionOptions{});
+    return r;
+  }
+  static std::filesystem::path dir_;
+  static std::string table_;
+  TempDir tmp_;
+};
+std::filesystem::path FrameChecks::dir_;
+std::string FrameChecks::table_;
+
+TEST_F(FrameChecks, AnInModelFrameIsLeftAlone) {
+  const FrameRun r = RenderAndInvert([](SceneOptions&) {});
+  const ModelCheck& m = r.result.model_check;
+  ASSERT_TRUE(m.ran);
+  EXPECT_LE(m.outlier_pixels, r.scene.mask.size() / 200);  // ≤ 0.5 %
+  EXPECT_NEAR(m.residual_ratio, 1.0, 0.1);
+  EXPECT_FALSE(m.model_mismatch);
+  const FieldCheck& f = r.result.field_check;
+  ASSERT_TRUE(f.ran) << f.reason;
+  EXPECT_EQ(f.d0.tiles_used, 16u);
+  EXPECT_FALSE(f.d0.not_constant);
+  EXPECT_FALSE(f.gain.not_constant);
+  EXPECT_TRUE(f.d0.identifiable);
+  // The tiles' own D0 and gain agree with the truth within their errors.
+  EXPECT_NEAR(f.d0.weighted_mean, 118.0, 0.15);
+  EXPECT_NEAR(f.gain.weighted_mean, 0.8, 0.004);
+}
+
+TEST_F(FrameChecks, DustAndDarkBoundariesAreMaskedAndTheCleanPixelsAreNot) {
+  const FrameRun r = RenderAndInvert([](SceneOptions& so) {
+    so.dust_fraction = 0.03;
+    so.boundary_fraction = 0.2;
+  });
+  std::size_t departures = 0, departures_masked = 0, clean = 0, clean_masked = 0;
+  for (std::size_t i = 0; i < r.scene.mask.size(); ++i) {
+    const bool masked = r.result.mask[i] == kMaskOutlier;
+    if (r.scene.mask[i] == kSceneMaskOutlier) {
+      ++departures;
+      departures_masked += masked;
+    } else if (r.scene.mask[i] == kSceneMaskValid) {
+      ++clean;
+      clean_masked += masked;
+    }
+  }
+  ASSERT_GT(departures, 500u);
+  EXPECT_GE(static_cast<double>(departures_masked), 0.95 * static_cast<double>(departures));
+  EXPECT_LE(static_cast<double>(clean_masked), 0.005 * static_cast<double>(clean));
+  // Masked, not answered: no tilt, and the residual kept.
+  for (std::size_t i = 0; i < r.scene.mask.size(); ++i)
+    if (r.result.mask[i] == kMaskOutlier) {
+      ASSERT_TRUE(std::isnan(r.result.theta_m_deg[i]));
+      ASSERT_TRUE(std::isfinite(r.result.delta_e00[i]));
+      ASSERT_GT(r.result.delta_e00[i], 5.0f * r.result.predicted_residual_de00[i]);
+    }
+  EXPECT_EQ(r.result.masked_by_reason.at("outlier"), r.result.model_check.outlier_pixels);
+}
+
+TEST_F(FrameChecks, AOneNanometrePlaneIsDetectedAndMeasured) {
+  const FrameRun r = RenderAndInvert([](SceneOptions& so) { so.d0_gradient_nm = 1.0; });
+  const FieldCheck& f = r.result.field_check;
+  ASSERT_TRUE(f.ran);
+  EXPECT_TRUE(f.d0.not_constant);
+  EXPECT_TRUE(f.d0.identifiable);
+  EXPECT_NEAR(f.d0.plane_slope_x, 1.0, 4 * f.d0.plane_slope_x_se + 0.05);
+  EXPECT_NEAR(f.d0.plane_slope_y, 0.0, 4 * f.d0.plane_slope_y_se + 0.05);
+  EXPECT_FALSE(f.gain.not_constant);
+}
+
+TEST_F(FrameChecks, ATrueTiltRampIsNotADzeroPlane) {
+  const FrameRun r = RenderAndInvert([](SceneOptions& so) { so.tilt_ramp_deg = 4.0; });
+  ASSERT_TRUE(r.result.field_check.ran);
+  EXPECT_FALSE(r.result.field_check.d0.not_constant);
+  EXPECT_NEAR(r.result.field_check.d0.plane_slope_x, 0.0, 0.2);
+}
+
+TEST_F(FrameChecks, APlaneOnFlatLowAlphaFacetsIsNotIdentifiable) {
+  const FrameRun r = RenderAndInvert([](SceneOptions& so) {
+    so.d0_gradient_nm = 4.0;
+    so.roughness = 10;
+    so.tilt_centre_weight = 1.0;
+    so.tilt_centre_sd_deg = 1.0;
+  });
+  ASSERT_TRUE(r.result.field_check.ran);
+  EXPECT_FALSE(r.result.field_check.d0.identifiable);
+}
+
+TEST_F(FrameChecks, VignettingIsSeenInTheGainNotInDzero) {
+  const FrameRun r = RenderAndInvert([](SceneOptions& so) { so.vignetting = 0.15; });
+  const FieldCheck& f = r.result.field_check;
+  ASSERT_TRUE(f.ran);
+  EXPECT_TRUE(f.gain.not_constant);
+  EXPECT_FALSE(f.d0.not_constant);
+  // The corner tiles are darker: a larger exposure gain than the centre's.
+  const auto gain_at = [&](int x, int y) {
+    for (const FieldTile& t : f.gain.tiles)
+      if (t.x == x && t.y == y) return t.value;
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  EXPECT_GT(gain_at(0, 0), gain_at(32, 32) * 1.03);
+  EXPECT_GT(gain_at(96, 96), gain_at(64, 64) * 1.03);
+  EXPECT_TRUE(r.result.model_check.model_mismatch);
+}
+
+}  // namespace
+}  // namespace filmcolor
