@@ -18,6 +18,7 @@ add_library(invert_lib
   invert_files.cpp
   joint_fit.cpp
   field_check.cpp
+  field_fit.cpp
   model_check.cpp
   noise_model.cpp
   pixel_uncertainty.cpp

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 
+#include "common/core/dense_linear.h"
 #include "common/core/errors.h"
 #include "common/core/statistics.h"
 #include "invert/brent_minimum.h"
@@ -16,14 +17,7 @@ namespace {
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 constexpr int kBlockPx = 8;  // the standard errors' clusters
 
-// The tiles' drawn pixels as one sample: entries grouped by tile, each with
-// its cluster block.
-struct TileSample {
-  FitSample sample;
-  std::vector<FieldTile> tiles;
-  std::vector<std::size_t> begin;           // per tile: its first entry (begin[t + 1]: one past its last)
-  std::vector<std::uint32_t> entry_block;   // per entry
-};
+}  // namespace
 
 TileSample DrawTileSample(int width, int height, const std::vector<std::uint32_t>& pixel_colour,
                           const std::vector<Vec3>& colour_xyz, const std::vector<std::uint8_t>& usable,
@@ -67,24 +61,14 @@ TileSample DrawTileSample(int width, int height, const std::vector<std::uint32_t
   return s;
 }
 
-// Step 3 of the header for one tile: Newton iterations in (D0, log g) on
-// the tile's objective, each from a 3 × 3 stencil of evaluations (D0 ± h,
-// log g ± k) around the current point; the last stencil gives the sandwich
-// covariance H⁻¹ V H⁻¹ / n of the estimate, V the block-clustered
-// covariance of the per-pixel scores.
-struct TileFit {
-  double d0_nm = kNan, log_gain = kNan, d0_se = kNan, log_gain_se = kNan;
-  bool converged = false, d0_identifiable = false;
-  int stencils = 0, line_search_evaluations = 0;
-};
-
-TileFit FitTile(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
-                const std::vector<double>& theta_m_deg, double min_lightness, const PreparedSample& sample,
-                const std::vector<std::uint32_t>& block, const FieldCheckOptions& o, int threads, int& columns) {
+TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
+                       const std::vector<double>& theta_m_deg, double min_lightness, const PreparedSample& sample,
+                       const std::vector<std::uint32_t>& block, const FieldCheckOptions& o, int threads,
+                       double start_d0_nm, double start_log_gain, int& columns) {
   TileFit out;
   const std::size_t n = sample.xyz.size();
   const double h = o.d0_step_nm, k = o.gain_step;
-  double d = fit.d0_nm, u = std::log(fit.gain);
+  double d = start_d0_nm, u = start_log_gain;
   for (int iteration = 0; iteration < o.max_iterations; ++iteration) {
     // r[a][b][i]: D0 offset a − 1, log g offset b − 1.
     std::array<std::array<std::vector<double>, 3>, 3> r;
@@ -124,10 +108,6 @@ TileFit FitTile(const FacetFilmModel& model, const CieData& cie, const JointFit&
     H01 *= inv_n;
     const double det = H00 * H11 - H01 * H01;
     if (!(H11 > 0)) return out;
-    // The gain is far better determined than D0 (a D0 change is mostly
-    // taken up by θm), so while the gain alone is more than a stencil step
-    // from its minimum, or the quadratic model is not convex, the step is
-    // the gain's alone (D0 held); then the joint Newton step.
     if (std::abs(g1 / H11) > k) {
       // The gain alone is more than a stencil step from its minimum, where
       // the objective (a mean of distances) is far from quadratic: Brent's
@@ -218,6 +198,16 @@ TileFit FitTile(const FacetFilmModel& model, const CieData& cie, const JointFit&
     V01 *= f;
     out.log_gain = u;
     out.d0_identifiable = d0_identifiable;
+    // The objective at the minimum by the stencil's quadratic model, and
+    // per pixel its residual there to first order.
+    const double sd = d0_identifiable ? step_d : 0.0, su = d0_identifiable ? step_u : -g1 / H11;
+    out.objective = 0;
+    out.residual.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      out.residual[i] = r[1][1][i] + score[i][0] * sd + score[i][1] * su;
+      out.objective += r[1][1][i];
+    }
+    out.objective = out.objective * inv_n + g0 * sd + g1 * su + 0.5 * (H00 * sd * sd + 2 * H01 * sd * su + H11 * su * su);
     if (d0_identifiable) {
       // H⁻¹ V H⁻¹ with H⁻¹ = [H11, −H01; −H01, H00] / det.
       const double a00 = H11 / det, a01 = -H01 / det, a11 = H00 / det;
@@ -235,41 +225,11 @@ TileFit FitTile(const FacetFilmModel& model, const CieData& cie, const JointFit&
   return out;
 }
 
+namespace {
+
 // Tile centre in the frame's normalised coordinates, [−½, ½].
 std::array<double, 2> TileCentre(const FieldTile& t, int width, int height) {
   return {(t.x + 0.5 * t.w) / width - 0.5, (t.y + 0.5 * t.h) / height - 0.5};
-}
-
-// Solves the symmetric n × n system A x = b in place (Gauss–Jordan with
-// partial pivoting); false when singular.  A becomes its inverse.
-bool InvertSymmetric(std::vector<double>& A, int n) {
-  std::vector<double> inv(static_cast<std::size_t>(n * n), 0.0);
-  for (int i = 0; i < n; ++i) inv[static_cast<std::size_t>(i * n + i)] = 1;
-  for (int c = 0; c < n; ++c) {
-    int p = c;
-    for (int r = c + 1; r < n; ++r)
-      if (std::abs(A[static_cast<std::size_t>(r * n + c)]) > std::abs(A[static_cast<std::size_t>(p * n + c)])) p = r;
-    const double pivot = A[static_cast<std::size_t>(p * n + c)];
-    if (!(std::abs(pivot) > 1e-300)) return false;
-    for (int k = 0; k < n; ++k) {
-      std::swap(A[static_cast<std::size_t>(p * n + k)], A[static_cast<std::size_t>(c * n + k)]);
-      std::swap(inv[static_cast<std::size_t>(p * n + k)], inv[static_cast<std::size_t>(c * n + k)]);
-    }
-    for (int k = 0; k < n; ++k) {
-      A[static_cast<std::size_t>(c * n + k)] /= pivot;
-      inv[static_cast<std::size_t>(c * n + k)] /= pivot;
-    }
-    for (int r = 0; r < n; ++r) {
-      if (r == c) continue;
-      const double f = A[static_cast<std::size_t>(r * n + c)];
-      for (int k = 0; k < n; ++k) {
-        A[static_cast<std::size_t>(r * n + k)] -= f * A[static_cast<std::size_t>(c * n + k)];
-        inv[static_cast<std::size_t>(r * n + k)] -= f * inv[static_cast<std::size_t>(c * n + k)];
-      }
-    }
-  }
-  A = inv;
-  return true;
 }
 
 // Steps 4–5 of the header over the tiles' estimates (in the test's
@@ -320,7 +280,7 @@ void TestTiles(FieldTest& test, int width, int height, double level, double dete
         A[static_cast<std::size_t>(i * 3 + k)] += w * row[static_cast<std::size_t>(i)] * row[static_cast<std::size_t>(k)];
     }
   }
-  if (used.size() >= 3 && InvertSymmetric(A, 3)) {
+  if (used.size() >= 3 && !(A = InverseSpd(A, 3)).empty()) {
     std::array<double, 3> beta{};
     for (int i = 0; i < 3; ++i)
       for (int k = 0; k < 3; ++k)
@@ -424,8 +384,8 @@ FieldCheck CheckFields(const FacetFilmModel& model, const CieData& cie, const Jo
     tile_sample.weight.assign(tile_sample.xyz_image.size(), 1.0);
     const std::vector<std::uint32_t> block(s.entry_block.begin() + static_cast<std::ptrdiff_t>(s.begin[t]),
                                            s.entry_block.begin() + static_cast<std::ptrdiff_t>(s.begin[t + 1]));
-    const TileFit tf = FitTile(model, cie, fit, theta_m_deg, min_lightness, PrepareSample(tile_sample, white), block,
-                               o, threads, out.model_columns);
+    const TileFit tf = FitTileGlobals(model, cie, fit, theta_m_deg, min_lightness, PrepareSample(tile_sample, white),
+                                      block, o, threads, fit.d0_nm, std::log(fit.gain), out.model_columns);
     out.stencils += tf.stencils;
     out.residual_evaluations +=
         static_cast<std::size_t>(9 * tf.stencils + tf.line_search_evaluations) * tile_sample.xyz_image.size();

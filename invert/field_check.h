@@ -128,6 +128,37 @@ struct FieldCheck {
   std::size_t residual_evaluations = 0;
 };
 
+// ---- Building blocks (the field fit, field_fit.h, uses them) ---------------
+
+// The tiles' drawn pixels (step 1) as one sample: entries grouped by tile
+// (tile t's are begin[t] .. begin[t + 1]), each with its 8 × 8 px block.
+struct TileSample {
+  FitSample sample;
+  std::vector<FieldTile> tiles;
+  std::vector<std::size_t> begin;
+  std::vector<std::uint32_t> entry_block;
+};
+TileSample DrawTileSample(int width, int height, const std::vector<std::uint32_t>& pixel_colour,
+                          const std::vector<Vec3>& colour_xyz, const std::vector<std::uint8_t>& usable,
+                          const FieldCheckOptions& o);
+
+// One tile's fit (steps 2–3) from (start_d0_nm, start_log_gain), the other
+// globals those of `fit`.  `columns` counts the model columns evaluated.
+struct TileFit {
+  double d0_nm = std::numeric_limits<double>::quiet_NaN(), log_gain = std::numeric_limits<double>::quiet_NaN();
+  double d0_se = std::numeric_limits<double>::quiet_NaN(), log_gain_se = std::numeric_limits<double>::quiet_NaN();
+  bool converged = false, d0_identifiable = false;
+  int stencils = 0, line_search_evaluations = 0;
+  // At the minimum (the last stencil's quadratic model): the tile's mean
+  // residual and, to first order, each pixel's.
+  double objective = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> residual;
+};
+TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
+                       const std::vector<double>& theta_m_deg, double min_lightness, const PreparedSample& sample,
+                       const std::vector<std::uint32_t>& block, const FieldCheckOptions& o, int threads,
+                       double start_d0_nm, double start_log_gain, int& columns);
+
 // `model` the table's forward model (refine.h ModelFromTable) and `fit` the
 // joint fit whose globals are held; `theta_m_deg` the table's θm axis and
 // `min_lightness` the table's rule; `white` the table's white.  Per pixel of

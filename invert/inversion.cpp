@@ -7,6 +7,7 @@
 #include <memory>
 #include <sstream>
 #include <tuple>
+#include <unordered_map>
 
 #include "common/core/errors.h"
 #include "common/core/text.h"
@@ -54,7 +55,14 @@ class StageTimer {
   void Done(const std::string& stage) {
     const auto now = Clock::now();
     const double s = std::chrono::duration<double>(now - last_).count();
-    result_.timings_s.emplace_back(stage, s);
+    // A stage run again (the solve on a fitted field) adds to its time.
+    const auto same = std::find_if(result_.timings_s.begin(), result_.timings_s.end(),
+                                   [&](const auto& entry) { return entry.first == stage; });
+    if (same != result_.timings_s.end()) {
+      same->second += s;
+    } else {
+      result_.timings_s.emplace_back(stage, s);
+    }
     if (observer_) observer_(stage, s);
     last_ = now;
   }
@@ -156,6 +164,8 @@ class InversionRun {
   void PixelUncertainties();     // paper mode: per query, the SD of θm and D from the frame's noise
   void CheckModelFit();          // paper mode: outliers masked, the residual against the noise's prediction
   void CheckFrameFields();       // paper mode, joint fit: D0 and the gain tile by tile (field_check.h)
+  void FitFrameFields();         // ... and the D0 and gain fields they call for (field_fit.h)
+  void SolveOnFields();          // the per-pixel solve again, each pixel at its own D0 and gain
   void DecideOrderCheck();       // the order period and whether the order check runs
   void BuildFinder();            // the alternative finder and the ambiguity neighbourhood
   void FindAlternatives();       // order check and ambiguity per query
@@ -211,6 +221,10 @@ class InversionRun {
   std::optional<FacetFilmModel> model_;  // with --refine
   std::optional<FacetFilmModel> joint_model_;  // the joint fit's forward model (FitPaperJoint)
   double joint_min_lightness_ = 0;
+  // With a fitted D0 or gain field (SolveOnFields): per query its gain and
+  // its D0 column (an index into table_'s D0 axis, the field's columns).
+  std::vector<double> query_gain_;
+  std::vector<std::uint32_t> query_column_;
   // Alternatives (after table_, slice_ and search_: destroyed before them).
   std::unique_ptr<AlternativeFinder> finder_;
   double order_period_nm_ = 0;     // λ/2n at 550 nm (DecideOrderCheck)
@@ -241,6 +255,7 @@ InversionResult InversionRun::Run() {
   PixelUncertainties();
   CheckModelFit();
   CheckFrameFields();
+  FitFrameFields();
   DecideOrderCheck();
   BuildFinder();
   FindAlternatives();
@@ -280,6 +295,7 @@ void InversionRun::CheckModeOptions() {
                                                   "other fit too); fit them per image");
   CheckModelCheckOptions(o_.model_check);
   CheckFieldCheckOptions(o_.field_check);
+  CheckFieldFitOptions(o_.field_fit);
   if (joint) {
     JointFitOptions jo = o_.joint;
     jo.fit_white_balance = o_.fit_white_balance;
@@ -718,6 +734,8 @@ void InversionRun::FitFreeGain() {
 void InversionRun::BuildQueries() {
   const std::size_t n = image_.pixel_count();
   pixel_query_.assign(n, DistinctColours::kNone);
+  query_pixel_.clear();
+  query_lab_.clear();
   if (o_.colour_cache) {
     query_lab_ = DistinctLab(colours_, gain_, white_);
     pixel_query_ = colours_.pixel_colour;
@@ -737,7 +755,23 @@ void InversionRun::BuildQueries() {
 
 // The nearest node of each query, and its Answer (masked beyond --max-de).
 void InversionRun::SolvePixels() {
-  matches_ = search_->Nearest(query_lab_);
+  if (query_column_.empty()) {
+    matches_ = search_->Nearest(query_lab_);
+  } else {
+    // Each query on its own D0 column of the field's table.
+    matches_.assign(query_lab_.size(), NodeMatch{});
+    std::vector<std::vector<std::uint32_t>> by_column(table_.axes.nD0());
+    for (std::uint32_t q = 0; q < query_lab_.size(); ++q) by_column[query_column_[q]].push_back(q);
+    for (std::size_t id = 0; id < by_column.size(); ++id) {
+      if (by_column[id].empty()) continue;
+      const SliceNodes column = CollectValidNodes(table_, id, 0);
+      const NodeSearch search(column.lab, column.nodes, o_.search);
+      std::vector<Vec3> labs(by_column[id].size());
+      for (std::size_t k = 0; k < labs.size(); ++k) labs[k] = query_lab_[by_column[id][k]];
+      const std::vector<NodeMatch> found = search.Nearest(labs);
+      for (std::size_t k = 0; k < labs.size(); ++k) matches_[by_column[id][k]] = found[k];
+    }
+  }
   const TableAxes& ax = table_.axes;
   const double L = table_.facet_length_nm;
   answers_.resize(matches_.size());
@@ -797,16 +831,17 @@ void InversionRun::PixelUncertainties() {
     const double span = ax.theta_m_deg[hi_it] - ax.theta_m_deg[lo_it];
     const Vec3 tangent{((*hi)[0] - (*lo)[0]) / span, ((*hi)[1] - (*lo)[1]) / span, ((*hi)[2] - (*lo)[2]) / span};
     std::array<std::uint16_t, 3> codes;
-    if (o_.colour_cache) {
+    if (query_pixel_.empty()) {
       codes = colours_.rgb[q];
     } else {
       const std::size_t i = query_pixel_[q];
       codes = {image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
     }
+    const double gain = query_gain_.empty() ? gain_ : query_gain_[q];
     // Without --refine the answer is a node: its rounding to the θm grid
     // adds (spacing)²/12 (uniform within half a spacing either side).
     const double h = 0.5 * span;
-    PixelUncertainty u = PixelThetaUncertainty(*mid, tangent, codes, result_.noise.sigma_dn, decoder, gain_, white_,
+    PixelUncertainty u = PixelThetaUncertainty(*mid, tangent, codes, result_.noise.sigma_dn, decoder, gain, white_,
                                                a.theta_m_deg, L, o_.refine ? 0.0 : h);
     query_residual_rms_[q] = static_cast<float>(u.residual_rms_de00);
     if (!o_.refine && std::isfinite(u.theta_m_sd_deg)) {
@@ -837,9 +872,10 @@ void InversionRun::CheckModelFit() {
     // prediction does not hold (measured: the strongly tilted facets'
     // saturated colours, codes 1–6 on 8-bit frames): no test.
     const std::array<std::uint16_t, 3> codes =
-        o_.colour_cache ? colours_.rgb[q]
-                        : std::array<std::uint16_t, 3>{image_.rgb[3 * query_pixel_[q]], image_.rgb[3 * query_pixel_[q] + 1],
-                                                       image_.rgb[3 * query_pixel_[q] + 2]};
+        query_pixel_.empty() ? colours_.rgb[q]
+                             : std::array<std::uint16_t, 3>{image_.rgb[3 * query_pixel_[q]],
+                                                            image_.rgb[3 * query_pixel_[q] + 1],
+                                                            image_.rgb[3 * query_pixel_[q] + 2]};
     for (int c = 0; c < 3; ++c) {
       const double margin = kSaturationMarginSd * result_.noise.sigma_dn[static_cast<std::size_t>(c)];
       if (codes[static_cast<std::size_t>(c)] <= margin || codes[static_cast<std::size_t>(c)] >= max_code - margin) {
@@ -881,6 +917,116 @@ void InversionRun::CheckFrameFields() {
                                     joint_min_lightness_, white_, image_.width, image_.height, colours_.pixel_colour,
                                     colours_.xyz_image, usable, o_.field_check);
   timer_.Done("field_check");
+}
+
+// Paper mode, joint fit (field_fit.h): the D0 and gain fields the field
+// check calls for (or the options force); then the per-pixel solve again on
+// them.
+void InversionRun::FitFrameFields() {
+  if (!result_.field_check.ran && o_.field_fit.d0 != FieldModel::kPlane && o_.field_fit.d0 != FieldModel::kQuadratic &&
+      o_.field_fit.gain != FieldModel::kPlane && o_.field_fit.gain != FieldModel::kQuadratic) {
+    result_.field_fit.reason = "no field check: " + result_.field_check.reason;
+    return;
+  }
+  if (!result_.joint_fit || !joint_model_)
+    throw InputError("a D0 or gain field needs the paper mode and the joint D0 method");
+  const std::size_t n = image_.pixel_count();
+  const std::vector<char> clipped = ChannelClippedAtZero(colours_);
+  std::vector<std::uint8_t> usable(n, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t q = pixel_query_[i], c = colours_.pixel_colour[i];
+    usable[i] = q != DistinctColours::kNone && c != DistinctColours::kNone && answers_[q].mask == kMaskValid &&
+                !clipped[c];
+  }
+  result_.field_fit = FitFields(*joint_model_, Cie(), *result_.joint_fit, result_.field_check, table_.axes.theta_m_deg,
+                                joint_min_lightness_, white_, image_.width, image_.height, colours_.pixel_colour,
+                                colours_.xyz_image, usable, o_.field_check, o_.field_fit);
+  timer_.Done("field_fit");
+  if (result_.field_fit.fitted) SolveOnFields();
+}
+
+// Every pixel its own gain (the gain field) and its own D0 column (the D0
+// field, on columns d0_bin_nm apart), α the tiled fit's; the per-pixel
+// solve, refinement, uncertainties and model check again.
+void InversionRun::SolveOnFields() {
+  const FieldFit& f = result_.field_fit;
+  const std::size_t n = image_.pixel_count();
+  const int W = image_.width, H = image_.height;
+  std::vector<double> pixel_d0(n), pixel_gain(n);
+  double d0_lo = std::numeric_limits<double>::infinity(), d0_hi = -d0_lo;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double x = static_cast<double>(i % static_cast<std::size_t>(W)), y = static_cast<double>(i / static_cast<std::size_t>(W));
+    pixel_d0[i] = f.d0.At(x, y, W, H);
+    pixel_gain[i] = std::exp(f.log_gain.At(x, y, W, H));
+    if (pixel_query_[i] != DistinctColours::kNone) {
+      d0_lo = std::min(d0_lo, pixel_d0[i]);
+      d0_hi = std::max(d0_hi, pixel_d0[i]);
+    }
+  }
+  const double bin = o_.field_fit.d0_bin_nm;
+  const double first = bin * std::floor(d0_lo / bin);
+  const std::size_t columns = static_cast<std::size_t>(std::ceil((d0_hi - first) / bin)) + 1;
+  if (columns > 4000)
+    throw InputError("the fitted D0 field spans " + std::to_string(d0_hi - d0_lo) +
+                     " nm over the region; expected a few nm (fix D0 or choose --d0-field constant)");
+  std::vector<double> d0_axis(columns);
+  for (std::size_t k = 0; k < columns; ++k) d0_axis[k] = first + bin * static_cast<double>(k);
+  if (d0_axis.front() < 0) throw InputError("the fitted D0 field falls below 0 nm; choose --d0-field constant");
+  JointFit at = *result_.joint_fit;
+  at.roughness = f.roughness;
+  table_ = JointFitTable(*joint_model_, Cie(), at, d0_axis, table_.axes.theta_m_deg, joint_min_lightness_);
+  all_axes_ = table_.axes;
+  d0_offset_ = alpha_offset_ = 0;
+  d0_index_.reset();
+  alpha_index_ = 0;
+  gain_ = std::exp(f.log_gain.coefficient[0]);
+  // The queries: one per (distinct colour, D0 column, gain step), the gain
+  // rounded to steps of kGainStep in log g (half a step changes L* by at
+  // most (L* + 16)/3 · 5e-4 ≈ 0.02: about 0.012 ΔE00 RMS against pixel noise
+  // of 0.3 and more): the colour cache's saving where the fields vary slowly.
+  constexpr double kGainStep = 1e-3;
+  std::unordered_map<std::uint64_t, std::uint32_t> query_of;
+  pixel_query_.assign(n, DistinctColours::kNone);
+  query_pixel_.clear();
+  query_lab_.clear();
+  query_gain_.clear();
+  query_column_.clear();
+  query_weight_.clear();
+  const std::vector<std::uint32_t>& colour_of = colours_.pixel_colour;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (colour_of[i] == DistinctColours::kNone) continue;
+    const auto column = static_cast<std::uint64_t>(
+        std::clamp<long>(std::lround((pixel_d0[i] - first) / bin), 0, static_cast<long>(columns) - 1));
+    const long gain_step = std::lround(std::log(pixel_gain[i]) / kGainStep);
+    const std::uint64_t key = (static_cast<std::uint64_t>(colour_of[i]) << 34) ^ (column << 20) ^
+                              static_cast<std::uint64_t>(gain_step & 0xfffff);
+    const auto [it, inserted] = query_of.emplace(key, static_cast<std::uint32_t>(query_lab_.size()));
+    if (inserted) {
+      const double g = std::exp(static_cast<double>(gain_step) * kGainStep);
+      query_pixel_.push_back(i);
+      query_gain_.push_back(g);
+      query_column_.push_back(static_cast<std::uint32_t>(column));
+      query_lab_.push_back(XyzImageToLab(colours_.xyz_image[colour_of[i]], g, white_));
+      query_weight_.push_back(0.0);
+    }
+    pixel_query_[i] = it->second;
+    query_weight_[it->second] += 1;
+  }
+  // The searched slice (for the ambiguity and order checks): every column.
+  slice_ = CollectValidNodes(table_, std::nullopt, alpha_index_);
+  search_ = std::make_shared<const NodeSearch>(slice_.lab, slice_.nodes, o_.search);
+  result_.search_points = search_->point_count();
+  timer_.Done("field_columns");
+  SolvePixels();
+  RefineAnswers();
+  PixelUncertainties();
+  CheckModelFit();
+  // The maps' gain per pixel; the globals at the field's centre.
+  result_.gain_map.assign(n, kNan);
+  for (std::size_t i = 0; i < n; ++i)
+    if (pixel_query_[i] != DistinctColours::kNone) result_.gain_map[i] = static_cast<float>(pixel_gain[i]);
+  result_.d0_fit_nm = f.d0.coefficient[0];
+  result_.gain_fit = gain_;
 }
 
 // Continuous refinement (invert/refine.h): θm in paper mode, D0 and θm
@@ -963,21 +1109,38 @@ void InversionRun::FindAlternatives() {
   query_order_gap_.assign(matches_.size(), kNan);
   query_alternative_.assign(matches_.size(), QueryAlternative{kNan, kNan, kNan, kNan});
   if (!result_.order_check && !result_.ambiguity) return;
-#pragma omp parallel for schedule(dynamic, 64)
-  for (std::size_t q = 0; q < matches_.size(); ++q) {
+  const auto find = [&](const AlternativeFinder& finder, std::size_t q) {
     const Answer& a = answers_[q];
-    if (a.mask != kMaskValid) continue;
+    if (a.mask != kMaskValid) return;
     if (result_.order_check) {
-      const Alternative alt = finder_->Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, order_hood);
+      const Alternative alt = finder.Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, order_hood);
       if (alt.node != NodeMatch::kNone) query_order_gap_[q] = static_cast<float>(alt.delta_e00 - a.delta_e00);
     }
     if (result_.ambiguity) {
-      const Alternative alt = finder_->Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, ambiguity_hood_);
+      const Alternative alt = finder.Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, ambiguity_hood_);
       if (alt.node != NodeMatch::kNone)
         query_alternative_[q] = QueryAlternative{static_cast<float>(alt.delta_e00 - a.delta_e00),
                                                  static_cast<float>(alt.theta_m_deg),
                                                  static_cast<float>(alt.thickness_nm),
                                                  static_cast<float>(alt.d0_nm)};
+    }
+  };
+  if (query_column_.empty()) {
+#pragma omp parallel for schedule(dynamic, 64)
+    for (std::size_t q = 0; q < matches_.size(); ++q) find(*finder_, q);
+  } else {
+    // On a fitted D0 field each pixel's D0 is given: its alternatives are
+    // on its own column.
+    std::vector<std::vector<std::size_t>> by_column(table_.axes.nD0());
+    for (std::size_t q = 0; q < matches_.size(); ++q) by_column[query_column_[q]].push_back(q);
+    for (std::size_t id = 0; id < by_column.size(); ++id) {
+      if (by_column[id].empty()) continue;
+      const SliceNodes column = CollectValidNodes(table_, id, 0);
+      const NodeSearch search(column.lab, column.nodes, o_.search);
+      const AlternativeFinder finder(table_, column, search, o_.ambiguity_candidates);
+      const std::vector<std::size_t>& queries = by_column[id];
+#pragma omp parallel for schedule(dynamic, 64)
+      for (std::size_t k = 0; k < queries.size(); ++k) find(finder, queries[k]);
     }
   }
   timer_.Done("ambiguity");

@@ -23,6 +23,7 @@
 #include "common/table/table_source.h"
 #include "invert/ambiguity.h"
 #include "invert/field_check.h"
+#include "invert/field_fit.h"
 #include "invert/film_index_fit.h"
 #include "invert/global_fit.h"
 #include "invert/grain_fit.h"
@@ -66,6 +67,10 @@ struct InversionOptions {
   // Paper mode, joint fit: is D0 the same over the frame, and the light
   // (field_check.h)?
   FieldCheckOptions field_check;
+  // ... and the D0 and gain fields fitted where it calls for them (auto) or
+  // as given (field_fit.h); the per-pixel solve then runs at each pixel's
+  // own D0 and gain.
+  FieldFitOptions field_fit;
   SearchOptions search;
   bool colour_cache = true;     // invert each distinct colour once
   double flat_max_tilt_deg = 3.0;
@@ -177,6 +182,8 @@ struct InversionResult {
   std::vector<float> predicted_residual_de00;
   ModelCheck model_check;  // ran = false outside paper mode or without a noise estimate
   FieldCheck field_check;  // ran = false outside paper mode's joint fit (reason says why)
+  FieldFit field_fit;      // fitted = false: the constant globals stand (reason says why)
+  std::vector<float> gain_map;  // with a fitted field: each pixel's exposure gain [y][x] (NaN where masked)
   std::vector<std::int64_t> node_index;
   std::vector<std::uint8_t> mask;
   std::size_t valid_pixels = 0;

@@ -145,7 +145,7 @@ struct CliSettings {
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
   std::string noise_bias = "on", saturation_level = "0";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
-  std::string field_check = "on";
+  std::string field_check = "on", d0_field = "auto", gain_field = "auto";
   std::string quicklooks = "basic", export_formats = "none";
   std::vector<std::string> fit_extra;  // --fit film-index,white-balance
   std::string film_index_model = "scale", film_index_range, white_balance_range;
@@ -308,6 +308,14 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "(flags d0_not_constant, illumination_not_uniform), or off")
       ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
+  app.add_option("--d0-field", c.d0_field,
+                 "Paper mode, joint fit: D0 over the frame: constant, plane, quadratic, or auto (a plane or quadratic "
+                 "where the field check finds D0 not constant and identifiable)")
+      ->capture_default_str();
+  app.add_option("--gain-field", c.gain_field,
+                 "Paper mode, joint fit: the exposure gain over the frame (uneven light): constant, plane, quadratic "
+                 "(in log g; covers a radial fall-off), or auto (where the field check finds it not uniform)")
+      ->capture_default_str();
   app.add_option("--field-tiles", c.o.field_check.tiles_x, "The field check's tiles per side (N x N)")
       ->check(CLI::Range(2, 64))
       ->capture_default_str();
@@ -429,6 +437,8 @@ void ApplySettings(CliSettings& c) {
       throw InputError("--outlier-k: expected a number > 0 or inf, got " + c.outlier_k);
   }
   c.o.field_check.enabled = c.field_check == "on";
+  c.o.field_fit.d0 = ParseFieldModel(c.d0_field, "--d0-field");
+  c.o.field_fit.gain = ParseFieldModel(c.gain_field, "--gain-field");
   c.o.field_check.tiles_y = c.o.field_check.tiles_x;
   c.o.search.exhaustive = c.search == "exhaustive";
   c.o.search.certified = c.search == "certified";

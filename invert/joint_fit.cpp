@@ -15,6 +15,7 @@
 #include <tuple>
 
 #include "common/colour/ciede2000.h"
+#include "common/core/dense_linear.h"
 #include "common/core/errors.h"
 #include "common/core/statistics.h"
 #include "common/table/axis_lookup.h"
@@ -466,35 +467,6 @@ class ColumnSource {
  public:
   static constexpr double kLatticeNm = 0.25;
 };
-
-// In-place Cholesky factor L (lower, row-major n × n) of a symmetric
-// matrix; false unless it is positive definite.
-bool CholeskyInPlace(std::vector<double>& a, std::size_t n) {
-  for (std::size_t j = 0; j < n; ++j) {
-    double d = a[j * n + j];
-    for (std::size_t k = 0; k < j; ++k) d -= a[j * n + k] * a[j * n + k];
-    if (!(d > 0)) return false;
-    a[j * n + j] = std::sqrt(d);
-    for (std::size_t i = j + 1; i < n; ++i) {
-      double v = a[i * n + j];
-      for (std::size_t k = 0; k < j; ++k) v -= a[i * n + k] * a[j * n + k];
-      a[i * n + j] = v / a[j * n + j];
-    }
-  }
-  return true;
-}
-
-// Solves L Lᵀ x = b in place (L from CholeskyInPlace).
-void CholeskySolve(const std::vector<double>& l, std::size_t n, std::vector<double>& b) {
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t k = 0; k < i; ++k) b[i] -= l[i * n + k] * b[k];
-    b[i] /= l[i * n + i];
-  }
-  for (std::size_t i = n; i-- > 0;) {
-    for (std::size_t k = i + 1; k < n; ++k) b[i] -= l[k * n + i] * b[k];
-    b[i] /= l[i * n + i];
-  }
-}
 
 // The fitted coordinates of the local search.
 struct Coordinates {
@@ -1420,18 +1392,7 @@ class JointFitRun {
   // The inverse of the quadratic model's Hessian (row-major), empty unless
   // it is finite and positive definite.
   std::vector<double> InverseHessian() const {
-    const std::size_t nx = x_best_.size();
-    if (!std::all_of(hess_.begin(), hess_.end(), [](double v) { return std::isfinite(v); })) return {};
-    std::vector<double> l = hess_;
-    if (!CholeskyInPlace(l, nx)) return {};
-    std::vector<double> inv(nx * nx);
-    for (std::size_t j = 0; j < nx; ++j) {
-      std::vector<double> e(nx, 0.0);
-      e[j] = 1;
-      CholeskySolve(l, nx, e);
-      for (std::size_t i = 0; i < nx; ++i) inv[i * nx + j] = e[i];
-    }
-    return inv;
+    return InverseSpd(hess_, x_best_.size());
   }
 
   // The quadratic model's minimum x* − H⁻¹ ∇F in the search coordinates;
@@ -2095,8 +2056,13 @@ JointFit FitJointGlobalsNear(const Table& table, const FacetFilmModel& model, co
 
 Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
                      const std::vector<double>& theta_m_deg, double min_lightness) {
+  return JointFitTable(model, cie, fit, {fit.d0_nm}, theta_m_deg, min_lightness);
+}
+
+Table JointFitTable(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
+                    const std::vector<double>& d0_nm, const std::vector<double>& theta_m_deg, double min_lightness) {
   TableSpec spec;
-  spec.axes.d0_nm = {fit.d0_nm};
+  spec.axes.d0_nm = d0_nm;
   spec.axes.theta_m_deg = theta_m_deg;
   spec.axes.roughness = {fit.roughness};
   spec.min_lightness = min_lightness;

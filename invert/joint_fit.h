@@ -346,6 +346,10 @@ JointFit FitJointGlobalsNear(const Table& table, const FacetFilmModel& model, co
 // what the per-pixel solve then searches.
 Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
                      const std::vector<double>& theta_m_deg, double min_lightness);
+// The same at several D0 values (ascending; fit.d0_nm is not used): the
+// columns of a D0 field (field_fit.h).
+Table JointFitTable(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
+                    const std::vector<double>& d0_nm, const std::vector<double>& theta_m_deg, double min_lightness);
 
 // ---- Building blocks (exposed for tests) -----------------------------------
 

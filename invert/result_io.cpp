@@ -224,6 +224,56 @@ nlohmann::json FieldTestJson(const FieldTest& t) {
           {"identifiable", t.identifiable}};
 }
 
+nlohmann::json FieldSurfaceJson(const FieldSurface& s, const char* unit) {
+  nlohmann::json c = nlohmann::json::array(), se = nlohmann::json::array();
+  const int terms = s.model == FieldModel::kQuadratic ? 6 : s.model == FieldModel::kPlane ? 3 : 1;
+  for (int i = 0; i < terms; ++i) {
+    c.push_back(NumberOrNull(s.coefficient[static_cast<std::size_t>(i)]));
+    se.push_back(NumberOrNull(s.standard_error[static_cast<std::size_t>(i)]));
+  }
+  return {{"model", FieldModelName(s.model)},
+          {"unit", unit},
+          {"coefficients", c},
+          {"standard_errors", se},
+          {"terms", "1, x, y, x^2, x*y, y^2 (x, y the region's coordinates scaled to [-0.5, 0.5]; as many as the model has)"},
+          {"tiles_chi_square", s.chi_square},
+          {"tiles_dof", s.dof},
+          {"tiles_p_value", s.p_value}};
+}
+
+nlohmann::json FieldFitJson(const FieldFit& f) {
+  nlohmann::json j = {{"fitted", f.fitted}};
+  if (!f.fitted) {
+    j["reason"] = f.reason;
+    return j;
+  }
+  nlohmann::json d0_tiles = nlohmann::json::array(), gain_tiles = nlohmann::json::array();
+  for (std::size_t t = 0; t < f.d0_tiles.size(); ++t) {
+    const FieldTile& d = f.d0_tiles[t];
+    const FieldTile& g = f.gain_tiles[t];
+    d0_tiles.push_back({{"x", d.x}, {"y", d.y}, {"w", d.w}, {"h", d.h}, {"value", NumberOrNull(d.value)},
+                        {"standard_error", NumberOrNull(d.standard_error)}, {"identifiable", d.identifiable}});
+    gain_tiles.push_back({{"x", g.x}, {"y", g.y}, {"w", g.w}, {"h", g.h}, {"value", NumberOrNull(g.value)},
+                          {"standard_error", NumberOrNull(g.standard_error)}});
+  }
+  j["d0"] = FieldSurfaceJson(f.d0, "nm");
+  j["gain"] = FieldSurfaceJson(f.log_gain, "log g");
+  j["roughness"] = f.roughness;
+  j["roughness_standard_error"] = NumberOrNull(f.roughness_se);
+  j["alpha_values"] = f.alpha_values;
+  j["alpha_objective"] = f.alpha_objective;
+  j["objective_value"] = f.objective;
+  j["d0_tiles"] = d0_tiles;
+  j["gain_tiles"] = gain_tiles;
+  j["model_columns"] = f.model_columns;
+  j["newton_iterations"] = f.stencils;
+  j["rule"] =
+      "alpha shared, each field-check tile its own D0 and gain (the tiled fit), alpha at the parabola's vertex "
+      "of the total objective; each field the weighted least-squares surface of the tiles at that alpha; the "
+      "per-pixel solve then at each pixel's own D0 and gain (result.h5 d0_nm, exposure_gain)";
+  return j;
+}
+
 nlohmann::json FieldCheckJson(const FieldCheck& f) {
   nlohmann::json j = {{"ran", f.ran}};
   if (!f.ran) {
@@ -314,6 +364,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
     j["model_check"] = check;
   }
   j["field_check"] = FieldCheckJson(r.field_check);
+  j["field_fit"] = FieldFitJson(r.field_fit);
   {
     const FieldCheck& f = r.field_check;
     j["frame_flags"] = {
@@ -468,7 +519,13 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     const std::vector<hsize_t> dims = {static_cast<hsize_t>(r.height), static_cast<hsize_t>(r.width)};
     w.Write(f, "theta_m_deg", dims, r.theta_m_deg);
     w.Write(f, "thickness_nm", dims, r.thickness_nm);
-    if (o.mode != InversionMode::kPaper) {  // paper mode's D0 and α are one value each: root attributes
+    // Paper mode's D0 and α are one value each (root attributes), unless a
+    // D0 or gain field was fitted: then D0 (and the gain) per pixel.
+    if (r.field_fit.fitted) {
+      w.Write(f, "d0_nm", dims, r.d0_nm);
+      w.Write(f, "exposure_gain", dims, r.gain_map);
+    }
+    if (o.mode != InversionMode::kPaper) {
       w.Write(f, "d0_nm", dims, r.d0_nm);
       w.Write(f, "roughness", dims, r.roughness);
     }
