@@ -165,6 +165,10 @@ FieldFit FitFields(const FacetFilmModel& model, const CieData& cie, const JointF
   }
   const auto evaluate = [&](double alpha) {
     TiledEvaluation e;
+    if (alpha < 0) {  // beyond the lobe's domain (cos^α, α ≥ 0)
+      e.objective = std::numeric_limits<double>::infinity();
+      return e;
+    }
     JointFit at = fit;
     at.roughness = alpha;
     e.tiles.resize(T);
@@ -196,7 +200,7 @@ FieldFit FitFields(const FacetFilmModel& model, const CieData& cie, const JointF
   double centre = fit.roughness;
   TiledEvaluation lo = evaluate(centre - step), mid = evaluate(centre), hi = evaluate(centre + step);
   for (int shift = 0; shift < 4; ++shift) {
-    if (lo.objective < mid.objective && lo.objective <= hi.objective && centre - 2 * step > 0) {
+    if (lo.objective < mid.objective && lo.objective <= hi.objective && centre - 2 * step >= 0) {
       hi = std::move(mid);
       mid = std::move(lo);
       centre -= step;
@@ -209,6 +213,10 @@ FieldFit FitFields(const FacetFilmModel& model, const CieData& cie, const JointF
     } else {
       break;
     }
+  }
+  if (centre - step < 0) {
+    out.reason = "the tiled fit's alpha reaches 0 (the lobe's edge)";
+    return out;
   }
   if (!lo.complete || !mid.complete || !hi.complete) {
     out.reason = "the tiled fit did not converge on every tile";

@@ -923,8 +923,17 @@ void InversionRun::CheckFrameFields() {
 // check calls for (or the options force); then the per-pixel solve again on
 // them.
 void InversionRun::FitFrameFields() {
-  if (!result_.field_check.ran && o_.field_fit.d0 != FieldModel::kPlane && o_.field_fit.d0 != FieldModel::kQuadratic &&
-      o_.field_fit.gain != FieldModel::kPlane && o_.field_fit.gain != FieldModel::kQuadratic) {
+  const bool forced = o_.field_fit.d0 == FieldModel::kPlane || o_.field_fit.d0 == FieldModel::kQuadratic ||
+                      o_.field_fit.gain == FieldModel::kPlane || o_.field_fit.gain == FieldModel::kQuadratic;
+  if (o_.given_globals) {
+    // The globals are another fit's, shared over frames of one sample: a
+    // field of this frame's own would contradict them.  The field check's
+    // flags stand.
+    if (forced) throw InputError("a D0 or gain field does not go with given (shared) globals; fit them per frame");
+    result_.field_fit.reason = "the globals are given (shared over frames): no field of this frame's own";
+    return;
+  }
+  if (!result_.field_check.ran && !forced) {
     result_.field_fit.reason = "no field check: " + result_.field_check.reason;
     return;
   }

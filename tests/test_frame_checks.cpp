@@ -11,6 +11,7 @@
 
 #include "common/colour/ciede2000.h"
 #include "common/core/mask_codes.h"
+#include "common/core/units.h"
 #include "common/io/cie_files.h"
 #include "common/io/table_io.h"
 #include "common/table/table_generator.h"
@@ -267,7 +268,55 @@ TEST_F(FrameChecks, VignettingIsSeenInTheGainNotInDzero) {
   };
   EXPECT_GT(gain_at(0, 0), gain_at(32, 32) * 1.03);
   EXPECT_GT(gain_at(96, 96), gain_at(64, 64) * 1.03);
-  EXPECT_TRUE(r.result.model_check.model_mismatch);
+  // Fitted (auto): a quadratic in log g, no D0 field; the gain at the axis
+  // (the centre) within 1 %, α within 5 %, and the frame then fits the
+  // model (residual ratio near 1, no mismatch).
+  const FieldFit& ff = r.result.field_fit;
+  ASSERT_TRUE(ff.fitted) << ff.reason;
+  EXPECT_EQ(ff.log_gain.model, FieldModel::kQuadratic);
+  EXPECT_EQ(ff.d0.model, FieldModel::kConstant);
+  EXPECT_NEAR(r.result.gain_fit / 0.8, 1.0, 0.01);
+  EXPECT_NEAR(ff.roughness / 30.0, 1.0, 0.05);
+  // 1 − v r²/r_c² on a square frame: log g rises by v (x̂² + ŷ²)·2 to first order.
+  EXPECT_NEAR(ff.log_gain.coefficient[3], 0.3, 0.05);
+  EXPECT_NEAR(ff.log_gain.coefficient[5], 0.3, 0.05);
+  EXPECT_NEAR(r.result.model_check.residual_ratio, 1.0, 0.1);
+  EXPECT_FALSE(r.result.model_check.model_mismatch);
+  ASSERT_EQ(r.result.gain_map.size(), r.scene.mask.size());
+}
+
+TEST_F(FrameChecks, ADzeroGradientIsFittedAndTheTiltsAreNotBent) {
+  // ±2 nm left to right: fitted as a plane, every pixel at its own D0; the
+  // edge tenths' mean θm error small, the local D0 within 0.15 nm, α within
+  // 10 % — where without the field the tilts bend by about ±0.5°.
+  const FrameRun r = RenderAndInvert([](SceneOptions& so) { so.d0_gradient_nm = 4.0; });
+  const FieldFit& ff = r.result.field_fit;
+  ASSERT_TRUE(ff.fitted) << ff.reason;
+  EXPECT_EQ(ff.d0.model, FieldModel::kPlane);
+  EXPECT_NEAR(ff.d0.coefficient[0], 118.0, 0.15);
+  EXPECT_NEAR(ff.d0.coefficient[1], 4.0, 0.3);
+  EXPECT_NEAR(ff.d0.coefficient[2], 0.0, 0.3);
+  EXPECT_NEAR(ff.roughness / 30.0, 1.0, 0.1);
+  double left = 0, right = 0, worst_d0 = 0;
+  std::size_t n_left = 0, n_right = 0;
+  ASSERT_EQ(r.result.d0_nm.size(), r.scene.mask.size());
+  for (std::size_t i = 0; i < r.scene.mask.size(); ++i) {
+    if (r.result.mask[i] != kMaskValid || r.scene.mask[i] != kSceneMaskValid) continue;
+    const std::size_t x = i % 128;
+    const double e = r.result.theta_m_deg[i] - r.scene.theta_m_deg[i];
+    if (x < 13) {
+      left += e;
+      ++n_left;
+    } else if (x >= 115) {
+      right += e;
+      ++n_right;
+    }
+    const double d0_truth = r.scene.thickness_nm[i] - 200.0 * std::tan(DegToRad(r.scene.theta_m_deg[i]));
+    worst_d0 = std::max(worst_d0, std::abs(r.result.d0_nm[i] - d0_truth));
+  }
+  EXPECT_LT(std::abs(left / static_cast<double>(n_left)), 0.05);
+  EXPECT_LT(std::abs(right / static_cast<double>(n_right)), 0.05);
+  EXPECT_LT(worst_d0, 0.15);
 }
 
 }  // namespace
