@@ -64,7 +64,7 @@ TileSample DrawTileSample(int width, int height, const std::vector<std::uint32_t
 TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
                        const std::vector<double>& theta_m_deg, double min_lightness, const PreparedSample& sample,
                        const std::vector<std::uint32_t>& block, const FieldCheckOptions& o, int threads,
-                       double start_d0_nm, double start_log_gain, int& columns) {
+                       double start_d0_nm, double start_log_gain, int& columns, bool hold_gain) {
   TileFit out;
   const std::size_t n = sample.xyz.size();
   const double h = o.d0_step_nm, k = o.gain_step;
@@ -80,8 +80,13 @@ TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const Jo
       ColumnColours column = TableColumnColours(JointFitColumn(model, cie, at, theta_m_deg, min_lightness), 0, 0);
       ++columns;
       for (int b = 0; b < 3; ++b)
-        r[static_cast<std::size_t>(a)][static_cast<std::size_t>(b)] =
-            BestResiduals(sample, column, std::exp(u + (b - 1) * k), 8, threads).delta_e00;
+        if (!hold_gain || b == 1)
+          r[static_cast<std::size_t>(a)][static_cast<std::size_t>(b)] =
+              BestResiduals(sample, column, std::exp(u + (b - 1) * k), 8, threads).delta_e00;
+      if (hold_gain) {  // no gain differences: the stencil's gain rows are its centre's
+        r[static_cast<std::size_t>(a)][0] = r[static_cast<std::size_t>(a)][1];
+        r[static_cast<std::size_t>(a)][2] = r[static_cast<std::size_t>(a)][1];
+      }
       if (a == 1) centre = std::move(column);
     }
     ++out.stencils;
@@ -106,9 +111,14 @@ TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const Jo
     H00 *= inv_n;
     H11 *= inv_n;
     H01 *= inv_n;
+    if (hold_gain) {  // the gain given: D0 alone, a 1-D model
+      H11 = 1;
+      H01 = g1 = 0;
+      for (auto& sc : score) sc[1] = 0;
+    }
     const double det = H00 * H11 - H01 * H01;
     if (!(H11 > 0)) return out;
-    if (std::abs(g1 / H11) > k) {
+    if (!hold_gain && std::abs(g1 / H11) > k) {
       // The gain alone is more than a stencil step from its minimum, where
       // the objective (a mean of distances) is far from quadratic: Brent's
       // line search in log g over the open range, D0 held; then a new stencil.
@@ -219,6 +229,7 @@ TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const Jo
     } else {
       out.log_gain_se = std::sqrt(V11) / H11;  // D0 held: the gain's own sandwich
     }
+    if (hold_gain) out.log_gain_se = 0;  // given, not fitted
     out.converged = true;
     return out;
   }
@@ -385,7 +396,7 @@ FieldCheck CheckFields(const FacetFilmModel& model, const CieData& cie, const Jo
     const std::vector<std::uint32_t> block(s.entry_block.begin() + static_cast<std::ptrdiff_t>(s.begin[t]),
                                            s.entry_block.begin() + static_cast<std::ptrdiff_t>(s.begin[t + 1]));
     const TileFit tf = FitTileGlobals(model, cie, fit, theta_m_deg, min_lightness, PrepareSample(tile_sample, white),
-                                      block, o, threads, fit.d0_nm, std::log(fit.gain), out.model_columns);
+                                      block, o, threads, fit.d0_nm, std::log(fit.gain), out.model_columns, false);
     out.stencils += tf.stencils;
     out.residual_evaluations +=
         static_cast<std::size_t>(9 * tf.stencils + tf.line_search_evaluations) * tile_sample.xyz_image.size();

@@ -143,7 +143,9 @@ TileSample DrawTileSample(int width, int height, const std::vector<std::uint32_t
                           const FieldCheckOptions& o);
 
 // One tile's fit (steps 2–3) from (start_d0_nm, start_log_gain), the other
-// globals those of `fit`.  `columns` counts the model columns evaluated.
+// globals those of `fit`; with hold_gain, the gain is held at
+// start_log_gain and D0 alone is fitted (one gain per stencil, a 1-D Newton
+// step).  `columns` counts the model columns evaluated.
 struct TileFit {
   double d0_nm = std::numeric_limits<double>::quiet_NaN(), log_gain = std::numeric_limits<double>::quiet_NaN();
   double d0_se = std::numeric_limits<double>::quiet_NaN(), log_gain_se = std::numeric_limits<double>::quiet_NaN();
@@ -157,7 +159,7 @@ struct TileFit {
 TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
                        const std::vector<double>& theta_m_deg, double min_lightness, const PreparedSample& sample,
                        const std::vector<std::uint32_t>& block, const FieldCheckOptions& o, int threads,
-                       double start_d0_nm, double start_log_gain, int& columns);
+                       double start_d0_nm, double start_log_gain, int& columns, bool hold_gain = false);
 
 // `model` the table's forward model (refine.h ModelFromTable) and `fit` the
 // joint fit whose globals are held; `theta_m_deg` the table's θm axis and

@@ -287,10 +287,28 @@ FieldFit FitFields(const FacetFilmModel& model, const CieData& cie, const JointF
   std::vector<FieldTile> gain_log = out.gain_tiles;
   for (std::size_t t = 0; t < T; ++t)
     if (std::isfinite(gain_log[t].value)) gain_log[t].standard_error = best.tiles[t].log_gain_se;
+  if (want_gain) out.log_gain = ChooseSurface(gain_log, log_gain_values, width, height, o.gain, check_options.level);
+  if (want_d0 && want_gain) {
+    // Backfitting: each tile's D0 once more with its gain held at the gain
+    // surface (far better determined than D0, which a tile's own gain can
+    // take up: measured on a frame with a 4 nm gradient and 15 % vignetting,
+    // the D0 tiles then bent into a quadratic).
+    for (std::size_t t = 0; t < T; ++t) {
+      if (s.tiles[t].pixels == 0 || !best.tiles[t].converged || !best.tiles[t].d0_identifiable) continue;
+      const FieldTile& tile = s.tiles[t];
+      JointFit at = fit;
+      at.roughness = out.roughness;
+      const double u_t = out.log_gain.At(tile.x + 0.5 * tile.w - 0.5, tile.y + 0.5 * tile.h - 0.5, width, height);
+      const TileFit tf = FitTileGlobals(model, cie, at, theta_m_deg, min_lightness, prepared[t], blocks[t],
+                                        check_options, threads, best.tiles[t].d0_nm, u_t, out.model_columns, true);
+      out.stencils += tf.stencils;
+      if (!tf.converged || !tf.d0_identifiable) continue;
+      out.d0_tiles[t].value = d0_values[t] = tf.d0_nm;
+      out.d0_tiles[t].standard_error = tf.d0_se;
+    }
+  }
   if (want_d0) out.d0 = ChooseSurface(out.d0_tiles, d0_values, width, height, o.d0, check_options.level);
-  if (want_gain) {
-    out.log_gain = ChooseSurface(gain_log, log_gain_values, width, height, o.gain, check_options.level);
-  } else if (want_d0) {
+  if (!want_gain && want_d0) {
     // A D0 field with one gain: the tiles' own gains' weighted mean.
     FitSurface(gain_log, log_gain_values, width, height, FieldModel::kConstant, out.log_gain);
   }

@@ -113,6 +113,10 @@ std::string MaskSummary(const std::vector<std::uint8_t>& mask) {
 }
 
 constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
+// More outliers than this share of the answered pixels refit the globals
+// without them (RefitWithoutOutliers), and a change of more than it between
+// the constant globals' outlier mask and a field's checks the field again.
+constexpr double kOutlierRefitShare = 0.005;
 
 // One run of the inversion (Invert), one method per stage in the
 // order Run() calls them; each stage leaves its products in the members for
@@ -163,6 +167,7 @@ class InversionRun {
   void RefineAnswers();          // --refine outside grain mode
   void PixelUncertainties();     // paper mode: per query, the SD of θm and D from the frame's noise
   void CheckModelFit();          // paper mode: outliers masked, the residual against the noise's prediction
+  bool RefitWithoutOutliers();   // paper mode, joint fit: the globals again without the outliers, if many
   void CheckFrameFields();       // paper mode, joint fit: D0 and the gain tile by tile (field_check.h)
   void FitFrameFields();         // ... and the D0 and gain fields they call for (field_fit.h)
   void SolveOnFields();          // the per-pixel solve again, each pixel at its own D0 and gain
@@ -220,6 +225,18 @@ class InversionRun {
   std::vector<std::size_t> query_pixel_;  // without the colour cache: each query's pixel
   std::optional<FacetFilmModel> model_;  // with --refine
   std::optional<FacetFilmModel> joint_model_;  // the joint fit's forward model (FitPaperJoint)
+  // The table as read, kept by FitPaperJoint when it replaces table_ with
+  // the fitted column, so that RefitWithoutOutliers can fit again.
+  struct ReadTableState {
+    Table table;
+    TableAxes all_axes;
+    std::size_t d0_offset = 0, alpha_offset = 0;
+    std::optional<std::size_t> d0_index, alpha_index;
+  };
+  std::optional<ReadTableState> read_table_;
+  std::vector<char> excluded_colours_;  // per distinct colour: left out of the joint fit (outliers)
+  bool model_checked_ = false;
+  std::size_t first_pass_outliers_ = 0;  // the outlier mask against the first (constant) globals
   double joint_min_lightness_ = 0;
   // With a fitted D0 or gain field (SolveOnFields): per query its gain and
   // its D0 column (an index into table_'s D0 axis, the field's columns).
@@ -256,6 +273,21 @@ InversionResult InversionRun::Run() {
   CheckModelFit();
   CheckFrameFields();
   FitFrameFields();
+  // The outliers of a frame that needed a field were found against the
+  // constant globals: many of them are the field's, not dust, and leaving
+  // them out of the tiles biases the field.  With the field's own outlier
+  // mask the field is checked and fitted once more; without a field, many
+  // outliers refit the globals instead.
+  const std::size_t outliers_before = first_pass_outliers_;
+  const double share = kOutlierRefitShare * static_cast<double>(result_.model_check.checked_pixels);
+  if (result_.field_fit.fitted &&
+      std::abs(static_cast<double>(outliers_before) - static_cast<double>(result_.model_check.outlier_pixels)) > share) {
+    CheckFrameFields();
+    FitFrameFields();
+  } else if (!result_.field_fit.fitted && RefitWithoutOutliers()) {
+    CheckFrameFields();
+    FitFrameFields();
+  }
   DecideOrderCheck();
   BuildFinder();
   FindAlternatives();
@@ -528,6 +560,15 @@ void InversionRun::SweepPaperD0(const FitSample& sample) {
 // (and the film index) together; the per-pixel solve then runs on the θm
 // column regenerated at the fitted globals.
 void InversionRun::FitPaperJoint() {
+  if (read_table_) {  // a second fit (RefitWithoutOutliers): from the table as read
+    table_ = std::move(read_table_->table);
+    all_axes_ = read_table_->all_axes;
+    d0_offset_ = read_table_->d0_offset;
+    alpha_offset_ = read_table_->alpha_offset;
+    d0_index_ = read_table_->d0_index;
+    alpha_index_ = read_table_->alpha_index;
+    read_table_.reset();
+  }
   JointFitOptions jo = o_.joint;
   jo.d0_nm = o_.d0_nm;
   jo.roughness = o_.roughness;
@@ -589,7 +630,9 @@ void InversionRun::FitPaperJoint() {
     result_.film_index = fi;
   }
   if (f.white_balance_fitted) ApplyWhiteBalance(f.white_balance);
-  table_ = JointFitColumn(base, cie, f, ax.theta_m_deg, jo.min_lightness);
+  Table column = JointFitColumn(base, cie, f, ax.theta_m_deg, jo.min_lightness);
+  read_table_ = ReadTableState{std::move(table_), all_axes_, d0_offset_, alpha_offset_, d0_index_, alpha_index_};
+  table_ = std::move(column);
   all_axes_ = table_.axes;
   d0_offset_ = alpha_offset_ = 0;
   d0_index_ = alpha_index_ = 0;
@@ -615,6 +658,8 @@ void InversionRun::ApplyWhiteBalance(const Vec3& gains) {
 // sample.)
 JointFitSamples InversionRun::JointSamples(std::size_t coarse_pixels) const {
   std::vector<char> clipped = ChannelClippedAtZero(colours_);
+  for (std::size_t c = 0; c < excluded_colours_.size(); ++c)
+    if (excluded_colours_[c]) clipped[c] = 1;
   std::size_t clipped_pixels = 0;
   for (std::size_t c = 0; c < clipped.size(); ++c)
     if (clipped[c]) clipped_pixels += colours_.count[c];
@@ -885,7 +930,11 @@ void InversionRun::CheckModelFit() {
       }
     }
   }
+  const std::size_t refitted = result_.model_check.refitted_without_outliers;
   result_.model_check = CheckModel(de, predicted, query_weight_, answered, o_.model_check, outlier);
+  result_.model_check.refitted_without_outliers = refitted;
+  if (!model_checked_) first_pass_outliers_ = result_.model_check.outlier_pixels;
+  model_checked_ = true;
   result_.model_check.clipped_noise_pixels = static_cast<std::size_t>(clipped_noise);
   for (std::size_t q = 0; q < answers_.size(); ++q) {
     if (!outlier[q]) continue;
@@ -895,6 +944,37 @@ void InversionRun::CheckModelFit() {
     a.mask = kMaskOutlier;
   }
   timer_.Done("model_check");
+}
+
+// Paper mode, joint fit, no field: where the outlier mask took more than
+// kOutlierRefitShare of the answered pixels (dust, dirt, dark boundaries),
+// the globals are fitted again without those colours — the trimmed
+// objective drops only its worst 5 %, and outliers of the model near that
+// share pull α and g (measured: α 3.6 % off with 3 % dust and dark lines on a
+// fifth of the grain boundaries) — and the per-pixel solve runs again.  Not
+// with the white-balance fit (its colours are already balanced) or given
+// globals.
+bool InversionRun::RefitWithoutOutliers() {
+  const ModelCheck& m = result_.model_check;
+  if (!m.ran || !result_.joint_fit || !read_table_ || o_.fit_white_balance || o_.given_globals) return false;
+  if (!(static_cast<double>(m.outlier_pixels) > kOutlierRefitShare * static_cast<double>(m.checked_pixels))) return false;
+  excluded_colours_.assign(colours_.count.size(), 0);
+  for (std::size_t i = 0; i < pixel_query_.size(); ++i)
+    if (pixel_query_[i] != DistinctColours::kNone && answers_[pixel_query_[i]].mask == kMaskOutlier &&
+        colours_.pixel_colour[i] != DistinctColours::kNone)
+      excluded_colours_[colours_.pixel_colour[i]] = 1;
+  const std::size_t first_outliers = m.outlier_pixels;
+  FitPaperJoint();
+  BuildSearch();
+  result_.gain_fit = gain_;
+  PredictNoiseDeltaE00();
+  BuildQueries();
+  SolvePixels();
+  RefineAnswers();
+  PixelUncertainties();
+  CheckModelFit();
+  result_.model_check.refitted_without_outliers = first_outliers;
+  return true;
 }
 
 // Paper mode, joint fit (field_check.h): D0 and the gain tile by tile over

@@ -49,6 +49,9 @@ struct ModelCheck {
   double residual_rms_de00 = 0, predicted_rms_de00 = 0;  // over the kept pixels
   double residual_ratio = 0;                             // their ratio (expected 1 in-model)
   bool model_mismatch = false;
+  // Set by invert: the globals were fitted again without the outliers of a
+  // first pass (this many pixels); 0: not refitted.
+  std::size_t refitted_without_outliers = 0;
 };
 
 // Throws InputError for options out of range.

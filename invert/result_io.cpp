@@ -349,6 +349,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
       check["checked_pixels"] = m.checked_pixels;
       check["unpredicted_pixels"] = m.unpredicted_pixels;
       check["clipped_noise_pixels"] = m.clipped_noise_pixels;
+      check["globals_refitted_without_outliers"] = m.refitted_without_outliers;
       check["residual_rms_de00"] = m.residual_rms_de00;
       check["predicted_rms_de00"] = m.predicted_rms_de00;
       check["residual_ratio"] = m.residual_ratio;
