@@ -407,6 +407,7 @@ void InversionRun::ReadTable() {
   table_ = in_.table.Read(sel);
   result_.table_text_attrs = table_.text_attrs;
   result_.table_number_attrs = table_.number_attrs;
+  result_.facet_length_nm = table_.facet_length_nm;
   result_.table_nodes_read = table_.axes.NodeCount();
   white_ = {table_.white_xyz[0], table_.white_xyz[1], table_.white_xyz[2]};
   if (grain_mode_ && table_.facet_length_nm != 0)

@@ -217,6 +217,7 @@ struct InversionResult {
   std::vector<std::pair<std::string, double>> timings_s;  // stage, seconds (in order)
   std::map<std::string, std::string> table_text_attrs;
   std::map<std::string, double> table_number_attrs;
+  double facet_length_nm = 0;  // the L the table assumes (paper eq. 1)
   std::string mode_name;
   std::optional<TruthComparison> truth;  // with options.truth_path
   std::optional<OrderCheckResult> order_check;  // when it ran

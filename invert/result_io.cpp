@@ -364,6 +364,15 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
     }
     j["model_check"] = check;
   }
+  // The facet length is an assumption of the table, not a fit: colour alone
+  // barely tells it (θm → sθm, L → L/s, α → α/s² leaves the colours almost
+  // the same), so α and the θm scale hold for this L only.
+  j["facet_length"] = {{"assumed_nm", r.facet_length_nm},
+                       {"fitted", false},
+                       {"note", "the table's facet length L (D = D0 + L tan theta_m) is assumed, not fitted: colour "
+                                "alone barely tells it (theta_m -> s theta_m, L -> L/s, alpha -> alpha/s^2 leaves the "
+                                "colours almost unchanged), so alpha and the scale of theta_m hold for this L; a table "
+                                "made for another L gives another alpha and theta_m scale with the same residual"}};
   j["field_check"] = FieldCheckJson(r.field_check);
   j["field_fit"] = FieldFitJson(r.field_fit);
   {

@@ -175,6 +175,7 @@ def check(d):
     check_grains(c, d, rep, summ, run, text)
     check_model_comparison(c, d, rep, text)
     check_global_fit(c, d, rep, summ, text)
+    check_frame_checks(c, summ, text)
     return c.errors
 
 
@@ -376,6 +377,42 @@ def shown_matches(shown, want):
         except ValueError:
             return False
     return shown == str(want)
+
+
+def check_frame_checks(c, summ, text):
+    """The frame-checks table against summary.json's model_check, field_check, field_fit, frame_flags, facet_length."""
+    if "model_check" not in summ:
+        if "<h2>Does the frame fit the model?" in text:
+            c.fail("summary.json has no model_check but the report has a frame-checks section")
+        return
+    shown = html_cells(text, "frame_checks")
+    if shown is None:
+        c.fail("report.html has no table 'frame_checks'")
+        return
+    m, fc, ff = summ["model_check"], summ.get("field_check") or {}, summ.get("field_fit") or {}
+    flags, fl = summ.get("frame_flags") or {}, summ.get("facet_length") or {}
+    want = {"facet_length_assumed_nm": fl.get("assumed_nm"), "model_check.ran": m.get("ran"),
+            "model_check.outlier_pixels": m.get("outlier_pixels"), "model_check.residual_ratio": m.get("residual_ratio"),
+            "model_check.residual_ratio_limit": m.get("residual_ratio_limit"), "field_check.ran": fc.get("ran"),
+            "field_fit.fitted": ff.get("fitted")}
+    for k in ("model_mismatch", "d0_not_constant", "d0_field_not_identifiable", "illumination_not_uniform"):
+        want[f"flag.{k}"] = flags.get(k)
+    if fc.get("ran"):
+        for g in ("d0", "gain"):
+            want[f"field_check.{g}.p_value"] = fc[g]["p_value"]
+            want[f"field_check.{g}.slope_x"] = fc[g]["plane"]["slope_x"]
+            want[f"field_check.{g}.slope_y"] = fc[g]["plane"]["slope_y"]
+    if ff.get("fitted"):
+        want.update({"field_fit.d0.model": ff["d0"]["model"], "field_fit.gain.model": ff["gain"]["model"],
+                     "field_fit.roughness": ff["roughness"],
+                     "field_fit.roughness_standard_error": ff["roughness_standard_error"]})
+    if set(shown) != set(want):
+        c.fail(f"frame-checks cells {sorted(shown)}, expected {sorted(want)}")
+    for k, v in want.items():
+        if k in shown and not shown_matches(shown[k], float(v) if isinstance(v, (int, float)) and not isinstance(v, bool)
+                                            and k.endswith(("ratio", "limit", "p_value", "slope_x", "slope_y",
+                                                            "roughness", "standard_error", "assumed_nm")) else v):
+            c.fail(f"frame-checks cell {k}: shown '{shown[k]}', summary.json {v}")
 
 
 def check_global_fit(c, d, rep, summ, text):

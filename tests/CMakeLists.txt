@@ -123,6 +123,13 @@ add_test(NAME interval_coverage_quick
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
                  --out ${CMAKE_CURRENT_BINARY_DIR}/interval_coverage_quick)
 set_tests_properties(interval_coverage_quick PROPERTIES TIMEOUT 600 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
+# Frames that break the model (scripts/departures_study): one seed per
+# departure and 6 random in-model frames; its exit status is its checks.
+add_test(NAME departures_study_quick
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/departures_study --quick
+                 --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/departures_quick)
+set_tests_properties(departures_study_quick PROPERTIES TIMEOUT 600 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 add_test(NAME model_comparison_quick
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/model_comparison --quick
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>

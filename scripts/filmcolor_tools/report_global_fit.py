@@ -263,3 +263,57 @@ def plot_global_coarse(gf, grid, **kw):
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     return fig, ax
+
+
+def frame_check_cells(summ):
+    """{data-key: value} of the frame-checks table, from summary.json alone (scripts/report_check.py recomputes it)."""
+    m = summ.get("model_check") or {}
+    fc = summ.get("field_check") or {}
+    ff = summ.get("field_fit") or {}
+    flags = summ.get("frame_flags") or {}
+    fl = summ.get("facet_length") or {}
+    cells = {"facet_length_assumed_nm": fl.get("assumed_nm"), "model_check.ran": m.get("ran"),
+             "model_check.outlier_pixels": m.get("outlier_pixels"), "model_check.residual_ratio": m.get("residual_ratio"),
+             "model_check.residual_ratio_limit": m.get("residual_ratio_limit"),
+             "field_check.ran": fc.get("ran"), "field_fit.fitted": ff.get("fitted")}
+    for k in ("model_mismatch", "d0_not_constant", "d0_field_not_identifiable", "illumination_not_uniform"):
+        cells[f"flag.{k}"] = flags.get(k)
+    if fc.get("ran"):
+        for g in ("d0", "gain"):
+            t = fc.get(g) or {}
+            cells[f"field_check.{g}.p_value"] = t.get("p_value")
+            cells[f"field_check.{g}.slope_x"] = (t.get("plane") or {}).get("slope_x")
+            cells[f"field_check.{g}.slope_y"] = (t.get("plane") or {}).get("slope_y")
+    if ff.get("fitted"):
+        cells["field_fit.d0.model"] = (ff.get("d0") or {}).get("model")
+        cells["field_fit.gain.model"] = (ff.get("gain") or {}).get("model")
+        cells["field_fit.roughness"] = ff.get("roughness")
+        cells["field_fit.roughness_standard_error"] = ff.get("roughness_standard_error")
+    return cells
+
+
+FRAME_CHECK_LABELS = {
+    "facet_length_assumed_nm": "facet length L assumed by the table (nm; α and the θm scale hold for it)",
+    "model_check.ran": "model check ran (paper mode with a noise estimate)",
+    "model_check.outlier_pixels": "outlier pixels (mask 7: beyond k × their predicted residual)",
+    "model_check.residual_ratio": "residual RMS / predicted RMS (1 on an in-model frame)",
+    "model_check.residual_ratio_limit": "… above which the frame is flagged",
+    "field_check.ran": "field check ran (tiles of D0 and gain)",
+    "field_fit.fitted": "a D0 or gain field fitted",
+    "flag.model_mismatch": "flag model_mismatch", "flag.d0_not_constant": "flag d0_not_constant",
+    "flag.d0_field_not_identifiable": "flag d0_field_not_identifiable",
+    "flag.illumination_not_uniform": "flag illumination_not_uniform",
+    "field_check.d0.p_value": "D0 constant over the tiles: p-value",
+    "field_check.d0.slope_x": "D0 change across the region, x (nm)", "field_check.d0.slope_y": "… y (nm)",
+    "field_check.gain.p_value": "gain constant over the tiles: p-value",
+    "field_check.gain.slope_x": "gain change across the region, x", "field_check.gain.slope_y": "… y",
+    "field_fit.d0.model": "fitted D0 field", "field_fit.gain.model": "fitted gain field (log g)",
+    "field_fit.roughness": "α of the tiled fit", "field_fit.roughness_standard_error": "… its standard error",
+}
+
+
+def frame_check_table_html(summ):
+    rows = "".join(f"<tr><td>{html.escape(FRAME_CHECK_LABELS[k])}</td>"
+                   f"<td data-key='{html.escape(k)}'>{html.escape(global_cell(v))}</td></tr>"
+                   for k, v in frame_check_cells(summ).items())
+    return f"<table id='frame_checks'>{rows}</table>"

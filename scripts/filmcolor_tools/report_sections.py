@@ -31,9 +31,9 @@ from .plots import plt, save_figure
 from .report_comparison import compare_table_html, compare_verdict, plot_compare, run_summary
 from .report_figures import (REPORT_STYLE, plot_ambiguity, plot_d0_sweep, plot_flat, plot_grains,
                              plot_image_height, plot_regions, plot_theta_hist, plot_tilt_hist, plot_xy)
-from .report_global_fit import (GLOBAL_SWEEP_LINE, check_global_fit, coarse_grid, global_cell, global_fit_table,
-                                global_fit_table_html, global_label, objective_label, plot_global_coarse,
-                                plot_global_profiles)
+from .report_global_fit import (GLOBAL_SWEEP_LINE, check_global_fit, coarse_grid, frame_check_cells,
+                                frame_check_table_html, global_cell, global_fit_table, global_fit_table_html,
+                                global_label, objective_label, plot_global_coarse, plot_global_profiles)
 from .report_inputs import load_report_inputs
 from .report_interactive import add_interactive
 from .report_numbers import (D65_XY, MASK_NAMES, components, grain_histogram, largest_square, pca_xy, side_peaks,
@@ -215,6 +215,15 @@ def add_global_fit(b, inp):
         figs.append("report/global_fit_coarse.png")
     b.block["global_fit"] = {"method": "joint", "figures": figs, "profiled": profiled, "globals": names,
                              "table": t, "coarse_best": coarse_best}
+
+
+def add_frame_checks(b, inp):
+    """Does the frame fit the model: the outlier mask, the residual ratio, the field check and fit, the facet length."""
+    summ = inp.run.summary
+    if "model_check" not in summ:
+        return
+    b.add_text("Does the frame fit the model?", frame_check_table_html(summ))
+    b.block["frame_checks"] = frame_check_cells(summ)
 
 
 def add_global_coarse(b, gf):
@@ -593,6 +602,7 @@ def write_report(options):
         add_lutgen_charts(b, inp, options.lutgen, options.table)
         add_d0_sweep(b, inp)
         add_global_fit(b, inp)
+        add_frame_checks(b, inp)
         valid = valid_pixels(inp.run.result)
         add_theta_histogram(b, inp, valid)
         add_invert_maps(b, inp, valid)
