@@ -200,6 +200,7 @@ int Run(const CalibrateCli& c, const std::vector<std::string>& args, std::ostrea
       << r.least_squares_mean_delta_e00 << ")\n"
       << "max dE00        " << r.max_delta_e00 << " (least squares " << r.least_squares_max_delta_e00 << ")\n"
       << "outputs         " << c.out << ", " << table_path << ", " << figure_path << "\n";
+  if (!r.warning.empty()) err << "invert calibrate: warning: " << r.warning << "\n";
   if (!c.quiet) err << "invert calibrate: " << r.refine_evaluations << " refinement evaluations\n";
   return 0;
 }

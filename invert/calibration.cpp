@@ -324,9 +324,22 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
   if (!saturated.empty())
     throw QuantityError(q::kImage, "patches at full scale in a channel (saturated): " + PatchList(saturated) +
                                        "; expected every patch below full scale (a shorter exposure)");
-  if (!at_zero.empty())
+  // A patch with a channel at zero lies outside the camera's gamut (the
+  // ColorChecker's cyan on an sRGB camera) or is under-exposed: its colour
+  // is clipped, so it is left out of the fit (and named).  More than
+  // kChartMaxClippedPatches of them, or a clipped neutral, leave too little.
+  std::vector<char> clipped_patch(measured.size(), 0);
+  bool clipped_neutral = false;
+  for (std::size_t i = 0; i < measured.size(); ++i) {
+    const PatchMeasurement& m = measured[i];
+    clipped_patch[i] = std::min({m.code_mean[0], m.code_mean[1], m.code_mean[2]}) < 0.5;
+    clipped_neutral = clipped_neutral || (clipped_patch[i] && i / static_cast<std::size_t>(chart.columns) ==
+                                                                  static_cast<std::size_t>(chart.rows - 1));
+  }
+  if (at_zero.size() > kChartMaxClippedPatches || clipped_neutral)
     throw QuantityError(q::kImage, "patches with a channel at zero (clipped or under-exposed): " + PatchList(at_zero) +
-                                       "; expected every patch above zero (a longer exposure)");
+                                       "; expected at most " + std::to_string(kChartMaxClippedPatches) +
+                                       " such patches outside the neutral row (a longer exposure)");
   if (all_grey)
     throw QuantityError(q::kImage, "every patch has R = G = B: a grey (monochrome) image cannot be calibrated; "
                                    "expected a colour image of the chart");
@@ -339,7 +352,18 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
     reference_lab[i] = XyzToLab(reference_xyz[i], white);
   }
 
+  // The patches the fit uses (the clipped ones left out).
+  const auto kept = [](const std::vector<Vec3>& v, const std::vector<char>& drop) {
+    std::vector<Vec3> out;
+    for (std::size_t i = 0; i < v.size(); ++i)
+      if (!drop[i]) out.push_back(v[i]);
+    return out;
+  };
+  const std::vector<Vec3> fit_signal = kept(signal, clipped_patch), fit_target = kept(target, clipped_patch),
+                          fit_lab = kept(reference_lab, clipped_patch);
+
   CalibrationResult result;
+  result.left_out = at_zero;
   CameraProfile p;
   if (o.curve_from) {
     p.curve = o.curve_from->curve;
@@ -355,28 +379,66 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
   if (!o.curve_from && p.curve == ToneCurve::kGamma && o.gamma) p.gamma = *o.gamma;
   result.gamma_fitted = fit_gamma;
 
-  const auto least_squares = [&](CameraProfile& profile) {
+  // The least-squares fit (γ by Brent's method on its residual, M re-solved
+  // at each γ) of one assignment of the measured signals to the patches;
+  // false when the matrix is not determined.
+  const auto least_squares = [&](CameraProfile& profile, const std::vector<Vec3>& sig, const std::vector<Vec3>& tgt) {
+    if (fit_gamma) {
+      const auto residual_at = [&](double gamma) {
+        CameraProfile trial = profile;
+        trial.gamma = gamma;
+        double residual = 0;
+        return FitMatrixLeastSquares(trial, sig, tgt, &residual) ? residual : std::numeric_limits<double>::infinity();
+      };
+      profile.gamma = BrentMinimum(residual_at, kGammaLo, kGammaHi, 1e-7).first;
+    }
     double residual = 0;
-    if (!FitMatrixLeastSquares(profile, signal, target, &residual))
-      throw QuantityError(q::kImage, "the patches' colours do not determine the matrix (they do not span three "
-                                     "independent channels); expected a colour image of the whole chart");
-    return residual;
+    return FitMatrixLeastSquares(profile, sig, tgt, &residual);
   };
-  if (fit_gamma) {
-    // γ by Brent's method on the least-squares residual (M re-solved at each γ).
-    const auto residual_at = [&](double gamma) {
-      CameraProfile trial = p;
-      trial.gamma = gamma;
-      double residual = 0;
-      return FitMatrixLeastSquares(trial, signal, target, &residual) ? residual
-                                                                     : std::numeric_limits<double>::infinity();
-    };
-    p.gamma = BrentMinimum(residual_at, kGammaLo, kGammaHi, 1e-7).first;
-  }
-  least_squares(p);
+  if (!least_squares(p, fit_signal, fit_target))
+    throw QuantityError(q::kImage, "the patches' colours do not determine the matrix (they do not span three "
+                                   "independent channels); expected a colour image of the whole chart");
   const std::vector<double> ls_de = PatchDeltaE(p, signal, reference_lab, white, o.chart_gain);
-  result.least_squares_mean_delta_e00 = Mean(ls_de);
-  result.least_squares_max_delta_e00 = *std::max_element(ls_de.begin(), ls_de.end());
+  {
+    const std::vector<double> fitted = PatchDeltaE(p, fit_signal, fit_lab, white, o.chart_gain);
+    result.least_squares_mean_delta_e00 = Mean(fitted);
+    result.least_squares_max_delta_e00 = *std::max_element(fitted.begin(), fitted.end());
+  }
+  // The corners in another order read the same patches under another name:
+  // the chart mirrored left–right, top–bottom, or turned by 180°.  Each such
+  // reading is fitted the same way; one that fits far better means the
+  // corners were given in the wrong order (measured: a mirrored or turned
+  // chart fitted as given leaves a mean ΔE00 of 21–24 and a profile that
+  // moves D0 by 12 nm).
+  {
+    const int rows = chart.rows, cols = chart.columns;
+    struct Reading {
+      const char* name;
+      bool mirror_columns, mirror_rows;
+    };
+    for (const Reading& reading : {Reading{"mirrored left to right", true, false},
+                                   Reading{"mirrored top to bottom", false, true},
+                                   Reading{"turned by 180 degrees", true, true}}) {
+      std::vector<Vec3> alt(signal.size());
+      for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < cols; ++c) {
+          const int from_r = reading.mirror_rows ? rows - 1 - r : r, from_c = reading.mirror_columns ? cols - 1 - c : c;
+          alt[static_cast<std::size_t>(r * cols + c)] = signal[static_cast<std::size_t>(from_r * cols + from_c)];
+        }
+      std::vector<char> drop(alt.size(), 0);
+      for (std::size_t i = 0; i < alt.size(); ++i) drop[i] = std::min({alt[i][0], alt[i][1], alt[i][2]}) * max_code < 0.5;
+      CameraProfile trial = p;
+      if (!least_squares(trial, kept(alt, drop), kept(target, drop))) continue;
+      const double alt_mean = Mean(PatchDeltaE(trial, kept(alt, drop), kept(reference_lab, drop), white, o.chart_gain));
+      if (alt_mean < kChartOrderRatio * result.least_squares_mean_delta_e00 && alt_mean < kChartWarnDeltaE)
+        throw QuantityError(
+            q::kCorners, "the corners seem to be in the wrong order: the chart fits with a mean dE00 of " +
+                             FormatNumber(alt_mean, 3) + " read " + reading.name + ", " +
+                             FormatNumber(result.least_squares_mean_delta_e00, 3) +
+                             " as given; expected the centres of dark skin, bluish green, black and white, in that "
+                             "order (clockwise from the top left of the upright chart)");
+    }
+  }
 
   // Refinement: Nelder–Mead on the mean CIEDE2000, restarted while it improves.
   double best = result.least_squares_mean_delta_e00;
@@ -387,7 +449,7 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
       Unpack(x, layout, trial);
       if (layout.gamma && !(trial.gamma >= kGammaLo && trial.gamma <= kGammaHi))
         return std::numeric_limits<double>::infinity();
-      return Mean(PatchDeltaE(trial, signal, reference_lab, white, o.chart_gain));
+      return Mean(PatchDeltaE(trial, fit_signal, fit_lab, white, o.chart_gain));
     };
     std::vector<double> x = Pack(p, layout);
     double scale = 0;
@@ -427,11 +489,29 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
     pr.fitted_lab = XyzToLab(fitted_xyz[i], white);
     pr.delta_e00 = de[i];
     pr.least_squares_delta_e00 = ls_de[i];
+    pr.used_in_fit = !clipped_patch[i];
     result.patches.push_back(pr);
   }
-  result.mean_delta_e00 = Mean(de);
-  result.max_delta_e00 = *std::max_element(de.begin(), de.end());
-  std::vector<double> sorted = de;
+  // The statistics over the patches the fit used.
+  std::vector<double> used_de;
+  for (std::size_t i = 0; i < de.size(); ++i)
+    if (!clipped_patch[i]) used_de.push_back(de[i]);
+  result.mean_delta_e00 = Mean(used_de);
+  result.max_delta_e00 = *std::max_element(used_de.begin(), used_de.end());
+  // A 3 × 3 fit to a ColorChecker typically leaves 1–3 ΔE00.
+  if (result.mean_delta_e00 > kChartRefuseDeltaE)
+    throw QuantityError(q::kImage, "the fitted profile leaves a mean dE00 of " + FormatNumber(result.mean_delta_e00, 3) +
+                                       " over the patches; expected at most " + FormatNumber(kChartRefuseDeltaE, 3) +
+                                       " (a 3 x 3 fit to a ColorChecker typically leaves 1-3): check the corners' "
+                                       "order and positions, the exposure and the illuminant");
+  if (result.mean_delta_e00 > kChartWarnDeltaE)
+    result.warning = "the fitted profile leaves a mean dE00 of " + FormatNumber(result.mean_delta_e00, 3) +
+                     " over the patches (a 3 x 3 fit typically leaves 1-3); check the corners, the exposure and the "
+                     "illuminant before trusting it";
+  if (!at_zero.empty())
+    result.warning += std::string(result.warning.empty() ? "" : "; ") + "left out of the fit, a channel at zero " +
+                      "(outside the camera's gamut or under-exposed): " + PatchList(at_zero);
+  std::vector<double> sorted = used_de;
   result.median_delta_e00 = Percentile(sorted, 0.5);
   ValidateCameraProfile(p);  // a singular fitted matrix would be a programming error's symptom
   result.profile = p;

@@ -85,10 +85,24 @@ struct PatchResult {
   Vec3 fitted_xyz{}, fitted_lab{};        // the profile's, at the chart gain
   double delta_e00 = 0;                   // CIEDE2000 of fitted vs reference
   double least_squares_delta_e00 = 0;     // the same before the refinement
+  bool used_in_fit = true;                // false: a channel at zero, left out (its ΔE00 is the profile's anyway)
 };
+
+// Checks of the fit (CalibrateCamera): another reading of the corners that
+// fits with a mean ΔE00 below kChartOrderRatio × the given one's and below
+// kChartWarnDeltaE is refused as a wrong corner order; a mean ΔE00 above
+// kChartRefuseDeltaE is refused, above kChartWarnDeltaE warned of.
+inline constexpr double kChartOrderRatio = 0.5;
+inline constexpr double kChartWarnDeltaE = 3.0;
+inline constexpr double kChartRefuseDeltaE = 8.0;
+// Patches with a channel at zero (outside the camera's gamut, or
+// under-exposed) are left out of the fit, at most kChartMaxClippedPatches
+// (common/colour/colour_chart.h) and none of the neutral row; more are refused.
 
 struct CalibrationResult {
   CameraProfile profile;  // provenance_json left empty (the caller's)
+  std::string warning;    // empty, or why the profile should be checked (a mean ΔE00 above kChartWarnDeltaE, patches left out)
+  std::vector<std::string> left_out;  // patches not fitted: a channel at zero
   std::vector<PatchResult> patches;
   double mean_delta_e00 = 0, max_delta_e00 = 0, median_delta_e00 = 0;
   double least_squares_mean_delta_e00 = 0, least_squares_max_delta_e00 = 0;
@@ -110,8 +124,11 @@ std::vector<PatchMeasurement> MeasureChartPatches(const RgbImage& image, const C
 // Measures and fits.  `reference_xyz` per patch (0–100) and `white` (the
 // perfect reflector's XYZ, 0–100) from the chart reference.  QuantityError
 // for bad options, kImage for patches with a channel at full scale
-// (saturated) or at zero, and for a chart whose patches do not span three
-// channels (a grey image); naming the patches.
+// (saturated) or more than kMaxClippedPatches at zero (fewer are left out of
+// the fit and named in `warning`), and for a chart whose patches do not span three
+// channels (a grey image); naming the patches; kCorners for corners in the
+// wrong order (the chart read mirrored or turned fits far better) and kImage
+// for a fit that leaves a mean ΔE00 above kChartRefuseDeltaE.
 CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartReference& chart,
                                   const std::vector<Vec3>& reference_xyz, const Vec3& white,
                                   const CalibrationOptions& options);

@@ -63,6 +63,8 @@ nlohmann::json CalibrationJson(const CalibrationResult& r) {
           {"least_squares_mean_delta_e00", r.least_squares_mean_delta_e00},
           {"least_squares_max_delta_e00", r.least_squares_max_delta_e00},
           {"refine_evaluations", r.refine_evaluations},
+          {"warning", r.warning},
+          {"left_out", r.left_out},
           {"gamma_fitted", r.gamma_fitted},
           {"patches", patches}};
 }

@@ -52,6 +52,7 @@ ChartScene RenderChartScene(const ColourChartReference& chart, const CieData& ci
   const double to_image = 1.0 / (100.0 * o.gain);  // XYZ_image = XYZ / (100 g), as scene.h step 5
   std::vector<Vec3> signal(chart.patches() + 1);
   s.patch_clipped.assign(chart.patches(), 0);
+  s.patch_below_zero.assign(chart.patches(), 0);
   for (std::size_t p = 0; p <= chart.patches(); ++p) {
     const Vec3& xyz = p < chart.patches() ? s.patch_xyz[p] : surround;
     bool converged = true;
@@ -62,6 +63,7 @@ ChartScene RenderChartScene(const ColourChartReference& chart, const CieData& ci
       signal[p][static_cast<std::size_t>(c)] = camera.Signal(c, linear[static_cast<std::size_t>(c)]);
       if (p < chart.patches() && (linear[static_cast<std::size_t>(c)] < 0 || signal[p][static_cast<std::size_t>(c)] >= 1))
         ++s.patch_clipped[p];
+      if (p < chart.patches() && linear[static_cast<std::size_t>(c)] < 0) ++s.patch_below_zero[p];
     }
   }
 

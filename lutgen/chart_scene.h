@@ -51,6 +51,7 @@ struct ChartScene {
   std::vector<std::array<double, 2>> centres;      // every patch's centre (x, y) in px
   std::vector<Vec3> patch_xyz;                     // reference XYZ (0–100) per patch
   std::vector<int> patch_clipped;                  // channels clipped (< 0 or ≥ full scale before noise) per patch
+  std::vector<int> patch_below_zero;               // of those, below 0 (outside the camera's gamut) per patch
 };
 
 // Throws QuantityError (quantity "chart scene ...") for options out of range.

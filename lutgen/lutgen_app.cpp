@@ -594,16 +594,24 @@ int RunChartScene(SceneCli& c, const std::vector<std::string>& args, std::ostrea
   }
   staged.CommitAll();
 
-  int clipped = 0;
+  int clipped = 0, below_zero = 0;
   for (int n : scene.patch_clipped) clipped += n > 0;
+  for (int n : scene.patch_below_zero) below_zero += n > 0;
   out << "chart: " << png << " (" << scene.image.width << " x " << scene.image.height << ", " << o.bits
       << "-bit), sidecar " << sidecar << "\n"
       << "corners: " << corners.str() << "\n"
       << "camera: " << camera.id << " (" << camera.hash << ")\n"
       << "clipped_patches: " << clipped << "\n";
-  if (clipped && !c.quiet)
-    err << "lutgen: warning: " << clipped << " patches have a channel outside the camera's range at gain " << o.gain
-        << " (raise --gain to darken the chart)\n";
+  // The same words as invert calibrate's: a channel below 0 is outside the
+  // camera's gamut (no exposure brings it in; calibrate leaves at most
+  // kChartMaxClippedPatches such patches out of its fit), one at full scale is
+  // over-exposed (calibrate refuses it).
+  if (below_zero && !c.quiet)
+    err << "lutgen: warning: " << below_zero << " patches have a channel at zero (outside the camera's gamut); "
+        << "invert calibrate leaves up to " << kChartMaxClippedPatches << " such patches out of its fit\n";
+  if (clipped > below_zero && !c.quiet)
+    err << "lutgen: warning: " << clipped - below_zero << " patches reach full scale at gain " << o.gain
+        << " (saturated; invert calibrate refuses them): raise --gain to darken the chart\n";
   if (!c.quiet) err << "lutgen: chart written in " << std::setprecision(3) << SecondsSince(t_start) << " s\n";
   return 0;
 }

@@ -289,6 +289,30 @@ class CameraCli : public ::testing::Test {
   std::ostringstream out_, err_;
 };
 
+TEST_F(CameraCli, TheDefaultSrgbChartCalibratesWithItsOutOfGamutCyanLeftOut) {
+  // lutgen scene --chart at its defaults (the sRGB camera): the
+  // ColorChecker's cyan lies outside the sRGB gamut (a channel at zero).
+  // lutgen says so, and invert calibrate leaves it out of the fit with the
+  // same words, names it, and fits the rest as for any chart.
+  fs::create_directories(dir_ / "srgb");
+  ASSERT_EQ(Lutgen({"scene", "--chart", "--out", dir_ / "srgb", "--noise", "0"}), 0) << err_.str();
+  EXPECT_NE(err_.str().find("1 patches have a channel at zero (outside the camera's gamut)"), std::string::npos)
+      << err_.str();
+  std::ifstream sidecar(dir_ / "srgb/chart.json");
+  const std::string corners = nlohmann::json::parse(sidecar)["corners_option"].get<std::string>();
+  const std::string profile = dir_ / "srgb.json";
+  ASSERT_EQ(Invert({"calibrate", "--image", dir_ / "srgb/chart.png", "--corners", corners, "--out", profile}), 0)
+      << err_.str();
+  EXPECT_NE(err_.str().find("left out of the fit, a channel at zero (outside the camera's gamut or under-exposed): "
+                            "cyan"),
+            std::string::npos)
+      << err_.str();
+  std::ifstream f(profile);
+  const nlohmann::json cal = nlohmann::json::parse(nlohmann::json::parse(f)["provenance"].dump())["calibration"];
+  EXPECT_EQ(cal["left_out"], nlohmann::json::array({"cyan"}));
+  EXPECT_LT(cal["mean_delta_e00"].get<double>(), 1.0);
+}
+
 TEST_F(CameraCli, BadProfilesAreRefusedInOneLine) {
   ASSERT_EQ(Lutgen({"scene", "--out", dir_.str(), "--width", "24", "--height", "16", "--quiet"}), 0) << err_.str();
   const std::string image = dir_ / "image.png";
@@ -339,6 +363,16 @@ TEST_F(CameraCli, BadChartInputsAreRefusedInOneLine) {
                      "--corners: corner 3 (white) (36, 2000) lies outside the 222 x 162 image");
   ExpectOneLineError(calibrate(chart, "1,2,3"), "--corners: got 3 numbers; expected 8 numbers");
   ExpectOneLineError(calibrate(chart, "36,36,186,36,36,126,186,126"), "--corners: the four corners do not form a convex");
+  // Corners in another order (the chart read mirrored or turned): refused,
+  // naming the reading that fits.
+  ExpectOneLineError(calibrate(chart, "186,36,36,36,36,126,186,126"),
+                     "--corners: the corners seem to be in the wrong order: the chart fits with a mean dE00 of");
+  ExpectOneLineError(calibrate(chart, "186,126,36,126,36,36,186,36"),
+                     "--corners: the corners seem to be in the wrong order: the chart fits with a mean dE00 of");
+  EXPECT_NE(err_.str().find("read turned by 180 degrees"), std::string::npos) << err_.str();
+  ExpectOneLineError(calibrate(chart, "36,126,186,126,186,36,36,36"),
+                     "--corners: the corners seem to be in the wrong order: the chart fits with a mean dE00 of");
+  EXPECT_NE(err_.str().find("read mirrored top to bottom"), std::string::npos) << err_.str();
   // A grey (one-channel) image file, and an RGB image with R = G = B.
   {
     RgbImage rgb = LoadRgbImage(chart);

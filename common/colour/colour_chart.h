@@ -11,6 +11,7 @@
 // p % 6 (0-based).  The shipped data are tables/colorchecker/ (README there).
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,12 @@
 #include "common/colour/wavelength_grid.h"
 
 namespace filmcolor {
+
+// invert calibrate leaves a patch with a channel at zero (outside the
+// camera's gamut, e.g. the ColorChecker's cyan on an sRGB camera; or
+// under-exposed) out of its fit, at most this many; lutgen scene --chart's
+// warning names the same limit.
+inline constexpr std::size_t kChartMaxClippedPatches = 4;
 
 struct ColourChartReference {
   std::string name = "ColorChecker Classic 24";
