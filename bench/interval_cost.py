@@ -17,31 +17,23 @@ and against this build with ``--noise-bias off``.  Writes a Markdown file
 import argparse
 import datetime
 import os
-import subprocess
 import sys
 import tempfile
-import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from process_timing import run as run_timed, stage_seconds  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TABLE = ["--d0=100:180:0.5", "--theta=-12:12:0.05", "--roughness=0:78:2"]
 
 
 def run(cmd):
-    t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    if p.returncode != 0:
-        sys.exit(f"interval_cost: {' '.join(cmd)} failed: {p.stderr.strip().splitlines()[-1:]}")
-    return time.perf_counter() - t0, p.stderr
+    return run_timed(cmd, "interval_cost")
 
 
 def stages(stderr):
-    """invert's 'invert: STAGE SECONDS s' lines."""
-    out = []
-    for line in stderr.splitlines():
-        parts = line.split()
-        if len(parts) == 4 and parts[0] == "invert:" and parts[3] == "s":
-            out.append(f"{parts[1]} {float(parts[2]):.3f}")
-    return ", ".join(out)
+    """invert's stages, in order."""
+    return ", ".join(f"{k} {v:.3f}" for k, v in stage_seconds(stderr).items())
 
 
 def main():

@@ -170,6 +170,7 @@ class InversionRun {
   bool RefitWithoutOutliers();   // paper mode, joint fit: the globals again without the outliers, if many
   void CheckFrameFields();       // paper mode, joint fit: D0 and the gain tile by tile (field_check.h)
   void FitFrameFields();         // ... and the D0 and gain fields they call for (field_fit.h)
+  std::vector<std::uint8_t> FieldUsablePixels() const;  // the pixels those two use
   void SolveOnFields();          // the per-pixel solve again, each pixel at its own D0 and gain
   void DecideOrderCheck();       // the order period and whether the order check runs
   void BuildFinder();            // the alternative finder and the ambiguity neighbourhood
@@ -978,14 +979,9 @@ bool InversionRun::RefitWithoutOutliers() {
   return true;
 }
 
-// Paper mode, joint fit (field_check.h): D0 and the gain tile by tile over
-// the answered, non-outlier pixels without a channel at 0, the other globals
-// held.
-void InversionRun::CheckFrameFields() {
-  if (!result_.joint_fit || !joint_model_) {
-    result_.field_check.reason = "only in paper mode with the joint fit";
-    return;
-  }
+// The pixels the field check and fit use: answered, not outliers, no
+// channel at 0 (the joint fit leaves those out too).
+std::vector<std::uint8_t> InversionRun::FieldUsablePixels() const {
   const std::size_t n = image_.pixel_count();
   const std::vector<char> clipped = ChannelClippedAtZero(colours_);
   std::vector<std::uint8_t> usable(n, 0);
@@ -994,6 +990,18 @@ void InversionRun::CheckFrameFields() {
     usable[i] = q != DistinctColours::kNone && c != DistinctColours::kNone && answers_[q].mask == kMaskValid &&
                 !clipped[c];
   }
+  return usable;
+}
+
+// Paper mode, joint fit (field_check.h): D0 and the gain tile by tile over
+// the answered, non-outlier pixels without a channel at 0, the other globals
+// held.
+void InversionRun::CheckFrameFields() {
+  if (!result_.joint_fit || !joint_model_) {
+    result_.field_check.reason = "only in paper mode with the joint fit";
+    return;
+  }
+  const std::vector<std::uint8_t> usable = FieldUsablePixels();
   result_.field_check = CheckFields(*joint_model_, Cie(), *result_.joint_fit, table_.axes.theta_m_deg,
                                     joint_min_lightness_, white_, image_.width, image_.height, colours_.pixel_colour,
                                     colours_.xyz_image, usable, o_.field_check);
@@ -1020,18 +1028,26 @@ void InversionRun::FitFrameFields() {
   }
   if (!result_.joint_fit || !joint_model_)
     throw InputError("a D0 or gain field needs the paper mode and the joint D0 method");
-  const std::size_t n = image_.pixel_count();
-  const std::vector<char> clipped = ChannelClippedAtZero(colours_);
-  std::vector<std::uint8_t> usable(n, 0);
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint32_t q = pixel_query_[i], c = colours_.pixel_colour[i];
-    usable[i] = q != DistinctColours::kNone && c != DistinctColours::kNone && answers_[q].mask == kMaskValid &&
-                !clipped[c];
-  }
-  result_.field_fit = FitFields(*joint_model_, Cie(), *result_.joint_fit, result_.field_check, table_.axes.theta_m_deg,
-                                joint_min_lightness_, white_, image_.width, image_.height, colours_.pixel_colour,
-                                colours_.xyz_image, usable, o_.field_check, o_.field_fit);
+  const std::vector<std::uint8_t> usable = FieldUsablePixels();
+  FieldFit fitted = FitFields(*joint_model_, Cie(), *result_.joint_fit, result_.field_check, table_.axes.theta_m_deg,
+                              joint_min_lightness_, white_, image_.width, image_.height, colours_.pixel_colour,
+                              colours_.xyz_image, usable, o_.field_check, o_.field_fit);
   timer_.Done("field_fit");
+  // A second round whose fields moved by less than half a standard error in
+  // every coefficient keeps the first round's solve (the same answers to
+  // well within their noise, at the cost of a whole per-pixel solve).
+  const FieldFit& before = result_.field_fit;
+  if (before.fitted && fitted.fitted && before.d0.model == fitted.d0.model &&
+      before.log_gain.model == fitted.log_gain.model) {
+    bool moved = std::abs(fitted.roughness - before.roughness) > 0.5 * fitted.roughness_se;
+    for (const auto& [a, b] : {std::pair{&before.d0, &fitted.d0}, std::pair{&before.log_gain, &fitted.log_gain}})
+      for (std::size_t k = 0; k < a->coefficient.size(); ++k)
+        if (std::isfinite(b->standard_error[k]) &&
+            std::abs(b->coefficient[k] - a->coefficient[k]) > 0.5 * b->standard_error[k])
+          moved = true;
+    if (!moved) return;
+  }
+  result_.field_fit = std::move(fitted);
   if (result_.field_fit.fitted) SolveOnFields();
 }
 

@@ -194,12 +194,17 @@ namespace {
 
 // summary.json's blocks, one per part of the result (SummaryJson).
 
+nlohmann::json FieldTilesJson(const std::vector<FieldTile>& tiles) {
+  nlohmann::json j = nlohmann::json::array();
+  for (const FieldTile& tile : tiles)
+    j.push_back({{"x", tile.x}, {"y", tile.y}, {"w", tile.w}, {"h", tile.h}, {"pixels", tile.pixels},
+                 {"value", NumberOrNull(tile.value)}, {"standard_error", NumberOrNull(tile.standard_error)},
+                 {"open", tile.open}, {"identifiable", tile.identifiable}});
+  return j;
+}
+
 nlohmann::json FieldTestJson(const FieldTest& t) {
-  nlohmann::json tiles = nlohmann::json::array();
-  for (const FieldTile& tile : t.tiles)
-    tiles.push_back({{"x", tile.x}, {"y", tile.y}, {"w", tile.w}, {"h", tile.h}, {"pixels", tile.pixels},
-                     {"value", NumberOrNull(tile.value)}, {"standard_error", NumberOrNull(tile.standard_error)},
-                     {"open", tile.open}, {"identifiable", tile.identifiable}});
+  const nlohmann::json tiles = FieldTilesJson(t.tiles);
   return {{"parameter", t.parameter},
           {"tiles", tiles},
           {"tiles_used", t.tiles_used},
@@ -247,15 +252,6 @@ nlohmann::json FieldFitJson(const FieldFit& f) {
     j["reason"] = f.reason;
     return j;
   }
-  nlohmann::json d0_tiles = nlohmann::json::array(), gain_tiles = nlohmann::json::array();
-  for (std::size_t t = 0; t < f.d0_tiles.size(); ++t) {
-    const FieldTile& d = f.d0_tiles[t];
-    const FieldTile& g = f.gain_tiles[t];
-    d0_tiles.push_back({{"x", d.x}, {"y", d.y}, {"w", d.w}, {"h", d.h}, {"value", NumberOrNull(d.value)},
-                        {"standard_error", NumberOrNull(d.standard_error)}, {"identifiable", d.identifiable}});
-    gain_tiles.push_back({{"x", g.x}, {"y", g.y}, {"w", g.w}, {"h", g.h}, {"value", NumberOrNull(g.value)},
-                          {"standard_error", NumberOrNull(g.standard_error)}});
-  }
   j["d0"] = FieldSurfaceJson(f.d0, "nm");
   j["gain"] = FieldSurfaceJson(f.log_gain, "log g");
   j["roughness"] = f.roughness;
@@ -263,8 +259,8 @@ nlohmann::json FieldFitJson(const FieldFit& f) {
   j["alpha_values"] = f.alpha_values;
   j["alpha_objective"] = f.alpha_objective;
   j["objective_value"] = f.objective;
-  j["d0_tiles"] = d0_tiles;
-  j["gain_tiles"] = gain_tiles;
+  j["d0_tiles"] = FieldTilesJson(f.d0_tiles);
+  j["gain_tiles"] = FieldTilesJson(f.gain_tiles);
   j["model_columns"] = f.model_columns;
   j["newton_iterations"] = f.stencils;
   j["rule"] =
