@@ -414,6 +414,20 @@ FieldCheck CheckFields(const FacetFilmModel& model, const CieData& cie, const Jo
     tg.standard_error = tf.log_gain_se;
     tg.open = std::abs(tf.log_gain - u_fit) > o.gain_half_range;
   }
+  // The tiles share the θm column's chord error, but not exactly (their
+  // tilts differ): the joint fit's systematic resolution of each global is
+  // added in quadrature to every tile's standard error.  Measured: on 16-bit
+  // frames the gain tiles' statistical SE (2e-6) was a third of the
+  // resolution (7e-6), and the test flagged 2 of 20 in-model frames.
+  for (const GlobalProfile& p : fit.profiles) {
+    if (!std::isfinite(p.resolution)) continue;
+    if (p.parameter == "d0_nm") out.d0.systematic = p.resolution;
+    if (p.parameter == "gain") out.gain.systematic = p.resolution / fit.gain;  // in log g
+  }
+  for (FieldTest* test : {&out.d0, &out.gain})
+    for (FieldTile& t : test->tiles)
+      if (std::isfinite(t.standard_error))
+        t.standard_error = std::hypot(t.standard_error, test->systematic);
   TestTiles(out.d0, width, height, o.level, o.detect_d0_nm);
   // The gain's test in log g (a fall-off is a factor); the report in g.
   TestTiles(out.gain, width, height, o.level, o.detect_gain);

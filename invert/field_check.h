@@ -34,6 +34,10 @@
 //     1986) so that grains and correlated noise count as they are.  A tile
 //     that does not converge, or whose D0 leaves ± d0_half_range_nm (the
 //     gain ± gain_half_range in log g) of the joint fit's, is open.
+//     Each tile's standard error then gets the joint fit's systematic
+//     resolution of the global added in quadrature (the θm column's chord
+//     error, which the tiles share but not exactly: on 16-bit frames it is
+//     larger than their statistical error).
 //  4. Per global G ∈ {D0, log g}, a χ² homogeneity test: χ² =
 //     Σ (Ĝ_t − Ḡ)²/SE_t², Ḡ the precision-weighted mean, T − 1 degrees of
 //     freedom; a constant G is rejected at `level`, or when a tile is open
@@ -105,7 +109,8 @@ struct FieldTile {
 
 struct FieldTest {
   std::string parameter;  // "d0_nm", "gain"
-  std::vector<FieldTile> tiles;
+  std::vector<FieldTile> tiles;  // standard_error: the statistical one ⊕ `systematic`
+  double systematic = 0;         // the joint fit's resolution of the global (nm; log g)
   std::size_t tiles_used = 0;  // closed, finite estimates in the test
   std::size_t tiles_identifiable = 0;
   double weighted_mean = std::numeric_limits<double>::quiet_NaN();

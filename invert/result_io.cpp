@@ -207,6 +207,7 @@ nlohmann::json FieldTestJson(const FieldTest& t) {
   const nlohmann::json tiles = FieldTilesJson(t.tiles);
   return {{"parameter", t.parameter},
           {"tiles", tiles},
+          {"systematic", t.systematic},
           {"tiles_used", t.tiles_used},
           {"tiles_identifiable", t.tiles_identifiable},
           {"weighted_mean", NumberOrNull(t.weighted_mean)},
