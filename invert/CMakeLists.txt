@@ -22,6 +22,7 @@ add_library(invert_lib
   model_check.cpp
   noise_model.cpp
   pixel_uncertainty.cpp
+  tilt_scale.cpp
   invert_app.cpp
   map_export.cpp
   node_search.cpp

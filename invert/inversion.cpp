@@ -1469,6 +1469,11 @@ void InversionRun::Statistics() {
       break;
     }
   }
+  if (heights_ && o_.mode == InversionMode::kPaper) {
+    std::vector<std::uint8_t> answered(n);
+    for (std::size_t i = 0; i < n; ++i) answered[i] = result_.mask[i] == kMaskValid;
+    result_.tilt_scale = CheckTiltScale(*heights_, o_.pixel_size_nm, result_.theta_m_deg, answered);
+  }
   if (in_.truth)
     result_.truth = CompareWithTruth(*in_.truth, full_width_, full_height_, image_, result_, white_, result_.camera);
   const TableAxes& ax = table_.axes;

@@ -33,6 +33,7 @@
 #include "invert/node_search.h"
 #include "invert/noise_model.h"
 #include "invert/quantities.h"
+#include "invert/tilt_scale.h"
 #include "invert/truth_compare.h"
 
 namespace filmcolor {
@@ -218,6 +219,9 @@ struct InversionResult {
   std::map<std::string, std::string> table_text_attrs;
   std::map<std::string, double> table_number_attrs;
   double facet_length_nm = 0;  // the L the table assumes (paper eq. 1)
+  // Paper mode with a height map: the colour's |θm| RMS against the map's
+  // tilt RMS over the same pixels (tilt_scale.h; information only).
+  std::optional<TiltScaleCheck> tilt_scale;
   std::string mode_name;
   std::optional<TruthComparison> truth;  // with options.truth_path
   std::optional<OrderCheckResult> order_check;  // when it ran

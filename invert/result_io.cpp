@@ -370,6 +370,18 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
                                 "alone barely tells it (theta_m -> s theta_m, L -> L/s, alpha -> alpha/s^2 leaves the "
                                 "colours almost unchanged), so alpha and the scale of theta_m hold for this L; a table "
                                 "made for another L gives another alpha and theta_m scale with the same residual"}};
+  if (const auto& t = r.tilt_scale)
+    j["facet_length"]["height_map"] = {
+        {"pixels", t->pixels},
+        {"colour_theta_m_rms_deg", NumberOrNull(t->colour_theta_rms_deg)},
+        {"height_tilt_rms_deg", NumberOrNull(t->height_tilt_rms_deg)},
+        {"ratio", NumberOrNull(t->ratio)},
+        {"height_tilt_resolution_deg", NumberOrNull(t->height_tilt_resolution_deg)},
+        {"map_resolves_tilts", t->map_resolves_tilts},
+        {"specimen_tilt_deg", t->specimen_tilt_deg},
+        {"note", "information only: the colour's |theta_m| RMS over the height map's tilt RMS on the same pixels, the "
+                 "map's best-fit plane (the specimen's tilt) subtracted first; the two measure tilts at different "
+                 "scales, and where map_resolves_tilts is false the map's tilts are mostly its quantisation"}};
   j["field_check"] = FieldCheckJson(r.field_check);
   j["field_fit"] = FieldFitJson(r.field_fit);
   {

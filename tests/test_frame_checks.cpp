@@ -20,7 +20,9 @@
 #include "invert/invert_files.h"
 #include "invert/inversion.h"
 #include "invert/model_check.h"
+#include "invert/height_analysis.h"
 #include "invert/pixel_uncertainty.h"
+#include "invert/tilt_scale.h"
 #include "lutgen/scene.h"
 #include "lutgen/scene_io.h"
 #include "tests/invert_test_util.h"
@@ -130,6 +132,41 @@ TEST(ModelCheck, MasksBeyondKTimesTheOwnPredictionAndRatiosTheRest) {
   EXPECT_EQ(CheckModel(de, predicted, weight, answered, o, outlier).outlier_pixels, 0u);
   EXPECT_THROW(CheckModelCheckOptions(ModelCheckOptions{0.0, 1.5}), InputError);
   EXPECT_THROW(CheckModelCheckOptions(ModelCheckOptions{5.0, 1.0}), InputError);
+}
+
+// ---- The θm scale against a height map --------------------------------------
+
+TEST(TiltScale, TheSpecimensPlaneIsRemovedAndTheRatioIsTheScale) {
+  // A tilted specimen (slope 0.1 in x, 0.05 in y) carrying a bowl
+  // symmetric about the centre (its own least-squares plane is flat): the
+  // plane is removed, the bowl's stencil tilts remain; colour θm of 1.5 ×
+  // those tilts gives the ratio 1.5.
+  const int W = 41, H = 31;
+  const double pitch = 200.0;
+  HeightMap bowl{W, H, std::vector<float>(static_cast<std::size_t>(W * H))};
+  HeightMap tilted = bowl;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double f = 3.0 * ((x - 20.0) * (x - 20.0) + (y - 15.0) * (y - 15.0));
+      bowl.height_nm[static_cast<std::size_t>(y * W + x)] = static_cast<float>(f);
+      tilted.height_nm[static_cast<std::size_t>(y * W + x)] =
+          static_cast<float>(f + 0.1 * pitch * x + 0.05 * pitch * y);
+    }
+  const NormalMap n = ComputeNormals(bowl, pitch);
+  std::vector<float> theta(n.tilt_deg.size());
+  for (std::size_t i = 0; i < theta.size(); ++i) theta[i] = 1.5f * n.tilt_deg[i];
+  const TiltScaleCheck c = CheckTiltScale(tilted, pitch, theta, std::vector<std::uint8_t>(theta.size(), 1));
+  EXPECT_EQ(c.pixels, theta.size());
+  EXPECT_NEAR(c.ratio, 1.5, 2e-3);
+  EXPECT_NEAR(c.specimen_tilt_deg, RadToDeg(std::atan(std::hypot(0.1, 0.05))), 1e-3);
+  EXPECT_TRUE(c.map_resolves_tilts);
+  // A map quantised to 0.1 µm steps at 200 nm: its resolution, 14°, is
+  // reported and the map does not resolve these tilts.
+  HeightMap coarse = tilted;
+  for (float& h : coarse.height_nm) h = 100.0f * std::round(h / 100.0f);
+  const TiltScaleCheck q = CheckTiltScale(coarse, pitch, theta, std::vector<std::uint8_t>(theta.size(), 1));
+  EXPECT_NEAR(q.height_tilt_resolution_deg, RadToDeg(std::atan(100.0 / 400.0)), 1e-9);
+  EXPECT_FALSE(q.map_resolves_tilts);
 }
 
 // ---- Scenes with the departures ----------------------------------------------

@@ -1,0 +1,43 @@
+// The θm scale against the height map (information only).  The facet
+// length L is an assumption of the table: θm → sθm, L → L/s, α → α/s²
+// leaves the colours almost unchanged, so colour alone does not fix the
+// scale of θm.  A height map measures tilts too — of the macro surface at the
+// map's own resolution, which the paper's colours and height map do not
+// share — so their ratio over the same pixels is reported, not used.
+//
+// The map's best-fit plane (least squares over its finite heights: the
+// specimen's own tilt) is subtracted first; the tilt of what is left is the
+// 5-point stencil's (height_analysis.h ComputeNormals).  ratio = RMS of the
+// colour's |θm| over the answered pixels with a finite map tilt ÷ RMS of
+// that tilt over the same pixels.  The map's tilt resolution, atan(step /
+// (2 p)), p the pixel pitch and step the smallest non-zero height
+// difference between neighbours, is reported with it: where it exceeds a
+// third of the map's RMS tilt, the map's tilts are mostly its quantisation
+// (the default lutgen scene map: 0.1 µm steps at 200 nm, 14°).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "common/core/raster.h"
+
+namespace filmcolor {
+
+struct TiltScaleCheck {
+  std::size_t pixels = 0;
+  double colour_theta_rms_deg = std::numeric_limits<double>::quiet_NaN();
+  double height_tilt_rms_deg = std::numeric_limits<double>::quiet_NaN();
+  double ratio = std::numeric_limits<double>::quiet_NaN();
+  double height_tilt_resolution_deg = std::numeric_limits<double>::quiet_NaN();
+  double specimen_tilt_deg = 0;  // of the subtracted plane
+  bool map_resolves_tilts = false;  // resolution ≤ a third of the map's RMS tilt
+};
+
+// `theta_m_deg` and `answered` (1 where the pixel has an answer) per pixel of
+// the same region as `heights`.
+TiltScaleCheck CheckTiltScale(const HeightMap& heights, double pixel_size_nm, const std::vector<float>& theta_m_deg,
+                              const std::vector<std::uint8_t>& answered);
+
+}  // namespace filmcolor
