@@ -156,6 +156,8 @@ class InversionRun {
   void SweepPaperD0(const FitSample& sample);  // paper mode: the D0 sweep at θm = 0
   void FitPaperJoint();          // paper mode, --d0-method joint: every global at once
   void ApplyWhiteBalance(const Vec3& gains);  // --fit white-balance: the colours at the fitted gains
+  void CheckWhiteBalanceMoves(const FacetFilmModel& base, const FitSample& sample, const FitSample& coarse,
+                              JointFitOptions jo);  // ... and the globals without it
   JointFitSamples JointSamples(std::size_t coarse_pixels) const;  // the joint fit's samples of the colours
   void FitPaperRoughnessGain();  // paper mode: α and the gain at the swept D0
   void RefinePaperD0();          // paper mode: --d0-refine, then α and g again
@@ -610,6 +612,7 @@ void InversionRun::FitPaperJoint() {
   result_.joint_fit = FitJointGlobals(table_, base, cie, sample, coarse, jo);
   result_.joint_fit->clipped_pixels_left_out = clipped_pixels;
   const JointFit& f = *result_.joint_fit;
+  if (f.white_balance_fitted) CheckWhiteBalanceMoves(base, sample, coarse, jo);
   result_.d0_at_table_edge = f.d0_at_edge;
   result_.roughness_at_table_edge = f.roughness_at_edge;
   result_.gain_at_search_bound = f.gain_at_bound;
@@ -640,6 +643,31 @@ void InversionRun::FitPaperJoint() {
   d0_index_ = alpha_index_ = 0;
   gain_ = f.gain;
   timer_.Done("fit_joint");
+}
+
+// --fit white-balance: the fit assumes the profile's matrix.  Where the
+// matrix is wrong (a non-sRGB frame read as sRGB) the gains take up part of
+// the error, lower the residual and move D0 with a narrow interval
+// (measured: D0 111.8 in [111.49, 112.15] for 118).  The same sample is
+// fitted without the white balance; the flag white_balance_moves_globals is
+// set when the two D0 differ by more than their intervals' half-widths
+// combined, or a gain is more than 10 % from 1.
+void InversionRun::CheckWhiteBalanceMoves(const FacetFilmModel& base, const FitSample& sample,
+                                          const FitSample& coarse, JointFitOptions jo) {
+  const JointFit& with = *result_.joint_fit;
+  jo.fit_white_balance = false;
+  const JointFit without = FitJointGlobals(table_, base, Cie(), sample, coarse, jo);
+  const auto half_width = [](const JointFit& fit) {
+    for (const GlobalProfile& p : fit.profiles)
+      if (p.parameter == "d0_nm") return 0.5 * (p.hi - p.lo);
+    return 0.0;
+  };
+  WhiteBalanceCheck& c = result_.white_balance_check.emplace();
+  c.d0_without_nm = without.d0_nm;
+  c.d0_with_nm = with.d0_nm;
+  c.combined_half_width_nm = half_width(with) + half_width(without);
+  c.largest_gain_change = std::max({std::abs(with.white_balance[0] - 1), std::abs(with.white_balance[2] - 1)});
+  c.moves_globals = std::abs(with.d0_nm - without.d0_nm) > c.combined_half_width_nm || c.largest_gain_change > 0.10;
 }
 
 // The fitted white-balance gains into the camera, and every distinct

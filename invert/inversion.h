@@ -169,6 +169,14 @@ struct AmbiguityResult {
   std::vector<float> gap_de00, alternative_theta_m_deg, alternative_thickness_nm, alternative_d0_nm;
 };
 
+// --fit white-balance: the same sample fitted without it (the fit assumes
+// the profile's matrix; a wrong matrix is partly taken up by the gains).
+struct WhiteBalanceCheck {
+  double d0_with_nm = 0, d0_without_nm = 0, combined_half_width_nm = 0;
+  double largest_gain_change = 0;  // max |w − 1| of w_R, w_B
+  bool moves_globals = false;      // |ΔD0| beyond the combined half-widths, or a gain 10 % from 1
+};
+
 struct InversionResult {
   int width = 0, height = 0;  // of the inverted region
   Roi region;                  // in the input image's pixels
@@ -222,6 +230,7 @@ struct InversionResult {
   // Paper mode with a height map: the colour's |θm| RMS against the map's
   // tilt RMS over the same pixels (tilt_scale.h; information only).
   std::optional<TiltScaleCheck> tilt_scale;
+  std::optional<WhiteBalanceCheck> white_balance_check;  // with fit_white_balance
   std::string mode_name;
   std::optional<TruthComparison> truth;  // with options.truth_path
   std::optional<OrderCheckResult> order_check;  // when it ran

@@ -392,8 +392,19 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
         {"d0_not_constant", f.ran && f.d0.identifiable && f.d0.not_constant},
         {"d0_field_not_identifiable", f.ran && !f.d0.identifiable},
         {"illumination_not_uniform", f.ran && f.gain.not_constant},
-        {"illumination_field_not_identifiable", f.ran && !f.gain.identifiable}};
+        {"illumination_field_not_identifiable", f.ran && !f.gain.identifiable},
+        {"white_balance_moves_globals", r.white_balance_check && r.white_balance_check->moves_globals}};
   }
+  if (const auto& w = r.white_balance_check)
+    j["white_balance_check"] = {
+        {"d0_with_nm", w->d0_with_nm},
+        {"d0_without_nm", w->d0_without_nm},
+        {"combined_half_width_nm", w->combined_half_width_nm},
+        {"largest_gain_change", w->largest_gain_change},
+        {"moves_globals", w->moves_globals},
+        {"note", "the white-balance fit assumes the camera profile's matrix: where D0 with and without it differ by "
+                 "more than their intervals combined, or a gain is more than 10 % from 1, the gains are likely "
+                 "taking up a wrong matrix (calibrate the camera instead)"}};
   j["search_points"] = r.search_points;
   j["table_nodes_read"] = r.table_nodes_read;
   const CameraProfileRecord camera = RecordOf(o.camera);

@@ -25,6 +25,7 @@
 #include "invert/tilt_scale.h"
 #include "lutgen/scene.h"
 #include "lutgen/scene_io.h"
+#include "tests/camera_test_util.h"
 #include "tests/invert_test_util.h"
 
 namespace filmcolor {
@@ -194,7 +195,8 @@ class FrameChecks : public ::testing::Test {
 
   // A 128² 8-bit frame of 1 DN at the defaults (D0 118, α 30, g 0.8), with
   // `change` applied, inverted at the defaults.
-  FrameRun RenderAndInvert(const std::function<void(SceneOptions&)>& change, std::uint64_t seed = 3) {
+  FrameRun RenderAndInvert(const std::function<void(SceneOptions&)>& change, std::uint64_t seed = 3,
+                           const std::function<void(InversionOptions&)>& adjust = {}) {
     SceneOptions so;
     so.width = so.height = 128;
     so.seed = seed;
@@ -205,7 +207,9 @@ class FrameChecks : public ::testing::Test {
     InversionFiles files;
     files.image = tmp_ / "image.png";
     files.table = table_;
-    r.result = InvertFiles(files, InversionOptions{});
+    InversionOptions o;
+    if (adjust) adjust(o);
+    r.result = InvertFiles(files, o);
     return r;
   }
   static std::filesystem::path dir_;
@@ -354,6 +358,20 @@ TEST_F(FrameChecks, ADzeroGradientIsFittedAndTheTiltsAreNotBent) {
   EXPECT_LT(std::abs(left / static_cast<double>(n_left)), 0.05);
   EXPECT_LT(std::abs(right / static_cast<double>(n_right)), 0.05);
   EXPECT_LT(worst_d0, 0.15);
+}
+
+TEST_F(FrameChecks, AWhiteBalanceFitOnAWrongMatrixIsFlagged) {
+  // A frame of a non-sRGB camera read as sRGB, with --fit white-balance:
+  // the gains take up part of the wrong matrix and D0 moves; flagged.  The
+  // same fit on an sRGB frame (the matrix right, the gains 1) is not.
+  const FrameRun wrong = RenderAndInvert([](SceneOptions& so) { so.camera = StudyCamera(); }, 3,
+                                         [](InversionOptions& o) { o.fit_white_balance = true; });
+  ASSERT_TRUE(wrong.result.white_balance_check.has_value());
+  EXPECT_TRUE(wrong.result.white_balance_check->moves_globals);
+  const FrameRun right = RenderAndInvert([](SceneOptions&) {}, 3, [](InversionOptions& o) { o.fit_white_balance = true; });
+  ASSERT_TRUE(right.result.white_balance_check.has_value());
+  EXPECT_FALSE(right.result.white_balance_check->moves_globals);
+  EXPECT_LT(right.result.white_balance_check->largest_gain_change, 0.02);
 }
 
 }  // namespace
