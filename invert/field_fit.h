@@ -26,7 +26,11 @@
 // g_t re-optimised), clustered by 8 × 8 px block.  At α* the tiles are fitted
 // once more, and each surface is the weighted least-squares fit of the tile
 // estimates (weights 1/SE²), its coefficients' standard errors from
-// (XᵀWX)⁻¹, the tiles' χ² about it reported.  The per-pixel solve then
+// (XᵀWX)⁻¹, the tiles' χ² about it reported.  With both fields, each tile's
+// D0 is fitted once more with its gain held at the gain surface
+// (backfitting: the gain is far better determined, and a tile's own gain
+// takes up part of its D0 change), and the D0 surface is fitted to those.
+// The per-pixel solve then
 // searches each pixel's colour at its own gain on the θm column at its own D0
 // (inversion.h).
 #pragma once
