@@ -166,6 +166,7 @@ class InversionRun {
   void FitFreeGain();            // free mode: the gain over the searched slice
   void BuildQueries();           // the Lab of each query and each pixel's query
   void SolvePixels();            // nearest node and Answer per query
+  std::vector<std::vector<std::uint32_t>> QueriesByColumn() const;  // on a fitted D0 field
   void RefineAnswers();          // --refine outside grain mode
   void PixelUncertainties();     // paper mode: per query, the SD of θm and D from the frame's noise
   void CheckModelFit();          // paper mode: outliers masked, the residual against the noise's prediction
@@ -835,8 +836,7 @@ void InversionRun::SolvePixels() {
   } else {
     // Each query on its own D0 column of the field's table.
     matches_.assign(query_lab_.size(), NodeMatch{});
-    std::vector<std::vector<std::uint32_t>> by_column(table_.axes.nD0());
-    for (std::uint32_t q = 0; q < query_lab_.size(); ++q) by_column[query_column_[q]].push_back(q);
+    const std::vector<std::vector<std::uint32_t>> by_column = QueriesByColumn();
     for (std::size_t id = 0; id < by_column.size(); ++id) {
       if (by_column[id].empty()) continue;
       const SliceNodes column = CollectValidNodes(table_, id, 0);
@@ -873,6 +873,13 @@ void InversionRun::SolvePixels() {
                          kMaskValid};
   }
   timer_.Done("solve_pixels");
+}
+
+// On a fitted D0 field: the queries of each D0 column of table_.
+std::vector<std::vector<std::uint32_t>> InversionRun::QueriesByColumn() const {
+  std::vector<std::vector<std::uint32_t>> by_column(table_.axes.nD0());
+  for (std::uint32_t q = 0; q < query_column_.size(); ++q) by_column[query_column_[q]].push_back(q);
+  return by_column;
 }
 
 // Paper mode with a noise estimate: per query, the SD of θm and D that the
@@ -1265,14 +1272,13 @@ void InversionRun::FindAlternatives() {
   } else {
     // On a fitted D0 field each pixel's D0 is given: its alternatives are
     // on its own column.
-    std::vector<std::vector<std::size_t>> by_column(table_.axes.nD0());
-    for (std::size_t q = 0; q < matches_.size(); ++q) by_column[query_column_[q]].push_back(q);
+    const std::vector<std::vector<std::uint32_t>> by_column = QueriesByColumn();
     for (std::size_t id = 0; id < by_column.size(); ++id) {
       if (by_column[id].empty()) continue;
       const SliceNodes column = CollectValidNodes(table_, id, 0);
       const NodeSearch search(column.lab, column.nodes, o_.search);
       const AlternativeFinder finder(table_, column, search, o_.ambiguity_candidates);
-      const std::vector<std::size_t>& queries = by_column[id];
+      const std::vector<std::uint32_t>& queries = by_column[id];
 #pragma omp parallel for schedule(dynamic, 64)
       for (std::size_t k = 0; k < queries.size(); ++k) find(finder, queries[k]);
     }
