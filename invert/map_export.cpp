@@ -16,9 +16,9 @@ namespace {
 constexpr std::array<ExportFormat, 1> kFormats = {ExportFormat::kTiff};
 
 // Every map an export may hold, in the order of the list in the header.
-constexpr std::array<const char*, 18> kMapNames = {
+constexpr std::array<const char*, 19> kMapNames = {
     "theta_m_deg",        "thickness_nm",           "delta_e00",                "mask",
-    "theta_m_sd_deg",     "thickness_sd_nm",        "predicted_residual_de00",
+    "theta_m_sd_deg",     "thickness_sd_nm",        "predicted_residual_de00",  "exposure_gain",
     "d0_nm",              "roughness",              "tilt_deg",                 "height_nm",
     "ambiguity_gap_de00", "alternative_theta_m_deg", "alternative_thickness_nm", "alternative_d0_nm",
     "order_gap_de00",     "order_ambiguous",        "grain_id"};
@@ -136,6 +136,10 @@ std::vector<ExportedMap> ExportedMaps(const InversionResult& r, std::deque<std::
   if (!r.predicted_residual_de00.empty())
     f32("predicted_residual_de00", "predicted in-model residual RMS dE00 from the frame's noise", "",
         r.predicted_residual_de00, kMasked);
+  if (r.field_fit.fitted) {  // paper mode with a fitted D0 or gain field: D0 and the gain per pixel
+    f32("d0_nm", "macro film thickness D0 of the fitted field at the pixel", "nm", r.d0_nm, kMasked);
+    f32("exposure_gain", "exposure gain g of the fitted field at the pixel", "", r.gain_map, kMasked);
+  }
   if (r.mode_name != "paper") {  // paper mode's D0 and alpha are one value each (the notes)
     f32("d0_nm", "macro film thickness D0 of the answer", "nm", r.d0_nm, kMasked);
     f32("roughness", "lobe exponent alpha of the answer", "", r.roughness, kMasked);

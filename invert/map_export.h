@@ -9,6 +9,7 @@
 //                          predicted_residual_de00: the in-model residual
 //                          the noise predicts (model_check.h)
 //   free and grain modes   d0_nm (nm), roughness (the lobe exponent α)
+//   a fitted field         d0_nm (nm) and exposure_gain per pixel (paper mode)
 //   with a height map      tilt_deg (deg), height_nm (nm)
 //   the ambiguity search   ambiguity_gap_de00, alternative_theta_m_deg,
 //                          alternative_thickness_nm, alternative_d0_nm

@@ -19,6 +19,7 @@
 #include "invert/camera.h"
 #include "invert/invert_files.h"
 #include "invert/inversion.h"
+#include "invert/map_export.h"
 #include "invert/model_check.h"
 #include "invert/height_analysis.h"
 #include "invert/pixel_uncertainty.h"
@@ -358,6 +359,12 @@ TEST_F(FrameChecks, ADzeroGradientIsFittedAndTheTiltsAreNotBent) {
   EXPECT_LT(std::abs(left / static_cast<double>(n_left)), 0.05);
   EXPECT_LT(std::abs(right / static_cast<double>(n_right)), 0.05);
   EXPECT_LT(worst_d0, 0.15);
+  // The fields' maps go to the TIFF export as they are in result.h5.
+  std::deque<std::vector<float>> converted;
+  std::vector<std::string> names;
+  for (const ExportedMap& m : ExportedMaps(r.result, converted)) names.push_back(m.name);
+  for (const char* map : {"d0_nm", "exposure_gain", "predicted_residual_de00"})
+    EXPECT_NE(std::find(names.begin(), names.end(), map), names.end()) << map;
 }
 
 TEST_F(FrameChecks, AWhiteBalanceFitOnAWrongMatrixIsFlagged) {
