@@ -175,7 +175,7 @@ def check(d):
     check_grains(c, d, rep, summ, run, text)
     check_model_comparison(c, d, rep, text)
     check_global_fit(c, d, rep, summ, text)
-    check_frame_checks(c, summ, text)
+    check_frame_checks(c, d, rep, summ, text)
     return c.errors
 
 
@@ -379,7 +379,7 @@ def shown_matches(shown, want):
     return shown == str(want)
 
 
-def check_frame_checks(c, summ, text):
+def check_frame_checks(c, d, rep, summ, text):
     """The frame-checks table against summary.json's model_check, field_check, field_fit, frame_flags, facet_length."""
     if "model_check" not in summ:
         if "<h2>Does the frame fit the model?" in text:
@@ -389,6 +389,11 @@ def check_frame_checks(c, summ, text):
     if shown is None:
         c.fail("report.html has no table 'frame_checks'")
         return
+    fitted_maps = (summ.get("field_fit") or {}).get("fitted", False)
+    if fitted_maps != (rep.get("frame_checks_figure") == "report/frame_checks_fields.png"):
+        c.fail(f"field_fit fitted {fitted_maps} but the report's field-maps figure is {rep.get('frame_checks_figure')}")
+    if fitted_maps:
+        check_listed_figure(c, d, rep, "frame_checks_fields.png")
     m, fc, ff = summ["model_check"], summ.get("field_check") or {}, summ.get("field_fit") or {}
     flags, fl = summ.get("frame_flags") or {}, summ.get("facet_length") or {}
     want = {"facet_length_assumed_nm": fl.get("assumed_nm"), "model_check.ran": m.get("ran"),

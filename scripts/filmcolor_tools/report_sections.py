@@ -218,12 +218,33 @@ def add_global_fit(b, inp):
 
 
 def add_frame_checks(b, inp):
-    """Does the frame fit the model: the outlier mask, the residual ratio, the field check and fit, the facet length."""
+    """Does the frame fit the model: the outlier mask, the residual ratio, the field check and fit, the facet length.
+
+    With a fitted D0 or gain field, its maps (result.h5 ``d0_nm``, ``exposure_gain``) are drawn beside the table.
+    """
     summ = inp.run.summary
     if "model_check" not in summ:
         return
-    b.add_text("Does the frame fit the model?", frame_check_table_html(summ))
     b.block["frame_checks"] = frame_check_cells(summ)
+    res = inp.run.result
+    if not (summ.get("field_fit") or {}).get("fitted") or "d0_nm" not in res or "exposure_gain" not in res:
+        b.add_text("Does the frame fit the model?", frame_check_table_html(summ))
+        return
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.8))
+    nums = {}
+    for ax, key, label in ((axes[0], "d0_nm", "D0 of the fitted field (nm)"),
+                           (axes[1], "exposure_gain", "exposure gain g of the fitted field")):
+        v = np.asarray(res[key], dtype=np.float64)
+        im = ax.imshow(v, cmap="viridis", interpolation="nearest")
+        ax.set_title(label, fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
+        finite = v[np.isfinite(v)]
+        nums[f"{key} range"] = f"{finite.min():.5g}–{finite.max():.5g}" if finite.size else "—"
+    b.block["frame_checks_figure"] = "report/frame_checks_fields.png"
+    b.add_figure("Does the frame fit the model? — the fitted fields", "frame_checks_fields.png", fig, nums,
+                 frame_check_table_html(summ))
 
 
 def add_global_coarse(b, gf):
