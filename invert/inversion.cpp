@@ -170,6 +170,7 @@ class InversionRun {
   void RefineAnswers();          // --refine outside grain mode
   void PixelUncertainties();     // paper mode: per query, the SD of θm and D from the frame's noise
   void CheckModelFit();          // paper mode: outliers masked, the residual against the noise's prediction
+  void SolveAndCheck();          // SolvePixels, RefineAnswers, PixelUncertainties, CheckModelFit, in order
   bool RefitWithoutOutliers();   // paper mode, joint fit: the globals again without the outliers, if many
   void CheckFrameFields();       // paper mode, joint fit: D0 and the gain tile by tile (field_check.h)
   void FitFrameFields();         // ... and the D0 and gain fields they call for (field_fit.h)
@@ -271,10 +272,7 @@ InversionResult InversionRun::Run() {
   FitGlobals();
   PredictNoiseDeltaE00();
   BuildQueries();
-  SolvePixels();
-  RefineAnswers();
-  PixelUncertainties();
-  CheckModelFit();
+  SolveAndCheck();
   CheckFrameFields();
   FitFrameFields();
   // The outliers of a frame that needed a field were found against the
@@ -937,6 +935,16 @@ void InversionRun::PixelUncertainties() {
   timer_.Done("pixel_uncertainty");
 }
 
+// The per-pixel solve and what follows it on the same queries: run once,
+// and again after the globals are refitted without outliers or a field is
+// fitted.
+void InversionRun::SolveAndCheck() {
+  SolvePixels();
+  RefineAnswers();
+  PixelUncertainties();
+  CheckModelFit();
+}
+
 // Paper mode with a noise estimate (model_check.h): answers farther from the
 // column than --outlier-k of their predicted residuals are masked outliers
 // (no answer, their ΔE00 kept); the kept ones' residual ratio.
@@ -1006,10 +1014,7 @@ bool InversionRun::RefitWithoutOutliers() {
   result_.gain_fit = gain_;
   PredictNoiseDeltaE00();
   BuildQueries();
-  SolvePixels();
-  RefineAnswers();
-  PixelUncertainties();
-  CheckModelFit();
+  SolveAndCheck();
   result_.model_check.refitted_without_outliers = first_outliers;
   return true;
 }
@@ -1158,10 +1163,7 @@ void InversionRun::SolveOnFields() {
   search_ = std::make_shared<const NodeSearch>(slice_.lab, slice_.nodes, o_.search);
   result_.search_points = search_->point_count();
   timer_.Done("field_columns");
-  SolvePixels();
-  RefineAnswers();
-  PixelUncertainties();
-  CheckModelFit();
+  SolveAndCheck();
   // The maps' gain per pixel; the globals at the field's centre.
   result_.gain_map.assign(n, kNan);
   for (std::size_t i = 0; i < n; ++i)
