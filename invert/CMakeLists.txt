@@ -17,6 +17,7 @@ add_library(invert_lib
   inversion.cpp
   invert_files.cpp
   joint_fit.cpp
+  clip_censoring.cpp
   field_check.cpp
   field_fit.cpp
   model_check.cpp

@@ -143,7 +143,7 @@ struct CliSettings {
   std::string out_dir, mode = "paper", roi, gain = "auto", search = "certified", d0, roughness, max_de,
               certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
-  std::string noise_bias = "on", saturation_level = "0";
+  std::string noise_bias = "on", near_clip = "on", saturation_level = "0";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
   std::string field_check = "on", d0_field = "auto", gain_field = "auto";
   std::string quicklooks = "basic", export_formats = "none";
@@ -284,6 +284,15 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "Joint fit: correct D0, roughness and gain for the bias that the frame's noise gives a "
                  "distance objective (first-order SIMEX with the noise estimated from the frame), or off")
       ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
+  app.add_option("--near-clip", c.near_clip,
+                 "Joint fit: leave out the colours whose model code lies within --near-clip-margin noise SDs of 0 "
+                 "or full scale (the observed clip alone biases the pixels kept just below it), or off")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
+  app.add_option("--near-clip-margin", c.o.joint.clip_margin_sigmas,
+                 "Joint fit: the margin of --near-clip in noise SDs of the frame")
+      ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
   app.add_option("--interval-de", c.o.joint.interval_min_de,
                  "Joint fit: an optional floor: a value is also inside its interval while its objective rise is at "
@@ -476,6 +485,7 @@ void ApplySettings(CliSettings& c) {
   c.o.d0_method = c.d0_method == "sweep" ? InversionOptions::D0Method::kSweep : InversionOptions::D0Method::kJoint;
   c.o.joint.objective = c.fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
   c.o.joint.noise_bias_correction = c.noise_bias == "on";
+  c.o.joint.censor_near_clipping = c.near_clip == "on";
   if (c.saturation_level == "auto") {
     c.o.saturation_level.reset();
   } else {

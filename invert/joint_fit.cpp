@@ -24,6 +24,7 @@
 #include "common/core/units.h"
 #include "invert/brent_minimum.h"
 #include "invert/camera.h"
+#include "invert/clip_censoring.h"
 #include "invert/nelder_mead.h"
 
 namespace filmcolor {
@@ -239,11 +240,11 @@ std::pair<double, std::uint32_t> BestNode(const Vec3& lab, const ColumnColours& 
 // Lab (at the table's θm step the curve's sagitta is far below the
 // colours' noise), the pixel projected onto the two segments beside its best
 // node in the CIEDE2000 metric linearised there (Q, with B its bilinear
-// form: t* = B(p − m, s)/Q(s)), which lowers ΔE00² by B²/Q(s):
-//   ΔE00 ≈ sqrt(ΔE00(p, m)² − max over the two segments of B²/Q(s)),
-// anchored at the exact ΔE00 of the node.  This makes the minimum over θm
-// continuous, so that the objective has no ripple at the θm step when many
-// pixels share a colour (every facet flat), at no extra ΔE00 evaluation.
+// form: t* = B(p − m, s)/Q(s)), and the exact ΔE00 to that point of each
+// segment; the least of these and the node's.  This makes the minimum over
+// θm continuous, so that the objective has no ripple at the θm step when
+// many pixels share a colour (every facet flat), at up to two ΔE00
+// evaluations more per pixel.
 double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates, bool far_exhaustive,
                       std::vector<float>& q) {
   const auto [e_node, j] = BestNode(lab, column, candidates, far_exhaustive, q);
@@ -254,7 +255,15 @@ double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidat
     return wL * u[0] * v[0] + qaa * u[1] * v[1] + 0.5 * qab * (u[1] * v[2] + u[2] * v[1]) + qbb * u[2] * v[2];
   };
   const Vec3 dp{lab[0] - m[0], lab[1] - m[1], lab[2] - m[2]};
-  double reduction = 0;
+  // Each chord's nearest point in the metric linearised at the node, then
+  // the exact ΔE00 there: an upper bound on the distance to the chord, and
+  // within a few per cent of it (test_joint_fit).  (The residual once
+  // subtracted the linearised chord gain from the exact e_node²: where the
+  // two metrics disagreed by more than that gain it read 0, so pixels
+  // 0.4 ΔE00 off the column lay on it at some globals and not at others —
+  // holes in the objective that the local search fell into, and fits of
+  // one sample that spread 2–3 times their standard errors.)
+  double best = e_node;
   for (const long side : {-1L, 1L}) {
     const long k = static_cast<long>(j) + side;
     if (k < 0 || k >= static_cast<long>(column.size())) continue;
@@ -266,9 +275,9 @@ double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidat
     const double len2 = bilinear(seg, seg), b = bilinear(dp, seg);
     if (!(len2 > 0) || !(b > 0)) continue;  // the projection falls outside this segment
     const double t = std::min(1.0, b / len2);
-    reduction = std::max(reduction, t * (2 * b - t * len2));
+    best = std::min(best, DeltaE2000(lab, {m[0] + t * seg[0], m[1] + t * seg[1], m[2] + t * seg[2]}));
   }
-  return std::sqrt(std::max(0.0, e_node * e_node - reduction));
+  return best;
 }
 
 void AddNode(ColumnColours& c, const Vec3& lab, std::uint32_t theta_index, const ScreenMetric& m) {
@@ -727,6 +736,9 @@ struct ProfileAxis {
 struct ProfilePoint {
   double value, objective;
   PairedStats stats;
+  // Another fitted global sat at its search box's bound there (a table's
+  // edge): the rise may be the bound's, not the data's.
+  bool others_at_bound = false;
 };
 
 // The held global as a constraint on the search step d: d = A y + Δ·b with y
@@ -812,7 +824,8 @@ class JointFitRun {
     return fit_;
   }
 
-  JointFit Run() {
+  // Steps 1 and 2: the optimum, without its intervals (Finish adds them).
+  JointFit Locate() {
     auto t0 = Clock::now();
     const std::vector<std::size_t> starts = CoarseGrid();
     fit_.coarse_s = SecondsSince(t0);
@@ -822,8 +835,53 @@ class JointFitRun {
     LocalRefinement(starts);
     fit_.local_s = SecondsSince(t0);
     fit_.local_evaluations = fit_.evaluations - fit_.coarse_evaluations;
+    return fit_;
+  }
 
-    t0 = Clock::now();
+  // Step 2 again from another sample's optimum (`located`: Locate on a
+  // larger sample, whose coarse grid this fit reports as its own), then
+  // step 3.  Used after colours near a clip are left out (clip_censoring.h):
+  // the optimum moves by a few standard errors, well inside one coarse cell.
+  JointFit FinishFrom(const JointFit& located) {
+    const auto t0 = Clock::now();
+    fit_.coarse_d0_nm = located.coarse_d0_nm;
+    fit_.coarse_roughness = located.coarse_roughness;
+    fit_.coarse_objective = located.coarse_objective;
+    fit_.coarse_gain = located.coarse_gain;
+    fit_.coarse_colours = located.coarse_colours;
+    fit_.coarse_s = located.coarse_s;
+    fit_.coarse_evaluations = located.coarse_evaluations;
+    fit_.start_objective = located.start_objective;
+    for (double v : located.coarse_d0_nm) cd0_.push_back(NearestIndex(ax_.d0_nm, v));
+    for (double v : located.coarse_roughness) ca_.push_back(NearestIndex(ax_.roughness, v));
+    SetUpLocalSearch();
+    Globals g = fixed_;
+    if (fitted_.d0) g.d0_nm = located.d0_nm;
+    if (fitted_.alpha) g.alpha = located.roughness;
+    if (fitted_.gain) g.gain = located.gain;
+    if (fitted_.film) g.p = located.film_parameter;
+    if (fitted_.wr) g.wr = located.white_balance[0];
+    if (fitted_.wb) g.wb = located.white_balance[2];
+    active_ = &subsample_;
+    g = LocalSearch(g, fixed_, 0.5, kNearEvaluations).first;
+    active_ = &prepared_;
+    auto [g1, f1] = LocalSearch(g, fixed_, 0.25, 60);
+    auto [g2, f2] = LocalSearch(g1, fixed_, 0.25, 40);  // a short restart, as in step 2
+    if (f2 > f1) {
+      g2 = g1;
+      f2 = f1;
+    }
+    SetOptimum(g2, f2);
+    fit_.local_s = located.local_s + SecondsSince(t0);
+    fit_.local_evaluations = located.local_evaluations + fit_.evaluations;
+    fit_.evaluations += located.evaluations;
+    return Finish();
+  }
+
+  // Step 3 at the optimum of Locate or FinishFrom: the profiles, intervals
+  // and the noise-bias correction.
+  JointFit Finish() {
+    const auto t0 = Clock::now();
     Profiles();
     // A profile point below the optimum means the local search stopped in a
     // shallow side basin of a flat valley (seen on a scene with 86 % of its
@@ -1108,28 +1166,30 @@ class JointFitRun {
     std::vector<double> s, tol;
     if (fitted_.film) {
       s.push_back(scale * 0.01);
-      tol.push_back(2e-4);
+      tol.push_back(5e-5);
     }
     if (fitted_.d0) {
       const double n = fitted_.film ? source_.FilmIndex550(g.p) : 1.0;
       s.push_back(scale * n * std::max(0.25, 0.5 * d0_cell_));
-      tol.push_back(n * 0.02);
+      tol.push_back(n * 0.005);
     }
     if (fitted_.alpha) {
       s.push_back(scale * std::max(0.5, 0.5 * a_cell_));
-      tol.push_back(0.1);
+      tol.push_back(0.025);
     }
     if (fitted_.gain) {
       s.push_back(scale * 0.03);
-      tol.push_back(5e-4);
+      tol.push_back(1.25e-4);
     }
     for (const bool w : {fitted_.wr, fitted_.wb})
       if (w) {  // log w_R, log w_B, as log g
         s.push_back(scale * 0.03);
-        tol.push_back(5e-4);
+        tol.push_back(1.25e-4);
       }
-    // The tolerances are a tenth of the typical interval half-widths
-    // (0.25 nm, 1, 0.3 % on 256² scenes), so stopping there moves no answer.
+    // The tolerances are about a third of a standard error of a 4096-pixel
+    // 8-bit frame (0.018 nm, 0.06, 0.02 % in g), and the Newton steps
+    // polish from there; at four times these (the tolerances before), fits
+    // of one sample from other starts stopped a few standard errors apart.
     return std::make_pair(s, tol);
   }
   // Nelder–Mead over the fitted coordinates from `start`, the others from
@@ -1305,6 +1365,24 @@ class JointFitRun {
       if ((p.parameter == "white_balance_r" || p.parameter == "white_balance_b") && p.identifiable_lo > 0)
         p.identifiable = p.identifiable && 0.5 * std::log(p.identifiable_hi / p.identifiable_lo) <=
                                                std::log1p(o_.white_balance_identifiable_width);
+    // Where the quadratic model has no positive definite Hessian (a flat
+    // direction of the objective) and one global is not identifiable, no
+    // global is: each lies wherever that global's valley put it, and a
+    // profile, local, need not follow the valley (an all-flat frame: D0 at
+    // 100 nm for 118, α 13.9 in [11.3, 14.9] for 30, its profile rising
+    // beyond 19 where the valley had turned away).  Those the rule adds
+    // report the whole search range, open, as their range.
+    const bool any_unidentified = std::any_of(fit_.profiles.begin(), fit_.profiles.end(),
+                                              [](const GlobalProfile& p) { return !p.identifiable; });
+    if (any_unidentified && InverseHessian().empty())
+      for (std::size_t i = 0; i < fit_.profiles.size() && i < axes.size(); ++i) {
+        GlobalProfile& p = fit_.profiles[i];
+        if (!p.identifiable) continue;
+        p.identifiable = false;
+        p.identifiable_lo = axes[i].lo;
+        p.identifiable_hi = axes[i].hi;
+        p.identifiable_lo_open = p.identifiable_hi_open = true;
+      }
     // A global the data cannot pin reports its identifiability range as its
     // interval: the statistical one is then narrow around an optimum that
     // small systematic effects placed.
@@ -1335,12 +1413,17 @@ class JointFitRun {
     x_best_ = Encode(best_, all_);
     const std::size_t nx = x_best_.size();
     std::vector<double> hx;
-    if (all_.film) hx.push_back(film_model_ == FilmIndexModel::kScale ? 0.0025 : 0.01);
-    if (all_.d0) hx.push_back(0.25 * (all_.film ? source_.FilmIndex550(best_.p) : 1.0));
-    if (all_.alpha) hx.push_back(1.0);
-    if (all_.gain) hx.push_back(0.005);
-    if (all_.wr) hx.push_back(0.005);
-    if (all_.wb) hx.push_back(0.005);
+    // Steps of about 6–10 standard errors of a 4096-pixel 8-bit frame.  At
+    // 2.5 times these a pixel's colour moves by about its noise distance,
+    // where a distance is no longer quadratic: the secant scores and
+    // curvature were too flat and the standard errors of α and g 20 % low
+    // (a Monte Carlo over noise draws, test_joint_fit).
+    if (all_.film) hx.push_back((film_model_ == FilmIndexModel::kScale ? 0.001 : 0.004));
+    if (all_.d0) hx.push_back(0.1 * (all_.film ? source_.FilmIndex550(best_.p) : 1.0));
+    if (all_.alpha) hx.push_back(0.4);
+    if (all_.gain) hx.push_back(0.002);
+    if (all_.wr) hx.push_back(0.002);
+    if (all_.wb) hx.push_back(0.002);
     grad_.assign(nx, 0.0);
     hess_.assign(nx * nx, 0.0);
     hx_ = hx;
@@ -1847,7 +1930,21 @@ class JointFitRun {
     }
     ProfilePoint pt{v, f, PairedDifference(r.delta_e00, at_best.delta_e00, sample_, cap)};
     pt.stats.mean = f - best_f_;  // the objective's own difference (trimmed or mean)
+    pt.others_at_bound = OthersAtBound(g, a.field);
     return pt;
+  }
+
+  // Whether a fitted global other than `held` lies at its search box's bound
+  // (within 1 % of a coarse cell, the edge flags' rule).
+  bool OthersAtBound(const Globals& g, double Globals::*held) const {
+    const auto near = [](double v, double bound, double scale) { return std::abs(v - bound) <= 0.01 * scale; };
+    if (fitted_.d0 && held != &Globals::d0_nm && ax_.nD0() > 1 &&
+        (near(g.d0_nm, d0_lo_, d0_cell_) || near(g.d0_nm, d0_hi_, d0_cell_)))
+      return true;
+    if (fitted_.alpha && held != &Globals::alpha && ax_.nAlpha() > 1 &&
+        (near(g.alpha, a_lo_, a_cell_) || near(g.alpha, a_hi_, a_cell_)))
+      return true;
+    return fitted_.gain && held != &Globals::gain && (g.gain < 1.01 * kGainSearchLo || g.gain > 0.99 * kGainSearchHi);
   }
 
   // A profile point re-optimised from `start` by a short Nelder–Mead on the
@@ -1972,6 +2069,14 @@ class JointFitRun {
       for (const ProfilePoint& pt : pts) {
         const double level = systematic ? o_.identifiable_de : IntervalLevelAt(pt.stats);
         const double r = level > 0 ? pt.stats.mean / level : (pt.stats.mean > 0 ? kInf : 0.0);
+        // A rise where another global is held at a table's edge tells
+        // nothing of this one: its identifiability range stays open there
+        // (an all-flat frame: D0 at the table's start, α's profile rose only
+        // because D0 could not follow it further down).
+        if (systematic && r > 1 && pt.others_at_bound) {
+          open = true;
+          return pt.value;
+        }
         if (r > 1) {
           open = false;
           return std::isinf(r) ? prev_v : prev_v + (pt.value - prev_v) * (1 - prev_r) / (r - prev_r);
@@ -2039,19 +2144,65 @@ class JointFitRun {
   std::vector<double> bias_delta_, bias_sd_;  // NoiseBias: δ₁ and the SD of its mean, search coordinates
 };
 
+// The colours the model at `fit`'s globals puts near a clip
+// (clip_censoring.h), when the options ask for it.
+ClipCensoring CensorAtFit(const Table& table, const FacetFilmModel& model, const CieData& cie,
+                          const FitSample& sample, const JointFit& fit, const JointFitOptions& o) {
+  if (!o.censor_near_clipping) {
+    ClipCensoring none;
+    none.censored.assign(sample.xyz_image.size(), 0);
+    return none;
+  }
+  const Table column = JointFitColumn(model, cie, fit, table.axes.theta_m_deg, o.min_lightness);
+  const Vec3 white{table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
+  const ClipModel at{fit.gain, fit.white_balance_fitted ? fit.white_balance : Vec3{1.0, 1.0, 1.0}};
+  return CensorNearClipping(sample, TableColumnColours(column, 0, 0).lab, white, at, o.camera, o.noise_sigma_dn,
+                            o.clip_margin_sigmas);
+}
+
+JointFit::ClipCensoringSummary ClipCensoringRecord(const ClipCensoring& c, const JointFitOptions& o) {
+  JointFit::ClipCensoringSummary r;
+  r.applied = o.censor_near_clipping;
+  r.colours = c.colours;
+  r.pixels = c.pixels;
+  r.share = c.share;
+  r.margin_sigmas = c.margin_sigmas;
+  return r;
+}
+
 }  // namespace
 
 JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const CieData& cie,
                          const FitSample& sample, const FitSample& coarse_sample, const JointFitOptions& o) {
   CheckJointFitOptions(o);
-  return JointFitRun(table, model, cie, sample, coarse_sample, o).Run();
+  JointFitRun run(table, model, cie, sample, coarse_sample, o);
+  const JointFit located = run.Locate();
+  const ClipCensoring censoring = CensorAtFit(table, model, cie, sample, located, o);
+  if (censoring.colours == 0) {
+    JointFit fit = run.Finish();
+    fit.clip_censoring = ClipCensoringRecord(censoring, o);
+    return fit;
+  }
+  const FitSample kept = WithoutColours(sample, censoring.censored);
+  JointFit fit = JointFitRun(table, model, cie, kept, kept, o).FinishFrom(located);
+  fit.clip_censoring = ClipCensoringRecord(censoring, o);
+  return fit;
 }
 
 JointFit FitJointGlobalsNear(const Table& table, const FacetFilmModel& model, const CieData& cie,
                              const FitSample& sample, const JointFit& start, const JointFitOptions& o) {
   CheckJointFitOptions(o);
   FILMCOLOR_CHECK(!o.fit_film_index && !o.fit_white_balance);
-  return JointFitRun(table, model, cie, sample, sample, o).RunFrom(start);
+  const ClipCensoring censoring = CensorAtFit(table, model, cie, sample, start, o);
+  if (censoring.colours == 0) {
+    JointFit fit = JointFitRun(table, model, cie, sample, sample, o).RunFrom(start);
+    fit.clip_censoring = ClipCensoringRecord(censoring, o);
+    return fit;
+  }
+  const FitSample kept = WithoutColours(sample, censoring.censored);
+  JointFit fit = JointFitRun(table, model, cie, kept, kept, o).RunFrom(start);
+  fit.clip_censoring = ClipCensoringRecord(censoring, o);
+  return fit;
 }
 
 Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,

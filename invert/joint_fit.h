@@ -244,6 +244,11 @@ struct JointFitOptions {
   int noise_bias_replicates = 4;
   double noise_bias_identifiable_ratio = 3.0;
   std::uint64_t noise_bias_seed = 1;
+  // Colours whose model code lies within clip_margin_sigmas noise SDs of 0
+  // or full scale are left out of the fit and step 2 runs again without
+  // them (clip_censoring.h: the observed clip alone biases the kept pixels).
+  bool censor_near_clipping = true;
+  double clip_margin_sigmas = 3.0;
   double mismatch_de = 2.0;  // objective above this: model_mismatch
   int screen_candidates = 8;
   double min_lightness = 1.0;  // model nodes darker than this L* are not candidates (the table's rule)
@@ -321,6 +326,14 @@ struct JointFit {
   double objective_uncorrected = std::numeric_limits<double>::quiet_NaN();  // F at the optimum before the noise-bias correction
   int profile_restarts = 0;  // step 3 found a lower point and the fit moved there (at most 2)
   double coarse_s = 0, local_s = 0, profile_s = 0;                     // wall time per step
+  // The colours the model put near a clip and left out (clip_censoring.h).
+  struct ClipCensoringSummary {
+    bool applied = false;
+    std::size_t colours = 0;
+    double pixels = 0, share = 0;  // sampled pixels left out and their share of the sample
+    double margin_sigmas = 0;
+  };
+  ClipCensoringSummary clip_censoring;
 };
 
 // Throws InputError (naming the quantity) for options out of range.

@@ -117,6 +117,15 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                       {"sample_colours", f.sample_colours},
                       {"coarse_colours", f.coarse_colours},
                       {"clipped_pixels_left_out", f.clipped_pixels_left_out},
+                      {"near_clip_left_out",
+                       {{"applied", f.clip_censoring.applied},
+                        {"colours", f.clip_censoring.colours},
+                        {"sampled_pixels", f.clip_censoring.pixels},
+                        {"share", f.clip_censoring.share},
+                        {"margin_sigmas", f.clip_censoring.margin_sigmas},
+                        {"rule", "colours whose model code (best node of the fitted theta_m column, through the "
+                                 "camera's inverse) lies within margin_sigmas noise SDs of 0 or full scale in a "
+                                 "channel, left out and the fit's step 2 run again without them"}}},
                       {"evaluations", f.evaluations},
                       {"evaluations_coarse", f.coarse_evaluations},
                       {"evaluations_local", f.local_evaluations},

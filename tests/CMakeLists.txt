@@ -51,6 +51,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_quicklook:invert_lib"
   "test_joint_fit:invert_lib"
   "test_noise_model:invert_lib"
+  "test_clip_censoring:invert_lib"
   "test_homogeneity:invert_lib"
   "test_global_fit:invert_lib,lutgen_lib"
   "test_invert_cli:invert_lib,lutgen_lib"

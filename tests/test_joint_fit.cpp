@@ -6,12 +6,14 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <random>
 #include <string>
 
 #include "common/colour/camera_profile.h"
 #include "common/colour/ciede2000.h"
+#include "common/colour/colour.h"
 #include "common/core/errors.h"
 #include "invert/camera.h"
 #include "invert/joint_fit.h"
@@ -180,17 +182,14 @@ SyntheticSamples RenderSyntheticSamples(const FacetFilmModel& model, const CieDa
 
 TEST(JointFit, DefaultPathIsBitIdenticalToTheStoredValues) {
   // The joint fit without the white balance on a fixed synthetic sample,
-  // against the numbers the code gave before the white-balance fit existed
-  // (commit 5b80682, printed with %a on the project's platform: Debian 12,
-  // GCC 12, x86-64; the same with 1 and 2 threads).  Every evaluation, the
-  // coarse grid and the intervals are compared exactly: the white balance
-  // adds branches beside the default path, never arithmetic inside it.  (A
-  // change of compiler or libm may move the last bits; then recompute them
-  // at that commit.)  The globals, the evaluations up to the profiles and
-  // the coarse grid are still those of 5b80682; the intervals are those of
-  // the interval rule at a stated level (rise ≤ (z/2)·SE, clustered SE, no
-  // floor), and the 7 evaluations more are step 3's resolution (6) and one
-  // Newton step tried and not taken.
+  // against stored numbers printed with %a on the project's platform
+  // (Debian 12, GCC 12, x86-64; the same with 1 and 2 threads).  Every
+  // evaluation, the coarse grid and the intervals are compared exactly: the
+  // white balance adds branches beside the default path, never arithmetic
+  // inside it.  (A change of compiler or libm may move the last bits.)  The
+  // numbers were recomputed when a pixel's chord distance became the exact
+  // ΔE00 at the chord's point and the difference steps and tolerances were
+  // narrowed (574 evaluations, 626 before).
   const CieData cie = LoadCieData();
   const Table& table = filmcolor_test::FixtureTable();
   const FacetFilmModel model = ModelFromTable(table, cie);
@@ -198,22 +197,22 @@ TEST(JointFit, DefaultPathIsBitIdenticalToTheStoredValues) {
   ASSERT_EQ(s.sample.xyz_image.size(), 2230u);
   ASSERT_EQ(s.coarse.xyz_image.size(), 251u);
   const JointFit f = FitJointGlobals(table, model, cie, s.sample, s.coarse, JointFitOptions{});
-  EXPECT_EQ(f.evaluations, 626);
+  EXPECT_EQ(f.evaluations, 574);
   EXPECT_EQ(f.newton_steps, 0);
-  EXPECT_EQ(f.local_evaluations, 184);
-  EXPECT_EQ(f.d0_nm, 0x1.d5232a1b00078p+6);  // 117.28434030711821
-  EXPECT_EQ(f.roughness, 0x1.afc896dd9a55p+4);
-  EXPECT_EQ(f.gain, 0x1.b33ddff07b994p-1);
-  EXPECT_EQ(f.objective, 0x1.074214700ab22p-2);
-  EXPECT_EQ(f.start_objective, 0x1.98ae8ede5f021p-2);
+  EXPECT_EQ(f.local_evaluations, 165);
+  EXPECT_EQ(f.d0_nm, 0x1.d516c3fc9ae38p+6);  // 117.2722
+  EXPECT_EQ(f.roughness, 0x1.b1118baea3455p+4);
+  EXPECT_EQ(f.gain, 0x1.b2e79341fc7b3p-1);
+  EXPECT_EQ(f.objective, 0x1.fc6d902864613p-3);
+  EXPECT_EQ(f.start_objective, 0x1.967bbb021cd75p-2);
   double coarse_sum = 0;
   for (double v : f.coarse_objective)
     if (std::isfinite(v)) coarse_sum += v;
-  EXPECT_EQ(coarse_sum, 0x1.2fff989bd524dp+6);
+  EXPECT_EQ(coarse_sum, 0x1.2fc9ee77e6837p+6);
   const std::map<std::string, std::array<double, 2>> intervals = {
-      {"d0_nm", {0x1.d48553d555c4fp+6, 0x1.d5734dc96f13cp+6}},
-      {"roughness", {0x1.ad2461aed858cp+4, 0x1.b2848d0ce992fp+4}},
-      {"gain", {0x1.b2cd15fb967afp-1, 0x1.b37f4dcdeff2p-1}}};
+      {"d0_nm", {0x1.d4f1fa07a9347p+6, 0x1.d540c89a5b293p+6}},
+      {"roughness", {0x1.aeca6d034b222p+4, 0x1.b35ead32de9dp+4}},
+      {"gain", {0x1.b2b87c6046bc4p-1, 0x1.b31b7bc13e0c8p-1}}};
   ASSERT_EQ(f.profiles.size(), 3u);
   for (const GlobalProfile& p : f.profiles) {
     ASSERT_EQ(intervals.count(p.parameter), 1u) << p.parameter;
@@ -326,6 +325,111 @@ TEST(JointFitOptions, WhiteBalanceRefusesFixedGainsAndBadRanges) {
   for (const int k : {0, 1, 3, 9}) {
     o.white_balance_grid = k;
     EXPECT_EQ(JointFitOptionsMessage(o), "") << k;
+  }
+}
+
+}  // namespace
+}  // namespace filmcolor
+
+namespace filmcolor {
+namespace {
+
+TEST(BestResiduals, ChordDistanceIsTheExactDistanceToTheChord) {
+  // A pixel's residual is its distance to the column's polyline: the best
+  // node, then the chord to a θm neighbour.  Against an independent
+  // computation, the exact ΔE00 to 2001 points along each chord of the
+  // column, for pixels 0.05–1.5 ΔE00 off the column.  (The residual once
+  // subtracted the linearised metric's chord gain from the exact node
+  // distance, which read 0 for pixels 0.4 ΔE00 away: holes in the
+  // objective.)
+  const CieData cie = LoadCieData();
+  const Table& table = filmcolor_test::FixtureTable();
+  const FacetFilmModel model = ModelFromTable(table, cie);
+  JointFit at;
+  at.d0_nm = 117.3;
+  at.roughness = 27.0;
+  const Table column = JointFitColumn(model, cie, at, table.axes.theta_m_deg, 1.0);
+  const ColumnColours c = TableColumnColours(column, 0, 0);
+  ASSERT_GT(c.size(), 10u);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  FitSample sample;
+  std::vector<Vec3> labs;
+  for (int k = 0; k < 400; ++k) {
+    const std::size_t j = static_cast<std::size_t>(unit(rng) * static_cast<double>(c.size() - 1));
+    const double t = unit(rng);
+    Vec3 lab{};
+    for (int q = 0; q < 3; ++q) lab[q] = c.lab[j][q] + t * (c.lab[j + 1][q] - c.lab[j][q]);
+    const double r = 0.05 + 1.45 * unit(rng);
+    Vec3 dir{unit(rng) - 0.5, unit(rng) - 0.5, unit(rng) - 0.5};
+    const double len = std::sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+    for (int q = 0; q < 3; ++q) lab[q] += r * dir[q] / len;
+    labs.push_back(lab);
+    sample.xyz_image.push_back(LabToXyz(lab, SrgbWhiteXyz()));
+    for (double& v : sample.xyz_image.back()) v /= 100.0;
+    sample.weight.push_back(1.0);
+  }
+  const SampleResiduals r = BestResiduals(PrepareSample(sample, SrgbWhiteXyz()), c, 1.0, 8, 1);
+  double worst = 0;
+  for (std::size_t i = 0; i < labs.size(); ++i) {
+    double exact = std::numeric_limits<double>::infinity();
+    for (std::size_t j = 0; j + 1 < c.size(); ++j) {
+      if (c.theta_index[j + 1] != c.theta_index[j] + 1) continue;
+      for (int m = 0; m <= 2000; ++m) {
+        const double t = m / 2000.0;
+        Vec3 p{};
+        for (int q = 0; q < 3; ++q) p[q] = c.lab[j][q] + t * (c.lab[j + 1][q] - c.lab[j][q]);
+        exact = std::min(exact, DeltaE2000(labs[i], p));
+      }
+    }
+    // The polyline's nearest point lies on a chord next to the best node
+    // almost always; allow 5 % (the linearised metric chooses the point).
+    EXPECT_NEAR(r.delta_e00[i], exact, 0.05 * exact + 1e-6) << i;
+    worst = std::max(worst, std::abs(r.delta_e00[i] - exact) / exact);
+  }
+  EXPECT_LT(worst, 0.05);
+}
+
+TEST(JointFit, StandardErrorsMatchTheSpreadOverNoiseDraws) {
+  // Twenty synthetic samples of one truth (3000 pixels, 1 DN of 8-bit
+  // noise, tilts drawn anew each time): the SD of the fitted globals over
+  // the draws against their mean sandwich standard error.  Before the chord
+  // distance was made exact and the difference steps smaller, the spread
+  // was 2.7 (D0), 1.8 (α) and 1.7 (g) standard errors, from holes in the
+  // objective and too flat secants; now about 1.3–1.5, 1.0 and 1.0.
+  // (The bound on D0 is looser: its spread is still 1.3–1.5 standard
+  // errors, a part not yet explained.)
+  // With 20 draws an SD is known to about ±16 %.
+  const CieData cie = LoadCieData();
+  const Table& table = filmcolor_test::FixtureTable();
+  const FacetFilmModel model = ModelFromTable(table, cie);
+  std::map<std::string, std::vector<double>> fitted, se;
+  for (int d = 0; d < 20; ++d) {
+    const SyntheticSamples s = RenderSyntheticSamples(model, cie, 117.3, 27.0, 0.85, {1, 1, 1}, 3000, 100 + d);
+    const JointFit f = FitJointGlobals(table, model, cie, s.sample, s.coarse, JointFitOptions{});
+    for (const GlobalProfile& p : f.profiles) {
+      fitted[p.parameter].push_back(p.best);
+      se[p.parameter].push_back(p.standard_error);
+    }
+  }
+  const std::map<std::string, double> truth = {{"d0_nm", 117.3}, {"roughness", 27.0}, {"gain", 0.85}};
+  const std::map<std::string, double> max_ratio = {{"d0_nm", 2.0}, {"roughness", 1.4}, {"gain", 1.4}};
+  for (const auto& [name, v] : fitted) {
+    ASSERT_EQ(v.size(), 20u) << name;
+    double mean = 0, var = 0, mean_se = 0;
+    for (double x : v) mean += x / 20.0;
+    for (double x : v) var += (x - mean) * (x - mean) / 19.0;
+    for (double x : se[name]) mean_se += x / 20.0;
+    const double ratio = std::sqrt(var) / mean_se;
+    EXPECT_GT(ratio, 0.6) << name;
+    EXPECT_LT(ratio, max_ratio.at(name)) << name;
+    // The bias of D0 and α (the column's chords, reported as resolution)
+    // is at most about one standard error here; g's is the noise's own
+    // (2.3 standard errors low: these samples carry no codes, so the
+    // noise-bias correction does not run).
+    if (name != "gain") {
+      EXPECT_LT(std::abs(mean - truth.at(name)), 2.0 * mean_se) << name;
+    }
   }
 }
 

@@ -225,6 +225,37 @@ TEST_F(Validation, IntervalsAreTheSandwichWaldIntervalAtTheirLevelAndTheNoiseIsE
   EXPECT_LT(r.result.noise_de00_median, 1.0);
 }
 
+TEST_F(Validation, ColoursNearFullScaleAreLeftOutByTheModelNotByTheirNoise) {
+  // A bright frame (g 0.72): 44 % of its pixels have R ≥ 250 and a third are
+  // clipped at 255.  Leaving out only the observed clips keeps the pixels
+  // just below full scale whose noise was negative: over 16 seeds α came out
+  // 0.51 low (7 standard errors) and g 0.23 % high.  Left out by their model
+  // code (clip_censoring.h) the bias is 0.09 in α and −0.03 % in g.  One
+  // seed, two seeds' margins: the fit without the rule is beyond them.
+  SceneOptions so;
+  so.width = so.height = 192;
+  so.noise_dn = 1.5;
+  so.gain = 0.72;
+  so.d0_nm = 121;
+  so.seed = 101;
+  const auto without = [](InversionOptions& o) { o.joint.censor_near_clipping = false; };
+  const SceneRun plain = RenderAndInvert(dir_, base_table_, so, without);
+  const SceneRun fixed = RenderAndInvert(dir_, base_table_, so);
+  ASSERT_TRUE(plain.result.joint_fit && fixed.result.joint_fit);
+  const JointFit& a = *plain.result.joint_fit;
+  const JointFit& b = *fixed.result.joint_fit;
+  EXPECT_FALSE(a.clip_censoring.applied);
+  EXPECT_TRUE(b.clip_censoring.applied);
+  // A sixth of the sample (the clipped third is masked before it).
+  EXPECT_GT(b.clip_censoring.share, 0.1);
+  EXPECT_LT(b.clip_censoring.share, 0.3);
+  EXPECT_LT(a.roughness, so.roughness - 0.3);
+  EXPECT_NEAR(b.roughness, so.roughness, 0.3);
+  EXPECT_GT(a.gain / so.gain - 1, 1.2e-3);
+  EXPECT_NEAR(b.gain / so.gain - 1, 0.0, 1.0e-3);
+  EXPECT_NEAR(b.d0_nm, so.d0_nm, 0.1);
+}
+
 TEST_F(Validation, FacetsNearTheEscapeCutoff) {
   SceneOptions so;
   so.width = so.height = 48;

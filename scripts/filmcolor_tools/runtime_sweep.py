@@ -197,7 +197,11 @@ def joint_row(setting, table, joint, sweep_run, floor_run, truth):
         iv = (prof.get(name) or {}).get("interval") or [None, None]
         return as_float(iv[0]), as_float(iv[1])
 
-    fitted, swept = fitted_globals(joint), fitted_globals(sweep_run)
+    # The joint fit's own globals (global_fit), which its intervals are
+    # about: where the frame checks fitted a D0 or gain field, the run's
+    # top-level globals are the field's instead.
+    fitted = tuple(as_float(gf.get(k)) for k in ("d0_nm", "roughness", "gain"))
+    swept = fitted_globals(sweep_run)
     th_a, th_b, th_c = truth_theta_rms(joint), truth_theta_rms(sweep_run), truth_theta_rms(floor_run)
     (d0_lo, d0_hi), (a_lo, a_hi), (g_lo, g_hi) = interval("d0_nm"), interval("roughness"), interval("gain")
     secs = joint.fit_seconds or {}
