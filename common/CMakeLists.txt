@@ -50,7 +50,7 @@ target_link_libraries(filmcolor_optics PUBLIC filmcolor_colour PRIVATE filmcolor
 add_library(filmcolor_table table/table.cpp table/axis_lookup.cpp table/table_generator.cpp)
 target_link_libraries(filmcolor_table PUBLIC filmcolor_optics PRIVATE filmcolor_warnings)
 
-add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/hdf5_chunks.cpp io/image_codecs.cpp io/image_io.cpp
+add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/hdf5_chunks.cpp io/hdf5_output_file.cpp io/image_codecs.cpp io/image_io.cpp
                         io/material_file.cpp io/table_io.cpp io/truth_io.cpp)
 target_sources(filmcolor_io PRIVATE io/tiff_writer.cpp)  # calibrated single-map TIFFs (invert --export tiff)
 target_link_libraries(filmcolor_io PUBLIC filmcolor_table PRIVATE filmcolor_warnings yaml-cpp filmcolor_hdf5

@@ -13,6 +13,7 @@
 #include "common/core/errors.h"
 #include "common/core/timing.h"
 #include "common/io/camera_profile_io.h"
+#include "common/io/hdf5_output_file.h"
 #include "common/io/hdf5_util.h"
 #include "common/io/hdf5_writer.h"
 #include "invert/camera.h"
@@ -543,8 +544,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
   AtomicOutput out(path, "result file");
   const Hdf5Writer w(path);
   {
-    const H5Id file = w.Check(H5Fcreate(out.temp_path().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
-                              "the file");
+    Hdf5OutputFile file(out.temp_path(), path);  // first declared: closed after every object in it
     const hid_t f = file.get();
     const std::vector<hsize_t> dims = {static_cast<hsize_t>(r.height), static_cast<hsize_t>(r.width)};
     w.Write(f, "theta_m_deg", dims, r.theta_m_deg);
@@ -645,7 +645,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     for (const auto& [stage, s] : r.timings_s) w.Attr(f, "time_" + stage + "_s", s);
     for (const auto& [k, v] : r.table_text_attrs) w.Attr(f, "table_" + k, v);
     for (const auto& [k, v] : r.table_number_attrs) w.Attr(f, "table_" + k, v);
-    if (file.get() >= 0 && H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) w.Fail("the file");
+    file.Close();
   }
   out.Commit();
 }

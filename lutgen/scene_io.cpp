@@ -7,6 +7,7 @@
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/io/hdf5_output_file.h"
 #include "common/io/hdf5_util.h"
 #include "common/io/hdf5_writer.h"
 #include "common/io/image_io.h"
@@ -46,8 +47,7 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
   AtomicOutput out(path, option);
   const Hdf5Writer w(option + " " + path);
   {
-    H5Id file = w.Check(H5Fcreate(out.temp_path().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
-                        "the file");
+    Hdf5OutputFile file(out.temp_path(), option + " " + path);  // first declared: closed after every object in it
     const hid_t f = file.get();
     const std::vector<hsize_t> dims = {static_cast<hsize_t>(s.height), static_cast<hsize_t>(s.width)};
     const std::vector<hsize_t> grain_dims = {static_cast<hsize_t>(s.grain_theta_m_deg.size())};
@@ -128,7 +128,7 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
     for (const auto& [name, value] : numbers) w.Attr(f, name, value);
     for (const auto& [name, value] : provenance.text) w.Attr(f, name, value);
     for (const auto& [name, value] : provenance.number) w.Attr(f, name, value);
-    if (file.Close() < 0) w.Fail("the file (close)");
+    file.Close();
   }
   out.Commit();
 }

@@ -59,6 +59,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_scene:invert_lib,lutgen_lib"
   "test_validation:invert_lib,lutgen_lib"
   "test_frame_checks:invert_lib,lutgen_lib"
+  "test_output_faults:invert_lib,lutgen_lib"
 )
 set(FILMCOLOR_TESTS)
 foreach(entry IN LISTS FILMCOLOR_TEST_LAYERS)
@@ -86,6 +87,10 @@ add_dependencies(test_huge_pages huge_pages_probe)
 # The probe behind a launcher, as lutgen-core is behind lutgen.
 filmcolor_add_launcher(huge_pages_probe_launcher huge_pages_probe)
 add_dependencies(test_huge_pages huge_pages_probe_launcher)
+# test_lutgen_cli also runs the real program, for what only a process shows
+# (its exit status after HDF5 shuts down).
+target_compile_definitions(test_lutgen_cli PRIVATE FILMCOLOR_LUTGEN_PROGRAM="$<TARGET_FILE:lutgen>")
+add_dependencies(test_lutgen_cli lutgen)
 target_compile_definitions(test_huge_pages PRIVATE FILMCOLOR_HUGE_PAGES_PROBE="$<TARGET_FILE:huge_pages_probe>"
                            FILMCOLOR_HUGE_PAGES_LAUNCHER="$<TARGET_FILE:huge_pages_probe_launcher>")
 

@@ -1,11 +1,15 @@
 // `lutgen` run in-process with temporary files (CLI11's TApp style): the
 // option names other tools rely on, the file it writes, and bad input.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include "lutgen/scene_io.h"
@@ -241,6 +245,26 @@ TEST_F(LutgenCli, HelpAndUnknownOptions) {
   EXPECT_NE(out_.str().find("--nm-per-volt"), std::string::npos);
   EXPECT_NE(Run({"table", "--out", Path("x.h5"), "--bogus"}), 0);
   EXPECT_NE(Run({}), 0);
+}
+
+// The real program on a disk that fills up (a file size limit, its signal
+// ignored, as a full disk fails writes): one line, exit status 1, no file
+// left, and no crash when the HDF5 library shuts down at exit.
+TEST_F(LutgenCli, TableOnAFullDiskFailsWithOneLineAndExitsCleanly) {
+  const std::string out = Path("t.h5"), err = Path("stderr.txt");
+  const std::string command = "trap '' XFSZ; ulimit -f 60; exec '" + std::string(FILMCOLOR_LUTGEN_PROGRAM) +
+                              "' table --out '" + out +
+                              "' --d0 110:126:1 --theta=-10.5:10.5:0.5 --roughness 10:50:10 --quiet 2>'" + err + "'";
+  const int status = std::system(("bash -c \"" + command + "\"").c_str());
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by a signal; status " << status;
+  EXPECT_EQ(WEXITSTATUS(status), 1);
+  std::ifstream in(err);
+  const std::string message((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(std::count(message.begin(), message.end(), '\n'), 1) << message;
+  EXPECT_NE(message.find(out), std::string::npos) << message;
+  EXPECT_NE(message.find("File too large"), std::string::npos) << message;
+  EXPECT_EQ(message.find("infinite loop"), std::string::npos) << message;
+  EXPECT_EQ(FileCount(), 1u) << "only the captured stderr: no table, no temporary file";
 }
 
 }  // namespace

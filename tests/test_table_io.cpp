@@ -30,6 +30,7 @@
 #include "common/table/table.h"
 #include "common/io/read_limits.h"
 #include "common/io/table_io.h"
+#include "tests/hdf5_write_faults_util.h"
 
 namespace filmcolor {
 namespace {
@@ -986,6 +987,24 @@ TEST_F(AtomicOutputTest, TableWriteFailingMidwayLeavesOldTableAndNoTemp) {
   TableSelection sel;
   sel.read_reflectance = true;
   ExpectTablesIdentical(good, ReadTableHdf5(path, sel));
+}
+
+// A full disk at any HDF5 write of a table: one line, the earlier table
+// kept, no temporary file, nothing left open (compressed and not).
+TEST_F(TempDirTest, TableWriteFailingAtEveryWriteIsRefusedCleanly) {
+  const Table t = MakeRandomTable(2, 3, 4, /*with_reflectance=*/true, 3);
+  for (const int deflate : {0, 1}) {
+    SCOPED_TRACE("deflate level " + std::to_string(deflate));
+    fs::create_directories(PathIn("d" + std::to_string(deflate)));
+    const std::string in_folder = PathIn("d" + std::to_string(deflate)) + "/table.h5";
+    TableWriteOptions options;
+    options.deflate_level = deflate;
+    const std::uint64_t writes = ExpectEveryWriteFaultRefused(in_folder, [&] { WriteTableHdf5(t, in_folder, options); });
+    EXPECT_GE(writes, 5u);
+    TableSelection sel;
+    sel.read_reflectance = true;
+    ExpectTablesIdentical(t, ReadTableHdf5(in_folder, sel));
+  }
 }
 
 }  // namespace

@@ -20,6 +20,7 @@
 #include "common/core/input_file.h"
 #include "common/core/text.h"
 #include "common/io/hdf5_chunks.h"
+#include "common/io/hdf5_output_file.h"
 #include "common/io/hdf5_util.h"
 
 namespace filmcolor {
@@ -706,11 +707,9 @@ void WriteTableHdf5(const Table& t, const std::string& path, const TableWriteOpt
   if (opt.deflate_level > 0 && H5Zfilter_avail(H5Z_FILTER_DEFLATE) <= 0)
     writer.Fail("this HDF5 library has no deflate filter; write with deflate level 0");
   {
-    H5Id file = writer.Require(H5Fcreate(output.temp_path().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
-                               H5Fclose, "create " + output.temp_path());
+    Hdf5OutputFile file(output.temp_path(), where);  // first declared: closed after every object in it
     WriteTableContents(writer, file.get(), t);
-    // All objects are closed by now, so this flushes and really closes the file.
-    writer.Require(file.Close(), "close");
+    file.Close();  // every object is closed by now: flushes and releases the file
   }
   output.Commit();
 }
