@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "common/colour/ciede2000.h"
+#include "common/core/nan_order.h"
 #include "common/optics/facet_model.h"
 #include "common/core/units.h"
 
@@ -33,7 +34,7 @@ AlternativeFinder::AlternativeFinder(const Table& table, const SliceNodes& slice
   for (std::size_t i = 0; i < slice.nodes.size(); ++i)
     if (std::isfinite(slice.lab[3 * i])) order_.push_back(i);
   std::stable_sort(order_.begin(), order_.end(),
-                   [&](std::size_t a, std::size_t b) { return slice.lab[3 * a] < slice.lab[3 * b]; });
+                   [&](std::size_t a, std::size_t b) { return NanLastLess(slice.lab[3 * a], slice.lab[3 * b]); });
   for (std::size_t i : order_) sorted_l_.push_back(slice.lab[3 * i]);
 }
 

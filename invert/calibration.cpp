@@ -7,6 +7,7 @@
 
 #include "common/colour/ciede2000.h"
 #include "common/core/errors.h"
+#include "common/core/nan_order.h"
 #include "common/core/statistics.h"
 #include "common/core/text.h"
 #include "invert/brent_minimum.h"
@@ -402,7 +403,7 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
   {
     const std::vector<double> fitted = PatchDeltaE(p, fit_signal, fit_lab, white, o.chart_gain);
     result.least_squares_mean_delta_e00 = Mean(fitted);
-    result.least_squares_max_delta_e00 = *std::max_element(fitted.begin(), fitted.end());
+    result.least_squares_max_delta_e00 = *std::max_element(fitted.begin(), fitted.end(), NanLast{});
   }
   // The corners in another order read the same patches under another name:
   // the chart mirrored left–right, top–bottom, or turned by 180°.  Each such
@@ -497,7 +498,7 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
   for (std::size_t i = 0; i < de.size(); ++i)
     if (!clipped_patch[i]) used_de.push_back(de[i]);
   result.mean_delta_e00 = Mean(used_de);
-  result.max_delta_e00 = *std::max_element(used_de.begin(), used_de.end());
+  result.max_delta_e00 = *std::max_element(used_de.begin(), used_de.end(), NanLast{});
   // A 3 × 3 fit to a ColorChecker typically leaves 1–3 ΔE00.
   if (result.mean_delta_e00 > kChartRefuseDeltaE)
     throw QuantityError(q::kImage, "the fitted profile leaves a mean dE00 of " + FormatNumber(result.mean_delta_e00, 3) +

@@ -7,6 +7,7 @@
 
 #include "common/core/dense_linear.h"
 #include "common/core/errors.h"
+#include "common/core/nan_order.h"
 #include "common/core/statistics.h"
 
 namespace filmcolor {
@@ -244,7 +245,7 @@ FieldFit FitFields(const FacetFilmModel& model, const CieData& cie, const JointF
     }
     const double n = static_cast<double>(by_block.size());
     mean /= n;
-    std::sort(by_block.begin(), by_block.end());
+    std::sort(by_block.begin(), by_block.end(), NanLast{});
     double sum_sq = 0;
     std::size_t count = 0;
     for (std::size_t i = 0; i < by_block.size();) {

@@ -9,6 +9,7 @@
 #include <sstream>
 #include <string>
 
+#include "common/core/nan_order.h"
 #include "common/core/raster.h"
 #include "common/core/errors.h"
 #include "common/core/stencil.h"
@@ -194,7 +195,7 @@ GaussianPair StartAtQuartiles(const std::vector<double>& t, double& sigma_floor)
   const std::size_t n = t.size();
   const double n_d = static_cast<double>(n);
   std::vector<double> sorted = t;
-  std::sort(sorted.begin(), sorted.end());
+  std::sort(sorted.begin(), sorted.end(), NanLast{});
   const auto quantile = [&](double q) {
     const double pos = q * (n_d - 1.0);
     const std::size_t lo = static_cast<std::size_t>(std::floor(pos));

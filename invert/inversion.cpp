@@ -10,6 +10,7 @@
 #include <unordered_map>
 
 #include "common/core/errors.h"
+#include "common/core/nan_order.h"
 #include "common/core/text.h"
 #include "common/core/units.h"
 #include "common/io/image_io.h"
@@ -515,7 +516,7 @@ void InversionRun::PredictNoiseDeltaE00() {
     for (std::size_t c = 0; c < n; c += stride)
       de.emplace_back(PredictedDeltaE00Noise(colours_.rgb[c], result_.noise, decoder, gain_, white_),
                       static_cast<double>(colours_.count[c]));
-    std::sort(de.begin(), de.end());
+    std::sort(de.begin(), de.end(), NanLast{});
     double total = 0;
     for (const auto& [v, w] : de) total += w;
     const auto quantile = [&](double q) {
@@ -1493,7 +1494,7 @@ void InversionRun::Statistics() {
   if (residual_weight.empty())
     throw InputError("every pixel is masked (" + MaskSummary(result_.mask) + "); expected at least one answered pixel");
   result_.mean_delta_e00 = sum / pixels;
-  std::sort(residual_weight.begin(), residual_weight.end());
+  std::sort(residual_weight.begin(), residual_weight.end(), NanLast{});
   // The residual at 0-based rank floor(N/2) of the sorted valid pixels (the
   // upper median for even N).
   const double half = std::floor(pixels / 2);

@@ -17,6 +17,7 @@
 #include "common/colour/ciede2000.h"
 #include "common/core/dense_linear.h"
 #include "common/core/errors.h"
+#include "common/core/nan_order.h"
 #include "common/core/statistics.h"
 #include "common/table/axis_lookup.h"
 #include "common/table/table_generator.h"
@@ -176,14 +177,14 @@ std::pair<double, std::uint32_t> BestNode(const Vec3& lab, const ColumnColours& 
     for (std::size_t j = 0; j < n; ++j)
       if (qq[j] <= limit) all.push_back(static_cast<std::uint32_t>(j));
     std::partial_sort(all.begin(), all.begin() + static_cast<long>(pick.size()), all.end(),
-                      [&](std::uint32_t x, std::uint32_t y) { return qq[x] < qq[y]; });
+                      [&](std::uint32_t x, std::uint32_t y) { return NanLastLess(qq[x], qq[y]); });
     std::copy(all.begin(), all.begin() + static_cast<long>(pick.size()), pick.begin());
     picked = pick.size();
   }
   const std::size_t keep = std::min<std::size_t>(picked, static_cast<std::size_t>(candidates));
   if (keep < picked)
     std::partial_sort(pick.begin(), pick.begin() + static_cast<long>(keep), pick.begin() + static_cast<long>(picked),
-                      [&](std::uint32_t x, std::uint32_t y) { return qq[x] < qq[y]; });
+                      [&](std::uint32_t x, std::uint32_t y) { return NanLastLess(qq[x], qq[y]); });
   picked = keep;
   for (std::size_t c = 0; c < picked; ++c) {
     const double e = DeltaE2000(lab, column.lab[pick[c]]);
@@ -541,7 +542,8 @@ double TrimThreshold(const std::vector<double>& residual, const std::vector<doub
   if (trim <= 0) return kInf;
   std::vector<std::size_t> order(residual.size());
   std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return residual[a] < residual[b]; });
+  std::sort(order.begin(), order.end(),
+            [&](std::size_t a, std::size_t b) { return NanLastLess(residual[a], residual[b]); });
   const double total = std::accumulate(weight.begin(), weight.end(), 0.0);
   double seen = 0;
   for (std::size_t i : order) {
@@ -686,7 +688,7 @@ double RobustMean(const std::vector<double>& residual, const std::vector<double>
   auto lo = e_w.begin(), hi = e_w.end();
   while (hi - lo > 1) {
     const auto mid = lo + (hi - lo) / 2;
-    std::nth_element(lo, mid, hi);
+    std::nth_element(lo, mid, hi, NanLast{});
     double w_low = 0, s_low = 0;  // [lo, mid)
     for (auto it = lo; it != mid; ++it) {
       w_low += it->second;

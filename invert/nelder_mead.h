@@ -16,6 +16,8 @@
 #include <numeric>
 #include <vector>
 
+#include "common/core/nan_order.h"
+
 namespace filmcolor {
 
 struct NelderMeadOptions {
@@ -56,7 +58,7 @@ NelderMeadResult NelderMeadMinimum(F&& f, const std::vector<double>& x0, const s
   };
   for (;;) {
     std::iota(order.begin(), order.end(), 0);
-    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return fv[a] < fv[b]; });
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return NanLastLess(fv[a], fv[b]); });
     const std::size_t best = order[0], worst = order[n], second = order[n - 1];
     bool small = fv[worst] - fv[best] <= options.f_tolerance;
     for (std::size_t i = 0; i <= n && small; ++i)

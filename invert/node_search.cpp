@@ -77,6 +77,7 @@
 #include "common/colour/ciede2000.h"
 #include "common/colour/ciede2000_bound.h"
 #include "common/core/errors.h"
+#include "common/core/nan_order.h"
 
 #include "invert/flann_include.h"
 
@@ -248,8 +249,9 @@ std::array<float, 3> ToFloat(const Vec3& v) {
 // Sorts (match, point) pairs by ΔE00 then node and keeps the first k.
 void SortAndTruncate(std::vector<std::pair<NodeMatch, std::uint32_t>>& found, std::size_t k) {
   std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
-    return a.first.delta_e00 < b.first.delta_e00 ||
-           (a.first.delta_e00 == b.first.delta_e00 && a.first.node < b.first.node);
+    if (NanLastLess(a.first.delta_e00, b.first.delta_e00)) return true;
+    if (NanLastLess(b.first.delta_e00, a.first.delta_e00)) return false;
+    return a.first.node < b.first.node;
   });
   if (found.size() > k) found.resize(k);
 }

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "common/core/errors.h"
+#include "common/core/nan_order.h"
 #include "common/core/statistics.h"
 #include "common/core/text.h"
 #include "common/plot/plot_canvas.h"
@@ -365,7 +366,7 @@ CurveRanges RangesOfCurve(const std::string& path, const std::vector<double>& x,
 
   CurveRanges r;
   if (plot.bars) {
-    std::sort(bar_x.begin(), bar_x.end());
+    std::sort(bar_x.begin(), bar_x.end(), NanLast{});
     double gap = std::numeric_limits<double>::infinity();
     for (std::size_t i = 1; i < bar_x.size(); ++i)
       if (bar_x[i] > bar_x[i - 1]) gap = std::min(gap, bar_x[i] - bar_x[i - 1]);

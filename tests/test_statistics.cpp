@@ -9,11 +9,40 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <utility>
 #include <random>
 #include <vector>
 
 namespace filmcolor {
 namespace {
+
+// NaN among the values: ordered after every number (a plain `<` is no strict
+// weak order then, and the standard algorithms may read past their range).
+TEST(NanLast, SortsEveryNanAfterTheNumbers) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> v;
+  for (int i = 0; i < 200; ++i) v.push_back(i % 3 == 0 ? nan : static_cast<double>((i * 37) % 101));
+  std::sort(v.begin(), v.end(), NanLast{});
+  const auto first_nan = std::find_if(v.begin(), v.end(), [](double x) { return std::isnan(x); });
+  EXPECT_EQ(first_nan - v.begin(), 133);
+  EXPECT_TRUE(std::is_sorted(v.begin(), first_nan));
+  EXPECT_TRUE(std::all_of(first_nan, v.end(), [](double x) { return std::isnan(x); }));
+  EXPECT_FALSE(NanLastLess(nan, nan));
+  EXPECT_TRUE(NanLastLess(1e300, nan));
+  EXPECT_FALSE(NanLastLess(nan, -1e300));
+  // Pairs: by the first member, NaN last, then the second.
+  EXPECT_TRUE(NanLastLess(std::pair<double, double>{1, nan}, std::pair<double, double>{nan, 0}));
+  EXPECT_TRUE(NanLastLess(std::pair<double, double>{1, 2}, std::pair<double, double>{1, nan}));
+}
+
+TEST(Percentile, NanValuesCountAsTheLargest) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> v = {nan, 3, nan, 1, 2, nan};
+  EXPECT_EQ(Percentile(v, 0.0), 1.0);
+  std::vector<double> w = {nan, 3, 1, 2, nan};
+  EXPECT_EQ(Percentile(w, 0.25), 2.0);  // order 1 of [1, 2, 3, NaN, NaN]
+}
 
 TEST(Percentile, LinearBetweenOrderStatistics) {
   // numpy.percentile([1, 2, 3, 4], q) = 1 + 3 q / 100: 95 → 3.85, 50 → 2.5.

@@ -8,6 +8,8 @@
 #include <limits>
 #include <vector>
 
+#include "common/core/nan_order.h"
+
 namespace filmcolor {
 
 // The p-quantile (p in [0, 1]) of `v`, linear between the order statistics
@@ -18,10 +20,11 @@ double Percentile(std::vector<T>& v, double p) {
   if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
   const double f = std::clamp(p, 0.0, 1.0) * static_cast<double>(v.size() - 1);
   const auto lo = static_cast<std::size_t>(std::floor(f));
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(lo), v.end());
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(lo), v.end(), NanLast{});
   const double a = static_cast<double>(v[lo]);
   if (lo + 1 >= v.size()) return a;
-  const double b = static_cast<double>(*std::min_element(v.begin() + static_cast<std::ptrdiff_t>(lo + 1), v.end()));
+  const double b =
+      static_cast<double>(*std::min_element(v.begin() + static_cast<std::ptrdiff_t>(lo + 1), v.end(), NanLast{}));
   return a + (f - static_cast<double>(lo)) * (b - a);
 }
 
