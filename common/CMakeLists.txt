@@ -51,13 +51,13 @@ add_library(filmcolor_table table/table.cpp table/axis_lookup.cpp table/table_ge
 target_link_libraries(filmcolor_table PUBLIC filmcolor_optics PRIVATE filmcolor_warnings)
 
 add_library(filmcolor_io io/cgats.cpp io/cie_files.cpp io/hdf5_chunks.cpp io/hdf5_output_file.cpp io/image_codecs.cpp io/image_io.cpp
-                        io/material_file.cpp io/table_io.cpp io/truth_io.cpp)
+                        io/material_file.cpp io/table_io.cpp io/truth_io.cpp io/whole_file.cpp)
 target_sources(filmcolor_io PRIVATE io/tiff_writer.cpp)  # calibrated single-map TIFFs (invert --export tiff)
 target_link_libraries(filmcolor_io PUBLIC filmcolor_table PRIVATE filmcolor_warnings yaml-cpp filmcolor_hdf5
                                                             ${FILMCOLOR_DEFLATE} PNG::PNG TIFF::TIFF JPEG::JPEG)
 target_include_directories(filmcolor_io SYSTEM PRIVATE ${FILMCOLOR_DEFLATE_INCLUDE_DIR})
 # Camera-profile files (JSON) and the shipped ColorChecker reference.
-target_sources(filmcolor_io PRIVATE io/camera_profile_io.cpp io/colour_chart_io.cpp)
+target_sources(filmcolor_io PRIVATE io/camera_profile_io.cpp io/colour_chart_io.cpp io/json_input.cpp)
 target_link_libraries(filmcolor_io PRIVATE nlohmann_json::nlohmann_json)
 set_source_files_properties(io/colour_chart_io.cpp PROPERTIES COMPILE_DEFINITIONS
   FILMCOLOR_COLORCHECKER_REFERENCE="${PROJECT_SOURCE_DIR}/tables/colorchecker/colorchecker_classic_ohta1997_5nm.csv")

@@ -19,6 +19,7 @@
 #include "common/io/cie_files.h"
 #include "common/io/colour_chart_io.h"
 #include "common/io/image_io.h"
+#include "common/io/whole_file.h"
 #include "invert/calibration.h"
 #include "invert/calibration_outputs.h"
 
@@ -61,11 +62,9 @@ std::string Beside(const std::string& profile, const std::string& suffix) {
   return (p.parent_path() / (p.stem().string() + suffix)).string();
 }
 
+// The chart image was read already (within the default limits): its bytes again.
 std::string FileHash(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return Fnv1a64Hex(os.str());
+  return Fnv1a64Hex(ReadWholeFile(path, "the chart image", ReadLimits{}));
 }
 
 void AddOptions(CLI::App& app, CalibrateCli& c) {

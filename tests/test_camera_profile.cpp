@@ -18,6 +18,7 @@
 #include "common/core/errors.h"
 #include "common/core/text.h"
 #include "common/io/camera_profile_io.h"
+#include "common/io/json_input.h"
 #include "common/io/cgats.h"
 #include "common/io/cie_files.h"
 #include "common/io/colour_chart_io.h"
@@ -176,7 +177,7 @@ TEST(CameraProfileFile, RefusesBadProfilesInOneLine) {
       {ProfileText("\"linearisation\": {\"curve\": \"srgb\"}, \"gains\": [1, null, 1], " + kSrgbMatrix),
        "'gains[1]' is null; expected a number"},
       {ProfileText("\"linearisation\": {\"curve\": \"srgb\"}, \"gains\": [1, 0, 1], " + kSrgbMatrix),
-       "gain G is 0; expected a finite gain > 0"},
+       "gain G is 0; expected a gain within 0.01 .. 100"},
       {ProfileText("\"linearisation\": {\"curve\": \"srgb\"}, \"matrix\": [[1, 0], [0, 1]]"), "'matrix' expected 3 rows"},
       {ProfileText("\"linearisation\": {\"curve\": \"srgb\"}"), "'matrix' is missing"},
       {ProfileText("\"linearisation\": {\"curve\": \"srgb\"}, \"gain\": [1, 1, 1], " + kSrgbMatrix),
@@ -199,6 +200,80 @@ TEST(CameraProfileFile, RefusesBadProfilesInOneLine) {
   }
   EXPECT_NE(ErrorOf([] { ReadCameraProfileFile("/nonexistent/p.json"); }).find("/nonexistent/p.json: camera profile does not exist"),
             std::string::npos);
+}
+
+// Finite but absurd numbers gave NaN colour differences downstream (and a
+// joint fit that sorted them crashed): each is refused, naming the field.
+TEST(CameraProfileFile, RefusesFiniteButAbsurdValues) {
+  const std::string lut_curve = "\"linearisation\": {\"curve\": \"lut\", \"lut\": {\"r\": [0, 1e300], \"g\": [0, 1], "
+                                "\"b\": [0, 1]}}, ";
+  const std::string srgb = "\"linearisation\": {\"curve\": \"srgb\"}, ";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {ProfileText(srgb + "\"gains\": [1e60, 1, 1], " + kSrgbMatrix), "gain R is 1e+60; expected a gain within 0.01 .. 100"},
+      {ProfileText(srgb + "\"gains\": [1, 1, 0.001], " + kSrgbMatrix), "gain B is 0.001; expected a gain within"},
+      {ProfileText(srgb + "\"matrix\": [[4e199, 0, 0], [0, 7e199, 0], [0, 0, 9e199]]"),
+       "the matrix entry [0][0] is 4e+199; expected a value within -1000 .. 1000"},
+      {ProfileText(srgb + "\"matrix\": [[1, 0, 0], [0, 1, 0], [0, 0, 1e-7]]"),
+       "the matrix's condition number is 10000000; expected below 1000000"},
+      {ProfileText(srgb + "\"matrix\": [[1e-4, 0, 0], [0, 1e-4, 0], [0, 0, 1e-4]]"),
+       "white (signal 1 in every channel) maps to XYZ (0.0001, 0.0001, 0.0001); expected a finite XYZ"},
+      {ProfileText(lut_curve + kSrgbMatrix), "LUT channel R entry 1 is 1e+300; expected a linear value within 0 .. 10"},
+  };
+  for (const auto& c : cases) {
+    const std::string& text = c.first;
+    const std::string& expected = c.second;
+    const std::string message = ErrorOf([&] { ParseCameraProfileJson(text, "huge.json"); });
+    EXPECT_NE(message.find(expected), std::string::npos) << "got: " << message << "\nfor: " << text;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+    EXPECT_EQ(message.rfind("huge.json: camera profile:", 0), 0u) << message;
+  }
+  // The bounds leave every real camera alone: the study camera and sRGB.
+  EXPECT_NO_THROW(ParseCameraProfileJson(CameraProfileToJsonText(StudyCamera()), "study.json"));
+  EXPECT_NO_THROW(ParseCameraProfileJson(CameraProfileToJsonText(SrgbCameraProfile()), "srgb.json"));
+}
+
+// A valid document nested 100 000 levels deep overflowed the stack when the
+// provenance was dumped; a repeated key was kept silently (the last one).
+TEST(CameraProfileFile, RefusesDeepNestingAndRepeatedKeys) {
+  const std::string srgb = "\"linearisation\": {\"curve\": \"srgb\"}, " + kSrgbMatrix;
+  std::string deep;
+  for (int i = 0; i < 100000; ++i) deep += "{\"a\": ";
+  deep += "1";
+  for (int i = 0; i < 100000; ++i) deep += "}";
+  std::string at_limit = "1";  // the profile's object plus 63 levels: accepted
+  for (int i = 0; i < kMaxJsonDepth - 1; ++i) at_limit = "[" + at_limit + "]";
+  std::string past_limit = "[" + at_limit + "]";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {ProfileText(srgb + ", \"provenance\": " + deep), "nests objects and arrays deeper than 64 levels"},
+      {ProfileText(srgb + ", \"provenance\": {\"x\": " + past_limit + "}"), "deeper than 64 levels"},
+      {ProfileText(srgb + ", \"gains\": [1, 1, 1], \"gains\": [2, 2, 2]"),
+       "has the key \"gains\" twice in one object; expected each key once"},
+      {ProfileText(srgb + ", \"provenance\": {\"by\": 1, \"n\": {\"by\": 2}, \"by\\u001b\": 3, \"by\\u001b\": 4}"),
+       "has the key \"by\\x1b\" twice"},
+  };
+  for (const auto& c : cases) {
+    const std::string& text = c.first;
+    const std::string& expected = c.second;
+    const std::string message = ErrorOf([&] { ParseCameraProfileJson(text, "deep.json"); });
+    EXPECT_NE(message.find(expected), std::string::npos) << "got: " << message.substr(0, 300);
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message.substr(0, 300);
+    EXPECT_EQ(message.rfind("deep.json: camera profile: ", 0), 0u) << message.substr(0, 300);
+    EXPECT_LT(message.size(), 300u);
+  }
+  // The same key in different objects, and nesting up to the limit, are fine.
+  const CameraProfile p = ParseCameraProfileJson(
+      ProfileText(srgb + ", \"provenance\": {\"by\": 1, \"n\": {\"by\": " + at_limit.substr(2, at_limit.size() - 4) + "}}"),
+      "ok.json");
+  EXPECT_FALSE(p.provenance_json.empty());
+}
+
+// A device or a pipe was read until memory ran out (1 GB from /dev/zero).
+TEST(CameraProfileFile, ReadsADeviceOnlyUpToTheSizeLimit) {
+  const std::string message = ErrorOf([] { ReadCameraProfileFile("/dev/zero"); });
+  EXPECT_NE(message.find("/dev/zero: the camera profile holds more than 16777216 bytes (read up to the limit: not a "
+                         "regular file), above the size limit of a camera profile (16.0 MiB)"),
+            std::string::npos)
+      << message;
 }
 
 // ---------------------------------------------------------------------------

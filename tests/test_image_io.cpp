@@ -777,5 +777,13 @@ TEST_F(ImageIoTest, WriteReplacesAnExistingFile) {
   EXPECT_EQ(FolderEntries(), std::vector<std::string>{"out.png"});
 }
 
+// A device is read only up to the memory limit (and one byte more): before,
+// --image /dev/zero --max-memory 0.25 read 532 MB before it failed.
+TEST_F(ImageIoTest, DeviceInputsAreReadOnlyUpToTheMemoryLimit) {
+  const ReadLimits limits = ReadLimits::FromGiB(1.0 / 1024);  // 1 MiB
+  EXPECT_INPUT_ERROR(LoadRgbImage("/dev/zero", limits), "/dev/zero", "holds more than 1048576 bytes",
+                     "not a regular file", "above the memory limit 1.00 MiB");
+}
+
 }  // namespace
 }  // namespace filmcolor

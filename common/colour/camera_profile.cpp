@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "common/core/errors.h"
@@ -67,6 +68,49 @@ double LutInverse(const std::vector<double>& lut, double linear) {
 
 Vec3 Add(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
 
+// Entries of M or N within ±kMaxProfileMatrixEntry.
+void RequireEntriesWithin(const Mat3& m, const std::string& name) {
+  for (std::size_t r = 0; r < 3; ++r)
+    for (std::size_t c = 0; c < 3; ++c)
+      if (!(std::abs(m[r][c]) <= kMaxProfileMatrixEntry))
+        Refuse(name + " entry [" + std::to_string(r) + "][" + std::to_string(c) + "] is " + Number(m[r][c]) +
+               "; expected a value within -" + Number(kMaxProfileMatrixEntry) + " .. " +
+               Number(kMaxProfileMatrixEntry));
+}
+
+double InfinityNorm(const Mat3& m) {
+  double norm = 0;
+  for (const auto& row : m) norm = std::max(norm, std::abs(row[0]) + std::abs(row[1]) + std::abs(row[2]));
+  return norm;
+}
+
+// ‖M‖∞ · ‖M⁻¹‖∞ (M⁻¹ by its adjugate); +inf for a singular M.
+double ConditionNumber(const Mat3& m) {
+  const double det = Determinant(m);
+  if (!(std::abs(det) > 0)) return std::numeric_limits<double>::infinity();
+  Mat3 inverse{};
+  for (std::size_t r = 0; r < 3; ++r)
+    for (std::size_t c = 0; c < 3; ++c) {
+      // Cofactor of m[c][r], divided by det.
+      const std::size_t r1 = (c + 1) % 3, r2 = (c + 2) % 3, c1 = (r + 1) % 3, c2 = (r + 2) % 3;
+      inverse[r][c] = (m[r1][c1] * m[r2][c2] - m[r1][c2] * m[r2][c1]) / det;
+    }
+  return InfinityNorm(m) * InfinityNorm(inverse);
+}
+
+// The profile's white (signal 1 in every channel) must be a finite XYZ of
+// sensible size.
+void RequireSensibleWhite(const CameraProfile& p) {
+  const Vec3 white = SignalToXyz(p, {1.0, 1.0, 1.0});
+  const bool ok = std::isfinite(white[0]) && std::isfinite(white[1]) && std::isfinite(white[2]) &&
+                  white[1] >= kMinProfileWhiteY && white[1] <= kMaxProfileWhiteXyz &&
+                  std::abs(white[0]) <= kMaxProfileWhiteXyz && std::abs(white[2]) <= kMaxProfileWhiteXyz;
+  if (!ok)
+    Refuse("white (signal 1 in every channel) maps to XYZ (" + Number(white[0]) + ", " + Number(white[1]) + ", " +
+           Number(white[2]) + "); expected a finite XYZ with " + Number(kMinProfileWhiteY) + " <= Y <= " +
+           Number(kMaxProfileWhiteXyz) + " and |X|, |Z| <= " + Number(kMaxProfileWhiteXyz));
+}
+
 }  // namespace
 
 const char* ToneCurveName(ToneCurve curve) {
@@ -95,12 +139,13 @@ void ValidateCameraProfile(const CameraProfile& p) {
     for (int c = 0; c < 3; ++c) {
       const std::vector<double>& lut = p.lut[static_cast<std::size_t>(c)];
       const std::string channel = std::string("LUT channel ") + kChannel[c];
-      if (lut.size() < 2)
-        Refuse(channel + " has " + std::to_string(lut.size()) + " entries; expected at least 2");
+      if (lut.size() < 2 || lut.size() > kMaxProfileLutEntries)
+        Refuse(channel + " has " + std::to_string(lut.size()) + " entries; expected 2 to " +
+               std::to_string(kMaxProfileLutEntries));
       for (std::size_t k = 0; k < lut.size(); ++k) {
-        if (!std::isfinite(lut[k]) || lut[k] < 0)
-          Refuse(channel + " entry " + std::to_string(k) + " is " + Number(lut[k]) +
-                 "; expected a finite linear value >= 0");
+        if (!(std::isfinite(lut[k]) && lut[k] >= 0 && lut[k] <= kMaxProfileLutValue))
+          Refuse(channel + " entry " + std::to_string(k) + " is " + Number(lut[k]) + "; expected a linear value within 0 .. " +
+                 Number(kMaxProfileLutValue) + " (1 = full scale)");
         if (k > 0 && lut[k] < lut[k - 1])
           Refuse(channel + " decreases at entry " + std::to_string(k) + " (" + Number(lut[k]) + " after " +
                  Number(lut[k - 1]) + "); expected a monotone (non-decreasing) curve");
@@ -108,11 +153,14 @@ void ValidateCameraProfile(const CameraProfile& p) {
       if (!(lut.back() > 0)) Refuse(channel + " is 0 throughout; expected a last entry > 0");
     }
   }
-  for (int c = 0; c < 3; ++c)
-    if (!(std::isfinite(p.gains[static_cast<std::size_t>(c)]) && p.gains[static_cast<std::size_t>(c)] > 0))
-      Refuse(std::string("gain ") + kChannel[c] + " is " + Number(p.gains[static_cast<std::size_t>(c)]) +
-             "; expected a finite gain > 0");
+  for (int c = 0; c < 3; ++c) {
+    const double gain = p.gains[static_cast<std::size_t>(c)];
+    if (!(std::isfinite(gain) && gain >= kMinProfileGain && gain <= kMaxProfileGain))
+      Refuse(std::string("gain ") + kChannel[c] + " is " + Number(gain) + "; expected a gain within " +
+             Number(kMinProfileGain) + " .. " + Number(kMaxProfileGain));
+  }
   if (!AllFinite(p.matrix)) Refuse("the matrix has a non-finite entry; expected finite numbers");
+  RequireEntriesWithin(p.matrix, "the matrix");
   // Singular: |det| small against the product of the rows' norms (the
   // matrix's scale does not matter).
   double scale = 1.0;
@@ -120,8 +168,14 @@ void ValidateCameraProfile(const CameraProfile& p) {
   const double det = Determinant(p.matrix);
   if (!(scale > 0) || std::abs(det) <= 1e-12 * scale)
     Refuse("the matrix is singular (determinant " + Number(det) + "); expected an invertible 3x3 matrix");
+  const double condition = ConditionNumber(p.matrix);
+  if (!(condition < kMaxProfileMatrixCondition))
+    Refuse("the matrix's condition number is " + Number(condition) + "; expected below " +
+           Number(kMaxProfileMatrixCondition) + " (a matrix this close to singular amplifies noise without bound)");
   if (p.root_polynomial && !AllFinite(*p.root_polynomial))
     Refuse("the root-polynomial matrix has a non-finite entry; expected finite numbers");
+  if (p.root_polynomial) RequireEntriesWithin(*p.root_polynomial, "the root-polynomial matrix");
+  RequireSensibleWhite(p);
 }
 
 double SignalToLinear(const CameraProfile& p, int channel, double signal) {

@@ -26,6 +26,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -73,10 +74,25 @@ CameraProfile SrgbCameraProfile();
 // provenance fields are not compared).
 bool IsSrgbCameraModel(const CameraProfile& p);
 
+// What a profile may hold (docs/file-formats.md, "Camera profiles"): bounds
+// that keep every colour it gives finite and of sensible size, so that a
+// profile of finite but absurd numbers is refused instead of giving NaN
+// colour differences.
+inline constexpr double kMinProfileGain = 0.01, kMaxProfileGain = 100;
+// A LUT's linear values (1 = full scale) and its length (one entry per 16-bit code at most).
+inline constexpr double kMaxProfileLutValue = 10;
+inline constexpr std::size_t kMaxProfileLutEntries = 65536;
+// |entry| of M and N, and M's condition number (∞-norm: ‖M‖·‖M⁻¹‖).
+inline constexpr double kMaxProfileMatrixEntry = 1000;
+inline constexpr double kMaxProfileMatrixCondition = 1e6;
+// White (signal 1 in every channel) must map to 0.01 <= Y <= 100 and |X|, |Z| <= 100.
+inline constexpr double kMinProfileWhiteY = 0.01, kMaxProfileWhiteXyz = 100;
+
 // Throws QuantityError (quantity "camera profile") naming the first field that
 // is wrong: a curve parameter, a LUT that is short, non-finite, negative or
 // decreasing (naming the channel and entry), a gain, a non-finite or singular
-// matrix, a non-finite N, an illuminant other than D65.
+// matrix, a non-finite N, an illuminant other than D65, and anything outside
+// the bounds above.
 void ValidateCameraProfile(const CameraProfile& p);
 
 // linear_c = curve_c(V) for channel c (0 = R, 1 = G, 2 = B); V ≥ 0.

@@ -39,6 +39,10 @@ NumberParse ParseNumber(const std::string& token, double* value);
 // caller says which values it accepts.
 std::optional<double> ParseWholeNumber(const std::string& text);
 
+// `bytes` safe to print in a one-line message: control characters (below
+// 0x20, and 0x7f) as \xNN ("\x1b"), everything else as it is.
+std::string PrintableText(const std::string& bytes);
+
 // FNV-1a 64-bit hash of a byte string, as 16 lowercase hex digits.
 std::string Fnv1a64Hex(const std::string& bytes);
 

@@ -1,6 +1,7 @@
 #include "common/io/camera_profile_io.h"
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -11,6 +12,8 @@
 #include "common/core/errors.h"
 #include "common/core/input_file.h"
 #include "common/core/text.h"
+#include "common/io/json_input.h"
+#include "common/io/whole_file.h"
 
 namespace filmcolor {
 namespace {
@@ -85,31 +88,21 @@ Json MatrixJson(const Mat3& m) {
   return rows;
 }
 
+// A profile is a few kilobytes; a LUT of 65536 entries per channel in full
+// precision is about 5 MB.
+constexpr std::uint64_t kMaxCameraProfileBytes = std::uint64_t{16} << 20;
+
 std::string ReadText(const std::string& path) {
   if (const std::string problem = InputFileProblem(path); !problem.empty())
     throw InputError(path + ": camera profile " + problem);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": camera profile cannot be opened for reading");
-  std::ostringstream os;
-  os << in.rdbuf();
-  if (in.bad()) throw InputError(path + ": camera profile: read error");
-  return os.str();
+  return ReadWholeFile(path, "the camera profile", kMaxCameraProfileBytes, "the size limit of a camera profile");
 }
 
 }  // namespace
 
 CameraProfile ParseCameraProfileJson(const std::string& text, const std::string& source) {
   const Reader r(source);
-  Json j;
-  try {
-    j = Json::parse(text);
-  } catch (const Json::exception& e) {  // parse_error, or out_of_range for a number overflow
-    std::string what = e.what();
-    if (const auto pos = what.find("] "); pos != std::string::npos) what = what.substr(pos + 2);
-    for (char& ch : what)  // the parser quotes what it read: keep the message printable
-      if (static_cast<unsigned char>(ch) < 0x20 || static_cast<unsigned char>(ch) >= 0x7f) ch = '?';
-    r.Fail("", "is not valid JSON (" + what + ")");
-  }
+  const Json j = ParseJsonDocument(text, source + ": camera profile: ");
   if (!j.is_object()) r.Fail("", "expected a JSON object with \"format\": \"" + std::string(kCameraProfileFormat) + "\"");
   r.OnlyKeys(j, {"format", "version", "illuminant", "linearisation", "gains", "matrix", "root_polynomial", "provenance"},
              "");

@@ -1,4 +1,5 @@
 #include "common/io/colour_chart_io.h"
+#include "common/io/whole_file.h"
 
 #include <cmath>
 #include <fstream>
@@ -19,11 +20,10 @@ std::string DefaultColorCheckerReferencePath() { return FILMCOLOR_COLORCHECKER_R
 ColourChartReference ReadColorCheckerReference(const std::string& path) {
   if (const std::string problem = InputFileProblem(path); !problem.empty())
     throw InputError(path + ": colour-chart reference " + problem);
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  if (!in && !in.eof()) throw InputError(path + ": colour-chart reference: read error");
-  const std::string text = os.str();
+  // A reference of 24 patches at 1 nm steps is about 100 kB.
+  constexpr std::uint64_t kMaxReferenceBytes = std::uint64_t{16} << 20;
+  const std::string text =
+      ReadWholeFile(path, "the colour-chart reference", kMaxReferenceBytes, "the size limit of a colour-chart reference");
   const auto fail = [&](std::size_t line, const std::string& detail) {
     throw InputError(path + ":" + std::to_string(line) + ": colour-chart reference: " + detail);
   };

@@ -1,4 +1,5 @@
 #include "common/io/image_codecs.h"
+#include "common/io/whole_file.h"
 
 // <cstdio> before jpeglib.h, which uses FILE and size_t without including them.
 #include <csetjmp>
@@ -1092,25 +1093,18 @@ ImageRaster DecodeImage(const std::uint8_t* data, std::size_t size, const std::s
 }
 
 ImageRaster DecodeImageFile(const std::string& path, const ReadLimits& limits) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) Refuse(path, "cannot open the file for reading");
-  // The file is read whole: a regular file's size is checked first, anything
-  // else (a pipe) as it is read.
-  std::error_code ec;
-  const std::uintmax_t file_bytes = std::filesystem::file_size(path, ec);
-  const auto refuse_size = [&](std::uint64_t bytes) {
-    Refuse(path, "the file holds " + std::to_string(bytes) + " bytes" + limits.OverLimitText(bytes));
-  };
-  if (!ec && !limits.Allows(file_bytes)) refuse_size(file_bytes);
-  std::vector<std::uint8_t> bytes;
+  // The file is read whole, within the limit (a pipe or a device up to it).
+  std::string bytes;
   try {
-    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    bytes = ReadWholeFile(path, "the file", limits);
   } catch (const std::bad_alloc&) {
     Refuse(path, "not enough memory to read the file");
+  } catch (const InputError& e) {  // as an image's refusal, whose detail follows "PATH: "
+    std::string detail = e.what();
+    if (detail.rfind(path + ": ", 0) == 0) detail.erase(0, path.size() + 2);
+    Refuse(path, detail);
   }
-  if (in.bad()) Refuse(path, "error while reading the file");
-  if (!limits.Allows(bytes.size())) refuse_size(bytes.size());
-  return DecodeImage(bytes.data(), bytes.size(), path, limits);
+  return DecodeImage(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size(), path, limits);
 }
 
 std::vector<std::uint8_t> EncodePng(const ImageRaster& image) {

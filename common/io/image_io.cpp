@@ -1,4 +1,5 @@
 #include "common/io/image_io.h"
+#include "common/io/whole_file.h"
 
 #include <hdf5.h>
 
@@ -193,15 +194,7 @@ std::vector<std::string> SplitCells(const std::string& line, char separator) {
 // per cell; a float per cell), with a cell per separator or line end.
 std::vector<std::pair<int, std::string>> ReadCsvLines(const std::string& path, const ReadLimits& limits) {
   RequireExistingFile(path, "height map");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot open the height map CSV for reading");
-  std::error_code ec;
-  const std::uintmax_t file_bytes = fs::file_size(path, ec);
-  if (!ec && !limits.Allows(file_bytes))
-    throw InputError(path + ": the height map CSV holds " + std::to_string(file_bytes) + " bytes" +
-                     limits.OverLimitText(file_bytes));
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError(path + ": error while reading the height map CSV");
+  std::string text = ReadWholeFile(path, "the height map CSV", limits);
   {
     const std::uint64_t line_ends = 1 + static_cast<std::uint64_t>(std::count(text.begin(), text.end(), '\n'));
     std::uint64_t cells = line_ends;

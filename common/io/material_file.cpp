@@ -14,6 +14,7 @@
 //     silently;
 //   * a file without any usable row is an InputError.
 #include "common/io/material_file.h"
+#include "common/io/whole_file.h"
 
 #include <algorithm>
 #include <cctype>
@@ -44,17 +45,7 @@ constexpr double kNmPerUm = 1000.0;
 std::string ReadFileBytes(const std::string& path, const ReadLimits& limits) {
   if (const std::string problem = InputFileProblem(path); !problem.empty())
     throw InputError(path + ": the path " + problem);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot open file for reading");
-  std::error_code ec;
-  const std::uintmax_t file_bytes = std::filesystem::file_size(path, ec);
-  if (!ec && !limits.Allows(file_bytes))
-    throw InputError(path + ": the material file holds " + std::to_string(file_bytes) + " bytes" +
-                     limits.OverLimitText(file_bytes));
-  std::ostringstream os;
-  os << in.rdbuf();
-  if (in.bad()) throw InputError(path + ": read error");
-  return os.str();
+  return ReadWholeFile(path, "the material file", limits);
 }
 
 // ---------------------------------------------------------------------------
