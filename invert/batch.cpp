@@ -8,6 +8,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <iomanip>
 #include <map>
 #include <memory>
@@ -22,6 +23,7 @@
 #include "common/core/text.h"
 #include "common/core/timing.h"
 #include "common/io/cie_files.h"
+#include "common/io/whole_file.h"
 #include "invert/batch_io.h"
 #include "invert/invert_files.h"
 #include "invert/refine.h"
@@ -382,19 +384,57 @@ class BatchRun {
 
 }  // namespace
 
+namespace {
+
+constexpr char kUtf8Bom[] = "\xef\xbb\xbf";
+
+// Refuses a list that is UTF-16 text (by its byte-order mark, or by NUL
+// bytes in most of its lines, as UTF-16 puts one beside every ASCII letter).
+void RequireUtf8List(const std::string& text, const std::string& name) {
+  const std::string refusal = name + ": the list is UTF-16 text (";
+  const std::string expected = "); expected the list as UTF-8 text, one image[,height-map] per line";
+  if (text.rfind("\xff\xfe", 0) == 0) throw InputError(refusal + "byte-order mark FF FE" + expected);
+  if (text.rfind("\xfe\xff", 0) == 0) throw InputError(refusal + "byte-order mark FE FF" + expected);
+  std::size_t lines = 0, with_nul = 0;
+  for (const std::string& line : SplitLines(text)) {
+    if (line.empty()) continue;
+    ++lines;
+    with_nul += line.find('\0') != std::string::npos;
+  }
+  if (lines > 0 && 2 * with_nul > lines)
+    throw InputError(refusal + "NUL bytes in " + std::to_string(with_nul) + " of its " + std::to_string(lines) +
+                     " lines" + expected);
+}
+
+// Refuses a line holding a NUL or another control character (a tab is a blank).
+void RequirePrintableLine(const std::string& line, const std::string& where) {
+  for (const char ch : line) {
+    const auto byte = static_cast<unsigned char>(ch);
+    if ((byte < 0x20 && ch != '\t') || byte == 0x7f)
+      throw InputError(where + "the line holds the control character " + PrintableText(std::string(1, ch)) + " in '" +
+                       PrintableText(line) + "'; expected printable text");
+  }
+}
+
+}  // namespace
+
 std::vector<BatchFrame> ParseImageList(std::istream& in, const std::string& name, const std::string& base_dir) {
   std::vector<BatchFrame> frames;
   const auto resolve = [&](const std::string& p) {
     if (base_dir.empty() || fs::path(p).is_absolute()) return p;
     return (fs::path(base_dir) / p).string();
   };
-  std::string line;
-  for (int number = 1; std::getline(in, line); ++number) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const std::string text = Trim(line);
+  std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  RequireUtf8List(all, name);
+  if (all.rfind(kUtf8Bom, 0) == 0) all.erase(0, 3);
+  const std::vector<std::string> lines = SplitLines(all);
+  for (std::size_t index = 0; index < lines.size(); ++index) {
+    const int number = static_cast<int>(index) + 1;
+    const std::string where = name + ":" + std::to_string(number) + ": ";
+    RequirePrintableLine(lines[index], where);
+    const std::string text = Trim(lines[index]);
     if (text.empty() || text[0] == '#') continue;
     const std::vector<std::string> fields = SplitOn(text, ',');
-    const std::string where = name + ":" + std::to_string(number) + ": ";
     if (fields.size() > 2)
       throw InputError(where + "expected image[,height-map], found " + std::to_string(fields.size()) +
                        " comma-separated fields in '" + text + "'");
@@ -422,8 +462,9 @@ std::vector<BatchFrame> ReadImageList(const std::string& path) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec))
     throw InputError("--images: the list file '" + path + "' does not exist or is not a file");
-  std::ifstream in(path);
-  if (!in) throw InputError("--images: cannot read the list file '" + path + "'");
+  // A list of many thousand frames is a few hundred kilobytes.
+  constexpr std::uint64_t kMaxListBytes = std::uint64_t{64} << 20;
+  std::istringstream in(ReadWholeFile(path, "the list file", kMaxListBytes, "the size limit of a list file"));
   return ParseImageList(in, path, fs::path(path).parent_path().string());
 }
 

@@ -443,6 +443,41 @@ TEST(ImageList, ParsesFramesAndNamesTheLineOfAnError) {
   EXPECT_EQ(error_of("# only\n\n").rfind("L.txt: no frames", 0), 0u);
 }
 
+// Control characters are refused and shown escaped (never echoed to the
+// terminal); a UTF-8 byte-order mark is dropped; UTF-16 is refused.
+TEST(ImageList, RefusesControlCharactersAndUtf16InOnePrintableLine) {
+  const auto error_of = [](const std::string& text) {
+    std::istringstream is(text);
+    try {
+      ParseImageList(is, "L.txt", "");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const auto printable = [](const std::string& m) {
+    return std::all_of(m.begin(), m.end(), [](char c) { return static_cast<unsigned char>(c) >= 0x20 && c != 0x7f; });
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {std::string("a.png\nb\0.png\n", 12), "L.txt:2: the line holds the control character \\x00 in 'b\\x00.png'"},
+      {"a.png\n\x1b[31mred.png\n", "L.txt:2: the line holds the control character \\x1b in '\\x1b[31mred.png'"},
+      {"a.png\x7f\n", "L.txt:1: the line holds the control character \\x7f"},
+      {"\xff\xfe" + std::string("a\0.\0p\0n\0g\0\n\0", 12),
+       "L.txt: the list is UTF-16 text (byte-order mark FF FE); expected the list as UTF-8 text"},
+      {"\xfe\xff" + std::string("\0a\0.\0p\0n\0g\0\n", 12), "L.txt: the list is UTF-16 text (byte-order mark FE FF)"},
+      {std::string("a\0.\0p\0n\0g\0\n\0b\0.\0p\0n\0g\0\n\0", 24), "L.txt: the list is UTF-16 text (NUL bytes in 3 of its 3 lines)"},
+  };
+  for (const auto& c : cases) {
+    const std::string message = error_of(c.first);
+    EXPECT_EQ(message.rfind(c.second, 0), 0u) << message;
+    EXPECT_TRUE(printable(message)) << message;
+  }
+  std::istringstream bom("\xef\xbb\xbf" "a.png\tb.png\n");  // a tab is a blank
+  const std::vector<BatchFrame> f = ParseImageList(bom, "L.txt", "");
+  ASSERT_EQ(f.size(), 1u);
+  EXPECT_EQ(f[0].image, "a.png\tb.png");
+}
+
 TEST(FrameFolders, StemsDeDuplicatedInListOrder) {
   const std::vector<BatchFrame> frames = {{"a/x.png", "", 1}, {"b/x.png", "", 2}, {"x_2.tif", "", 3},
                                           {"c/x.png", "", 4}, {"batch_summary.csv.png", "", 5}, {"y.png", "", 6}};
