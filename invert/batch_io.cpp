@@ -71,10 +71,7 @@ nlohmann::json FrameJson(const FrameOutcome& f, bool shared) {
 }
 
 void WriteText(const std::string& path, const std::string& text, const std::string& shown) {
-  std::ofstream f(path, std::ios::binary);
-  f << text;
-  f.close();
-  if (!f) throw InputError("cannot write " + shown);
+  WriteFileBytes(path, text.data(), text.size(), "--out " + shown);
 }
 
 }  // namespace

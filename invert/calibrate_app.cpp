@@ -177,10 +177,8 @@ int Run(const CalibrateCli& c, const std::vector<std::string>& args, std::ostrea
 
   WriteCameraProfileFile(r.profile, staged_profile, "--out");
   {
-    std::ofstream f(staged_table, std::ios::binary);
-    f << CalibrationCsv(r);
-    f.close();
-    if (!f) throw InputError("--table: cannot write '" + table_path + "'");
+    const std::string csv = CalibrationCsv(r);
+    WriteFileBytes(staged_table, csv.data(), csv.size(), "--table " + table_path);
   }
   WriteCalibrationFigure(r, "invert calibrate: " + std::filesystem::path(c.image).filename().string() + " (" +
                                 ToneCurveName(r.profile.curve) + (o.root_polynomial ? ", root-polynomial" : "") + ")",

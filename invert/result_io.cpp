@@ -542,9 +542,9 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
                      const std::string& command_line, const std::string& path) {
   const Hdf5ErrorSilencer silence;
   AtomicOutput out(path, "result file");
-  const Hdf5Writer w(path);
+  const Hdf5Writer w(OutputPathShown(path));
   {
-    Hdf5OutputFile file(out.temp_path(), path);  // first declared: closed after every object in it
+    Hdf5OutputFile file(out.temp_path(), OutputPathShown(path));  // first declared: closed after every object in it
     const hid_t f = file.get();
     const std::vector<hsize_t> dims = {static_cast<hsize_t>(r.height), static_cast<hsize_t>(r.width)};
     w.Write(f, "theta_m_deg", dims, r.theta_m_deg);
@@ -809,9 +809,8 @@ void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const 
     done("write_export");
   }
   {
-    std::ofstream f(stage("summary.json"));
-    f << SummaryJson(r, o, files).dump(2) << "\n";
-    if (!f) throw InputError(final_path("summary.json") + ": cannot write");
+    const std::string text = SummaryJson(r, o, files).dump(2) + "\n";
+    WriteFileBytes(stage("summary.json"), text.data(), text.size(), final_path("summary.json"));
   }
   done("write_summary");
   WriteResultHdf5(r, o, files, command_line, stage("result.h5"));  // staged last: committed last

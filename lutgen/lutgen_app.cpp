@@ -587,10 +587,8 @@ int RunChartScene(SceneCli& c, const std::vector<std::string>& args, std::ostrea
   WriteRgbPng(staged.Stage(png, "--out"), scene.image, "--out");
   {
     const std::string path = staged.Stage(sidecar, "--out");
-    std::ofstream f(path);
-    f << j.dump(2) << "\n";
-    f.close();
-    if (!f) throw InputError("--out: cannot write '" + sidecar + "'");
+    const std::string text = j.dump(2) + "\n";
+    WriteFileBytes(path, text.data(), text.size(), "--out " + sidecar);
   }
   staged.CommitAll();
 

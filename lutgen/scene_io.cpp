@@ -45,9 +45,9 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
   FILMCOLOR_CHECK_EQ(s.grain_theta_m_deg.size(), s.grain_thickness_nm.size());
   const Hdf5ErrorSilencer silence;
   AtomicOutput out(path, option);
-  const Hdf5Writer w(option + " " + path);
+  const Hdf5Writer w(option + " " + OutputPathShown(path));
   {
-    Hdf5OutputFile file(out.temp_path(), option + " " + path);  // first declared: closed after every object in it
+    Hdf5OutputFile file(out.temp_path(), option + " " + OutputPathShown(path));  // first declared: closed after every object in it
     const hid_t f = file.get();
     const std::vector<hsize_t> dims = {static_cast<hsize_t>(s.height), static_cast<hsize_t>(s.width)};
     const std::vector<hsize_t> grain_dims = {static_cast<hsize_t>(s.grain_theta_m_deg.size())};

@@ -8,9 +8,11 @@
 // filter pipeline would have had to decode, or whose data is not in the file.
 #include <gtest/gtest.h>
 #include <hdf5.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <csignal>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -23,6 +25,7 @@
 #include <tuple>
 #include <vector>
 
+#include "common/core/atomic_file.h"
 #include "common/core/errors.h"
 #include "common/io/image_codecs.h"
 #include "common/io/image_io.h"
@@ -783,6 +786,48 @@ TEST_F(ImageIoTest, DeviceInputsAreReadOnlyUpToTheMemoryLimit) {
   const ReadLimits limits = ReadLimits::FromGiB(1.0 / 1024);  // 1 MiB
   EXPECT_INPUT_ERROR(LoadRgbImage("/dev/zero", limits), "/dev/zero", "holds more than 1048576 bytes",
                      "not a regular file", "above the memory limit 1.00 MiB");
+}
+
+// A PNG output that cannot be written (here a file size limit, as a full disk
+// fails it) says why, and names its temporary with one suffix: a writer given
+// a staged name writes there instead of staging it again.
+TEST_F(ImageIoTest, FailedPngWriteSaysWhyAndNamesOneTemporary) {
+  RgbImage image;
+  image.width = image.height = 128;
+  image.bits = 16;
+  std::mt19937 rng(4);
+  for (int i = 0; i < 128 * 128 * 3; ++i) image.rgb.push_back(static_cast<std::uint16_t>(rng()));
+  std::string message;
+  {
+    StagedOutputs staged;
+    const std::string staged_path = staged.Stage(Path("image.png"), "--out");
+    struct rlimit old_limit {};
+    ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old_limit), 0);
+    const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+    struct rlimit small = old_limit;
+    small.rlim_cur = 4096;
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+    try {
+      WriteRgbPng(staged_path, image, "--out");
+    } catch (const InputError& e) {
+      message = e.what();
+    }
+    ::setrlimit(RLIMIT_FSIZE, &old_limit);
+    std::signal(SIGXFSZ, old_handler);
+  }
+  EXPECT_NE(message.find("File too large"), std::string::npos) << message;
+  // "--out DIR/image.png: writing 'DIR/image.png.tmp.PID.N' failed (File too large)"
+  EXPECT_EQ(message.rfind("--out " + Path("image.png") + ": writing '" + Path("image.png") + ".tmp.", 0), 0u) << message;
+  EXPECT_EQ(message.find(".tmp."), message.rfind(".tmp.")) << "one temporary suffix: " << message;
+  EXPECT_TRUE(FolderEntries().empty());
+  // And a device that is full, written directly.
+  std::string full;
+  try {
+    WriteFileBytes("/dev/full", "x", 1, "--out x.png");
+  } catch (const InputError& e) {
+    full = e.what();
+  }
+  EXPECT_EQ(full, "--out x.png: writing '/dev/full' failed (No space left on device)");
 }
 
 }  // namespace

@@ -1,14 +1,17 @@
 #include "common/core/atomic_file.h"
 
+#include <fcntl.h>
 #include <signal.h>
 #include <unistd.h>
 
 #include <array>
 #include <atomic>
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <mutex>
 #include <filesystem>
+#include <map>
 #include <system_error>
 #include <utility>
 
@@ -77,6 +80,24 @@ void Unregister(int slot) {
   if (slot >= 0) g_slots[static_cast<std::size_t>(slot)].state.store(0);
 }
 
+// The names StagedOutputs handed out (while their set lives), and the final
+// path of each.
+std::mutex g_staged_mutex;
+std::map<std::string, std::string> g_staged_names;
+
+bool IsStagedName(const std::string& path) {
+  const std::lock_guard<std::mutex> lock(g_staged_mutex);
+  return g_staged_names.count(path) > 0;
+}
+void AddStagedName(const std::string& path, const std::string& final_path) {
+  const std::lock_guard<std::mutex> lock(g_staged_mutex);
+  g_staged_names[path] = final_path;
+}
+void RemoveStagedName(const std::string& path) {
+  const std::lock_guard<std::mutex> lock(g_staged_mutex);
+  g_staged_names.erase(path);
+}
+
 }  // namespace
 
 AtomicOutput::AtomicOutput(std::string final_path, std::string option)
@@ -103,6 +124,11 @@ AtomicOutput::AtomicOutput(std::string final_path, std::string option)
   if (fs::is_directory(fs::status(target, ec)))
     throw InputError(where + ": is an existing folder, expected a file name");
 
+  if (IsStagedName(final_path_)) {
+    temp_path_ = final_path_;
+    in_place_ = true;
+    return;
+  }
   // Pick the temporary name "<final>.tmp.<pid>.<n>" in the same folder, so the
   // final rename never crosses file systems.
   temp_path_ = final_path_ + ".tmp." + std::to_string(static_cast<long>(::getpid())) + "." +
@@ -120,6 +146,10 @@ AtomicOutput::~AtomicOutput() {
 
 void AtomicOutput::Commit() {
   FILMCOLOR_CHECK(!committed_);
+  if (in_place_) {  // the staged name it was written to is moved into place with the others
+    committed_ = true;
+    return;
+  }
   std::error_code ec;
   std::filesystem::rename(temp_path_, final_path_, ec);
   if (ec)
@@ -132,7 +162,12 @@ void AtomicOutput::Commit() {
 
 std::string StagedOutputs::Stage(const std::string& final_path, const std::string& option) {
   outputs_.push_back(std::make_unique<AtomicOutput>(final_path, option));
+  AddStagedName(outputs_.back()->temp_path(), final_path);
   return outputs_.back()->temp_path();
+}
+
+StagedOutputs::~StagedOutputs() {
+  for (const auto& o : outputs_) RemoveStagedName(o->temp_path());
 }
 
 void StagedOutputs::CommitAll(const std::vector<std::string>& stale) {
@@ -145,6 +180,32 @@ void StagedOutputs::CommitAll(const std::vector<std::string>& stale) {
   }
   for (const auto& o : outputs_)
     if (written(*o)) o->Commit();
+}
+
+std::string OutputPathShown(const std::string& path) {
+  const std::lock_guard<std::mutex> lock(g_staged_mutex);
+  const auto it = g_staged_names.find(path);
+  return it == g_staged_names.end() ? path : it->second;
+}
+
+void WriteFileBytes(const std::string& path, const void* bytes, std::size_t size, const std::string& where) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (fd < 0) throw InputError(where + ": cannot create '" + path + "' (" + std::strerror(errno) + ")");
+  const auto* p = static_cast<const char*>(bytes);
+  std::size_t left = size;
+  int error = 0;
+  while (left > 0 && error == 0) {
+    const ssize_t n = ::write(fd, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      error = n < 0 ? errno : EIO;
+      break;
+    }
+    p += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  if (::close(fd) != 0 && error == 0) error = errno;
+  if (error != 0) throw InputError(where + ": writing '" + path + "' failed (" + std::strerror(error) + ")");
 }
 
 OutputFolderGuard::OutputFolderGuard(std::string dir, const std::string& option) : dir_(std::move(dir)) {

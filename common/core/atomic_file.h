@@ -3,12 +3,22 @@
 // under the final name (so that a failed run never leaves a half-written file nor destroys an earlier good one).
 #pragma once
 
+#include <cstddef>
 #include <memory>
 #include <string>
 #include <utility>
 #include <vector>
 
 namespace filmcolor {
+
+// The path to name in messages for an output written to `path`: the final
+// path when `path` is a staged name (StagedOutputs), else `path` itself.
+std::string OutputPathShown(const std::string& path);
+
+// Writes `bytes` to `path` (created or truncated) with POSIX calls, so that a
+// failure says why: InputError "WHERE: cannot create 'PATH' (REASON)" or
+// "WHERE: writing 'PATH' failed (No space left on device)".
+void WriteFileBytes(const std::string& path, const void* bytes, std::size_t size, const std::string& where);
 
 class AtomicOutput {
  public:
@@ -23,6 +33,10 @@ class AtomicOutput {
   AtomicOutput(const AtomicOutput&) = delete;
   AtomicOutput& operator=(const AtomicOutput&) = delete;
 
+  // A final path that is itself a StagedOutputs name (a run's folder stages
+  // every output, then a writer makes its own AtomicOutput on the staged
+  // name) is written in place: the staged name is already a temporary that
+  // is removed on failure, and a second suffix would only lengthen it.
   const std::string& temp_path() const { return temp_path_; }
   const std::string& final_path() const { return final_path_; }
   // Renames the temporary file onto the final path (atomic on POSIX).
@@ -31,6 +45,7 @@ class AtomicOutput {
  private:
   std::string final_path_, temp_path_, option_;
   bool committed_ = false;
+  bool in_place_ = false;  // final_path_ is a staged temporary: written as it is
   int signal_slot_ = -1;  // this output's entry in the signal handler's list
 };
 
@@ -41,6 +56,10 @@ class AtomicOutput {
 // write succeeded.  Until then no file under a final name changes.
 class StagedOutputs {
  public:
+  StagedOutputs() = default;
+  ~StagedOutputs();
+  StagedOutputs(const StagedOutputs&) = delete;
+  StagedOutputs& operator=(const StagedOutputs&) = delete;
   // The path to write `final_path` to (checks its folder as AtomicOutput does).
   std::string Stage(const std::string& final_path, const std::string& option);
   // Removes the `stale` final paths this set does not write (an earlier

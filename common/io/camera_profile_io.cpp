@@ -204,12 +204,7 @@ std::string CameraProfileToJsonText(const CameraProfile& p) {
 void WriteCameraProfileFile(const CameraProfile& p, const std::string& path, const std::string& option) {
   const std::string text = CameraProfileToJsonText(p);
   AtomicOutput out(path, option);
-  {
-    std::ofstream f(out.temp_path(), std::ios::binary);
-    f << text;
-    f.close();
-    if (!f) throw InputError(option + ": cannot write '" + path + "'");
-  }
+  WriteFileBytes(out.temp_path(), text.data(), text.size(), option + " " + path);
   out.Commit();
 }
 

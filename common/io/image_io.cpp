@@ -421,19 +421,14 @@ void WriteEncoded(const std::string& path, const ImageRaster& image,
                   std::vector<std::uint8_t> (*encode)(const ImageRaster&), const std::string& extension,
                   const std::string& option) {
   AtomicOutput out(path, option);
+  const std::string where = option + " " + OutputPathShown(path);
   std::vector<std::uint8_t> bytes;
   try {
     bytes = encode(image);
   } catch (const InputError& e) {
-    throw InputError(option + " " + path + ": cannot encode the image as " + extension + ": " + e.what());
+    throw InputError(where + ": cannot encode the image as " + extension + ": " + e.what());
   }
-  {
-    std::ofstream file(out.temp_path(), std::ios::binary | std::ios::trunc);
-    if (!file) throw InputError(option + " " + path + ": cannot create '" + out.temp_path() + "'");
-    file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    file.close();
-    if (!file) throw InputError(option + " " + path + ": error while writing '" + out.temp_path() + "'");
-  }
+  WriteFileBytes(out.temp_path(), bytes.data(), bytes.size(), where);
   out.Commit();
 }
 

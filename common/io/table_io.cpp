@@ -698,7 +698,7 @@ std::size_t AlphaChunkLength(std::size_t n_theta, std::size_t n_alpha, std::size
 void WriteTableHdf5(const Table& t, const std::string& path, const TableWriteOptions& opt) {
   CheckTableShapes(t);
   // Messages name the file ("table file PATH: ..."); the command line adds its flag.
-  const std::string where = "table file " + path;
+  const std::string where = "table file " + OutputPathShown(path);
   if (opt.deflate_level < 0 || opt.deflate_level > 9)
     throw InputError(where + ": deflate level must be 0..9, got " + std::to_string(opt.deflate_level));
   const Hdf5ErrorSilencer silence;

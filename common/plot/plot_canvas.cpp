@@ -228,7 +228,7 @@ bool MatToRaster(const cv::Mat& img, ImageRaster* raster) {
 }  // namespace
 
 void WritePngAtomic(const cv::Mat& img, const std::string& path, const std::string& option, const std::string& what) {
-  const std::string where = option + " " + path;
+  const std::string where = option + " " + OutputPathShown(path);
   AtomicOutput out(path, option);  // checks the folder first
   ImageRaster raster;
   if (!MatToRaster(img, &raster))
@@ -242,13 +242,7 @@ void WritePngAtomic(const cv::Mat& img, const std::string& path, const std::stri
   } catch (const InputError& e) {
     throw InputError(where + ": libpng could not encode the " + what + " as PNG: " + e.what());
   }
-  {
-    std::ofstream file(out.temp_path(), std::ios::binary | std::ios::trunc);
-    if (!file) throw InputError(where + ": cannot create the temporary file '" + out.temp_path() + "'");
-    file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    file.close();
-    if (!file) throw InputError(where + ": writing the temporary file '" + out.temp_path() + "' failed");
-  }
+  WriteFileBytes(out.temp_path(), bytes.data(), bytes.size(), where);
   out.Commit();
 }
 
