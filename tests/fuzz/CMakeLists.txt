@@ -18,6 +18,7 @@ set(FILMCOLOR_FUZZ_TARGETS
   "material_csv      filmcolor_io 1000 csv.dict"
   "recipe            lutgen_lib   400  recipe.dict"
   "camera_profile    filmcolor_io 1000 -"
+  "image_list        invert_lib   1000 -"
 )
 
 # Seed tables, made by lutgen in the build (like the invert tests' fixture
