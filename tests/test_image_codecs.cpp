@@ -984,7 +984,8 @@ TEST(DamagedFiles, UnknownEmptyAndUnreadableRefused) {
     DecodeImageFile("/nonexistent/filmcolor/image.png");
     ADD_FAILURE() << "expected ImageDecodeError";
   } catch (const ImageDecodeError& e) {
-    EXPECT_EQ(std::string(e.what()), "/nonexistent/filmcolor/image.png: cannot open the file for reading");
+    EXPECT_EQ(std::string(e.what()),
+              "/nonexistent/filmcolor/image.png: cannot open the file for reading (No such file or directory)");
   }
 }
 
