@@ -1,4 +1,5 @@
 #include "common/io/image_io.h"
+#include "common/io/whole_file.h"
 
 #include <hdf5.h>
 
@@ -193,15 +194,7 @@ std::vector<std::string> SplitCells(const std::string& line, char separator) {
 // per cell; a float per cell), with a cell per separator or line end.
 std::vector<std::pair<int, std::string>> ReadCsvLines(const std::string& path, const ReadLimits& limits) {
   RequireExistingFile(path, "height map");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot open the height map CSV for reading");
-  std::error_code ec;
-  const std::uintmax_t file_bytes = fs::file_size(path, ec);
-  if (!ec && !limits.Allows(file_bytes))
-    throw InputError(path + ": the height map CSV holds " + std::to_string(file_bytes) + " bytes" +
-                     limits.OverLimitText(file_bytes));
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError(path + ": error while reading the height map CSV");
+  std::string text = ReadWholeFile(path, "the height map CSV", limits);
   {
     const std::uint64_t line_ends = 1 + static_cast<std::uint64_t>(std::count(text.begin(), text.end(), '\n'));
     std::uint64_t cells = line_ends;
@@ -428,19 +421,14 @@ void WriteEncoded(const std::string& path, const ImageRaster& image,
                   std::vector<std::uint8_t> (*encode)(const ImageRaster&), const std::string& extension,
                   const std::string& option) {
   AtomicOutput out(path, option);
+  const std::string where = option + " " + OutputPathShown(path);
   std::vector<std::uint8_t> bytes;
   try {
     bytes = encode(image);
   } catch (const InputError& e) {
-    throw InputError(option + " " + path + ": cannot encode the image as " + extension + ": " + e.what());
+    throw InputError(where + ": cannot encode the image as " + extension + ": " + e.what());
   }
-  {
-    std::ofstream file(out.temp_path(), std::ios::binary | std::ios::trunc);
-    if (!file) throw InputError(option + " " + path + ": cannot create '" + out.temp_path() + "'");
-    file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    file.close();
-    if (!file) throw InputError(option + " " + path + ": error while writing '" + out.temp_path() + "'");
-  }
+  WriteFileBytes(out.temp_path(), bytes.data(), bytes.size(), where);
   out.Commit();
 }
 
