@@ -1420,7 +1420,7 @@ class JointFitRun {
     // where a distance is no longer quadratic: the secant scores and
     // curvature were too flat and the standard errors of α and g 20 % low
     // (a Monte Carlo over noise draws, test_joint_fit).
-    if (all_.film) hx.push_back((film_model_ == FilmIndexModel::kScale ? 0.001 : 0.004));
+    if (all_.film) hx.push_back(film_model_ == FilmIndexModel::kScale ? 0.001 : 0.004);
     if (all_.d0) hx.push_back(0.1 * (all_.film ? source_.FilmIndex550(best_.p) : 1.0));
     if (all_.alpha) hx.push_back(0.4);
     if (all_.gain) hx.push_back(0.002);
@@ -1730,12 +1730,14 @@ class JointFitRun {
 
   // Step 3's resolution (joint_fit.h): the gradient of F on a θm column with
   // every interval halved, by the same central differences as the model's;
-  // δ = −H⁻¹ (∇F_fine − ∇F); resolution = 4/3 |δ| per global.
+  // δ = −H⁻¹ (∇F_fine − ∇F); resolution = kThetaColumnBiasPerStep · |δ| per global.
   void Resolution(const std::vector<ProfileAxis>& axes) {
     const std::size_t nx = x_best_.size();
     const std::vector<double> inv = InverseHessian();
     const std::vector<double>& theta = ax_.theta_m_deg;
-    if (inv.empty() || theta.size() < 2) return;
+    if (theta.size() < 2) return;
+    for (std::size_t i = 0; i < nx; ++i)
+      if (inv.empty() && !(hess_[i * nx + i] > 0)) return;
     for (std::size_t i = 0; i < nx; ++i)
       if (score_plus_[i].empty()) return;  // one-sided: the gradient is not comparable
     fine_theta_.clear();
@@ -1755,6 +1757,13 @@ class JointFitRun {
                                    o_.objective, o_.trim_fraction);
       grad_fine[i] = (fp - fm) / (2 * hx_[i]);
     }
+    // The shift one Newton step predicts, −H⁻¹(∇F_fine − ∇F); where H has no
+    // inverse, its diagonal alone (each coordinate's own curvature).
+    std::vector<double> step(nx, 0.0);
+    for (std::size_t j = 0; j < nx; ++j)
+      for (std::size_t i = 0; i < nx; ++i)
+        step[j] -= (inv.empty() ? (i == j ? 1.0 / hess_[j * nx + j] : 0.0) : inv[j * nx + i]) *
+                   (grad_fine[i] - grad_[i]);
     // The convergence left: the Newton step the model would still take.
     const std::vector<double> remaining = NewtonDelta();
     for (const ProfileAxis& a : axes) {
@@ -1762,10 +1771,9 @@ class JointFitRun {
       if (!j) continue;
       GlobalProfile* prof = ProfileNamed(a.name);
       if (!prof) continue;
-      double delta = 0;
-      for (std::size_t i = 0; i < nx; ++i) delta -= inv[*j * nx + i] * (grad_fine[i] - grad_[i]);
+      const double delta = step[*j];
       const double convergence = remaining.empty() ? 0.0 : std::abs(remaining[*j]);
-      prof->resolution_theta_column = InGlobalUnit(a.field, 4.0 / 3.0 * std::abs(delta));
+      prof->resolution_theta_column = InGlobalUnit(a.field, kThetaColumnBiasPerStep * std::abs(delta));
       prof->resolution_convergence = InGlobalUnit(a.field, convergence);
       prof->resolution = prof->resolution_theta_column + prof->resolution_convergence;
     }
@@ -2133,6 +2141,14 @@ class JointFitRun {
   static constexpr double kMinProfileImprovement = 1e-4;
   static constexpr int kMaxNoisyCopies = 16;  // NoiseBias: noisy copies of one colour at most
   static constexpr int kNewtonSteps = 2;
+  // The θm column's bias per predicted shift of a column twice as fine
+  // (Resolution).  Richardson's 4/3 for an O(h²) chord error, doubled: on
+  // a noise-free 16-bit frame the one-step prediction was half the shift
+  // that a table with every θm interval halved gave (g: 4.8e-6 for 9.3e-6),
+  // since each pixel's distance is a cone at the differences' steps there,
+  // not a parabola; with 4/3 alone interval ⊕ resolution held g's truth on
+  // 53–55 % of 16-bit frames, with 8/3 on 85–90 % (scripts/interval_coverage).
+  static constexpr double kThetaColumnBiasPerStep = 8.0 / 3.0;
   static constexpr int kNearEvaluations = 60;  // RunFrom: Nelder–Mead evaluations on the subsample (half on the whole)  // Profiles: Newton steps on the quadratic model before the profiles
   static constexpr double kModelRiseFactor = 2.0;  // F's rise beyond this × the model's: polish (EvaluateProfilePoint)
   static constexpr int kContinuationEvaluations = 40;  // per profile point with the white balance (EvaluateProfilePoint)

@@ -78,8 +78,11 @@
 //     chords between θm nodes): one Newton step of the objective on a
 //     column with every θm interval halved, δ = −H⁻¹ (∇F_fine − ∇F), is the
 //     change the finer column would make; the chord error is O(h²), so the
-//     bias of the fit is about 4/3 · |δ| (Richardson), reported as the
-//     chord part of the resolution; its other part is the convergence left,
+//     bias of the fit is about 4/3 · |δ| (Richardson), taken twice over
+//     (8/3 · |δ|: the one-step δ fell short of the true shift by half on a
+//     noise-free frame, joint_fit.cpp kThetaColumnBiasPerStep) as the
+//     chord part of the resolution (with H's diagonal where H has no
+//     inverse); its other part is the convergence left,
 //     the Newton step −H⁻¹ ∇F the quadratic model would still take.  Both
 //     are reported, apart from the statistical interval.  D0 and α are
 //     continuous in the fit (no node spacing of theirs enters).  Before the
@@ -270,11 +273,11 @@ struct GlobalProfile {
   bool identifiable_lo_open = false, identifiable_hi_open = false;
   bool interval_is_identifiability_range = false;  // not identifiable: lo, hi are that range
   // Step 3, in the global's own unit (NaN where not computed): the sandwich
-  // standard error, the θm column's systematic resolution (≈ 4/3 |δ|) and
+  // standard error, the θm column's systematic resolution (8/3 |δ|) and
   // the effective number of independent pixels of the global's score.
   double standard_error = std::numeric_limits<double>::quiet_NaN();
   double resolution = std::numeric_limits<double>::quiet_NaN();
-  // Its two parts: the θm column's chord error (4/3 |δ|) and the
+  // Its two parts: the θm column's chord error (8/3 |δ|) and the
   // convergence left (the Newton step the quadratic model would still take).
   double resolution_theta_column = std::numeric_limits<double>::quiet_NaN();
   double resolution_convergence = std::numeric_limits<double>::quiet_NaN();
