@@ -10,8 +10,10 @@
 #include <gtest/gtest.h>
 #include <hdf5.h>
 #include <omp.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <csignal>
 #include <cstdint>
@@ -934,6 +936,34 @@ TEST_F(AtomicOutputTest, InterruptingSignalsRemoveTheTemporariesAndStillEndThePr
     std::getline(in, text);
     EXPECT_EQ(text, "the earlier table");
   }
+}
+
+// A process id that no longer exists: a child's, after it exited and was reaped.
+long DeadPid() {
+  const pid_t child = ::fork();
+  if (child == 0) ::_exit(0);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  return static_cast<long>(child);
+}
+
+TEST_F(AtomicOutputTest, TemporariesOfExitedProcessesAreRemovedByTheNextOutput) {
+  const std::string dead = std::to_string(DeadPid()), live = std::to_string(::getpid());
+  const std::vector<std::string> kept = {
+      "result.h5.tmp." + live + ".3",     // this (live) process's
+      "result.h5.tmp." + dead,            // not the project's pattern: no counter
+      "result.h5.tmp." + dead + ".x",     // nor this
+      "notes.txt",                        // nor a user's file
+      "result.h5.tmp.1.0"};               // init's: alive
+  for (const std::string& name : kept) std::ofstream(PathIn(name)) << "keep";
+  std::ofstream(PathIn("result.h5.tmp." + dead + ".0")) << "a killed run's result";
+  std::ofstream(PathIn("mask.png.tmp." + dead + ".15")) << "a killed run's quick-look";
+  { AtomicOutput out(PathIn("table.h5"), "--out"); }
+  std::vector<std::string> expected = kept;
+  std::sort(expected.begin(), expected.end());
+  std::vector<std::string> got = FolderEntries();
+  std::sort(got.begin(), got.end());
+  EXPECT_EQ(got, expected);
 }
 
 TEST_F(AtomicOutputTest, UncommittedOutputLeavesNoFile) {

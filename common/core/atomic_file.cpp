@@ -4,6 +4,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cerrno>
@@ -12,6 +13,7 @@
 #include <mutex>
 #include <filesystem>
 #include <map>
+#include <set>
 #include <system_error>
 #include <utility>
 
@@ -98,6 +100,47 @@ void RemoveStagedName(const std::string& path) {
   g_staged_names.erase(path);
 }
 
+// The process id of a temporary name "<final>.tmp.<pid>.<n>" (as
+// AtomicOutput picks them), or 0 for any other name.
+long TemporaryOwner(const std::string& name) {
+  const auto digits = [](const std::string& text) {
+    return !text.empty() && text.size() <= 18 &&
+           std::all_of(text.begin(), text.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+  };
+  const std::size_t last = name.rfind('.');
+  if (last == std::string::npos || last == 0 || !digits(name.substr(last + 1))) return 0;
+  const std::size_t pid_dot = name.rfind('.', last - 1);
+  if (pid_dot == std::string::npos || !digits(name.substr(pid_dot + 1, last - pid_dot - 1))) return 0;
+  const std::string marker = ".tmp";
+  if (pid_dot <= marker.size() || name.compare(pid_dot - marker.size(), marker.size(), marker) != 0) return 0;
+  return std::stol(name.substr(pid_dot + 1, last - pid_dot - 1));
+}
+
+// A killed run (SIGKILL, a power cut) leaves its temporaries behind; the
+// first output of this process into `folder` removes those whose process
+// no longer exists.  A live process's (kill(pid, 0) other than ESRCH, e.g.
+// another user's) and every other file are left alone.
+void RemoveDeadTemporaries(const std::filesystem::path& folder) {
+  namespace fs = std::filesystem;
+  static std::mutex mutex;
+  static std::set<std::string> swept;
+  std::error_code ec;
+  const fs::path key = fs::weakly_canonical(folder, ec);
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    if (!swept.insert(ec ? folder.string() : key.string()).second) return;
+  }
+  const long self = static_cast<long>(::getpid());
+  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    const long pid = TemporaryOwner(it->path().filename().string());
+    if (pid <= 0 || pid == self || !it->is_regular_file(ec)) continue;
+    if (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
+      std::error_code ignored;  // best effort: another run may remove it first
+      fs::remove(it->path(), ignored);
+    }
+  }
+}
+
 }  // namespace
 
 AtomicOutput::AtomicOutput(std::string final_path, std::string option)
@@ -129,6 +172,7 @@ AtomicOutput::AtomicOutput(std::string final_path, std::string option)
     in_place_ = true;
     return;
   }
+  RemoveDeadTemporaries(folder);
   // Pick the temporary name "<final>.tmp.<pid>.<n>" in the same folder, so the
   // final rename never crosses file systems.
   temp_path_ = final_path_ + ".tmp." + std::to_string(static_cast<long>(::getpid())) + "." +

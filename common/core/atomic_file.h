@@ -24,7 +24,9 @@ class AtomicOutput {
  public:
   // Checks that the destination folder exists and is writable (InputError
   // naming `option` and the folder otherwise) and picks a temporary path
-  // "<final>.tmp.<pid>.<n>" beside it.
+  // "<final>.tmp.<pid>.<n>" beside it.  The first output of a process into
+  // a folder also removes the temporaries there whose process no longer
+  // exists (a killed run's); names of any other form are never touched.
   AtomicOutput(std::string final_path, std::string option);
   // Removes the temporary file unless Commit() succeeded.  Until then a
   // SIGINT, SIGTERM or SIGHUP also removes it (the process then ends as the
