@@ -3,7 +3,8 @@
 #
 #   core    errors, units, text (number parsing/formatting), atomic files, progress sink,
 #           the shared raster types and mask codes, the 5-point stencil of a raster
-#   cli     front-end helpers: command-line joins, the terminal progress bar, huge pages at start-up
+#   cli     front-end helpers: command-line joins, the terminal progress bar, huge pages at start-up,
+#           the check that a run's outputs overwrite none of its inputs (run_paths.h)
 #   colour  wavelength grids, CIE data and colorimetry, CIELAB, CIEDE2000
 #   optics  materials and dispersion formulas, the thin film, the facet model
 #   table   the in-memory colour table, look-ups on its axes and its generator
@@ -23,7 +24,7 @@ add_library(filmcolor_huge_pages STATIC cli/huge_pages.cpp)
 target_include_directories(filmcolor_huge_pages PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(filmcolor_huge_pages PRIVATE filmcolor_warnings)
 
-add_library(filmcolor_cli cli/cli_util.cpp cli/progress.cpp)
+add_library(filmcolor_cli cli/cli_util.cpp cli/progress.cpp cli/run_paths.cpp)
 target_link_libraries(filmcolor_cli PUBLIC filmcolor_core filmcolor_huge_pages PRIVATE filmcolor_warnings)
 
 # filmcolor_add_launcher(NAME PROGRAM): the executable NAME, which starts the

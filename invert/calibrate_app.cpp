@@ -10,7 +10,9 @@
 #include <sstream>
 
 #include "common/cli/cli_util.h"
+#include "common/cli/exit_codes.h"
 #include "common/cli/cli_validators.h"
+#include "common/cli/run_paths.h"
 #include "common/colour/cie_data.h"
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
@@ -106,6 +108,12 @@ void AddOptions(CLI::App& app, CalibrateCli& c) {
 }
 
 int Run(const CalibrateCli& c, const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+  const std::string table_path = c.table.empty() ? Beside(c.out, "_patches.csv") : c.table;
+  const std::string figure_path = c.figure.empty() ? Beside(c.out, "_patches.png") : c.figure;
+  RunPaths paths;
+  paths.Input("--image", c.image).Input("--reference", c.reference).Input("--curve-from", c.curve_from);
+  paths.Output("--out", c.out).Output("--table", table_path).Output("--figure", figure_path);
+  paths.Check();
   CalibrationOptions o;
   const std::vector<double> corners =
       ParseList(c.corners, 8, "--corners", "8 numbers x0,y0,x1,y1,x2,y2,x3,y3 (px)");
@@ -132,8 +140,6 @@ int Run(const CalibrateCli& c, const std::vector<std::string>& args, std::ostrea
   o.sample_fraction = c.sample_fraction;
   o.refine = !c.no_refine;
 
-  const std::string table_path = c.table.empty() ? Beside(c.out, "_patches.csv") : c.table;
-  const std::string figure_path = c.figure.empty() ? Beside(c.out, "_patches.png") : c.figure;
   StagedOutputs staged;  // checks the folders before any work
   const std::string staged_profile = staged.Stage(c.out, "--out");
   const std::string staged_table = staged.Stage(table_path, "--table");
@@ -208,6 +214,7 @@ int RunCalibrate(const std::vector<std::string>& raw_args, std::ostream& out, st
   CLI::App app{"invert calibrate: fits a camera profile (linearisation, matrix to XYZ, optional root-polynomial "
                "terms) to an image of an X-Rite ColorChecker Classic 24 under the tables' illuminant (D65)"};
   app.name("invert calibrate");
+  app.footer(ExitCodesHelp(false));
   CalibrateCli c;
   AddOptions(app, c);
   // Drop "calibrate"; CLI11 wants the rest reversed, without argv[0].
@@ -218,19 +225,19 @@ int RunCalibrate(const std::vector<std::string>& raw_args, std::ostream& out, st
     app.parse(reversed);
   } catch (const CLI::CallForHelp&) {
     out << app.help();
-    return 0;
-  } catch (const CLI::ParseError& e) {
+    return kExitOk;
+  } catch (const CLI::ParseError& e) {  // whatever CLI11's own code: bad input
     err << "invert calibrate: " << e.what() << "\n";
-    return 2;
+    return kExitBadInput;
   }
   try {
     return Run(c, raw_args, out, err);
   } catch (const InputError& e) {
     err << "invert calibrate: error: " << e.what() << "\n";
-    return 1;
+    return kExitBadInput;
   } catch (const std::exception& e) {
     err << "invert calibrate: internal error: " << e.what() << "\n";
-    return 3;
+    return kExitInternalError;
   }
 }
 

@@ -16,7 +16,9 @@
 #include <sstream>
 
 #include "common/cli/cli_util.h"
+#include "common/cli/exit_codes.h"
 #include "common/cli/cli_validators.h"
+#include "common/cli/run_paths.h"
 #include "common/core/atomic_file.h"
 #include "common/io/camera_profile_io.h"
 #include "common/io/image_io.h"
@@ -250,7 +252,7 @@ void AddBatchOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--images", c.image_list,
                  "A batch: a text file of image[,height-map] lines (blank lines and # comments skipped, paths "
                  "relative to the file's folder); --out then holds one folder per frame and batch_summary.csv/json. "
-                 "Exit code 3 when some frames failed");
+                 "Exit code 4 when some frames failed");
   app.add_flag("--shared-globals", c.shared_globals,
                "Batch, paper mode: fit D0, roughness and gain once, jointly over a sample of every frame (one "
                "sample, one anodizing run), then invert every frame with them; default: fitted per frame");
@@ -538,6 +540,42 @@ std::vector<BatchFrame> BatchFrames(const CliSettings& c) {
   return frames;
 }
 
+// The inputs every run reads besides its frames.
+RunPaths SharedInputs(const CliSettings& c) {
+  RunPaths paths;
+  paths.Input("--table", c.files.table).Input("--camera", c.camera);
+  return paths;
+}
+
+// Every file one run writes into (or removes from) `dir`.
+void AddRunOutputs(const std::string& dir, RunPaths& paths) {
+  for (const std::string& name : InversionOutputNames())
+    paths.Output("--out", (std::filesystem::path(dir) / name).string());
+}
+
+// One image: its inputs against the files of its --out folder.
+void CheckSinglePaths(const CliSettings& c) {
+  RunPaths paths = SharedInputs(c);
+  paths.Input("--image", c.files.image).Input("--height", HeightMapFile(c.files.height)).Input("--truth", c.files.truth);
+  AddRunOutputs(c.out_dir, paths);
+  paths.Check();
+}
+
+// A batch: every frame's files against every frame's outputs and the batch
+// summary.
+void CheckBatchPaths(const CliSettings& c, const std::vector<BatchFrame>& frames) {
+  RunPaths paths = SharedInputs(c);
+  paths.Input("--images", c.image_list);
+  for (const BatchFrame& f : frames) {
+    const std::string option = f.line > 0 ? "--images line " + std::to_string(f.line) : std::string("--image");
+    paths.Input(option, f.image).Input(option, HeightMapFile(f.height));
+  }
+  const std::filesystem::path out(c.out_dir);
+  for (const std::string& folder : FrameFolderNames(frames)) AddRunOutputs((out / folder).string(), paths);
+  paths.Output("--out", (out / kBatchSummaryCsv).string()).Output("--out", (out / kBatchSummaryJson).string());
+  paths.Check();
+}
+
 // One line per frame, then the batch's totals.
 void PrintBatchTable(const BatchResult& r, const std::string& dir, std::ostream& out) {
   std::size_t width = 5;
@@ -584,13 +622,14 @@ QuickLooks ParseQuickLooks(const std::string& text) {
 
 // A batch (invert/batch.h): exit 0 when every frame succeeded, 4 when some
 // failed (each with its error in the batch summary), 1 when the batch itself
-// is bad, 3 on an internal error (as for one image).
+// is bad, 3 on an internal error (common/cli/exit_codes.h).
 int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::string>& args, std::ostream& out,
                    std::ostream& err) {
   try {
     ApplyThreadCount(c.threads, err, "invert");
     CheckBatchOptions(c, app);
     const std::vector<BatchFrame> frames = BatchFrames(c);
+    CheckBatchPaths(c, frames);
     OutputFolderGuard folder(c.out_dir, "--out");  // a folder this run creates goes again if the batch itself fails
     ApplySettings(c);
     BatchOptions b;
@@ -611,31 +650,31 @@ int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::s
     const BatchResult r = InvertBatch(frames, b, BatchProgressPrinter(err, terminal, c.quiet));
     folder.Keep();
     PrintBatchTable(r, c.out_dir, out);
-    if (r.failed() == 0) return 0;
+    if (r.failed() == 0) return kExitOk;
     err << "invert: " << r.failed() << " of " << r.frames.size() << " frames failed; see "
         << (std::filesystem::path(c.out_dir) / kBatchSummaryCsv).string() << "\n";
-    return 4;
+    return kExitFramesFailed;
   } catch (const InputError& e) {
     err << "invert: error: " << e.what() << "\n";
-    return 1;
+    return kExitBadInput;
   } catch (const std::exception& e) {
     err << "invert: internal error: " << e.what() << "\n";
-    return 3;
+    return kExitInternalError;
   }
 }
 
-// One image, as before batches existed: exit 0, 1 for bad input, 3 on an
-// internal error.  `start`: when the command line was received (the
+// One image: exit 0, 1 for bad input, 3 on an internal error.  `start`: when the command line was received (the
 // printed time is the whole run).
 int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::string>& args, std::ostream& out,
                     std::ostream& err, std::chrono::steady_clock::time_point start) {
   if (c.shared_globals) {
     err << "invert: error: --shared-globals: needs a batch (--images LIST or several --image)\n";
-    return 1;
+    return kExitBadInput;
   }
   c.files.image = c.images.front();
   try {
     ApplyThreadCount(c.threads, err, "invert");
+    CheckSinglePaths(c);
     OutputFolderGuard folder(c.out_dir, "--out");  // a folder this run creates goes again if the run fails
     ApplySettings(c);
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
@@ -648,18 +687,19 @@ int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::
     WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir, quicklooks, print_stage, exports);
     folder.Keep();
     PrintSummaryTable(r, c.out_dir, quicklooks != QuickLooks::kNone, SecondsSince(start), out);
-    return 0;
+    return kExitOk;
   } catch (const InputError& e) {
     err << "invert: error: " << e.what() << "\n";
-    return 1;
+    return kExitBadInput;
   } catch (const std::exception& e) {
     err << "invert: internal error: " << e.what() << "\n";
-    return 3;
+    return kExitInternalError;
   }
 }
 
 // Parses `args` into `c`; an exit code when the run ends here: 0 for
-// --help and --version, 2 for a command line CLI11 refuses (whatever its own code).
+// --help and --version, bad input for a command line CLI11 refuses
+// (whatever its own code).
 std::optional<int> ParseCommandLine(CLI::App& app, CliSettings& c, const std::vector<std::string>& args,
                                     std::ostream& out, std::ostream& err) {
   try {
@@ -668,13 +708,13 @@ std::optional<int> ParseCommandLine(CLI::App& app, CliSettings& c, const std::ve
     if (c.images.empty() && c.image_list.empty()) throw CLI::RequiredError("--image or --images");
   } catch (const CLI::CallForHelp&) {
     out << app.help();
-    return 0;
+    return kExitOk;
   } catch (const CLI::CallForVersion&) {
     out << "invert " << FILMCOLOR_VERSION << "\n";
-    return 0;
+    return kExitOk;
   } catch (const CLI::ParseError& e) {
     err << "invert: " << e.what() << "\n";
-    return 2;
+    return kExitBadInput;
   }
   return std::nullopt;
 }
@@ -687,7 +727,8 @@ int RunInvert(const std::vector<std::string>& raw_args, std::ostream& out, std::
   const auto start = std::chrono::steady_clock::now();
   CLI::App app{"invert: maps every pixel of a microscope image of anodized titanium to the nearest simulated "
                "table colour (CIEDE2000) and recovers facet tilt theta_m and film thickness D"};
-  app.footer("Subcommand: `invert calibrate --help` fits a camera profile (--camera) to a ColorChecker image.");
+  app.footer(std::string("Subcommand: `invert calibrate --help` fits a camera profile (--camera) to a ColorChecker "
+                         "image.\n") + ExitCodesHelp(true));
   app.set_version_flag("--version", std::string("invert ") + FILMCOLOR_VERSION);
   CliSettings c;
   AddInputOptions(app, c);

@@ -796,6 +796,14 @@ void WriteQuickLooks(const InversionResult& r, const std::function<std::string(c
   RunInParallel(jobs);
 }
 
+std::vector<std::string> InversionOutputNames() {
+  std::vector<std::string> names(kQuickLookNames.begin(), kQuickLookNames.end());
+  const std::vector<std::string> exports = ExportFileNames();
+  names.insert(names.end(), exports.begin(), exports.end());
+  names.insert(names.end(), {"summary.json", "result.h5"});
+  return names;
+}
+
 void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                            const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
                            const StageObserver& on_stage, const MapExportOptions& exports) {
@@ -824,8 +832,7 @@ void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const 
   done("write_summary");
   WriteResultHdf5(r, o, files, command_line, stage("result.h5"));  // staged last: committed last
   std::vector<std::string> stale;
-  for (const char* name : kQuickLookNames) stale.push_back(final_path(name));
-  for (const std::string& name : ExportFileNames()) stale.push_back(final_path(name.c_str()));
+  for (const std::string& name : InversionOutputNames()) stale.push_back(final_path(name.c_str()));
   staged.CommitAll(stale);
   done("write_result");
 }

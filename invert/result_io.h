@@ -60,6 +60,10 @@ void WriteQuickLooks(const InversionResult& r, const std::function<std::string(c
 // written (result.h5 last), and an earlier run's quick-looks and exported
 // maps that this run does not write are removed: the folder holds one run,
 // the earlier one untouched if this one fails.
+// The name of every file WriteInversionOutputs may write into (or, as an
+// earlier run's, remove from) its folder.
+std::vector<std::string> InversionOutputNames();
+
 void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                            const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
                            const StageObserver& on_stage = {}, const MapExportOptions& exports = {});

@@ -17,6 +17,8 @@
 #include "lutgen/chart.h"
 #include "lutgen/chart_scene.h"
 #include "common/cli/cli_util.h"
+#include "common/cli/exit_codes.h"
+#include "common/cli/run_paths.h"
 #include "common/core/atomic_file.h"
 #include "common/cli/cli_validators.h"
 #include "common/colour/cie_data.h"
@@ -138,6 +140,13 @@ struct ModelOptions {
   }
 };
 
+// The material files the model reads (a built-in name is no file).
+void AddModelInputs(const ModelOptions& model, RunPaths& paths) {
+  std::error_code ec;
+  if (std::filesystem::exists(model.film, ec)) paths.Input("--film", model.film);
+  if (std::filesystem::exists(model.substrate, ec)) paths.Input("--substrate", model.substrate);
+}
+
 // Provenance attributes that every lutgen output carries (the table's root
 // attributes, the scene's truth.h5): the materials as used, the colour data,
 // the lobe model, the program, its command line and resolved options.
@@ -175,6 +184,7 @@ struct TableOptions {
   bool quiet = false;
   std::string chart;
   double chart_roughness = 30.0;
+  std::string recipe;  // --config, read as an input
   // The axes' flags by quantity (ValidateAxes); --voltage builds the D0 axis
   // too, but only --d0 can make it non-ascending or negative.
   FlagsByQuantity axis_flags = {
@@ -312,6 +322,10 @@ void PrintTableSummary(const TableOptions& o, const TableSpec& spec, const Table
 int RunTable(const TableOptions& o, const std::vector<std::string>& args, const std::string& resolved_config,
              std::ostream& out, std::ostream& err) {
   const auto t_start = Clock::now();
+  RunPaths paths;
+  paths.Input("--config", o.recipe).Output("--out", o.out).Output("--chart", o.chart);
+  AddModelInputs(o.model, paths);
+  paths.Check();
   CheckOutputFolder(o.out, "--out");
   if (!o.chart.empty()) CheckOutputFolder(o.chart, "--chart");
   ApplyThreadCount(o.threads, err, "lutgen");
@@ -375,6 +389,10 @@ struct ChartOptionsCli {
 };
 
 int RunChart(const ChartOptionsCli& o, std::ostream& out) {
+  RunPaths paths;
+  paths.Input("--table", o.table).Output("--out", o.out);
+  AddModelInputs(o.model, paths);
+  paths.Check();
   CheckOutputFolder(o.out, "--out");
   ChartOptions chart;
   chart.option = "--out";
@@ -408,6 +426,7 @@ struct SceneCli {
   bool chart = false;
   ChartSceneOptions chart_options;
   std::string chart_reference = DefaultColorCheckerReferencePath();
+  std::string recipe;                   // --config, read as an input
   std::vector<CLI::Option*> film_only;  // film-scene options, which --chart excludes
   CLI::Option* gain_option = nullptr;   // --gain (its default differs with --chart)
 };
@@ -614,11 +633,28 @@ int RunChartScene(SceneCli& c, const std::vector<std::string>& args, std::ostrea
   return 0;
 }
 
+// The scene's inputs against the files it writes into --out.
+void CheckScenePaths(const SceneCli& c) {
+  RunPaths paths;
+  paths.Input("--config", c.recipe).Input("--camera", c.camera);
+  if (c.chart) {
+    paths.Input("--chart-reference", c.chart_reference);
+    for (const char* name : {"chart.png", "chart.json"})
+      paths.Output("--out", (std::filesystem::path(c.out) / name).string());
+  } else {
+    const SceneFilePaths files = SceneFiles(c.out);
+    paths.Output("--out", files.image).Output("--out", files.height).Output("--out", files.truth);
+  }
+  AddModelInputs(c.model, paths);
+  paths.Check();
+}
+
 int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::string& resolved_config,
              std::ostream& out, std::ostream& err) {
   const auto t_start = Clock::now();
   // Everything is checked before anything is written.
   if (c.out.empty()) throw InputError("--out: an output folder is required");
+  CheckScenePaths(c);
   if (std::filesystem::exists(c.out) && !std::filesystem::is_directory(c.out))
     throw InputError("--out: '" + c.out + "' is not a folder (scene writes image.png, height.tiff and truth.h5 into it)");
   OutputFolderGuard folder(c.out, "--out");  // a new folder in an existing parent; removed if the run fails
@@ -795,13 +831,13 @@ ParseOutcome Parse(CLI::App& app, const std::vector<std::string>& args, std::ost
     app.parse(reversed);
   } catch (const CLI::CallForHelp&) {
     out << app.help();
-    return ParseOutcome{0};
+    return ParseOutcome{kExitOk};
   } catch (const CLI::CallForAllHelp&) {
     out << app.help("", CLI::AppFormatMode::All);
-    return ParseOutcome{0};
+    return ParseOutcome{kExitOk};
   } catch (const CLI::CallForVersion&) {
     out << "lutgen " << FILMCOLOR_VERSION << "\n";
-    return ParseOutcome{0};
+    return ParseOutcome{kExitOk};
   } catch (const CLI::ConfigError& e) {
     // CLI11 says "INI was not able to parse KEY"; say what a recipe holds.
     std::string key = e.what();
@@ -809,10 +845,10 @@ ParseOutcome Parse(CLI::App& app, const std::vector<std::string>& args, std::ost
     if (key.rfind(prefix, 0) == 0) key = key.substr(prefix.size());
     err << "lutgen: --config: unknown key or section '" << key
         << "'; expected the options of `lutgen table` or `lutgen scene` under [table] or [scene] (see tables/)\n";
-    return ParseOutcome{2};
-  } catch (const CLI::ParseError& e) {
+    return ParseOutcome{kExitBadInput};
+  } catch (const CLI::ParseError& e) {  // whatever CLI11's own code: bad input
     err << "lutgen: " << e.what() << "\n";
-    return ParseOutcome{e.get_exit_code() == 0 ? 2 : e.get_exit_code()};
+    return ParseOutcome{kExitBadInput};
   }
   return std::nullopt;
 }
@@ -821,6 +857,7 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
   CLI::App app{"lutgen: tabulates simulated CIELAB colours of anodized titanium (TiO2 on Ti) over film "
                "thickness D0, facet tilt theta_m and lobe roughness alpha"};
   app.require_subcommand(1);
+  app.footer(ExitCodesHelp(false));
   app.set_version_flag("--version", std::string("lutgen ") + FILMCOLOR_VERSION);
 
   TableOptions t;
@@ -835,18 +872,20 @@ int RunLutgen(const std::vector<std::string>& raw_args, std::ostream& out, std::
 
   const std::vector<std::string> args = JoinNegativeValues(raw_args, kSignedValueOptions);
   if (const ParseOutcome done = Parse(app, args, out, err)) return *done;
+  const CLI::Option* config = app.get_config_ptr();
+  t.recipe = sc.recipe = config && config->count() > 0 ? config->as<std::string>() : std::string();
   try {
     if (table->parsed()) return RunTable(t, args, table->config_to_str(true, false), out, err);
     if (chart->parsed()) return RunChart(c, out);
     if (scene->parsed()) return RunScene(sc, args, scene->config_to_str(true, false), out, err);
   } catch (const InputError& e) {
     err << "lutgen: error: " << e.what() << "\n";
-    return 1;
+    return kExitBadInput;
   } catch (const std::exception& e) {
     err << "lutgen: internal error: " << e.what() << "\n";
-    return 3;
+    return kExitInternalError;
   }
-  return 2;
+  return kExitBadInput;  // unreachable: CLI11 requires one subcommand
 }
 
 }  // namespace filmcolor

@@ -29,6 +29,7 @@
 #include "lutgen/chart_scene.h"
 #include "lutgen/lutgen_app.h"
 #include "tests/camera_test_util.h"
+#include "tests/cli_test_util.h"
 #include "tests/invert_test_util.h"
 
 namespace filmcolor {
@@ -481,6 +482,68 @@ TEST_F(CameraCli, CalibratedProfileRestoresTheInversionEndToEnd) {
   H5Aclose(attr);
   H5Fclose(file);
   EXPECT_EQ(stored, Fnv1a64Hex(bytes.str()));
+}
+
+// Outputs on an input or on each other: one line, exit 1, nothing written,
+// the chart image byte for byte as it was.
+TEST_F(CameraCli, CalibrateRefusesOutputsOnItsInputsOrOnEachOther) {
+  const std::string corners = Chart("chart");
+  const std::string chart = dir_ / "chart/chart.png";
+  const std::string chart_bytes = filmcolor_test::FileBytes(chart);
+  fs::create_directories(dir_ / "sub");
+  fs::create_directory_symlink(dir_ / "chart", dir_ / "alias");
+  const std::string profile = dir_ / "cam.json";
+  const auto calibrate = [&](const std::vector<std::string>& extra) {
+    std::vector<std::string> a = {"calibrate", "--image", chart, "--corners", corners, "--quiet"};
+    a.insert(a.end(), extra.begin(), extra.end());
+    return Invert(a);
+  };
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"--out", profile, "--figure", chart}, "--figure '" + chart + "' is the input --image '" + chart + "'"},
+      {{"--out", profile, "--figure", dir_ / "alias/chart.png"},
+       "--figure '" + (dir_ / "alias/chart.png") + "' is the input --image '" + chart + "'"},
+      {{"--out", profile, "--table", dir_ / "sub/../chart/chart.png"},
+       "--table '" + (dir_ / "sub/../chart/chart.png") + "' is the input --image '" + chart + "'"},
+      {{"--out", profile, "--table", profile}, "--table '" + profile + "' and --out '" + profile + "' are the same file"},
+      {{"--out", profile, "--figure", dir_ / "sub/../cam.json"},
+       "--figure '" + (dir_ / "sub/../cam.json") + "' and --out '" + profile + "' are the same file"},
+      {{"--out", dir_ / "p.json", "--table", dir_ / "p_patches.png"},
+       "--figure '" + (dir_ / "p_patches.png") + "' and --table '" + (dir_ / "p_patches.png") + "' are the same file"},
+  };
+  for (const auto& [extra, needle] : cases) {
+    const int code = calibrate(extra);
+    EXPECT_EQ(code, 1) << needle;
+    ExpectOneLineError(code, "invert calibrate: error: " + needle);
+    EXPECT_EQ(filmcolor_test::FileBytes(chart), chart_bytes) << needle;
+    EXPECT_FALSE(fs::exists(profile)) << needle;
+    EXPECT_FALSE(fs::exists(dir_ / "p.json")) << needle;
+  }
+}
+
+// Every exit code of the table in docs/file-formats.md ("Exit codes").
+TEST_F(CameraCli, CalibrateExitCodesFollowTheDocumentedTable) {
+  EXPECT_EQ(Invert({"calibrate", "--help"}), 0);
+  EXPECT_NE(out_.str().find("Exit codes: 0 done, 1 bad input"), std::string::npos) << out_.str();
+  const std::string corners = Chart("chart");
+  const std::vector<std::string> good = {"calibrate", "--image", dir_ / "chart/chart.png", "--corners", corners,
+                                         "--out", dir_ / "p.json", "--quiet"};
+  EXPECT_EQ(Invert(good), 0) << err_.str();
+  // Bad input, the parser's refusals among it (which exited 2).
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{"calibrate"}, {"calibrate", "--bogus"},
+        {"calibrate", "--image", "c.png", "--corners", corners, "--out", dir_ / "q.json", "--curve", "log"},
+        {"calibrate", "--image", dir_ / "missing.png", "--corners", corners, "--out", dir_ / "q.json"}}) {
+    EXPECT_EQ(Invert(bad), 1) << bad.back();
+    const std::string e = err_.str();
+    EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
+  }
+  // An internal error: anything that is no bad input (here stdout failing).
+  filmcolor_test::FailingOutput failing;
+  std::vector<std::string> args = good;
+  args.insert(args.begin(), "invert");
+  err_.str("");
+  EXPECT_EQ(RunInvert(args, failing, err_), 3);
+  EXPECT_NE(err_.str().find("invert calibrate: internal error: "), std::string::npos) << err_.str();
 }
 
 }  // namespace

@@ -392,10 +392,10 @@ TEST_F(InvertBatch, SharedGlobalsRecoverTheSampleAndNarrowTheIntervals) {
 
 TEST_F(InvertBatch, BadBatchesExitOneAndLeaveNoFolder) {
   const std::string frame = Scene(0, "image.png");
-  const auto expect_bad = [&](std::vector<std::string> extra, const std::string& needle, int code = 1) {
+  const auto expect_bad = [&](std::vector<std::string> extra, const std::string& needle) {
     std::vector<std::string> args = Base(dir_ / "out");
     args.insert(args.end(), extra.begin(), extra.end());
-    EXPECT_EQ(Run(args), code) << needle << ": " << err_.str();
+    EXPECT_EQ(Run(args), 1) << needle << ": " << err_.str();
     EXPECT_NE(err_.str().find(needle), std::string::npos) << err_.str();
     EXPECT_FALSE(fs::exists(dir_ / "out")) << needle;
   };
@@ -405,7 +405,7 @@ TEST_F(InvertBatch, BadBatchesExitOneAndLeaveNoFolder) {
   expect_bad({"--images", List({frame}), "--image", frame}, "--images: not with --image");
   expect_bad({"--images", List({frame}), "--height", Scene(0, "height.tiff")}, "--height: not in a batch");
   expect_bad({"--images", List({frame}), "--shared-globals", "--mode", "free"}, "--shared-globals");
-  expect_bad({"--images", List({frame}), "--no-such-option"}, "--no-such-option", 2);  // the parser's code
+  expect_bad({"--images", List({frame}), "--no-such-option"}, "--no-such-option");  // the parser's refusal: bad input too
 }
 
 // ---- The pieces --------------------------------------------------------------

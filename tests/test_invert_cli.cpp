@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
+#include <tuple>
 
 #include "common/colour/ciede2000.h"
 #include "common/io/image_codecs.h"
@@ -21,6 +22,7 @@
 #include "invert/map_export.h"
 #include "invert/node_search.h"
 #include "lutgen/lutgen_app.h"
+#include "tests/cli_test_util.h"
 #include "tests/invert_test_util.h"
 
 namespace filmcolor {
@@ -916,6 +918,107 @@ TEST_F(InvertExport, UnknownFormatsAreRefusedInOneLine) {
   }
   EXPECT_EQ(ParseExportFormats(" tiff "), std::vector<ExportFormat>{ExportFormat::kTiff});
   EXPECT_TRUE(ParseExportFormats("none").empty());
+}
+
+// An input among the files a run writes into --out is refused in one line,
+// exit 1, before any work: the input keeps its bytes and no result appears.
+class InvertPaths : public InvertCli {
+ protected:
+  void SetUp() override {
+    image_ = dir_ / "mask.png";  // the name of a quick-look invert writes
+    WriteRgbPng(image_, Render(8, 6, NAN, NAN, 1.0, 21).image);
+    bytes_ = filmcolor_test::FileBytes(image_);
+  }
+  void ExpectRefused(const std::vector<std::string>& args, const std::string& needle) {
+    EXPECT_EQ(Run(args), 1) << needle;
+    const std::string e = err_.str();
+    EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
+    EXPECT_NE(e.find(needle), std::string::npos) << "expected '" << needle << "' in: " << e;
+    EXPECT_EQ(filmcolor_test::FileBytes(image_), bytes_);
+    EXPECT_FALSE(fs::exists(dir_ / "result.h5"));
+    EXPECT_FALSE(fs::exists(dir_ / "summary.json"));
+  }
+  std::string image_, bytes_;
+};
+
+TEST_F(InvertPaths, AnImageAmongTheOutputsIsRefused) {
+  ExpectRefused(Base(image_), "invert: error: --out '" + (dir_ / "mask.png") + "' is the input --image '" + image_ + "'");
+  // The same file through "..", and through a link to the output folder.
+  fs::create_directories(dir_ / "sub");
+  const std::string dotted = dir_ / "sub/../mask.png";
+  ExpectRefused(Base(dotted), "is the input --image '" + dotted + "'");
+  fs::create_directory_symlink(dir_.str(), dir_ / "alias");
+  std::vector<std::string> args = Base(image_);
+  args[5] = dir_ / "alias";  // --out
+  ExpectRefused(args, "--out '" + (dir_ / "alias") + "/mask.png' is the input --image '" + image_ + "'");
+}
+
+TEST_F(InvertPaths, EveryOtherInputAmongTheOutputsIsRefused) {
+  WriteRgbPng(dir_ / "img.png", Render(8, 6, NAN, NAN, 1.0, 22).image);
+  for (const auto& [option, value, shown] :
+       {std::tuple<std::string, std::string, std::string>{"--camera", image_, image_},
+        {"--truth", image_, image_},
+        {"--height", image_, image_},
+        {"--height", dir_ / "result.h5:/height_nm", dir_ / "result.h5"}}) {
+    std::vector<std::string> args = Base(dir_ / "img.png");
+    args.insert(args.end(), {option, value});
+    ExpectRefused(args, "is the input " + option + " '" + shown + "'");
+  }
+  std::vector<std::string> args = Base(dir_ / "img.png");
+  args[3] = image_;  // --table
+  ExpectRefused(args, "is the input --table '" + image_ + "'");
+}
+
+TEST_F(InvertPaths, BatchInputsAmongAnyFramesOutputsAreRefused) {
+  WriteRgbPng(dir_ / "x.png", Render(8, 6, NAN, NAN, 1.0, 23).image);
+  fs::create_directories(dir_ / "batch/x");
+  const std::string earlier = dir_ / "batch/x/mask.png";  // frame x's quick-look, listed as a frame of its own
+  fs::copy_file(image_, earlier);
+  const std::string list = dir_ / "list.txt";
+  std::ofstream(list) << dir_ / "x.png" << "\n" << earlier << "\n";
+  const std::vector<std::string> batch = {"--images", list, "--table", FILMCOLOR_FIXTURE_TABLE,
+                                          "--out", dir_ / "batch", "--quiet"};
+  ExpectRefused(batch, "--out '" + earlier + "' is the input --images line 2 '" + earlier + "'");
+  EXPECT_EQ(filmcolor_test::FileBytes(earlier), bytes_);
+  EXPECT_FALSE(fs::exists(dir_ / "batch/batch_summary.json"));
+  // The list itself where the batch summary goes.
+  const std::string summary_list = dir_ / "batch/batch_summary.csv";
+  std::ofstream(summary_list) << dir_ / "x.png" << "\n";
+  std::vector<std::string> args = batch;
+  args[1] = summary_list;
+  ExpectRefused(args, "--out '" + summary_list + "' is the input --images '" + summary_list + "'");
+}
+
+// Every exit code of the table in docs/file-formats.md ("Exit codes").
+TEST_F(InvertCli, ExitCodesFollowTheDocumentedTable) {
+  EXPECT_EQ(Run({"--help"}), 0);
+  EXPECT_NE(out_.str().find("Exit code 4 when some frames failed"), std::string::npos);
+  EXPECT_EQ(out_.str().find("Exit code 3 when"), std::string::npos);
+  EXPECT_NE(out_.str().find("4 some frames of a batch failed"), std::string::npos);
+  EXPECT_EQ(Run({"--version"}), 0);
+  WriteRgbPng(dir_ / "img.png", Render(8, 6, NAN, NAN, 1.0, 24).image);
+  EXPECT_EQ(Run(Base(dir_ / "img.png")), 0) << err_.str();
+  // Bad input, the parser's refusals among it (which exited 2).
+  std::vector<std::string> unknown = Base(dir_ / "img.png"), range = unknown, missing = {"--image", dir_ / "img.png"};
+  unknown.push_back("--bogus");
+  range.insert(range.end(), {"--knn", "0"});
+  for (const auto& args : {unknown, range, missing, Base(dir_ / "missing.png")}) {
+    EXPECT_EQ(Run(args), 1) << args.back();
+    const std::string e = err_.str();
+    EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
+  }
+  // A batch with a failed frame.
+  std::ofstream(dir_ / "corrupt.png") << "not an image";
+  std::vector<std::string> batch = {"--image", dir_ / "img.png", "--image", dir_ / "corrupt.png", "--table",
+                                    FILMCOLOR_FIXTURE_TABLE, "--out", dir_ / "batch", "--quiet"};
+  EXPECT_EQ(Run(batch), 4) << err_.str();
+  // An internal error: anything that is no bad input (here stdout failing).
+  filmcolor_test::FailingOutput failing;
+  std::vector<std::string> args = Base(dir_ / "img.png");
+  args.insert(args.begin(), "invert");
+  err_.str("");
+  EXPECT_EQ(RunInvert(args, failing, err_), 3);
+  EXPECT_NE(err_.str().find("invert: internal error: "), std::string::npos) << err_.str();
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "lutgen/scene_io.h"
 #include "common/io/table_io.h"
 #include "lutgen/lutgen_app.h"
+#include "tests/cli_test_util.h"
 
 namespace filmcolor {
 namespace {
@@ -124,7 +125,7 @@ TEST_F(LutgenCli, MistypedRecipesAreRefusedNotDefaulted) {
                                   {"d0 = \"110:120:1\"\n", "d0"}}) {
     const std::string recipe = Path("r.toml");
     std::ofstream(recipe) << text;
-    EXPECT_EQ(Run({"table", "--config", recipe, "--out", Path("t.h5"), "--quiet"}), 2) << text;
+    EXPECT_EQ(Run({"table", "--config", recipe, "--out", Path("t.h5"), "--quiet"}), 1) << text;
     EXPECT_NE(err_.str().find("--config: unknown key or section '" + key), std::string::npos) << err_.str();
     EXPECT_FALSE(std::filesystem::exists(Path("t.h5")));
   }
@@ -174,7 +175,7 @@ TEST_F(LutgenCli, BadInputIsOneLineNonZeroAndWritesNothing) {
   for (const auto& extra : cases) {
     std::vector<std::string> args = {"table", "--out", out, "--quiet"};
     args.insert(args.end(), extra.begin(), extra.end());
-    EXPECT_NE(Run(args), 0) << extra[0];
+    EXPECT_EQ(Run(args), 1) << extra[0];
     const std::string e = err_.str();
     EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
     EXPECT_EQ(FileCount(), 0u) << extra[0];
@@ -186,7 +187,7 @@ TEST_F(LutgenCli, BadInputIsOneLineNonZeroAndWritesNothing) {
       << err_.str();
   EXPECT_NE(err_.str().find("--threads 100000 is more than 4 per core; using"), std::string::npos) << err_.str();
   std::filesystem::remove(out);
-  EXPECT_NE(Run({"table", "--out", Path("no/such/folder/t.h5"), "--d0", "118"}), 0);
+  EXPECT_EQ(Run({"table", "--out", Path("no/such/folder/t.h5"), "--d0", "118"}), 1);
   EXPECT_NE(err_.str().find("does not exist"), std::string::npos) << err_.str();
 }
 
@@ -265,6 +266,98 @@ TEST_F(LutgenCli, TableOnAFullDiskFailsWithOneLineAndExitsCleanly) {
   EXPECT_NE(message.find("File too large"), std::string::npos) << message;
   EXPECT_EQ(message.find("infinite loop"), std::string::npos) << message;
   EXPECT_EQ(FileCount(), 1u) << "only the captured stderr: no table, no temporary file";
+}
+
+// One line on stderr holding every needle; nothing on stdout.
+void ExpectOneLine(const std::string& err, const std::vector<std::string>& needles) {
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  for (const std::string& needle : needles) EXPECT_NE(err.find(needle), std::string::npos) << needle << " in: " << err;
+}
+
+TEST_F(LutgenCli, TableAndItsChartOnOnePathAreRefusedBeforeAnyWork) {
+  fs::create_directories(dir_ / "sub");
+  fs::create_directory_symlink(dir_, dir_ / "alias");
+  const std::string table = Path("t.h5");
+  // The same name, the same name through "..", and through a folder's link.
+  for (const std::string& chart : {table, Path("sub/../t.h5"), Path("alias/t.h5")}) {
+    EXPECT_EQ(Run({"table", "--out", table, "--chart", chart, "--d0", "118", "--theta", "0", "--roughness", "0",
+                   "--quiet"}),
+              1)
+        << chart;
+    ExpectOneLine(err_.str(), {"lutgen: error: --chart '" + chart + "' and --out '" + table + "' are the same file"});
+    EXPECT_FALSE(fs::exists(table)) << chart;
+    EXPECT_TRUE(out_.str().empty()) << out_.str();
+  }
+}
+
+TEST_F(LutgenCli, AnOutputThatIsAnInputIsRefusedAndTheInputKept) {
+  const std::string recipe = Path("recipe.toml");
+  std::ofstream(recipe) << "[table]\nd0 = \"118\"\ntheta = \"0\"\nroughness = \"0\"\n";
+  const std::string recipe_bytes = filmcolor_test::FileBytes(recipe);
+  EXPECT_EQ(Run({"table", "--config", recipe, "--out", recipe, "--quiet"}), 1);
+  ExpectOneLine(err_.str(), {"--out '" + recipe + "' is the input --config '" + recipe + "'"});
+  EXPECT_EQ(filmcolor_test::FileBytes(recipe), recipe_bytes);
+
+  // A scene whose camera profile is (through a link) the image the scene writes.
+  fs::create_directories(dir_ / "scene");
+  const std::string image = Path("scene/image.png");
+  std::ofstream(image) << "an earlier scene's image";
+  fs::create_symlink(image, dir_ / "camera.json");
+  EXPECT_EQ(Run({"scene", "--out", Path("scene"), "--camera", Path("camera.json"), "--width", "8", "--height", "8",
+                 "--quiet"}),
+            1);
+  ExpectOneLine(err_.str(), {"--out '" + image + "' is the input --camera '" + Path("camera.json") + "'"});
+  EXPECT_EQ(filmcolor_test::FileBytes(image), "an earlier scene's image");
+  EXPECT_FALSE(fs::exists(Path("scene/truth.h5")));
+  // --chart writes other files: its chart.json may not be the camera either.
+  EXPECT_EQ(Run({"scene", "--chart", "--out", Path("scene"), "--camera", Path("scene/sub/../chart.json"), "--quiet"}),
+            1);
+  ExpectOneLine(err_.str(), {"--out '" + Path("scene/chart.json") + "' is the input --camera '" +
+                                 Path("scene/sub/../chart.json") + "'"});
+}
+
+TEST_F(LutgenCli, ARunIntoAFolderRemovesTheTemporariesOfAKilledRunOnly) {
+  const pid_t child = ::fork();
+  if (child == 0) ::_exit(0);
+  ::waitpid(child, nullptr, 0);  // its process id now belongs to no process
+  const std::string dead = Path("t.h5.tmp." + std::to_string(child) + ".0");
+  const std::string live = Path("t.h5.tmp." + std::to_string(::getpid()) + ".9");
+  std::ofstream(dead) << "half a table";
+  std::ofstream(live) << "another run's table";
+  ASSERT_EQ(Run({"table", "--out", Path("t.h5"), "--d0", "118", "--theta", "0", "--roughness", "0", "--quiet",
+                 "--step-check-pairs", "0"}),
+            0)
+      << err_.str();
+  EXPECT_FALSE(fs::exists(dead));
+  EXPECT_TRUE(fs::exists(live));
+  EXPECT_TRUE(fs::exists(Path("t.h5")));
+}
+
+// Every exit code of the table in docs/file-formats.md ("Exit codes").
+TEST_F(LutgenCli, ExitCodesFollowTheDocumentedTable) {
+  EXPECT_EQ(Run({"--help"}), 0);
+  EXPECT_NE(out_.str().find("Exit codes: 0 done, 1 bad input"), std::string::npos) << out_.str();
+  EXPECT_EQ(Run({"--version"}), 0);
+  EXPECT_EQ(Run({"table", "--help"}), 0);
+  const std::vector<std::string> chart = {"chart", "--principle", "--out", Path("p.png"), "--thickness", "0:20:10",
+                                          "--angle", "0:20:10"};
+  EXPECT_EQ(Run(chart), 0) << err_.str();
+  // Bad input, the parser's refusals among it (CLI11's own codes were 105, 106, 109).
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{}, {"table"}, {"paint"}, {"table", "--out", Path("t.h5"), "--bogus"},
+        {"table", "--out", Path("t.h5"), "--min-lightness", "200"}, {"scene", "--out", Path("s"), "--chart-patch", "2"},
+        {"table", "--out", Path("t.h5"), "--d0", "140:100:1"}}) {
+    EXPECT_EQ(Run(bad), 1) << (bad.empty() ? "no subcommand" : bad.back());
+    const std::string e = err_.str();
+    EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
+  }
+  // An internal error: anything that is no bad input (here stdout failing).
+  filmcolor_test::FailingOutput failing;
+  std::vector<std::string> args = chart;
+  args.insert(args.begin(), "lutgen");
+  err_.str("");
+  EXPECT_EQ(RunLutgen(args, failing, err_), 3);
+  EXPECT_EQ(err_.str().rfind("lutgen: internal error: ", 0), 0u) << err_.str();
 }
 
 }  // namespace

@@ -585,4 +585,9 @@ void WriteRgbPng(const std::string& path, const RgbImage& image, const std::stri
   WriteEncoded(path, raster, EncodePng, ".png", option);
 }
 
+std::string HeightMapFile(const std::string& spec) {
+  std::string file, dataset;
+  return SplitHdf5Spec(spec, file, dataset) ? file : spec;
+}
+
 }  // namespace filmcolor

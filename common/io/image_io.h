@@ -57,6 +57,8 @@ inline constexpr char kHeightScaleQuantity[] = "height scale";
 // than the file holds or `limits` allows, and a QuantityError for a bad
 // `options.unit` or `options.scale`.
 HeightMap LoadHeightMap(const std::string& spec, const HeightMapOptions& options, const ReadLimits& limits = {});
+// The file a height-map `spec` reads: "file.h5" of "file.h5:/dataset", else `spec`.
+std::string HeightMapFile(const std::string& spec);
 HeightMap CropHeightMap(const HeightMap& map, const Roi& roi);
 
 // Writes 8-bit RGB ([y][x][3]) as PNG through AtomicOutput (`option` names
