@@ -119,6 +119,14 @@ add_test(NAME report_on_scene
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
                  --report ${CMAKE_SOURCE_DIR}/scripts/report)
 set_tests_properties(report_on_scene PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
+# The report on damaged copies of a real invert output (another format, a newer
+# format_version, a map of another shape, all-NaN answers, a batch summary with a
+# string gain): one stderr line naming the file and the problem, non-zero exit.
+add_test(NAME report_refuses_damaged_outputs
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/report_faults_check.py
+                 --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
+                 --report ${CMAKE_SOURCE_DIR}/scripts/report)
+set_tests_properties(report_refuses_damaged_outputs PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 
 # Which hypothesis do the data favour (scripts/model_comparison, Debian's python3
 # with numpy, matplotlib, h5py, PIL): the --quick study (96 x 96 V-groove and

@@ -18,6 +18,7 @@ Python without it.
 import csv
 import hashlib
 import json
+import math
 import os
 import sys
 import tempfile
@@ -26,6 +27,13 @@ from pathlib import Path
 
 # The datasets every invert result.h5 has (a file without them is not an invert result).
 RESULT_DATASETS = ("mask", "theta_m_deg", "pixel_xy", "thickness_nm", "delta_e00")
+# The format of result.h5 this reader knows, and its newest version (docs/file-formats.md).
+RESULT_FORMAT, RESULT_FORMAT_VERSION = "filmcolor-result", 2
+# The maps the readers use: [height, width] or [height, width, k] over the inverted region, as the mask.
+RESULT_MAPS = RESULT_DATASETS[1:] + ("height_nm", "tilt_deg", "ambiguity_gap_de00", "alternative_theta_m_deg",
+                                     "alternative_thickness_nm", "grain_id", "node_index")
+# Maps an invert result always answers at its valid pixels (invert writes no result without one).
+ANSWER_MAPS = ("theta_m_deg", "thickness_nm", "delta_e00")
 
 
 def program_name():
@@ -102,11 +110,42 @@ def load_invert_output(folder):
             attrs = _decoded(f.attrs)
     except OSError as e:
         fail(f"{result_path}: unreadable ({e})")
+    check_result_format(result_path, attrs)
     summary = read_json(summary_path)
     for k in RESULT_DATASETS:
         if k not in result:
             fail(f"{result_path}: no '{k}' dataset (not an invert result; expected {', '.join(RESULT_DATASETS)})")
+    check_result_maps(result_path, result)
     return InvertOutput(folder=folder, result=result, attrs=attrs, summary=summary)
+
+
+def check_result_format(path, attrs):
+    """Refuse (one line) a result.h5 of another format or of a version newer than this reader knows."""
+    fmt, version = attrs.get("format"), attrs.get("format_version")
+    if fmt != RESULT_FORMAT:
+        fail(f"{path}: format {fmt!r}, expected {RESULT_FORMAT!r} (an invert result.h5)")
+    try:
+        number = float(version)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (1 <= number <= RESULT_FORMAT_VERSION):
+        fail(f"{path}: format_version {version!r}, expected 1 .. {RESULT_FORMAT_VERSION} (a newer invert wrote it? "
+             f"this reader knows versions up to {RESULT_FORMAT_VERSION})")
+
+
+def check_result_maps(path, result):
+    """Refuse (one line) maps of another shape than the mask and answer maps without one finite value."""
+    import numpy as np  # as h5py, only where a result is read
+    shape = result["mask"].shape
+    if len(shape) != 2 or 0 in shape:
+        fail(f"{path}: 'mask' has shape {shape}, expected [height, width]")
+    for k in RESULT_MAPS:
+        if k in result and (result[k].ndim not in (2, 3) or result[k].shape[:2] != shape):
+            fail(f"{path}: '{k}' has shape {result[k].shape}, expected the mask's {shape} (x k)")
+    for k in ANSWER_MAPS:
+        values = result[k]
+        if values.dtype.kind != "f" or not np.isfinite(values).any():
+            fail(f"{path}: '{k}' holds no finite value, expected the answers at the valid pixels")
 
 
 def read_truth(path, datasets=()):

@@ -65,7 +65,30 @@ def load_batch_summary(folder):
         fail(f"{path}: format {got[0]!r} version {got[1]!r}, expected {BATCH_FORMAT!r} version {BATCH_FORMAT_VERSION}")
     if not isinstance(summary.get("frames"), list) or not summary["frames"]:
         fail(f"{path}: no 'frames' list (expected one entry per frame)")
+    for n, frame in enumerate(summary["frames"], 1):
+        check_frame_numbers(path, f"frame {n}", frame)
+    if summary.get("shared_globals") is not None:
+        check_frame_numbers(path, "shared_globals", summary["shared_globals"])
     return summary
+
+
+def is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def check_frame_numbers(path, where, frame):
+    """Refuse (one line) a frame (or the shared globals) whose numbers the page shows are not numbers."""
+    if not isinstance(frame, dict):
+        fail(f"{path}: {where} is {frame!r}, expected an object")
+    keys = [g[0] for g in GLOBALS] + ["frame", "valid_fraction", "mean_delta_e00", "median_delta_e00", "seconds"]
+    for key in keys:
+        v = frame.get(key)
+        if v is not None and not is_number(v):
+            fail(f"{path}: {where}: '{key}' is {v!r}, expected a number or null")
+    for key, iv in (frame.get("intervals") or {}).items():
+        ends = iv.get("interval") if isinstance(iv, dict) else iv
+        if ends is not None and not (isinstance(ends, list) and len(ends) == 2 and all(map(is_number, ends))):
+            fail(f"{path}: {where}: the interval of '{key}' is {ends!r}, expected [lo, hi] numbers or null")
 
 
 def interval_of(frame_or_shared, key):
