@@ -65,10 +65,12 @@ def load_batch_summary(folder):
         fail(f"{path}: format {got[0]!r} version {got[1]!r}, expected {BATCH_FORMAT!r} version {BATCH_FORMAT_VERSION}")
     if not isinstance(summary.get("frames"), list) or not summary["frames"]:
         fail(f"{path}: no 'frames' list (expected one entry per frame)")
+    shown = [g[0] for g in GLOBALS]
     for n, frame in enumerate(summary["frames"], 1):
-        check_frame_numbers(path, f"frame {n}", frame)
+        check_numbers(path, f"frame {n}", frame,
+                      shown + ["frame", "valid_fraction", "mean_delta_e00", "median_delta_e00", "seconds"])
     if summary.get("shared_globals") is not None:
-        check_frame_numbers(path, "shared_globals", summary["shared_globals"])
+        check_numbers(path, "shared_globals", summary["shared_globals"], shown)
     return summary
 
 
@@ -76,11 +78,10 @@ def is_number(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def check_frame_numbers(path, where, frame):
-    """Refuse (one line) a frame (or the shared globals) whose numbers the page shows are not numbers."""
+def check_numbers(path, where, frame, keys):
+    """Refuse (one line) a frame (or the shared globals) whose ``keys``, which the page shows, are not numbers."""
     if not isinstance(frame, dict):
         fail(f"{path}: {where} is {frame!r}, expected an object")
-    keys = [g[0] for g in GLOBALS] + ["frame", "valid_fraction", "mean_delta_e00", "median_delta_e00", "seconds"]
     for key in keys:
         v = frame.get(key)
         if v is not None and not is_number(v):
