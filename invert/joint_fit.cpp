@@ -2178,14 +2178,14 @@ ClipCensoring CensorAtFit(const Table& table, const FacetFilmModel& model, const
                             o.clip_margin_sigmas);
 }
 
-JointFit::ClipCensoringSummary ClipCensoringRecord(const ClipCensoring& c, const JointFitOptions& o) {
-  JointFit::ClipCensoringSummary r;
-  r.applied = o.censor_near_clipping;
-  r.colours = c.colours;
-  r.pixels = c.pixels;
-  r.share = c.share;
-  r.margin_sigmas = c.margin_sigmas;
-  return r;
+// `fit` with the record of the colours left out near a clip.
+JointFit WithClipCensoring(JointFit fit, const ClipCensoring& c, const JointFitOptions& o) {
+  fit.clip_censoring.applied = o.censor_near_clipping;
+  fit.clip_censoring.colours = c.colours;
+  fit.clip_censoring.pixels = c.pixels;
+  fit.clip_censoring.share = c.share;
+  fit.clip_censoring.margin_sigmas = c.margin_sigmas;
+  return fit;
 }
 
 }  // namespace
@@ -2196,15 +2196,9 @@ JointFit FitJointGlobals(const Table& table, const FacetFilmModel& model, const 
   JointFitRun run(table, model, cie, sample, coarse_sample, o);
   const JointFit located = run.Locate();
   const ClipCensoring censoring = CensorAtFit(table, model, cie, sample, located, o);
-  if (censoring.colours == 0) {
-    JointFit fit = run.Finish();
-    fit.clip_censoring = ClipCensoringRecord(censoring, o);
-    return fit;
-  }
+  if (censoring.colours == 0) return WithClipCensoring(run.Finish(), censoring, o);
   const FitSample kept = WithoutColours(sample, censoring.censored);
-  JointFit fit = JointFitRun(table, model, cie, kept, kept, o).FinishFrom(located);
-  fit.clip_censoring = ClipCensoringRecord(censoring, o);
-  return fit;
+  return WithClipCensoring(JointFitRun(table, model, cie, kept, kept, o).FinishFrom(located), censoring, o);
 }
 
 JointFit FitJointGlobalsNear(const Table& table, const FacetFilmModel& model, const CieData& cie,
@@ -2212,15 +2206,10 @@ JointFit FitJointGlobalsNear(const Table& table, const FacetFilmModel& model, co
   CheckJointFitOptions(o);
   FILMCOLOR_CHECK(!o.fit_film_index && !o.fit_white_balance);
   const ClipCensoring censoring = CensorAtFit(table, model, cie, sample, start, o);
-  if (censoring.colours == 0) {
-    JointFit fit = JointFitRun(table, model, cie, sample, sample, o).RunFrom(start);
-    fit.clip_censoring = ClipCensoringRecord(censoring, o);
-    return fit;
-  }
-  const FitSample kept = WithoutColours(sample, censoring.censored);
-  JointFit fit = JointFitRun(table, model, cie, kept, kept, o).RunFrom(start);
-  fit.clip_censoring = ClipCensoringRecord(censoring, o);
-  return fit;
+  FitSample kept;
+  if (censoring.colours > 0) kept = WithoutColours(sample, censoring.censored);
+  const FitSample& used = censoring.colours > 0 ? kept : sample;
+  return WithClipCensoring(JointFitRun(table, model, cie, used, used, o).RunFrom(start), censoring, o);
 }
 
 Table JointFitColumn(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,

@@ -410,6 +410,17 @@ TEST_F(InvertBatch, BadBatchesExitOneAndLeaveNoFolder) {
 
 // ---- The pieces --------------------------------------------------------------
 
+// The error ParseImageList gives for a list text (as "L.txt"), or "no error".
+std::string ListError(const std::string& text) {
+  std::istringstream is(text);
+  try {
+    ParseImageList(is, "L.txt", "");
+  } catch (const InputError& e) {
+    return std::string(e.what());
+  }
+  return std::string("no error");
+}
+
 TEST(ImageList, ParsesFramesAndNamesTheLineOfAnError) {
   std::istringstream in(
       "# tiles of sample 7\r\n"
@@ -427,15 +438,7 @@ TEST(ImageList, ParsesFramesAndNamesTheLineOfAnError) {
   EXPECT_EQ(f[1].height, "");
   EXPECT_EQ(f[2].height, "data/heights.h5:/c");  // an HDF5 dataset, its file relative to the list
   EXPECT_EQ(f[2].line, 6);
-  const auto error_of = [](const std::string& text) {
-    std::istringstream is(text);
-    try {
-      ParseImageList(is, "L.txt", "");
-    } catch (const InputError& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  const auto error_of = ListError;
   EXPECT_EQ(error_of("a.png\n\nb.png,c,d\n").rfind("L.txt:3: expected image[,height-map], found 3", 0), 0u)
       << error_of("a.png\n\nb.png,c,d\n");
   EXPECT_EQ(error_of("a.png\n , h.tiff\n").rfind("L.txt:2: the image field is empty", 0), 0u);
@@ -446,15 +449,7 @@ TEST(ImageList, ParsesFramesAndNamesTheLineOfAnError) {
 // Control characters are refused and shown escaped (never echoed to the
 // terminal); a UTF-8 byte-order mark is dropped; UTF-16 is refused.
 TEST(ImageList, RefusesControlCharactersAndUtf16InOnePrintableLine) {
-  const auto error_of = [](const std::string& text) {
-    std::istringstream is(text);
-    try {
-      ParseImageList(is, "L.txt", "");
-    } catch (const InputError& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  const auto error_of = ListError;
   const auto printable = [](const std::string& m) {
     return std::all_of(m.begin(), m.end(), [](char c) { return static_cast<unsigned char>(c) >= 0x20 && c != 0x7f; });
   };
