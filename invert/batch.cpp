@@ -83,7 +83,7 @@ FitSample MergeFitSamples(const std::vector<const FitSample*>& samples) {
 std::optional<GlobalInterval> IntervalOf(const JointFit& fit, const std::string& parameter) {
   for (const GlobalProfile& p : fit.profiles)
     if (p.parameter == parameter)
-      return GlobalInterval{p.lo, p.hi, p.lo_open, p.hi_open, p.standard_error, p.resolution};
+      return GlobalInterval{p.lo, p.hi, p.lo_open, p.hi_open, p.standard_error, p.resolution, p.noise_bias_error};
   return std::nullopt;
 }
 
@@ -308,7 +308,8 @@ class BatchRun {
       const std::optional<GlobalInterval>* intervals[] = {&f.d0_interval, &f.roughness_interval, &f.gain_interval};
       for (std::size_t g = 0; g < names.size(); ++g)
         if (values[g] && *intervals[g])
-          estimates[g].push_back({*values[g], (*intervals[g])->standard_error, (*intervals[g])->resolution});
+          estimates[g].push_back({*values[g], (*intervals[g])->standard_error, (*intervals[g])->resolution,
+                                  (*intervals[g])->noise_bias_error});
     }
     const Homogeneity h = TestHomogeneity(names, estimates);
     if (!h.tests.empty()) result_.homogeneity = h;

@@ -95,6 +95,7 @@ struct GlobalInterval {
   double lo = 0, hi = 0;
   bool lo_open = false, hi_open = false;
   double standard_error = 0, resolution = 0;  // the joint fit's (NaN where not computed)
+  double noise_bias_error = 0;                 // the noise-bias correction's error as an SD (0 without it)
 };
 
 struct FrameOutcome {

@@ -16,7 +16,8 @@ Homogeneity TestHomogeneity(const std::vector<std::string>& parameters,
   for (std::size_t g = 0; g < parameters.size(); ++g) {
     std::vector<std::pair<double, double>> xv;  // (value, variance)
     for (const GlobalEstimate& e : estimates[g]) {
-      const double v = e.standard_error * e.standard_error + e.resolution * e.resolution;
+      const double v = e.standard_error * e.standard_error + e.resolution * e.resolution +
+                       e.noise_bias_error * e.noise_bias_error;
       if (std::isfinite(e.value) && std::isfinite(v) && v > 0) xv.emplace_back(e.value, v);
     }
     if (xv.size() < 2) continue;

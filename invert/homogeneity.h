@@ -4,10 +4,12 @@
 //
 //   m = Σ x_k / v_k / Σ 1 / v_k,   χ² = Σ (x_k − m)² / v_k,   K − 1 degrees of freedom,
 //
-// v_k = SE_k² + resolution_k²: the frame's sandwich standard error and its
-// systematic resolution (joint_fit.h, step 3), so that frames whose error
-// is systematic (nearly noise-free 16-bit frames) are not declared
-// different for it.  Each global is tested at level / G (Bonferroni over
+// v_k = SE_k² + resolution_k² + e_k²: the frame's sandwich standard error,
+// its systematic resolution (joint_fit.h, step 3), so that frames whose
+// error is systematic (nearly noise-free 16-bit frames) are not declared
+// different for it, and the error of its noise-bias correction as an SD
+// (NoiseBiasError, joint_fit.h; 0 where not corrected), which differs from
+// frame to frame with the correction's own draws.  Each global is tested at level / G (Bonferroni over
 // the G globals tested); any rejection flags frames_not_one_sample, which
 // --shared-globals assumes away.
 #pragma once
@@ -19,7 +21,7 @@
 namespace filmcolor {
 
 struct GlobalEstimate {
-  double value = 0, standard_error = 0, resolution = 0;
+  double value = 0, standard_error = 0, resolution = 0, noise_bias_error = 0;
 };
 
 struct HomogeneityTest {

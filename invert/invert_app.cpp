@@ -145,7 +145,7 @@ struct CliSettings {
   std::string out_dir, mode = "paper", roi, gain = "auto", search = "certified", d0, roughness, max_de,
               certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
-  std::string noise_bias = "on", near_clip = "on", saturation_level = "0";
+  std::string noise_bias = "off", near_clip = "on", saturation_level = "0";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
   std::string field_check = "on", d0_field = "auto", gain_field = "auto";
   std::string quicklooks = "basic", export_formats = "none";
@@ -284,7 +284,8 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
       ->capture_default_str();
   app.add_option("--noise-bias", c.noise_bias,
                  "Joint fit: correct D0, roughness and gain for the bias that the frame's noise gives a "
-                 "distance objective (first-order SIMEX with the noise estimated from the frame), or off")
+                 "distance objective (SIMEX with the noise estimated from the frame; off by default: on 8-bit "
+                 "frames at 0.5-3 DN its own variance exceeded the bias it removes)")
       ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
   app.add_option("--near-clip", c.near_clip,

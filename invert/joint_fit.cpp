@@ -1506,22 +1506,24 @@ class JointFitRun {
     return true;
   }
 
-  // The noise bias (joint_fit.h, step 3): δ₁ = −H⁻¹ (∇F₁ − ∇F₀) per
-  // replicate of added noise, their mean (bias_delta_) and the SD of the
-  // mean (bias_sd_), in the search coordinates.  Nothing (empty) without
-  // the noise, the codes, a positive definite Hessian or two-sided
-  // differences.
+  // The noise bias (joint_fit.h, step 3): per replicate of added noise the
+  // gradient's change ∇F₁ − ∇F₀ (bias_gradient_change_), from which
+  // BiasStep solves δ₁ = −H⁻¹ (∇F₁ − ∇F₀) once the profiles have said which
+  // globals are identifiable.  Nothing (empty) without the noise, the
+  // codes, a positive definite Hessian or two-sided differences.
   void NoiseBias() {
+    bias_gradient_change_.clear();
+    bias_gradient_change2_.clear();
     bias_delta_.clear();
     bias_sd_.clear();
+    bias_curvature_.clear();
     const std::array<double, 3>& sigma = o_.noise_sigma_dn;
     const bool noise_known = std::all_of(sigma.begin(), sigma.end(), [](double v) { return v > 0 && std::isfinite(v); });
     if (!o_.noise_bias_correction || !noise_known || o_.noise_bias_replicates < 1 || sample_.max_code <= 0 ||
         sample_.codes.size() != sample_.xyz_image.size())
       return;
     const std::size_t nx = x_best_.size();
-    const std::vector<double> inv = InverseHessian();
-    if (inv.empty() || nx == 0) return;
+    if (InverseHessian().empty() || nx == 0) return;
     for (std::size_t i = 0; i < nx; ++i)
       if (score_plus_[i].empty()) return;
     const CameraDecoder decoder(o_.camera, sample_.max_code);
@@ -1535,81 +1537,168 @@ class JointFitRun {
       // copies, each with its own draw and an equal share of w; one draw
       // per colour would move all its pixels together and make δ₁ far
       // noisier (measured: 16 merged frames, δ₁'s SD 5 standard errors).
-      FitSample noisy;
+      // The same draws once more on top (variance 2σ² added, nested so
+      // that δ₂ − 2δ₁ is not swamped by independent noise).
+      FitSample noisy, noisier;
       for (std::size_t c = 0; c < sample_.codes.size(); ++c) {
         const std::array<std::uint16_t, 3>& k = sample_.codes[c];
         const double w = sample_.weight[c];
         const int copies = std::clamp(static_cast<int>(std::lround(w)), 1, kMaxNoisyCopies);
         for (int m = 0; m < copies; ++m) {
-          noisy.xyz_image.push_back(decoder.XyzAt(k[0] + sigma[0] * unit(rng), k[1] + sigma[1] * unit(rng),
-                                                  k[2] + sigma[2] * unit(rng)));
+          std::array<double, 3> once{}, twice{};
+          for (int ch = 0; ch < 3; ++ch) {
+            once[ch] = k[ch] + sigma[ch] * unit(rng);
+            twice[ch] = once[ch] + sigma[ch] * unit(rng);
+          }
+          noisy.xyz_image.push_back(decoder.XyzAt(once[0], once[1], once[2]));
+          noisier.xyz_image.push_back(decoder.XyzAt(twice[0], twice[1], twice[2]));
           noisy.weight.push_back(w / copies);
+          noisier.weight.push_back(w / copies);
         }
       }
-      const PreparedSample prepared = Prepare(noisy, table_, o_);
-      const PreparedSample* saved = active_;
-      active_ = &prepared;
-      std::vector<double> grad(nx);
-      bool finite = true;
-      for (std::size_t i = 0; i < nx && finite; ++i) {
-        std::vector<double> x = x_best_;
-        x[i] += hx_[i];
-        const double fp = ObjectiveAt(Decode(x, best_, all_));
-        x[i] -= 2 * hx_[i];
-        const double fm = ObjectiveAt(Decode(x, best_, all_));
-        grad[i] = (fp - fm) / (2 * hx_[i]);
-        finite = std::isfinite(grad[i]);
+      std::vector<double> change1 = GradientChangeOn(noisy), change2 = GradientChangeOn(noisier);
+      if (change1.empty() || change2.empty()) {
+        bias_gradient_change_.clear();
+        bias_gradient_change2_.clear();
+        return;
       }
-      active_ = saved;
-      if (!finite) return;
+      bias_gradient_change_.push_back(std::move(change1));
+      bias_gradient_change2_.push_back(std::move(change2));
+    }
+    BiasStep(std::vector<bool>(nx, true));
+  }
+
+  // ∇F on `sample` at the optimum less ∇F₀ (central differences of the
+  // quadratic model's steps); empty where a difference is not finite.
+  std::vector<double> GradientChangeOn(const FitSample& sample) {
+    const std::size_t nx = x_best_.size();
+    const PreparedSample prepared = Prepare(sample, table_, o_);
+    const PreparedSample* saved = active_;
+    active_ = &prepared;
+    std::vector<double> grad(nx);
+    bool finite = true;
+    for (std::size_t i = 0; i < nx && finite; ++i) {
+      std::vector<double> x = x_best_;
+      x[i] += hx_[i];
+      const double fp = ObjectiveAt(Decode(x, best_, all_));
+      x[i] -= 2 * hx_[i];
+      const double fm = ObjectiveAt(Decode(x, best_, all_));
+      grad[i] = (fp - fm) / (2 * hx_[i]) - grad_[i];
+      finite = std::isfinite(grad[i]);
+    }
+    active_ = saved;
+    if (!finite) return {};
+    return grad;
+  }
+
+  // δ₁ per replicate, their mean (bias_delta_) and the SD of the mean
+  // (bias_sd_), and the mean of δ₂ − 2δ₁ (bias_curvature_: the quadratic
+  // SIMEX extrapolant through λ = 0, 1, 2 less the linear one through λ =
+  // 0, 1, θ(−1) = θ₀ − 3δ₁ + δ₂ against θ₀ − δ₁; Cook & Stefanski 1994),
+  // in the search coordinates, with the coordinates not in
+  // `solved` held: δ₁ on the solved block is −(H_SS)⁻¹ (∇F₁ − ∇F₀)_S, 0
+  // elsewhere.  A global the data do not identify has no bias to remove (its
+  // interval is its identifiability range), and solving for it through a
+  // nearly singular H leaks its noise into the others (measured: a frame
+  // with 86 % of its pixels saturated and D0 not identifiable had D0's step
+  // move α by 1.5 standard errors and θm RMS from 0.085° to 0.122°).
+  // Empty when no coordinate is solved or H_SS has no inverse.
+  void BiasStep(const std::vector<bool>& solved) {
+    bias_delta_.clear();
+    bias_sd_.clear();
+    bias_curvature_.clear();
+    const std::size_t nx = x_best_.size();
+    if (bias_gradient_change_.empty() || solved.size() != nx) return;
+    std::vector<std::size_t> s;
+    for (std::size_t i = 0; i < nx; ++i)
+      if (solved[i]) s.push_back(i);
+    if (s.empty()) return;
+    const std::size_t ns = s.size();
+    std::vector<double> h(ns * ns);
+    for (std::size_t a = 0; a < ns; ++a)
+      for (std::size_t b = 0; b < ns; ++b) h[a * ns + b] = hess_[s[a] * nx + s[b]];
+    const std::vector<double> inv = InverseSpd(h, ns);
+    if (inv.empty()) return;
+    const auto step = [&](const std::vector<double>& change) {
       std::vector<double> d(nx, 0.0);
-      for (std::size_t i = 0; i < nx; ++i)
-        for (std::size_t j = 0; j < nx; ++j) d[i] -= inv[i * nx + j] * (grad[j] - grad_[j]);
-      deltas.push_back(std::move(d));
+      for (std::size_t a = 0; a < ns; ++a)
+        for (std::size_t b = 0; b < ns; ++b) d[s[a]] -= inv[a * ns + b] * change[s[b]];
+      return d;
+    };
+    std::vector<std::vector<double>> deltas, curvatures;
+    for (std::size_t r = 0; r < bias_gradient_change_.size(); ++r) {
+      std::vector<double> d1 = step(bias_gradient_change_[r]), d2 = step(bias_gradient_change2_[r]);
+      std::vector<double> c(nx);
+      for (std::size_t i = 0; i < nx; ++i) c[i] = d2[i] - 2 * d1[i];
+      deltas.push_back(std::move(d1));
+      curvatures.push_back(std::move(c));
     }
-    bias_delta_.assign(nx, 0.0);
-    bias_sd_.assign(nx, 0.0);
-    const auto b = static_cast<double>(deltas.size());
-    for (const std::vector<double>& d : deltas)
-      for (std::size_t i = 0; i < nx; ++i) bias_delta_[i] += d[i] / b;
-    if (deltas.size() > 1) {
-      for (const std::vector<double>& d : deltas)
-        for (std::size_t i = 0; i < nx; ++i) bias_sd_[i] += (d[i] - bias_delta_[i]) * (d[i] - bias_delta_[i]);
-      for (std::size_t i = 0; i < nx; ++i) bias_sd_[i] = std::sqrt(bias_sd_[i] / (b - 1) / b);
-    }
+    MeanAndSdOfMean(deltas, bias_delta_, bias_sd_);
+    std::vector<double> curvature_sd;
+    MeanAndSdOfMean(curvatures, bias_curvature_, curvature_sd);
+  }
+
+  // Per coordinate, the mean of `draws` and the SD of that mean (0 with one draw).
+  static void MeanAndSdOfMean(const std::vector<std::vector<double>>& draws, std::vector<double>& mean,
+                              std::vector<double>& sd_of_mean) {
+    const std::size_t n = draws.empty() ? 0 : draws.front().size();
+    mean.assign(n, 0.0);
+    sd_of_mean.assign(n, 0.0);
+    const auto r = static_cast<double>(draws.size());
+    for (const std::vector<double>& d : draws)
+      for (std::size_t i = 0; i < n; ++i) mean[i] += d[i] / r;
+    if (draws.size() < 2) return;
+    for (const std::vector<double>& d : draws)
+      for (std::size_t i = 0; i < n; ++i) sd_of_mean[i] += (d[i] - mean[i]) * (d[i] - mean[i]);
+    for (std::size_t i = 0; i < n; ++i) sd_of_mean[i] = std::sqrt(sd_of_mean[i] / (r - 1) / r);
+  }
+
+  // The Globals member a profile's parameter name stands for.
+  static double Globals::*FieldOf(const std::string& name) {
+    if (name == "d0_nm") return &Globals::d0_nm;
+    if (name == "roughness") return &Globals::alpha;
+    if (name == "gain") return &Globals::gain;
+    if (name == "film_index") return &Globals::p;
+    if (name == "white_balance_r") return &Globals::wr;
+    return &Globals::wb;
   }
 
   // The correction x* − δ₁ applied to the answer and to every profile's
-  // optimum and interval (moved with it, widened by z·SD of δ₁ in
-  // quadrature on each side); the optimum's objective becomes F there.
+  // optimum and interval (moved with it, widened on each side in quadrature
+  // by the correction's error, below); the optimum's objective becomes F there.
   // Where the corrected point leaves the search box, the bias is reported
   // and nothing moves.
   void ApplyNoiseBias() {
+    // Only the identifiable globals are solved for (BiasStep says why).
+    std::vector<bool> solved(x_best_.size(), true);
+    for (const GlobalProfile& p : fit_.profiles)
+      if (!p.identifiable)
+        if (const std::optional<std::size_t> j = CarrierIndex(FieldOf(p.parameter))) solved[*j] = false;
+    BiasStep(solved);
     if (bias_delta_.empty()) return;
     std::vector<double> x = x_best_;
     for (std::size_t i = 0; i < x.size(); ++i) x[i] -= bias_delta_[i];
     const Globals before = best_, after = Decode(x, best_, all_);
     const bool move = Feasible(after);
     const double z = IntervalZ(o_.interval_level);
-    const auto field_of = [](const std::string& name) -> double Globals::* {
-      if (name == "d0_nm") return &Globals::d0_nm;
-      if (name == "roughness") return &Globals::alpha;
-      if (name == "gain") return &Globals::gain;
-      if (name == "film_index") return &Globals::p;
-      if (name == "white_balance_r") return &Globals::wr;
-      return &Globals::wb;
-    };
     for (GlobalProfile& p : fit_.profiles) {
-      double Globals::*field = field_of(p.parameter);
+      double Globals::*field = FieldOf(p.parameter);
       const std::optional<std::size_t> j = CarrierIndex(field);
-      if (!j) continue;
+      if (!j || !solved[*j]) continue;
       const bool log_axis = field == &Globals::gain || field == &Globals::wr || field == &Globals::wb;
       p.noise_bias = before.*field - after.*field;
       p.noise_bias_sd = InGlobalUnit(field, bias_sd_[*j]);
+      p.noise_bias_nonlinearity = InGlobalUnit(field, std::abs(bias_curvature_[*j]));
       const double half_width = 0.5 * (p.hi - p.lo);
       if (std::abs(p.noise_bias) > o_.noise_bias_identifiable_ratio * half_width) p.identifiable = false;
       if (!move) continue;
-      const double widen = z * p.noise_bias_sd;
+      // The correction's own error: its noise (z·SD of the mean) and, in
+      // quadrature, how far the linear extrapolant is from the quadratic
+      // one (measured: a peaked frame at α 12, where doubling and tripling
+      // the noise variance moved α in opposite directions, had the linear
+      // correction of 1.1 standard errors move α away from the truth).
+      const double widen = std::hypot(z * p.noise_bias_sd, p.noise_bias_nonlinearity);
+      p.noise_bias_error = widen / z;
       const auto shifted = [&](double v) { return log_axis ? v * (after.*field / before.*field) : v + (after.*field - before.*field); };
       const double best = after.*field, lo = shifted(p.lo), hi = shifted(p.hi);
       p.lo = best - std::hypot(best - lo, widen);
@@ -2159,7 +2248,10 @@ class JointFitRun {
   std::vector<double> hx_;
   std::vector<std::vector<double>> score_plus_, score_minus_;
   std::vector<double> fine_theta_;  // Resolution's θm axis (a ColumnSource keeps a reference)
-  std::vector<double> bias_delta_, bias_sd_;  // NoiseBias: δ₁ and the SD of its mean, search coordinates
+  // NoiseBias: ∇F₁ − ∇F₀ and ∇F₂ − ∇F₀ per replicate (noise variance σ², 2σ² added).
+  std::vector<std::vector<double>> bias_gradient_change_, bias_gradient_change2_;
+  std::vector<double> bias_delta_, bias_sd_;  // BiasStep: δ₁ and the SD of its mean, search coordinates
+  std::vector<double> bias_curvature_;         // BiasStep: the mean of δ₂ − 2δ₁, search coordinates
 };
 
 // The colours the model at `fit`'s globals puts near a clip

@@ -100,8 +100,14 @@
 //     decoded again; one Newton step from the optimum on that sample,
 //     δ₁ = −H⁻¹ (∇F₁ − ∇F₀), is the shift that doubling the noise variance
 //     makes, so b ≈ δ₁, and the answer extrapolated to no noise is x* − δ₁.
-//     The mean over noise_bias_replicates draws is used; the SD of that mean
-//     widens the interval (added in quadrature on each side).  Best, lo and
+//     The mean over noise_bias_replicates draws is used.  The same draws
+//     are added once more (2σ² added) for δ₂; |δ₂ − 2δ₁| is how far the
+//     quadratic extrapolant θ₀ − 3δ₁ + δ₂ lies from the linear one, the
+//     correction's model error.  z times the SD of the mean and that error,
+//     in quadrature, widen the interval on each side.  Only the identifiable
+//     globals are solved for (the others held): solving through a nearly
+//     singular Hessian for a global the data do not pin down moved the
+//     others by their noise.  Best, lo and
 //     hi move by the correction; the profile's own points stay as
 //     evaluated.  A global whose |b| exceeds noise_bias_identifiable_ratio
 //     times its half-width is flagged not identifiable: the noise, not the
@@ -243,7 +249,7 @@ struct JointFitOptions {
   // it averages, and the sensitivity beyond which a global is flagged not
   // identifiable (the estimated bias above this many of its half-widths).
   std::array<double, 3> noise_sigma_dn{0.0, 0.0, 0.0};
-  bool noise_bias_correction = true;
+  bool noise_bias_correction = false;  // invert --noise-bias (off by default; docs/invert.md says why)
   int noise_bias_replicates = 4;
   double noise_bias_identifiable_ratio = 3.0;
   std::uint64_t noise_bias_seed = 1;
@@ -287,6 +293,12 @@ struct GlobalProfile {
   // whether `best`, `lo`, `hi` were corrected by it.
   double noise_bias = std::numeric_limits<double>::quiet_NaN();
   double noise_bias_sd = std::numeric_limits<double>::quiet_NaN();
+  // |δ₂ − 2δ₁|: the quadratic extrapolant through noise variances σ², 2σ²,
+  // 3σ² less the linear one, the correction's model error (step 3).
+  double noise_bias_nonlinearity = std::numeric_limits<double>::quiet_NaN();
+  // The correction's error as an SD, hypot(noise_bias_sd, nonlinearity / z):
+  // what widens the interval, over z (0 where not corrected).
+  double noise_bias_error = 0;
   bool noise_bias_corrected = false;
   double effective_pixels = std::numeric_limits<double>::quiet_NaN();
 };

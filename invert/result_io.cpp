@@ -67,6 +67,7 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                              {"effective_pixels", NumberOrNull(p.effective_pixels)},
                              {"noise_bias", NumberOrNull(p.noise_bias)},
                              {"noise_bias_sd", NumberOrNull(p.noise_bias_sd)},
+                             {"noise_bias_nonlinearity", NumberOrNull(p.noise_bias_nonlinearity)},
                              {"noise_bias_corrected", p.noise_bias_corrected},
                              {"identifiable", p.identifiable},
                              {"identifiable_range", {p.identifiable_lo, p.identifiable_hi}},

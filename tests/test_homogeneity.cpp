@@ -22,6 +22,10 @@ TEST(Homogeneity, ClosedFormOfThreeFrames) {
   // The resolution adds to each frame's variance: SE 0.6, resolution 0.8 is SE 1.
   const Homogeneity r = TestHomogeneity({"d0_nm"}, {{{1, 0.6, 0.8}, {2, 0.6, 0.8}, {3, 0.6, 0.8}}});
   EXPECT_NEAR(r.tests[0].chi_square, 2.0, 1e-12);
+  // So does the noise-bias correction's error: SE 0.6, resolution 0.48,
+  // correction 0.64 is SE 1 (0.36 + 0.2304 + 0.4096).
+  const Homogeneity b = TestHomogeneity({"d0_nm"}, {{{1, 0.6, 0.48, 0.64}, {2, 0.6, 0.48, 0.64}, {3, 0.6, 0.48, 0.64}}});
+  EXPECT_NEAR(b.tests[0].chi_square, 2.0, 1e-12);
   // Precision weights: a frame of SE 0.5 counts four times one of SE 1.
   const Homogeneity w = TestHomogeneity({"gain"}, {{{0.0, 1, 0}, {1.0, 0.5, 0}}});
   EXPECT_NEAR(w.tests[0].weighted_mean, 0.8, 1e-12);

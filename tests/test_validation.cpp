@@ -880,6 +880,45 @@ TEST_F(JointFitMatrix, AllFacetsFlatAreReportedAsNotIdentifiable) {
   EXPECT_TRUE(saw_alpha);
 }
 
+TEST_F(JointFitMatrix, NoiseBiasCorrectionHoldsAGlobalTheDataDoNotIdentify) {
+  // The validation matrix's one-sided frame at D0 103 nm, g 0.6 (86 % of
+  // its pixels saturated): D0 is not identifiable there, α and g are.  With
+  // --noise-bias on, the correction is solved for α and g with D0 held and
+  // D0 is not corrected; solved through the nearly singular Hessian, D0's
+  // noisy step had moved α by 1.5 standard errors.
+  SceneOptions so = joint::Base(103, 16, 0.6);
+  so.width = so.height = 256;
+  so.seed = 7;
+  so.noise_dn = 2;
+  so.tilt_centre_weight = 0.3;
+  so.tilt_side_mean_deg = 6;
+  so.tilt_side_sd_deg = 2;
+  so.tilt_positive_fraction = 1;
+  const SceneRun fit = RenderAndInvert(dir_, matrix_table_, so, [](InversionOptions& o) {
+    o.joint.noise_bias_correction = true;
+  });
+  ASSERT_TRUE(fit.result.joint_fit);
+  const double z = IntervalZ(0.95);
+  for (const GlobalProfile& p : fit.result.joint_fit->profiles) {
+    std::cout << "  " << p.parameter << " " << p.best << " [" << p.lo << ", " << p.hi << "] identifiable "
+              << p.identifiable << " corrected " << p.noise_bias_corrected << " bias " << p.noise_bias << " ± "
+              << p.noise_bias_sd << " nonlinearity " << p.noise_bias_nonlinearity << "\n";
+    if (p.parameter == "d0_nm") {
+      EXPECT_FALSE(p.identifiable);
+      EXPECT_FALSE(p.noise_bias_corrected);
+      continue;
+    }
+    ASSERT_TRUE(p.identifiable) << p.parameter;
+    EXPECT_TRUE(p.noise_bias_corrected) << p.parameter;
+    // The correction's error: its noise and its nonlinearity in quadrature.
+    EXPECT_NEAR(p.noise_bias_error, std::hypot(p.noise_bias_sd, p.noise_bias_nonlinearity / z),
+                1e-12 * std::abs(p.best));
+    const double truth = p.parameter == "roughness" ? 16.0 : 0.6;
+    const double tol = p.parameter == "roughness" ? 1.6 : 0.006;
+    EXPECT_NEAR(p.best, truth, tol) << p.parameter;
+  }
+}
+
 TEST_F(JointFitMatrix, TrimmedObjectiveIsNotDraggedByOutlierPixels) {
   // 6 % of the pixels replaced by random colours (dust, debris): the trimmed
   // objective (the default) keeps the globals within the matrix's
