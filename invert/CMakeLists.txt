@@ -20,6 +20,7 @@ add_library(invert_lib
   clip_censoring.cpp
   field_check.cpp
   field_fit.cpp
+  flat_field.cpp
   model_check.cpp
   noise_model.cpp
   pixel_uncertainty.cpp

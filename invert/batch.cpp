@@ -60,6 +60,7 @@ FitSample MergeFitSamples(const std::vector<const FitSample*>& samples) {
         merged.xyz_image.push_back(x);
         merged.weight.push_back(s->weight[i]);
         if (i < s->codes.size()) merged.codes.push_back(s->codes[i]);
+        if (i < s->corrections.size()) merged.corrections.push_back(s->corrections[i]);
       } else {
         merged.weight[it->second] += s->weight[i];
       }
@@ -77,6 +78,7 @@ FitSample MergeFitSamples(const std::vector<const FitSample*>& samples) {
   } else {
     merged.codes.clear();
   }
+  if (merged.corrections.size() != merged.xyz_image.size()) merged.corrections.clear();
   return merged;
 }
 

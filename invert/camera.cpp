@@ -2,6 +2,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <unordered_map>
 #include <vector>
 
 #include "common/core/errors.h"
@@ -126,7 +127,7 @@ class ColourIndexTable {
 }  // namespace
 
 DistinctColours CompactColours(const RgbImage& image, const std::vector<std::uint8_t>& mask,
-                               const CameraProfile& camera) {
+                               const CameraProfile& camera, const PixelCorrections& corrections) {
   CheckImage(image);
   const std::size_t n = image.pixel_count();
   // An empty mask means every pixel is valid.
@@ -150,23 +151,59 @@ DistinctColours CompactColours(const RgbImage& image, const std::vector<std::uin
   // cache for the tens of thousands of colours of a real image, unlike a
   // direct 2^24 table (measured 3-5x slower per pixel from cache misses).
   ColourIndexTable index_of;
+  const bool corrected = corrections.any();
+  if (corrected) FILMCOLOR_CHECK_EQ(corrections.index->size(), n);
+  // With corrections the key also holds the correction's index: above the
+  // codes' 3 × bits bits when it fits in the 64 (kEmpty, all ones, needs
+  // every channel at full scale, which the saturation mask has taken).
+  const int code_bits = 3 * image.bits;
+  const bool packed = !corrected || (corrections.table->size() < (std::uint64_t{1} << (64 - code_bits)) - 1);
+  std::unordered_map<std::uint64_t, std::uint32_t> wide;  // (key, correction) where they do not fit: hashed again
   for (std::size_t i = 0; i < n; ++i) {
     if (!mask.empty() && mask[i] != kMaskValid) continue;
-    const std::uint64_t key = (static_cast<std::uint64_t>(rgb[3 * i]) << 32) |
-                              (static_cast<std::uint64_t>(rgb[3 * i + 1]) << 16) | rgb[3 * i + 2];
-    std::uint32_t& index = index_of.FindOrInsert(key);
-    if (index == DistinctColours::kNone) index = add_colour(i);
+    const std::uint64_t codes = (static_cast<std::uint64_t>(rgb[3 * i]) << (2 * image.bits)) |
+                                (static_cast<std::uint64_t>(rgb[3 * i + 1]) << image.bits) | rgb[3 * i + 2];
+    std::uint32_t* slot;
+    std::uint32_t wide_index = DistinctColours::kNone;
+    if (!corrected) {
+      slot = &index_of.FindOrInsert(codes);
+    } else if (packed) {
+      slot = &index_of.FindOrInsert(codes | (static_cast<std::uint64_t>((*corrections.index)[i]) << code_bits));
+    } else {
+      slot = &wide_index;  // resolved below
+    }
+    std::uint32_t index;
+    if (slot == &wide_index) {
+      // 16-bit codes under more corrections than the key holds: a map per
+      // correction's codes (exact keys, no collisions).
+      const std::uint64_t key = (static_cast<std::uint64_t>((*corrections.index)[i]) << 48) | codes;
+      const auto [it, inserted] = wide.emplace(key, static_cast<std::uint32_t>(out.rgb.size()));
+      if (inserted) {
+        add_colour(i);
+        out.correction_of.push_back((*corrections.index)[i]);
+      }
+      index = it->second;
+    } else {
+      if (*slot == DistinctColours::kNone) {
+        *slot = add_colour(i);
+        if (corrected) out.correction_of.push_back((*corrections.index)[i]);
+      }
+      index = *slot;
+    }
     out.pixel_colour[i] = index;
     ++out.count[index];
     ++out.valid_pixels;
   }
+  if (corrected) out.corrections = *corrections.table;
 
-  // XYZ_image once per distinct colour, through the camera.
+  // XYZ_image once per distinct colour, through the camera (and the correction).
   const std::size_t colours = out.rgb.size();
   const CameraDecoder decoder(camera, image.max_code());
   out.xyz_image.resize(colours);
 #pragma omp parallel for schedule(static)
-  for (std::size_t c = 0; c < colours; ++c) out.xyz_image[c] = decoder.Xyz(out.rgb[c][0], out.rgb[c][1], out.rgb[c][2]);
+  for (std::size_t c = 0; c < colours; ++c)
+    out.xyz_image[c] = corrected ? decoder.Xyz(out.rgb[c][0], out.rgb[c][1], out.rgb[c][2], out.CorrectionOf(c))
+                                 : decoder.Xyz(out.rgb[c][0], out.rgb[c][1], out.rgb[c][2]);
   return out;
 }
 
@@ -179,7 +216,7 @@ std::vector<Vec3> DistinctLab(const DistinctColours& colours, double gain, const
 }
 
 void ApplyColourMasks(const RgbImage& image, const Vec3& white, double shadow_l, std::vector<std::uint8_t>& mask,
-                      const CameraProfile& camera, int saturation_code) {
+                      const CameraProfile& camera, int saturation_code, const PixelCorrections& corrections) {
   CheckImage(image);
   if (saturation_code <= 0 || saturation_code > image.max_code()) saturation_code = image.max_code();
   const std::size_t n = image.pixel_count();
@@ -201,7 +238,8 @@ void ApplyColourMasks(const RgbImage& image, const Vec3& white, double shadow_l,
       continue;
     }
     // L* < shadow_l ⟺ Y < y_shadow (L* is monotonic in Y): one XYZ, no cube root.
-    if (decoder.Xyz(r, g, b)[1] < y_shadow) mask[i] = kMaskShadow;
+    const double y = corrections.any() ? decoder.Xyz(r, g, b, corrections.At(i))[1] : decoder.Xyz(r, g, b)[1];
+    if (y < y_shadow) mask[i] = kMaskShadow;
   }
 }
 

@@ -44,13 +44,35 @@ struct DistinctColours {
   std::vector<Vec3> xyz_image;                  // per distinct colour
   std::size_t valid_pixels = 0;
   int max_code = 0;  // the image's full scale
+  // With a flat field or dark frame (invert/flat_field.h): a distinct colour
+  // is a code triplet under one (quantised) correction, correction_of[c]
+  // its index into `corrections`, and xyz_image the corrected colour.  Empty
+  // without one.
+  std::vector<std::uint32_t> correction_of;
+  std::vector<LinearCorrection> corrections;
+  LinearCorrection CorrectionOf(std::size_t colour) const {
+    return correction_of.empty() ? LinearCorrection{} : corrections[correction_of[colour]];
+  }
+};
+
+// Per pixel of an image, the index of its correction in `table` (a flat
+// field and dark frame quantised for the colour cache, invert/flat_field.h);
+// both empty: none.
+struct PixelCorrections {
+  const std::vector<std::uint32_t>* index = nullptr;
+  const std::vector<LinearCorrection>* table = nullptr;
+  bool any() const { return index && table && !table->empty(); }
+  LinearCorrection At(std::size_t pixel) const { return any() ? (*table)[(*index)[pixel]] : LinearCorrection{}; }
 };
 
 // Groups the pixels whose mask is kMaskValid by RGB triplet (an
 // open-addressing hash map) and converts each distinct colour through
 // `camera`.  OpenMP where it helps.
+// With `corrections`, pixels of one code triplet under different
+// corrections are different colours.
 DistinctColours CompactColours(const RgbImage& image, const std::vector<std::uint8_t>& mask,
-                               const CameraProfile& camera = SrgbCameraProfile());
+                               const CameraProfile& camera = SrgbCameraProfile(),
+                               const PixelCorrections& corrections = {});
 
 // Lab of every distinct colour under gain g.
 std::vector<Vec3> DistinctLab(const DistinctColours& colours, double gain, const Vec3& white);
@@ -59,8 +81,10 @@ std::vector<Vec3> DistinctLab(const DistinctColours& colours, double gain, const
 // beyond full scale: full scale, max_code) and shadow (L* of the pixel at
 // gain 1 relative to `white`, through `camera`, below shadow_l).
 // Saturation wins when both apply.  `mask` is resized to the pixel count;
-// pixels already non-zero are left as they are.
+// pixels already non-zero are left as they are.  Saturation looks at the
+// raw codes; with `corrections` the shadow test reads the corrected colour.
 void ApplyColourMasks(const RgbImage& image, const Vec3& white, double shadow_l, std::vector<std::uint8_t>& mask,
-                      const CameraProfile& camera = SrgbCameraProfile(), int saturation_code = 0);
+                      const CameraProfile& camera = SrgbCameraProfile(), int saturation_code = 0,
+                      const PixelCorrections& corrections = {});
 
 }  // namespace filmcolor

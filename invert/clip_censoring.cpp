@@ -27,6 +27,7 @@ ClipCensoring CensorNearClipping(const FitSample& sample, const std::vector<Vec3
   const Vec3& w = model.white_balance;
   const bool balanced = w != Vec3{1.0, 1.0, 1.0};
   const CameraEncoder encoder(camera);
+  const bool with_corrections = sample.corrections.size() == n;
   double total = 0;
   for (double v : sample.weight) total += v;
 #pragma omp parallel for schedule(static)
@@ -57,7 +58,11 @@ ClipCensoring CensorNearClipping(const FitSample& sample, const std::vector<Vec3
     bool near_clip = false;
     for (int k = 0; k < 3; ++k) {
       const auto ch = static_cast<std::size_t>(k);
-      const double code = encoder.Signal(k, linear[ch] / w[ch]) * top;
+      // With a flat field or dark frame the model's corrected linear value
+      // is what the sensor recorded as flat · linear + dark.
+      const double code = (with_corrections ? encoder.Signal(k, linear[ch] / w[ch], sample.corrections[c])
+                                            : encoder.Signal(k, linear[ch] / w[ch])) *
+                          top;
       const double margin = margin_sigmas * sigma_dn[ch];
       near_clip = near_clip || !(code >= margin && code <= top - margin);
     }
@@ -76,6 +81,7 @@ FitSample WithoutColours(const FitSample& sample, const std::vector<char>& drop)
   const std::size_t n = sample.xyz_image.size();
   FILMCOLOR_CHECK_EQ(drop.size(), n);
   const bool with_codes = sample.codes.size() == n;
+  const bool with_corrections = sample.corrections.size() == n;
   FitSample out;
   out.max_code = sample.max_code;
   out.tile_count = sample.tile_count;
@@ -86,6 +92,7 @@ FitSample WithoutColours(const FitSample& sample, const std::vector<char>& drop)
     out.xyz_image.push_back(sample.xyz_image[c]);
     out.weight.push_back(sample.weight[c]);
     if (with_codes) out.codes.push_back(sample.codes[c]);
+    if (with_corrections) out.corrections.push_back(sample.corrections[c]);
   }
   for (const FitSample::TileCount& t : sample.tiles)
     if (slot[t.colour] != std::numeric_limits<std::uint32_t>::max())

@@ -60,6 +60,7 @@ FitSample MakeFitSample(const DistinctColours& colours, std::size_t max_pixels, 
       s.xyz_image.push_back(colours.xyz_image[colour]);
       s.weight.push_back(0);
       if (colour < colours.rgb.size()) s.codes.push_back(colours.rgb[colour]);
+      if (!colours.correction_of.empty()) s.corrections.push_back(colours.CorrectionOf(colour));
     }
     s.weight[it->second] += w;
     return static_cast<std::uint32_t>(it->second);

@@ -45,6 +45,9 @@ struct FitSample {
   // the joint fit's noise-bias estimate adds noise to them.
   std::vector<std::array<std::uint16_t, 3>> codes;
   int max_code = 0;
+  // With a flat field or dark frame: each colour's correction (its codes
+  // are raw, its xyz_image corrected); empty: none.
+  std::vector<LinearCorrection> corrections;
 };
 
 // The side of the fit sample's tiles for a width × height frame: about 64

@@ -17,6 +17,7 @@
 #include "common/optics/facet_model.h"
 #include "common/table/axis_lookup.h"
 #include "invert/camera.h"
+#include "invert/flat_field.h"
 #include "invert/pixel_uncertainty.h"
 #include "invert/refine.h"
 
@@ -211,6 +212,10 @@ class InversionRun {
   std::size_t d0_offset_ = 0, alpha_offset_ = 0;
   Table table_;
   Vec3 white_{};
+  // The flat field and dark frame over the region, quantised (ReadInputs;
+  // empty without them).
+  RegionCorrections corrections_;
+  PixelCorrections RegionCorrection() const { return {&corrections_.index, &corrections_.table}; }
   // Masks and colours.
   std::vector<std::uint8_t> mask_;
   DistinctColours colours_;
@@ -388,6 +393,16 @@ void InversionRun::ReadInputs() {
     }
     if (full && o_.roi) *heights_ = CropHeightMap(*heights_, region_);
   }
+  if (o_.flat_field) {
+    // The flat and the dark are of the whole frame, cropped as it is.
+    CheckFlatFieldMatches(*o_.flat_field, image_);
+    corrections_ = QuantiseRegion(*o_.flat_field, o_.camera, region_);
+    FlatFieldApplied& applied = result_.flat_field.emplace();
+    applied.field = o_.flat_field;
+    applied.distinct_corrections = corrections_.table.size();
+    applied.log_flat_step = corrections_.log_flat_step;
+    applied.dark_step = corrections_.dark_step;
+  }
   if (o_.roi) image_ = CropImage(image_, region_);
   if (!(o_.pixel_size_nm > 0)) throw QuantityError(q::kPixelSize, "expected a pixel pitch > 0 nm");
 }
@@ -431,7 +446,7 @@ void InversionRun::InitialMasks() {
     level = full - static_cast<int>(std::ceil(std::min(kSaturationMarginSd * sigma, kSaturationMarginMax * full)));
   }
   result_.saturation_code = level;
-  ApplyColourMasks(image_, white_, o_.shadow_l, mask_, o_.camera, level);
+  ApplyColourMasks(image_, white_, o_.shadow_l, mask_, o_.camera, level, RegionCorrection());
   if (heights_)
     for (std::size_t i = 0; i < mask_.size(); ++i)
       if (mask_[i] == kMaskValid && !std::isfinite(heights_->height_nm[i])) mask_[i] = kMaskNonFiniteHeight;
@@ -463,6 +478,7 @@ void InversionRun::AnalyseHeights() {
       const int w = image_.width;
       image_ = CropImage(image_, square);
       mask_ = CropVector(mask_, w, square);
+      corrections_ = CropCorrections(corrections_, w, square);
       h.tilt_deg = CropVector(h.tilt_deg, w, square);
       *heights_ = CropHeightMap(*heights_, square);
       region_ = Roi{region_.x + flat.x, region_.y + flat.y, flat.side_px, flat.side_px};
@@ -477,7 +493,7 @@ void InversionRun::AnalyseHeights() {
 
 // The distinct colours of the valid pixels; InputError when none is left.
 void InversionRun::CompactPixelColours() {
-  colours_ = CompactColours(image_, mask_, o_.camera);
+  colours_ = CompactColours(image_, mask_, o_.camera, RegionCorrection());
   result_.distinct_colours = colours_.count.size();
   if (colours_.valid_pixels == 0)
     throw InputError("every pixel is masked (" + MaskSummary(mask_) + "); check --shadow-l, --roi and the image");
@@ -514,7 +530,8 @@ void InversionRun::PredictNoiseDeltaE00() {
     const std::size_t n = colours_.rgb.size(), stride = std::max<std::size_t>(1, n / 8192);
     std::vector<std::pair<double, double>> de;  // (predicted ΔE00, weight)
     for (std::size_t c = 0; c < n; c += stride)
-      de.emplace_back(PredictedDeltaE00Noise(colours_.rgb[c], result_.noise, decoder, gain_, white_),
+      de.emplace_back(PredictedDeltaE00Noise(colours_.rgb[c], result_.noise, decoder, gain_, white_,
+                                             colours_.CorrectionOf(c)),
                       static_cast<double>(colours_.count[c]));
     std::sort(de.begin(), de.end(), NanLast{});
     double total = 0;
@@ -679,7 +696,7 @@ void InversionRun::ApplyWhiteBalance(const Vec3& gains) {
   const std::size_t n = colours_.rgb.size();
 #pragma omp parallel for schedule(static)
   for (std::size_t c = 0; c < n; ++c)
-    colours_.xyz_image[c] = decoder.Xyz(colours_.rgb[c][0], colours_.rgb[c][1], colours_.rgb[c][2]);
+    colours_.xyz_image[c] = decoder.Xyz(colours_.rgb[c][0], colours_.rgb[c][1], colours_.rgb[c][2], colours_.CorrectionOf(c));
 }
 
 // The fit leaves out colours with a channel clipped at zero (global_fit.h
@@ -822,7 +839,9 @@ void InversionRun::BuildQueries() {
         pixel_query_[i] = static_cast<std::uint32_t>(query_lab_.size());
         query_pixel_.push_back(i);
         query_lab_.push_back(
-            XyzImageToLab(decoder.Xyz(image_.rgb[i * 3], image_.rgb[i * 3 + 1], image_.rgb[i * 3 + 2]), gain_, white_));
+            XyzImageToLab(decoder.Xyz(image_.rgb[i * 3], image_.rgb[i * 3 + 1], image_.rgb[i * 3 + 2],
+                                      RegionCorrection().At(i)),
+                          gain_, white_));
       }
     query_weight_.assign(query_lab_.size(), 1.0);
   }
@@ -912,18 +931,21 @@ void InversionRun::PixelUncertainties() {
     const double span = ax.theta_m_deg[hi_it] - ax.theta_m_deg[lo_it];
     const Vec3 tangent{((*hi)[0] - (*lo)[0]) / span, ((*hi)[1] - (*lo)[1]) / span, ((*hi)[2] - (*lo)[2]) / span};
     std::array<std::uint16_t, 3> codes;
+    LinearCorrection correction;  // the raw codes' noise through the pixel's own flat and dark
     if (query_pixel_.empty()) {
       codes = colours_.rgb[q];
+      correction = colours_.CorrectionOf(q);
     } else {
       const std::size_t i = query_pixel_[q];
       codes = {image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
+      correction = RegionCorrection().At(i);
     }
     const double gain = query_gain_.empty() ? gain_ : query_gain_[q];
     // Without --refine the answer is a node: its rounding to the θm grid
     // adds (spacing)²/12 (uniform within half a spacing either side).
     const double h = 0.5 * span;
     PixelUncertainty u = PixelThetaUncertainty(*mid, tangent, codes, result_.noise.sigma_dn, decoder, gain, white_,
-                                               a.theta_m_deg, L, o_.refine ? 0.0 : h);
+                                               a.theta_m_deg, L, o_.refine ? 0.0 : h, correction);
     query_residual_rms_[q] = static_cast<float>(u.residual_rms_de00);
     if (!o_.refine && std::isfinite(u.theta_m_sd_deg)) {
       const double scale = u.thickness_sd_nm / u.theta_m_sd_deg;
@@ -1512,7 +1534,8 @@ void InversionRun::Statistics() {
     result_.tilt_scale = CheckTiltScale(*heights_, o_.pixel_size_nm, result_.theta_m_deg, answered);
   }
   if (in_.truth)
-    result_.truth = CompareWithTruth(*in_.truth, full_width_, full_height_, image_, result_, white_, result_.camera);
+    result_.truth = CompareWithTruth(*in_.truth, full_width_, full_height_, image_, result_, white_, result_.camera,
+                                     RegionCorrection());
   const TableAxes& ax = table_.axes;
   if (d0_index_) result_.d0_fit_nm = ax.d0_nm[*d0_index_];
   if (alpha_index_) result_.roughness_fit = ax.roughness[*alpha_index_];

@@ -25,6 +25,7 @@
 #include "invert/field_check.h"
 #include "invert/field_fit.h"
 #include "invert/film_index_fit.h"
+#include "invert/flat_field.h"
 #include "invert/global_fit.h"
 #include "invert/grain_fit.h"
 #include "invert/height_analysis.h"
@@ -46,6 +47,11 @@ struct InversionOptions {
   // the colours and the truth's noise floor; the sRGB default unless a
   // profile is given (invert --camera, common/colour/camera_profile.h).
   CameraProfile camera = SrgbCameraProfile();
+  // A flat field and/or dark frame of the whole frame (invert/flat_field.h),
+  // prepared once (a batch shares one for every frame): each pixel is read
+  // through it in linear camera space; unset: none.  The noise estimate,
+  // the saturation and near-clip tests look at the raw codes.
+  std::shared_ptr<const FlatField> flat_field;
   std::optional<Roi> roi;     // crop before any work
   bool roi_flat = false;      // the largest flat square (needs a height map)
   double pixel_size_nm = 200.0;
@@ -177,8 +183,16 @@ struct WhiteBalanceCheck {
   bool moves_globals = false;      // |ΔD0| beyond the combined half-widths, or a gain 10 % from 1
 };
 
+// The flat field and dark frame a run read its pixels through.
+struct FlatFieldApplied {
+  std::shared_ptr<const FlatField> field;
+  std::size_t distinct_corrections = 0;  // over the region, after quantisation
+  double log_flat_step = 0, dark_step = 0;
+};
+
 struct InversionResult {
   int width = 0, height = 0;  // of the inverted region
+  std::optional<FlatFieldApplied> flat_field;  // with InversionOptions::flat_field
   Roi region;                  // in the input image's pixels
   // Image-shaped maps [y][x]; NaN / -1 where masked.
   std::vector<float> theta_m_deg, thickness_nm, d0_nm, roughness, delta_e00;

@@ -22,7 +22,9 @@
 #include "common/core/atomic_file.h"
 #include "common/io/camera_profile_io.h"
 #include "common/io/image_io.h"
+#include "common/io/whole_file.h"
 #include "common/core/errors.h"
+#include "invert/flat_field.h"
 #include "invert/batch.h"
 #include "invert/calibrate_app.h"
 #include "invert/batch_io.h"
@@ -60,6 +62,8 @@ const FlagsByQuantity kFlagsByQuantity = {
     {inversion_quantity::kPixelSize, "--pixel-size"},
     {inversion_quantity::kTruth, "--truth"},
     {"camera profile", "--camera"},
+    {kFlatFieldQuantity, "--flat-field"},
+    {kDarkFrameQuantity, "--dark-frame"},
 };
 
 double ParseNumber(const std::string& text, const std::string& option) {
@@ -152,6 +156,9 @@ struct CliSettings {
   std::vector<std::string> fit_extra;  // --fit film-index,white-balance
   std::string film_index_model = "scale", film_index_range, white_balance_range;
   std::string camera;  // --camera profile.json (empty: the sRGB default)
+  std::string flat_field, dark_frame, flat_reference = "peak";  // --flat-field, --dark-frame (empty: none)
+  double flat_sigma_px = FlatFieldOptions{}.sigma_px;
+  bool gain_field_given = false;  // --gain-field on the command line
 };
 
 // Inputs, outputs, the fixed globals, masks and the search.
@@ -205,6 +212,22 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--camera", c.camera,
                  "Camera profile (JSON from `invert calibrate`, docs/file-formats.md): its tone curve, gains and "
                  "matrix turn codes into XYZ_image; default the sRGB camera");
+  app.add_option("--flat-field", c.flat_field,
+                 "An image of a uniform reference through the same optics and camera (the frame's size before --roi "
+                 "and bit depth): each pixel is divided by it, smoothed and normalised, in linear camera space "
+                 "(docs/invert.md); the gain field then defaults to constant");
+  app.add_option("--dark-frame", c.dark_frame,
+                 "A frame taken with no light (the frame's size and bit depth): subtracted, smoothed, from the frame "
+                 "and the flat in linear camera space");
+  app.add_option("--flat-sigma", c.flat_sigma_px,
+                 "The SD in px of the local-linear Gaussian smoothing of the flat and the dark")
+      ->check(FiniteIn(0.5, 256))
+      ->capture_default_str();
+  app.add_option("--flat-reference", c.flat_reference,
+                 "Normalise the flat to its value at its brightest point (peak: the optical axis, whose colour and "
+                 "exposure are kept; g is the gain there) or to each channel's mean over the frame (mean)")
+      ->check(CLI::IsMember({"peak", "mean"}))
+      ->capture_default_str();
   app.add_option("--gain", c.gain, "Exposure gain g (XYZ_model = g XYZ_image 100), or auto")->capture_default_str();
   app.add_option("--d0", c.d0, "Fix the macro thickness D0 (nm; a node of the table's axis)");
   app.add_option("--roughness", c.roughness, "Fix the lobe exponent alpha (a node of the table's axis)");
@@ -415,6 +438,39 @@ void AddAnalysisOptions(CLI::App& app, CliSettings& c) {
 
 }
 
+// --flat-field and --dark-frame read (the frame's reader and limits) and
+// prepared once through the camera's tone curve, with each file's digest.
+std::shared_ptr<const FlatField> ReadFlatField(const CliSettings& c) {
+  const auto load = [&](const std::string& path, const char* option) {
+    try {
+      return LoadRgbImage(path, c.files.limits);
+    } catch (const InputError& e) {
+      throw InputError(std::string(option) + ": " + e.what());
+    }
+  };
+  std::optional<RgbImage> flat, dark;
+  if (!c.flat_field.empty()) flat = load(c.flat_field, "--flat-field");
+  if (!c.dark_frame.empty()) dark = load(c.dark_frame, "--dark-frame");
+  FlatFieldOptions fo;
+  fo.sigma_px = c.flat_sigma_px;
+  fo.reference = c.flat_reference == "mean" ? FlatFieldOptions::Reference::kMean : FlatFieldOptions::Reference::kPeak;
+  FlatField f = WithFlagNames(kFlagsByQuantity, [&] {
+    return PrepareFlatField(flat ? &*flat : nullptr, dark ? &*dark : nullptr, c.o.camera, fo);
+  });
+  const auto digest = [&](const std::string& path) {
+    return Fnv1a64Hex(ReadWholeFile(path, "the image", c.files.limits));
+  };
+  if (flat) {
+    f.flat_path = c.flat_field;
+    f.flat_digest = digest(c.flat_field);
+  }
+  if (dark) {
+    f.dark_path = c.dark_frame;
+    f.dark_digest = digest(c.dark_frame);
+  }
+  return std::make_shared<const FlatField>(std::move(f));
+}
+
 // The raw values into options; InputError naming the flag for a bad one.
 void ApplySettings(CliSettings& c) {
   c.files.limits = ReadLimits::FromGiB(c.max_memory_gib);
@@ -425,6 +481,7 @@ void ApplySettings(CliSettings& c) {
       throw InputError("--camera: " + std::string(e.what()));
     }
   }
+  if (!c.flat_field.empty() || !c.dark_frame.empty()) c.o.flat_field = ReadFlatField(c);
   c.o.mode = c.mode == "free"    ? InversionMode::kFree
              : c.mode == "grain" ? InversionMode::kGrain
                                  : InversionMode::kPaper;
@@ -450,6 +507,8 @@ void ApplySettings(CliSettings& c) {
   c.o.field_check.enabled = c.field_check == "on";
   c.o.field_fit.d0 = ParseFieldModel(c.d0_field, "--d0-field");
   c.o.field_fit.gain = ParseFieldModel(c.gain_field, "--gain-field");
+  // A flat field corrects the light: no gain field unless asked for.
+  if (!c.flat_field.empty() && !c.gain_field_given) c.o.field_fit.gain = FieldModel::kConstant;
   c.o.field_check.tiles_y = c.o.field_check.tiles_x;
   c.o.search.exhaustive = c.search == "exhaustive";
   c.o.search.certified = c.search == "certified";
@@ -544,6 +603,7 @@ std::vector<BatchFrame> BatchFrames(const CliSettings& c) {
 RunPaths SharedInputs(const CliSettings& c) {
   RunPaths paths;
   paths.Input("--table", c.files.table).Input("--camera", c.camera);
+  paths.Input("--flat-field", c.flat_field).Input("--dark-frame", c.dark_frame);
   return paths;
 }
 
@@ -631,6 +691,7 @@ int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::s
     const std::vector<BatchFrame> frames = BatchFrames(c);
     CheckBatchPaths(c, frames);
     OutputFolderGuard folder(c.out_dir, "--out");  // a folder this run creates goes again if the batch itself fails
+    c.gain_field_given = app.count("--gain-field") > 0;
     ApplySettings(c);
     BatchOptions b;
     b.inversion = c.o;
@@ -676,6 +737,7 @@ int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::
     ApplyThreadCount(c.threads, err, "invert");
     CheckSinglePaths(c);
     OutputFolderGuard folder(c.out_dir, "--out");  // a folder this run creates goes again if the run fails
+    c.gain_field_given = app.count("--gain-field") > 0;
     ApplySettings(c);
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";

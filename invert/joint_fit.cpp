@@ -1541,8 +1541,16 @@ class JointFitRun {
         const double w = sample_.weight[c];
         const int copies = std::clamp(static_cast<int>(std::lround(w)), 1, kMaxNoisyCopies);
         for (int m = 0; m < copies; ++m) {
-          noisy.xyz_image.push_back(decoder.XyzAt(k[0] + sigma[0] * unit(rng), k[1] + sigma[1] * unit(rng),
-                                                  k[2] + sigma[2] * unit(rng)));
+          // With a flat field or dark frame the noise is the raw codes' and
+          // goes through the colour's own correction (the draws in the same
+          // expression as without, so that their order is the same).
+          if (sample_.corrections.empty()) {
+            noisy.xyz_image.push_back(decoder.XyzAt(k[0] + sigma[0] * unit(rng), k[1] + sigma[1] * unit(rng),
+                                                    k[2] + sigma[2] * unit(rng)));
+          } else {
+            noisy.xyz_image.push_back(decoder.XyzAt(k[0] + sigma[0] * unit(rng), k[1] + sigma[1] * unit(rng),
+                                                    k[2] + sigma[2] * unit(rng), sample_.corrections[c]));
+          }
           noisy.weight.push_back(w / copies);
         }
       }

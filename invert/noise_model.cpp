@@ -75,7 +75,8 @@ FrameNoise EstimateFrameNoise(const RgbImage& image, const std::vector<std::uint
 }
 
 double PredictedDeltaE00Noise(const std::array<std::uint16_t, 3>& rgb, const FrameNoise& noise,
-                              const CameraDecoder& decoder, double gain, const Vec3& white) {
+                              const CameraDecoder& decoder, double gain, const Vec3& white,
+                              const LinearCorrection& correction) {
   const int max_code = decoder.max_code();
   double sum = 0;
   for (std::size_t c = 0; c < 3; ++c) {
@@ -88,7 +89,7 @@ double PredictedDeltaE00Noise(const std::array<std::uint16_t, 3>& rgb, const Fra
     if (hi[c] == lo[c]) continue;
     const auto lab = [&](const std::array<int, 3>& v) {
       return XyzImageToLab(decoder.Xyz(static_cast<std::uint16_t>(v[0]), static_cast<std::uint16_t>(v[1]),
-                                       static_cast<std::uint16_t>(v[2])),
+                                       static_cast<std::uint16_t>(v[2]), correction),
                            gain, white);
     };
     const double per_code = DeltaE2000(lab(lo), lab(hi)) / static_cast<double>(hi[c] - lo[c]);

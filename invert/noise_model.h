@@ -70,8 +70,11 @@ struct FrameNoise {
 FrameNoise EstimateFrameNoise(const RgbImage& image, const std::vector<std::uint8_t>& mask);
 
 // The predicted RMS ΔE00 of one colour's codes under `noise`, decoded by
-// `decoder` at exposure gain `gain`, Lab relative to `white`.
+// `decoder` at exposure gain `gain`, Lab relative to `white`.  With a flat
+// field or dark frame (`correction`), the noise stays that of the raw codes
+// and is carried through the pixel's own correction (its 1/F scale).
 double PredictedDeltaE00Noise(const std::array<std::uint16_t, 3>& rgb, const FrameNoise& noise,
-                              const CameraDecoder& decoder, double gain, const Vec3& white);
+                              const CameraDecoder& decoder, double gain, const Vec3& white,
+                              const LinearCorrection& correction = {});
 
 }  // namespace filmcolor

@@ -17,7 +17,7 @@ PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent
                                        const std::array<std::uint16_t, 3>& codes,
                                        const std::array<double, 3>& sigma_dn, const CameraDecoder& decoder,
                                        double gain, const Vec3& white, double theta_m_deg, double facet_length_nm,
-                                       double rounding_spacing_deg) {
+                                       double rounding_spacing_deg, const LinearCorrection& correction) {
   constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
   // ⟨a, b⟩_G by polarisation at the node's colour.
   const auto inner = [&](const Vec3& a, const Vec3& b) {
@@ -38,8 +38,8 @@ PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent
     std::array<double, 3> hi = lo;
     lo[static_cast<std::size_t>(k)] -= s;
     hi[static_cast<std::size_t>(k)] += s;
-    const Vec3 a = XyzImageToLab(decoder.XyzAt(lo[0], lo[1], lo[2]), gain, white);
-    const Vec3 b = XyzImageToLab(decoder.XyzAt(hi[0], hi[1], hi[2]), gain, white);
+    const Vec3 a = XyzImageToLab(decoder.XyzAt(lo[0], lo[1], lo[2], correction), gain, white);
+    const Vec3 b = XyzImageToLab(decoder.XyzAt(hi[0], hi[1], hi[2], correction), gain, white);
     const Vec3 u{0.5 * (b[0] - a[0]), 0.5 * (b[1] - a[1]), 0.5 * (b[2] - a[2])};
     const double c = inner(t, u);
     var += c * c;

@@ -50,11 +50,14 @@ struct PixelUncertainty {
 // `codes` the pixel's camera codes, `sigma_dn` the noise SD per channel,
 // decoded by `decoder` at exposure gain `gain` relative to `white`;
 // `rounding_spacing_deg` the θm spacing h around an unrefined answer's node
-// (0: the answer is continuous), used by the residual only.
+// (0: the answer is continuous), used by the residual only; `correction`
+// the pixel's flat field and dark frame (invert/flat_field.h): the noise is
+// the raw codes' and goes through the pixel's own decode.
 PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent_lab_per_deg,
                                        const std::array<std::uint16_t, 3>& codes,
                                        const std::array<double, 3>& sigma_dn, const CameraDecoder& decoder,
                                        double gain, const Vec3& white, double theta_m_deg, double facet_length_nm,
-                                       double rounding_spacing_deg = 0.0);
+                                       double rounding_spacing_deg = 0.0,
+                                       const LinearCorrection& correction = {});
 
 }  // namespace filmcolor

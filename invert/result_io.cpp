@@ -300,6 +300,62 @@ nlohmann::json FieldCheckJson(const FieldCheck& f) {
   return j;
 }
 
+// What the flat field and dark frame applied (invert/flat_field.h); {"applied": false} without.
+nlohmann::json FlatFieldJson(const InversionResult& r) {
+  if (!r.flat_field || !r.flat_field->field) return {{"applied", false}};
+  const FlatField& f = *r.flat_field->field;
+  const auto v3 = [](const Vec3& v) { return nlohmann::json{NumberOrNull(v[0]), NumberOrNull(v[1]), NumberOrNull(v[2])}; };
+  const auto a3 = [](const std::array<double, 3>& v) {
+    return nlohmann::json{NumberOrNull(v[0]), NumberOrNull(v[1]), NumberOrNull(v[2])};
+  };
+  nlohmann::json j = {
+      {"applied", true},
+      {"channels", {"R", "G", "B"}},
+      {"correction", "corrected_c = (linear_c - dark_c) / F_c in linear camera space (after the profile's tone curve, "
+                     "before its gains and matrix); F_c = S_c / S_c(reference), S_c = smooth(flat_c - dark_c), "
+                     "dark_c = smooth(dark frame)"},
+      {"smoothing", {{"method", "local-linear Gaussian (a plane fitted by Gaussian-weighted least squares; the "
+                                "normalised Gaussian filter away from the edges)"},
+                     {"sigma_px", f.options.sigma_px},
+                     {"noise_factor_interior", f.noise_factor_interior},
+                     {"noise_factor_corner", f.noise_factor_corner}}},
+      {"reference", FlatReferenceName(f.options.reference)},
+      {"reference_level_linear", v3(f.reference_level)},
+      {"gain_means", f.options.reference == FlatFieldOptions::Reference::kPeak
+                         ? "the exposure gain at the flat's brightest point (x, y = reference_x, reference_y; the "
+                           "optical axis), in the light there"
+                         : "the exposure gain at the flat's mean level over the whole frame"},
+      {"quantisation", {{"log_flat_step", r.flat_field->log_flat_step},
+                        {"dark_step_linear", r.flat_field->dark_step},
+                        {"distinct_corrections", r.flat_field->distinct_corrections}}},
+      {"flat_noise_not_in_pixel_noise", "the flat's and dark's smoothed noise (flat_relative_sd) is not added to "
+                                        "each pixel's predicted noise"}};
+  if (f.has_flat) {
+    j["flat"] = {{"file", f.flat_path},
+                 {"fnv1a64", f.flat_digest},
+                 {"noise_dn", a3(f.flat_noise_dn)},
+                 {"min", v3(f.flat_min)},
+                 {"max", v3(f.flat_max)},
+                 {"flat_relative_sd_interior", v3(f.flat_relative_sd_interior)},
+                 {"flat_relative_sd_corner", v3(f.flat_relative_sd_corner)}};
+    if (f.reference_x >= 0) {
+      j["reference_x"] = f.reference_x;
+      j["reference_y"] = f.reference_y;
+    }
+  } else {
+    j["flat"] = nullptr;
+  }
+  if (f.has_dark) {
+    j["dark"] = {{"file", f.dark_path},
+                 {"fnv1a64", f.dark_digest},
+                 {"noise_dn", a3(f.dark_noise_dn)},
+                 {"mean_linear", v3(f.dark_mean_linear)}};
+  } else {
+    j["dark"] = nullptr;
+  }
+  return j;
+}
+
 // The run: mode, inputs, region, the globals and their flags, the search and the timings.
 void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions& o, const InversionFiles& files) {
   j["mode"] = r.mode_name;
@@ -415,6 +471,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
         {"note", "the white-balance fit assumes the camera profile's matrix: where D0 with and without it differ by "
                  "more than their intervals combined, or a gain is more than 10 % from 1, the gains are likely "
                  "taking up a wrong matrix (calibrate the camera instead)"}};
+  j["flat_field"] = FlatFieldJson(r);
   j["search_points"] = r.search_points;
   j["table_nodes_read"] = r.table_nodes_read;
   const CameraProfileRecord camera = RecordOf(o.camera);

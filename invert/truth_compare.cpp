@@ -13,7 +13,8 @@
 namespace filmcolor {
 
 TruthComparison CompareWithTruth(const SceneTruth& truth, int full_width, int full_height, const RgbImage& image,
-                                 const InversionResult& result, const Vec3& white, const CameraProfile& camera) {
+                                 const InversionResult& result, const Vec3& white, const CameraProfile& camera,
+                                 const PixelCorrections& corrections) {
   if (truth.width != full_width || truth.height != full_height)
     throw InputError("the truth is " + std::to_string(truth.width) + " x " + std::to_string(truth.height) +
                      ", expected the image's " + std::to_string(full_width) + " x " + std::to_string(full_height));
@@ -47,7 +48,10 @@ TruthComparison CompareWithTruth(const SceneTruth& truth, int full_width, int fu
       if (has_xyz) {
         const Vec3 truth_lab = XyzToLab({xyz[t * 3], xyz[t * 3 + 1], xyz[t * 3 + 2]}, white);
         const Vec3 pixel_lab =
-            XyzImageToLab(decoder.Xyz(image.rgb[i * 3], image.rgb[i * 3 + 1], image.rgb[i * 3 + 2]), truth_gain, white);
+            XyzImageToLab(corrections.any() ? decoder.Xyz(image.rgb[i * 3], image.rgb[i * 3 + 1],
+                                                          image.rgb[i * 3 + 2], corrections.At(i))
+                                            : decoder.Xyz(image.rgb[i * 3], image.rgb[i * 3 + 1], image.rgb[i * 3 + 2]),
+                          truth_gain, white);
         floor_sum += DeltaE2000(truth_lab, pixel_lab);
       }
     }

@@ -12,6 +12,7 @@
 #include "common/colour/colour.h"
 #include "common/io/image_io.h"
 #include "common/io/truth_io.h"
+#include "invert/camera.h"
 
 namespace filmcolor {
 
@@ -36,10 +37,12 @@ struct TruthComparison {
 
 // `image` is the inverted region (already cropped), `result.region` says
 // where it lies in the truth's full image; `camera` turns its codes into
-// XYZ_image for the noise floor.  Throws InputError when the truth's maps do
+// XYZ_image for the noise floor (through `corrections`, the region's flat
+// field and dark frame, when given).  Throws InputError when the truth's maps do
 // not have the full image's size or no pixel is valid in both.
 TruthComparison CompareWithTruth(const SceneTruth& truth, int full_width, int full_height, const RgbImage& image,
                                  const InversionResult& result, const Vec3& white,
-                                 const CameraProfile& camera = SrgbCameraProfile());
+                                 const CameraProfile& camera = SrgbCameraProfile(),
+                                 const PixelCorrections& corrections = {});
 
 }  // namespace filmcolor

@@ -59,7 +59,8 @@ const std::vector<std::string> kSignedValueOptions = {
     "--thickness-sd",  "--pixel-tilt-jitter",
     "--shadow-tilt",   "--shadow-factor", "--saturate",    "--saturate-level",  "--max-memory",
     "--film-void-fraction", "--d0-gradient", "--d0-gradient-direction", "--tilt-ramp", "--vignetting", "--vignetting-axis-x",
-    "--vignetting-axis-y", "--dust", "--dust-radius", "--boundary-fraction", "--boundary-factor"};
+    "--vignetting-axis-y", "--dust", "--dust-radius", "--boundary-fraction", "--boundary-factor", "--vignetting-rgb",
+    "--dark-level", "--dark-gradient", "--flat-level"};
 
 std::string MiB(double bytes) {
   std::ostringstream os;
@@ -418,6 +419,7 @@ struct SceneCli {
   std::string out;
   std::string model_name = "vgroove";
   std::string tilt_distribution_name = "mixture";
+  std::vector<double> vignetting_rgb;  // --vignetting-rgb R,G,B (empty: none)
   int threads = 0;
   bool quiet = false;
   FlagsByQuantity flags;  // the scene's checked quantities by flag (scene_quantity)
@@ -532,6 +534,21 @@ void AddSceneOptions(CLI::App* app, SceneCli& c) {
                             "Departure: share of grains whose boundary pixels are darkened (mask 7 in the truth)"));
   c.film_only.push_back(add("--boundary-factor", s.boundary_factor, Q::kBoundaryFactor,
                             "Radiance factor of those boundary pixels"));
+  c.flags[Q::kVignettingRgb] = "--vignetting-rgb";
+  c.film_only.push_back(app->add_option("--vignetting-rgb", c.vignetting_rgb,
+                                        "Departure: per-channel fall-off R,G,B of linear camera RGB, x (1 - v_c (r / "
+                                        "half-diagonal)^2) about the optical axis (lutgen/scene_flat.h)")
+                            ->delimiter(',')
+                            ->expected(3));
+  c.film_only.push_back(add("--dark-level", s.dark_level_dn, Q::kDarkLevel,
+                            "Departure: the sensor's dark level in codes, added in linear camera space"));
+  c.film_only.push_back(add("--dark-gradient", s.dark_gradient_dn, Q::kDarkGradient,
+                            "The dark level's rise from the left to the right edge, in codes"));
+  c.film_only.push_back(app->add_flag("--flat-frames", s.flat_frames,
+                                      "Also write DIR/flat.png (a white diffuser through the same vignetting, dark "
+                                      "level and camera, with its own noise) and DIR/dark.png (the dark level)"));
+  c.film_only.push_back(add("--flat-level", s.flat_level, Q::kFlatLevel,
+                            "The flat's linear level at the optical axis (fraction of full scale)"));
   for (CLI::Option* option : c.film_only) chart_flag->excludes(option);
   add("--saturate-level", s.saturate_level, Q::kSaturateLevel, "Their largest linear channel, in units of full scale");
   add("--max-memory", s.max_memory_gib, Q::kMaxMemory, "Refuse scenes needing more memory than this (GiB)");
@@ -644,6 +661,7 @@ void CheckScenePaths(const SceneCli& c) {
   } else {
     const SceneFilePaths files = SceneFiles(c.out);
     paths.Output("--out", files.image).Output("--out", files.height).Output("--out", files.truth);
+    paths.Output("--out", files.flat).Output("--out", files.dark);
   }
   AddModelInputs(c.model, paths);
   paths.Check();
@@ -673,6 +691,7 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
   }
   c.scene.model = ParseSceneModel(c.model_name, "--model");
   c.scene.tilt_distribution = ParseTiltDistribution(c.tilt_distribution_name, "--tilt-distribution");
+  if (!c.vignetting_rgb.empty()) c.scene.vignetting_rgb = {c.vignetting_rgb[0], c.vignetting_rgb[1], c.vignetting_rgb[2]};
   WithFlagNames(c.flags, [&] { ValidateSceneOptions(c.scene); });
   const SceneOptions& s = c.scene;
 

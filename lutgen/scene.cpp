@@ -2,6 +2,7 @@
 // forward model per grain or pixel and the camera (see scene.h for the model
 // and its defaults).
 #include "lutgen/scene.h"
+#include "lutgen/scene_flat.h"
 
 #include <omp.h>
 
@@ -654,7 +655,6 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3
            (y + 1 < static_cast<std::size_t>(H) && scene.grain_id[i + static_cast<std::size_t>(W)] != scene.grain_id[i]);
   };
   const auto outlier = [&](std::size_t i) { return (!dust.empty() && !std::isnan(dust[i])) || boundary(i); };
-  const double r_corner2 = 0.25 * (static_cast<double>(W) * W + static_cast<double>(H) * H);
   const auto radiance = [&](std::size_t i) -> Vec3 {
     Vec3 xyz = colours.OfPixel(i, scene.grain_id[i]);
     if (!dust.empty() && !std::isnan(dust[i]))
@@ -664,9 +664,7 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3
     if (shadowed(i))
       for (double& v : xyz) v *= o.shadow_factor;
     if (o.vignetting > 0) {
-      const double dx = static_cast<double>(i % static_cast<std::size_t>(W)) + 0.5 - o.vignetting_x * W;
-      const double dy = static_cast<double>(i / static_cast<std::size_t>(W)) + 0.5 - o.vignetting_y * H;
-      const double f = std::max(0.0, 1.0 - o.vignetting * (dx * dx + dy * dy) / r_corner2);
+      const double f = RadianceVignetting(o, i);
       for (double& v : xyz) v *= f;
     }
     return xyz;
@@ -693,6 +691,7 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3
   const std::uint64_t noise_key = StreamKey(o.seed, kNoiseStream);
   const std::vector<float> correlated = CorrelatedNoise(o, noise_key);  // empty: white noise
   const CameraEncoder camera(o.camera);
+  const CameraShading shading(o, o.camera);
   const double to_image = 1.0 / (100.0 * o.gain);  // XYZ_image = XYZ / (100 g)
   long long not_inverted = 0;  // root-polynomial profiles: Newton's method did not converge
 #pragma omp parallel for schedule(static) reduction(+ : not_inverted)
@@ -708,6 +707,7 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3
       if (top > 0)
         for (double& v : linear) v *= o.saturate_level / top;
     }
+    if (shading.active()) linear = shading.Apply(i, linear);  // lutgen/scene_flat.h
     bool saturated = false;
     for (int c = 0; c < 3; ++c) {
       // Negative (out-of-gamut) linear values clip before encoding; values
@@ -844,6 +844,7 @@ void ValidateSceneOptions(const SceneOptions& o) {
           o.boundary_fraction);
   Require(o.boundary_factor >= 0 && o.boundary_factor <= 1, Q::kBoundaryFactor, "a factor in [0, 1]",
           o.boundary_factor);
+  ValidateCameraShadingOptions(o);
   Require(Finite(o.max_memory_gib) && o.max_memory_gib > 0, Q::kMaxMemory, "a finite size > 0 GiB",
           o.max_memory_gib);
 }
@@ -1061,6 +1062,7 @@ Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSi
   // 5. Camera: shadows, saturation, sRGB encoding, noise, masks.
   t0 = Clock::now();
   RenderCamera(o, colours, model.white_xyz(), scene);
+  RenderFlatFrames(o, model.white_xyz(), scene);
   stats.seconds["camera"] = SecondsSince(t0);
 
   SummariseScene(scene);

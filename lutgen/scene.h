@@ -254,6 +254,12 @@ struct SceneOptions {
   double dust_radius_px = 3;            // their mean radius, [0.5, 256] px
   double boundary_fraction = 0;         // share of grains with a dark boundary line, [0, 1] (0 = none)
   double boundary_factor = 0.5;         // radiance factor of their boundary pixels, [0, 1]
+  // The camera's departures and the frames that correct them (lutgen/scene_flat.h).
+  Vec3 vignetting_rgb{0.0, 0.0, 0.0};   // per-channel fall-off of linear camera RGB, each [0, 0.9]
+  double dark_level_dn = 0;             // the sensor's dark level in codes, [0, full scale / 4]
+  double dark_gradient_dn = 0;          // its rise from left to right edge in codes, |.| <= full scale / 4
+  bool flat_frames = false;             // also render flat.png and dark.png
+  double flat_level = 0.6;              // the flat's linear level at the axis, (0, 1]
 
   double max_memory_gib = 4;            // refuse scenes needing more (EstimateSceneBytes)
 };
@@ -305,6 +311,10 @@ inline constexpr char kDustFraction[] = "dust fraction";
 inline constexpr char kDustRadius[] = "dust radius";
 inline constexpr char kBoundaryFraction[] = "grain-boundary fraction";
 inline constexpr char kBoundaryFactor[] = "grain-boundary factor";
+inline constexpr char kVignettingRgb[] = "per-channel vignetting";
+inline constexpr char kDarkLevel[] = "dark level";
+inline constexpr char kDarkGradient[] = "dark gradient";
+inline constexpr char kFlatLevel[] = "flat level";
 inline constexpr char kMaxMemory[] = "memory limit";
 }  // namespace scene_quantity
 
@@ -338,6 +348,8 @@ struct SceneStats {
 struct Scene {
   int width = 0, height = 0;
   RgbImage image;                        // the microscope image (bits 8 or 16)
+  // With SceneOptions::flat_frames: the flat and dark frames (lutgen/scene_flat.h); else empty.
+  RgbImage flat_frame, dark_frame;
   std::vector<float> height_um;          // height map, quantised (µm)
   std::vector<float> macro_height_um;    // h before quantisation (µm)
   std::vector<float> macro_tilt_deg;     // 5-point-stencil tilt of h (deg)

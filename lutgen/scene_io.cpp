@@ -17,7 +17,8 @@ namespace filmcolor {
 
 SceneFilePaths SceneFiles(const std::string& dir) {
   const std::filesystem::path d(dir);
-  return {(d / "image.png").string(), (d / "height.tiff").string(), (d / "truth.h5").string()};
+  return {(d / "image.png").string(), (d / "height.tiff").string(), (d / "truth.h5").string(),
+          (d / "flat.png").string(), (d / "dark.png").string()};
 }
 
 void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
@@ -28,8 +29,14 @@ void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProve
   const SceneFilePaths files = SceneFiles(dir);
   WriteRgbPng(staged.Stage(files.image, option), scene.image, option);
   WriteFloatTiff(staged.Stage(files.height, option), scene.width, scene.height, scene.height_um, option);
+  if (scene.flat_frame.width > 0) WriteRgbPng(staged.Stage(files.flat, option), scene.flat_frame, option);
+  if (scene.dark_frame.width > 0) WriteRgbPng(staged.Stage(files.dark, option), scene.dark_frame, option);
   WriteSceneTruthHdf5(scene, o, provenance, staged.Stage(files.truth, option), option);
   staged.CommitAll();
+  // A flat and dark of an earlier scene in the folder would not match this one.
+  std::error_code ignored;
+  if (scene.flat_frame.width == 0) std::filesystem::remove(files.flat, ignored);
+  if (scene.dark_frame.width == 0) std::filesystem::remove(files.dark, ignored);
   folder.Keep();
 }
 
@@ -113,6 +120,13 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
         {"dust_radius_px", o.dust_radius_px},
         {"boundary_fraction", o.boundary_fraction},
         {"boundary_factor", o.boundary_factor},
+        {"vignetting_r", o.vignetting_rgb[0]},
+        {"vignetting_g", o.vignetting_rgb[1]},
+        {"vignetting_b", o.vignetting_rgb[2]},
+        {"dark_level_dn", o.dark_level_dn},
+        {"dark_gradient_dn", o.dark_gradient_dn},
+        {"flat_frames", o.flat_frames ? 1.0 : 0.0},
+        {"flat_level", o.flat_level},
         {"outlier_pixels", static_cast<double>(s.stats.outlier_pixels)},
         {"dust_discs", static_cast<double>(s.stats.dust_discs)},
         {"escape_cutoff_deg", s.stats.escape_cutoff_deg},

@@ -3,6 +3,7 @@
 //
 //   DIR/image.png    the microscope image, 8- or 16-bit RGB (WriteRgbPng)
 //   DIR/height.tiff  the quantised height map, float32 in µm (WriteFloatTiff)
+//   DIR/flat.png, DIR/dark.png  with --flat-frames: the flat and dark frames (lutgen/scene_flat.h)
 //   DIR/truth.h5     the truth, HDF5:
 //     image-shaped [height][width] datasets
 //       theta_m_deg (float32), thickness_nm (float32), grain_id (int32),
@@ -43,9 +44,10 @@ struct SceneProvenance {
 };
 
 struct SceneFilePaths {
-  std::string image, height, truth;
+  std::string image, height, truth, flat, dark;
 };
-// DIR/image.png, DIR/height.tiff, DIR/truth.h5.
+// DIR/image.png, DIR/height.tiff, DIR/truth.h5 (and with flat frames
+// DIR/flat.png and DIR/dark.png, lutgen/scene_flat.h).
 SceneFilePaths SceneFiles(const std::string& dir);
 
 // Writes the three files into `dir`: an existing folder, or a new one in an

@@ -60,6 +60,8 @@ set(FILMCOLOR_TEST_LAYERS
   "test_scene:invert_lib,lutgen_lib"
   "test_validation:invert_lib,lutgen_lib"
   "test_frame_checks:invert_lib,lutgen_lib"
+  "test_flat_field:invert_lib,lutgen_lib"
+  "test_scene_flat:lutgen_lib"
   "test_output_faults:invert_lib,lutgen_lib"
 )
 set(FILMCOLOR_TESTS)

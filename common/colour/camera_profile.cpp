@@ -255,7 +255,7 @@ Vec3 SignalToXyz(const CameraProfile& p, const Vec3& signal) {
 }
 
 CameraDecoder::CameraDecoder(const CameraProfile& p, int max_code)
-    : max_code_(max_code), matrix_(p.matrix), root_(p.root_polynomial) {
+    : max_code_(max_code), gains_(p.gains), matrix_(p.matrix), root_(p.root_polynomial) {
   FILMCOLOR_CHECK(max_code > 0 && max_code <= 65535);
   const std::size_t n = static_cast<std::size_t>(max_code) + 1;
   // The division for 8 and 16 bits, the reciprocal otherwise: the
@@ -294,7 +294,12 @@ double CameraEncoder::Signal(int channel, double linear) const {
   return LinearToSignal(profile_, channel, std::max(0.0, linear));
 }
 
-Vec3 CameraDecoder::XyzAt(double r, double g, double b) const {
+double CameraEncoder::Signal(int channel, double linear, const LinearCorrection& k) const {
+  const auto c = static_cast<std::size_t>(channel);
+  return Signal(channel, k.flat[c] * linear + k.dark[c]);
+}
+
+Vec3 CameraDecoder::BalancedAt(double r, double g, double b) const {
   const double top = static_cast<double>(max_code_);
   const auto at = [&](int c, double code) {
     const double v = std::clamp(std::isfinite(code) ? code : 0.0, 0.0, top);
@@ -303,17 +308,35 @@ Vec3 CameraDecoder::XyzAt(double r, double g, double b) const {
     const std::vector<double>& table = table_[static_cast<std::size_t>(c)];
     return table[lo] + t * (table[lo + 1] - table[lo]);
   };
-  const Vec3 balanced{at(0, r), at(1, g), at(2, b)};
+  return {at(0, r), at(1, g), at(2, b)};
+}
+
+Vec3 CameraDecoder::XyzAt(double r, double g, double b) const { return BalancedToXyzImage(BalancedAt(r, g, b)); }
+
+Vec3 CameraDecoder::Xyz(std::uint16_t r, std::uint16_t g, std::uint16_t b) const {
+  return BalancedToXyzImage(Balanced(r, g, b));
+}
+
+Vec3 CameraDecoder::BalancedToXyzImage(const Vec3& balanced) const {
   const Vec3 xyz = Multiply(matrix_, balanced);
   if (!root_) return xyz;
   return Add(xyz, Multiply(*root_, RootPolynomialTerms(balanced)));
 }
 
-Vec3 CameraDecoder::Xyz(std::uint16_t r, std::uint16_t g, std::uint16_t b) const {
-  const Vec3 balanced = Balanced(r, g, b);
-  const Vec3 xyz = Multiply(matrix_, balanced);
-  if (!root_) return xyz;
-  return Add(xyz, Multiply(*root_, RootPolynomialTerms(balanced)));
+// gain · (linear − dark) / flat = (balanced − gain · dark) / flat.
+Vec3 CameraDecoder::Corrected(const Vec3& balanced, const LinearCorrection& k) const {
+  if (k.identity()) return balanced;
+  Vec3 out;
+  for (std::size_t c = 0; c < 3; ++c) out[c] = (balanced[c] - gains_[c] * k.dark[c]) / k.flat[c];
+  return out;
+}
+
+Vec3 CameraDecoder::Xyz(std::uint16_t r, std::uint16_t g, std::uint16_t b, const LinearCorrection& k) const {
+  return BalancedToXyzImage(Corrected(Balanced(r, g, b), k));
+}
+
+Vec3 CameraDecoder::XyzAt(double r, double g, double b, const LinearCorrection& k) const {
+  return BalancedToXyzImage(Corrected(BalancedAt(r, g, b), k));
 }
 
 }  // namespace filmcolor

@@ -112,6 +112,20 @@ Vec3 XyzToBalanced(const CameraProfile& p, const Vec3& xyz_image, bool* converge
 // The whole forward model for signals V (not codes): XYZ_image.
 Vec3 SignalToXyz(const CameraProfile& p, const Vec3& signal);
 
+// A dark frame and a flat field applied in linear camera space, before the
+// white-balance gains and the matrix (invert --flat-field, --dark-frame):
+//
+//   corrected_c = (linear_c − dark_c) / flat_c      balanced_c = gain_c · corrected_c
+//
+// dark_c the dark frame's linear value at the pixel, flat_c the flat field's
+// (flat − dark) there over its reference level (invert/flat_field.h).  The
+// identity (dark 0, flat 1) leaves every number as it was.
+struct LinearCorrection {
+  Vec3 dark{0.0, 0.0, 0.0};
+  Vec3 flat{1.0, 1.0, 1.0};  // > 0
+  bool identity() const { return dark == Vec3{0.0, 0.0, 0.0} && flat == Vec3{1.0, 1.0, 1.0}; }
+};
+
 // A profile prepared for one full scale: per channel the balanced value
 // gain_c · curve_c(code / max_code) of every code, then M (and N).  The sRGB
 // default gives bit for bit the numbers of the sRGB decode tables of
@@ -131,9 +145,18 @@ class CameraDecoder {
   // linearly between the neighbouring codes, clamped to [0, max_code]):
   // the joint fit's noise-bias estimate adds noise to the codes.
   Vec3 XyzAt(double r, double g, double b) const;
+  // The same two through a dark frame and flat field (LinearCorrection):
+  // balanced_c = gain_c · (curve_c(V_c) − dark_c) / flat_c.  With the
+  // identity correction, bit for bit the values above.
+  Vec3 Xyz(std::uint16_t r, std::uint16_t g, std::uint16_t b, const LinearCorrection& k) const;
+  Vec3 XyzAt(double r, double g, double b, const LinearCorrection& k) const;
 
  private:
+  Vec3 BalancedAt(double r, double g, double b) const;  // each channel interpolated between codes
+  Vec3 BalancedToXyzImage(const Vec3& balanced) const;
+  Vec3 Corrected(const Vec3& balanced, const LinearCorrection& k) const;
   int max_code_;
+  Vec3 gains_;
   Mat3 matrix_;
   std::optional<Mat3> root_;
   std::array<std::vector<double>, 3> table_;
@@ -151,6 +174,9 @@ class CameraEncoder {
   Vec3 Linear(const Vec3& xyz_image, bool* converged = nullptr) const;
   // The signal V of a linear value (clipped to ≥ 0 first).
   double Signal(int channel, double linear) const;
+  // The signal V the sensor records for a corrected linear value under a
+  // dark frame and flat field: curve⁻¹(flat_c · linear + dark_c).
+  double Signal(int channel, double linear, const LinearCorrection& k) const;
 
  private:
   CameraProfile profile_;
