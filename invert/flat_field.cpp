@@ -335,14 +335,15 @@ void CheckFlatFieldMatches(const FlatField& f, const RgbImage& frame) {
 RegionCorrections QuantiseRegion(const FlatField& f, const CameraProfile& camera, const Roi& region) {
   RegionCorrections out;
   const int max_code = f.bits == 8 ? 255 : 65535;
-  // The steps (flat_field.h): a tenth of one code's relative change at full
-  // scale, and 1/16 of code 1's linear value; the smallest over channels.
+  // The steps (flat_field.h): a quarter of one code's relative change at
+  // full scale, and a quarter of code 1's linear value; the smallest over
+  // channels.
   double log_step = std::numeric_limits<double>::infinity(), dark_step = log_step;
   for (int c = 0; c < 3; ++c) {
     const double top = SignalToLinear(camera, c, 1.0), below = SignalToLinear(camera, c, 1.0 - 1.0 / max_code);
-    if (top > 0 && top > below) log_step = std::min(log_step, 0.1 * (top - below) / top);
+    if (top > 0 && top > below) log_step = std::min(log_step, 0.25 * (top - below) / top);
     const double one = SignalToLinear(camera, c, 1.0 / max_code) - SignalToLinear(camera, c, 0.0);
-    if (one > 0) dark_step = std::min(dark_step, one / 16.0);
+    if (one > 0) dark_step = std::min(dark_step, one / 4.0);
   }
   if (!std::isfinite(log_step)) log_step = 1e-4;
   if (!std::isfinite(dark_step)) dark_step = 1e-9;

@@ -111,11 +111,15 @@ void CheckFlatFieldMatches(const FlatField& f, const RgbImage& frame);
 
 // The correction of each pixel of a region, quantised for the colour cache:
 // log F_c in steps of `log_flat_step`, D̂_c in steps of `dark_step`, and
-// the distinct corrections listed once.  The steps: a tenth of the
-// relative linear change of one code at full scale (log F; 9.4e-4 on an
-// 8-bit sRGB camera: a uniform rounding error of RMS 2.7e-4, against 0.9 %
-// relative noise of 1 DN there) and 1/16 of the linear value of code 1 (the
-// dark).
+// the distinct corrections listed once.  The steps: a quarter of the
+// relative linear change of one code at full scale (log F; 2.2e-3 on an
+// 8-bit sRGB camera) and a quarter of the linear value of code 1 (the
+// dark).  Rounded uniformly, each leaves an error of RMS 0.072 of one code
+// where it is largest (log F at full scale, the dark at black): against
+// 1 DN of noise, 0.5 % of a pixel's noise variance there and less
+// elsewhere, not added to the noise model.  (Finer steps make nearly every
+// pixel a colour of its own: the smoothed flat's and dark's noise, 0.08 %
+// and 2e-5, then spans several steps.)
 struct RegionCorrections {
   std::vector<std::uint32_t> index;      // per region pixel [y][x]
   std::vector<LinearCorrection> table;   // the distinct corrections
