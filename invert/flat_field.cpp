@@ -267,6 +267,11 @@ FlatField PrepareFlatField(const RgbImage* flat, const RgbImage* dark, const Cam
     for (std::size_t i = 0; i < n; ++i) non_positive[i] |= !(s[c][i] > 0);
   }
   refuse_non_positive();
+  for (std::size_t c = 0; c < 3; ++c) {
+    double sum = 0;
+    for (double v : s[c]) sum += v;
+    out.mean_level[c] = sum / static_cast<double>(n);
+  }
   // The reference: the peak of the smoothed flat's luminance, or each channel's mean.
   if (o.reference == FlatFieldOptions::Reference::kPeak) {
     double best = -std::numeric_limits<double>::infinity();
@@ -284,11 +289,7 @@ FlatField PrepareFlatField(const RgbImage* flat, const RgbImage* dark, const Cam
     out.reference_y = static_cast<int>(at / static_cast<std::size_t>(W));
     for (std::size_t c = 0; c < 3; ++c) out.reference_level[c] = s[c][at];
   } else {
-    for (std::size_t c = 0; c < 3; ++c) {
-      double sum = 0;
-      for (double v : s[c]) sum += v;
-      out.reference_level[c] = sum / static_cast<double>(n);
-    }
+    out.reference_level = out.mean_level;
   }
   out.flat.resize(3 * n);
   for (std::size_t c = 0; c < 3; ++c) {

@@ -81,6 +81,7 @@ struct FlatField {
   // The reference S_c(reference) (linear), its pixel (peak; −1 for mean).
   Vec3 reference_level{1.0, 1.0, 1.0};
   int reference_x = -1, reference_y = -1;
+  Vec3 mean_level{1.0, 1.0, 1.0};  // S_c's mean over the frame (linear)
   Vec3 flat_min{1.0, 1.0, 1.0}, flat_max{1.0, 1.0, 1.0};  // of F over the frame
   Vec3 dark_mean_linear{0.0, 0.0, 0.0};
   // The noise of the flat and the dark frames themselves (neighbour

@@ -321,6 +321,7 @@ nlohmann::json FlatFieldJson(const InversionResult& r) {
                      {"noise_factor_corner", f.noise_factor_corner}}},
       {"reference", FlatReferenceName(f.options.reference)},
       {"reference_level_linear", v3(f.reference_level)},
+      {"mean_level_linear", v3(f.mean_level)},
       {"gain_means", f.options.reference == FlatFieldOptions::Reference::kPeak
                          ? "the exposure gain at the flat's brightest point (x, y = reference_x, reference_y; the "
                            "optical axis), in the light there"

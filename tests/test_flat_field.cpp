@@ -78,6 +78,7 @@ TEST(FlatField, CorrectsATinyFrameAsWorkedByHand) {
   EXPECT_NEAR(f.reference_level[0], 230.0 / 255, 1e-9);
   EXPECT_NEAR(f.reference_level[1], 200.0 / 255, 1e-9);
   EXPECT_NEAR(f.reference_level[2], 174.0 / 255, 1e-9);
+  EXPECT_NEAR(f.mean_level[1], 184.0 / 255, 1e-9);  // S_G's mean: 180 + 8 · 1.5 + 4 · 1 − 12
   const LinearCorrection k = f.At(0);
   EXPECT_NEAR(k.flat[0], 190.0 / 230, 1e-6);
   EXPECT_NEAR(k.flat[1], 168.0 / 200, 1e-6);
