@@ -16,8 +16,8 @@
 // Inside the frame, ⌈3σ⌉ from every edge, it is the normalised Gaussian
 // filter; at the edges the plane term removes the bias a one-sided window
 // gives a sloped field (a Gaussian alone at an edge moves a field of slope
-// s by about 0.8 s σ: 2 % at the corner of a 128² frame with 15 % fall-off
-// at σ = 4).  A field of curvature f″ is still biased by about σ² f″ / 2 per
+// s by about σ√(2/π) ≈ 0.8σ·s per axis: 1.5 % at the corner of a 128²
+// frame with a 15 % fall-off about its centre, at σ = 4).  A field of curvature f″ is still biased by about σ² f″ / 2 per
 // axis (for the quadratic fall-off of a 15 % vignetting over a 90 px
 // radius at σ = 4: 6e-4 of the level, nearly the same everywhere, so the
 // normalisation removes most of it).  Structure finer than σ — out-of-focus
@@ -31,9 +31,12 @@
 // it is larger (computed exactly from the weights' moments:
 // `noise_factor_corner`).  A flat at 80 % of full scale with 1 DN of noise
 // on an 8-bit sRGB camera has a relative linear noise of about 1.1 % per
-// pixel, so F carries about 0.08 % inside (its variance about 1e-3 of a
-// mid-grey pixel's own) and is not added to the per-pixel noise model; the
-// summary reports it per channel (`flat_relative_sd`).  The dark frame is
+// pixel, so F carries about 0.08 % inside and 0.35 % at a corner, against a
+// frame pixel's own relative noise of 1 % (full scale) to 3 %: a variance
+// of 0.07–0.6 % of the pixel's inside and 1.4–12 % within a few σ of the
+// corners.  It is not added to the per-pixel noise model (nor is it white:
+// neighbours within σ share it); the summary reports it per channel
+// (`flat_relative_sd_interior`, `_corner`).  The dark frame is
 // smoothed the same way: pixel-scale fixed pattern (hot pixels) is not
 // subtracted, and its noise is not added to every pixel.
 //
