@@ -1550,8 +1550,15 @@ class JointFitRun {
             once[ch] = k[ch] + sigma[ch] * unit(rng);
             twice[ch] = once[ch] + sigma[ch] * unit(rng);
           }
-          noisy.xyz_image.push_back(decoder.XyzAt(once[0], once[1], once[2]));
-          noisier.xyz_image.push_back(decoder.XyzAt(twice[0], twice[1], twice[2]));
+          // With a flat field or dark frame the noise is the raw codes' and
+          // goes through the colour's own correction.
+          if (sample_.corrections.empty()) {
+            noisy.xyz_image.push_back(decoder.XyzAt(once[0], once[1], once[2]));
+            noisier.xyz_image.push_back(decoder.XyzAt(twice[0], twice[1], twice[2]));
+          } else {
+            noisy.xyz_image.push_back(decoder.XyzAt(once[0], once[1], once[2], sample_.corrections[c]));
+            noisier.xyz_image.push_back(decoder.XyzAt(twice[0], twice[1], twice[2], sample_.corrections[c]));
+          }
           noisy.weight.push_back(w / copies);
           noisier.weight.push_back(w / copies);
         }
