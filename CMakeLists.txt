@@ -36,6 +36,7 @@ target_include_directories(filmcolor_opencv SYSTEM INTERFACE ${FILMCOLOR_OPENCV_
 # Image files: libpng, libtiff, libjpeg-turbo (Debian's libpng-dev, libtiff-dev,
 # libjpeg62-turbo-dev) through CMake's own find modules (common/io/image_codecs.h).
 find_package(PNG REQUIRED)
+find_package(ZLIB REQUIRED)  # CRC-32 of run manifests (zlib1g-dev, which libpng-dev needs)
 find_package(TIFF REQUIRED)
 find_package(JPEG REQUIRED)
 

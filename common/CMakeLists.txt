@@ -1,7 +1,8 @@
 # The shared layers, one folder and one library each; a layer links only the
 # layers below it, so a layering mistake is a link error:
 #
-#   core    errors, units, text (number parsing/formatting), atomic files, progress sink,
+#   core    errors, units, text (number parsing/formatting), atomic files, run ids and folder locks,
+#           free-space checks, the kill test hook, progress sink,
 #           the shared raster types and mask codes, the 5-point stencil of a raster
 #   cli     front-end helpers: command-line joins, the terminal progress bar, huge pages at start-up,
 #           the check that a run's outputs overwrite none of its inputs (run_paths.h)
@@ -13,7 +14,7 @@
 #   plot    raster figures (OpenCV)
 #
 # optics and colour use the standard library only (and OpenMP).
-add_library(filmcolor_core core/atomic_file.cpp core/input_file.cpp core/mask_codes.cpp core/stencil.cpp core/text.cpp)
+add_library(filmcolor_core core/atomic_file.cpp core/free_space.cpp core/input_file.cpp core/kill_point.cpp core/run_id.cpp core/run_lock.cpp core/mask_codes.cpp core/stencil.cpp core/text.cpp)
 target_include_directories(filmcolor_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(filmcolor_core PUBLIC OpenMP::OpenMP_CXX PRIVATE filmcolor_warnings)
 target_compile_definitions(filmcolor_core PUBLIC FILMCOLOR_VERSION="${PROJECT_VERSION}")
@@ -59,6 +60,9 @@ target_link_libraries(filmcolor_io PUBLIC filmcolor_table PRIVATE filmcolor_warn
 target_include_directories(filmcolor_io SYSTEM PRIVATE ${FILMCOLOR_DEFLATE_INCLUDE_DIR})
 # Camera-profile files (JSON) and the shipped ColorChecker reference.
 target_sources(filmcolor_io PRIVATE io/camera_profile_io.cpp io/colour_chart_io.cpp io/json_input.cpp)
+# A run folder's commit record (run.json: its files' sizes and CRC-32s, zlib).
+target_sources(filmcolor_io PRIVATE io/run_manifest.cpp)
+target_link_libraries(filmcolor_io PRIVATE ZLIB::ZLIB)
 target_link_libraries(filmcolor_io PRIVATE nlohmann_json::nlohmann_json)
 set_source_files_properties(io/colour_chart_io.cpp PROPERTIES COMPILE_DEFINITIONS
   FILMCOLOR_COLORCHECKER_REFERENCE="${PROJECT_SOURCE_DIR}/tables/colorchecker/colorchecker_classic_ohta1997_5nm.csv")

@@ -24,6 +24,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_stencil:filmcolor_core"
   "test_statistics:filmcolor_core"
   "test_input_file:filmcolor_core"
+  "test_run_folder:filmcolor_io"
   "test_huge_pages:filmcolor_cli"
   "test_colour:filmcolor_colour"
   "test_ciede2000:filmcolor_colour"

@@ -18,6 +18,7 @@
 #include <utility>
 
 #include "common/core/errors.h"
+#include "common/core/kill_point.h"
 
 namespace filmcolor {
 namespace {
@@ -141,7 +142,42 @@ void RemoveDeadTemporaries(const std::filesystem::path& folder) {
   }
 }
 
+std::atomic<std::uint64_t> g_file_syncs{0}, g_folder_syncs{0};
+
+// fsync of an existing file through a read-only descriptor (enough on Linux
+// and the BSDs); the errno text on failure.
+std::string SyncPath(const std::string& path, int flags) {
+  const int fd = ::open(path.c_str(), flags | O_CLOEXEC);
+  if (fd < 0) return std::strerror(errno);
+  int error = 0;
+  while (::fsync(fd) != 0) {
+    if (errno == EINTR) continue;
+    error = errno;
+    break;
+  }
+  ::close(fd);
+  return error == 0 || error == EINVAL || error == EROFS ? std::string() : std::strerror(error);
+}
+
+std::string FolderOf(const std::string& path) {
+  const std::string folder = std::filesystem::path(path).parent_path().string();
+  return folder.empty() ? "." : folder;
+}
+
 }  // namespace
+
+namespace atomic_file_stats {
+std::uint64_t FileSyncs() { return g_file_syncs.load(); }
+std::uint64_t FolderSyncs() { return g_folder_syncs.load(); }
+}  // namespace atomic_file_stats
+
+void SyncFolder(const std::string& folder) {
+  ++g_folder_syncs;
+  (void)SyncPath(folder.empty() ? "." : folder, O_RDONLY | O_DIRECTORY);  // some file systems refuse: best effort
+}
+
+RemovedOnSignal::RemovedOnSignal(const std::string& path) : slot_(Register(path)) {}
+RemovedOnSignal::~RemovedOnSignal() { Unregister(slot_); }
 
 AtomicOutput::AtomicOutput(std::string final_path, std::string option)
     : final_path_(std::move(final_path)), option_(std::move(option)) {
@@ -194,6 +230,28 @@ void AtomicOutput::Commit() {
     committed_ = true;
     return;
   }
+  SyncTemporary();
+  RenameIntoPlace();
+  SyncFolder(FolderOf(final_path_));
+}
+
+void AtomicOutput::SyncTemporary() {
+  if (in_place_) return;
+  ++g_file_syncs;
+  std::error_code ec;
+  if (!std::filesystem::exists(temp_path_, ec)) return;  // the rename says so
+  const std::string error = SyncPath(temp_path_, O_RDONLY);
+  if (!error.empty())
+    throw InputError(option_ + " " + final_path_ + ": cannot flush the temporary file '" + temp_path_ +
+                     "' to disk (" + error + ")");
+}
+
+void AtomicOutput::RenameIntoPlace() {
+  FILMCOLOR_CHECK(!committed_);
+  if (in_place_) {
+    committed_ = true;
+    return;
+  }
   std::error_code ec;
   std::filesystem::rename(temp_path_, final_path_, ec);
   if (ec)
@@ -216,14 +274,23 @@ StagedOutputs::~StagedOutputs() {
 
 void StagedOutputs::CommitAll(const std::vector<std::string>& stale) {
   std::error_code ec;
-  const auto written = [&](const AtomicOutput& o) { return std::filesystem::exists(o.temp_path(), ec); };
+  std::vector<AtomicOutput*> written;
+  for (const auto& o : outputs_)
+    if (std::filesystem::exists(o->temp_path(), ec)) written.push_back(o.get());
+  for (AtomicOutput* o : written) o->SyncTemporary();  // every file's data on disk before any rename
+  std::set<std::string> folders;
   for (const std::string& path : stale) {
     bool staged = false;
-    for (const auto& o : outputs_) staged = staged || (o->final_path() == path && written(*o));
-    if (!staged) std::filesystem::remove(path, ec);  // best effort: it may not exist
+    for (const AtomicOutput* o : written) staged = staged || o->final_path() == path;
+    if (!staged && std::filesystem::remove(path, ec)) folders.insert(FolderOf(path));  // best effort
   }
-  for (const auto& o : outputs_)
-    if (written(*o)) o->Commit();
+  for (AtomicOutput* o : written) {
+    o->RenameIntoPlace();
+    committed_.push_back(o->final_path());
+    folders.insert(FolderOf(o->final_path()));
+    KillPoint("commit_rename");
+  }
+  for (const std::string& folder : folders) SyncFolder(folder);
 }
 
 std::string OutputPathShown(const std::string& path) {
@@ -252,19 +319,50 @@ void WriteFileBytes(const std::string& path, const void* bytes, std::size_t size
   if (error != 0) throw InputError(where + ": writing '" + path + "' failed (" + std::strerror(error) + ")");
 }
 
+namespace {
+
+// Creates and removes a probe file in `dir`: the one test that answers for
+// every reason a folder may refuse writes (permissions, a read-only mount,
+// ACLs, root on a read-only file system, where access() says yes).
+void RequireWritableFolder(const std::string& dir, const std::string& option) {
+  const std::string probe = (std::filesystem::path(dir) / ".write-probe.tmp.").string() +
+                            std::to_string(static_cast<long>(::getpid())) + "." +
+                            std::to_string(g_temp_counter.fetch_add(1));
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+  if (fd < 0)
+    throw InputError(option + ": the folder '" + dir + "' is not writable (" + std::strerror(errno) +
+                     "); expected a folder this run can write its outputs in");
+  ::close(fd);
+  ::unlink(probe.c_str());
+}
+
+}  // namespace
+
+namespace test_hooks {
+std::function<void(const std::string&)> before_output_folder_created;
+}  // namespace test_hooks
+
 OutputFolderGuard::OutputFolderGuard(std::string dir, const std::string& option) : dir_(std::move(dir)) {
   namespace fs = std::filesystem;
   std::error_code ec;
   const fs::file_status status = fs::status(dir_, ec);
-  if (fs::is_directory(status)) return;
+  if (fs::is_directory(status)) {
+    RequireWritableFolder(dir_, option);
+    return;
+  }
   if (fs::exists(status)) throw InputError(option + ": '" + dir_ + "' is a file; expected a folder for the outputs");
   fs::path parent = fs::path(dir_).parent_path();
   if (parent.empty()) parent = ".";
   if (!fs::is_directory(parent, ec))
     throw InputError(option + ": the parent folder '" + parent.string() + "' of '" + dir_ + "' does not exist");
-  if (!fs::create_directory(dir_, ec) || ec)
+  if (test_hooks::before_output_folder_created) test_hooks::before_output_folder_created(dir_);
+  // create_directory is false without an error when the folder exists
+  // already: another run created it since the status above.
+  const bool created = fs::create_directory(dir_, ec);
+  if (ec || (!created && !fs::is_directory(dir_, ec)))
     throw InputError(option + ": cannot create the folder '" + dir_ + "'" + (ec ? ": " + ec.message() : ""));
-  created_ = true;
+  created_ = created;
+  if (created_) SyncFolder(parent.string());
 }
 
 OutputFolderGuard::~OutputFolderGuard() {

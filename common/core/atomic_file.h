@@ -4,6 +4,8 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -41,8 +43,16 @@ class AtomicOutput {
   // is removed on failure, and a second suffix would only lengthen it.
   const std::string& temp_path() const { return temp_path_; }
   const std::string& final_path() const { return final_path_; }
-  // Renames the temporary file onto the final path (atomic on POSIX).
+  // Renames the temporary file onto the final path (atomic on POSIX): the
+  // temporary's data are flushed to disk first (fsync) and the folder's
+  // entry after the rename, so that after a power cut the final name holds
+  // either the earlier file or the whole new one, never an empty one.
   void Commit();
+  // Commit() in two steps for a set of files: SyncTemporary() flushes the
+  // data, RenameIntoPlace() renames without flushing the folder (the caller
+  // flushes it once, SyncFolder).
+  void SyncTemporary();
+  void RenameIntoPlace();
 
  private:
   std::string final_path_, temp_path_, option_;
@@ -68,18 +78,58 @@ class StagedOutputs {
   // run's outputs, so that the folder holds one run), then renames every
   // staged file into place.  A staged name that was never written is an
   // output this run does not have: its earlier file is removed too.
+  // The files are flushed to disk before the first rename and their
+  // folders after the last (AtomicOutput::Commit); the test hook
+  // KillPoint("commit_rename") is passed after each rename.
   void CommitAll(const std::vector<std::string>& stale = {});
+  // The final paths CommitAll moved into place, in that order.
+  const std::vector<std::string>& committed() const { return committed_; }
 
  private:
   std::vector<std::unique_ptr<AtomicOutput>> outputs_;
+  std::vector<std::string> committed_;
+};
+
+// Flushes a folder's entries to disk (fsync on the folder; after renames
+// into it).  Best effort: a file system that cannot sync folders is left as
+// it is.
+void SyncFolder(const std::string& folder);
+
+// Test hook: how many fsync calls the outputs made (files and folders).
+namespace atomic_file_stats {
+std::uint64_t FileSyncs();
+std::uint64_t FolderSyncs();
+}  // namespace atomic_file_stats
+
+// A file this process owns only while it runs (a run's lock file): removed
+// when the guard goes, and by the SIGINT/SIGTERM/SIGHUP cleanup that removes
+// the temporaries (a SIGKILL leaves it; see common/core/run_lock.h).
+class RemovedOnSignal {
+ public:
+  explicit RemovedOnSignal(const std::string& path);
+  ~RemovedOnSignal();
+  RemovedOnSignal(const RemovedOnSignal&) = delete;
+  RemovedOnSignal& operator=(const RemovedOnSignal&) = delete;
+
+ private:
+  int slot_ = -1;
 };
 
 // An output folder named on a command line (`option`, e.g. "--out"): an
 // existing folder, or a new one in an existing parent, created by the
 // constructor (InputError naming the option otherwise: a file of that name,
-// a missing parent, no permission).  A folder it created is removed again
+// a missing parent, no permission).  A folder that another process creates
+// at the same moment is taken as existing (two runs racing to create one
+// --out), and the folder must be writable: this is found before any work,
+// not when the first output is written.  A folder it created is removed again
 // when the guard goes without Keep() (a failed run's: it is empty, as every
 // output is staged and only committed at the end).
+// Test hook: called just before the guard creates a missing folder (a test
+// creates it there, as a racing second run would).
+namespace test_hooks {
+extern std::function<void(const std::string&)> before_output_folder_created;
+}
+
 class OutputFolderGuard {
  public:
   OutputFolderGuard(std::string dir, const std::string& option);
