@@ -1,6 +1,7 @@
 #include "invert/batch.h"
 
 #include <omp.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <array>
@@ -20,9 +21,13 @@
 
 #include "common/colour/cie_data.h"
 #include "common/core/errors.h"
+#include "common/core/kill_point.h"
+#include "common/core/run_id.h"
 #include "common/core/text.h"
 #include "common/core/timing.h"
 #include "common/io/cie_files.h"
+#include "common/io/image_io.h"
+#include "common/io/run_manifest.h"
 #include "common/io/whole_file.h"
 #include "invert/batch_io.h"
 #include "invert/invert_files.h"
@@ -98,25 +103,33 @@ class BatchRun {
     if (frames_.empty()) throw InputError("no frames to invert; expected at least one image");
     CheckOptions();
     Schedule();
-    const auto t0 = Clock::now();
-    table_ = std::make_unique<LoadedTable>(o_.table, LoadedTable::NoXyz(), o_.limits);
-    cie_ = LoadCieData();
-    result_.read_table_s = SecondsSince(t0);
     result_.frames.resize(frames_.size());
     for (std::size_t i = 0; i < frames_.size(); ++i) {
       result_.frames[i].index = i;
       result_.frames[i].frame = frames_[i];
       result_.frames[i].folder = folders_[i];
+      result_.frames[i].input_stamp = FrameInputStamp(frames_[i]);
     }
+    if (o_.resume) ReadEarlierFrames();  // before any work: a resume that cannot be is refused at once
+    const auto t0 = Clock::now();
+    table_ = std::make_unique<LoadedTable>(o_.table, LoadedTable::NoXyz(), o_.limits);
+    cie_ = LoadCieData();
+    result_.read_table_s = SecondsSince(t0);
     frame_options_ = o_.inversion;
     recorded_options_ = o_.inversion;
     std::vector<std::size_t> todo(frames_.size());
     for (std::size_t i = 0; i < todo.size(); ++i) todo[i] = i;
-    if (o_.shared_globals) todo = FitSharedGlobals(todo);
+    if (!o_.shared_globals) todo = KeepFinishedFrames(todo);
+    WriteBatchSummary(result_, o_, o_.out_dir);  // every row pending (or kept): described from the start
+    if (o_.shared_globals) {
+      todo = KeepFinishedFrames(FitSharedGlobals(todo));
+      WriteSummaryNow();
+    }
     InvertFrames(todo);
     if (!o_.shared_globals) TestFramesForOneSample();
     result_.search_indices_built = indices_.size();
     result_.total_s = SecondsSince(start);
+    result_.complete = true;
     WriteBatchSummary(result_, o_, o_.out_dir);
     return std::move(result_);
   }
@@ -293,6 +306,7 @@ class BatchRun {
   }
 
   static void Fail(FrameOutcome& f, const std::exception& e) {
+    f.finished = true;
     f.ok = false;
     f.error = dynamic_cast<const InputError*>(&e) ? OneLine(e.what()) : "internal error: " + OneLine(e.what());
   }
@@ -315,13 +329,26 @@ class BatchRun {
   }
 
   void InvertFrames(const std::vector<std::size_t>& todo) {
-    ForEachFrame(todo, BatchProgress::Phase::kInverting, [&](std::size_t i) { InvertFrame(result_.frames[i]); });
+    ForEachFrame(todo, BatchProgress::Phase::kInverting, [&](std::size_t i) { InvertFrame(i); });
+  }
+
+  // The batch summary as it stands (under summary_mutex_ once frames run in
+  // parallel).  A failure is kept for the end: the batch goes on, and the
+  // summary on disk is the previous one, which marks this frame pending.
+  void WriteSummaryNow() {
+    try {
+      WriteBatchSummary(result_, o_, o_.out_dir);
+    } catch (const std::exception& e) {
+      if (summary_error_.empty()) summary_error_ = e.what();
+    }
   }
 
   // One frame into out_dir/<folder>: exactly a single run's outputs.  A
   // folder this batch created is removed again when the frame fails (every
   // output is staged, so it is empty); an existing one keeps what it held.
-  void InvertFrame(FrameOutcome& f) {
+  // The frame's row is filled in a copy and published with the summary.
+  void InvertFrame(std::size_t index) {
+    FrameOutcome f = result_.frames[index];
     const auto start = Clock::now();
     const fs::path dir = fs::path(o_.out_dir) / f.folder;
     bool created = false;
@@ -339,16 +366,79 @@ class BatchRun {
       InversionResult r = WithFlagNames(o_.flags, [&] {
         return InvertFiles(files, *table_, cie_, frame_options_, {}, &indices_);
       });
+      const std::string run_id = NewRunId();
       WriteInversionOutputs(r, recorded_options_, files, o_.command_line, dir.string(), o_.quicklooks, {},
-                            o_.exports);
+                            o_.exports, run_id);
       Record(f, r);
+      f.run_id = run_id;
       f.ok = true;
+      f.finished = true;
     } catch (const std::exception& e) {
       Fail(f, e);
       std::error_code ec;
       if (created) fs::remove(dir, ec);
     }
     f.seconds += SecondsSince(start);
+    {
+      const std::lock_guard<std::mutex> lock(summary_mutex_);
+      result_.frames[index] = std::move(f);
+      WriteSummaryNow();
+    }
+    KillPoint("batch_frame_done");
+  }
+
+  // --resume: the rows of the interrupted batch in out_dir, by list position.
+  void ReadEarlierFrames() {
+    const std::optional<nlohmann::json> j = ReadBatchSummaryJson(o_.out_dir);
+    if (!j)
+      throw InputError("--resume: '" + o_.out_dir + "' holds no " + kBatchSummaryJson +
+                       "; there is no batch to resume (run without --resume)");
+    if (j->value("resume_key", "") != o_.resume_key)
+      throw InputError("--resume: the batch in '" + o_.out_dir + "' was run with another command line or table (" +
+                       PrintableText(j->value("command_line", "?")) +
+                       "); resume it with the same options (--threads, --frames-at-once and --quiet may differ), "
+                       "or run without --resume to start again");
+    const nlohmann::json& rows = (*j)["frames"];
+    if (rows.size() != frames_.size())
+      throw InputError("--resume: the list has " + std::to_string(frames_.size()) + " frames, the batch in '" +
+                       o_.out_dir + "' " + std::to_string(rows.size()) +
+                       "; resume with the same list, or run without --resume");
+    earlier_.resize(frames_.size());
+    for (std::size_t i = 0; i < rows.size(); ++i) earlier_[i] = FrameFromSummaryJson(rows[i]);
+  }
+
+  // Whether the interrupted batch's row `e` of frame i still describes the
+  // frame's folder and inputs, so the frame need not run again.
+  bool Keepable(const FrameOutcome& e, std::size_t i) const {
+    const FrameOutcome& now = result_.frames[i];
+    if (!e.finished || !e.ok || e.run_id.empty() || e.folder != now.folder || e.frame.image != now.frame.image ||
+        e.frame.height != now.frame.height || e.input_stamp != now.input_stamp)
+      return false;
+    if (shared_) {  // the globals it ran with must be exactly the refit's
+      const JointFit& s = shared_->fit;
+      if (e.d0_nm != s.d0_nm || e.roughness != s.roughness || e.gain != s.gain) return false;
+    }
+    return RunFolderDisagreement((fs::path(o_.out_dir) / now.folder).string(), e.run_id).empty();
+  }
+
+  // The frames of `todo` still to run; the others are kept from the
+  // interrupted batch (resume).
+  std::vector<std::size_t> KeepFinishedFrames(const std::vector<std::size_t>& todo) {
+    if (earlier_.empty()) return todo;
+    std::vector<std::size_t> rest;
+    for (std::size_t i : todo) {
+      if (!Keepable(earlier_[i], i)) {
+        rest.push_back(i);
+        continue;
+      }
+      FrameOutcome kept = earlier_[i];
+      kept.index = i;
+      kept.frame = frames_[i];
+      kept.resumed = true;
+      result_.frames[i] = std::move(kept);
+      ++result_.resumed;
+    }
+    return rest;
   }
 
   // The row of a frame that succeeded (the globals as summary.json gives them).
@@ -380,6 +470,9 @@ class BatchRun {
   InversionOptions recorded_options_;  // what its files record (the shared globals as fixed ones)
   std::optional<SharedGlobalsFit> shared_;
   BatchResult result_;
+  std::vector<FrameOutcome> earlier_;  // resume: the interrupted batch's rows (empty otherwise)
+  std::mutex summary_mutex_;
+  std::string summary_error_;          // the first failed rewrite of the summary (the last one throws)
 };
 
 }  // namespace
@@ -466,6 +559,17 @@ std::vector<BatchFrame> ReadImageList(const std::string& path) {
   constexpr std::uint64_t kMaxListBytes = std::uint64_t{64} << 20;
   std::istringstream in(ReadWholeFile(path, "the list file", kMaxListBytes, "the size limit of a list file"));
   return ParseImageList(in, path, fs::path(path).parent_path().string());
+}
+
+std::string FileStamp(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return "missing";
+  return std::to_string(static_cast<long long>(st.st_size)) + "@" + std::to_string(static_cast<long long>(st.st_mtim.tv_sec)) +
+         "." + std::to_string(static_cast<long long>(st.st_mtim.tv_nsec));
+}
+
+std::string FrameInputStamp(const BatchFrame& frame) {
+  return FileStamp(frame.image) + (frame.height.empty() ? std::string() : ";" + FileStamp(HeightMapFile(frame.height)));
 }
 
 std::vector<std::string> FrameFolderNames(const std::vector<BatchFrame>& frames) {

@@ -27,6 +27,22 @@
 // A frame that fails (unreadable image, every pixel masked, a height map of
 // another size, ...) is reported with its one-line error and does not stop
 // the others; its folder is removed when this batch created it.
+//
+// The batch folder describes its frames at every moment: the batch summary
+// (invert/batch_io.h) is written before the first frame (every row pending)
+// and rewritten, atomically and in list order, each time a frame finishes,
+// so a batch stopped at any point (a time limit's SIGTERM, a SIGKILL) leaves
+// its finished frames committed and described, the rest marked pending.
+// Each frame's folder records its own run id (summary.json, result.h5,
+// run.json), and so does its row.  `resume` finishes such a batch in the
+// same folder: a frame is kept when its row says ok and its folder is still
+// exactly the run the row names (run.json of that run id, every file's size
+// and CRC-32 as listed), with the same input files (sizes and modification
+// times) under the same command line (resume_key); every other frame runs
+// again.  With shared globals the shared fit is run again over every frame
+// (the sampling and the fit are deterministic for the same inputs), and a
+// finished frame is kept only when its recorded globals are exactly the new
+// fit's; docs/invert.md "Interrupted batches".
 #pragma once
 
 #include <cstddef>
@@ -82,6 +98,13 @@ struct BatchOptions {
   int workers = 0;             // frames at once; 0 = DefaultBatchWorkers
   FlagsByQuantity flags;       // how a frame's QuantityErrors are named (the front end's flags)
   ReadLimits limits;           // what one file read may hold (the table's, each frame's; InversionFiles)
+  std::string run_id;          // this batch's (common/core/run_id.h); each frame gets its own
+  bool resume = false;         // finish the batch already in out_dir (see above)
+  // What must not differ between a batch and its resumption: a digest of
+  // the command line without the options that do not change the outputs
+  // (--resume, --threads, --frames-at-once, --quiet) and of the table file's
+  // size and modification time.
+  std::string resume_key;
 };
 
 // The default number of frames at once for `threads` OpenMP threads and
@@ -101,7 +124,11 @@ struct FrameOutcome {
   std::size_t index = 0;  // in the list
   BatchFrame frame;
   std::string folder;     // under the batch's out_dir
+  bool finished = false;  // false: pending (not yet run, or running)
   bool ok = false;
+  bool resumed = false;   // kept from the interrupted batch (resume)
+  std::string run_id;     // of the run that wrote the frame's folder (when ok)
+  std::string input_stamp;  // the frame's files' sizes and modification times
   std::string error;      // one line, when failed
   // When ok: the mode's globals (unset where the mode has none, e.g. D0 and
   // α in free mode), their intervals (per-frame joint fit only), the
@@ -133,6 +160,8 @@ struct BatchResult {
   // shared ones (FitJointGlobalsNear).
   std::optional<Homogeneity> homogeneity;
   double read_table_s = 0, total_s = 0;
+  bool complete = false;  // every frame finished (the summary's last write)
+  std::size_t resumed = 0;  // frames kept from the interrupted batch
   std::size_t failed() const;
 };
 
@@ -146,12 +175,21 @@ struct BatchProgress {
 using BatchObserver = std::function<void(const BatchProgress&)>;
 
 // Inverts every frame into options.out_dir/<folder>/ (exactly a single run's
-// outputs, WriteInversionOutputs) and then writes the batch summary
-// (invert/batch_io.h) there, last.  Throws InputError when the batch itself
-// cannot run (the table or the CIE data unreadable, no frames, options that
-// do not go with shared globals); then nothing is written.
+// outputs, WriteInversionOutputs), rewriting the batch summary
+// (invert/batch_io.h) there before the first frame and after each.  Throws
+// InputError when the batch itself cannot run (the table or the CIE data
+// unreadable, no frames, options that do not go with shared globals, a
+// resume of a folder that holds no batch of this command line); then
+// nothing is written.  The test hook KillPoint("batch_frame_done") is passed
+// after each frame's summary is written.
 BatchResult InvertBatch(const std::vector<BatchFrame>& frames, const BatchOptions& options,
                         const BatchObserver& on_progress = {});
+
+// A frame's files' sizes and modification times ("BYTES@SECONDS.NANOSECONDS"
+// for the image, then the height map's file), as FrameOutcome::input_stamp;
+// "missing" for a file that cannot be read (such a frame fails anyway).
+std::string FileStamp(const std::string& path);
+std::string FrameInputStamp(const BatchFrame& frame);
 
 // A front end's progress on `err` (as every program reports progress):
 // on a terminal one line redrawn in place after each frame — frames done /

@@ -8,6 +8,8 @@
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
 #include "common/core/text.h"
+#include "common/io/json_input.h"
+#include "common/io/whole_file.h"
 
 namespace filmcolor {
 namespace {
@@ -16,7 +18,9 @@ const char* const kCsvColumns[] = {
     "frame",          "folder",        "image",      "height_map",       "status",           "error",
     "globals",        "mode",          "d0_nm",      "d0_lo_nm",         "d0_hi_nm",         "roughness",
     "roughness_lo",   "roughness_hi",  "gain",       "gain_lo",          "gain_hi",          "valid_pixels",
-    "region_pixels",  "valid_fraction", "mean_delta_e00", "median_delta_e00", "seconds"};
+    "region_pixels",  "valid_fraction", "mean_delta_e00", "median_delta_e00", "seconds",          "run_id"};
+
+const char* StatusOf(const FrameOutcome& f) { return !f.finished ? "pending" : f.ok ? "ok" : "failed"; }
 
 std::string CsvField(const std::string& s) {
   const bool quote = s.find_first_of(",\"\r\n") != std::string::npos ||
@@ -39,9 +43,34 @@ double ValidFraction(const FrameOutcome& f) {
 
 nlohmann::json OrNull(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); }
 
+// NaN (not computed) is stored as null, and read back as NaN.
+nlohmann::json FiniteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+double NumberOrNan(const nlohmann::json& j) { return j.is_number() ? j.get<double>() : NAN; }
+
 nlohmann::json IntervalJson(const std::optional<GlobalInterval>& i) {
   if (!i) return nullptr;
-  return {{"interval", {i->lo, i->hi}}, {"interval_open", {i->lo_open, i->hi_open}}};
+  return {{"interval", {i->lo, i->hi}},
+          {"interval_open", {i->lo_open, i->hi_open}},
+          {"standard_error", FiniteOrNull(i->standard_error)},
+          {"resolution", FiniteOrNull(i->resolution)}};
+}
+
+std::optional<GlobalInterval> IntervalFromJson(const nlohmann::json& j) {
+  if (!j.is_object() || !j.contains("interval")) return std::nullopt;
+  GlobalInterval i;
+  i.lo = j["interval"].at(0).get<double>();
+  i.hi = j["interval"].at(1).get<double>();
+  i.lo_open = j["interval_open"].at(0).get<bool>();
+  i.hi_open = j["interval_open"].at(1).get<bool>();
+  i.standard_error = NumberOrNan(j.value("standard_error", nlohmann::json()));
+  i.resolution = NumberOrNan(j.value("resolution", nlohmann::json()));
+  return i;
+}
+
+std::optional<double> OptionalNumber(const nlohmann::json& row, const char* key) {
+  const auto it = row.find(key);
+  if (it == row.end() || !it->is_number()) return std::nullopt;
+  return it->get<double>();
 }
 
 nlohmann::json FrameJson(const FrameOutcome& f, bool shared) {
@@ -50,10 +79,13 @@ nlohmann::json FrameJson(const FrameOutcome& f, bool shared) {
                       {"image", f.frame.image},
                       {"height_map", f.frame.height.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.frame.height)},
                       {"list_line", f.frame.line ? nlohmann::json(f.frame.line) : nlohmann::json(nullptr)},
-                      {"status", f.ok ? "ok" : "failed"},
-                      {"error", f.ok ? nlohmann::json(nullptr) : nlohmann::json(f.error)},
+                      {"status", StatusOf(f)},
+                      {"error", !f.finished || f.ok ? nlohmann::json(nullptr) : nlohmann::json(f.error)},
+                      {"input_stamp", f.input_stamp},
+                      {"run_id", f.ok ? nlohmann::json(f.run_id) : nlohmann::json(nullptr)},
+                      {"resumed", f.resumed},
                       {"seconds", f.seconds}};
-  if (!f.ok) return j;
+  if (!f.finished || !f.ok) return j;
   j["globals"] = shared ? "shared" : "frame";
   j["mode"] = f.mode;
   j["d0_nm"] = OrNull(f.d0_nm);
@@ -86,6 +118,7 @@ std::string BatchSummaryCsv(const BatchResult& r) {
   os << "\n";
   const bool shared = r.shared.has_value();
   for (const FrameOutcome& f : r.frames) {
+    const bool done = f.finished && f.ok;
     const auto lo = [](const std::optional<GlobalInterval>& i) { return i ? Number(i->lo) : std::string(); };
     const auto hi = [](const std::optional<GlobalInterval>& i) { return i ? Number(i->hi) : std::string(); };
     const std::vector<std::string> fields = {
@@ -93,25 +126,26 @@ std::string BatchSummaryCsv(const BatchResult& r) {
         f.folder,
         f.frame.image,
         f.frame.height,
-        f.ok ? "ok" : "failed",
-        f.ok ? std::string() : f.error,
-        f.ok ? (shared ? "shared" : "frame") : "",
-        f.ok ? f.mode : "",
-        f.ok ? Number(f.d0_nm) : "",
+        StatusOf(f),
+        f.finished && !f.ok ? f.error : std::string(),
+        done ? (shared ? "shared" : "frame") : "",
+        done ? f.mode : "",
+        done ? Number(f.d0_nm) : "",
         lo(f.d0_interval),
         hi(f.d0_interval),
-        f.ok ? Number(f.roughness) : "",
+        done ? Number(f.roughness) : "",
         lo(f.roughness_interval),
         hi(f.roughness_interval),
-        f.ok ? Number(f.gain) : "",
+        done ? Number(f.gain) : "",
         lo(f.gain_interval),
         hi(f.gain_interval),
-        f.ok ? std::to_string(f.valid_pixels) : "",
-        f.ok ? std::to_string(f.region_pixels) : "",
-        f.ok ? Number(ValidFraction(f)) : "",
-        f.ok ? Number(f.mean_delta_e00) : "",
-        f.ok ? Number(f.median_delta_e00) : "",
-        Number(f.seconds)};
+        done ? std::to_string(f.valid_pixels) : "",
+        done ? std::to_string(f.region_pixels) : "",
+        done ? Number(ValidFraction(f)) : "",
+        done ? Number(f.mean_delta_e00) : "",
+        done ? Number(f.median_delta_e00) : "",
+        f.finished ? Number(f.seconds) : "",
+        done ? f.run_id : ""};
     for (std::size_t k = 0; k < fields.size(); ++k) os << (k ? "," : "") << CsvField(fields[k]);
     os << "\n";
   }
@@ -119,15 +153,20 @@ std::string BatchSummaryCsv(const BatchResult& r) {
 }
 
 nlohmann::json BatchSummaryJson(const BatchResult& r, const BatchOptions& o) {
-  const std::size_t failed = r.failed();
+  std::size_t ok = 0, failed = 0, pending = 0;
+  for (const FrameOutcome& f : r.frames) (!f.finished ? pending : f.ok ? ok : failed) += 1;
   nlohmann::json j = {{"format", kBatchSummaryFormat},
                       {"format_version", kBatchSummaryVersion},
+                      {"run_id", o.run_id},
+                      {"resume_key", o.resume_key},
+                      {"complete", r.complete},
                       {"table", o.table},
                       {"out", o.out_dir},
                       {"command_line", o.command_line},
                       {"frames_total", r.frames.size()},
-                      {"frames_ok", r.frames.size() - failed},
+                      {"frames_ok", ok},
                       {"frames_failed", failed},
+                      {"frames_pending", pending},
                       {"globals", o.shared_globals ? "shared" : "per_frame"},
                       {"schedule", {{"frames_at_once", r.workers}, {"threads_per_frame", r.threads_per_worker}}},
                       {"search_indices_built", r.search_indices_built},
@@ -181,6 +220,51 @@ nlohmann::json BatchSummaryJson(const BatchResult& r, const BatchOptions& o) {
   nlohmann::json frames = nlohmann::json::array();
   for (const FrameOutcome& f : r.frames) frames.push_back(FrameJson(f, r.shared.has_value()));
   j["frames"] = frames;
+  return j;
+}
+
+FrameOutcome FrameFromSummaryJson(const nlohmann::json& row) {
+  FrameOutcome f;
+  const std::string status = row.value("status", "");
+  f.finished = status == "ok" || status == "failed";
+  f.ok = status == "ok";
+  f.error = row.value("error", nlohmann::json()).is_string() ? row["error"].get<std::string>() : "";
+  f.run_id = row.value("run_id", nlohmann::json()).is_string() ? row["run_id"].get<std::string>() : "";
+  f.input_stamp = row.value("input_stamp", "");
+  f.folder = row.value("folder", "");
+  f.frame.image = row.value("image", "");
+  f.frame.height = row.value("height_map", nlohmann::json()).is_string() ? row["height_map"].get<std::string>() : "";
+  f.seconds = row.value("seconds", 0.0);
+  if (!f.ok) return f;
+  f.mode = row.value("mode", "");
+  f.d0_nm = OptionalNumber(row, "d0_nm");
+  f.roughness = OptionalNumber(row, "roughness");
+  f.gain = OptionalNumber(row, "gain");
+  if (const auto it = row.find("intervals"); it != row.end() && it->is_object()) {
+    f.d0_interval = IntervalFromJson(it->value("d0_nm", nlohmann::json()));
+    f.roughness_interval = IntervalFromJson(it->value("roughness", nlohmann::json()));
+    f.gain_interval = IntervalFromJson(it->value("gain", nlohmann::json()));
+  }
+  f.valid_pixels = row.value("valid_pixels", std::size_t{0});
+  f.region_pixels = row.value("region_pixels", std::size_t{0});
+  f.mean_delta_e00 = NumberOrNan(row.value("mean_delta_e00", nlohmann::json()));
+  f.median_delta_e00 = NumberOrNan(row.value("median_delta_e00", nlohmann::json()));
+  return f;
+}
+
+std::optional<nlohmann::json> ReadBatchSummaryJson(const std::string& dir) {
+  namespace fs = std::filesystem;
+  const std::string path = (fs::path(dir) / kBatchSummaryJson).string();
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return std::nullopt;
+  // A summary of a hundred thousand frames is tens of megabytes.
+  constexpr std::uint64_t kMaxSummaryBytes = std::uint64_t{1} << 30;
+  nlohmann::json j = ParseJsonDocument(
+      ReadWholeFile(path, "the batch summary", kMaxSummaryBytes, "the size limit of a batch summary"), path + ": ");
+  if (!j.is_object() || j.value("format", "") != kBatchSummaryFormat || !j.contains("format_version") ||
+      j["format_version"] != kBatchSummaryVersion || !j.contains("frames") || !j["frames"].is_array())
+    throw InputError(path + ": not a " + std::string(kBatchSummaryFormat) + " version " +
+                     std::to_string(kBatchSummaryVersion) + " file; expected the summary of an invert --images run");
   return j;
 }
 

@@ -5,10 +5,12 @@
 //   DIR/batch_summary.json  the same rows, the batch (table, schedule,
 //                           times) and, with --shared-globals, the shared
 //                           joint fit with its profiles and intervals
-// Both are staged and moved into place together (common/core/atomic_file.h
-// StagedOutputs), after every frame.
+// Both are written before the first frame and rewritten after each, in
+// list order, each atomically (common/core/atomic_file.h StagedOutputs);
+// rows not yet run are "pending", and "complete" is true only in the last.
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -20,14 +22,24 @@ namespace filmcolor {
 inline constexpr char kBatchSummaryCsv[] = "batch_summary.csv";
 inline constexpr char kBatchSummaryJson[] = "batch_summary.json";
 inline constexpr char kBatchSummaryFormat[] = "filmcolor-batch-summary";
-inline constexpr int kBatchSummaryVersion = 1;
+// Version 2: rows may be pending ("status"), and the summary records its
+// run id, its resume key, whether it is complete, and each row's run id
+// and input stamp (version 1 was written once, at the end).
+inline constexpr int kBatchSummaryVersion = 2;
 
 // The CSV's text: a header line, then one line per frame (RFC 4180 quoting
 // for fields with a comma, a quote or a line break; empty where a value does
 // not apply).
 std::string BatchSummaryCsv(const BatchResult& r);
 nlohmann::json BatchSummaryJson(const BatchResult& r, const BatchOptions& o);
-// Both files into `dir` (an existing folder).
+// Both files into `dir` (an existing folder), each atomically.
 void WriteBatchSummary(const BatchResult& r, const BatchOptions& o, const std::string& dir);
+
+// DIR/batch_summary.json (nullopt when there is none); InputError when it is
+// not a summary of this format version.
+std::optional<nlohmann::json> ReadBatchSummaryJson(const std::string& dir);
+// A row of batch_summary.json as the FrameOutcome that wrote it (index and
+// the list line are the caller's).
+FrameOutcome FrameFromSummaryJson(const nlohmann::json& row);
 
 }  // namespace filmcolor

@@ -13,6 +13,7 @@
 #include <limits>
 #include <optional>
 #include <ostream>
+#include <set>
 #include <sstream>
 
 #include "common/cli/cli_util.h"
@@ -20,6 +21,8 @@
 #include "common/cli/cli_validators.h"
 #include "common/cli/run_paths.h"
 #include "common/core/atomic_file.h"
+#include "common/core/run_id.h"
+#include "common/core/run_lock.h"
 #include "common/io/camera_profile_io.h"
 #include "common/io/image_io.h"
 #include "common/core/errors.h"
@@ -137,7 +140,7 @@ struct CliSettings {
   InversionFiles files;
   std::vector<std::string> images;  // --image, once (a single run) or more (a batch)
   std::string image_list;           // --images LIST (a batch)
-  bool shared_globals = false;
+  bool shared_globals = false, resume = false;
   int frames_at_once = 0;
   bool quiet = false, no_cache = false, no_ambiguity = false;
   int threads = 0;
@@ -256,6 +259,9 @@ void AddBatchOptions(CLI::App& app, CliSettings& c) {
   app.add_flag("--shared-globals", c.shared_globals,
                "Batch, paper mode: fit D0, roughness and gain once, jointly over a sample of every frame (one "
                "sample, one anodizing run), then invert every frame with them; default: fitted per frame");
+  app.add_flag("--resume", c.resume,
+               "Batch: finish the interrupted batch in --out (same command line): frames whose folder is still the "
+               "run its batch_summary row names are kept, the others run again");
   app.add_option("--frames-at-once", c.frames_at_once,
                  "Batch: frames inverted at once, the threads split between them (0 = one per thread)")
       ->check(CLI::Range(0, 4096))
@@ -532,6 +538,28 @@ void CheckBatchOptions(const CliSettings& c, const CLI::App& app) {
                      "them per frame without --shared-globals");
 }
 
+// What a resumed batch must share with the interrupted one
+// (BatchOptions::resume_key): its command line without the options that do
+// not change the outputs, and the table file's size and modification time.
+std::string ResumeKey(const std::vector<std::string>& args, const std::string& table) {
+  const std::set<std::string> dropped_flags = {"--resume", "--quiet"};
+  const std::set<std::string> dropped_options = {"--threads", "--frames-at-once"};
+  std::string kept;
+  for (std::size_t i = 1; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (dropped_flags.count(a)) continue;
+    if (dropped_options.count(a)) {
+      ++i;  // and its value
+      continue;
+    }
+    const std::size_t eq = a.find('=');
+    if (eq != std::string::npos && dropped_options.count(a.substr(0, eq))) continue;
+    kept += a;
+    kept += '\0';
+  }
+  return Fnv1a64Hex(kept + "table " + FileStamp(table));
+}
+
 // The frames of --images LIST or of the --image values.
 std::vector<BatchFrame> BatchFrames(const CliSettings& c) {
   if (!c.image_list.empty()) return ReadImageList(c.image_list);
@@ -551,6 +579,7 @@ RunPaths SharedInputs(const CliSettings& c) {
 void AddRunOutputs(const std::string& dir, RunPaths& paths) {
   for (const std::string& name : InversionOutputNames())
     paths.Output("--out", (std::filesystem::path(dir) / name).string());
+  paths.Output("--out", (std::filesystem::path(dir) / kRunLockName).string());
 }
 
 // One image: its inputs against the files of its --out folder.
@@ -631,6 +660,8 @@ int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::s
     const std::vector<BatchFrame> frames = BatchFrames(c);
     CheckBatchPaths(c, frames);
     OutputFolderGuard folder(c.out_dir, "--out");  // a folder this run creates goes again if the batch itself fails
+    const std::string run_id = NewRunId();
+    const RunLock lock(c.out_dir, "--out", run_id);  // one batch at a time in the folder
     ApplySettings(c);
     BatchOptions b;
     b.inversion = c.o;
@@ -642,6 +673,9 @@ int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::s
     b.exports = MapExportOptions{ParseExportFormats(c.export_formats), std::nullopt};
     if (app.count("--pixel-size") > 0) b.exports.pixel_size_nm = c.o.pixel_size_nm;
     b.command_line = JoinArgs(args);
+    b.run_id = run_id;
+    b.resume = c.resume;
+    b.resume_key = ResumeKey(args, c.files.table);
     b.shared_globals = c.shared_globals;
     b.workers = c.frames_at_once;
     b.flags = kFlagsByQuantity;
@@ -667,8 +701,9 @@ int RunInvertBatch(CliSettings& c, const CLI::App& app, const std::vector<std::s
 // printed time is the whole run).
 int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::string>& args, std::ostream& out,
                     std::ostream& err, std::chrono::steady_clock::time_point start) {
-  if (c.shared_globals) {
-    err << "invert: error: --shared-globals: needs a batch (--images LIST or several --image)\n";
+  if (c.shared_globals || c.resume) {
+    err << "invert: error: " << (c.shared_globals ? "--shared-globals" : "--resume")
+        << ": needs a batch (--images LIST or several --image)\n";
     return kExitBadInput;
   }
   c.files.image = c.images.front();
@@ -676,6 +711,8 @@ int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::
     ApplyThreadCount(c.threads, err, "invert");
     CheckSinglePaths(c);
     OutputFolderGuard folder(c.out_dir, "--out");  // a folder this run creates goes again if the run fails
+    const std::string run_id = NewRunId();
+    const RunLock lock(c.out_dir, "--out", run_id);  // one run at a time in the folder
     ApplySettings(c);
     const StageObserver print_stage = [&](const std::string& stage, double seconds) {
       if (!c.quiet) err << "invert: " << stage << " " << seconds << " s\n";
@@ -684,7 +721,7 @@ int RunInvertSingle(CliSettings& c, const CLI::App& app, const std::vector<std::
     const QuickLooks quicklooks = ParseQuickLooks(c.quicklooks);
     MapExportOptions exports{ParseExportFormats(c.export_formats), std::nullopt};
     if (app.count("--pixel-size") > 0) exports.pixel_size_nm = c.o.pixel_size_nm;  // the default is not a calibration
-    WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir, quicklooks, print_stage, exports);
+    WriteInversionOutputs(r, c.o, c.files, JoinArgs(args), c.out_dir, quicklooks, print_stage, exports, run_id);
     folder.Keep();
     PrintSummaryTable(r, c.out_dir, quicklooks != QuickLooks::kNone, SecondsSince(start), out);
     return kExitOk;

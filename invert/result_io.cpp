@@ -11,11 +11,14 @@
 
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/core/free_space.h"
+#include "common/core/kill_point.h"
 #include "common/core/timing.h"
 #include "common/io/camera_profile_io.h"
 #include "common/io/hdf5_output_file.h"
 #include "common/io/hdf5_util.h"
 #include "common/io/hdf5_writer.h"
+#include "common/io/run_manifest.h"
 #include "invert/camera.h"
 #include "invert/quicklook.h"
 
@@ -532,8 +535,10 @@ void HeightJson(nlohmann::json& j, const InversionResult& r, const InversionOpti
 
 }  // namespace
 
-nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, const InversionFiles& files) {
+nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
+                           const std::string& run_id) {
   nlohmann::json j;
+  if (!run_id.empty()) j["run_id"] = run_id;
   RunJson(j, r, o, files);
   FitsJson(j, r, o);
   AlternativesJson(j, r, o);
@@ -548,7 +553,7 @@ nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, 
 }
 
 void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
-                     const std::string& command_line, const std::string& path) {
+                     const std::string& command_line, const std::string& path, const std::string& run_id) {
   const Hdf5ErrorSilencer silence;
   AtomicOutput out(path, "result file");
   const Hdf5Writer w(OutputPathShown(path));
@@ -610,6 +615,7 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     w.Write(f, "d0_sweep", {static_cast<hsize_t>(sweep.size() / 3), 3}, sweep);
     w.Attr(f, "format", "filmcolor-result");
     w.Attr(f, "format_version", 2.0);
+    if (!run_id.empty()) w.Attr(f, "run_id", run_id);
     w.Attr(f, "mode", r.mode_name);
     w.Attr(f, "command_line", command_line);
     w.Attr(f, "image", files.image);
@@ -650,7 +656,15 @@ void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const 
     w.Attr(f, "median_delta_e00", r.median_delta_e00);
     w.Attr(f, "region_x", r.region.x);
     w.Attr(f, "region_y", r.region.y);
-    w.Attr(f, "summary_json", SummaryJson(r, o, files).dump());
+    {
+      // summary.json as it is, but for the profile's text: that is the
+      // attribute camera_profile already (a LUT profile's text is tens of
+      // megabytes, and was stored twice).
+      nlohmann::json summary = SummaryJson(r, o, files, run_id);
+      summary["camera_profile"].erase("text");
+      summary["camera_profile"]["text_in"] = "the result.h5 attribute camera_profile";
+      w.Attr(f, "summary_json", summary.dump());
+    }
     for (const auto& [stage, s] : r.timings_s) w.Attr(f, "time_" + stage + "_s", s);
     for (const auto& [k, v] : r.table_text_attrs) w.Attr(f, "table_" + k, v);
     for (const auto& [k, v] : r.table_number_attrs) w.Attr(f, "table_" + k, v);
@@ -800,13 +814,31 @@ std::vector<std::string> InversionOutputNames() {
   std::vector<std::string> names(kQuickLookNames.begin(), kQuickLookNames.end());
   const std::vector<std::string> exports = ExportFileNames();
   names.insert(names.end(), exports.begin(), exports.end());
-  names.insert(names.end(), {"summary.json", "result.h5"});
+  names.insert(names.end(), {"summary.json", "result.h5", kRunManifestName});
   return names;
+}
+
+std::uint64_t InversionOutputBytes(const InversionResult& r, const MapExportOptions& exports) {
+  const std::uint64_t pixels = static_cast<std::uint64_t>(r.width) * static_cast<std::uint64_t>(r.height);
+  // Always: θm, D, ΔE00 (float32), node_index (int64), mask (uint8), pixel_xy (2 float32).
+  std::uint64_t per_pixel = 3 * 4 + 8 + 1 + 2 * 4;
+  if (!r.theta_m_sd_deg.empty()) per_pixel += 2 * 4;
+  if (!r.predicted_residual_de00.empty()) per_pixel += 4;
+  if (r.field_fit.fitted || !r.roughness.empty()) per_pixel += 2 * 4;
+  if (r.height_analysis) per_pixel += 2 * 4;
+  if (r.order_check) per_pixel += 1 + 4;
+  if (r.ambiguity) per_pixel += 4 * 4;
+  if (r.grains) per_pixel += 4;
+  if (!exports.formats.empty()) per_pixel += 4 * static_cast<std::uint64_t>(ExportFileNames().size());
+  constexpr std::uint64_t kQuickLooksAndTextBytes = std::uint64_t{8} << 20;  // PNGs, JSON, attributes
+  return pixels * per_pixel + kQuickLooksAndTextBytes;
 }
 
 void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                            const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
-                           const StageObserver& on_stage, const MapExportOptions& exports) {
+                           const StageObserver& on_stage, const MapExportOptions& exports,
+                           const std::string& run_id) {
+  RequireFreeSpace(dir, InversionOutputBytes(r, exports), "--out");
   auto t0 = std::chrono::steady_clock::now();
   const auto done = [&](const std::string& stage) {
     r.timings_s.emplace_back(stage, SecondsSince(t0));
@@ -826,14 +858,20 @@ void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const 
     done("write_export");
   }
   {
-    const std::string text = SummaryJson(r, o, files).dump(2) + "\n";
+    const std::string text = SummaryJson(r, o, files, run_id).dump(2) + "\n";
     WriteFileBytes(stage("summary.json"), text.data(), text.size(), final_path("summary.json"));
   }
   done("write_summary");
-  WriteResultHdf5(r, o, files, command_line, stage("result.h5"));  // staged last: committed last
+  WriteResultHdf5(r, o, files, command_line, stage("result.h5"), run_id);  // staged last: committed last
   std::vector<std::string> stale;
   for (const std::string& name : InversionOutputNames()) stale.push_back(final_path(name.c_str()));
+  // The folder's commit (common/io/run_manifest.h): the earlier run's
+  // manifest goes first, so that from the first rename on the folder reads
+  // as uncommitted, and this run's is written after the last.
+  WithdrawRunManifest(dir);
   staged.CommitAll(stale);
+  KillPoint("before_manifest");
+  WriteRunManifest(dir, run_id, "invert", staged.committed());
   done("write_result");
 }
 

@@ -18,6 +18,7 @@
 //   DIR/*.tif         the maps for Fiji and napari (--export tiff, invert/map_export.h).
 #pragma once
 
+#include <cstdint>
 #include <functional>
 #include <string>
 
@@ -35,10 +36,15 @@ nlohmann::json JointFitJson(const JointFit& fit, const JointFitOptions& options)
 // interval and identifiable per channel (G held: [1, 1], true), at_bound.
 nlohmann::json WhiteBalanceJson(const JointFit& fit, const JointFitOptions& options);
 // summary.json's content.
-nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, const InversionFiles& files);
+// summary.json's content; `run_id` (when given) as its "run_id".
+nlohmann::json SummaryJson(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
+                           const std::string& run_id = "");
 
+// `run_id` (when given) as the root attribute run_id.  The attribute
+// summary_json is summary.json without the profile's text (camera_profile
+// holds it once).
 void WriteResultHdf5(const InversionResult& r, const InversionOptions& o, const InversionFiles& files,
-                     const std::string& command_line, const std::string& path);
+                     const std::string& command_line, const std::string& path, const std::string& run_id = "");
 
 // Which quick-look PNGs invert writes (--quicklooks).  kBasic: the θm
 // histogram (paper Fig. 4.2), the D0 sweep and the mask map;
@@ -60,12 +66,25 @@ void WriteQuickLooks(const InversionResult& r, const std::function<std::string(c
 // written (result.h5 last), and an earlier run's quick-looks and exported
 // maps that this run does not write are removed: the folder holds one run,
 // the earlier one untouched if this one fails.
+// The folder's commit is one unit for its readers: the earlier run's
+// manifest run.json is removed before the first rename and this run's,
+// listing every file with its size and CRC-32, written after the last
+// (common/io/run_manifest.h); summary.json and result.h5 record `run_id`.
+// Before any write, the folder must have InversionOutputBytes free
+// (InputError naming the folder, the bytes needed and available).
 // The name of every file WriteInversionOutputs may write into (or, as an
-// earlier run's, remove from) its folder.
+// earlier run's, remove from) its folder.  Files of any other name (the
+// user's own) are never touched.
 std::vector<std::string> InversionOutputNames();
+
+// An upper bound of the bytes the outputs take: the maps uncompressed (the
+// HDF5 datasets are deflated, the TIFFs are not) and 8 MiB for the
+// quick-looks, summary.json and the attributes.
+std::uint64_t InversionOutputBytes(const InversionResult& r, const MapExportOptions& exports);
 
 void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const InversionFiles& files,
                            const std::string& command_line, const std::string& dir, QuickLooks quicklooks,
-                           const StageObserver& on_stage = {}, const MapExportOptions& exports = {});
+                           const StageObserver& on_stage = {}, const MapExportOptions& exports = {},
+                           const std::string& run_id = "");
 
 }  // namespace filmcolor

@@ -20,6 +20,9 @@
 #include "common/cli/exit_codes.h"
 #include "common/cli/run_paths.h"
 #include "common/core/atomic_file.h"
+#include "common/core/free_space.h"
+#include "common/core/run_id.h"
+#include "common/core/run_lock.h"
 #include "common/cli/cli_validators.h"
 #include "common/colour/cie_data.h"
 #include "common/io/camera_profile_io.h"
@@ -337,6 +340,13 @@ int RunTable(const TableOptions& o, const std::vector<std::string>& args, const 
   const FacetFilmModel model = o.model.Model(config, cie);
   const TableSpec spec = BuildTableSpec(o, model);
   CheckTableMemory(o, spec, config.grid.size(), err);
+  {
+    // The file takes at most the table's memory before compression: refused
+    // now, not after the tabulation, when it cannot fit.
+    const std::string folder = std::filesystem::path(o.out).parent_path().string();
+    RequireFreeSpace(folder.empty() ? "." : folder,
+                     EstimateTableBytes(spec.axes, config.grid.size(), o.store_reflectance), "--out " + o.out);
+  }
 
   TableTimings t;
   auto t0 = Clock::now();
@@ -658,6 +668,8 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
   if (std::filesystem::exists(c.out) && !std::filesystem::is_directory(c.out))
     throw InputError("--out: '" + c.out + "' is not a folder (scene writes image.png, height.tiff and truth.h5 into it)");
   OutputFolderGuard folder(c.out, "--out");  // a new folder in an existing parent; removed if the run fails
+  const std::string run_id = NewRunId();
+  const RunLock lock(c.out, "--out", run_id);  // one run at a time in the folder
   ApplyThreadCount(c.threads, err, "lutgen");
   if (!c.camera.empty()) {
     try {
@@ -713,9 +725,10 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
   prov.text["camera_profile"] = camera.text;
   prov.number["facet_length_nm"] = config.facet_length_nm;
   prov.number["ambient_index"] = config.ambient_index;
+  prov.text["run_id"] = run_id;
 
   const auto t_write = Clock::now();
-  WriteSceneFiles(scene, s, prov, c.out, "--out");
+  WriteSceneFiles(scene, s, prov, c.out, "--out", run_id);
   folder.Keep();
   const double write_s = SecondsSince(t_write);
   const double total_s = SecondsSince(t_start);

@@ -11,6 +11,7 @@
 #include "common/io/hdf5_util.h"
 #include "common/io/hdf5_writer.h"
 #include "common/io/image_io.h"
+#include "common/io/run_manifest.h"
 #include "common/io/truth_io.h"
 
 namespace filmcolor {
@@ -21,7 +22,7 @@ SceneFilePaths SceneFiles(const std::string& dir) {
 }
 
 void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
-                     const std::string& dir, const std::string& option) {
+                     const std::string& dir, const std::string& option, const std::string& run_id) {
   if (dir.empty()) throw InputError(option + ": an output folder is required");
   OutputFolderGuard folder(dir, option);
   StagedOutputs staged;  // the three files appear together or not at all
@@ -29,7 +30,11 @@ void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProve
   WriteRgbPng(staged.Stage(files.image, option), scene.image, option);
   WriteFloatTiff(staged.Stage(files.height, option), scene.width, scene.height, scene.height_um, option);
   WriteSceneTruthHdf5(scene, o, provenance, staged.Stage(files.truth, option), option);
+  // One unit for readers (common/io/run_manifest.h): the earlier manifest
+  // withdrawn before the renames, this run's written after them.
+  if (!run_id.empty()) WithdrawRunManifest(dir);
   staged.CommitAll();
+  if (!run_id.empty()) WriteRunManifest(dir, run_id, "lutgen scene", staged.committed());
   folder.Keep();
 }
 

@@ -51,9 +51,11 @@ SceneFilePaths SceneFiles(const std::string& dir);
 // Writes the three files into `dir`: an existing folder, or a new one in an
 // existing parent (created here, removed again if the writing fails;
 // InputError naming `option` otherwise).  The three are staged and appear
-// together, only when all are written.
+// together, only when all are written.  With a `run_id` (lutgen scene's:
+// also in the provenance, so truth.h5 records it) the folder's commit is
+// recorded in run.json (common/io/run_manifest.h).
 void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
-                     const std::string& dir, const std::string& option = "output");
+                     const std::string& dir, const std::string& option = "output", const std::string& run_id = "");
 
 // truth.h5 alone.
 void WriteSceneTruthHdf5(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,

@@ -128,6 +128,15 @@ add_test(NAME report_refuses_damaged_outputs
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
                  --report ${CMAKE_SOURCE_DIR}/scripts/report)
 set_tests_properties(report_refuses_damaged_outputs PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
+# Kills at chosen points (the test hook FILMCOLOR_TEST_KILL_AT): a batch killed by SIGKILL, SIGTERM and SIGINT
+# after 1, 2 and 3 of 4 frames, and by SIGKILL inside a frame's commit, leaves a folder whose summary marks the
+# rest pending and whose finished frames are the runs their rows name; the report refuses it; --resume finishes
+# it with the uninterrupted batch's maps and rows (also with --shared-globals); bad resumes are refused.
+add_test(NAME batch_kills_and_resume
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/batch_kill_check.py
+                 --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
+                 --report ${CMAKE_SOURCE_DIR}/scripts/report)
+set_tests_properties(batch_kills_and_resume PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 
 # Which hypothesis do the data favour (scripts/model_comparison, Debian's python3
 # with numpy, matplotlib, h5py, PIL): the --quick study (96 x 96 V-groove and

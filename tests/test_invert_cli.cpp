@@ -13,7 +13,15 @@
 #include <sstream>
 #include <tuple>
 
+#include <sys/mount.h>
+#include <unistd.h>
+
+#include <set>
+
 #include "common/colour/ciede2000.h"
+#include "common/core/free_space.h"
+#include "common/core/run_lock.h"
+#include "common/io/run_manifest.h"
 #include "common/io/image_codecs.h"
 #include "common/io/table_io.h"
 #include "common/io/truth_io.h"
@@ -748,6 +756,133 @@ TEST_F(InvertCli, OutputFolderHoldsOneRunOrTheEarlierOneUntouched) {
   failing[5] = dir_ / "new_run";
   EXPECT_NE(Run(failing), 0);
   EXPECT_FALSE(fs::exists(dir_ / "new_run"));
+}
+
+std::string RootString(const std::string& file, const std::string& name) {
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  const hid_t a = H5Aopen(f, name.c_str(), H5P_DEFAULT);
+  const hid_t type = H5Aget_type(a);
+  std::string value;
+  if (H5Tis_variable_str(type) > 0) {
+    char* text = nullptr;
+    const hid_t memtype = H5Tcopy(H5T_C_S1);
+    H5Tset_size(memtype, H5T_VARIABLE);
+    H5Aread(a, memtype, &text);
+    value = text ? text : "";
+    H5free_memory(text);
+    H5Tclose(memtype);
+  } else {
+    value.resize(H5Tget_size(type));
+    H5Aread(a, type, value.data());
+    value = value.c_str();
+  }
+  H5Tclose(type);
+  H5Aclose(a);
+  H5Fclose(f);
+  return value;
+}
+
+TEST_F(InvertCli, EveryFileOfARunRecordsItsRunIdAndRunJsonListsThem) {
+  const Scene s = Render(16, 12, NAN, NAN, 1.0, 13);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const std::string out = dir_ / "run";
+  auto args = Base(dir_ / "img.png");
+  args[5] = out;
+  args.insert(args.end(), {"--mode", "free", "--gain", "1"});
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  std::ifstream sf(out + "/summary.json"), mf(out + "/run.json");
+  const nlohmann::json summary = nlohmann::json::parse(sf), manifest = nlohmann::json::parse(mf);
+  const std::string id = summary.at("run_id");
+  EXPECT_EQ(RootString(out + "/result.h5", "run_id"), id);
+  EXPECT_EQ(manifest.at("run_id"), id);
+  EXPECT_EQ(manifest.at("format"), "filmcolor-run-manifest");
+  // Every file of the folder but the manifest (and the input) is listed, with its size.
+  std::set<std::string> listed, present;
+  for (const auto& f : manifest.at("files")) {
+    listed.insert(f.at("name").get<std::string>());
+    EXPECT_EQ(f.at("bytes").get<std::uint64_t>(), fs::file_size(out + "/" + f.at("name").get<std::string>()));
+  }
+  for (const auto& e : fs::directory_iterator(out)) present.insert(e.path().filename().string());
+  present.erase("run.json");
+  EXPECT_EQ(listed, present);
+  EXPECT_FALSE(fs::exists(out + "/run.lock"));  // released at the end
+  // The profile's text once in result.h5: in camera_profile, not again in summary_json.
+  const nlohmann::json stored = nlohmann::json::parse(RootString(out + "/result.h5", "summary_json"));
+  EXPECT_FALSE(stored.at("camera_profile").contains("text")) << stored.at("camera_profile").dump();
+  EXPECT_EQ(RootString(out + "/result.h5", "camera_profile"), summary.at("camera_profile").at("text"));
+  EXPECT_EQ(stored.at("run_id"), id);
+  // A second run has another id, and the folder is that run's throughout.
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  std::ifstream sf2(out + "/summary.json");
+  const std::string id2 = nlohmann::json::parse(sf2).at("run_id");
+  EXPECT_NE(id2, id);
+  EXPECT_EQ(RootString(out + "/result.h5", "run_id"), id2);
+  EXPECT_EQ(RunFolderDisagreement(out, id2), "");
+}
+
+TEST_F(InvertCli, ASecondRunIntoAFolderALiveRunHoldsIsRefused) {
+  const Scene s = Render(16, 12, NAN, NAN, 1.0, 13);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const std::string out = dir_ / "run";
+  auto args = Base(dir_ / "img.png");
+  args[5] = out;
+  args.insert(args.end(), {"--mode", "free", "--gain", "1"});
+  ASSERT_EQ(Run(args), 0) << err_.str();
+  const std::string before = filmcolor_test::FileBytes(out + "/result.h5");
+  {
+    const RunLock live(out, "--out", "the-other-run");  // as a run in another process would hold it
+    EXPECT_EQ(Run(args), 1);
+    EXPECT_NE(err_.str().find("a run is writing there"), std::string::npos) << err_.str();
+    EXPECT_NE(err_.str().find("run id the-other-run"), std::string::npos) << err_.str();
+  }
+  EXPECT_EQ(filmcolor_test::FileBytes(out + "/result.h5"), before);
+  // A batch into it likewise.
+  const RunLock live(out, "--out", "the-other-run");
+  args.insert(args.end(), {"--image", dir_ / "img.png"});
+  EXPECT_EQ(Run(args), 1);
+  EXPECT_NE(err_.str().find("a run is writing there"), std::string::npos) << err_.str();
+}
+
+TEST_F(InvertCli, NoFreeSpaceIsFoundBeforeTheFirstWriteAndLeavesTheFolderAsItWas) {
+  const Scene s = Render(16, 12, NAN, NAN, 1.0, 13);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const std::string out = dir_ / "run";
+  auto args = Base(dir_ / "img.png");
+  args[5] = out;
+  args.insert(args.end(), {"--mode", "free", "--gain", "1"});
+  free_space_faults::SetAvailableBytes(4096);
+  EXPECT_EQ(Run(args), 1);
+  free_space_faults::SetAvailableBytes(std::nullopt);
+  const std::string e = err_.str();
+  EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
+  for (const std::string& needle : std::vector<std::string>{"--out", "'" + out + "'", "has 4096 bytes free", "needs about"})
+    EXPECT_NE(e.find(needle), std::string::npos) << e;
+  EXPECT_FALSE(fs::exists(out));  // the folder it created goes again
+}
+
+TEST_F(InvertCli, AReadOnlyOutIsFoundBeforeTheComputation) {
+  const Scene s = Render(16, 12, NAN, NAN, 1.0, 13);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const std::string out = dir_ / "ro";
+  fs::create_directory(out);
+  bool mounted = false;
+  if (::geteuid() == 0) {
+    mounted = ::mount("tmpfs", out.c_str(), "tmpfs", MS_RDONLY, "size=64k") == 0;
+    if (!mounted) GTEST_SKIP() << "root without the right to mount a read-only tmpfs: no read-only folder here";
+  } else {
+    fs::permissions(out, fs::perms::owner_read | fs::perms::owner_exec);
+  }
+  auto args = Base(dir_ / "img.png");
+  args[5] = out;
+  args.pop_back();  // not --quiet: each stage prints a line as it ends
+  args.insert(args.end(), {"--mode", "free", "--gain", "1"});
+  const int code = Run(args);
+  if (mounted) ::umount(out.c_str());
+  fs::permissions(out, fs::perms::owner_all);
+  EXPECT_EQ(code, 1);
+  const std::string e = err_.str();
+  EXPECT_NE(e.find("--out: the folder '" + out + "' is not writable"), std::string::npos) << e;
+  EXPECT_EQ(e.find(" s\n"), std::string::npos) << "a stage ran before the refusal: " << e;
 }
 
 // --export tiff (invert/map_export.h): one TIFF per map of result.h5, read

@@ -13,6 +13,8 @@
 #include <sstream>
 
 #include "lutgen/scene_io.h"
+#include "common/core/free_space.h"
+#include "common/io/run_manifest.h"
 #include "common/io/table_io.h"
 #include "lutgen/lutgen_app.h"
 #include "tests/cli_test_util.h"
@@ -69,6 +71,22 @@ TEST_F(LutgenCli, WritesTheTableWithTheRequestedAxes) {
   EXPECT_LT(t.number_attrs.at("step_check_max_delta_e00"), 0.1);
   EXPECT_NE(out_.str().find("spectra_per_s:"), std::string::npos);
   EXPECT_EQ(FileCount(), 1u);
+}
+
+TEST_F(LutgenCli, ATableTheDiskCannotHoldIsRefusedBeforeTheTabulation) {
+  const std::string out = Path("t.h5");
+  // 5 x 21 x 3 nodes of Lab and XYZ (float32) and a validity byte: 315 x 25 bytes uncompressed.
+  free_space_faults::SetAvailableBytes(1000);
+  const int code = Run({"table", "--out", out, "--d0", "110:130:5", "--theta", "-10:10:1", "--roughness", "0,10,30",
+                        "--step-check-pairs", "0"});
+  free_space_faults::SetAvailableBytes(std::nullopt);
+  EXPECT_EQ(code, 1);
+  const std::string e = err_.str();
+  for (const std::string& needle : std::vector<std::string>{"--out " + out, "'" + dir_.string() + "' has 1000 bytes free",
+                                                             "needs about"})
+    EXPECT_NE(e.find(needle), std::string::npos) << e;
+  EXPECT_EQ(out_.str().find("generate_s"), std::string::npos) << out_.str();  // no tabulation was reported
+  EXPECT_EQ(FileCount(), 0u);
 }
 
 TEST_F(LutgenCli, NegativeRangesInBothSpellings) {
@@ -223,9 +241,10 @@ TEST_F(LutgenCli, SceneWithUniformTiltsRunsAndWritesItsFiles) {
                  "--tilt-uniform-max", "4", "--quiet"}),
             0)
       << err_.str();
-  EXPECT_EQ(FileCount(), 3u);
+  EXPECT_EQ(FileCount(), 4u);  // the three files and run.json
   const SceneFilePaths files = SceneFiles(dir_.string());
   for (const std::string& f : {files.image, files.height, files.truth}) EXPECT_GT(fs::file_size(f), 0u) << f;
+  EXPECT_EQ(RunFolderDisagreement(dir_.string()), "");
   const SceneTruth t = ReadSceneTruthHdf5(files.truth);
   EXPECT_EQ(t.text_attrs.at("tilt_distribution"), "uniform");
   EXPECT_EQ(t.number_attrs.at("tilt_uniform_max_deg"), 4.0);

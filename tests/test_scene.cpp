@@ -24,6 +24,7 @@
 #include "common/optics/facet_model.h"
 #include "common/io/image_io.h"
 #include "common/io/material_file.h"
+#include "common/io/run_manifest.h"
 #include "common/optics/material.h"
 #include "lutgen/scene.h"
 #include "lutgen/scene_io.h"
@@ -578,7 +579,14 @@ TEST_F(SceneCli, SaturatedPixelsAreAtFullScaleAndMasked) {
 
 TEST_F(SceneCli, WritesTheFilesTheAttributesAndASummary) {
   ASSERT_EQ(Scene("w", {"--width", "40", "--height", "30", "--seed", "12345678901234567890"}), 0) << err_.str();
-  EXPECT_EQ(FileCount("w"), 3u);
+  EXPECT_EQ(FileCount("w"), 4u);  // image.png, height.tiff, truth.h5 and run.json, whose run id truth.h5 records
+  {
+    const std::optional<RunManifest> m = ReadRunManifest(Path("w"));
+    ASSERT_TRUE(m);
+    EXPECT_EQ(m->files.size(), 3u);
+    EXPECT_EQ(Truth("w").text_attrs.at("run_id"), m->run_id);
+    EXPECT_EQ(RunFolderDisagreement(Path("w"), m->run_id), "");
+  }
   const RgbImage image = Image("w");
   EXPECT_EQ(image.width, 40);
   EXPECT_EQ(image.height, 30);
@@ -734,7 +742,7 @@ TEST_F(SceneCli, OutCreatesItsFolderAndAFailedRunLeavesTheEarlierScene) {
   std::vector<std::string> args = small;
   args.insert(args.end(), {"--out", Path("new")});
   ASSERT_EQ(RunLutgen(args, out_, err_), 0) << err_.str();
-  EXPECT_EQ(FileCount("new"), 3u);
+  EXPECT_EQ(FileCount("new"), 4u);
   const SceneTruth before = Truth("new");
   // A failure the render finds (the cutoff margin leaves no tilt), after the folder exists.
   args = small;
@@ -744,7 +752,7 @@ TEST_F(SceneCli, OutCreatesItsFolderAndAFailedRunLeavesTheEarlierScene) {
   args = small;
   args.insert(args.end(), {"--out", Path("new"), "--cutoff-margin", "11", "--seed", "9"});
   EXPECT_NE(RunLutgen(args, out_, err_), 0);
-  EXPECT_EQ(FileCount("new"), 3u);
+  EXPECT_EQ(FileCount("new"), 4u);
   ExpectSameTruth(before, Truth("new"));
 }
 

@@ -52,7 +52,7 @@ from image_list import frame_key  # noqa: E402
 SAME_KEYS = ("list_line", "status", "error", "globals", "mode", "d0_nm", "roughness", "gain", "intervals",
              "valid_pixels", "region_pixels", "valid_fraction", "mean_delta_e00", "median_delta_e00")
 # CSV columns that differ by construction: where the frame's folder is, how its paths were written, its time.
-CSV_DIFFERENT = {"folder", "image", "height_map", "seconds"}
+CSV_DIFFERENT = {"folder", "image", "height_map", "seconds", "run_id"}
 MAPS = ("theta_m_deg", "thickness_nm")
 
 

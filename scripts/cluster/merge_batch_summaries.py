@@ -23,8 +23,13 @@ single batch's summary read the merged one:
   (else null), ``merged`` lists the chunks (folder, frames, command line,
   schedule, seconds) and ``command_line`` is this merge's.
 
+Each ok frame keeps its ``run_id``, the run its folder holds; the merged
+summary gets a run id of its own and is ``complete``.
+
 Refused (one line on stderr, exit 1, nothing written): a missing or
-unreadable summary (the chunk did not finish), another format or version,
+unreadable summary (the chunk did not finish), a chunk whose summary is
+incomplete (frames pending: interrupted) or whose ok rows' folders are not
+the runs they name (``filmcolor_tools.run_folder``), another format or version,
 chunks of another table or CSV header, a chunk run with ``--shared-globals``
 (each chunk fitted its own shared globals: they are not one sample's fit),
 the CSV and JSON of a chunk disagreeing about its frames, and the matching
@@ -36,8 +41,10 @@ when some failed (as invert), after printing one line.
 import csv
 import json
 import os
+import secrets
 import shlex
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -45,9 +52,10 @@ sys.path[:0] = [str(HERE), str(HERE.parent)]
 
 from filmcolor_tools.cli import ArgumentParser, existing_folder  # noqa: E402
 from filmcolor_tools.io import fail, read_csv, read_json, write_atomically, write_csv  # noqa: E402
+from filmcolor_tools.run_folder import batch_folder_problem  # noqa: E402
 from image_list import ListError, frame_key, read_image_list  # noqa: E402
 
-BATCH_FORMAT, BATCH_FORMAT_VERSION = "filmcolor-batch-summary", 1
+BATCH_FORMAT, BATCH_FORMAT_VERSION = "filmcolor-batch-summary", 2
 EXIT_SOME_FAILED = 4  # invert's exit code when some frames failed
 
 
@@ -68,6 +76,9 @@ def load_chunk(folder):
              f"fit over the sample (run one batch, or per-frame globals in chunks)")
     if not isinstance(summary.get("frames"), list) or not summary["frames"]:
         fail(f"{js_path}: no 'frames' list (expected one entry per frame)")
+    problem = batch_folder_problem(folder, summary)
+    if problem:
+        fail(problem)
     try:
         header, rows = read_csv(csv_path)
     except (OSError, UnicodeDecodeError, csv.Error) as e:
@@ -128,6 +139,8 @@ def merged_summary(list_path, out, frames, chunks, taken, command_line):
     n_failed = sum(1 for f in frames_out if f.get("status") != "ok")
     summary = {
         "format": BATCH_FORMAT, "format_version": BATCH_FORMAT_VERSION, "table": first.get("table"),
+        "run_id": time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()) + "-" + secrets.token_hex(16),
+        "resume_key": None, "complete": True, "frames_pending": 0,
         "out": str(out), "command_line": command_line, "globals": first.get("globals"),
         "frames_total": len(frames_out), "frames_ok": len(frames_out) - n_failed, "frames_failed": n_failed,
         "schedule": first.get("schedule") if len(schedules) == 1 else None,

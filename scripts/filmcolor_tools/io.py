@@ -3,7 +3,8 @@
 - :func:`fail`: a user-facing error, one line ``PROGRAM: error: MESSAGE`` on
   stderr and a non-zero exit (a bad file, a missing tool, a bad argument).
 - :func:`load_invert_output`: an ``invert --out DIR`` folder, ``result.h5``
-  (datasets and attributes) with ``summary.json``, checked on load.
+  (datasets and attributes) with ``summary.json``, checked on load (format,
+  maps, and that the folder is one committed run: ``run_folder.py``).
 - :func:`read_truth`: a ``lutgen scene`` truth (``truth.h5``).
 - :func:`read_json`, :func:`read_csv`, :func:`write_csv`,
   :func:`write_atomically` (temporary name beside the target, then renamed into
@@ -116,6 +117,11 @@ def load_invert_output(folder):
         if k not in result:
             fail(f"{result_path}: no '{k}' dataset (not an invert result; expected {', '.join(RESULT_DATASETS)})")
     check_result_maps(result_path, result)
+    from .run_folder import run_folder_problem
+    problem = run_folder_problem(folder, {"result.h5": attrs.get("run_id"),
+                                          "summary.json": summary.get("run_id") if isinstance(summary, dict) else None})
+    if problem:
+        fail(problem)
     return InvertOutput(folder=folder, result=result, attrs=attrs, summary=summary)
 
 

@@ -4,7 +4,10 @@
 ``invert --images LIST --out DIR``, or merged from chunks by
 ``scripts/cluster/merge_batch_summaries.py``; format in
 docs/file-formats.md, "Batch files") and writes ``DIR/batch_report.html``
-(atomically, the figure embedded as a data URI, no network):
+(atomically, the figure embedded as a data URI, no network). A batch that
+is not finished (rows pending: interrupted, or still running) or whose ok
+rows' folders are not the runs the rows name is refused
+(``run_folder.batch_folder_problem``). The page shows:
 
 * the batch: table, command line, frames ok and failed, per-frame or shared
   globals, schedule and times; with ``--shared-globals`` the shared D0, α, g
@@ -31,9 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from .io import fail, read_json, write_text_atomically
+from .run_folder import batch_folder_problem
 from .plots import matplotlib, plt
 
-BATCH_FORMAT, BATCH_FORMAT_VERSION = "filmcolor-batch-summary", 1
+BATCH_FORMAT, BATCH_FORMAT_VERSION = "filmcolor-batch-summary", 2
 # The globals of a frame: (JSON key, CSV interval columns, label, unit).
 GLOBALS = (("d0_nm", ("d0_lo_nm", "d0_hi_nm"), "D0", "nm"),
            ("roughness", ("roughness_lo", "roughness_hi"), "α", ""),
@@ -71,6 +75,9 @@ def load_batch_summary(folder):
                       shown + ["frame", "valid_fraction", "mean_delta_e00", "median_delta_e00", "seconds"])
     if summary.get("shared_globals") is not None:
         check_numbers(path, "shared_globals", summary["shared_globals"], shown)
+    problem = batch_folder_problem(folder, summary)
+    if problem:
+        fail(problem)
     return summary
 
 

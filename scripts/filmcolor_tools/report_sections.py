@@ -29,6 +29,7 @@ import numpy as np
 from .io import fail, resolve_stored_path, warn, write_text_atomically
 from .plots import plt, save_figure
 from .report_comparison import compare_table_html, compare_verdict, plot_compare, run_summary
+from .run_folder import amend_manifest
 from .report_figures import (REPORT_STYLE, plot_ambiguity, plot_d0_sweep, plot_flat, plot_grains,
                              plot_image_height, plot_regions, plot_theta_hist, plot_tilt_hist, plot_xy)
 from .report_global_fit import (GLOBAL_SWEEP_LINE, check_global_fit, coarse_grid, frame_check_cells,
@@ -599,7 +600,8 @@ def report_html(b, inp):
 
 
 def write_outputs(b, inp, t0):
-    """summary.json with the "report" block, then report.html, each renamed into place."""
+    """summary.json with the "report" block (and its new size and CRC-32 in run.json), then report.html, each
+    renamed into place."""
     b.block["seconds"] = round(time.time() - t0, 3)
     summ = inp.run.summary
     summ["report"] = b.block
@@ -607,6 +609,7 @@ def write_outputs(b, inp, t0):
     js = json.dumps(summ, indent=2, sort_keys=True,
                     default=lambda o: o.item() if hasattr(o, "item") else str(o)) + "\n"
     write_text_atomically(inp.run.folder / "summary.json", js)
+    amend_manifest(inp.run.folder, ["summary.json"], write_text_atomically)  # the folder stays its run's
     write_text_atomically(inp.run.folder / "report.html", page)
 
 
