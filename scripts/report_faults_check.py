@@ -4,8 +4,10 @@
 Renders a 24 x 24 scene (``lutgen scene``), tabulates it coarsely and inverts it
 into a temporary folder, then copies that output and damages each copy in one
 way: ``result.h5`` of another format, of a newer ``format_version``, a map of
-another shape than the mask, an all-NaN answer map; a batch summary with a
-string gain. Each copy must make ``scripts/report`` exit non-zero with exactly
+another shape than the mask, an all-NaN answer map; ``summary.json`` edited
+after the run (its size no longer the one ``run.json`` lists) or given another
+run id (the folder mixes two runs); ``run.json`` removed (a commit cut short);
+a batch summary with a string gain. Each copy must make ``scripts/report`` exit non-zero with exactly
 one stderr line naming the file and the problem, and no traceback.
 """
 
@@ -43,6 +45,17 @@ def damaged_copy(tmp, name, damage):
     return out
 
 
+def edited_copy(tmp, name, file, edit):
+    """``tmp/NAME``: a copy of ``tmp/run`` whose ``file`` is edited as text (removed when ``edit`` is None)."""
+    out = tmp / name
+    shutil.copytree(tmp / "run", out)
+    if edit is None:
+        (out / file).unlink()
+    else:
+        (out / file).write_text(edit((out / file).read_text()))
+    return out
+
+
 def replace(f, name, data):
     del f[name]
     f[name] = data
@@ -52,7 +65,7 @@ def batch_copy(tmp):
     """A batch folder whose one frame's gain is a string."""
     out = tmp / "batch"
     out.mkdir()
-    summary = {"format": "filmcolor-batch-summary", "format_version": 1,
+    summary = {"format": "filmcolor-batch-summary", "format_version": 2, "complete": True,
                "frames": [{"frame": 1, "folder": "run", "image": "image.png", "status": "ok", "gain": "high",
                            "d0_nm": 118.0, "roughness": 30.0}]}
     import json
@@ -74,6 +87,12 @@ def cases(tmp):
     yield ("all-NaN answers",
            [damaged_copy(tmp, "nan", lambda f: replace(f, "theta_m_deg", np.full(mask_shape, np.nan, np.float32)))],
            [str(tmp / "nan" / r), "'theta_m_deg' holds no finite value"])
+    yield ("a file changed after its run", [edited_copy(tmp, "edited", "summary.json", lambda t: t.replace(
+        '"mode"', '"mode" ', 1))], [str(tmp / "edited" / "summary.json"), "bytes, run.json says"])
+    yield ("a file of another run", [edited_copy(tmp, "mixed", "summary.json", lambda t: t.replace(
+        '"run_id": "', '"run_id": "0', 1))], [str(tmp / "mixed"), "of different runs"])
+    yield ("an uncommitted folder", [edited_copy(tmp, "uncommitted", "run.json", None)],
+           [str(tmp / "uncommitted"), "no run.json", "did not finish committing"])
     yield ("a string gain", ["--batch", batch_copy(tmp)],
            [str(tmp / "batch" / "batch_summary.json"), "frame 1: 'gain' is 'high'", "expected a number or null"])
 
