@@ -218,6 +218,17 @@ TEST(CameraProfileFile, RefusesFiniteButAbsurdValues) {
       {ProfileText(srgb + "\"matrix\": [[1e-4, 0, 0], [0, 1e-4, 0], [0, 0, 1e-4]]"),
        "white (signal 1 in every channel) maps to XYZ (0.0001, 0.0001, 0.0001); expected a finite XYZ"},
       {ProfileText(lut_curve + kSrgbMatrix), "LUT channel R entry 1 is 1e+300; expected a linear value within 0 .. 10"},
+      // A negated matrix, or one row of it: the white's Y, X or Z below 0
+      // (the sRGB matrix's rows sum to the D65 white 0.9505, 1, 1.089).
+      {ProfileText(srgb + "\"matrix\": [[-0.4124, -0.3576, -0.1805], [-0.2126, -0.7152, -0.0722], "
+                          "[-0.0193, -0.1192, -0.9505]]"),
+       "white (signal 1 in every channel) maps to XYZ (-0.9505, -1, -1.089)"},
+      {ProfileText(srgb + "\"matrix\": [[-0.4124, -0.3576, -0.1805], [0.2126, 0.7152, 0.0722], "
+                          "[0.0193, 0.1192, 0.9505]]"),
+       "maps to XYZ (-0.9505, 1, 1.089); expected a finite XYZ with 0.01 <= Y <= 100 and 0 < X, Z <= 100"},
+      {ProfileText(srgb + "\"matrix\": [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], "
+                          "[-0.0193, -0.1192, -0.9505]]"),
+       "maps to XYZ (0.9505, 1, -1.089)"},
   };
   for (const auto& c : cases) {
     const std::string& text = c.first;

@@ -577,6 +577,21 @@ TEST_F(SceneCli, SaturatedPixelsAreAtFullScaleAndMasked) {
   EXPECT_LE(static_cast<double>(saturated), 0.03 * n);
 }
 
+// A profile whose matrix has a negated row rendered a black (or clipped)
+// image with exit 0: it is refused, naming the profile, and nothing is written.
+TEST_F(SceneCli, AProfileWithANegatedMatrixRowIsRefusedNamingIt) {
+  const std::string profile = Path("negated.json");
+  std::ofstream(profile) << R"({"format": "filmcolor-camera-profile", "version": 1, "illuminant": "D65",
+    "linearisation": {"curve": "srgb"},
+    "matrix": [[-0.4124, -0.3576, -0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]})";
+  EXPECT_EQ(Scene("neg", {"--width", "16", "--height", "16", "--camera", profile}), 1);
+  const std::string e = err_.str();
+  EXPECT_NE(e.find("--camera: " + profile + ": camera profile: white (signal 1 in every channel) maps to XYZ (-0.9505"),
+            std::string::npos)
+      << e;
+  EXPECT_EQ(FileCount("neg"), 0u);
+}
+
 TEST_F(SceneCli, WritesTheFilesTheAttributesAndASummary) {
   ASSERT_EQ(Scene("w", {"--width", "40", "--height", "30", "--seed", "12345678901234567890"}), 0) << err_.str();
   EXPECT_EQ(FileCount("w"), 4u);  // image.png, height.tiff, truth.h5 and run.json, whose run id truth.h5 records

@@ -99,16 +99,20 @@ double ConditionNumber(const Mat3& m) {
 }
 
 // The profile's white (signal 1 in every channel) must be a finite XYZ of
-// sensible size.
+// sensible size, and positive: the CIE 1931 colour-matching functions are
+// non-negative, so every real stimulus has X, Y, Z >= 0, and a matrix that
+// sends the white to a negative X or Z (a row negated, a sign lost) maps
+// every frame to colours no table holds.
 void RequireSensibleWhite(const CameraProfile& p) {
   const Vec3 white = SignalToXyz(p, {1.0, 1.0, 1.0});
   const bool ok = std::isfinite(white[0]) && std::isfinite(white[1]) && std::isfinite(white[2]) &&
-                  white[1] >= kMinProfileWhiteY && white[1] <= kMaxProfileWhiteXyz &&
-                  std::abs(white[0]) <= kMaxProfileWhiteXyz && std::abs(white[2]) <= kMaxProfileWhiteXyz;
+                  white[1] >= kMinProfileWhiteY && white[1] <= kMaxProfileWhiteXyz && white[0] > 0 &&
+                  white[0] <= kMaxProfileWhiteXyz && white[2] > 0 && white[2] <= kMaxProfileWhiteXyz;
   if (!ok)
     Refuse("white (signal 1 in every channel) maps to XYZ (" + Number(white[0]) + ", " + Number(white[1]) + ", " +
            Number(white[2]) + "); expected a finite XYZ with " + Number(kMinProfileWhiteY) + " <= Y <= " +
-           Number(kMaxProfileWhiteXyz) + " and |X|, |Z| <= " + Number(kMaxProfileWhiteXyz));
+           Number(kMaxProfileWhiteXyz) + " and 0 < X, Z <= " + Number(kMaxProfileWhiteXyz) +
+           " (a real white's X, Y, Z are positive; is a row of the matrix negated?)");
 }
 
 }  // namespace

@@ -85,7 +85,7 @@ inline constexpr std::size_t kMaxProfileLutEntries = 65536;
 // |entry| of M and N, and M's condition number (∞-norm: ‖M‖·‖M⁻¹‖).
 inline constexpr double kMaxProfileMatrixEntry = 1000;
 inline constexpr double kMaxProfileMatrixCondition = 1e6;
-// White (signal 1 in every channel) must map to 0.01 <= Y <= 100 and |X|, |Z| <= 100.
+// White (signal 1 in every channel) must map to 0.01 <= Y <= 100 and 0 < X, Z <= 100.
 inline constexpr double kMinProfileWhiteY = 0.01, kMaxProfileWhiteXyz = 100;
 
 // Throws QuantityError (quantity "camera profile") naming the first field that
