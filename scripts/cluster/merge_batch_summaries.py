@@ -67,6 +67,8 @@ def load_chunk(folder):
         if not p.exists():
             fail(f"{p} not found: that chunk did not finish (rerun it; expected invert --images ... --out {folder})")
     summary = read_json(js_path)
+    if not isinstance(summary, dict):
+        fail(f"{js_path}: holds {type(summary).__name__}, expected an object (an invert --images batch summary)")
     got = (summary.get("format"), summary.get("format_version"))
     if got != (BATCH_FORMAT, BATCH_FORMAT_VERSION):
         fail(f"{js_path}: format {got[0]!r} version {got[1]!r}, expected {BATCH_FORMAT!r} "

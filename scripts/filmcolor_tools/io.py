@@ -113,13 +113,15 @@ def load_invert_output(folder):
         fail(f"{result_path}: unreadable ({e})")
     check_result_format(result_path, attrs)
     summary = read_json(summary_path)
+    if not isinstance(summary, dict):
+        fail(f"{summary_path}: holds {type(summary).__name__}, expected an object (an invert summary.json)")
     for k in RESULT_DATASETS:
         if k not in result:
             fail(f"{result_path}: no '{k}' dataset (not an invert result; expected {', '.join(RESULT_DATASETS)})")
     check_result_maps(result_path, result)
     from .run_folder import run_folder_problem
     problem = run_folder_problem(folder, {"result.h5": attrs.get("run_id"),
-                                          "summary.json": summary.get("run_id") if isinstance(summary, dict) else None})
+                                          "summary.json": summary.get("run_id")})
     if problem:
         fail(problem)
     return InvertOutput(folder=folder, result=result, attrs=attrs, summary=summary)

@@ -64,6 +64,8 @@ def load_batch_summary(folder):
     if not path.exists():
         fail(f"{path} not found (expected the --out folder of invert --images)")
     summary = read_json(path)
+    if not isinstance(summary, dict):
+        fail(f"{path}: holds {type(summary).__name__}, expected an object (an invert --images batch summary)")
     got = (summary.get("format"), summary.get("format_version"))
     if got != (BATCH_FORMAT, BATCH_FORMAT_VERSION):
         fail(f"{path}: format {got[0]!r} version {got[1]!r}, expected {BATCH_FORMAT!r} version {BATCH_FORMAT_VERSION}")
@@ -93,7 +95,10 @@ def check_numbers(path, where, frame, keys):
         v = frame.get(key)
         if v is not None and not is_number(v):
             fail(f"{path}: {where}: '{key}' is {v!r}, expected a number or null")
-    for key, iv in (frame.get("intervals") or {}).items():
+    intervals = frame.get("intervals")
+    if intervals is not None and not isinstance(intervals, dict):
+        fail(f"{path}: {where}: 'intervals' is {intervals!r}, expected an object or null")
+    for key, iv in (intervals or {}).items():
         ends = iv.get("interval") if isinstance(iv, dict) else iv
         if ends is not None and not (isinstance(ends, list) and len(ends) == 2 and all(map(is_number, ends))):
             fail(f"{path}: {where}: the interval of '{key}' is {ends!r}, expected [lo, hi] numbers or null")
@@ -102,10 +107,11 @@ def check_numbers(path, where, frame, keys):
 def interval_of(frame_or_shared, key):
     """(lo, hi, open_lo, open_hi) of a global's interval, or None."""
     iv = (frame_or_shared.get("intervals") or {}).get(key)
-    if not iv or not iv.get("interval"):
-        return None
+    if not isinstance(iv, dict) or not iv.get("interval"):
+        return None  # load_batch_summary checked the ends are two numbers
     lo, hi = iv["interval"]
-    open_lo, open_hi = iv.get("interval_open") or (False, False)
+    ends_open = iv.get("interval_open")
+    open_lo, open_hi = ends_open if isinstance(ends_open, list) and len(ends_open) == 2 else (False, False)
     return lo, hi, bool(open_lo), bool(open_hi)
 
 

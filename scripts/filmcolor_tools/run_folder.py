@@ -64,7 +64,7 @@ def manifest_problem(folder, run_id=None, check_crc=True):
         return f"{folder / MANIFEST}: of run {m['run_id']}, expected run {run_id} (the folder holds another run)"
     for entry in m["files"]:
         name = entry.get("name") if isinstance(entry, dict) else None
-        if not isinstance(name, str) or "/" in name:
+        if not isinstance(name, str) or "/" in name or name in ("", ".", ".."):
             return f"{folder / MANIFEST}: a file entry without a plain name ({entry!r})"
         p = folder / name
         if not p.exists():
@@ -83,6 +83,9 @@ def run_folder_problem(folder, recorded, check_crc=True):
     ``recorded``: {file name: the run id it records, or None} for the files
     the reader has opened (``{"result.h5": attrs.get("run_id"), "summary.json": summary.get("run_id")}``).
     """
+    for name, rid in recorded.items():
+        if rid is not None and not isinstance(rid, str):
+            return f"{Path(folder) / name}: its run_id is {rid!r}, expected a string"
     ids = {name: rid for name, rid in recorded.items() if rid is not None}
     if not ids and not (Path(folder) / MANIFEST).exists():
         return None  # written before run ids
@@ -104,7 +107,12 @@ def batch_folder_problem(folder, summary):
     with its size; the CRC-32s are left to the per-frame report, as they read every file).
     """
     path = Path(folder) / "batch_summary.json"
-    frames = summary.get("frames") or []
+    if not isinstance(summary, dict) or not isinstance(summary.get("frames"), list):
+        return f"{path}: not a batch summary (expected an object with a 'frames' list)"
+    frames = summary["frames"]
+    for n, f in enumerate(frames, 1):
+        if not isinstance(f, dict):
+            return f"{path}: frame {n} is {f!r}, expected an object"
     pending = [f for f in frames if isinstance(f, dict) and f.get("status") == "pending"]
     if summary.get("complete") is not True or pending:
         return (f"{path}: the batch is incomplete ({len(pending)} of {len(frames)} frames pending): it was "

@@ -19,6 +19,7 @@ set(FILMCOLOR_FUZZ_TARGETS
   "recipe            lutgen_lib   400  recipe.dict"
   "camera_profile    filmcolor_io 1000 -"
   "image_list        invert_lib   1000 -"
+  "colour_chart      filmcolor_io 300  csv.dict"
 )
 
 # Seed tables, made by lutgen in the build (like the invert tests' fixture
