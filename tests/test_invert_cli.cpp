@@ -860,6 +860,29 @@ TEST_F(InvertCli, NoFreeSpaceIsFoundBeforeTheFirstWriteAndLeavesTheFolderAsItWas
   EXPECT_FALSE(fs::exists(out));  // the folder it created goes again
 }
 
+// The same on a real file system too small for the outputs: a 64 KiB tmpfs
+// (mounting needs root; elsewhere the test hook above is the check).
+TEST_F(InvertCli, ASmallFileSystemIsRefusedByItsRealFreeSpace) {
+  if (::geteuid() != 0) GTEST_SKIP() << "mounting a small tmpfs needs root; the free-space hook test covers the rule";
+  const Scene s = Render(64, 64, NAN, NAN, 1.0, 13);
+  WriteRgbPng(dir_ / "img.png", s.image);
+  const std::string out = dir_ / "small";
+  fs::create_directory(out);
+  if (::mount("tmpfs", out.c_str(), "tmpfs", 0, "size=64k") != 0) GTEST_SKIP() << "cannot mount a tmpfs here";
+  auto args = Base(dir_ / "img.png");
+  args[5] = out;
+  args.insert(args.end(), {"--mode", "free", "--gain", "1"});
+  const int code = Run(args);
+  std::vector<std::string> left;
+  for (const auto& e : fs::directory_iterator(out)) left.push_back(e.path().filename().string());
+  ::umount(out.c_str());
+  EXPECT_EQ(code, 1);
+  const std::string e = err_.str();
+  EXPECT_NE(e.find("--out: the folder '" + out + "' has "), std::string::npos) << e;
+  EXPECT_NE(e.find("bytes free, the output needs about"), std::string::npos) << e;
+  EXPECT_TRUE(left.empty()) << left.size() << " files left, e.g. " << left.front();
+}
+
 TEST_F(InvertCli, AReadOnlyOutIsFoundBeforeTheComputation) {
   const Scene s = Render(16, 12, NAN, NAN, 1.0, 13);
   WriteRgbPng(dir_ / "img.png", s.image);
