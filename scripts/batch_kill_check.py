@@ -17,6 +17,8 @@ send itself SIGNAL the N-th time it passes POINT:
   accepts;
 - the same with ``--shared-globals`` (killed after 2 frames; the resume fits the shared globals again and keeps
   the 2 frames, whose globals are the new fit's);
+- a single run killed by SIGKILL after its renames but before its run.json: the report refuses the folder ("no
+  run.json"), and the next run into it replaces the dead run's lock and commits the folder whole;
 - a resume under another command line, and a resume of a folder holding no batch, are refused;
 - a finished batch whose frame folder was then overwritten by another run is refused by ``scripts/report --batch``.
 
@@ -195,6 +197,33 @@ class Checker:
         self.check_interrupted(tag, out, 2, signal.SIGTERM)
         self.check_resumed(tag, out, reference, 2, "--shared-globals")
 
+    def single_kill(self, reference):
+        """One run killed by SIGKILL after all its renames, before run.json, over an earlier run's folder."""
+        tag = "a single run killed by SIGKILL before its run.json"
+        print(tag)
+        frame1 = json.loads((reference / "batch_summary.json").read_text())["frames"][0]
+        out = self.tmp / "single_kill"
+        shutil.copytree(reference / frame1["folder"], out)
+        single = [self.a.invert, "--image", frame1["image"], "--table", self.base[4], "--out", out, "--quicklooks",
+                  "none", "--quiet", "--threads", "1"]
+        import os
+        p = subprocess.run([str(c) for c in single], capture_output=True, text=True,
+                           env={**os.environ, "FILMCOLOR_TEST_KILL_AT": "before_manifest:1:KILL"})
+        if p.returncode != -signal.SIGKILL:
+            self.fail(f"{tag}: exit {p.returncode}, expected death by SIGKILL; {p.stderr.strip()!r}")
+            return
+        if (out / "run.json").exists() or not (out / "run.lock").exists():
+            self.fail(f"{tag}: run.json {(out / 'run.json').exists()}, run.lock {(out / 'run.lock').exists()}; "
+                      f"expected no run.json and the dead run's lock")
+        self.expect_refused(f"{tag}: report", self.report(out, "--lutgen", self.a.lutgen), "no run.json")
+        # The next run replaces the dead run's lock and commits the folder whole.
+        p = subprocess.run([str(c) for c in single], capture_output=True, text=True)
+        summary = json.loads((out / "summary.json").read_text())
+        problem = manifest_problem(out, summary.get("run_id"))
+        if p.returncode != 0 or problem or (out / "run.lock").exists():
+            self.fail(f"{tag}: the next run: exit {p.returncode} ({p.stderr.strip()!r}), folder {problem}, lock "
+                      f"{(out / 'run.lock').exists()}")
+
     def refusals(self, reference):
         print("refused resumes and a frame folder overwritten after its batch")
         out = self.tmp / "refusals"
@@ -231,6 +260,7 @@ def main():
         c.batch_kills(reference)
         c.commit_kill(reference)
         c.shared_kill()
+        c.single_kill(reference)
         c.refusals(reference)
         errors = c.errors
     except ToolError as e:
