@@ -179,8 +179,10 @@ using BatchObserver = std::function<void(const BatchProgress&)>;
 // (invert/batch_io.h) there before the first frame and after each.  Throws
 // InputError when the batch itself cannot run (the table or the CIE data
 // unreadable, no frames, options that do not go with shared globals, a
-// resume of a folder that holds no batch of this command line); then
-// nothing is written.  The test hook KillPoint("batch_frame_done") is passed
+// resume of a folder that holds no batch of this command line); these are
+// found before the first summary is written, so nothing is.  A later failure
+// of the batch as a whole (the shared fit) leaves the summary with its rows
+// pending.  The test hook KillPoint("batch_frame_done") is passed
 // after each frame's summary is written.
 BatchResult InvertBatch(const std::vector<BatchFrame>& frames, const BatchOptions& options,
                         const BatchObserver& on_progress = {});

@@ -868,6 +868,7 @@ void WriteInversionOutputs(InversionResult& r, const InversionOptions& o, const 
   // The folder's commit (common/io/run_manifest.h): the earlier run's
   // manifest goes first, so that from the first rename on the folder reads
   // as uncommitted, and this run's is written after the last.
+  KillPoint("before_commit");
   WithdrawRunManifest(dir);
   staged.CommitAll(stale);
   KillPoint("before_manifest");

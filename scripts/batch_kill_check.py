@@ -17,6 +17,9 @@ send itself SIGNAL the N-th time it passes POINT:
   accepts;
 - the same with ``--shared-globals`` (killed after 2 frames; the resume fits the shared globals again and keeps
   the 2 frames, whose globals are the new fit's);
+- a single run stopped by SIGINT and by SIGTERM with every output written under its temporary name (the
+  quick-looks too) but nothing committed: it ends by that signal, and the earlier run's folder is byte for byte as
+  it was, with no temporary and no lock;
 - a single run killed by SIGKILL after its renames but before its run.json: the report refuses the folder ("no
   run.json"), and the next run into it replaces the dead run's lock and commits the folder whole;
 - a resume under another command line, and a resume of a folder holding no batch, are refused;
@@ -224,6 +227,32 @@ class Checker:
             self.fail(f"{tag}: the next run: exit {p.returncode} ({p.stderr.strip()!r}), folder {problem}, lock "
                       f"{(out / 'run.lock').exists()}")
 
+    def single_interrupts(self, reference):
+        """SIGINT and SIGTERM alike: a run stopped with its outputs written but not committed leaves the earlier
+        run's folder exactly as it was, and no temporary or lock."""
+        frame1 = json.loads((reference / "batch_summary.json").read_text())["frames"][0]
+        import os
+        for sig in ("INT", "TERM"):
+            tag = f"a single run stopped by SIG{sig} before its commit"
+            print(tag)
+            out = self.tmp / f"single_{sig}"
+            shutil.copytree(reference / frame1["folder"], out)
+            before = {p.name: p.read_bytes() for p in out.iterdir()}
+            p = subprocess.run([str(c) for c in [self.a.invert, "--image", frame1["image"], "--table", self.base[4],
+                                                 "--out", out, "--quicklooks", "all", "--quiet", "--threads", "1"]],
+                               capture_output=True, text=True,
+                               env={**os.environ, "FILMCOLOR_TEST_KILL_AT": f"before_commit:1:{sig}"})
+            signum = getattr(signal, f"SIG{sig}")
+            if p.returncode != -signum:
+                self.fail(f"{tag}: exit {p.returncode}, expected death by SIG{sig}; {p.stderr.strip()!r}")
+                continue
+            after = {p.name: p.read_bytes() for p in out.iterdir()}
+            if after != before:
+                changed = sorted(set(before) ^ set(after) | {k for k in before if after.get(k) != before[k]})
+                self.fail(f"{tag}: the earlier run's folder changed: {changed}")
+            if manifest_problem(out, frame1["run_id"]):
+                self.fail(f"{tag}: {manifest_problem(out, frame1['run_id'])}")
+
     def refusals(self, reference):
         print("refused resumes and a frame folder overwritten after its batch")
         out = self.tmp / "refusals"
@@ -261,6 +290,7 @@ def main():
         c.commit_kill(reference)
         c.shared_kill()
         c.single_kill(reference)
+        c.single_interrupts(reference)
         c.refusals(reference)
         errors = c.errors
     except ToolError as e:

@@ -237,9 +237,9 @@ void AtomicOutput::Commit() {
 
 void AtomicOutput::SyncTemporary() {
   if (in_place_) return;
-  ++g_file_syncs;
   std::error_code ec;
   if (!std::filesystem::exists(temp_path_, ec)) return;  // the rename says so
+  ++g_file_syncs;
   const std::string error = SyncPath(temp_path_, O_RDONLY);
   if (!error.empty())
     throw InputError(option_ + " " + final_path_ + ": cannot flush the temporary file '" + temp_path_ +
@@ -362,7 +362,10 @@ OutputFolderGuard::OutputFolderGuard(std::string dir, const std::string& option)
   if (ec || (!created && !fs::is_directory(dir_, ec)))
     throw InputError(option + ": cannot create the folder '" + dir_ + "'" + (ec ? ": " + ec.message() : ""));
   created_ = created;
-  if (created_) SyncFolder(parent.string());
+  if (created_)
+    SyncFolder(parent.string());
+  else
+    RequireWritableFolder(dir_, option);  // the other run's folder: checked as any existing one
 }
 
 OutputFolderGuard::~OutputFolderGuard() {

@@ -9,6 +9,8 @@
 // makes the N-th pass (1-based, counted over the whole process) through
 // KillPoint("POINT") raise SIGNAL (KILL, the default, TERM, INT or HUP) on
 // the process itself.  The points (docs/validation.md, "Kills"):
+//   before_commit      invert: every output of the run written under its
+//                      temporary name, nothing of the folder changed yet
 //   batch_frame_done   after a batch frame's outputs and the batch summary
 //                      describing it were committed
 //   commit_rename      after each rename of a staged output into place (before
