@@ -28,6 +28,7 @@
 #include "common/io/camera_profile_io.h"
 #include "common/io/cie_files.h"
 #include "common/io/colour_chart_io.h"
+#include "common/io/run_manifest.h"
 #include "common/core/errors.h"
 #include "common/core/text.h"
 #include "common/optics/facet_model.h"
@@ -654,7 +655,9 @@ void CheckScenePaths(const SceneCli& c) {
   } else {
     const SceneFilePaths files = SceneFiles(c.out);
     paths.Output("--out", files.image).Output("--out", files.height).Output("--out", files.truth);
+    paths.Output("--out", (std::filesystem::path(c.out) / kRunManifestName).string());
   }
+  paths.Output("--out", (std::filesystem::path(c.out) / kRunLockName).string());
   AddModelInputs(c.model, paths);
   paths.Check();
 }

@@ -590,6 +590,13 @@ TEST_F(SceneCli, AProfileWithANegatedMatrixRowIsRefusedNamingIt) {
             std::string::npos)
       << e;
   EXPECT_EQ(FileCount("neg"), 0u);
+  // A profile that is the folder's own run.json (an output the run replaces) is refused before any work.
+  fs::create_directories(dir_ / "own");
+  const std::string manifest = Path("own/run.json");
+  std::ofstream(manifest) << "{}";
+  EXPECT_EQ(Scene("own", {"--width", "16", "--height", "16", "--camera", manifest}), 1);
+  EXPECT_NE(err_.str().find("is the input --camera '" + manifest + "'"), std::string::npos) << err_.str();
+  EXPECT_EQ(FileBytes(manifest), "{}");
 }
 
 TEST_F(SceneCli, WritesTheFilesTheAttributesAndASummary) {
