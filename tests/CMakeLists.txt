@@ -139,11 +139,12 @@ add_test(NAME batch_kills_and_resume
 set_tests_properties(batch_kills_and_resume PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 # The report's readers fuzzed (scripts/report_readers_fuzz.py): deterministic mutations of a real run's and a real
 # batch's summary.json, run.json and batch_summary.json fed to the readers in process; each is read or refused in
-# one line, never a traceback.
-add_test(NAME fuzz_replay_report_readers
+# one line, never a traceback.  Labelled fuzz, but not named fuzz_replay_*: scripts/sanitize.sh --quick runs
+# those in a build that has no invert.
+add_test(NAME report_readers_fuzz
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/report_readers_fuzz.py
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert> --mutations 300)
-set_tests_properties(fuzz_replay_report_readers PROPERTIES TIMEOUT 300 LABELS fuzz ENVIRONMENT ${FILMCOLOR_TEST_ENV})
+set_tests_properties(report_readers_fuzz PROPERTIES TIMEOUT 300 LABELS fuzz ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 
 # Which hypothesis do the data favour (scripts/model_comparison, Debian's python3
 # with numpy, matplotlib, h5py, PIL): the --quick study (96 x 96 V-groove and
