@@ -11,6 +11,7 @@
 #include "common/io/hdf5_util.h"
 #include "common/io/hdf5_writer.h"
 #include "common/io/image_io.h"
+#include "common/io/run_manifest.h"
 #include "common/io/truth_io.h"
 
 namespace filmcolor {
@@ -22,7 +23,7 @@ SceneFilePaths SceneFiles(const std::string& dir) {
 }
 
 void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProvenance& provenance,
-                     const std::string& dir, const std::string& option) {
+                     const std::string& dir, const std::string& option, const std::string& run_id) {
   if (dir.empty()) throw InputError(option + ": an output folder is required");
   OutputFolderGuard folder(dir, option);
   StagedOutputs staged;  // the three files appear together or not at all
@@ -32,11 +33,15 @@ void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProve
   if (scene.flat_frame.width > 0) WriteRgbPng(staged.Stage(files.flat, option), scene.flat_frame, option);
   if (scene.dark_frame.width > 0) WriteRgbPng(staged.Stage(files.dark, option), scene.dark_frame, option);
   WriteSceneTruthHdf5(scene, o, provenance, staged.Stage(files.truth, option), option);
-  staged.CommitAll();
+  // One unit for readers (common/io/run_manifest.h): the earlier manifest
+  // withdrawn before the renames, this run's written after them.
+  if (!run_id.empty()) WithdrawRunManifest(dir);
   // A flat and dark of an earlier scene in the folder would not match this one.
-  std::error_code ignored;
-  if (scene.flat_frame.width == 0) std::filesystem::remove(files.flat, ignored);
-  if (scene.dark_frame.width == 0) std::filesystem::remove(files.dark, ignored);
+  std::vector<std::string> stale;
+  if (scene.flat_frame.width == 0) stale.push_back(files.flat);
+  if (scene.dark_frame.width == 0) stale.push_back(files.dark);
+  staged.CommitAll(stale);
+  if (!run_id.empty()) WriteRunManifest(dir, run_id, "lutgen scene", staged.committed());
   folder.Keep();
 }
 

@@ -24,6 +24,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_stencil:filmcolor_core"
   "test_statistics:filmcolor_core"
   "test_input_file:filmcolor_core"
+  "test_run_folder:filmcolor_io"
   "test_huge_pages:filmcolor_cli"
   "test_colour:filmcolor_colour"
   "test_ciede2000:filmcolor_colour"
@@ -129,6 +130,23 @@ add_test(NAME report_refuses_damaged_outputs
                  --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
                  --report ${CMAKE_SOURCE_DIR}/scripts/report)
 set_tests_properties(report_refuses_damaged_outputs PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
+# Kills at chosen points (the test hook FILMCOLOR_TEST_KILL_AT): a batch killed by SIGKILL, SIGTERM and SIGINT
+# after 1, 2 and 3 of 4 frames, and by SIGKILL inside a frame's commit, leaves a folder whose summary marks the
+# rest pending and whose finished frames are the runs their rows name; the report refuses it; --resume finishes
+# it with the uninterrupted batch's maps and rows (also with --shared-globals); bad resumes are refused.
+add_test(NAME batch_kills_and_resume
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/batch_kill_check.py
+                 --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert>
+                 --report ${CMAKE_SOURCE_DIR}/scripts/report)
+set_tests_properties(batch_kills_and_resume PROPERTIES TIMEOUT 300 ENVIRONMENT ${FILMCOLOR_TEST_ENV})
+# The report's readers fuzzed (scripts/report_readers_fuzz.py): deterministic mutations of a real run's and a real
+# batch's summary.json, run.json and batch_summary.json fed to the readers in process; each is read or refused in
+# one line, never a traceback.  Labelled fuzz, but not named fuzz_replay_*: scripts/sanitize.sh --quick runs
+# those in a build that has no invert.
+add_test(NAME report_readers_fuzz
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/report_readers_fuzz.py
+                 --lutgen $<TARGET_FILE:lutgen> --invert $<TARGET_FILE:invert> --mutations 300)
+set_tests_properties(report_readers_fuzz PROPERTIES TIMEOUT 300 LABELS fuzz ENVIRONMENT ${FILMCOLOR_TEST_ENV})
 
 # Which hypothesis do the data favour (scripts/model_comparison, Debian's python3
 # with numpy, matplotlib, h5py, PIL): the --quick study (96 x 96 V-groove and

@@ -24,6 +24,7 @@
 #include "common/optics/facet_model.h"
 #include "common/io/image_io.h"
 #include "common/io/material_file.h"
+#include "common/io/run_manifest.h"
 #include "common/optics/material.h"
 #include "lutgen/scene.h"
 #include "lutgen/scene_io.h"
@@ -576,9 +577,38 @@ TEST_F(SceneCli, SaturatedPixelsAreAtFullScaleAndMasked) {
   EXPECT_LE(static_cast<double>(saturated), 0.03 * n);
 }
 
+// A profile whose matrix has a negated row rendered a black (or clipped)
+// image with exit 0: it is refused, naming the profile, and nothing is written.
+TEST_F(SceneCli, AProfileWithANegatedMatrixRowIsRefusedNamingIt) {
+  const std::string profile = Path("negated.json");
+  std::ofstream(profile) << R"({"format": "filmcolor-camera-profile", "version": 1, "illuminant": "D65",
+    "linearisation": {"curve": "srgb"},
+    "matrix": [[-0.4124, -0.3576, -0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]})";
+  EXPECT_EQ(Scene("neg", {"--width", "16", "--height", "16", "--camera", profile}), 1);
+  const std::string e = err_.str();
+  EXPECT_NE(e.find("--camera: " + profile + ": camera profile: white (signal 1 in every channel) maps to XYZ (-0.9505"),
+            std::string::npos)
+      << e;
+  EXPECT_EQ(FileCount("neg"), 0u);
+  // A profile that is the folder's own run.json (an output the run replaces) is refused before any work.
+  fs::create_directories(dir_ / "own");
+  const std::string manifest = Path("own/run.json");
+  std::ofstream(manifest) << "{}";
+  EXPECT_EQ(Scene("own", {"--width", "16", "--height", "16", "--camera", manifest}), 1);
+  EXPECT_NE(err_.str().find("is the input --camera '" + manifest + "'"), std::string::npos) << err_.str();
+  EXPECT_EQ(FileBytes(manifest), "{}");
+}
+
 TEST_F(SceneCli, WritesTheFilesTheAttributesAndASummary) {
   ASSERT_EQ(Scene("w", {"--width", "40", "--height", "30", "--seed", "12345678901234567890"}), 0) << err_.str();
-  EXPECT_EQ(FileCount("w"), 3u);
+  EXPECT_EQ(FileCount("w"), 4u);  // image.png, height.tiff, truth.h5 and run.json, whose run id truth.h5 records
+  {
+    const std::optional<RunManifest> m = ReadRunManifest(Path("w"));
+    ASSERT_TRUE(m);
+    EXPECT_EQ(m->files.size(), 3u);
+    EXPECT_EQ(Truth("w").text_attrs.at("run_id"), m->run_id);
+    EXPECT_EQ(RunFolderDisagreement(Path("w"), m->run_id), "");
+  }
   const RgbImage image = Image("w");
   EXPECT_EQ(image.width, 40);
   EXPECT_EQ(image.height, 30);
@@ -734,7 +764,7 @@ TEST_F(SceneCli, OutCreatesItsFolderAndAFailedRunLeavesTheEarlierScene) {
   std::vector<std::string> args = small;
   args.insert(args.end(), {"--out", Path("new")});
   ASSERT_EQ(RunLutgen(args, out_, err_), 0) << err_.str();
-  EXPECT_EQ(FileCount("new"), 3u);
+  EXPECT_EQ(FileCount("new"), 4u);
   const SceneTruth before = Truth("new");
   // A failure the render finds (the cutoff margin leaves no tilt), after the folder exists.
   args = small;
@@ -744,7 +774,7 @@ TEST_F(SceneCli, OutCreatesItsFolderAndAFailedRunLeavesTheEarlierScene) {
   args = small;
   args.insert(args.end(), {"--out", Path("new"), "--cutoff-margin", "11", "--seed", "9"});
   EXPECT_NE(RunLutgen(args, out_, err_), 0);
-  EXPECT_EQ(FileCount("new"), 3u);
+  EXPECT_EQ(FileCount("new"), 4u);
   ExpectSameTruth(before, Truth("new"));
 }
 

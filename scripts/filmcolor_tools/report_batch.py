@@ -4,7 +4,10 @@
 ``invert --images LIST --out DIR``, or merged from chunks by
 ``scripts/cluster/merge_batch_summaries.py``; format in
 docs/file-formats.md, "Batch files") and writes ``DIR/batch_report.html``
-(atomically, the figure embedded as a data URI, no network):
+(atomically, the figure embedded as a data URI, no network). A batch that
+is not finished (rows pending: interrupted, or still running) or whose ok
+rows' folders are not the runs the rows name is refused
+(``run_folder.batch_folder_problem``). The page shows:
 
 * the batch: table, command line, frames ok and failed, per-frame or shared
   globals, schedule and times; with ``--shared-globals`` the shared D0, α, g
@@ -31,9 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from .io import fail, read_json, write_text_atomically
+from .run_folder import batch_folder_problem
 from .plots import matplotlib, plt
 
-BATCH_FORMAT, BATCH_FORMAT_VERSION = "filmcolor-batch-summary", 1
+BATCH_FORMAT, BATCH_FORMAT_VERSION = "filmcolor-batch-summary", 2
 # The globals of a frame: (JSON key, CSV interval columns, label, unit).
 GLOBALS = (("d0_nm", ("d0_lo_nm", "d0_hi_nm"), "D0", "nm"),
            ("roughness", ("roughness_lo", "roughness_hi"), "α", ""),
@@ -60,6 +64,8 @@ def load_batch_summary(folder):
     if not path.exists():
         fail(f"{path} not found (expected the --out folder of invert --images)")
     summary = read_json(path)
+    if not isinstance(summary, dict):
+        fail(f"{path}: holds {type(summary).__name__}, expected an object (an invert --images batch summary)")
     got = (summary.get("format"), summary.get("format_version"))
     if got != (BATCH_FORMAT, BATCH_FORMAT_VERSION):
         fail(f"{path}: format {got[0]!r} version {got[1]!r}, expected {BATCH_FORMAT!r} version {BATCH_FORMAT_VERSION}")
@@ -71,6 +77,9 @@ def load_batch_summary(folder):
                       shown + ["frame", "valid_fraction", "mean_delta_e00", "median_delta_e00", "seconds"])
     if summary.get("shared_globals") is not None:
         check_numbers(path, "shared_globals", summary["shared_globals"], shown)
+    problem = batch_folder_problem(folder, summary)
+    if problem:
+        fail(problem)
     return summary
 
 
@@ -86,7 +95,10 @@ def check_numbers(path, where, frame, keys):
         v = frame.get(key)
         if v is not None and not is_number(v):
             fail(f"{path}: {where}: '{key}' is {v!r}, expected a number or null")
-    for key, iv in (frame.get("intervals") or {}).items():
+    intervals = frame.get("intervals")
+    if intervals is not None and not isinstance(intervals, dict):
+        fail(f"{path}: {where}: 'intervals' is {intervals!r}, expected an object or null")
+    for key, iv in (intervals or {}).items():
         ends = iv.get("interval") if isinstance(iv, dict) else iv
         if ends is not None and not (isinstance(ends, list) and len(ends) == 2 and all(map(is_number, ends))):
             fail(f"{path}: {where}: the interval of '{key}' is {ends!r}, expected [lo, hi] numbers or null")
@@ -95,10 +107,11 @@ def check_numbers(path, where, frame, keys):
 def interval_of(frame_or_shared, key):
     """(lo, hi, open_lo, open_hi) of a global's interval, or None."""
     iv = (frame_or_shared.get("intervals") or {}).get(key)
-    if not iv or not iv.get("interval"):
-        return None
+    if not isinstance(iv, dict) or not iv.get("interval"):
+        return None  # load_batch_summary checked the ends are two numbers
     lo, hi = iv["interval"]
-    open_lo, open_hi = iv.get("interval_open") or (False, False)
+    ends_open = iv.get("interval_open")
+    open_lo, open_hi = ends_open if isinstance(ends_open, list) and len(ends_open) == 2 else (False, False)
     return lo, hi, bool(open_lo), bool(open_hi)
 
 
