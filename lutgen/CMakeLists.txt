@@ -1,6 +1,7 @@
 # The scene renderer (synthetic microscope images with their truth), the
 # chromaticity chart, grid specs and the app; a thin main.
-add_library(lutgen_lib chart.cpp chart_scene.cpp grid_spec.cpp lutgen_app.cpp scene.cpp scene_io.cpp)
+add_library(lutgen_lib chart.cpp chart_scene.cpp grid_spec.cpp lutgen_app.cpp scene.cpp scene_io.cpp
+            scene_mixing.cpp)
 target_link_libraries(lutgen_lib PUBLIC filmcolor
                       PRIVATE filmcolor_warnings CLI11::CLI11 nlohmann_json::nlohmann_json filmcolor_hdf5 filmcolor_opencv)
 # The program proper is lutgen-core; `lutgen` is the launcher users run, which

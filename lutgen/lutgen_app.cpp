@@ -418,6 +418,7 @@ struct SceneCli {
   std::string out;
   std::string model_name = "vgroove";
   std::string tilt_distribution_name = "mixture";
+  std::string defocus_psf_name = "disc";  // --defocus-psf (scene_mixing.h)
   int threads = 0;
   bool quiet = false;
   FlagsByQuantity flags;  // the scene's checked quantities by flag (scene_quantity)
@@ -532,6 +533,22 @@ void AddSceneOptions(CLI::App* app, SceneCli& c) {
                             "Departure: share of grains whose boundary pixels are darkened (mask 7 in the truth)"));
   c.film_only.push_back(add("--boundary-factor", s.boundary_factor, Q::kBoundaryFactor,
                             "Radiance factor of those boundary pixels"));
+  // Step 7 of scene.h (scene_mixing.h): mixed pixels and a turned specimen.
+  c.film_only.push_back(add("--defocus", s.mixing.defocus_px, Q::kDefocus,
+                            "Departure: blur the radiance by a PSF of this radius in px (disc radius or Gaussian SD; "
+                            "0 = in focus)"));
+  c.film_only.push_back(app->add_option("--defocus-psf", c.defocus_psf_name, "The defocus PSF: disc or gaussian")
+                            ->capture_default_str());
+  c.film_only.push_back(app->add_flag("--bayer", s.mixing.bayer,
+                                      "Departure: sample the linear signal on an RGGB mosaic and demosaic it "
+                                      "bilinearly"));
+  c.film_only.push_back(add("--jpeg-quality", s.mixing.jpeg_quality, Q::kJpegQuality,
+                            "Departure: pass the 8-bit image through JPEG 4:2:0 at this quality (1-100; 0 = none)"));
+  c.film_only.push_back(add("--specimen-tilt", s.mixing.specimen_tilt_deg, Q::kSpecimenTilt,
+                            "Departure: turn the whole specimen so its macro normal leans by this many deg"));
+  c.film_only.push_back(add("--specimen-tilt-direction", s.mixing.specimen_tilt_direction_deg,
+                            Q::kSpecimenTiltDirection,
+                            "Azimuth the macro normal leans towards, in deg (0: +x, the facets' tilt plane; 90: +y)"));
   for (CLI::Option* option : c.film_only) chart_flag->excludes(option);
   add("--saturate-level", s.saturate_level, Q::kSaturateLevel, "Their largest linear channel, in units of full scale");
   add("--max-memory", s.max_memory_gib, Q::kMaxMemory, "Refuse scenes needing more memory than this (GiB)");
@@ -673,6 +690,7 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
   }
   c.scene.model = ParseSceneModel(c.model_name, "--model");
   c.scene.tilt_distribution = ParseTiltDistribution(c.tilt_distribution_name, "--tilt-distribution");
+  c.scene.mixing.defocus_psf = ParseDefocusPsf(c.defocus_psf_name, "--defocus-psf");
   WithFlagNames(c.flags, [&] { ValidateSceneOptions(c.scene); });
   const SceneOptions& s = c.scene;
 

@@ -332,7 +332,8 @@ TiltBounds GrainTiltBounds(const FacetFilmModel& model, const SceneOptions& o) {
 // Step 1: the macro height field, its stencil tilt and the quantised height map.
 void RenderSurface(const SceneOptions& o, SerialRandom& rng, Scene& scene) {
   const std::size_t n = PixelCount(o.width, o.height);
-  const std::vector<double> h_nm = MacroHeightNm(o, rng, scene.stats);
+  std::vector<double> h_nm = MacroHeightNm(o, rng, scene.stats);
+  TiltSpecimenHeights(o.mixing, o.width, o.height, o.pixel_size_nm, h_nm);  // step 7: a turned specimen
   scene.macro_tilt_deg = StencilTiltDeg(o.width, o.height, h_nm, o.pixel_size_nm);
   scene.macro_height_um.resize(n);
   scene.height_um.resize(n);
@@ -528,14 +529,16 @@ SceneColours RenderColours(const FacetFilmModel& model, const SceneOptions& o, c
   if (o.model == SceneModel::kVGroove && o.d0_gradient_nm == 0 && o.tilt_ramp_deg == 0) {
     const std::size_t G = grain_theta.size();
     colours.grain_xyz.resize(G);
+    const SpecimenTilt tilt = MakeSpecimenTilt(o.mixing, model);  // step 7: the Airy and lobe angles
 #pragma omp parallel
     {
       std::vector<double> R(n_lambda);
 #pragma omp for schedule(dynamic, 256)
       for (long long kl = 0; kl < static_cast<long long>(G); ++kl) {
         const std::size_t k = static_cast<std::size_t>(kl);
-        model.Reflectance(grain_D[k], grain_theta[k], R.data());
-        colours.grain_xyz[k] = model.ReflectanceToXyzScaled(R.data(), LobeWeight(grain_theta[k], o.roughness));
+        const FacetAngles angles = TiltedFacetAngles(tilt, grain_theta[k]);
+        model.Reflectance(grain_D[k], angles.airy_rad, R.data());
+        colours.grain_xyz[k] = model.ReflectanceToXyzScaled(R.data(), LobeWeight(angles.lobe_rad, o.roughness));
         if (progress) progress->Add(1);
       }
     }
@@ -655,7 +658,7 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3
   };
   const auto outlier = [&](std::size_t i) { return (!dust.empty() && !std::isnan(dust[i])) || boundary(i); };
   const double r_corner2 = 0.25 * (static_cast<double>(W) * W + static_cast<double>(H) * H);
-  const auto radiance = [&](std::size_t i) -> Vec3 {
+  const auto radiance_in_focus = [&](std::size_t i) -> Vec3 {
     Vec3 xyz = colours.OfPixel(i, scene.grain_id[i]);
     if (!dust.empty() && !std::isnan(dust[i]))
       for (int c = 0; c < 3; ++c) xyz[static_cast<std::size_t>(c)] = dust[i] * white[static_cast<std::size_t>(c)];
@@ -670,6 +673,21 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3
       for (double& v : xyz) v *= f;
     }
     return xyz;
+  };
+  // Step 7: the radiance through a defocused objective ([y][x][3]; empty in focus).
+  std::vector<float> defocused;
+  if (o.mixing.defocus_px > 0) {
+    defocused.resize(3 * n);
+#pragma omp parallel for schedule(static)
+    for (long long il = 0; il < static_cast<long long>(n); ++il) {
+      const Vec3 xyz = radiance_in_focus(static_cast<std::size_t>(il));
+      for (std::size_t c = 0; c < 3; ++c) defocused[3 * static_cast<std::size_t>(il) + c] = static_cast<float>(xyz[c]);
+    }
+    defocused = DefocusRadiance(MakeDefocusKernel(o.mixing.defocus_psf, o.mixing.defocus_px), W, H, defocused);
+  }
+  const auto radiance = [&](std::size_t i) -> Vec3 {
+    if (defocused.empty()) return radiance_in_focus(i);
+    return {defocused[3 * i], defocused[3 * i + 1], defocused[3 * i + 2]};
   };
   // The brightest fraction by Y: threshold at the k-th largest Y.
   double saturate_threshold = std::numeric_limits<double>::infinity();
@@ -695,19 +713,33 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3
   const CameraEncoder camera(o.camera);
   const double to_image = 1.0 / (100.0 * o.gain);  // XYZ_image = XYZ / (100 g)
   long long not_inverted = 0;  // root-polynomial profiles: Newton's method did not converge
-#pragma omp parallel for schedule(static) reduction(+ : not_inverted)
-  for (long long il = 0; il < static_cast<long long>(n); ++il) {
-    const std::size_t i = static_cast<std::size_t>(il);
+  // The camera's linear signal of pixel i (the truth colour recorded).
+  const auto camera_linear = [&](std::size_t i, long long& failures) {
     Vec3 xyz = radiance(i);
     for (int c = 0; c < 3; ++c) scene.xyz_model[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(xyz[c]);
     bool converged = true;
     Vec3 linear = camera.Linear({xyz[0] * to_image, xyz[1] * to_image, xyz[2] * to_image}, &converged);
-    not_inverted += converged ? 0 : 1;
+    failures += converged ? 0 : 1;
     if (static_cast<double>(static_cast<float>(xyz[1])) >= saturate_threshold) {
       const double top = std::max({linear[0], linear[1], linear[2]});
       if (top > 0)
         for (double& v : linear) v *= o.saturate_level / top;
     }
+    return linear;
+  };
+  // Step 7: the linear signal through the RGGB mosaic and its demosaicing.
+  std::vector<Vec3> demosaiced;
+  if (o.mixing.bayer) {
+    demosaiced.resize(n);
+#pragma omp parallel for schedule(static) reduction(+ : not_inverted)
+    for (long long il = 0; il < static_cast<long long>(n); ++il)
+      demosaiced[static_cast<std::size_t>(il)] = camera_linear(static_cast<std::size_t>(il), not_inverted);
+    BayerMosaicDemosaic(W, H, demosaiced);
+  }
+#pragma omp parallel for schedule(static) reduction(+ : not_inverted)
+  for (long long il = 0; il < static_cast<long long>(n); ++il) {
+    const std::size_t i = static_cast<std::size_t>(il);
+    const Vec3 linear = demosaiced.empty() ? camera_linear(i, not_inverted) : demosaiced[i];
     bool saturated = false;
     for (int c = 0; c < 3; ++c) {
       // Negative (out-of-gamut) linear values clip before encoding; values
@@ -725,6 +757,19 @@ void RenderCamera(const SceneOptions& o, const SceneColours& colours, const Vec3
                     : outlier(i)  ? kSceneMaskOutlier
                                   : kSceneMaskValid;
   }
+  // Step 7: the frame through JPEG 4:2:0; a pixel it drives to full scale is
+  // masked saturated.
+  if (o.mixing.jpeg_quality > 0) {
+    JpegRoundTrip(o.mixing.jpeg_quality, scene.image);
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t c = 0; c < 3; ++c)
+        if (scene.image.rgb[3 * i + c] == max_code) scene.mask[i] = kSceneMaskSaturated;
+  }
+  if (o.mixing.defocus_px > 0 || o.mixing.bayer || o.mixing.jpeg_quality > 0)
+    scene.mixed = MixedPixels(o.mixing,
+                              o.mixing.defocus_px > 0 ? MakeDefocusKernel(o.mixing.defocus_psf, o.mixing.defocus_px)
+                                                      : DefocusKernel{},
+                              W, H, scene.grain_id, scene.mask);
   if (not_inverted > 0)
     throw QuantityError("camera profile", "its root-polynomial model could not be inverted for " +
                                               std::to_string(not_inverted) +
@@ -846,6 +891,8 @@ void ValidateSceneOptions(const SceneOptions& o) {
           o.boundary_factor);
   Require(Finite(o.max_memory_gib) && o.max_memory_gib > 0, Q::kMaxMemory, "a finite size > 0 GiB",
           o.max_memory_gib);
+  ValidateSceneMixingOptions(o.mixing, o.bits, o.model == SceneModel::kVGroove,
+                             o.d0_gradient_nm != 0 || o.tilt_ramp_deg != 0);
 }
 
 std::size_t EstimateSceneBytes(const SceneOptions& o, std::size_t n_lambda) {
@@ -879,7 +926,8 @@ std::size_t EstimateSceneBytes(const SceneOptions& o, std::size_t n_lambda) {
   // Per-thread spectra and the fixed part (libraries, model, CIE data,
   // HDF5's chunk cache: ~48 MiB resident before any work).
   const double fixed = 64.0 * 1024 * 1024 + 16.0 * static_cast<double>(n_lambda) * omp_get_max_threads();
-  const double peak = std::max({surface, persistent + grains + colour, persistent + write}) + fixed;
+  const double mixing = SceneMixingBytes(o.mixing, o.width, o.height);  // step 7
+  const double peak = std::max({surface, persistent + grains + colour + mixing, persistent + write}) + fixed;
   return static_cast<std::size_t>(peak);
 }
 
@@ -1056,6 +1104,9 @@ Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSi
                       : PixelCount(o.width, o.height);
   pixel_theta.clear();
   pixel_theta.shrink_to_fit();
+  if (o.mixing.specimen_tilt_deg != 0)  // step 7: the colour-equivalent θm and the specimen's θs
+    RecordSpecimenTiltTruth(model, o.d0_nm, o.roughness, DegToRad(o.mixing.specimen_tilt_deg), colours.grain_xyz,
+                            grain_theta, scene.grain_id, scene.theta_m_deg, scene.specimen_theta_m_deg);
   stats.seconds["colour"] = SecondsSince(t0);
 
   // 5. Camera: shadows, saturation, sRGB encoding, noise, masks.

@@ -142,6 +142,11 @@
 //    The dust and the boundaries are drawn from their own counter-based
 //    streams, so the serial draws (and every other pixel) are unchanged.
 //
+// 7. Departures that mix neighbouring grains' colours (defocus, Bayer
+//    demosaicing, JPEG 4:2:0 chroma) or turn the whole specimen, each off by
+//    default: scene_mixing.h gives their models, the truth's `mixed` bits and
+//    the turned specimen's truth.
+//
 // Determinism: the surface and grain randomness is drawn serially from
 // std::mt19937_64(seed) in a fixed order (the three noise fields, the region
 // signs, the pits, the grain seeds, the grain tilts, the grain thicknesses);
@@ -163,6 +168,7 @@
 #include "common/optics/facet_model.h"
 #include "common/io/image_io.h"
 #include "common/core/progress_sink.h"
+#include "lutgen/scene_mixing.h"
 
 namespace filmcolor {
 
@@ -254,6 +260,9 @@ struct SceneOptions {
   double dust_radius_px = 3;            // their mean radius, [0.5, 256] px
   double boundary_fraction = 0;         // share of grains with a dark boundary line, [0, 1] (0 = none)
   double boundary_factor = 0.5;         // radiance factor of their boundary pixels, [0, 1]
+  // Step 7 (scene_mixing.h; all off by default): defocus, Bayer
+  // demosaicing, a JPEG 4:2:0 round trip, a turned specimen.
+  SceneMixingOptions mixing;
 
   double max_memory_gib = 4;            // refuse scenes needing more (EstimateSceneBytes)
 };
@@ -352,6 +361,11 @@ struct Scene {
   // Per grain (index = grain_id): the grain's drawn tilt θg and its thickness
   // (vgroove: D0 + L tan θg; grain model: D_g).
   std::vector<float> grain_theta_m_deg, grain_thickness_nm;
+  // Step 7: the mixed-pixel bits (scene_mixing.h), [y][x], empty without
+  // defocus, demosaicing or JPEG; with a turned specimen θs per pixel (deg;
+  // theta_m_deg is then the colour-equivalent tilt), else empty.
+  std::vector<std::uint8_t> mixed;
+  std::vector<float> specimen_theta_m_deg;
   SceneStats stats;
 };
 

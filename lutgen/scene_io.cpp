@@ -33,6 +33,30 @@ void WriteSceneFiles(const Scene& scene, const SceneOptions& o, const SceneProve
   folder.Keep();
 }
 
+namespace {
+
+// Step 7's options, the mixed-pixel bits and a turned specimen's θs
+// (lutgen/scene_mixing.h); the maps only when the departure is on.
+void WriteMixingTruth(const Hdf5Writer& w, hid_t f, const Scene& s, const SceneOptions& o) {
+  const std::vector<hsize_t> dims = {static_cast<hsize_t>(s.height), static_cast<hsize_t>(s.width)};
+  if (!s.mixed.empty()) w.Write(f, "mixed", dims, s.mixed);
+  if (!s.specimen_theta_m_deg.empty()) w.Write(f, "specimen_theta_m_deg", dims, s.specimen_theta_m_deg);
+  const SceneMixingOptions& m = o.mixing;
+  w.Attr(f, "defocus_psf", DefocusPsfName(m.defocus_psf));
+  w.AttrInt(f, "bayer", m.bayer ? 1 : 0);
+  w.AttrInt(f, "jpeg_quality", m.jpeg_quality);
+  std::size_t mixed = 0;
+  for (std::uint8_t b : s.mixed) mixed += b != 0;
+  for (const auto& [name, value] : std::vector<std::pair<const char*, double>>{
+           {"defocus_px", m.defocus_px},
+           {"specimen_tilt_deg", m.specimen_tilt_deg},
+           {"specimen_tilt_direction_deg", m.specimen_tilt_direction_deg},
+           {"mixed_pixels", static_cast<double>(mixed)}})
+    w.Attr(f, name, value);
+}
+
+}  // namespace
+
 void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProvenance& provenance,
                          const std::string& path, const std::string& option) {
   const std::size_t n = static_cast<std::size_t>(s.width) * static_cast<std::size_t>(s.height);
@@ -128,6 +152,7 @@ void WriteSceneTruthHdf5(const Scene& s, const SceneOptions& o, const SceneProve
     for (const auto& [name, value] : numbers) w.Attr(f, name, value);
     for (const auto& [name, value] : provenance.text) w.Attr(f, name, value);
     for (const auto& [name, value] : provenance.number) w.Attr(f, name, value);
+    WriteMixingTruth(w, f, s, o);
     file.Close();
   }
   out.Commit();

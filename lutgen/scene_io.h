@@ -12,6 +12,8 @@
 //     xyz_model float32 [height][width][3]: the truth colour (forward-model
 //       XYZ at the camera, before saturation and noise);
 //     per-grain [grains] datasets grain_theta_m_deg, grain_thickness_nm (float32);
+//     with a mixing departure `mixed` (uint8 bits), with a turned specimen
+//       `specimen_theta_m_deg` (float32), [height][width] (scene_mixing.h);
 //     root attributes: format "filmcolor-scene-truth", format_version 1,
 //       mask_codes, every SceneOptions value under its command-line name
 //       with '_' for '-' and a unit suffix (d0_nm, roughness, gain, noise_dn,

@@ -42,6 +42,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_camera_profile:filmcolor_io"
   "test_grid_spec:lutgen_lib"
   "test_chart:lutgen_lib"
+  "test_scene_mixing:lutgen_lib"
   "test_lutgen_cli:lutgen_lib"
   "test_ambiguity:invert_lib"
   "test_camera:invert_lib"

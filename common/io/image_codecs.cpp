@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <climits>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -464,6 +465,54 @@ ImageRaster DecodeJpeg(const std::uint8_t* data, std::size_t size, const std::st
   if (state.warned) Refuse(name, std::string("JPEG: corrupt data: ") + state.message);
   return raster;
 }
+
+// The encoder (EncodeJpeg).  Setjmp frame: everything from creating the
+// compressor to its last row; the memory destination's buffer is libjpeg's
+// (malloc), freed by the caller's guard.
+bool JpegCompressAll(jpeg_compress_struct* cinfo, JpegErrorState* state, const ImageRaster* image, int quality,
+                     unsigned char** buffer, unsigned long* size) {
+  if (setjmp(state->jump)) return false;
+  jpeg_create_compress(cinfo);
+  jpeg_mem_dest(cinfo, buffer, size);
+  cinfo->image_width = static_cast<JDIMENSION>(image->width);
+  cinfo->image_height = static_cast<JDIMENSION>(image->height);
+  cinfo->input_components = image->channels;
+  cinfo->in_color_space = image->channels == 1 ? JCS_GRAYSCALE : JCS_RGB;
+  jpeg_set_defaults(cinfo);  // YCbCr for RGB input, Huffman tables optimised off, baseline
+  jpeg_set_quality(cinfo, quality, TRUE);
+  cinfo->dct_method = JDCT_ISLOW;
+  if (image->channels == 3) {
+    // 4:2:0: luma at full resolution, each chroma sampled once per 2 x 2
+    // block (T.81 A.1.1: H_Y = V_Y = 2, H_C = V_C = 1).
+    cinfo->comp_info[0].h_samp_factor = 2;
+    cinfo->comp_info[0].v_samp_factor = 2;
+    for (int c = 1; c < 3; ++c) cinfo->comp_info[c].h_samp_factor = cinfo->comp_info[c].v_samp_factor = 1;
+  }
+  jpeg_start_compress(cinfo, TRUE);
+  const std::size_t row_bytes = static_cast<std::size_t>(image->width) * static_cast<std::size_t>(image->channels);
+  while (cinfo->next_scanline < cinfo->image_height) {
+    JSAMPROW row = const_cast<JSAMPLE*>(image->u8.data() + cinfo->next_scanline * row_bytes);
+    jpeg_write_scanlines(cinfo, &row, 1);
+  }
+  jpeg_finish_compress(cinfo);
+  return true;
+}
+
+class JpegCompressGuard {
+ public:
+  explicit JpegCompressGuard(jpeg_compress_struct* cinfo) : cinfo_(cinfo) {}
+  ~JpegCompressGuard() {
+    jpeg_destroy_compress(cinfo_);  // safe on a struct never created (mem == NULL)
+    std::free(buffer);
+  }
+  JpegCompressGuard(const JpegCompressGuard&) = delete;
+  JpegCompressGuard& operator=(const JpegCompressGuard&) = delete;
+  unsigned char* buffer = nullptr;
+  unsigned long size = 0;
+
+ private:
+  jpeg_compress_struct* cinfo_;
+};
 
 // ---------------------------------------------------------------------------
 // TIFF (libtiff)
@@ -1143,6 +1192,31 @@ std::vector<std::uint8_t> EncodeTiff(const ImageRaster& image) {
   }
   if (!tif.Close()) throw InputError("TIFF encoder: libtiff: " + TiffMessage(stream, "could not write the directory"));
   return bytes;
+}
+
+}  // namespace filmcolor
+
+namespace filmcolor {
+
+std::vector<std::uint8_t> EncodeJpeg(const ImageRaster& image, int quality) {
+  CheckRasterShape(image);
+  if (image.type != SampleType::kUint8 || (image.channels != 1 && image.channels != 3))
+    throw InputError("JPEG encoder: " + std::to_string(image.channels) + " channels of " +
+                     SampleTypeName(image.type) + " samples; expected 8-bit grey or RGB");
+  if (quality < 1 || quality > 100)
+    throw InputError("JPEG encoder: quality " + std::to_string(quality) + "; expected 1..100");
+  jpeg_compress_struct cinfo;
+  std::memset(&cinfo, 0, sizeof cinfo);
+  JpegErrorState state;
+  std::memset(&state, 0, sizeof state);
+  cinfo.err = jpeg_std_error(&state.manager);
+  state.manager.error_exit = JpegErrorExit;
+  state.manager.emit_message = JpegEmitMessage;
+  state.manager.output_message = JpegOutputMessage;
+  JpegCompressGuard guard(&cinfo);
+  if (!JpegCompressAll(&cinfo, &state, &image, quality, &guard.buffer, &guard.size))
+    throw InputError(std::string("JPEG encoder: libjpeg: ") + state.message);
+  return std::vector<std::uint8_t>(guard.buffer, guard.buffer + guard.size);
 }
 
 }  // namespace filmcolor

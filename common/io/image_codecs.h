@@ -45,8 +45,10 @@
 // against ReadLimits::max_bytes.  Both refusals say what was claimed.
 //
 // Encoded: PNG (8/16-bit, 1–4 channels; zlib level 1 and the Sub filter, for
-// fast quick-looks) and TIFF (8/16-bit or 32/64-bit float, 1–4 channels,
-// uncompressed interleaved strips, as OpenCV wrote float TIFFs).
+// fast quick-looks), JPEG (8-bit grey or RGB, 4:2:0 chroma; for synthetic
+// frames that carry a camera's compression) and TIFF (8/16-bit or 32/64-bit
+// float, 1–4 channels, uncompressed interleaved strips, as OpenCV wrote
+// float TIFFs).
 #pragma once
 
 #include <cstddef>
@@ -117,5 +119,10 @@ std::vector<std::uint8_t> EncodePng(const ImageRaster& image);
 // Uncompressed TIFF of any raster (grey, grey + alpha, RGB, RGBA; alpha as an
 // unassociated extra sample).
 std::vector<std::uint8_t> EncodeTiff(const ImageRaster& image);
+// Baseline JPEG of an 8-bit grey or RGB raster at `quality` (1..100, the
+// standard tables scaled by libjpeg-turbo's jpeg_set_quality), the integer
+// DCT; RGB as YCbCr with 4:2:0 chroma (each chroma sample for a 2 x 2 block
+// of pixels).  InputError ("JPEG encoder: DETAIL") otherwise.
+std::vector<std::uint8_t> EncodeJpeg(const ImageRaster& image, int quality);
 
 }  // namespace filmcolor

@@ -177,6 +177,10 @@ SceneTruth ReadSceneTruthHdf5(const std::string& path, const ReadLimits& limits)
   add("grain_theta_m_deg", H5T_NATIVE_FLOAT, grains);
   add("grain_thickness_nm", H5T_NATIVE_FLOAT, grains);
   if (r.Has("xyz_model")) add("xyz_model", H5T_NATIVE_FLOAT, {dims[0], dims[1], 3});
+  // Optional maps of the mixing departures and a turned specimen, by name.
+  const std::size_t optional_from = sets.size();
+  if (r.Has("mixed")) add("mixed", H5T_NATIVE_UINT8, dims);
+  if (r.Has("specimen_theta_m_deg")) add("specimen_theta_m_deg", H5T_NATIVE_FLOAT, dims);
   std::uint64_t held = 0, working = 0;
   for (Pending& p : sets) {
     p.ds = r.Open(p.name, p.mem_type, p.dims, p.plan);
@@ -194,7 +198,14 @@ SceneTruth ReadSceneTruthHdf5(const std::string& path, const ReadLimits& limits)
   t.macro_tilt_deg = r.Read<float>(sets[5].ds.get(), sets[5].name, sets[5].mem_type, sets[5].dims);
   t.grain_theta_m_deg = r.Read<float>(sets[6].ds.get(), sets[6].name, sets[6].mem_type, sets[6].dims);
   t.grain_thickness_nm = r.Read<float>(sets[7].ds.get(), sets[7].name, sets[7].mem_type, sets[7].dims);
-  if (sets.size() > 8) t.xyz_model = r.Read<float>(sets[8].ds.get(), sets[8].name, sets[8].mem_type, sets[8].dims);
+  if (r.Has("xyz_model")) t.xyz_model = r.Read<float>(sets[8].ds.get(), sets[8].name, sets[8].mem_type, sets[8].dims);
+  for (std::size_t k = optional_from; k < sets.size(); ++k) {
+    const Pending& p = sets[k];
+    if (std::string(p.name) == "mixed")
+      t.mixed = r.Read<std::uint8_t>(p.ds.get(), p.name, p.mem_type, p.dims);
+    else
+      t.specimen_theta_m_deg = r.Read<float>(p.ds.get(), p.name, p.mem_type, p.dims);
+  }
   return t;
 }
 

@@ -23,6 +23,10 @@ struct SceneTruth {
   std::vector<float> grain_theta_m_deg, grain_thickness_nm;                       // [grain]
   // The forward model's XYZ before the camera, [y][x][3]; empty when the file has none.
   std::vector<float> xyz_model;
+  // Optional: the mixed-pixel bits (lutgen/scene_mixing.h) and a turned
+  // specimen's θs, [y][x]; empty when the file has none.
+  std::vector<std::uint8_t> mixed;
+  std::vector<float> specimen_theta_m_deg;
   std::uint64_t seed = 0;
   std::map<std::string, std::string> text_attrs;
   std::map<std::string, double> number_attrs;  // every numeric root attribute (seed too, rounded)
