@@ -1105,8 +1105,9 @@ Scene RenderScene(const FacetFilmModel& model, const SceneOptions& o, ProgressSi
   pixel_theta.clear();
   pixel_theta.shrink_to_fit();
   if (o.mixing.specimen_tilt_deg != 0)  // step 7: the colour-equivalent θm and the specimen's θs
-    RecordSpecimenTiltTruth(model, o.d0_nm, o.roughness, DegToRad(o.mixing.specimen_tilt_deg), colours.grain_xyz,
-                            grain_theta, scene.grain_id, scene.theta_m_deg, scene.specimen_theta_m_deg);
+    stats.specimen_tilt_equivalent =
+        RecordSpecimenTiltTruth(model, MakeSpecimenTilt(o.mixing, model), o.d0_nm, o.roughness, colours.grain_xyz,
+                                grain_theta, scene.grain_id, scene.theta_m_deg, scene.specimen_theta_m_deg);
   stats.seconds["colour"] = SecondsSince(t0);
 
   // 5. Camera: shadows, saturation, sRGB encoding, noise, masks.

@@ -341,6 +341,8 @@ struct SceneStats {
   double grain_tilt_max_deg = 0;  // the |θg| bound of step 2 (θmax − margin, or 89° if trapped facets are allowed)
   double tilt_uniform_half_width_deg = 0;  // kUniform: the m used (deg); kMixture: 0
   std::map<std::string, double> seconds;  // per stage: surface, grains, colour, camera
+  // Step 7, a turned specimen: the globals its colours correspond to (scene_mixing.h).
+  SpecimenTiltEquivalent specimen_tilt_equivalent{0, 1, 0};
 };
 
 // One rendered scene.  Every image-shaped array is [y][x], width × height.

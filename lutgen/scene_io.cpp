@@ -51,7 +51,9 @@ void WriteMixingTruth(const Hdf5Writer& w, hid_t f, const Scene& s, const SceneO
            {"defocus_px", m.defocus_px},
            {"specimen_tilt_deg", m.specimen_tilt_deg},
            {"specimen_tilt_direction_deg", m.specimen_tilt_direction_deg},
-           {"mixed_pixels", static_cast<double>(mixed)}})
+           {"mixed_pixels", static_cast<double>(mixed)},
+           {"equivalent_d0_nm", m.specimen_tilt_deg != 0 ? s.stats.specimen_tilt_equivalent.d0_nm : o.d0_nm},
+           {"equivalent_gain", o.gain * s.stats.specimen_tilt_equivalent.gain_factor}})
     w.Attr(f, name, value);
 }
 

@@ -214,14 +214,43 @@ SpecimenTilt MakeSpecimenTilt(const SceneMixingOptions& o, const FacetFilmModel&
   return t;
 }
 
-FacetAngles TiltedFacetAngles(const SpecimenTilt& tilt, double theta_s_rad) {
-  if (!tilt.active()) return {theta_s_rad, theta_s_rad};
+namespace {
+
+// The turned macro normal n and facet normal m of a facet of tilt θs.
+struct TurnedNormals {
+  Vec3 n, m;
+};
+TurnedNormals Turn(const SpecimenTilt& tilt, double theta_s_rad) {
   const double c = std::cos(tilt.tilt_rad), s = std::sin(tilt.tilt_rad);
   // The turn takes z to the macro normal n = (sin τ cos ψ, sin τ sin ψ, cos τ):
   // about the in-plane axis k = (−sin ψ, cos ψ, 0) by τ.
   const Vec3 k{-std::sin(tilt.direction_rad), std::cos(tilt.direction_rad), 0.0};
-  const Vec3 n = Rotate({0, 0, 1}, k, c, s);
-  const Vec3 m = Rotate({std::sin(theta_s_rad), 0, std::cos(theta_s_rad)}, k, c, s);
+  return {Rotate({0, 0, 1}, k, c, s), Rotate({std::sin(theta_s_rad), 0, std::cos(theta_s_rad)}, k, c, s)};
+}
+
+}  // namespace
+
+double ViewTiltRad(const SpecimenTilt& tilt, double theta_s_rad) {
+  if (!tilt.active()) return theta_s_rad;
+  const Vec3 m = Turn(tilt, theta_s_rad).m;
+  return std::atan2(m[0], m[2]);
+}
+
+SpecimenTiltEquivalent EquivalentGlobals(const SpecimenTilt& tilt, double d0_nm, double alpha,
+                                         double facet_length_nm) {
+  if (!tilt.active()) return {d0_nm, 1.0, 0.0};
+  // A flat facet (θs = 0) is seen at the in-plane tilt τ∥ = atan(tan τ cos ψ)
+  // with D = D0: eq. 1 at τ∥ gives D0' = D0 − L tan τ∥.  Its lobe weight is
+  // cos^α τ where the model's at τ∥ is cos^α τ∥: the gain that explains
+  // the rest is g' = g · cos^α τ∥ / cos^α τ.
+  const double in_plane = ViewTiltRad(tilt, 0.0);
+  return {MacroThicknessNm(d0_nm, in_plane, facet_length_nm),
+          LobeWeight(in_plane, alpha) / LobeWeight(tilt.tilt_rad, alpha), in_plane};
+}
+
+FacetAngles TiltedFacetAngles(const SpecimenTilt& tilt, double theta_s_rad) {
+  if (!tilt.active()) return {theta_s_rad, theta_s_rad};
+  const auto [n, m] = Turn(tilt, theta_s_rad);
   // The lobe's angle: facet normal against the view (and light) axis z.
   const double lobe = std::acos(std::clamp(m[2], -1.0, 1.0));
   // Snell at the flat top (vector form): the ray d = −z, cos i = −d·n,
@@ -236,15 +265,14 @@ FacetAngles TiltedFacetAngles(const SpecimenTilt& tilt, double theta_s_rad) {
 }
 
 double ColourEquivalentTiltRad(const FacetFilmModel& model, double d0_nm, double alpha, const Vec3& xyz,
-                               double theta_s_rad, double tilt_rad, double lo_rad, double hi_rad) {
+                               double centre_rad, double reach_rad, double lo_rad, double hi_rad) {
   const Vec3 target = XyzToLab(xyz, model.white_xyz());
   const auto distance = [&](double theta) {
     const FacetFilmModel::NodeColour node = model.EvaluateNode(d0_nm, theta, alpha);
     return node.negative_thickness ? std::numeric_limits<double>::infinity() : DeltaE2000(target, node.lab);
   };
-  const double reach = std::abs(tilt_rad) + DegToRad(1.0);
-  const double a = std::max(lo_rad, theta_s_rad - reach), b = std::min(hi_rad, theta_s_rad + reach);
-  if (!(b > a)) return std::clamp(theta_s_rad, lo_rad, hi_rad);
+  const double a = std::max(lo_rad, centre_rad - reach_rad), b = std::min(hi_rad, centre_rad + reach_rad);
+  if (!(b > a)) return std::clamp(centre_rad, lo_rad, hi_rad);
   // Scan at 0.1°, then golden-section search about the best sample.
   const double step = DegToRad(0.1);
   double best = a, best_d = distance(a);
@@ -270,21 +298,28 @@ double ColourEquivalentTiltRad(const FacetFilmModel& model, double d0_nm, double
   return distance(golden) <= best_d ? golden : best;
 }
 
-void RecordSpecimenTiltTruth(const FacetFilmModel& model, double d0_nm, double alpha, double tilt_rad,
-                             const std::vector<Vec3>& grain_xyz, const std::vector<double>& grain_theta_rad,
-                             const std::vector<std::int32_t>& grain_id, std::vector<float>& theta_m_deg,
-                             std::vector<float>& specimen_theta_m_deg) {
+SpecimenTiltEquivalent RecordSpecimenTiltTruth(const FacetFilmModel& model, const SpecimenTilt& tilt, double d0_nm,
+                                               double alpha, const std::vector<Vec3>& grain_xyz,
+                                               const std::vector<double>& grain_theta_rad,
+                                               const std::vector<std::int32_t>& grain_id,
+                                               std::vector<float>& theta_m_deg,
+                                               std::vector<float>& specimen_theta_m_deg) {
   FILMCOLOR_CHECK_EQ(grain_xyz.size(), grain_theta_rad.size());
   FILMCOLOR_CHECK_EQ(theta_m_deg.size(), grain_id.size());
-  // The model's column: inside the escape cutoff, D = D0 + L tan θm ≥ 0.
-  const double hi = std::nextafter(model.cutoff_rad(), 0.0);
   const double L = model.config().facet_length_nm;
-  const double lo = L > 0 ? std::max(-hi, FacetTiltRad(0.0, d0_nm, L)) : -hi;
+  const SpecimenTiltEquivalent eq = EquivalentGlobals(tilt, d0_nm, alpha, L);
+  // The model's column at D0': inside the escape cutoff, D = D0' + L tan θm ≥ 0.
+  const double hi = std::nextafter(model.cutoff_rad(), 0.0);
+  const double lo = L > 0 ? std::max(-hi, FacetTiltRad(0.0, eq.d0_nm, L)) : -hi;
   std::vector<double> equivalent(grain_xyz.size());
 #pragma omp parallel for schedule(dynamic, 16)
   for (long long kl = 0; kl < static_cast<long long>(grain_xyz.size()); ++kl) {
     const std::size_t k = static_cast<std::size_t>(kl);
-    equivalent[k] = ColourEquivalentTiltRad(model, d0_nm, alpha, grain_xyz[k], grain_theta_rad[k], tilt_rad, lo, hi);
+    // The colour as invert would see it at g' (XYZ × g'/g), near the view tilt.
+    const Vec3 seen{grain_xyz[k][0] * eq.gain_factor, grain_xyz[k][1] * eq.gain_factor,
+                    grain_xyz[k][2] * eq.gain_factor};
+    equivalent[k] = ColourEquivalentTiltRad(model, eq.d0_nm, alpha, seen, ViewTiltRad(tilt, grain_theta_rad[k]),
+                                            DegToRad(1.0), lo, hi);
   }
   specimen_theta_m_deg.resize(grain_id.size());
   for (std::size_t i = 0; i < grain_id.size(); ++i) {
@@ -292,6 +327,7 @@ void RecordSpecimenTiltTruth(const FacetFilmModel& model, double d0_nm, double a
     theta_m_deg[i] = static_cast<float>(RadToDeg(equivalent[k]));
     specimen_theta_m_deg[i] = static_cast<float>(RadToDeg(grain_theta_rad[k]));
   }
+  return eq;
 }
 
 void TiltSpecimenHeights(const SceneMixingOptions& o, int width, int height, double pixel_size_nm,

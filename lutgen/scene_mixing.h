@@ -54,13 +54,24 @@
 //      acos(cos θs cos τ) across them (ψ = 90°);
 //    - the escape test (§2.3) is the model's at the Airy angle (the exact
 //      exit angle from the tilted top differs by about τ/n1).
-//    So a turned specimen's colours obey no single θm of the model: the hue
-//    (set mostly by D) follows θs while the brightness (the lobe) follows
-//    the view angle.  The truth records both: theta_m_deg is the tilt the
-//    colour corresponds to, the θm whose model colour (at the true D0 and α,
-//    untilted) is nearest by CIEDE2000 to the rendered colour, searched from
-//    θs − |τ| − 1° to θs + |τ| + 1° (0.1° steps, then golden-section to
-//    1e-4°) inside the scene's tilt bounds; specimen_theta_m_deg is θs.  The
+//    At the true globals the colours obey no θm of the model: the hue (set
+//    mostly by D) follows θs, the brightness (the lobe) the view angle.  But
+//    in the facets' plane (ψ = 0) D = D0 + L tan θs = D0' + L tan(θs + τ)
+//    with D0' = D0 − L (tan(θs + τ) − tan θs), which is D0 − L tan τ to
+//    within L τ θs² (0.05 nm at τ = 2°, θs = 5°): the untilted model at
+//    θm = θs + τ and D0' explains the thickness and the lobe alike, and only
+//    the Airy angle (θs + τ/n1 against θs + τ) is left over, a weak term.
+//    So a turn in the facets' plane shifts every θm by τ and D0 by −L tan τ
+//    (−7.0 nm at 2° for L = 200 nm) and leaves the residual as it was.
+//    Across the plane (ψ = 90°) the lobe's cos θ = cos θs cos τ drops every
+//    facet's brightness by cos^α τ alike, which the gain takes up.  In
+//    general (EquivalentGlobals): D0' = D0 − L tan τ∥, g' = g cos^α τ∥ /
+//    cos^α τ, τ∥ = atan(tan τ cos ψ).  The truth records: theta_m_deg, the
+//    tilt the colour corresponds to, the θm whose model colour at D0', α and
+//    g' is nearest by CIEDE2000 to the rendered colour, searched within 1° of
+//    the view tilt atan2(m_x, m_z) (0.1° steps, then golden-section to
+//    1e-4°); specimen_theta_m_deg, θs; the attributes equivalent_d0_nm and
+//    equivalent_gain.  The
 //    height map is that of the turned surface: h − p tan τ · u, u = (x + ½ −
 //    W/2) cos ψ + (y + ½ − H/2) sin ψ px (a flat specimen's exact tilt; the
 //    lateral foreshortening cos τ ≤ 1.5 % at 10° is not applied), so its
@@ -177,18 +188,37 @@ struct FacetAngles {
 };
 FacetAngles TiltedFacetAngles(const SpecimenTilt& tilt, double theta_s_rad);
 
+// The facet normal's tilt in the facets' (x–z) plane as seen from the view
+// axis, atan2(m_x, m_z) (radians, signed); without a tilt θs itself.  In the
+// plane (ψ = 0) θs + τ.
+double ViewTiltRad(const SpecimenTilt& tilt, double theta_s_rad);
+
+// The globals under which the untilted model explains a turned specimen's
+// colours, exactly for a flat facet (file comment, 4): D0' = D0 − L tan τ∥
+// and g' = g · cos^α τ∥ / cos^α τ, τ∥ = atan(tan τ cos ψ) the tilt in the
+// facets' plane.  No tilt: D0, factor 1, τ∥ = 0.
+struct SpecimenTiltEquivalent {
+  double d0_nm, gain_factor, in_plane_tilt_rad;
+};
+SpecimenTiltEquivalent EquivalentGlobals(const SpecimenTilt& tilt, double d0_nm, double alpha,
+                                         double facet_length_nm);
+
 // The θm (radians) in [lo, hi] whose model colour at (D0, α) is nearest by
-// CIEDE2000 to `xyz` (0–100), searched near θs (file comment, 4).
+// CIEDE2000 to `xyz` (0–100), searched within centre ± reach (0.1° steps,
+// then golden-section to 1e-4°).
 double ColourEquivalentTiltRad(const FacetFilmModel& model, double d0_nm, double alpha, const Vec3& xyz,
-                               double theta_s_rad, double tilt_rad, double lo_rad, double hi_rad);
+                               double centre_rad, double reach_rad, double lo_rad, double hi_rad);
 
 // The truth of a turned specimen from its grains' colours (XYZ before
 // shadows) and drawn tilts θs (radians): theta_m_deg the colour-equivalent
-// tilt, specimen_theta_m_deg θs, per pixel (deg).
-void RecordSpecimenTiltTruth(const FacetFilmModel& model, double d0_nm, double alpha, double tilt_rad,
-                             const std::vector<Vec3>& grain_xyz, const std::vector<double>& grain_theta_rad,
-                             const std::vector<std::int32_t>& grain_id, std::vector<float>& theta_m_deg,
-                             std::vector<float>& specimen_theta_m_deg);
+// tilt (at the equivalent globals, within 1° of the view tilt),
+// specimen_theta_m_deg θs, per pixel (deg).  Returns the equivalent globals.
+SpecimenTiltEquivalent RecordSpecimenTiltTruth(const FacetFilmModel& model, const SpecimenTilt& tilt, double d0_nm,
+                                               double alpha, const std::vector<Vec3>& grain_xyz,
+                                               const std::vector<double>& grain_theta_rad,
+                                               const std::vector<std::int32_t>& grain_id,
+                                               std::vector<float>& theta_m_deg,
+                                               std::vector<float>& specimen_theta_m_deg);
 
 // The height field h_nm ([y][x], pitch p nm) of the turned specimen, in place.
 void TiltSpecimenHeights(const SceneMixingOptions& o, int width, int height, double pixel_size_nm,

@@ -341,6 +341,26 @@ TEST(SpecimenTilt, FacetAnglesInAndAcrossTheFacetPlane) {
   EXPECT_EQ(none.airy_rad, DegToRad(-4.0));
 }
 
+TEST(SpecimenTilt, EquivalentGlobalsInAndAcrossTheFacetPlane) {
+  SceneMixingOptions o;
+  o.specimen_tilt_deg = 3;
+  const double tau = DegToRad(3.0);
+  // In the plane: D0 − L tan τ, the gain unchanged.
+  SpecimenTiltEquivalent e = EquivalentGlobals(MakeSpecimenTilt(o, Model()), 118, 30, 200);
+  EXPECT_NEAR(e.d0_nm, 118 - 200 * std::tan(tau), 1e-9);
+  EXPECT_NEAR(e.gain_factor, 1.0, 1e-12);
+  // Across: D0 unchanged, every facet's brightness × cos^α τ, so g' = g / cos^α τ.
+  o.specimen_tilt_direction_deg = 90;
+  e = EquivalentGlobals(MakeSpecimenTilt(o, Model()), 118, 30, 200);
+  EXPECT_NEAR(e.d0_nm, 118, 1e-9);
+  EXPECT_NEAR(e.gain_factor, 1 / std::pow(std::cos(tau), 30), 1e-12);
+  // At 60°: τ∥ = atan(tan τ cos 60°).
+  o.specimen_tilt_direction_deg = 60;
+  e = EquivalentGlobals(MakeSpecimenTilt(o, Model()), 118, 30, 200);
+  EXPECT_NEAR(e.in_plane_tilt_rad, std::atan(std::tan(tau) * 0.5), 1e-12);
+  EXPECT_NEAR(e.d0_nm, 118 - 200 * std::tan(tau) * 0.5, 1e-9);
+}
+
 TEST(SpecimenTilt, TheColourEquivalentTiltOfAModelColourIsItsOwn) {
   for (double deg : {-6.0, 0.0, 2.5, 7.0}) {
     const FacetFilmModel::NodeColour c = Model().EvaluateNode(118, DegToRad(deg), 30);
@@ -375,7 +395,7 @@ TEST(SpecimenTilt, TheSceneHasTheTurnedColoursTheirTruthAndTheTurnedSurface) {
   const SpecimenTilt t = MakeSpecimenTilt(o.mixing, Model());
   const double tau = DegToRad(2.0), tau1 = std::asin(t.index_ratio * std::sin(tau));
   std::vector<double> R(Model().grid().size());
-  std::size_t shifted = 0;
+  double worst_shift_error = 0, worst_de = 0;
   for (std::size_t i = 0; i < turned.mask.size(); ++i) {
     const double ts = DegToRad(turned.specimen_theta_m_deg[i]);
     ASSERT_EQ(turned.specimen_theta_m_deg[i], flat.theta_m_deg[i]) << i;
@@ -383,17 +403,26 @@ TEST(SpecimenTilt, TheSceneHasTheTurnedColoursTheirTruthAndTheTurnedSurface) {
     Model().Reflectance(LocalThicknessNm(118, ts, 200), std::abs(ts + tau1), R.data());
     const Vec3 xyz = Model().ReflectanceToXyzScaled(R.data(), LobeWeight(ts + tau, 30));
     for (int c = 0; c < 3; ++c) ASSERT_NEAR(turned.xyz_model[3 * i + c], xyz[c], 1e-4 * std::max(1.0, xyz[c])) << i;
-    // The truth θm is the colour-equivalent tilt: no other θm of the
-    // untilted model is nearer (checked on a 0.01° grid about it).
+    // The truth θm is the colour-equivalent tilt at D0' = D0 − L tan τ (in
+    // the facets' plane the gain is unchanged): no other θm of the untilted
+    // model is nearer (a 0.01° grid about it), and it is the view tilt
+    // θs + τ to within what the Airy angle's τ − τ1 moves the colour.
     const Vec3 lab = XyzToLab(xyz, Model().white_xyz());
+    const double d0_equivalent = 118 - 200 * std::tan(tau);
     const double eq = DegToRad(turned.theta_m_deg[i]);
-    const double at_eq = DeltaE2000(lab, Model().EvaluateNode(118, eq, 30).lab);
+    const double at_eq = DeltaE2000(lab, Model().EvaluateNode(d0_equivalent, eq, 30).lab);
     for (double d = -0.5; d <= 0.5; d += 0.01)
       // (the search stops within 1e-4°, worth < 1e-3 ΔE00 on the column)
-      ASSERT_GE(DeltaE2000(lab, Model().EvaluateNode(118, eq + DegToRad(d), 30).lab) + 1e-3, at_eq) << i << " " << d;
-    shifted += std::abs(turned.theta_m_deg[i] - turned.specimen_theta_m_deg[i]) > 0.01;
+      ASSERT_GE(DeltaE2000(lab, Model().EvaluateNode(d0_equivalent, eq + DegToRad(d), 30).lab) + 1e-3, at_eq)
+          << i << " " << d;
+    worst_shift_error = std::max(worst_shift_error, std::abs(turned.theta_m_deg[i] - turned.specimen_theta_m_deg[i] - 2.0));
+    // The untilted model at (θs + τ, D0') is within a fraction of a ΔE00.
+    worst_de = std::max(worst_de, at_eq);
   }
-  EXPECT_GT(shifted, turned.mask.size() / 2);
+  EXPECT_LT(worst_shift_error, 0.2);
+  EXPECT_LT(worst_de, 1.0);
+  EXPECT_NEAR(turned.stats.specimen_tilt_equivalent.d0_nm, 118 - 200 * std::tan(tau), 1e-9);
+  EXPECT_DOUBLE_EQ(turned.stats.specimen_tilt_equivalent.gain_factor, 1.0);
 }
 
 // ---- The command line ----------------------------------------------------------
