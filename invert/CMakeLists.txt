@@ -21,9 +21,11 @@ add_library(invert_lib
   field_check.cpp
   field_fit.cpp
   model_check.cpp
+  outlier_growth.cpp
   noise_model.cpp
   pixel_uncertainty.cpp
   tilt_scale.cpp
+  specimen_tilt.cpp
   invert_app.cpp
   map_export.cpp
   node_search.cpp

@@ -17,6 +17,7 @@
 #include "common/optics/facet_model.h"
 #include "common/table/axis_lookup.h"
 #include "invert/camera.h"
+#include "invert/outlier_growth.h"
 #include "invert/pixel_uncertainty.h"
 #include "invert/refine.h"
 
@@ -228,6 +229,14 @@ class InversionRun {
   std::vector<Answer> answers_;
   std::vector<float> query_theta_sd_, query_thickness_sd_;  // PixelUncertainties (empty: not computed)
   std::vector<float> query_residual_rms_;                   // ... the predicted in-model residual
+  // Per pixel, 1 where the outlier mask grew (outlier_growth.h; empty: none):
+  // the pixel is an outlier although its query (colour) is answered.
+  std::vector<std::uint8_t> grown_outlier_;
+  bool Grown(std::size_t i) const { return !grown_outlier_.empty() && grown_outlier_[i]; }
+  // Pixel i has its query's answer: a query, answered, not grown into the mask.
+  bool PixelAnswered(std::size_t i) const {
+    return pixel_query_[i] != DistinctColours::kNone && answers_[pixel_query_[i]].mask == kMaskValid && !Grown(i);
+  }
   std::vector<std::size_t> query_pixel_;  // without the colour cache: each query's pixel
   std::optional<FacetFilmModel> model_;  // with --refine
   std::optional<FacetFilmModel> joint_model_;  // the joint fit's forward model (FitPaperJoint)
@@ -503,6 +512,12 @@ void InversionRun::FitGlobals() {
 // sets): the joint fit's noise-bias estimate uses it too.
 void InversionRun::EstimateNoise() {
   result_.noise = EstimateFrameNoise(image_, {});
+  if (o_.noise_sd_dn) {  // given (InversionOptions::noise_sd_dn): the frame's estimate kept beside it
+    for (std::size_t c = 0; c < 3; ++c)
+      result_.noise.frame_sigma_dn[c] = result_.noise.estimated() ? result_.noise.sigma_dn[c] : kNan;
+    result_.noise.sigma_dn = *o_.noise_sd_dn;
+    result_.noise.given = true;
+  }
   timer_.Done("noise");
 }
 
@@ -982,6 +997,26 @@ void InversionRun::CheckModelFit() {
   if (!model_checked_) first_pass_outliers_ = result_.model_check.outlier_pixels;
   model_checked_ = true;
   result_.model_check.clipped_noise_pixels = static_cast<std::size_t>(clipped_noise);
+  // The mask grown along lines of pixels just off the model (outlier_growth.h).
+  grown_outlier_.clear();
+  if (std::isfinite(o_.model_check.outlier_grow_k) && std::isfinite(o_.model_check.outlier_k)) {
+    const std::size_t n = image_.pixel_count();
+    std::vector<float> ratio(n, kNan);
+    std::vector<std::uint8_t> seed(n, 0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint32_t q = pixel_query_[i];
+      if (q == DistinctColours::kNone || !answered[q]) continue;
+      if (outlier[q])
+        seed[i] = 1;
+      else if (predicted[q] > 0 && std::isfinite(predicted[q]))
+        ratio[i] = de[q] / predicted[q];
+    }
+    grown_outlier_ = GrowOutliers(image_.width, image_.height, ratio, seed, o_.model_check.outlier_grow_k);
+    std::size_t grown = 0;
+    for (std::uint8_t g : grown_outlier_) grown += g;
+    result_.model_check.grown_outlier_pixels = grown;
+    result_.model_check.outlier_pixels += grown;
+  }
   for (std::size_t q = 0; q < answers_.size(); ++q) {
     if (!outlier[q]) continue;
     Answer& a = answers_[q];
@@ -1006,7 +1041,8 @@ bool InversionRun::RefitWithoutOutliers() {
   if (!(static_cast<double>(m.outlier_pixels) > kOutlierRefitShare * static_cast<double>(m.checked_pixels))) return false;
   excluded_colours_.assign(colours_.count.size(), 0);
   for (std::size_t i = 0; i < pixel_query_.size(); ++i)
-    if (pixel_query_[i] != DistinctColours::kNone && answers_[pixel_query_[i]].mask == kMaskOutlier &&
+    if (pixel_query_[i] != DistinctColours::kNone &&
+        (answers_[pixel_query_[i]].mask == kMaskOutlier || Grown(i)) &&
         colours_.pixel_colour[i] != DistinctColours::kNone)
       excluded_colours_[colours_.pixel_colour[i]] = 1;
   const std::size_t first_outliers = m.outlier_pixels;
@@ -1028,8 +1064,7 @@ std::vector<std::uint8_t> InversionRun::FieldUsablePixels() const {
   std::vector<std::uint8_t> usable(n, 0);
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t q = pixel_query_[i], c = colours_.pixel_colour[i];
-    usable[i] = q != DistinctColours::kNone && c != DistinctColours::kNone && answers_[q].mask == kMaskValid &&
-                !clipped[c];
+    usable[i] = q != DistinctColours::kNone && c != DistinctColours::kNone && PixelAnswered(i) && !clipped[c];
   }
   return usable;
 }
@@ -1295,8 +1330,7 @@ void InversionRun::FitGrainsIfAny() {
   const std::size_t n = image_.pixel_count();
   std::vector<float> estimate(n, kNan);
   for (std::size_t i = 0; i < n; ++i)
-    if (pixel_query_[i] != DistinctColours::kNone && answers_[pixel_query_[i]].mask == kMaskValid)
-      estimate[i] = answers_[pixel_query_[i]].thickness_nm;
+    if (PixelAnswered(i)) estimate[i] = answers_[pixel_query_[i]].thickness_nm;
   GrainFitOptions go;
   go.grouping = o_.grain_grouping;
   go.window_nm = o_.grain_window_nm;
@@ -1358,6 +1392,13 @@ void InversionRun::FillAnswerMaps() {
     const Answer& a = answers_[pixel_query_[i]];
     result_.pixel_xy[2 * i] = a.x;
     result_.pixel_xy[2 * i + 1] = a.y;
+    result_.delta_e00[i] = a.delta_e00;
+    if (!query_residual_rms_.empty() && (a.mask == kMaskValid || a.mask == kMaskOutlier))
+      result_.predicted_residual_de00[i] = query_residual_rms_[pixel_query_[i]];
+    if (Grown(i)) {  // an outlier by the grown mask: no answer, its ΔE00 kept
+      mask_[i] = kMaskOutlier;
+      continue;
+    }
     mask_[i] = a.mask;
     result_.theta_m_deg[i] = a.theta_m_deg;
     result_.thickness_nm[i] = a.thickness_nm;
@@ -1365,11 +1406,8 @@ void InversionRun::FillAnswerMaps() {
       result_.theta_m_sd_deg[i] = query_theta_sd_[pixel_query_[i]];
       result_.thickness_sd_nm[i] = query_thickness_sd_[pixel_query_[i]];
     }
-    if (!query_residual_rms_.empty() && (a.mask == kMaskValid || a.mask == kMaskOutlier))
-      result_.predicted_residual_de00[i] = query_residual_rms_[pixel_query_[i]];
     result_.d0_nm[i] = a.d0_nm;
     result_.roughness[i] = a.roughness;
-    result_.delta_e00[i] = a.delta_e00;
     result_.node_index[i] = a.node;
   }
 }
@@ -1382,7 +1420,7 @@ void InversionRun::FillOrderMap() {
   check.ambiguous.assign(n, 0);
   check.gap_de00.assign(n, kNan);
   for (std::size_t i = 0; i < n; ++i) {
-    if (pixel_query_[i] == DistinctColours::kNone || answers_[pixel_query_[i]].mask != kMaskValid) continue;
+    if (!PixelAnswered(i)) continue;
     const float gap = query_order_gap_[pixel_query_[i]];
     check.gap_de00[i] = gap;
     if (gap <= o_.order_de) {  // false for NaN (no other order among the candidates)
@@ -1404,7 +1442,7 @@ void InversionRun::FillAmbiguityMap() {
   std::size_t ambiguous = 0;
 #pragma omp parallel for schedule(static) reduction(+ : ambiguous)
   for (std::size_t i = 0; i < n; ++i) {
-    if (pixel_query_[i] == DistinctColours::kNone || answers_[pixel_query_[i]].mask != kMaskValid) continue;
+    if (!PixelAnswered(i)) continue;
     const QueryAlternative& alt = query_alternative_[pixel_query_[i]];
     amb.gap_de00[i] = alt.gap_de00;
     amb.alternative_theta_m_deg[i] = alt.theta_m_deg;
@@ -1510,6 +1548,13 @@ void InversionRun::Statistics() {
     std::vector<std::uint8_t> answered(n);
     for (std::size_t i = 0; i < n; ++i) answered[i] = result_.mask[i] == kMaskValid;
     result_.tilt_scale = CheckTiltScale(*heights_, o_.pixel_size_nm, result_.theta_m_deg, answered);
+    const GlobalProfile* d0 = nullptr;
+    if (result_.joint_fit)
+      for (const GlobalProfile& p : result_.joint_fit->profiles)
+        if (p.parameter == "d0_nm") d0 = &p;
+    result_.specimen_tilt =
+        CheckSpecimenTilt(result_.tilt_scale->specimen_tilt_deg, result_.tilt_scale->specimen_tilt_direction_deg,
+                          result_.facet_length_nm, d0 ? d0->lo : kNan, d0 ? d0->hi : kNan, d0 ? d0->resolution : kNan);
   }
   if (in_.truth)
     result_.truth = CompareWithTruth(*in_.truth, full_width_, full_height_, image_, result_, white_, result_.camera);

@@ -33,6 +33,7 @@
 #include "invert/node_search.h"
 #include "invert/noise_model.h"
 #include "invert/quantities.h"
+#include "invert/specimen_tilt.h"
 #include "invert/tilt_scale.h"
 #include "invert/truth_compare.h"
 
@@ -50,6 +51,12 @@ struct InversionOptions {
   bool roi_flat = false;      // the largest flat square (needs a height map)
   double pixel_size_nm = 200.0;
   std::optional<double> gain, d0_nm, roughness;  // fixed globals (unset = fitted)
+  // The camera noise SD per channel in DN (R, G, B), given instead of the
+  // frame's own estimate (noise_model.h; unset = estimated).  A frame whose
+  // neighbours share colour across grain boundaries (defocus, demosaicing,
+  // JPEG) inflates the estimate: measured 3–9 DN for 1 DN under a 1 px
+  // defocus or a Bayer demosaic (docs/validation.md).
+  std::optional<std::array<double, 3>> noise_sd_dn;
   // Image L* (gain 1) below this is shadow.  10: a pit lit at 2 % of the
   // terrace radiance (lutgen scene --shadows) has L* ≈ 7, which 5 missed.
   double shadow_l = 10.0;
@@ -230,6 +237,9 @@ struct InversionResult {
   // Paper mode with a height map: the colour's |θm| RMS against the map's
   // tilt RMS over the same pixels (tilt_scale.h; information only).
   std::optional<TiltScaleCheck> tilt_scale;
+  // The same map's plane as a turned specimen's bounds on θm and D0
+  // (specimen_tilt.h; with tilt_scale).
+  std::optional<SpecimenTiltCheck> specimen_tilt;
   std::optional<WhiteBalanceCheck> white_balance_check;  // with fit_white_balance
   std::string mode_name;
   std::optional<TruthComparison> truth;  // with options.truth_path

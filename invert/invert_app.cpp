@@ -147,6 +147,9 @@ struct CliSettings {
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
   std::string noise_bias = "on", near_clip = "on", saturation_level = "0";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
+  std::string noise_sd;  // --noise-sd (empty: estimated from the frame)
+  std::string outlier_grow_k = FormatNumber(ModelCheckOptions{}.outlier_grow_k);
+  CLI::Option* outlier_grow_k_option = nullptr;
   std::string field_check = "on", d0_field = "auto", gain_field = "auto";
   std::string quicklooks = "basic", export_formats = "none";
   std::vector<std::string> fit_extra;  // --fit film-index,white-balance
@@ -282,6 +285,9 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "sandwich threshold, standard errors clustered by image tile)")
       ->check(CLI::Range(0.5, 0.9999))
       ->capture_default_str();
+  app.add_option("--noise-sd", c.noise_sd,
+                 "The camera noise SD in DN, one value or R,G,B, instead of the frame's own estimate (which "
+                 "neighbours that share colour across grain boundaries inflate: defocus, demosaicing, JPEG)");
   app.add_option("--noise-bias", c.noise_bias,
                  "Joint fit: correct D0, roughness and gain for the bias that the frame's noise gives a "
                  "distance objective (first-order SIMEX with the noise estimated from the frame), or off")
@@ -309,6 +315,12 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "Paper mode: mask a pixel as an outlier (code 7, no answer) when its dE00 exceeds this many times "
                  "its predicted in-model residual from the frame's noise; inf = no outlier mask")
       ->capture_default_str();
+  c.outlier_grow_k_option =
+      app.add_option("--outlier-grow-k", c.outlier_grow_k,
+                     "Paper mode: also mask a pixel whose dE00 exceeds this many times its predicted residual when one "
+                     "of its 8 neighbours is an outlier or exceeds it too (mixed pixels along grain boundaries); at "
+                     "most --outlier-k (a larger default is lowered to it); inf = no growth")
+          ->capture_default_str();
   app.add_option("--mismatch-ratio", c.o.model_check.mismatch_ratio,
                  "Paper mode: flag model_mismatch when the RMS residual of the kept pixels exceeds this many times "
                  "the RMS the frame's noise predicts (1 on an in-model frame)")
@@ -447,6 +459,19 @@ void ApplySettings(CliSettings& c) {
     if (!(c.o.model_check.outlier_k > 0 && std::isfinite(c.o.model_check.outlier_k)))
       throw InputError("--outlier-k: expected a number > 0 or inf, got " + c.outlier_k);
   }
+  // The growth (outlier_growth.h): off without an outlier mask; its default
+  // is lowered to a smaller --outlier-k, a larger value given is refused.
+  if (c.outlier_grow_k == "inf" || !std::isfinite(c.o.model_check.outlier_k)) {
+    c.o.model_check.outlier_grow_k = std::numeric_limits<double>::infinity();
+  } else {
+    const double k = ParseNumber(c.outlier_grow_k, "--outlier-grow-k");
+    if (!(k > 0 && std::isfinite(k)))
+      throw InputError("--outlier-grow-k: expected a number > 0 or inf, got " + c.outlier_grow_k);
+    if (k > c.o.model_check.outlier_k && c.outlier_grow_k_option->count() > 0)
+      throw InputError("--outlier-grow-k: expected at most --outlier-k (" + c.outlier_k + "), got " +
+                       c.outlier_grow_k);
+    c.o.model_check.outlier_grow_k = std::min(k, c.o.model_check.outlier_k);
+  }
   c.o.field_check.enabled = c.field_check == "on";
   c.o.field_fit.d0 = ParseFieldModel(c.d0_field, "--d0-field");
   c.o.field_fit.gain = ParseFieldModel(c.gain_field, "--gain-field");
@@ -487,6 +512,16 @@ void ApplySettings(CliSettings& c) {
   c.o.d0_method = c.d0_method == "sweep" ? InversionOptions::D0Method::kSweep : InversionOptions::D0Method::kJoint;
   c.o.joint.objective = c.fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
   c.o.joint.noise_bias_correction = c.noise_bias == "on";
+  if (!c.noise_sd.empty()) {
+    std::vector<double> v;
+    std::string item;
+    std::istringstream in(c.noise_sd);
+    while (std::getline(in, item, ',')) v.push_back(ParseNumber(item, "--noise-sd"));
+    if (v.size() == 1) v.assign(3, v[0]);
+    if (v.size() != 3 || !std::all_of(v.begin(), v.end(), [](double x) { return x > 0 && std::isfinite(x); }))
+      throw InputError("--noise-sd: expected one SD or R,G,B, each a finite number > 0 DN, got " + c.noise_sd);
+    c.o.noise_sd_dn = std::array<double, 3>{v[0], v[1], v[2]};
+  }
   c.o.joint.censor_near_clipping = c.near_clip == "on";
   if (c.saturation_level == "auto") {
     c.o.saturation_level.reset();

@@ -8,6 +8,9 @@ namespace filmcolor {
 
 void CheckModelCheckOptions(const ModelCheckOptions& o) {
   if (!(o.outlier_k > 0)) throw InputError("outlier threshold k: expected a number > 0 (infinity: no outlier mask)");
+  if (!(o.outlier_grow_k > 0) || (std::isfinite(o.outlier_grow_k) && !(o.outlier_grow_k <= o.outlier_k)))
+    throw InputError("outlier growth threshold: expected a number > 0 and at most the outlier threshold k "
+                     "(infinity: no growth)");
   if (!(o.mismatch_ratio > 1) || !std::isfinite(o.mismatch_ratio))
     throw InputError("model-mismatch ratio: expected a finite number > 1");
 }
@@ -18,6 +21,7 @@ ModelCheck CheckModel(const std::vector<float>& delta_e00, const std::vector<flo
   ModelCheck c;
   c.ran = true;
   c.outlier_k = o.outlier_k;
+  c.outlier_grow_k = o.outlier_grow_k;
   c.mismatch_ratio_limit = o.mismatch_ratio;
   const std::size_t n = delta_e00.size();
   outlier.assign(n, 0);

@@ -37,6 +37,10 @@ namespace filmcolor {
 struct ModelCheckOptions {
   double outlier_k = 5.0;       // > 0; infinity: no outlier mask
   double mismatch_ratio = 1.5;  // > 1: the residual ratio above which the frame is flagged
+  // outlier_growth.h: a pixel above this many predicted residuals is an
+  // outlier too next to an outlier or another such pixel; (0, outlier_k],
+  // infinity (or outlier_k infinite): no growth.
+  double outlier_grow_k = 2.5;
 };
 
 struct ModelCheck {
@@ -45,7 +49,9 @@ struct ModelCheck {
   std::size_t checked_pixels = 0;      // answered pixels with a prediction
   std::size_t unpredicted_pixels = 0;  // answered pixels without one (column end, no tangent, clipped noise)
   std::size_t clipped_noise_pixels = 0;  // of those: a channel within 3 noise SDs of black or full scale (set by invert)
-  std::size_t outlier_pixels = 0;
+  std::size_t outlier_pixels = 0;        // with the grown ones (set by invert)
+  double outlier_grow_k = 0;
+  std::size_t grown_outlier_pixels = 0;  // of those: added by the growth (outlier_growth.h; set by invert)
   double residual_rms_de00 = 0, predicted_rms_de00 = 0;  // over the kept pixels
   double residual_ratio = 0;                             // their ratio (expected 1 in-model)
   bool model_mismatch = false;

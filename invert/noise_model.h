@@ -55,10 +55,17 @@ struct FrameNoise {
                                  std::numeric_limits<double>::quiet_NaN()};
   std::array<std::size_t, 3> pairs{};     // neighbour differences kept per channel
   std::array<std::size_t, 3> rejected{};  // ... and left out as edges (|d| > 2.5 s)
+  // sigma_dn was given (invert --noise-sd), not estimated; the frame's own
+  // estimate is then in `frame_sigma_dn` (NaN where it gave none).
+  bool given = false;
+  std::array<double, 3> frame_sigma_dn{std::numeric_limits<double>::quiet_NaN(),
+                                       std::numeric_limits<double>::quiet_NaN(),
+                                       std::numeric_limits<double>::quiet_NaN()};
   // Enough pairs kept (kNoiseMinPairs per channel), and at least half of
   // each channel's pairs (a frame that is mostly edges — a few pixels of
   // different colours, a test chart — gives no noise estimate).
   bool estimated() const {
+    if (given) return true;
     for (int c = 0; c < 3; ++c)
       if (pairs[c] < kNoiseMinPairs || pairs[c] < rejected[c]) return false;
     return true;

@@ -334,6 +334,9 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
                               NumberOrNull(r.noise.sigma_dn[2])}},
                 {"channels", {"R", "G", "B"}},
                 {"pairs", r.noise.pairs},
+                {"given", r.noise.given},
+                {"frame_sigma_dn", {NumberOrNull(r.noise.frame_sigma_dn[0]), NumberOrNull(r.noise.frame_sigma_dn[1]),
+                                    NumberOrNull(r.noise.frame_sigma_dn[2])}},
                 {"pairs_rejected_as_edges", r.noise.rejected},
                 {"predicted_delta_e00", {{"median", NumberOrNull(r.noise_de00_median)},
                                          {"p10", NumberOrNull(r.noise_de00_p10)},
@@ -353,6 +356,8 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
     if (m.ran) {
       check["outlier_k"] = std::isfinite(m.outlier_k) ? nlohmann::json(m.outlier_k) : nlohmann::json("inf");
       check["outlier_pixels"] = m.outlier_pixels;
+      check["outlier_grow_k"] = std::isfinite(m.outlier_grow_k) ? nlohmann::json(m.outlier_grow_k) : nlohmann::json("inf");
+      check["grown_outlier_pixels"] = m.grown_outlier_pixels;
       check["checked_pixels"] = m.checked_pixels;
       check["unpredicted_pixels"] = m.unpredicted_pixels;
       check["clipped_noise_pixels"] = m.clipped_noise_pixels;
@@ -365,7 +370,9 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
       check["model_mismatch"] = m.model_mismatch;
       check["rule"] =
           "a pixel is an outlier (mask 7) when its dE00 exceeds outlier_k times its predicted in-model residual (the "
-          "frame's noise orthogonal to the fitted theta_m column, plus the answer's rounding to the theta_m grid); "
+          "frame's noise orthogonal to the fitted theta_m column, plus the answer's rounding to the theta_m grid), "
+          "or outlier_grow_k times it with one of its 8 neighbours an outlier or above outlier_grow_k too (mixed "
+          "pixels along grain boundaries; grown_outlier_pixels of outlier_pixels); "
           "residual_ratio = RMS dE00 / RMS predicted over the kept pixels, 1 on an in-model frame; above "
           "residual_ratio_limit the frame does not fit the model";
     }
@@ -392,6 +399,20 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
         {"note", "information only: the colour's |theta_m| RMS over the height map's tilt RMS on the same pixels, the "
                  "map's best-fit plane (the specimen's tilt) subtracted first; the two measure tilts at different "
                  "scales, and where map_resolves_tilts is false the map's tilts are mostly its quantisation"}};
+  if (const auto& t = r.specimen_tilt)
+    j["specimen_tilt"] = {
+        {"tilt_deg", t->tilt_deg},
+        {"direction_deg", t->direction_deg},
+        {"theta_m_shift_bound_deg", t->theta_m_shift_bound_deg},
+        {"d0_shift_bound_nm", t->d0_shift_bound_nm},
+        {"d0_interval_half_width_nm", NumberOrNull(t->d0_interval_half_width_nm)},
+        {"may_bias_d0", t->may_bias_d0},
+        {"note", "the height map's best-fit plane tilts by tilt_deg towards direction_deg (image axes, 0 = +x): in "
+                 "the paper's model a turn of the specimen within the plane of its facets' tilts shifts every "
+                 "theta_m by the turn and D0 by -L tan(turn) at the same residual, so the colours cannot show it; "
+                 "theta_m is the facets' tilt against the microscope's axis and may differ from their tilt against "
+                 "the specimen's macro normal by up to theta_m_shift_bound_deg, D0 from the specimen's by up to "
+                 "d0_shift_bound_nm"}};
   j["field_check"] = FieldCheckJson(r.field_check);
   j["field_fit"] = FieldFitJson(r.field_fit);
   {
@@ -403,7 +424,8 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
         {"d0_field_not_identifiable", f.ran && !f.d0.identifiable},
         {"illumination_not_uniform", f.ran && f.gain.not_constant},
         {"illumination_field_not_identifiable", f.ran && !f.gain.identifiable},
-        {"white_balance_moves_globals", r.white_balance_check && r.white_balance_check->moves_globals}};
+        {"white_balance_moves_globals", r.white_balance_check && r.white_balance_check->moves_globals},
+        {"specimen_tilt_may_bias_d0", r.specimen_tilt && r.specimen_tilt->may_bias_d0}};
   }
   if (const auto& w = r.white_balance_check)
     j["white_balance_check"] = {

@@ -40,6 +40,8 @@ TiltScaleCheck CheckTiltScale(const HeightMap& heights, double pixel_size_nm, co
   for (int i = 0; i < 3; ++i)
     for (int k = 0; k < 3; ++k) beta[i] += inv[static_cast<std::size_t>(i * 3 + k)] * rhs[static_cast<std::size_t>(k)];
   c.specimen_tilt_deg = RadToDeg(std::atan(std::hypot(beta[1], beta[2]) / pixel_size_nm));
+  // The plane's normal ∝ (−b, −c, p) leans towards the azimuth atan2(−c, −b).
+  if (beta[1] != 0 || beta[2] != 0) c.specimen_tilt_direction_deg = RadToDeg(std::atan2(-beta[2], -beta[1]));
   HeightMap detrended = heights;
   for (int y = 0; y < H; ++y)
     for (int x = 0; x < W; ++x) {

@@ -32,6 +32,7 @@ struct TiltScaleCheck {
   double ratio = std::numeric_limits<double>::quiet_NaN();
   double height_tilt_resolution_deg = std::numeric_limits<double>::quiet_NaN();
   double specimen_tilt_deg = 0;  // of the subtracted plane
+  double specimen_tilt_direction_deg = 0;  // the azimuth its normal leans to (image axes: 0 = +x, 90 = +y)
   bool map_resolves_tilts = false;  // resolution ≤ a third of the map's RMS tilt
 };
 

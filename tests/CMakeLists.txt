@@ -61,6 +61,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_scene:invert_lib,lutgen_lib"
   "test_validation:invert_lib,lutgen_lib"
   "test_frame_checks:invert_lib,lutgen_lib"
+  "test_outlier_growth:invert_lib,lutgen_lib"
   "test_output_faults:invert_lib,lutgen_lib"
 )
 set(FILMCOLOR_TESTS)

@@ -257,13 +257,17 @@ TEST_F(FrameChecks, DustAndDarkBoundariesAreMaskedAndTheCleanPixelsAreNot) {
   ASSERT_GT(departures, 500u);
   EXPECT_GE(static_cast<double>(departures_masked), 0.95 * static_cast<double>(departures));
   EXPECT_LE(static_cast<double>(clean_masked), 0.005 * static_cast<double>(clean));
-  // Masked, not answered: no tilt, and the residual kept.
+  // Masked, not answered: no tilt, and the residual kept; beyond k = 5 of
+  // the predicted residual, or beyond the growth's 2.5 (outlier_growth.h).
+  std::size_t beyond_k = 0;
   for (std::size_t i = 0; i < r.scene.mask.size(); ++i)
     if (r.result.mask[i] == kMaskOutlier) {
       ASSERT_TRUE(std::isnan(r.result.theta_m_deg[i]));
       ASSERT_TRUE(std::isfinite(r.result.delta_e00[i]));
-      ASSERT_GT(r.result.delta_e00[i], 5.0f * r.result.predicted_residual_de00[i]);
+      ASSERT_GT(r.result.delta_e00[i], 2.5f * r.result.predicted_residual_de00[i]);
+      beyond_k += r.result.delta_e00[i] > 5.0f * r.result.predicted_residual_de00[i];
     }
+  EXPECT_EQ(beyond_k + r.result.model_check.grown_outlier_pixels, r.result.model_check.outlier_pixels);
   EXPECT_EQ(r.result.masked_by_reason.at("outlier"), r.result.model_check.outlier_pixels);
 }
 
