@@ -44,8 +44,9 @@
 //      the specimen's frame, D = D0 + L tan θs;
 //    - the coaxial light now meets the flat film top at incidence τ and is
 //      refracted to asin(n0 sin τ / n1) (n1 the film's real index at the grid
-//      wavelength nearest 555 nm; over the default film's visible dispersion
-//      the angle changes by less than 3 % of that, ≤ 0.03° at τ = 2°), so
+//      wavelength nearest 555 nm, one angle for every wavelength; over the
+//      default film's dispersion, n1 2.735 at 380 nm to 2.451 at 780 nm, the
+//      true angle differs from it by −0.061° to +0.024° at τ = 2°), so
 //      the angle inside the film at the facet (§2.2, the Airy angle) is that
 //      between the refracted ray and the turned facet normal: θs + τ/n1 to
 //      first order in the plane of the facets;

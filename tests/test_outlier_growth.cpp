@@ -8,12 +8,15 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <sstream>
 
 #include "common/core/mask_codes.h"
 #include "common/core/units.h"
 #include "common/io/cie_files.h"
 #include "common/io/table_io.h"
 #include "common/table/table_generator.h"
+#include "common/io/image_io.h"
+#include "invert/invert_app.h"
 #include "invert/invert_files.h"
 #include "invert/inversion.h"
 #include "invert/outlier_growth.h"
@@ -60,6 +63,29 @@ TEST(OutlierGrowth, TheCommandLineAndTheLibraryRefuseAGrowthAboveK) {
   EXPECT_NO_THROW(CheckModelCheckOptions(o));
   o.outlier_grow_k = std::numeric_limits<double>::infinity();  // no growth
   EXPECT_NO_THROW(CheckModelCheckOptions(o));
+}
+
+TEST(OutlierGrowth, BadGrowthThresholdsAndNoiseSdsAreRefusedUnderTheirFlag) {
+  TempDir dir;
+  RgbImage image;
+  image.width = image.height = 4;
+  image.rgb.assign(48, 120);
+  WriteRgbPng(dir / "image.png", image, "test");
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
+      {{"--outlier-grow-k", "6"}, "--outlier-grow-k: expected at most --outlier-k (5), got 6"},
+      {{"--outlier-grow-k", "0"}, "--outlier-grow-k: expected a number > 0 or inf, got 0"},
+      {{"--noise-sd", "0"}, "--noise-sd: expected one SD or R,G,B, each a finite number > 0 DN, got 0"},
+      {{"--noise-sd", "1,2"}, "--noise-sd: expected one SD or R,G,B, each a finite number > 0 DN, got 1,2"},
+  };
+  for (const auto& [extra, message] : bad) {
+    std::vector<std::string> args = {"invert", "--image", dir / "image.png", "--table", FILMCOLOR_FIXTURE_TABLE,
+                                     "--out", dir / "out", "--quiet"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    std::ostringstream out, err;
+    EXPECT_NE(RunInvert(args, out, err), 0) << extra[0];
+    EXPECT_EQ(err.str(), "invert: error: " + message + "\n") << extra[0];
+    EXPECT_FALSE(std::filesystem::exists(dir / "out")) << extra[0];
+  }
 }
 
 TEST(SpecimenTilt, TheBoundsAreEquationOneAtTheTurnAndTheFlagComparesThemWithTheInterval) {
