@@ -317,9 +317,9 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
       ->capture_default_str();
   c.outlier_grow_k_option =
       app.add_option("--outlier-grow-k", c.outlier_grow_k,
-                     "Paper mode: also mask a pixel whose dE00 exceeds this many times its predicted residual when one "
-                     "of its 8 neighbours is an outlier or exceeds it too (mixed pixels along grain boundaries); at "
-                     "most --outlier-k (a larger default is lowered to it); inf = no growth")
+                     "Paper mode: grow the outlier mask from its outliers into 8-connected pixels whose dE00 exceeds "
+                     "this many times their predicted residual (mixed pixels along grain boundaries); at most "
+                     "--outlier-k (a larger default is lowered to it); inf = no growth")
           ->capture_default_str();
   app.add_option("--mismatch-ratio", c.o.model_check.mismatch_ratio,
                  "Paper mode: flag model_mismatch when the RMS residual of the kept pixels exceeds this many times "

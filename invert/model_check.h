@@ -37,8 +37,8 @@ namespace filmcolor {
 struct ModelCheckOptions {
   double outlier_k = 5.0;       // > 0; infinity: no outlier mask
   double mismatch_ratio = 1.5;  // > 1: the residual ratio above which the frame is flagged
-  // outlier_growth.h: a pixel above this many predicted residuals is an
-  // outlier too next to an outlier or another such pixel; (0, outlier_k],
+  // outlier_growth.h: the mask grows from the outliers into 8-connected
+  // pixels above this many predicted residuals; (0, outlier_k],
   // infinity (or outlier_k infinite): no growth.
   double outlier_grow_k = 2.5;
 };

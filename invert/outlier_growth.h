@@ -10,13 +10,17 @@
 // in-model pixels too (measured on in-model 256² frames: 0.22 % exceed 2.5
 // residuals, 0.026 % exceed 3; a Gaussian residual in the two dimensions
 // across the column exceeds t RMS with probability exp(−t²)).  Mixed pixels
-// come in lines along grain boundaries, next to each other and to the
-// outliers, where in-model pixels above the lower threshold are isolated
-// events: so, as in hysteresis thresholding (Canny 1986), a tested pixel
-// whose ratio ΔE00 / predicted residual exceeds k_grow (default 2.5) is also
-// an outlier when one of its 8 neighbours is an outlier or exceeds k_grow
-// too.  Two in-model neighbours both above 2.5 occur with probability about
-// 8 · 0.0022² ≈ 4e-5 per pixel, so an in-model frame keeps its answers.
+// come in lines along grain boundaries, connected to the outliers of the
+// same boundary, where in-model pixels above a lower threshold are isolated
+// events: so, as in hysteresis thresholding (Canny 1986), the mask grows from
+// the per-pixel test's outliers into every 8-connected tested pixel whose
+// ratio ΔE00 / predicted residual exceeds k_grow (default 2.5), and on
+// through those.  A frame without outliers grows nothing, so an in-model
+// frame keeps its answers.  (A rule that also joined two neighbours both
+// above k_grow without an outlier masked 8 % of a refined in-model frame on a
+// 1° table, whose predicted residuals are too small there; measured on a 1 px
+// defocus with the camera's noise given, the flood fill masks 98.9 % of the
+// pixels 3 or more residuals off, and 0.3 % of the clean ones.)
 #pragma once
 
 #include <cstdint>
@@ -26,7 +30,8 @@ namespace filmcolor {
 
 // `ratio` per pixel ([y][x], width × height): ΔE00 over the predicted
 // residual, NaN where the pixel is not tested; `outlier` per pixel, 1 for
-// the per-pixel test's outliers.  Returns 1 for the pixels the growth adds
+// the per-pixel test's outliers.  Returns 1 for the pixels the growth adds:
+// those above k_grow joined to an outlier by 8-connected pixels above k_grow
 // (never an outlier already, never an untested pixel).  k_grow > 0
 // (infinity: none added).
 std::vector<std::uint8_t> GrowOutliers(int width, int height, const std::vector<float>& ratio,

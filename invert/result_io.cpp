@@ -371,7 +371,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
       check["rule"] =
           "a pixel is an outlier (mask 7) when its dE00 exceeds outlier_k times its predicted in-model residual (the "
           "frame's noise orthogonal to the fitted theta_m column, plus the answer's rounding to the theta_m grid), "
-          "or outlier_grow_k times it with one of its 8 neighbours an outlier or above outlier_grow_k too (mixed "
+          "or outlier_grow_k times it joined to an outlier through 8-connected pixels above outlier_grow_k (mixed "
           "pixels along grain boundaries; grown_outlier_pixels of outlier_pixels); "
           "residual_ratio = RMS dE00 / RMS predicted over the kept pixels, 1 on an in-model frame; above "
           "residual_ratio_limit the frame does not fit the model";

@@ -34,19 +34,21 @@ constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
 TEST(OutlierGrowth, PixelsAboveTheLowerThresholdJoinOutliersAndEachOther) {
   // 6 × 4, ratios by hand (the outlier at (0, 0)):
   //   row 0: 9   3   0.5 0.5 0.5 3
-  //   row 1: 0.5 0.5 0.5 0.5 0.5 0.5
+  //   row 1: 0.5 3   0.5 0.5 0.5 0.5
   //   row 2: 3   3   0.5 0.5 0.5 NaN
   //   row 3: 0.5 2   0.5 0.5 2.6 3
   const int w = 6, h = 4;
-  const std::vector<float> ratio = {9, 3, 0.5, 0.5, 0.5, 3,    0.5, 0.5, 0.5, 0.5, 0.5, 0.5,
-                                    3, 3, 0.5, 0.5, 0.5, kNan, 0.5, 2,   0.5, 0.5, 2.6, 3};
+  const std::vector<float> ratio = {9, 3, 0.5, 0.5, 0.5, 3,    0.5, 3, 0.5, 0.5, 0.5, 0.5,
+                                    3, 3, 0.5, 0.5, 0.5, kNan, 0.5, 2, 0.5, 0.5, 2.6, 3};
   std::vector<std::uint8_t> outlier(24, 0);
   outlier[0] = 1;
   const std::vector<std::uint8_t> grown = GrowOutliers(w, h, ratio, outlier, 2.5);
-  const std::vector<std::uint8_t> want = {0, 1, 0, 0, 0, 0,   // (1, 0) next to the outlier; (5, 0) alone
-                                          0, 0, 0, 0, 0, 0,   //
-                                          1, 1, 0, 0, 0, 0,   // a pair above 2.5, away from the outlier
-                                          0, 0, 0, 0, 1, 1};  // 2 is below; 2.6 and 3 side by side (NaN untested)
+  // The chain (1, 0), (1, 1), (0, 2), (1, 2) above 2.5 joins the outlier; 2
+  // is below; (5, 0) alone and the pair (4, 3), (5, 3) join no outlier.
+  const std::vector<std::uint8_t> want = {0, 1, 0, 0, 0, 0,  //
+                                          0, 1, 0, 0, 0, 0,  //
+                                          1, 1, 0, 0, 0, 0,  //
+                                          0, 0, 0, 0, 0, 0};
   EXPECT_EQ(grown, want);
   // Infinity: nothing grows.
   EXPECT_EQ(GrowOutliers(w, h, ratio, outlier, std::numeric_limits<double>::infinity()),
@@ -211,6 +213,9 @@ TEST_F(MixedFrames, AnInModelFrameGrowsAlmostNothing) {
   so.seed = 5;
   const InversionResult r = Run(so, {});
   EXPECT_LE(r.model_check.grown_outlier_pixels, 5u);
+  // Refined answers too, whose predicted residuals lack the rounding term.
+  const InversionResult refined = Run(so, [](InversionOptions& o) { o.refine = true; });
+  EXPECT_LE(refined.model_check.grown_outlier_pixels, 5u);
   EXPECT_LE(r.model_check.outlier_pixels, so.width * so.height / 1000);
 }
 

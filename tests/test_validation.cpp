@@ -435,12 +435,21 @@ RefinePair RunWithAndWithoutRefine(const TempDir& dir, const std::string& table,
   });
   EXPECT_TRUE(p.plain.result.truth && p.refined.result.truth);
   const InversionResult &a = p.plain.result, &b = p.refined.result;
+  // The outlier mask's growth (invert/outlier_growth.h) tests each run's own
+  // residuals, so a pixel may be masked in one run only: those are left out,
+  // and they are few (the in-model target: at most 0.5 % of the pixels).
+  std::size_t masked_in_one = 0;
   for (std::size_t i = 0; i < a.delta_e00.size(); ++i) {
     if (!std::isfinite(a.delta_e00[i])) continue;
+    if ((a.mask[i] == kMaskOutlier) != (b.mask[i] == kMaskOutlier)) {
+      ++masked_in_one;
+      continue;
+    }
     EXPECT_LE(b.delta_e00[i], a.delta_e00[i] + 1e-5) << i;  // never worse
     EXPECT_LE(std::abs(b.d0_nm[i] - a.d0_nm[i]), cell_d0_nm + 1e-4) << i;
     EXPECT_LE(std::abs(b.theta_m_deg[i] - a.theta_m_deg[i]), cell_theta_deg + 1e-4) << i;
   }
+  EXPECT_LE(static_cast<double>(masked_in_one), 0.005 * static_cast<double>(a.delta_e00.size())) << masked_in_one;
   EXPECT_LT(b.mean_delta_e00, a.mean_delta_e00);
   return p;
 }
