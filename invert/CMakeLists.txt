@@ -22,9 +22,11 @@ add_library(invert_lib
   field_fit.cpp
   flat_field.cpp
   model_check.cpp
+  outlier_growth.cpp
   noise_model.cpp
   pixel_uncertainty.cpp
   tilt_scale.cpp
+  specimen_tilt.cpp
   invert_app.cpp
   map_export.cpp
   node_search.cpp

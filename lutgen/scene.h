@@ -142,6 +142,11 @@
 //    The dust and the boundaries are drawn from their own counter-based
 //    streams, so the serial draws (and every other pixel) are unchanged.
 //
+// 7. Departures that mix neighbouring grains' colours (defocus, Bayer
+//    demosaicing, JPEG 4:2:0 chroma) or turn the whole specimen, each off by
+//    default: scene_mixing.h gives their models, the truth's `mixed` bits and
+//    the turned specimen's truth.
+//
 // Determinism: the surface and grain randomness is drawn serially from
 // std::mt19937_64(seed) in a fixed order (the three noise fields, the region
 // signs, the pits, the grain seeds, the grain tilts, the grain thicknesses);
@@ -163,6 +168,7 @@
 #include "common/optics/facet_model.h"
 #include "common/io/image_io.h"
 #include "common/core/progress_sink.h"
+#include "lutgen/scene_mixing.h"
 
 namespace filmcolor {
 
@@ -260,6 +266,9 @@ struct SceneOptions {
   double dark_gradient_dn = 0;          // its rise from left to right edge in codes, |.| <= full scale / 4
   bool flat_frames = false;             // also render flat.png and dark.png
   double flat_level = 0.6;              // the flat's linear level at the axis, (0, 1]
+  // Step 7 (scene_mixing.h; all off by default): defocus, Bayer
+  // demosaicing, a JPEG 4:2:0 round trip, a turned specimen.
+  SceneMixingOptions mixing;
 
   double max_memory_gib = 4;            // refuse scenes needing more (EstimateSceneBytes)
 };
@@ -342,6 +351,8 @@ struct SceneStats {
   double grain_tilt_max_deg = 0;  // the |θg| bound of step 2 (θmax − margin, or 89° if trapped facets are allowed)
   double tilt_uniform_half_width_deg = 0;  // kUniform: the m used (deg); kMixture: 0
   std::map<std::string, double> seconds;  // per stage: surface, grains, colour, camera
+  // Step 7, a turned specimen: the globals its colours correspond to (scene_mixing.h).
+  SpecimenTiltEquivalent specimen_tilt_equivalent{0, 1, 0};
 };
 
 // One rendered scene.  Every image-shaped array is [y][x], width × height.
@@ -364,6 +375,11 @@ struct Scene {
   // Per grain (index = grain_id): the grain's drawn tilt θg and its thickness
   // (vgroove: D0 + L tan θg; grain model: D_g).
   std::vector<float> grain_theta_m_deg, grain_thickness_nm;
+  // Step 7: the mixed-pixel bits (scene_mixing.h), [y][x], empty without
+  // defocus, demosaicing or JPEG; with a turned specimen θs per pixel (deg;
+  // theta_m_deg is then the colour-equivalent tilt), else empty.
+  std::vector<std::uint8_t> mixed;
+  std::vector<float> specimen_theta_m_deg;
   SceneStats stats;
 };
 

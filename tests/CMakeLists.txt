@@ -43,6 +43,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_camera_profile:filmcolor_io"
   "test_grid_spec:lutgen_lib"
   "test_chart:lutgen_lib"
+  "test_scene_mixing:lutgen_lib"
   "test_lutgen_cli:lutgen_lib"
   "test_ambiguity:invert_lib"
   "test_camera:invert_lib"
@@ -63,6 +64,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_frame_checks:invert_lib,lutgen_lib"
   "test_flat_field:invert_lib,lutgen_lib"
   "test_scene_flat:lutgen_lib"
+  "test_outlier_growth:invert_lib,lutgen_lib"
   "test_output_faults:invert_lib,lutgen_lib"
 )
 set(FILMCOLOR_TESTS)
