@@ -169,7 +169,10 @@ TEST_F(MixedFrames, ADefocusedFramesMixedPixelsAreMaskedByTheGrowthAndItsCleanPi
     o.roughness = 30;
     o.gain = 0.8;
   });
-  const InversionResult grown = Run(so, given);
+  const InversionResult grown = Run(so, [&](InversionOptions& o) {
+    given(o);
+    o.model_check.outlier_grow_k = 2.5;
+  });
   const InversionResult single = Run(so, [&](InversionOptions& o) {
     given(o);
     o.model_check.outlier_grow_k = std::numeric_limits<double>::infinity();
@@ -211,10 +214,13 @@ TEST_F(MixedFrames, AnInModelFrameGrowsAlmostNothing) {
   SceneOptions so;
   so.width = so.height = 128;
   so.seed = 5;
-  const InversionResult r = Run(so, {});
+  const InversionResult r = Run(so, [](InversionOptions& o) { o.model_check.outlier_grow_k = 2.5; });
   EXPECT_LE(r.model_check.grown_outlier_pixels, 5u);
   // Refined answers too, whose predicted residuals lack the rounding term.
-  const InversionResult refined = Run(so, [](InversionOptions& o) { o.refine = true; });
+  const InversionResult refined = Run(so, [](InversionOptions& o) {
+    o.refine = true;
+    o.model_check.outlier_grow_k = 2.5;
+  });
   EXPECT_LE(refined.model_check.grown_outlier_pixels, 5u);
   EXPECT_LE(r.model_check.outlier_pixels, so.width * so.height / 1000);
 }
