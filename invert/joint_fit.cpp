@@ -1572,7 +1572,6 @@ class JointFitRun {
       bias_gradient_change_.push_back(std::move(change1));
       bias_gradient_change2_.push_back(std::move(change2));
     }
-    BiasStep(std::vector<bool>(nx, true));
   }
 
   // ∇F on `sample` at the optimum less ∇F₀ (central differences of the
