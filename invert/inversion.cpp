@@ -1575,7 +1575,8 @@ void InversionRun::Statistics() {
       for (const GlobalProfile& p : result_.joint_fit->profiles)
         if (p.parameter == "d0_nm") d0 = &p;
     result_.specimen_tilt =
-        CheckSpecimenTilt(result_.tilt_scale->specimen_tilt_deg, result_.tilt_scale->specimen_tilt_direction_deg,
+        CheckSpecimenTilt(result_.tilt_scale->specimen_tilt_deg, result_.tilt_scale->specimen_tilt_quantisation_sd_deg,
+                          result_.tilt_scale->specimen_tilt_direction_deg,
                           result_.facet_length_nm, d0 ? d0->lo : kNan, d0 ? d0->hi : kNan, d0 ? d0->resolution : kNan);
   }
   if (in_.truth)

@@ -465,6 +465,8 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
         {"tilt_deg", t->tilt_deg},
         {"direction_deg", t->direction_deg},
         {"theta_m_shift_bound_deg", t->theta_m_shift_bound_deg},
+        {"tilt_quantisation_sd_deg", t->tilt_quantisation_sd_deg},
+        {"tilt_beyond_quantisation_deg", t->tilt_beyond_quantisation_deg},
         {"d0_shift_bound_nm", t->d0_shift_bound_nm},
         {"d0_interval_half_width_nm", NumberOrNull(t->d0_interval_half_width_nm)},
         {"may_bias_d0", t->may_bias_d0},
@@ -473,7 +475,9 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
                  "theta_m by the turn and D0 by -L tan(turn) at the same residual, so the colours cannot show it; "
                  "theta_m is the facets' tilt against the microscope's axis and may differ from their tilt against "
                  "the specimen's macro normal by up to theta_m_shift_bound_deg, D0 from the specimen's by up to "
-                 "d0_shift_bound_nm"}};
+                 "d0_shift_bound_nm; may_bias_d0 when L tan(tilt_beyond_quantisation_deg) exceeds the D0 "
+                 "interval's half-width plus its resolution, tilt_beyond_quantisation_deg = max(0, tilt_deg - 2.576 "
+                 "tilt_quantisation_sd_deg), the SD the map's height steps leave in its plane"}};
   j["field_check"] = FieldCheckJson(r.field_check);
   j["field_fit"] = FieldFitJson(r.field_fit);
   {

@@ -19,9 +19,17 @@
 //
 // The height map does see the turn: its best-fit plane (tilt_scale.h) tilts
 // by τ.  This check reports the bounds that follow, |Δθm| ≤ τ and
-// |ΔD0| ≤ L tan τ, and flags `specimen_tilt_may_bias_d0` where L tan τ
+// |ΔD0| ≤ L tan τ, and flags `specimen_tilt_may_bias_d0` where L tan τ'
 // exceeds the reported D0 interval's half-width plus its resolution: the
-// interval then need not hold the specimen's D0.  The θm histogram is the
+// interval then need not hold the specimen's D0.  τ' = max(0, τ − z σ_q) is
+// the tilt beyond what the map's quantisation can put into its plane (σ_q,
+// tilt_scale.h; z = kSpecimenTiltZ, 2.576, one-sided 0.5 %): a level
+// specimen's 0.1 µm map shows planes of 0.002–0.011°, which at L = 200 nm
+// is 0.01–0.04 nm of D0, as much as an 8-bit frame's D0 half-width.
+// What the map cannot tell apart is a turn and a relief whose own hills and
+// hollows lean over the frame (0.06–0.10° SD per axis for lutgen's default
+// relief before it is levelled): the flag then fires on a relief that does
+// not change the colours, which is why it says "may".  The θm histogram is the
 // facets' tilt against the microscope's axis; against the specimen's own
 // macro normal it may be shifted by up to τ.
 #pragma once
@@ -30,18 +38,23 @@
 
 namespace filmcolor {
 
+inline constexpr double kSpecimenTiltZ = 2.576;  // Φ⁻¹(0.995)
+
 struct SpecimenTiltCheck {
   double tilt_deg = 0, direction_deg = 0;  // the height map's best-fit plane (tilt_scale.h)
+  double tilt_quantisation_sd_deg = 0;      // σ_q
+  double tilt_beyond_quantisation_deg = 0;  // τ' = max(0, τ − z σ_q)
   double theta_m_shift_bound_deg = 0;      // τ
   double d0_shift_bound_nm = 0;            // L tan τ
   double d0_interval_half_width_nm = std::numeric_limits<double>::quiet_NaN();  // half-width + resolution
   bool may_bias_d0 = false;  // d0_shift_bound_nm > d0_interval_half_width_nm
 };
 
-// `tilt_deg` ≥ 0 and `direction_deg` from the map's plane, `facet_length_nm`
-// the table's L, the D0 interval [lo, hi] and its resolution (NaN: no
-// interval, then nothing is flagged).
-SpecimenTiltCheck CheckSpecimenTilt(double tilt_deg, double direction_deg, double facet_length_nm, double d0_lo_nm,
-                                    double d0_hi_nm, double d0_resolution_nm);
+// `tilt_deg` ≥ 0, its quantisation SD and `direction_deg` from the map's
+// plane, `facet_length_nm` the table's L, the D0 interval [lo, hi] and its
+// resolution (NaN: no interval, then nothing is flagged).
+SpecimenTiltCheck CheckSpecimenTilt(double tilt_deg, double tilt_quantisation_sd_deg, double direction_deg,
+                                    double facet_length_nm, double d0_lo_nm, double d0_hi_nm,
+                                    double d0_resolution_nm);
 
 }  // namespace filmcolor

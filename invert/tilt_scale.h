@@ -14,6 +14,19 @@
 // difference between neighbours, is reported with it: where it exceeds a
 // third of the map's RMS tilt, the map's tilts are mostly its quantisation
 // (the default lutgen scene map: 0.1 µm steps at 200 nm, 14°).
+//
+// The plane's precision under that quantisation: each stored height is
+// h + e with |e| ≤ step/2.  Over a terrace that the map stores at one
+// height, e follows the true surface's small undulation and is strongly
+// correlated, so e is taken as one draw, uniform on ±step/2 (variance
+// step²/12), per 4-connected region of equal stored height and independent
+// between regions — the conservative end (full correlation within a
+// region).  The least-squares coefficients β = (XᵀX)⁻¹ Xᵀ h then have the
+// covariance (step²/12) (XᵀX)⁻¹ (Σ_r s_r s_rᵀ) (XᵀX)⁻¹, s_r = Σ_{i∈r} x_i
+// (x_i = (1, x, y), the cluster sandwich of Liang & Zeger 1986 with a known
+// cluster variance), and the tilt's SD is that of the slope along the
+// tilt's direction.  Measured on the default scene (levelled, 0.1 µm
+// steps): planes of 0.002–0.011° where the surface itself has none.
 #pragma once
 
 #include <cstddef>
@@ -32,6 +45,9 @@ struct TiltScaleCheck {
   double ratio = std::numeric_limits<double>::quiet_NaN();
   double height_tilt_resolution_deg = std::numeric_limits<double>::quiet_NaN();
   double specimen_tilt_deg = 0;  // of the subtracted plane
+  // The SD of specimen_tilt_deg that the map's quantisation leaves (below),
+  // along the tilt's direction; 0 on an unquantised map.
+  double specimen_tilt_quantisation_sd_deg = 0;
   double specimen_tilt_direction_deg = 0;  // the azimuth its normal leans to (image axes: 0 = +x, 90 = +y)
   bool map_resolves_tilts = false;  // resolution ≤ a third of the map's RMS tilt
 };

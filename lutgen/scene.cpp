@@ -228,6 +228,21 @@ void CutPits(const SceneOptions& o, const std::vector<Pit>& pits, std::vector<do
   for (std::size_t i = 0; i < h.size(); ++i) h[i] += pit_depth[i];
 }
 
+// Step 1's levelling: the least-squares plane of h taken out, so that the
+// specimen is mounted level (its height map's best-fit plane is zero) unless
+// --specimen-tilt turns it.  A random relief over one frame has a plane of
+// its own (hills and hollows that span the frame: 0.06–0.10° SD per axis on
+// the default 256² scene), which invert's specimen-tilt check would read as
+// a turn the colours do not have.
+void LevelHeights(int width, int height, std::vector<double>& h_nm) {
+  const RasterPlane plane = FitRasterPlane(width, height, h_nm.data());
+  if (!plane.valid) return;
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x)
+      h_nm[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)] -=
+          plane.At(x, y);
+}
+
 // Step 1 of scene.h: the macro height field in nm ([y][x]),
 // h = B + s_c · tan θs · d · p + min(0, pits).  The random draws come in a
 // fixed order: P, the region signs, the pits, A, B.
@@ -334,6 +349,7 @@ TiltBounds GrainTiltBounds(const FacetFilmModel& model, const SceneOptions& o) {
 void RenderSurface(const SceneOptions& o, SerialRandom& rng, Scene& scene) {
   const std::size_t n = PixelCount(o.width, o.height);
   std::vector<double> h_nm = MacroHeightNm(o, rng, scene.stats);
+  LevelHeights(o.width, o.height, h_nm);
   TiltSpecimenHeights(o.mixing, o.width, o.height, o.pixel_size_nm, h_nm);  // step 7: a turned specimen
   scene.macro_tilt_deg = StencilTiltDeg(o.width, o.height, h_nm, o.pixel_size_nm);
   scene.macro_height_um.resize(n);

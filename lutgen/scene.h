@@ -29,6 +29,10 @@
 //    - B: a gentle undulation everywhere (unit-variance smooth field, σ = 2 ×
 //      correlation_length_px) scaled so that its RMS tilt is terrace_tilt_deg =
 //      1°: the paper's tilt peak near 0°.
+//    - Levelling: h's least-squares plane is subtracted (the specimen is
+//      mounted level; a relief that spans the frame has a plane of its own,
+//      0.06–0.10° SD per axis on the default scene), before any
+//      --specimen-tilt turns it.
 //    - The height map is h quantised to height_step_um = 0.1 µm (the paper's
 //      stated height resolution): height_um = round(h / step) · step.  This is
 //      what makes most terrace pixels exactly flat.

@@ -24,6 +24,7 @@
 #include "invert/height_analysis.h"
 #include "invert/pixel_uncertainty.h"
 #include "invert/tilt_scale.h"
+#include "common/core/stencil.h"
 #include "lutgen/scene.h"
 #include "lutgen/scene_io.h"
 #include "tests/camera_test_util.h"
@@ -169,6 +170,76 @@ TEST(TiltScale, TheSpecimensPlaneIsRemovedAndTheRatioIsTheScale) {
   const TiltScaleCheck q = CheckTiltScale(coarse, pitch, theta, std::vector<std::uint8_t>(theta.size(), 1));
   EXPECT_NEAR(q.height_tilt_resolution_deg, RadToDeg(std::atan(100.0 / 400.0)), 1e-9);
   EXPECT_FALSE(q.map_resolves_tilts);
+}
+
+// The plane's quantisation SD.  (1) Where every stored height is a region
+// of its own the errors are independent: SD of the x slope =
+// (q/√12) / √(Σ (x − x̄)²), Σ = H · W (W² − 1) / 12, at a level map.
+// (2) Against a Monte Carlo over the quantisation's phase: a smooth level
+// surface shifted by a uniform fraction of the step before rounding; the
+// SD of the fitted tilt over the shifts must not exceed the computed SD
+// (which takes each terrace's error as one draw: the conservative end) and
+// must be of its order (measured: 0.018° against 0.043°).
+TEST(TiltScale, ThePlanesQuantisationSdIsIndependentErrorsPerRegionAndBoundsTheMonteCarlo) {
+  const int W = 64, H = 48;
+  const double pitch = 200, q = 100;
+  HeightMap distinct;
+  distinct.width = W;
+  distinct.height = H;
+  distinct.height_nm.resize(static_cast<std::size_t>(W * H));
+  // Heights q · ((x + 2y) mod 5): no two 4-neighbours equal (they differ
+  // by 1 or 2 mod 5), the smallest neighbour step q, hardly a plane.
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      distinct.height_nm[static_cast<std::size_t>(y * W + x)] = static_cast<float>(q * ((x + 2 * y) % 5));
+  const std::vector<float> none(distinct.height_nm.size(), 0.0f);
+  const std::vector<std::uint8_t> all(distinct.height_nm.size(), 1);
+  const TiltScaleCheck d = CheckTiltScale(distinct, pitch, none, all);
+  const double sum_u2 = H * W * (static_cast<double>(W) * W - 1) / 12.0;
+  const double sum_v2 = W * H * (static_cast<double>(H) * H - 1) / 12.0;
+  const double slope = std::tan(DegToRad(d.specimen_tilt_deg)) * pitch;
+  ASSERT_GT(slope, 0);
+  // Along the tilt's direction (b, c)/|·|: the independent-error variance.
+  const RasterPlane plane = FitRasterPlane(W, H, distinct.height_nm.data());
+  const double ub = plane.b / slope, uc = plane.c / slope;
+  const double var = q * q / 12 * (ub * ub / sum_u2 + uc * uc / sum_v2);
+  const double expected_deg = RadToDeg(std::sqrt(var) * pitch / (pitch * pitch + slope * slope));
+  EXPECT_NEAR(d.specimen_tilt_quantisation_sd_deg, expected_deg, 1e-6 * expected_deg);
+
+  // (2): a gentle smooth surface without symmetry (a symmetric one
+  // quantises to a symmetric map, whose slope is exactly 0 at every phase).
+  const int W2 = 96, H2 = 96;
+  const auto surface = [&](int x, int y) {
+    const double u = (x - 47.5) / 48.0, v = (y - 47.5) / 48.0;
+    return 180.0 * (u * u + v * v) + 60.0 * std::cos(5.0 * u + 1.3) * std::cos(4.0 * v - 0.7) +
+           25.0 * std::sin(9.0 * u * v + 0.4);
+  };
+  std::vector<double> tilts;
+  double predicted = 0;
+  const int shifts = 40;
+  for (int k = 0; k < shifts; ++k) {
+    const double phase = (k + 0.5) / shifts;
+    HeightMap m;
+    m.width = W2;
+    m.height = H2;
+    m.height_nm.resize(static_cast<std::size_t>(W2 * H2));
+    for (int y = 0; y < H2; ++y)
+      for (int x = 0; x < W2; ++x)
+        m.height_nm[static_cast<std::size_t>(y * W2 + x)] =
+            static_cast<float>(q * std::round(surface(x, y) / q + phase));
+    const std::vector<float> zero(m.height_nm.size(), 0.0f);
+    const TiltScaleCheck c = CheckTiltScale(m, pitch, zero, std::vector<std::uint8_t>(zero.size(), 1));
+    const RasterPlane p = FitRasterPlane(W2, H2, m.height_nm.data());
+    tilts.push_back(RadToDeg(std::atan(p.b / pitch)));  // the x slope, signed
+    predicted += c.specimen_tilt_quantisation_sd_deg / shifts;
+  }
+  double mean = 0, ss = 0;
+  for (double t : tilts) mean += t / shifts;
+  for (double t : tilts) ss += (t - mean) * (t - mean);
+  const double empirical = std::sqrt(ss / (shifts - 1));
+  EXPECT_GT(predicted, 0);
+  EXPECT_LE(empirical, 1.2 * predicted) << empirical << " vs " << predicted;
+  EXPECT_GE(empirical, 0.2 * predicted) << empirical << " vs " << predicted;
 }
 
 // ---- Scenes with the departures ----------------------------------------------

@@ -92,16 +92,25 @@ TEST(OutlierGrowth, BadGrowthThresholdsAndNoiseSdsAreRefusedUnderTheirFlag) {
 
 TEST(SpecimenTilt, TheBoundsAreEquationOneAtTheTurnAndTheFlagComparesThemWithTheInterval) {
   // τ = 2°, L = 200 nm: |ΔD0| ≤ 200 tan 2° = 6.984 nm, |Δθm| ≤ 2°.
-  const SpecimenTiltCheck c = CheckSpecimenTilt(2.0, 30.0, 200, 117.9, 118.1, 0.01);
+  const SpecimenTiltCheck c = CheckSpecimenTilt(2.0, 0.0, 30.0, 200, 117.9, 118.1, 0.01);
   EXPECT_DOUBLE_EQ(c.theta_m_shift_bound_deg, 2.0);
   EXPECT_NEAR(c.d0_shift_bound_nm, 200 * std::tan(DegToRad(2.0)), 1e-12);
   EXPECT_NEAR(c.d0_interval_half_width_nm, 0.11, 1e-12);
   EXPECT_TRUE(c.may_bias_d0);
   // 0.02°: 0.070 nm, inside ±0.11 nm.
-  EXPECT_FALSE(CheckSpecimenTilt(0.02, 0, 200, 117.9, 118.1, 0.01).may_bias_d0);
+  EXPECT_FALSE(CheckSpecimenTilt(0.02, 0.0, 0, 200, 117.9, 118.1, 0.01).may_bias_d0);
+  // 0.05° (0.175 nm) with a quantisation SD of 0.02°: τ' = max(0, 0.05 −
+  // 2.576 · 0.02) = 0, nothing beyond what the map's steps can make.
+  const SpecimenTiltCheck q = CheckSpecimenTilt(0.05, 0.02, 0, 200, 117.9, 118.1, 0.01);
+  EXPECT_DOUBLE_EQ(q.tilt_beyond_quantisation_deg, 0.0);
+  EXPECT_FALSE(q.may_bias_d0);
+  // 0.1° with SD 0.01°: τ' = 0.07424°, 200 tan τ' = 0.259 nm > 0.11 nm.
+  const SpecimenTiltCheck r = CheckSpecimenTilt(0.1, 0.01, 0, 200, 117.9, 118.1, 0.01);
+  EXPECT_NEAR(r.tilt_beyond_quantisation_deg, 0.1 - 0.02576, 1e-12);
+  EXPECT_TRUE(r.may_bias_d0);
   // No interval: nothing to compare, no flag.
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_FALSE(CheckSpecimenTilt(2.0, 0, 200, nan, nan, nan).may_bias_d0);
+  EXPECT_FALSE(CheckSpecimenTilt(2.0, 0.0, 0, 200, nan, nan, nan).may_bias_d0);
 }
 
 // ---- Frames --------------------------------------------------------------------

@@ -100,5 +100,33 @@ TEST(StencilTiltDeg, PlaneAndOnePixelWideRaster) {
   for (float t : column) EXPECT_EQ(t, 0.0f);
 }
 
+// The least-squares plane: exact on a plane (with missing points, on a
+// raster whose centre is far from the origin), and not defined by fewer
+// than three points.
+TEST(FitRasterPlane, ExactOnAPlaneWithMissingPointsAndUndefinedBelowThreePoints) {
+  const int W = 301, H = 157;
+  std::vector<double> f = Field(W, H, [](int x, int y) { return 1.0e4 - 0.25 * x + 0.0625 * y; });
+  f[5] = std::numeric_limits<double>::quiet_NaN();
+  f[W * 40 + 7] = std::numeric_limits<double>::infinity();
+  const RasterPlane p = FitRasterPlane(W, H, f.data());
+  ASSERT_TRUE(p.valid);
+  EXPECT_EQ(p.points, static_cast<std::size_t>(W * H - 2));
+  EXPECT_NEAR(p.a, 1.0e4, 1e-8);
+  EXPECT_NEAR(p.b, -0.25, 1e-12);
+  EXPECT_NEAR(p.c, 0.0625, 1e-12);
+  EXPECT_NEAR(p.At(200, 100), 1.0e4 - 50 + 6.25, 1e-8);
+  // A symmetric bump on top leaves the slopes alone (its moments vanish).
+  std::vector<double> bump = Field(W, H, [&](int x, int y) {
+    const double u = x - 150.0, v = y - 78.0;
+    return -0.25 * x + 0.0625 * y + 40.0 * std::exp(-(u * u + v * v) / 200.0);
+  });
+  const RasterPlane q = FitRasterPlane(W, H, bump.data());
+  EXPECT_NEAR(q.b, -0.25, 1e-12);
+  EXPECT_NEAR(q.c, 0.0625, 1e-12);
+  std::vector<float> two = {1.0f, 2.0f, std::numeric_limits<float>::quiet_NaN(),
+                            std::numeric_limits<float>::quiet_NaN()};
+  EXPECT_FALSE(FitRasterPlane(2, 2, two.data()).valid);
+}
+
 }  // namespace
 }  // namespace filmcolor

@@ -69,4 +69,19 @@ inline double SurfaceTiltRad(const Gradient& g) { return std::atan(std::hypot(g.
 std::vector<float> StencilTiltDeg(int width, int height, const std::vector<double>& height_nm,
                                   double pixel_size_nm);
 
+// The least-squares plane f ≈ a + b·x + c·y through the finite values of a
+// width × height raster ([y][x]; x, y the pixel's column and row), from the
+// normal equations in coordinates centred on the raster (so that they stay
+// well conditioned on large frames).  b and c are in f's unit per pixel;
+// the plane's tilt at pitch p is atan(hypot(b, c) / p).  `valid` is false
+// where fewer than three non-collinear points are finite.
+struct RasterPlane {
+  double a = 0, b = 0, c = 0;  // f(x, y) = a + b x + c y
+  std::size_t points = 0;
+  bool valid = false;
+  double At(double x, double y) const { return a + b * x + c * y; }
+};
+RasterPlane FitRasterPlane(int width, int height, const float* f);
+RasterPlane FitRasterPlane(int width, int height, const double* f);
+
 }  // namespace filmcolor
