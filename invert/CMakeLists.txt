@@ -8,6 +8,7 @@ add_library(invert_lib
   calibration.cpp
   calibration_outputs.cpp
   camera.cpp
+  facet_length_fit.cpp
   film_index_fit.cpp
   global_fit.cpp
   grain.cpp
@@ -17,6 +18,7 @@ add_library(invert_lib
   inversion.cpp
   invert_files.cpp
   joint_fit.cpp
+  paired_stats.cpp
   clip_censoring.cpp
   field_check.cpp
   field_fit.cpp

@@ -245,6 +245,7 @@ class InversionRun {
   std::vector<std::size_t> query_pixel_;  // without the colour cache: each query's pixel
   std::optional<FacetFilmModel> model_;  // with --refine
   std::optional<FacetFilmModel> joint_model_;  // the joint fit's forward model (FitPaperJoint)
+  std::optional<Table> facet_length_table_;    // --fit facet-length: the table at the fitted L, where it is used
   // The table as read, kept by FitPaperJoint when it replaces table_ with
   // the fitted column, so that RefitWithoutOutliers can fit again.
   struct ReadTableState {
@@ -339,6 +340,12 @@ void InversionRun::CheckModeOptions() {
   if (o_.fit_white_balance && !joint)
     throw QuantityError(kWhiteBalanceFitQuantity, "needs the paper mode and the joint D0 method (the gains are "
                                                   "coordinates of the joint fit)");
+  if (o_.fit_facet_length && !joint)
+    throw QuantityError(kFacetLengthFitQuantity, "needs the paper mode and the joint D0 method (L is profiled "
+                                                 "with the joint fit's globals re-optimised)");
+  if (o_.fit_facet_length && (o_.fit_film_index || o_.fit_white_balance || o_.given_globals))
+    throw QuantityError(kFacetLengthFitQuantity, "not with --fit film-index, --fit white-balance or given globals "
+                                                 "(one extra global at a time)");
   if (o_.fit_white_balance && o_.given_globals)
     throw QuantityError(kWhiteBalanceFitQuantity, "not with given globals (the gains would be globals of that "
                                                   "other fit too); fit them per image");
@@ -437,6 +444,7 @@ void InversionRun::ReadTable() {
   result_.facet_length_nm = table_.facet_length_nm;
   result_.table_nodes_read = table_.axes.NodeCount();
   white_ = {table_.white_xyz[0], table_.white_xyz[1], table_.white_xyz[2]};
+  if (o_.fit_facet_length) CheckFacetLengthFitOptions(o_.facet_length, table_.facet_length_nm);
   if (grain_mode_ && table_.facet_length_nm != 0)
     throw QuantityError(q::kMode, "grain mode needs a table made at facet length L = 0 (D = D0 per node); " +
                                       in_.table.Name() + " has L = " + std::to_string(table_.facet_length_nm) + " nm");
@@ -639,9 +647,17 @@ void InversionRun::FitPaperJoint() {
   if (!o_.d0_nm && !o_.given_globals && std::abs(ax.theta_m_deg[NearestIndex(ax.theta_m_deg, 0.0)]) <= 1e-9)
     SweepPaperD0(MakeFitSample(colours_, jo.coarse_pixels, o_.seed + 1));
   const CieData& cie = Cie();
-  const FacetFilmModel& base = joint_model_.emplace(ModelFromTable(table_, cie));
+  FacetFilmModel model = ModelFromTable(table_, cie);
+  if (o_.fit_facet_length && !result_.facet_length_fit) {  // once a run: the refit without outliers keeps the L
+    result_.facet_length_fit =
+        FitFacetLength(table_, model, cie, sample, coarse, jo, o_.facet_length, &facet_length_table_);
+    timer_.Done("fit_facet_length");
+  }
+  if (facet_length_table_) model = WithFacetLength(model, cie, result_.facet_length_fit->used_nm);
+  const Table& fit_table = facet_length_table_ ? *facet_length_table_ : table_;
+  const FacetFilmModel& base = joint_model_.emplace(std::move(model));
   joint_min_lightness_ = jo.min_lightness;
-  result_.joint_fit = FitJointGlobals(table_, base, cie, sample, coarse, jo);
+  result_.joint_fit = FitJointGlobals(fit_table, base, cie, sample, coarse, jo);
   result_.joint_fit->clipped_pixels_left_out = clipped_pixels;
   const JointFit& f = *result_.joint_fit;
   if (f.white_balance_fitted) CheckWhiteBalanceMoves(base, sample, coarse, jo);
@@ -1577,7 +1593,8 @@ void InversionRun::Statistics() {
     result_.specimen_tilt =
         CheckSpecimenTilt(result_.tilt_scale->specimen_tilt_deg, result_.tilt_scale->specimen_tilt_quantisation_sd_deg,
                           result_.tilt_scale->specimen_tilt_direction_deg,
-                          result_.facet_length_nm, d0 ? d0->lo : kNan, d0 ? d0->hi : kNan, d0 ? d0->resolution : kNan);
+                          result_.facet_length_fit ? result_.facet_length_fit->used_nm : result_.facet_length_nm,
+                          d0 ? d0->lo : kNan, d0 ? d0->hi : kNan, d0 ? d0->resolution : kNan);
   }
   if (in_.truth)
     result_.truth = CompareWithTruth(*in_.truth, full_width_, full_height_, image_, result_, white_, result_.camera,

@@ -24,6 +24,7 @@
 #include "invert/ambiguity.h"
 #include "invert/field_check.h"
 #include "invert/field_fit.h"
+#include "invert/facet_length_fit.h"
 #include "invert/film_index_fit.h"
 #include "invert/flat_field.h"
 #include "invert/global_fit.h"
@@ -127,6 +128,10 @@ struct InversionOptions {
   // global fit; the per-pixel solve then runs on the regenerated column.
   bool fit_film_index = false;
   FilmIndexFitOptions film_index;
+  // Paper mode, joint fit: profile the facet length L (invert/facet_length_fit.h);
+  // the per-pixel solve uses the fitted L where it is identifiable.
+  bool fit_facet_length = false;
+  FacetLengthFitOptions facet_length;
   // Paper mode, joint fit: fit the white balance, the gains w_R and w_B of
   // `camera` with w_G = 1 (invert/joint_fit.h; its range and grid in
   // `joint`); `camera` must have gains 1.  The colours are then recomputed
@@ -248,6 +253,8 @@ struct InversionResult {
   std::map<std::string, std::string> table_text_attrs;
   std::map<std::string, double> table_number_attrs;
   double facet_length_nm = 0;  // the L the table assumes (paper eq. 1)
+  // With fit_facet_length: the profile in L and the L the solve used.
+  std::optional<FacetLengthFit> facet_length_fit;
   // Paper mode with a height map: the colour's |θm| RMS against the map's
   // tilt RMS over the same pixels (tilt_scale.h; information only).
   std::optional<TiltScaleCheck> tilt_scale;

@@ -51,6 +51,7 @@ const FlagsByQuantity kFlagsByQuantity = {
     {inversion_quantity::kFilmIndexFit, "--fit film-index"},
     {inversion_quantity::kFilmIndexRange, "--film-index-range"},
     {kWhiteBalanceFitQuantity, "--fit white-balance"},
+    {kFacetLengthFitQuantity, "--fit facet-length"},
     {inversion_quantity::kD0Refinement, "--d0-refine"},
     {inversion_quantity::kFixedD0, "--d0"},
     {inversion_quantity::kFixedRoughness, "--roughness"},
@@ -160,7 +161,7 @@ struct CliSettings {
   std::string field_check = "on", d0_field = "auto", gain_field = "auto";
   std::string quicklooks = "basic", export_formats = "none";
   std::vector<std::string> fit_extra;  // --fit film-index,white-balance
-  std::string film_index_model = "scale", film_index_range, white_balance_range;
+  std::string film_index_model = "scale", film_index_range, white_balance_range, facet_length_range;
   std::string camera;  // --camera profile.json (empty: the sRGB default)
   std::string flat_field, dark_frame, flat_reference = "peak";  // --flat-field, --dark-frame (empty: none)
   double flat_sigma_px = FlatFieldOptions{}.sigma_px;
@@ -433,9 +434,17 @@ void AddAnalysisOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--fit", c.fit_extra,
                  "Extra globals to fit in paper mode's joint fit, comma-separated: 'film-index' (the film's index "
                  "scale or void fraction, see --film-index-model), 'white-balance' (the camera's red and blue "
-                 "channel gains, green held at 1; the camera profile's gains must be 1)")
+                 "channel gains, green held at 1; the camera profile's gains must be 1), 'facet-length' (the "
+                 "facet length L of D = D0 + L tan theta_m, profiled over --facet-length-range; used only where "
+                 "identifiable, which colour alone seldom makes it)")
       ->delimiter(',')
-      ->check(CLI::IsMember({"film-index", "white-balance"}));
+      ->check(CLI::IsMember({"film-index", "white-balance", "facet-length"}));
+  app.add_option("--facet-length-range", c.facet_length_range,
+                 "--fit facet-length: LO:HI of L in nm (default half to twice the table's L)");
+  app.add_option("--facet-length-points", c.o.facet_length.points,
+                 "--fit facet-length: log-spaced values of L profiled (each a joint fit)")
+      ->check(CLI::Range(5, 33))
+      ->capture_default_str();
   app.add_option("--white-balance-range", c.white_balance_range,
                  "LO:HI of each fitted channel gain (default 0.5:2; LO < 1 < HI)");
   app.add_flag("--white-balance-any-theta-step", c.o.white_balance_any_theta_step,
@@ -565,6 +574,17 @@ void ApplySettings(CliSettings& c) {
   };
   c.o.fit_film_index = fits("film-index");
   c.o.fit_white_balance = fits("white-balance");
+  c.o.fit_facet_length = fits("facet-length");
+  if (!c.facet_length_range.empty()) {
+    const auto colon = c.facet_length_range.find(':');
+    if (colon == std::string::npos)
+      throw InputError("--facet-length-range: expected LO:HI in nm, got " + c.facet_length_range);
+    c.o.facet_length.lo_nm = ParseNumber(c.facet_length_range.substr(0, colon), "--facet-length-range");
+    c.o.facet_length.hi_nm = ParseNumber(c.facet_length_range.substr(colon + 1), "--facet-length-range");
+    if (!(c.o.facet_length.lo_nm > 0 && c.o.facet_length.lo_nm < c.o.facet_length.hi_nm &&
+          std::isfinite(c.o.facet_length.hi_nm)))
+      throw InputError("--facet-length-range: expected LO:HI with 0 < LO < HI, got " + c.facet_length_range);
+  }
   if (!c.white_balance_range.empty()) {
     const auto colon = c.white_balance_range.find(':');
     if (colon == std::string::npos)
@@ -628,6 +648,8 @@ void CheckBatchOptions(const CliSettings& c, const CLI::App& app) {
     throw InputError("--height: not in a batch; give each frame's height map in the --images list "
                      "(image,height-map)");
   if (!c.files.truth.empty()) throw InputError("--truth: not in a batch (one truth belongs to one image)");
+  if (c.shared_globals && std::find(c.fit_extra.begin(), c.fit_extra.end(), "facet-length") != c.fit_extra.end())
+    throw InputError("--fit facet-length: not with --shared-globals; profile L per frame without --shared-globals");
   if (c.shared_globals && std::find(c.fit_extra.begin(), c.fit_extra.end(), "white-balance") != c.fit_extra.end())
     throw InputError("--fit white-balance: not with --shared-globals (the gains would be shared globals too); fit "
                      "them per frame without --shared-globals");

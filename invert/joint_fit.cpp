@@ -26,6 +26,7 @@
 #include "invert/brent_minimum.h"
 #include "invert/camera.h"
 #include "invert/clip_censoring.h"
+#include "invert/paired_stats.h"
 #include "invert/nelder_mead.h"
 
 namespace filmcolor {
@@ -493,74 +494,6 @@ struct Globals {
   double wr = 1, wb = 1;
 };
 
-struct PairedStats {
-  double mean = 0, se = 0;
-};
-
-// The mean over the sample of per-colour values v (weights w) and its
-// standard error: clustered by tile where the sample knows its pixels'
-// tiles (SE² = T/(T − 1) Σ_t S_t² / W², S_t = Σ_{pixels in t} (v − mean),
-// T the tiles with pixels; Liang & Zeger 1986), else with the pixels
-// independent (SE² = Σ w (v − mean)² / (W (W − 1))).
-PairedStats WeightedMeanAndSe(const std::vector<double>& v, const FitSample& sample) {
-  const std::vector<double>& weight = sample.weight;
-  double sw = 0, sd = 0;
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    sw += weight[i];
-    sd += weight[i] * v[i];
-  }
-  PairedStats s;
-  if (!(sw > 1)) return s;
-  s.mean = sd / sw;
-  if (!sample.tiles.empty()) {
-    std::vector<double> sum(sample.tile_count, 0.0);
-    std::vector<char> used(sample.tile_count, 0);
-    for (const FitSample::TileCount& t : sample.tiles) {
-      sum[t.tile] += t.count * (v[t.colour] - s.mean);
-      used[t.tile] = 1;
-    }
-    double ss = 0;
-    for (double x : sum) ss += x * x;
-    const double tiles = static_cast<double>(std::count(used.begin(), used.end(), 1));
-    if (tiles > 1) {
-      s.se = std::sqrt(tiles / (tiles - 1) * ss) / sw;
-      return s;
-    }
-  }
-  double var = 0;
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    const double d = v[i] - s.mean;
-    var += weight[i] * d * d;
-  }
-  s.se = std::sqrt(var / sw / (sw - 1));
-  return s;
-}
-
-// Paired difference of two residual vectors, each capped at `cap` (the trim
-// threshold at the optimum; +∞ for the plain mean), with its standard error
-// (WeightedMeanAndSe).
-PairedStats PairedDifference(const std::vector<double>& e, const std::vector<double>& e_best,
-                             const FitSample& sample, double cap) {
-  std::vector<double> d(e.size());
-  for (std::size_t i = 0; i < e.size(); ++i) d[i] = std::min(e[i], cap) - std::min(e_best[i], cap);
-  return WeightedMeanAndSe(d, sample);
-}
-
-// The residual below which the (1 − trim) share of the weight lies.
-double TrimThreshold(const std::vector<double>& residual, const std::vector<double>& weight, double trim) {
-  if (trim <= 0) return kInf;
-  std::vector<std::size_t> order(residual.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(),
-            [&](std::size_t a, std::size_t b) { return NanLastLess(residual[a], residual[b]); });
-  const double total = std::accumulate(weight.begin(), weight.end(), 0.0);
-  double seen = 0;
-  for (std::size_t i : order) {
-    seen += weight[i];
-    if (seen >= (1 - trim) * total) return residual[i];
-  }
-  return kInf;
-}
 
 }  // namespace
 

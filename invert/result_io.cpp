@@ -448,6 +448,39 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
                                 "alone barely tells it (theta_m -> s theta_m, L -> L/s, alpha -> alpha/s^2 leaves the "
                                 "colours almost unchanged), so alpha and the scale of theta_m hold for this L; a table "
                                 "made for another L gives another alpha and theta_m scale with the same residual"}};
+  if (const auto& f = r.facet_length_fit) {
+    nlohmann::json& fit = j["facet_length"]["fit"];
+    j["facet_length"]["fitted"] = true;
+    j["facet_length"]["used_nm"] = f->used_nm;
+    fit = {{"best_nm", f->best_nm},
+           {"lo_nm", f->lo_nm},
+           {"hi_nm", f->hi_nm},
+           {"lo_open", f->lo_open},
+           {"hi_open", f->hi_open},
+           {"interval_level", f->interval_level},
+           {"identifiable", f->identifiable},
+           {"identifiable_lo_nm", f->identifiable_lo_nm},
+           {"identifiable_hi_nm", f->identifiable_hi_nm},
+           {"identifiable_lo_open", f->identifiable_lo_open},
+           {"identifiable_hi_open", f->identifiable_hi_open},
+           {"range_nm", {f->range_lo_nm, f->range_hi_nm}},
+           {"profile",
+            {{"length_nm", f->length_nm},
+             {"objective_de00", f->objective},
+             {"delta_mean_de00", f->delta_mean},
+             {"delta_se_de00", f->delta_se},
+             {"d0_nm", f->d0_nm},
+             {"roughness", f->roughness},
+             {"gain", f->gain},
+             {"others_at_table_edge", f->others_at_edge}}},
+           {"seconds", f->seconds},
+           {"rule",
+            "the joint fit (D0, alpha, g) redone at each L of a log-spaced grid on the table's axes; L's interval is "
+            "where the paired mean rise of the sampled pixels' residuals over the best L is at most z/2 times its "
+            "tile-clustered SE; L is identifiable when that interval and the range of rise <= the identifiability "
+            "level are closed inside range_nm; the per-pixel solve uses best_nm when identifiable, else the table's "
+            "L (used_nm)"}};
+  }
   if (const auto& t = r.tilt_scale)
     j["facet_length"]["height_map"] = {
         {"pixels", t->pixels},
@@ -490,7 +523,8 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
         {"illumination_not_uniform", f.ran && f.gain.not_constant},
         {"illumination_field_not_identifiable", f.ran && !f.gain.identifiable},
         {"white_balance_moves_globals", r.white_balance_check && r.white_balance_check->moves_globals},
-        {"specimen_tilt_may_bias_d0", r.specimen_tilt && r.specimen_tilt->may_bias_d0}};
+        {"specimen_tilt_may_bias_d0", r.specimen_tilt && r.specimen_tilt->may_bias_d0},
+        {"facet_length_not_identifiable", r.facet_length_fit && !r.facet_length_fit->identifiable}};
   }
   if (const auto& w = r.white_balance_check)
     j["white_balance_check"] = {

@@ -65,6 +65,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_flat_field:invert_lib,lutgen_lib"
   "test_scene_flat:lutgen_lib"
   "test_outlier_growth:invert_lib,lutgen_lib"
+  "test_facet_length_fit:invert_lib,lutgen_lib"
   "test_output_faults:invert_lib,lutgen_lib"
 )
 set(FILMCOLOR_TESTS)
