@@ -400,8 +400,20 @@ def check_frame_checks(c, d, rep, summ, text):
             "model_check.outlier_pixels": m.get("outlier_pixels"), "model_check.residual_ratio": m.get("residual_ratio"),
             "model_check.residual_ratio_limit": m.get("residual_ratio_limit"), "field_check.ran": fc.get("ran"),
             "field_fit.fitted": ff.get("fitted")}
-    for k in ("model_mismatch", "d0_not_constant", "d0_field_not_identifiable", "illumination_not_uniform"):
+    want["model_check.grown_outlier_pixels"] = m.get("grown_outlier_pixels")
+    for k in ("model_mismatch", "d0_not_constant", "d0_field_not_identifiable", "illumination_not_uniform",
+              "illumination_field_not_identifiable", "white_balance_moves_globals", "specimen_tilt_may_bias_d0",
+              "facet_length_not_identifiable"):
         want[f"flag.{k}"] = flags.get(k)
+    if fl.get("fitted"):
+        want.update({"facet_length.used_nm": fl["used_nm"], "facet_length.fit.lo_nm": fl["fit"]["lo_nm"],
+                     "facet_length.fit.hi_nm": fl["fit"]["hi_nm"],
+                     "facet_length.fit.identifiable": fl["fit"]["identifiable"]})
+    if summ.get("specimen_tilt"):
+        st = summ["specimen_tilt"]
+        want.update({"specimen_tilt.tilt_deg": st["tilt_deg"],
+                     "specimen_tilt.tilt_quantisation_sd_deg": st["tilt_quantisation_sd_deg"],
+                     "specimen_tilt.d0_shift_bound_nm": st["d0_shift_bound_nm"]})
     if fc.get("ran"):
         for g in ("d0", "gain"):
             want[f"field_check.{g}.p_value"] = fc[g]["p_value"]
@@ -416,7 +428,7 @@ def check_frame_checks(c, d, rep, summ, text):
     for k, v in want.items():
         if k in shown and not shown_matches(shown[k], float(v) if isinstance(v, (int, float)) and not isinstance(v, bool)
                                             and k.endswith(("ratio", "limit", "p_value", "slope_x", "slope_y",
-                                                            "roughness", "standard_error", "assumed_nm")) else v):
+                                                            "roughness", "standard_error", "_nm", "_deg")) else v):
             c.fail(f"frame-checks cell {k}: shown '{shown[k]}', summary.json {v}")
 
 

@@ -276,8 +276,18 @@ def frame_check_cells(summ):
              "model_check.outlier_pixels": m.get("outlier_pixels"), "model_check.residual_ratio": m.get("residual_ratio"),
              "model_check.residual_ratio_limit": m.get("residual_ratio_limit"),
              "field_check.ran": fc.get("ran"), "field_fit.fitted": ff.get("fitted")}
-    for k in ("model_mismatch", "d0_not_constant", "d0_field_not_identifiable", "illumination_not_uniform"):
+    cells["model_check.grown_outlier_pixels"] = m.get("grown_outlier_pixels")
+    for k in FRAME_FLAGS:
         cells[f"flag.{k}"] = flags.get(k)
+    if fl.get("fitted"):
+        fit = fl.get("fit") or {}
+        cells.update({"facet_length.used_nm": fl.get("used_nm"), "facet_length.fit.lo_nm": fit.get("lo_nm"),
+                      "facet_length.fit.hi_nm": fit.get("hi_nm"), "facet_length.fit.identifiable": fit.get("identifiable")})
+    st = summ.get("specimen_tilt")
+    if st:
+        cells.update({"specimen_tilt.tilt_deg": st.get("tilt_deg"),
+                      "specimen_tilt.tilt_quantisation_sd_deg": st.get("tilt_quantisation_sd_deg"),
+                      "specimen_tilt.d0_shift_bound_nm": st.get("d0_shift_bound_nm")})
     if fc.get("ran"):
         for g in ("d0", "gain"):
             t = fc.get(g) or {}
@@ -292,6 +302,11 @@ def frame_check_cells(summ):
     return cells
 
 
+# The frame flags the table shows (summary.json frame_flags; `outliers` is a count, shown as outlier pixels).
+FRAME_FLAGS = ("model_mismatch", "d0_not_constant", "d0_field_not_identifiable", "illumination_not_uniform",
+               "illumination_field_not_identifiable", "white_balance_moves_globals", "specimen_tilt_may_bias_d0",
+               "facet_length_not_identifiable")
+
 FRAME_CHECK_LABELS = {
     "facet_length_assumed_nm": "facet length L assumed by the table (nm; α and the θm scale hold for it)",
     "model_check.ran": "model check ran (paper mode with a noise estimate)",
@@ -303,6 +318,17 @@ FRAME_CHECK_LABELS = {
     "flag.model_mismatch": "flag model_mismatch", "flag.d0_not_constant": "flag d0_not_constant",
     "flag.d0_field_not_identifiable": "flag d0_field_not_identifiable",
     "flag.illumination_not_uniform": "flag illumination_not_uniform",
+    "flag.illumination_field_not_identifiable": "flag illumination_field_not_identifiable",
+    "flag.white_balance_moves_globals": "flag white_balance_moves_globals",
+    "flag.specimen_tilt_may_bias_d0": "flag specimen_tilt_may_bias_d0 (height map: the specimen may be turned)",
+    "flag.facet_length_not_identifiable": "flag facet_length_not_identifiable (--fit facet-length)",
+    "model_check.grown_outlier_pixels": "… of them grown along mixed pixels (--outlier-grow-k)",
+    "facet_length.used_nm": "facet length L the solve used (nm)",
+    "facet_length.fit.lo_nm": "L interval from (nm)", "facet_length.fit.hi_nm": "… to (nm)",
+    "facet_length.fit.identifiable": "L identifiable (else the table's L is kept)",
+    "specimen_tilt.tilt_deg": "height map's plane: tilt (deg)",
+    "specimen_tilt.tilt_quantisation_sd_deg": "… its SD from the map's height steps (deg)",
+    "specimen_tilt.d0_shift_bound_nm": "… the D0 shift a turn that large could make (nm)",
     "field_check.d0.p_value": "D0 constant over the tiles: p-value",
     "field_check.d0.slope_x": "D0 change across the region, x (nm)", "field_check.d0.slope_y": "… y (nm)",
     "field_check.gain.p_value": "gain constant over the tiles: p-value",
