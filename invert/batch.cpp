@@ -284,6 +284,7 @@ class BatchRun {
         // cancel, and the correction is most of such a fit's cost.
         JointFitOptions frame_options = jo;
         frame_options.noise_bias_correction = false;
+        frame_options.noise_bias_widen = false;
         const JointFit own = FitJointGlobalsNear(table, model, cie_, samples[i]->sample, shared.fit, frame_options);
         for (std::size_t g = 0; g < names.size(); ++g)
           for (const GlobalProfile& p : own.profiles)

@@ -65,6 +65,7 @@ FacetLengthFit FitFacetLength(const Table& table, const FacetFilmModel& model, c
   JointFitOptions scan = joint;
   scan.resolution = false;
   scan.noise_bias_correction = false;
+  scan.noise_bias_widen = false;
   const Vec3 white{table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
   const PreparedSample prepared = PrepareSample(sample, white);
   const int threads = omp_get_max_threads();

@@ -321,8 +321,9 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
   app.add_option("--noise-bias", c.noise_bias,
                  "Joint fit: correct D0, roughness and gain for the bias that the frame's noise gives a "
                  "distance objective (SIMEX with the noise estimated from the frame; off by default: on 8-bit "
-                 "frames at 0.5-3 DN its own variance exceeded the bias it removes)")
-      ->check(CLI::IsMember({"on", "off"}))
+                 "frames at 0.5-3 DN its own variance exceeded the bias it removes); 'widen' estimates the bias "
+                 "the same way but leaves the answer, and widens each interval to also cover the corrected one")
+      ->check(CLI::IsMember({"on", "off", "widen"}))
       ->capture_default_str();
   app.add_option("--near-clip", c.near_clip,
                  "Joint fit: leave out the colours whose model code lies within --near-clip-margin noise SDs of 0 "
@@ -598,6 +599,7 @@ void ApplySettings(CliSettings& c) {
   c.o.d0_method = c.d0_method == "sweep" ? InversionOptions::D0Method::kSweep : InversionOptions::D0Method::kJoint;
   c.o.joint.objective = c.fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
   c.o.joint.noise_bias_correction = c.noise_bias == "on";
+  c.o.joint.noise_bias_widen = c.noise_bias == "widen";
   if (!c.noise_sd.empty()) {
     std::vector<double> v;
     std::string item;

@@ -1452,7 +1452,8 @@ class JointFitRun {
     bias_curvature_.clear();
     const std::array<double, 3>& sigma = o_.noise_sigma_dn;
     const bool noise_known = std::all_of(sigma.begin(), sigma.end(), [](double v) { return v > 0 && std::isfinite(v); });
-    if (!o_.noise_bias_correction || !noise_known || o_.noise_bias_replicates < 1 || sample_.max_code <= 0 ||
+    if (!(o_.noise_bias_correction || o_.noise_bias_widen) || !noise_known || o_.noise_bias_replicates < 1 ||
+        sample_.max_code <= 0 ||
         sample_.codes.size() != sample_.xyz_image.size())
       return;
     const std::size_t nx = x_best_.size();
@@ -1640,12 +1641,19 @@ class JointFitRun {
       p.noise_bias_error = widen / z;
       const auto shifted = [&](double v) { return log_axis ? v * (after.*field / before.*field) : v + (after.*field - before.*field); };
       const double best = after.*field, lo = shifted(p.lo), hi = shifted(p.hi);
-      p.lo = best - std::hypot(best - lo, widen);
-      p.hi = best + std::hypot(hi - best, widen);
+      const double corrected_lo = best - std::hypot(best - lo, widen), corrected_hi = best + std::hypot(hi - best, widen);
+      if (!o_.noise_bias_correction) {  // widen: the hull, the optimum where it is
+        p.lo = std::min(p.lo, corrected_lo);
+        p.hi = std::max(p.hi, corrected_hi);
+        p.noise_bias_widened = true;
+        continue;
+      }
+      p.lo = corrected_lo;
+      p.hi = corrected_hi;
       p.best = best;
       p.noise_bias_corrected = true;
     }
-    if (!move) return;
+    if (!move || !o_.noise_bias_correction) return;
     fit_.objective_uncorrected = best_f_;
     const bool d0_edge = fit_.d0_at_edge, alpha_edge = fit_.roughness_at_edge, film_bound = fit_.film_at_bound,
                wb_bound = fit_.white_balance_at_bound;

@@ -72,6 +72,7 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                              {"noise_bias_sd", NumberOrNull(p.noise_bias_sd)},
                              {"noise_bias_nonlinearity", NumberOrNull(p.noise_bias_nonlinearity)},
                              {"noise_bias_corrected", p.noise_bias_corrected},
+                             {"noise_bias_widened", p.noise_bias_widened},
                              {"identifiable", p.identifiable},
                              {"identifiable_range", {p.identifiable_lo, p.identifiable_hi}},
                              {"interval_kind", p.interval_is_identifiability_range ? "identifiability range"
@@ -139,6 +140,7 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                       {"objective_value_uncorrected", NumberOrNull(f.objective_uncorrected)},
                       {"noise_bias",
                        {{"correction", o.noise_bias_correction},
+                        {"mode", o.noise_bias_correction ? "on" : o.noise_bias_widen ? "widen" : "off"},
                         {"sigma_dn", {o.noise_sigma_dn[0], o.noise_sigma_dn[1], o.noise_sigma_dn[2]}},
                         {"replicates", o.noise_bias_replicates},
                         {"identifiable_ratio", o.noise_bias_identifiable_ratio},
