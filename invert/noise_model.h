@@ -36,12 +36,15 @@
 // pixel grains leave few 3 × 3 windows inside one grain) and 2.5 through
 // the defocus; the 10th percentile of 16 × 16 blocks' estimates 5.3 through
 // the defocus (the boundaries are everywhere, no block is clean).  This
-// estimator: 1.03, 1.05 and 1.07 (tests/test_noise_model.cpp has the
-// analytic frames).
-//   Limits (each measured in tests/test_noise_model.cpp): quantisation is
-// part of the codes' noise and counted in σ (1 DN reads √(1 + 1/12)), but
-// below about 0.3 code the differences are mostly 0 and σ is
-// underestimated; noise correlated over neighbouring pixels (demosaicing,
+// estimator: 1.05, 1.08 and 1.11 (the largest channel 1.06, 1.19, 1.12);
+// tests/test_noise_model.cpp has the analytic frames.
+//   Limits (each measured in tests/test_noise_model.cpp but the steep
+// gradient): quantisation is part of the codes' noise and counted in σ
+// (1 DN reads √(1 + 1/12)), but below about 0.3 code the differences are
+// mostly 0 and σ is underestimated (0.3 code: 0.7 of it; the floor is
+// 0.25 code on the differences); pixels only slightly mixed (under a 1 px
+// disc, 1–1.5 px from a boundary) move each channel by less than the
+// selection's limit and pass as noise (+3–7 % on 4 px cells); noise correlated over neighbouring pixels (demosaicing,
 // a blurred sensor) has smaller differences and is underestimated; noise
 // correlated between channels (a colour matrix applied after the sensor)
 // makes the selection truncate channel c too (ρ = 0.5 between every pair
@@ -75,8 +78,9 @@ inline constexpr double kNoiseCutSd = 2.5;  // the truncation of the estimator, 
 // A run is flat in a channel when its three differences are within this
 // many of their SDs (√2 σ): loose enough to keep most of a flat frame's
 // runs (63 % at 1 DN, 8 bit), tight enough to leave out the edges of
-// mixed pixels (measured on the defocused scene: 1.5 gives 1.05 DN for 1,
-// 2 gives 1.08–1.27, and 1 keeps a fifth as many runs for 1.03–1.09).
+// mixed pixels (measured on two defocused scenes of 1 DN: 1.5 gives
+// 1.04–1.10, 2 gives 1.06–1.27, and 1 keeps a fifth as many runs for
+// 1.03–1.11).
 inline constexpr double kNoiseFlatSd = 1.5;
 // At most about this many pairs per channel: every k-th row (and its
 // vertical pairs) on larger frames, so that the estimate costs the same on

@@ -241,6 +241,26 @@ TEST(FrameNoise, CorrelatedNoiseIsUnderestimatedAsDocumented) {
   for (int c = 0; c < 3; ++c) EXPECT_LT(n.sigma_dn[c], 0.8 * 300.0) << c;
 }
 
+TEST(FrameNoise, NoiseBelowAThirdOfACodeIsUnderestimatedAsDocumented) {
+  // 8-bit noise of SD 0.3 code: most differences are 0 and the estimate
+  // reads about 0.7 of the codes' noise √(σ² + 1/12); at 0.2 it is the
+  // floor, 0.25 code on the differences (σ = 0.25/√2).  At 0.7 it holds
+  // (FlatFrameGivesTheNoiseOfTheCodes).
+  for (const double sigma : {0.2, 0.3}) {
+    const FrameNoise n =
+        EstimateFrameNoise(NoisyFrame(256, 256, 8, sigma, 41, [](int, int, int c) { return 90.0 + 30 * c; }), {});
+    ASSERT_TRUE(n.estimated());
+    for (int c = 0; c < 3; ++c) {
+      const double ratio = n.sigma_dn[c] / CodeNoise(sigma);
+      if (sigma == 0.2) EXPECT_NEAR(n.sigma_dn[c], 0.25 / std::sqrt(2.0), 1e-9) << c;
+      else {
+        EXPECT_GT(ratio, 0.6) << c;
+        EXPECT_LT(ratio, 0.8) << c;
+      }
+    }
+  }
+}
+
 TEST(FrameNoise, NoiseSharedBetweenChannelsIsUnderestimatedAsDocumented) {
   // 16-bit noise of SD 30 with correlation ρ between every two channels
   // (a colour matrix after the sensor): the runs chosen as flat in the other
