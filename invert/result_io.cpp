@@ -400,15 +400,18 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
                 {"given", r.noise.given},
                 {"frame_sigma_dn", {NumberOrNull(r.noise.frame_sigma_dn[0]), NumberOrNull(r.noise.frame_sigma_dn[1]),
                                     NumberOrNull(r.noise.frame_sigma_dn[2])}},
-                {"pairs_rejected_as_edges", r.noise.rejected},
+                {"pairs_rejected_as_edges", r.noise.rejected},  // runs left out (edges in any channel)
                 {"predicted_delta_e00", {{"median", NumberOrNull(r.noise_de00_median)},
                                          {"p10", NumberOrNull(r.noise_de00_p10)},
                                          {"p90", NumberOrNull(r.noise_de00_p90)}}},
                 {"estimator",
-                 "per channel, sigma = s / sqrt(2), s the SD of the core of the differences d of horizontal and "
-                 "vertical neighbours (valid, no channel at 0 or full scale), by iterated truncation at 2.5 s with "
-                 "the truncated normal's variance share corrected, from the MAD's scale; the predicted dE00 of a colour is sqrt(sum_c sigma_c^2 (dE00 per code of channel c)^2) "
-                 "through the camera decode at the fitted gain"}};
+                 "per channel, sigma = s / sqrt(2), s the SD of the core of the middle differences of runs of four "
+                 "neighbours along rows and columns (valid, no channel at 0 or full scale) whose differences in the "
+                 "other two channels all lie within 1.5 of their own SD (runs across mixed pixels move every "
+                 "channel and drop out), by iterated truncation at 2.5 s with the truncated normal's variance share "
+                 "for whole-code differences, from the MAD's scale, the channels' selections repeated until no "
+                 "sigma moves; the predicted dE00 of a colour is sqrt(sum_c sigma_c^2 (dE00 per code of channel "
+                 "c)^2) through the camera decode at the fitted gain"}};
   {
     const ModelCheck& m = r.model_check;
     nlohmann::json check = {{"ran", m.ran}};

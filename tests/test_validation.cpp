@@ -928,6 +928,45 @@ TEST_F(JointFitMatrix, NoiseBiasCorrectionHoldsAGlobalTheDataDoNotIdentify) {
   }
 }
 
+TEST_F(JointFitMatrix, NoiseBiasWidenKeepsTheAnswerAndTakesTheHullOfBothIntervals) {
+  // --noise-bias widen: the same estimate as --noise-bias on, the answer
+  // of --noise-bias off, and each identifiable global's interval the hull
+  // of the off and the on intervals (three independent runs of one frame).
+  SceneOptions so = joint::Base(118, 30, 0.8);
+  so.noise_dn = 2;
+  so.seed = 11;
+  const auto run = [&](bool correct, bool widen) {
+    return RenderAndInvert(dir_, matrix_table_, so, [&](InversionOptions& o) {
+      o.joint.noise_bias_correction = correct;
+      o.joint.noise_bias_widen = widen;
+    });
+  };
+  const SceneRun off = run(false, false), on = run(true, false), widen = run(false, true);
+  ASSERT_TRUE(off.result.joint_fit && on.result.joint_fit && widen.result.joint_fit);
+  const JointFit &a = *off.result.joint_fit, &b = *on.result.joint_fit, &w = *widen.result.joint_fit;
+  EXPECT_EQ(w.d0_nm, a.d0_nm);
+  EXPECT_EQ(w.roughness, a.roughness);
+  EXPECT_EQ(w.gain, a.gain);
+  int widened = 0;
+  for (std::size_t i = 0; i < w.profiles.size(); ++i) {
+    const GlobalProfile &pa = a.profiles[i], &pb = b.profiles[i], &pw = w.profiles[i];
+    ASSERT_EQ(pw.parameter, pa.parameter);
+    EXPECT_EQ(pw.best, pa.best) << pw.parameter;
+    EXPECT_NEAR(pw.noise_bias, pb.noise_bias, 1e-12 * std::abs(pb.best)) << pw.parameter;
+    EXPECT_FALSE(pw.noise_bias_corrected);
+    if (!pb.noise_bias_corrected) continue;
+    ASSERT_TRUE(pw.noise_bias_widened) << pw.parameter;
+    ++widened;
+    const double tol = 1e-9 * std::abs(pa.best);
+    EXPECT_NEAR(pw.lo, std::min(pa.lo, pb.lo), tol) << pw.parameter;
+    EXPECT_NEAR(pw.hi, std::max(pa.hi, pb.hi), tol) << pw.parameter;
+    // Wider than the off interval on the side the correction points to.
+    if (pb.noise_bias > 0) EXPECT_LT(pw.lo, pa.lo) << pw.parameter;
+    if (pb.noise_bias < 0) EXPECT_GT(pw.hi, pa.hi) << pw.parameter;
+  }
+  EXPECT_EQ(widened, 3);
+}
+
 TEST_F(JointFitMatrix, TrimmedObjectiveIsNotDraggedByOutlierPixels) {
   // 6 % of the pixels replaced by random colours (dust, debris): the trimmed
   // objective (the default) keeps the globals within the matrix's
