@@ -173,6 +173,7 @@ class InversionRun {
   void RefineAnswers();          // --refine outside grain mode
   void PixelUncertainties();     // paper mode: per query, the SD of θm and D from the frame's noise
   void CheckModelFit();          // paper mode: outliers masked, the residual against the noise's prediction
+  void GrowOutlierMask();        // after the last CheckModelFit: the mask grown along mixed pixels
   void SolveAndCheck();          // SolvePixels, RefineAnswers, PixelUncertainties, CheckModelFit, in order
   bool RefitWithoutOutliers();   // paper mode, joint fit: the globals again without the outliers, if many
   void CheckFrameFields();       // paper mode, joint fit: D0 and the gain tile by tile (field_check.h)
@@ -257,6 +258,10 @@ class InversionRun {
   std::optional<ReadTableState> read_table_;
   std::vector<char> excluded_colours_;  // per distinct colour: left out of the joint fit (outliers)
   bool model_checked_ = false;
+  // The last CheckModelFit's per-query inputs, for GrowOutlierMask: ΔE00,
+  // the predicted residual (NaN near a clip), answered, outlier.
+  std::vector<float> check_de_, check_predicted_;
+  std::vector<std::uint8_t> check_answered_, check_outlier_;
   std::size_t first_pass_outliers_ = 0;  // the outlier mask against the first (constant) globals
   double joint_min_lightness_ = 0;
   // With a fitted D0 or gain field (SolveOnFields): per query its gain and
@@ -306,6 +311,7 @@ InversionResult InversionRun::Run() {
     CheckFrameFields();
     FitFrameFields();
   }
+  GrowOutlierMask();
   DecideOrderCheck();
   BuildFinder();
   FindAlternatives();
@@ -1035,26 +1041,10 @@ void InversionRun::CheckModelFit() {
   if (!model_checked_) first_pass_outliers_ = result_.model_check.outlier_pixels;
   model_checked_ = true;
   result_.model_check.clipped_noise_pixels = static_cast<std::size_t>(clipped_noise);
-  // The mask grown along lines of pixels just off the model (outlier_growth.h).
-  grown_outlier_.clear();
-  if (std::isfinite(o_.model_check.outlier_grow_k) && std::isfinite(o_.model_check.outlier_k)) {
-    const std::size_t n = image_.pixel_count();
-    std::vector<float> ratio(n, kNan);
-    std::vector<std::uint8_t> seed(n, 0);
-    for (std::size_t i = 0; i < n; ++i) {
-      const std::uint32_t q = pixel_query_[i];
-      if (q == DistinctColours::kNone || !answered[q]) continue;
-      if (outlier[q])
-        seed[i] = 1;
-      else if (predicted[q] > 0 && std::isfinite(predicted[q]))
-        ratio[i] = de[q] / predicted[q];
-    }
-    grown_outlier_ = GrowOutliers(image_.width, image_.height, ratio, seed, o_.model_check.outlier_grow_k);
-    std::size_t grown = 0;
-    for (std::uint8_t g : grown_outlier_) grown += g;
-    result_.model_check.grown_outlier_pixels = grown;
-    result_.model_check.outlier_pixels += grown;
-  }
+  check_de_ = de;
+  check_predicted_ = predicted;
+  check_answered_ = answered;
+  check_outlier_ = outlier;
   for (std::size_t q = 0; q < answers_.size(); ++q) {
     if (!outlier[q]) continue;
     Answer& a = answers_[q];
@@ -1063,6 +1053,36 @@ void InversionRun::CheckModelFit() {
     a.mask = kMaskOutlier;
   }
   timer_.Done("model_check");
+}
+
+// The mask grown along lines of pixels just off the model
+// (outlier_growth.h), from the last model check's outliers and residuals.
+// Only once the globals and fields are final: grown during the first pass,
+// on a vignetted frame before its gain field, the mask took pixels of the
+// corner tiles, the tile check then saw a D0 field that is not there and
+// the fitted one put θm RMS at 0.088° for an achievable 0.064°.
+void InversionRun::GrowOutlierMask() {
+  grown_outlier_.clear();
+  if (check_answered_.empty() || !std::isfinite(o_.model_check.outlier_grow_k) ||
+      !std::isfinite(o_.model_check.outlier_k))
+    return;
+  const std::size_t n = image_.pixel_count();
+  std::vector<float> ratio(n, kNan);
+  std::vector<std::uint8_t> seed(n, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t q = pixel_query_[i];
+    if (q == DistinctColours::kNone || !check_answered_[q]) continue;
+    if (check_outlier_[q])
+      seed[i] = 1;
+    else if (check_predicted_[q] > 0 && std::isfinite(check_predicted_[q]))
+      ratio[i] = check_de_[q] / check_predicted_[q];
+  }
+  grown_outlier_ = GrowOutliers(image_.width, image_.height, ratio, seed, o_.model_check.outlier_grow_k);
+  std::size_t grown = 0;
+  for (std::uint8_t g : grown_outlier_) grown += g;
+  result_.model_check.grown_outlier_pixels = grown;
+  result_.model_check.outlier_pixels += grown;
+  timer_.Done("outlier_growth");
 }
 
 // Paper mode, joint fit, no field: where the outlier mask took more than

@@ -40,11 +40,9 @@ struct ModelCheckOptions {
   double mismatch_ratio = 1.5;  // > 1: the residual ratio above which the frame is flagged
   // outlier_growth.h: the mask grows from the outliers into 8-connected
   // pixels above this many predicted residuals; (0, outlier_k],
-  // infinity (or outlier_k infinite): no growth.  Off by default (invert
-  // --outlier-grow-k 2.5 turns it on): on a vignetted frame the grown mask
-  // took the corner tiles' pixels, the tile check then saw a D0 field that
-  // is not there and the fitted one put θm RMS at 0.088° for 0.064°.
-  double outlier_grow_k = std::numeric_limits<double>::infinity();
+  // infinity (or outlier_k infinite): no growth.  Grown once, after the
+  // globals and fields are final (invert's GrowOutlierMask says why).
+  double outlier_grow_k = 2.5;
 };
 
 struct ModelCheck {

@@ -188,8 +188,12 @@ TEST_F(MixedFrames, ADefocusedFramesMixedPixelsAreMaskedByTheGrowthAndItsCleanPi
   });
   EXPECT_TRUE(grown.noise.given);
   EXPECT_EQ(grown.noise.sigma_dn, (std::array<double, 3>{1, 1, 1}));
-  // The frame's own estimate, kept beside it, is inflated by the mixing.
-  EXPECT_GT(grown.noise.frame_sigma_dn[1], 2.0);
+  // The frame's own estimate, kept beside it, is not inflated by the mixing
+  // (runs across mixed pixels drop out, noise_model.h): within 30 % of the
+  // 1 DN, or none where too few runs are flat (this 128² frame keeps under
+  // kNoiseMinPairs of them).
+  const double own = grown.noise.frame_sigma_dn[1];
+  EXPECT_TRUE(std::isnan(own) || std::abs(own - 1.0) < 0.3) << own;
   std::size_t far = 0, far_grown = 0, far_single = 0, clean = 0, clean_grown = 0;
   for (std::size_t i = 0; i < scene.mask.size(); ++i) {
     const double p = nf.predicted_residual_de00[i];
