@@ -43,6 +43,7 @@ namespace {
 
 const std::vector<std::string> kSignedValueOptions = {"--d0", "--roughness", "--gain"};
 
+
 // The flag that sets each quantity the library's messages name.
 const FlagsByQuantity kFlagsByQuantity = {
     {kHeightUnitQuantity, "--height-unit"},
@@ -74,6 +75,12 @@ double ParseNumber(const std::string& text, const std::string& option) {
   const std::optional<double> v = ParseWholeNumber(text);
   if (!v) throw InputError(option + ": expected a number, got '" + text + "'");
   return *v;
+}
+// LO:HI of a range option, both numbers (their own checks are the caller's).
+std::pair<double, double> ParseRangeOption(const std::string& text, const std::string& option) {
+  const auto colon = text.find(':');
+  if (colon == std::string::npos) throw InputError(option + ": expected LO:HI, got " + text);
+  return {ParseNumber(text.substr(0, colon), option), ParseNumber(text.substr(colon + 1), option)};
 }
 
 // `wall_s`: the whole run, from parsing the command line to the last write.
@@ -577,21 +584,15 @@ void ApplySettings(CliSettings& c) {
   c.o.fit_white_balance = fits("white-balance");
   c.o.fit_facet_length = fits("facet-length");
   if (!c.facet_length_range.empty()) {
-    const auto colon = c.facet_length_range.find(':');
-    if (colon == std::string::npos)
-      throw InputError("--facet-length-range: expected LO:HI in nm, got " + c.facet_length_range);
-    c.o.facet_length.lo_nm = ParseNumber(c.facet_length_range.substr(0, colon), "--facet-length-range");
-    c.o.facet_length.hi_nm = ParseNumber(c.facet_length_range.substr(colon + 1), "--facet-length-range");
+    std::tie(c.o.facet_length.lo_nm, c.o.facet_length.hi_nm) =
+        ParseRangeOption(c.facet_length_range, "--facet-length-range");
     if (!(c.o.facet_length.lo_nm > 0 && c.o.facet_length.lo_nm < c.o.facet_length.hi_nm &&
           std::isfinite(c.o.facet_length.hi_nm)))
       throw InputError("--facet-length-range: expected LO:HI with 0 < LO < HI, got " + c.facet_length_range);
   }
   if (!c.white_balance_range.empty()) {
-    const auto colon = c.white_balance_range.find(':');
-    if (colon == std::string::npos)
-      throw InputError("--white-balance-range: expected LO:HI, got " + c.white_balance_range);
-    c.o.joint.white_balance_lo = ParseNumber(c.white_balance_range.substr(0, colon), "--white-balance-range");
-    c.o.joint.white_balance_hi = ParseNumber(c.white_balance_range.substr(colon + 1), "--white-balance-range");
+    std::tie(c.o.joint.white_balance_lo, c.o.joint.white_balance_hi) =
+        ParseRangeOption(c.white_balance_range, "--white-balance-range");
     if (!(c.o.joint.white_balance_lo > 0 && c.o.joint.white_balance_lo < 1 && c.o.joint.white_balance_hi > 1 &&
           std::isfinite(c.o.joint.white_balance_hi)))
       throw InputError("--white-balance-range: expected LO:HI with 0 < LO < 1 < HI, got " + c.white_balance_range);
@@ -625,12 +626,8 @@ void ApplySettings(CliSettings& c) {
     c.o.film_index.lo = 0.0;
     c.o.film_index.hi = 0.6;
   }
-  if (!c.film_index_range.empty()) {
-    const auto colon = c.film_index_range.find(':');
-    if (colon == std::string::npos) throw InputError("--film-index-range: expected LO:HI, got " + c.film_index_range);
-    c.o.film_index.lo = ParseNumber(c.film_index_range.substr(0, colon), "--film-index-range");
-    c.o.film_index.hi = ParseNumber(c.film_index_range.substr(colon + 1), "--film-index-range");
-  }
+  if (!c.film_index_range.empty())
+    std::tie(c.o.film_index.lo, c.o.film_index.hi) = ParseRangeOption(c.film_index_range, "--film-index-range");
   if (!(c.o.ambiguity_de >= 0) || !std::isfinite(c.o.ambiguity_de))
     throw InputError("--ambiguity-de: expected a finite dE00 >= 0");
   if (!(c.o.ambiguity_theta_deg >= 0) || !std::isfinite(c.o.ambiguity_theta_deg))
