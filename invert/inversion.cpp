@@ -1066,6 +1066,8 @@ void InversionRun::GrowOutlierMask() {
   if (check_answered_.empty() || !std::isfinite(o_.model_check.outlier_grow_k) ||
       !std::isfinite(o_.model_check.outlier_k))
     return;
+  // Nothing grows from no outliers (an in-model frame): no pass over the frame.
+  if (std::find(check_outlier_.begin(), check_outlier_.end(), 1) == check_outlier_.end()) return;
   const std::size_t n = image_.pixel_count();
   std::vector<float> ratio(n, kNan);
   std::vector<std::uint8_t> seed(n, 0);
