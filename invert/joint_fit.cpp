@@ -36,52 +36,15 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 using Clock = std::chrono::steady_clock;
 
-// CIEDE2000 linearised at one colour (the screen of BestResiduals, at each
-// model node, so that it is computed once per column): for a small
-// difference (dL, da, db) from lab,
-//   ΔE00² ≈ wL dL² + qaa da² + qab da db + qbb db²,
-// from Sharma, Wu & Dalal 2005 eqs. 2–22 with the pair's means taken at lab:
-// a′ = (1 + G) a, dC′ = (a′ da′ + b db)/C′, dH′ = C′ dh′ = (a′ db − b da′)/C′,
-// ΔE00² = (dL/SL)² + (dC′/SC)² + (dH′/SH)² + RT (dC′/SC)(dH′/SH).
+// The screen of BestResiduals: CIEDE2000 linearised at each model node
+// (common/colour/ciede2000.h), in single precision, once per column.
 struct ScreenMetric {
   float wL, qaa, qab, qbb;
 };
 
-ScreenMetric LinearisedDeltaE2000(const Vec3& lab) {
-  constexpr double k25Pow7 = 6103515625.0;  // 25^7
-  const double L = lab[0], a = lab[1], b = lab[2];
-  const double Cab = std::sqrt(a * a + b * b);
-  const auto pow7 = [](double x) {
-    const double x2 = x * x;
-    return x2 * x2 * x2 * x;
-  };
-  const double Cab7 = pow7(Cab);
-  const double u = 1.0 + 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));  // 1 + G
-  const double ap = u * a, Cp = std::sqrt(ap * ap + b * b);
-  const double c = Cp > 0 ? ap / Cp : 1.0, s = Cp > 0 ? b / Cp : 0.0;  // cos h′, sin h′
-  double hp = RadToDeg(std::atan2(b, ap));
-  if (hp < 0) hp += 360.0;
-  // T (Sharma eq. 15) with the multiple angles of h′ from (c, s) by the
-  // angle-sum identities: no trigonometric call.
-  const double c2 = c * c - s * s, s2 = 2 * c * s;
-  const double c3 = c * (4 * c * c - 3), s3 = s * (3 - 4 * s * s);
-  const double c4 = c2 * c2 - s2 * s2, s4 = 2 * s2 * c2;
-  const double cos30 = std::sqrt(3.0) / 2, sin30 = 0.5;
-  const double cos6 = std::cos(DegToRad(6.0)), sin6 = std::sin(DegToRad(6.0));
-  const double cos63 = std::cos(DegToRad(63.0)), sin63 = std::sin(DegToRad(63.0));
-  const double T = 1.0 - 0.17 * (c * cos30 + s * sin30) + 0.24 * c2 + 0.32 * (c3 * cos6 - s3 * sin6) -
-                   0.20 * (c4 * cos63 + s4 * sin63);
-  const double dTheta = 30.0 * std::exp(-((hp - 275.0) / 25.0) * ((hp - 275.0) / 25.0));
-  const double Cp7 = pow7(Cp);
-  const double RT = -std::sin(DegToRad(2.0 * dTheta)) * 2.0 * std::sqrt(Cp7 / (Cp7 + k25Pow7));
-  const double Lm50sq = (L - 50.0) * (L - 50.0);
-  const double SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
-  const double SC = 1.0 + 0.045 * Cp, SH = 1.0 + 0.015 * Cp * T;
-  // X = dC′/SC = x1 da + x2 db, Y = dH′/SH = y1 da + y2 db.
-  const double x1 = c * u / SC, x2 = s / SC, y1 = -s * u / SH, y2 = c / SH;
-  return {static_cast<float>(1.0 / (SL * SL)), static_cast<float>(x1 * x1 + y1 * y1 + RT * x1 * y1),
-          static_cast<float>(2.0 * (x1 * x2 + y1 * y2) + RT * (x1 * y2 + x2 * y1)),
-          static_cast<float>(x2 * x2 + y2 * y2 + RT * x2 * y2)};
+ScreenMetric ScreenMetricAt(const Vec3& lab) {
+  const Ciede2000Quadratic q = LinearisedDeltaE2000(lab);
+  return {static_cast<float>(q.wL), static_cast<float>(q.qaa), static_cast<float>(q.qab), static_cast<float>(q.qbb)};
 }
 
 constexpr std::size_t kMaxScreenCandidates = 16;
@@ -310,7 +273,7 @@ ColumnColours TableColumnColours(const Table& t, std::size_t id, std::size_t ia)
     const std::size_t node = t.NodeIndex(id, it, ia);
     if (!t.valid[node]) continue;
     const Vec3 lab{t.lab[node * 3], t.lab[node * 3 + 1], t.lab[node * 3 + 2]};
-    AddNode(c, lab, static_cast<std::uint32_t>(it), LinearisedDeltaE2000(lab));
+    AddNode(c, lab, static_cast<std::uint32_t>(it), ScreenMetricAt(lab));
   }
   return c;
 }
@@ -368,7 +331,7 @@ class ColumnSource {
       const double w = LobeWeight(DegToRad(theta_m_deg_[it]), alpha);
       lab_[it] = XyzToLab({w * xyz_r_[it][0], w * xyz_r_[it][1], w * xyz_r_[it][2]}, white);
       if (!(lab_[it][0] >= min_lightness_) || !std::isfinite(lab_[it][1]) || !std::isfinite(lab_[it][2])) continue;
-      metric_[it] = LinearisedDeltaE2000(lab_[it]);
+      metric_[it] = ScreenMetricAt(lab_[it]);
       ok_[it] = 1;
     }
 #pragma omp single

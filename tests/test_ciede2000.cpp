@@ -6,6 +6,7 @@
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <vector>
 
 #include "common/colour/ciede2000.h"
 #include "tests/test_paths.h"
@@ -115,6 +116,30 @@ TEST(DeltaE2000, FastFormEqualsTheDetailedFormula) {
 TEST(DeltaE2000, NaNPropagates) {
   EXPECT_TRUE(std::isnan(DeltaE2000({std::nan(""), 0, 0}, {50, 0, 0})));
   EXPECT_TRUE(std::isnan(DeltaE2000({50, 0, 0}, {50, std::nan(""), 1})));
+}
+
+// The linearised metric against the exact formula: for a difference d of
+// size h from a colour, ΔE00² − dᵀQd is O(h³), so their ratio tends to 1
+// as h shrinks (checked at h = 1e-4: within 1e-3), for colours across the
+// space, a neutral one and the blue region where R_T matters.
+TEST(DeltaE2000, LinearisedMetricIsTheExactFormulasSecondOrderTerm) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  const std::vector<Vec3> colours = {{50, 2.6772, -79.7751}, {50, 0, 0},      {61, 40, 35},
+                                     {30, -20, 10},          {80, -5, 60},    {45, 10, -45},
+                                     {90, 1, 1},             {20, 60, -20}};
+  for (const Vec3& lab : colours) {
+    const Ciede2000Quadratic q = LinearisedDeltaE2000(lab);
+    for (int k = 0; k < 20; ++k) {
+      const double h = 1e-4;
+      const Vec3 d{h * unit(rng), h * unit(rng), h * unit(rng)};
+      const Vec3 other{lab[0] + d[0], lab[1] + d[1], lab[2] + d[2]};
+      const double exact = DeltaE2000(lab, other);
+      const double quadratic = q.wL * d[0] * d[0] + q.qaa * d[1] * d[1] + q.qab * d[1] * d[2] + q.qbb * d[2] * d[2];
+      ASSERT_GT(quadratic, 0);
+      EXPECT_NEAR(exact * exact / quadratic, 1.0, 1e-3) << lab[0] << " " << lab[1] << " " << lab[2];
+    }
+  }
 }
 
 }  // namespace

@@ -27,12 +27,14 @@ std::array<double, 4> PrimedChroma(double a1, double b1, double a2, double b2) {
   return {a1p, a2p, std::sqrt(a1p * a1p + b1 * b1), std::sqrt(a2p * a2p + b2 * b2)};
 }
 
-// Sharma eqs. 15–22 from the differences ΔL′, ΔC′, ΔH′, the means L̄′, C̄′
-// and the mean hue h̄′ (degrees, with its cosine and sine): T from cos h̄′ and
+// Sharma eqs. 15–21 at the means L̄′, C̄′ and the mean hue h̄′ (degrees,
+// with its cosine and sine): S_L, S_C, S_H and R_T.  T from cos h̄′ and
 // sin h̄′ by multiple-angle identities; Δθ = 30 exp(−u²) (eq. 18) is below
 // 7e-15° for u² > 36 (h̄′ < 125°), where RT (< 3e-16) is left at 0.
-double DeltaE2000FromTerms(double dLp, double dCp, double dHp, double Lbarp, double Cbarp, double hbarp_deg,
-                           double c1, double s1) {
+struct Weights {
+  double SL, SC, SH, RT;
+};
+Weights WeightsAt(double Lbarp, double Cbarp, double hbarp_deg, double c1, double s1) {
   // T = 1 − 0.17 cos(h − 30°) + 0.24 cos 2h + 0.32 cos(3h + 6°) − 0.20 cos(4h − 63°).
   const double c2 = 2 * c1 * c1 - 1, s2 = 2 * s1 * c1;
   const double c3 = c2 * c1 - s2 * s1, s3 = s2 * c1 + c2 * s1;
@@ -48,11 +50,15 @@ double DeltaE2000FromTerms(double dLp, double dCp, double dHp, double Lbarp, dou
                                        std::sqrt(Cbarp7 / (Cbarp7 + k25Pow7))
                                  : 0.0;
   const double Lm50sq = (Lbarp - 50.0) * (Lbarp - 50.0);
-  const double SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
-  const double SC = 1.0 + 0.045 * Cbarp;
-  const double SH = 1.0 + 0.015 * Cbarp * T;
-  const double tL = dLp / SL, tC = dCp / SC, tH = dHp / SH;
-  return std::sqrt(tL * tL + tC * tC + tH * tH + RT * tC * tH);
+  return {1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq), 1.0 + 0.045 * Cbarp, 1.0 + 0.015 * Cbarp * T, RT};
+}
+
+// Eq. 22 from the differences ΔL′, ΔC′, ΔH′ and the weights at the means.
+double DeltaE2000FromTerms(double dLp, double dCp, double dHp, double Lbarp, double Cbarp, double hbarp_deg,
+                           double c1, double s1) {
+  const Weights w = WeightsAt(Lbarp, Cbarp, hbarp_deg, c1, s1);
+  const double tL = dLp / w.SL, tC = dCp / w.SC, tH = dHp / w.SH;
+  return std::sqrt(tL * tL + tC * tC + tH * tH + w.RT * tC * tH);
 }
 }  // namespace
 
@@ -185,6 +191,24 @@ double DeltaE2000(const Vec3& lab1, const Vec3& lab2) {
   double hbarp = RadToDeg(std::atan2(s1, c1));
   if (hbarp < 0) hbarp += 360.0;
   return DeltaE2000FromTerms(dLp, dCp, dHp, Lbarp, Cbarp, hbarp, c1, s1);
+}
+
+Ciede2000Quadratic LinearisedDeltaE2000(const Vec3& lab) {
+  const double L = lab[0], a = lab[1], b = lab[2];
+  // Eqs. 2–3 with both colours at lab: C̄*ab = C*ab, a′ = (1 + G) a.
+  const double Cab = std::sqrt(a * a + b * b);
+  const double Cab2 = Cab * Cab, Cab7 = Cab2 * Cab2 * Cab2 * Cab;
+  const double u = 1.0 + 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));  // 1 + G
+  const double ap = u * a, Cp = std::sqrt(ap * ap + b * b);
+  const double c = Cp > 0 ? ap / Cp : 1.0, s = Cp > 0 ? b / Cp : 0.0;  // cos h′, sin h′
+  const Weights w = WeightsAt(L, Cp, HueAngleDeg(b, ap), c, s);
+  // dC′ = (a′ da′ + b db)/C′ and dH′ = C′ dh′ = (a′ db − b da′)/C′ to first
+  // order, da′ = (1 + G) da (G held: its change is second order at the
+  // pair's own mean): X = dC′/S_C = x1 da + x2 db, Y = dH′/S_H = y1 da + y2 db,
+  // ΔE00² = (dL/S_L)² + X² + Y² + R_T X Y.
+  const double x1 = c * u / w.SC, x2 = s / w.SC, y1 = -s * u / w.SH, y2 = c / w.SH;
+  return {1.0 / (w.SL * w.SL), x1 * x1 + y1 * y1 + w.RT * x1 * y1,
+          2.0 * (x1 * x2 + y1 * y2) + w.RT * (x1 * y2 + x2 * y1), x2 * x2 + y2 * y2 + w.RT * x2 * y2};
 }
 
 }  // namespace filmcolor

@@ -16,4 +16,14 @@ struct DeltaE2000Terms {
 double DeltaE2000(const Vec3& lab1, const Vec3& lab2);
 DeltaE2000Terms DeltaE2000Detailed(const Vec3& lab1, const Vec3& lab2);
 
+// CIEDE2000 linearised at one colour: for a small difference d = (dL, da,
+// db) from `lab`,
+//   ΔE00(lab, lab + d)² ≈ wL dL² + qaa da² + qab da db + qbb db²,
+// Sharma eqs. 2–22 with the pair's means taken at `lab` (a quadratic form;
+// the joint fit's screen of a θm column, invert/joint_fit.h).
+struct Ciede2000Quadratic {
+  double wL, qaa, qab, qbb;
+};
+Ciede2000Quadratic LinearisedDeltaE2000(const Vec3& lab);
+
 }  // namespace filmcolor
