@@ -160,7 +160,7 @@ struct CliSettings {
   std::string out_dir, mode = "paper", roi, gain = "auto", search = "certified", d0, roughness, max_de,
               certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
-  std::string noise_bias = "off", near_clip = "on", saturation_level = "0";
+  std::string noise_bias = "widen", near_clip = "on", saturation_level = "0";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
   std::string noise_sd;  // --noise-sd (empty: estimated from the frame)
   std::string outlier_grow_k = FormatNumber(ModelCheckOptions{}.outlier_grow_k);
@@ -326,10 +326,10 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "The camera noise SD in DN, one value or R,G,B, instead of the frame's own estimate (which "
                  "neighbours that share colour across grain boundaries inflate: defocus, demosaicing, JPEG)");
   app.add_option("--noise-bias", c.noise_bias,
-                 "Joint fit: correct D0, roughness and gain for the bias that the frame's noise gives a "
-                 "distance objective (SIMEX with the noise estimated from the frame; off by default: on 8-bit "
-                 "frames at 0.5-3 DN its own variance exceeded the bias it removes); 'widen' estimates the bias "
-                 "the same way but leaves the answer, and widens each interval to also cover the corrected one")
+                 "Joint fit: the bias that the frame's noise gives a distance objective, estimated by SIMEX with "
+                 "the noise estimated from the frame: 'widen' (the default) leaves the answer and widens each "
+                 "interval to also cover the corrected one; 'on' corrects D0, roughness and gain (on 8-bit frames "
+                 "at 0.5-3 DN its own variance exceeded the bias it removes); 'off' neither")
       ->check(CLI::IsMember({"on", "off", "widen"}))
       ->capture_default_str();
   app.add_option("--near-clip", c.near_clip,

@@ -1601,7 +1601,6 @@ class JointFitRun {
       // the noise variance moved α in opposite directions, had the linear
       // correction of 1.1 standard errors move α away from the truth).
       const double widen = std::hypot(z * p.noise_bias_sd, p.noise_bias_nonlinearity);
-      p.noise_bias_error = widen / z;
       const auto shifted = [&](double v) { return log_axis ? v * (after.*field / before.*field) : v + (after.*field - before.*field); };
       const double best = after.*field, lo = shifted(p.lo), hi = shifted(p.hi);
       const double corrected_lo = best - std::hypot(best - lo, widen), corrected_hi = best + std::hypot(hi - best, widen);
@@ -1611,6 +1610,11 @@ class JointFitRun {
         p.noise_bias_widened = true;
         continue;
       }
+      // The corrected value carries the correction's error (the batch's
+      // homogeneity test adds it to each frame's variance); a widened one
+      // keeps the uncorrected value, whose noise bias frames of one camera
+      // share.
+      p.noise_bias_error = widen / z;
       p.lo = corrected_lo;
       p.hi = corrected_hi;
       p.best = best;
