@@ -19,17 +19,24 @@ PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent
                                        double gain, const Vec3& white, double theta_m_deg, double facet_length_nm,
                                        double rounding_spacing_deg, const LinearCorrection& correction) {
   constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
-  // ⟨a, b⟩_G by polarisation at the node's colour.
+  // ⟨a, b⟩_G with G the CIEDE2000 metric at the node's colour, the
+  // quadratic form of ΔE00² for small differences (common/colour/ciede2000.h
+  // LinearisedDeltaE2000).  Not ΔE00 by polarisation: near neutral colours
+  // a noise step of a few codes turns the hue by tens of degrees, ΔE00's
+  // mean hue jumps where the hues are 180° apart, and the polarised products
+  // broke Cauchy–Schwarz — the orthogonal part came out 0 for every channel
+  // (measured: a grey-cyan colour at 3 DN predicted 0.08 ΔE00 for an
+  // observed 1.3, and 3.9 % of an in-model frame's pixels were masked).
+  const Ciede2000Quadratic g = LinearisedDeltaE2000(node_lab);
   const auto inner = [&](const Vec3& a, const Vec3& b) {
-    const double plus = DeltaE2000(node_lab, Add(Add(node_lab, a, 1), b, 1));
-    const double minus = DeltaE2000(node_lab, Add(Add(node_lab, a, 1), b, -1));
-    return 0.25 * (plus * plus - minus * minus);
+    return g.wL * a[0] * b[0] + g.qaa * a[1] * b[1] + 0.5 * g.qab * (a[1] * b[2] + a[2] * b[1]) + g.qbb * a[2] * b[2];
   };
   // The tangent scaled to a small step (0.01°): the metric is local.
   constexpr double kStepDeg = 0.01;
   const Vec3 t{kStepDeg * tangent_lab_per_deg[0], kStepDeg * tangent_lab_per_deg[1], kStepDeg * tangent_lab_per_deg[2]};
-  const double tt = DeltaE2000(node_lab, Add(node_lab, t, 1));
-  if (!(tt > 0) || !std::isfinite(tt)) return {kNan, kNan, kNan};
+  const double tt2 = inner(t, t);
+  if (!(tt2 > 0) || !std::isfinite(tt2)) return {kNan, kNan, kNan};
+  const double tt = std::sqrt(tt2);
   double var = 0, orthogonal = 0;
   for (int k = 0; k < 3; ++k) {
     const double s = sigma_dn[static_cast<std::size_t>(k)];
@@ -43,8 +50,7 @@ PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent
     const Vec3 u{0.5 * (b[0] - a[0]), 0.5 * (b[1] - a[1]), 0.5 * (b[2] - a[2])};
     const double c = inner(t, u);
     var += c * c;
-    const double uu = DeltaE2000(node_lab, Add(node_lab, u, 1));
-    orthogonal += std::max(0.0, uu * uu - c * c / (tt * tt));
+    orthogonal += std::max(0.0, inner(u, u) - c * c / tt2);
   }
   // ⟨c′, c′⟩_G per deg² is (tt / step)²; the rounding along the curve.
   const double along_per_deg = tt / kStepDeg;

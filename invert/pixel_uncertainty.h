@@ -11,9 +11,13 @@
 // u_k the Lab change of one noise SD on channel k (the camera decode's
 // central difference at the pixel's codes, fractional codes interpolated),
 // c′ = dLab/dθm from the column's neighbouring nodes (central, or one-sided
-// at an end), and the G inner products by polarisation of the exact ΔE00:
-// ⟨a, b⟩_G = (ΔE00(L, L + a + b)² − ΔE00(L, L + a − b)²)/4 (Sharma et al.
-// 2005; no linearisation of the formula itself).  D = D0 + L tan θm (paper
+// at an end), and the G inner products from CIEDE2000's quadratic form at
+// the answer's colour (common/colour/ciede2000.h LinearisedDeltaE2000;
+// Sharma et al. 2005 with the pair's means at that colour) — not by
+// polarisation of the exact ΔE00, which near neutral colours (a few codes
+// of noise turn the hue by tens of degrees, and ΔE00's mean hue jumps
+// where two hues are 180° apart) broke Cauchy–Schwarz and gave no
+// orthogonal part at all.  D = D0 + L tan θm (paper
 // eq. 1), so σ_D = L sec²θm σ_θ (rad).  NaN where the column has no
 // neighbour or the curve does not move with θm.  invert adds the rounding
 // of an unrefined answer to the θm grid, spacing²/12.
