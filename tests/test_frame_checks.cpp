@@ -84,6 +84,35 @@ TEST(PredictedResidual, IsTheRmsDistanceOfNoisyColoursToTheCurve) {
   }
 }
 
+TEST(PredictedResidual, HoldsNearNeutralColoursWhereTheHueTurnsWithTheNoise) {
+  // A grey-cyan 8-bit colour (C*ab about 5) with 3 codes of noise: a step
+  // of one SD turns its hue by tens of degrees.  The prediction against the
+  // same Monte Carlo as above, for columns in three directions.  (Taken by
+  // polarising ΔE00, the orthogonal part came out 0 here: 0.08 ΔE00 for an
+  // observed 1.3, and 3.9 % of a bright in-model frame masked.)
+  const CameraProfile camera = SrgbCameraProfile();
+  const CameraDecoder decoder(camera, 255);
+  const Vec3 white{95.047, 100.0, 108.883};
+  const std::array<double, 3> sigma{3.0, 3.0, 3.0};
+  std::mt19937_64 rng(12);
+  std::normal_distribution<double> e(0, 3.0);
+  const std::array<std::uint16_t, 3> rgb{177, 190, 195};
+  const Vec3 lab0 = XyzImageToLab(decoder.Xyz(rgb[0], rgb[1], rgb[2]), 1.0, white);
+  ASSERT_LT(std::hypot(lab0[1], lab0[2]), 8.0);
+  for (const Vec3& tangent : {Vec3{0.0, 3.0, -2.0}, Vec3{1.5, 0.5, 0.5}, Vec3{0.2, -0.4, 4.0}}) {
+    const PixelUncertainty u = PixelThetaUncertainty(lab0, tangent, rgb, sigma, decoder, 1.0, white, 0.0, 200.0, 0.0);
+    double sum = 0;
+    const int n = 3000;
+    for (int i = 0; i < n; ++i) {
+      const Vec3 lab = XyzImageToLab(decoder.XyzAt(rgb[0] + e(rng), rgb[1] + e(rng), rgb[2] + e(rng)), 1.0, white);
+      const double d =
+          BrentMinimum([&](double s) { return DeltaE2000(lab, Along(lab0, tangent, s)); }, -2.0, 2.0, 1e-7).second;
+      sum += d * d;
+    }
+    EXPECT_NEAR(u.residual_rms_de00 / std::sqrt(sum / n), 1.0, 0.10) << tangent[0] << "," << tangent[2];
+  }
+}
+
 TEST(PredictedResidual, TheRoundingToNodesAddsSpacingSquaredOverTwelve) {
   // Noise of a hundredth of a code: the residual is the distance along the
   // line to the nearest node, uniform within ± h/2, RMS h |t|_G / √12.
