@@ -106,6 +106,36 @@ TEST(RunLock, AKilledRunsLockIsReplacedAnotherHostsIsNot) {
   ExpectContains(InputErrorMessage([&] { RunLock lock(dir.str(), "--out", "run-new"); }), {"process ?"});
 }
 
+TEST(RunLock, AStaleLockIsRemovedOnlyWhileItIsStillTheOneRead) {
+  // Two runs find one stale lock: the first removes it and takes the folder
+  // with its own lock; the second, which read the stale text before, must
+  // not remove that new lock (the former unlink did, and both ran on).
+  TempDir dir;
+  const fs::path lock = dir / kRunLockName;
+  const std::string stale = "pid " + std::to_string(DeadPid()) + "\nhost " + HostName() + "\nrun_id dead\n";
+  WriteText(lock, stale);
+  EXPECT_TRUE(RemoveStaleLock(lock.string(), stale, "--out"));
+  EXPECT_FALSE(fs::exists(lock));
+  // Gone already (another run removed it first): nothing to do, true.
+  EXPECT_TRUE(RemoveStaleLock(lock.string(), stale, "--out"));
+  {
+    const RunLock first(dir.str(), "--out", "run-first");
+    std::ifstream in(lock);
+    const std::string live((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    // The second run's late removal of the stale lock it read: refused, and
+    // the first run's lock is back under its name, whole.
+    EXPECT_FALSE(RemoveStaleLock(lock.string(), stale, "--out"));
+    std::ifstream again(lock);
+    EXPECT_EQ(std::string((std::istreambuf_iterator<char>(again)), std::istreambuf_iterator<char>()), live);
+    ExpectContains(InputErrorMessage([&] { RunLock second(dir.str(), "--out", "run-second"); }),
+                   {"a run is writing there", "run id run-first"});
+    // No temporary of the take is left beside it.
+    std::size_t files = 0;
+    for (const auto& e : fs::directory_iterator(dir.str())) files += e.is_regular_file();
+    EXPECT_EQ(files, 1u);
+  }
+}
+
 TEST(RunLock, InterruptingSignalsRemoveTheLock) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   TempDir dir;

@@ -25,9 +25,9 @@ std::string HostName() {
   return name;
 }
 
-std::map<std::string, std::string> ReadLockFields(const std::string& path) {
+std::map<std::string, std::string> ParseLockFields(const std::string& text) {
   std::map<std::string, std::string> fields;
-  std::ifstream in(path);
+  std::istringstream in(text);
   for (std::string line; std::getline(in, line) && fields.size() < 16;) {
     const std::size_t space = line.find(' ');
     if (space != std::string::npos) fields[line.substr(0, space)] = PrintableText(line.substr(space + 1, 200));
@@ -46,7 +46,28 @@ bool IsStale(const std::map<std::string, std::string>& fields) {
   return ::kill(static_cast<pid_t>(id), 0) != 0 && errno == ESRCH;
 }
 
+std::string ReadWholeText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
 }  // namespace
+
+bool RemoveStaleLock(const std::string& path, const std::string& stale_text, const std::string& option) {
+  // Take whatever now holds the name, under a temporary name of this
+  // process (removed when `taken` goes out of scope, or by a later run if
+  // this one is killed), and look at what was taken.
+  AtomicOutput taken(path, option);
+  if (::rename(path.c_str(), taken.temp_path().c_str()) != 0) return errno == ENOENT;  // gone already
+  if (ReadWholeText(taken.temp_path()) == stale_text) return true;  // the stale lock: removed
+  // A run that replaced the stale lock since it was read: its lock goes back
+  // (if a third run took the name meanwhile, the link fails and that lock is
+  // lost: the header says so).
+  (void)::link(taken.temp_path().c_str(), path.c_str());
+  return false;
+}
 
 struct RunLock::Cleanup {
   explicit Cleanup(const std::string& path) : on_signal(path) {}
@@ -73,10 +94,14 @@ RunLock::RunLock(const std::string& folder, const std::string& option, const std
     if (error != EEXIST)
       throw InputError(option + " " + folder + ": cannot create the lock file '" + path_ + "' (" +
                        std::strerror(error) + ")");
-    const std::map<std::string, std::string> holder = ReadLockFields(path_);
+    const std::string holder_text = ReadWholeText(path_);
+    std::map<std::string, std::string> holder = ParseLockFields(holder_text);
     if (attempt == 0 && IsStale(holder)) {
-      ::unlink(path_.c_str());  // a killed run's
-      continue;
+      // A killed run's: removed only while it is still that lock (two runs
+      // that found it stale at once would otherwise each remove the other's
+      // new lock in turn and both go on).
+      if (RemoveStaleLock(path_, holder_text, option)) continue;
+      holder = ParseLockFields(ReadWholeText(path_));  // the run that replaced it
     }
     const auto field = [&](const char* key) {
       const auto it = holder.find(key);

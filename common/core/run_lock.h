@@ -12,9 +12,12 @@
 // half-written.  It is advisory: a program that ignores it is not stopped,
 // and a lock held from another host (a shared or cluster file system) is
 // never taken as stale, since this host cannot see whether its process
-// lives; remove it by hand once that run is known to be gone.  Two runs that
-// find one stale lock at the same instant may both replace it (the window is
-// a few system calls).
+// lives; remove it by hand once that run is known to be gone.  A stale lock
+// is removed by renaming it away and comparing what was taken with what was
+// read (RemoveStaleLock), so that two runs that find one stale lock at the
+// same instant do not each remove the other's new lock: one takes the
+// folder, the other is refused.  Three runs at the same instant can still
+// lose the put-back of a displaced lock (RemoveStaleLock).
 #pragma once
 
 #include <memory>
@@ -23,6 +26,14 @@
 namespace filmcolor {
 
 inline constexpr char kRunLockName[] = "run.lock";
+
+// Removes the lock at `path` if it is still the stale one whose whole text
+// was `stale_text`: renames it to a temporary of this process, compares,
+// and puts back a lock that another run wrote in between (a link; if a
+// third run took the name meanwhile, the displaced lock is lost).  True
+// when the stale lock is gone (also when another run removed it first).
+// (Exposed for tests.)
+bool RemoveStaleLock(const std::string& path, const std::string& stale_text, const std::string& option);
 
 class RunLock {
  public:
