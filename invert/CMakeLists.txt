@@ -20,6 +20,7 @@ add_library(invert_lib
   joint_fit.cpp
   paired_stats.cpp
   clip_censoring.cpp
+  column_search.cpp
   field_check.cpp
   field_fit.cpp
   flat_field.cpp

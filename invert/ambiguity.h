@@ -16,8 +16,9 @@
 // The alternative is the node of least ΔE00 outside the neighbourhood, found
 //   - exactly, over every node of the searched slice, when the slice has at
 //     most `exhaustive_limit` nodes (paper mode: one θm column; grain mode:
-//     one D0 slice) — visited outward in L* and cut off by the bound
-//     ΔE00 ≥ |ΔL*| / S_L, so the answer is the full scan's — or
+//     one D0 slice) — by the exact column search of column_search.h (the
+//     screen's best outside node, then every node its lower bounds do not
+//     rule out), so the answer is the full scan's — or
 //   - among the `candidates` nearest nodes by ΔE*ab from the kd-tree (free
 //     mode's whole table), re-ranked by ΔE00; when none of them is outside
 //     the neighbourhood the pixel has no alternative (gap NaN, not
@@ -33,6 +34,7 @@
 #include "common/colour/colour.h"
 #include "common/table/table.h"
 #include "invert/global_fit.h"
+#include "invert/column_search.h"
 #include "invert/node_search.h"
 
 namespace filmcolor {
@@ -66,9 +68,8 @@ class AlternativeFinder {
   const NodeSearch& search_;
   std::size_t candidates_;
   bool exact_;
-  std::vector<double> theta_deg_, thickness_nm_;  // per slice node (exact scan)
-  std::vector<std::size_t> order_;                // slice positions sorted by L*
-  std::vector<double> sorted_l_;                  // their L*
+  ColumnColours colours_;                         // the slice's finite nodes (exact scan)
+  std::vector<double> theta_deg_, thickness_nm_;  // per node of colours_
 };
 
 }  // namespace filmcolor

@@ -17,6 +17,7 @@
 #include "common/optics/facet_model.h"
 #include "common/table/axis_lookup.h"
 #include "invert/camera.h"
+#include "invert/column_search.h"
 #include "invert/flat_field.h"
 #include "invert/outlier_growth.h"
 #include "invert/pixel_uncertainty.h"
@@ -892,14 +893,30 @@ void InversionRun::SolvePixels() {
     // Each query on its own D0 column of the field's table.
     matches_.assign(query_lab_.size(), NodeMatch{});
     const std::vector<std::vector<std::uint32_t>> by_column = QueriesByColumn();
+    // A column is a few hundred nodes: the exact column search
+    // (column_search.h) answers as the certified or exhaustive search does,
+    // at a fraction of the cost; the knn method keeps its kd-tree.
+    const bool exact = o_.search.exhaustive || o_.search.certified;
     for (std::size_t id = 0; id < by_column.size(); ++id) {
-      if (by_column[id].empty()) continue;
+      const std::vector<std::uint32_t>& queries = by_column[id];
+      if (queries.empty()) continue;
       const SliceNodes column = CollectValidNodes(table_, id, 0);
+      if (exact) {
+        const ColumnColours colours = SliceColumnColours(table_, column);
+#pragma omp parallel
+        {
+          std::vector<float> scratch;
+#pragma omp for schedule(dynamic, 64)
+          for (std::size_t k = 0; k < queries.size(); ++k)
+            matches_[queries[k]] = ExactNearestNode(query_lab_[queries[k]], colours, scratch);
+        }
+        continue;
+      }
       const NodeSearch search(column.lab, column.nodes, o_.search);
-      std::vector<Vec3> labs(by_column[id].size());
-      for (std::size_t k = 0; k < labs.size(); ++k) labs[k] = query_lab_[by_column[id][k]];
+      std::vector<Vec3> labs(queries.size());
+      for (std::size_t k = 0; k < labs.size(); ++k) labs[k] = query_lab_[queries[k]];
       const std::vector<NodeMatch> found = search.Nearest(labs);
-      for (std::size_t k = 0; k < labs.size(); ++k) matches_[by_column[id][k]] = found[k];
+      for (std::size_t k = 0; k < labs.size(); ++k) matches_[queries[k]] = found[k];
     }
   }
   const TableAxes& ax = table_.axes;

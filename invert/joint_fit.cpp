@@ -26,6 +26,7 @@
 #include "invert/brent_minimum.h"
 #include "invert/camera.h"
 #include "invert/clip_censoring.h"
+#include "invert/column_search.h"
 #include "invert/paired_stats.h"
 #include "invert/nelder_mead.h"
 
@@ -36,170 +37,6 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 using Clock = std::chrono::steady_clock;
 
-// The screen of BestResiduals: CIEDE2000 linearised at each model node
-// (common/colour/ciede2000.h), in single precision, once per column.
-struct ScreenMetric {
-  float wL, qaa, qab, qbb;
-};
-
-ScreenMetric ScreenMetricAt(const Vec3& lab) {
-  const Ciede2000Quadratic q = LinearisedDeltaE2000(lab);
-  return {static_cast<float>(q.wL), static_cast<float>(q.qaa), static_cast<float>(q.qab), static_cast<float>(q.qbb)};
-}
-
-constexpr std::size_t kMaxScreenCandidates = 16;
-
-// The screen of one pixel (L, a, b) over a whole column: q[j] for every
-// node, returning the smallest.  The hottest loop of the joint fit, so it is
-// also compiled for AVX2 and the variant chosen at run time (GCC function
-// multi-versioning): the build stays portable, and both variants compute
-// the same single-precision expression.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-__attribute__((target_clones("avx2", "default")))
-#endif
-float ScreenColumn(const ColumnColours& column, float L, float a, float b, float* q) {
-  const std::size_t n = column.size();
-  const float* cL = column.L.data();
-  const float* ca = column.a.data();
-  const float* cb = column.b.data();
-  const float* wL = column.wL.data();
-  const float* qaa = column.qaa.data();
-  const float* qab = column.qab.data();
-  const float* qbb = column.qbb.data();
-  float q_min = std::numeric_limits<float>::infinity();
-#pragma omp simd reduction(min : q_min)
-  for (std::size_t j = 0; j < n; ++j) {
-    const float dL = cL[j] - L, da = ca[j] - a, db = cb[j] - b;
-    const float v = wL[j] * dL * dL + qaa[j] * da * da + qab[j] * da * db + qbb[j] * db * db;
-    q[j] = v;
-    q_min = v < q_min ? v : q_min;
-  }
-  return q_min;
-}
-
-// The nodes whose screen value is ≤ limit, in order, into pick; returns
-// their count, or pick.size() + 1 when more pass than pick holds.  Blocks of
-// 16 are tested at once (a vectorisable "any"): most hold no candidate.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-__attribute__((target_clones("avx2", "default")))
-#endif
-std::size_t SelectScreened(const float* q, std::size_t n, float limit,
-                           std::array<std::uint32_t, kMaxScreenCandidates>& pick) {
-  constexpr std::size_t kBlock = 16;
-  std::size_t picked = 0;
-  for (std::size_t blk = 0; blk < n; blk += kBlock) {
-    const std::size_t end = std::min(n, blk + kBlock);
-    if (end - blk == kBlock) {
-      int any = 0;
-#pragma omp simd reduction(| : any)
-      for (std::size_t l = 0; l < kBlock; ++l) any |= q[blk + l] <= limit ? 1 : 0;
-      if (!any) continue;
-    }
-    for (std::size_t j = blk; j < end; ++j) {
-      if (q[j] > limit) continue;
-      if (picked == pick.size()) return pick.size() + 1;
-      pick[picked++] = static_cast<std::uint32_t>(j);
-    }
-  }
-  return picked;
-}
-
-// Best ΔE00 of one pixel over the column's nodes: screen, then exact at the
-// candidates (every node when candidates = 0).
-std::pair<double, std::uint32_t> BestNode(const Vec3& lab, const ColumnColours& column, int candidates,
-                                                bool far_exhaustive, std::vector<float>& q) {
-  const std::size_t n = column.size();
-  if (n == 0) return {kInf, 0};
-  double best = kInf;
-  std::uint32_t best_node = 0;
-  const auto exhaustive = [&]() -> std::pair<double, std::uint32_t> {
-    for (std::size_t j = 0; j < n; ++j) {
-      const double e = DeltaE2000(lab, column.lab[j]);
-      if (e < best) {
-        best = e;
-        best_node = static_cast<std::uint32_t>(j);
-      }
-    }
-    return {best, best_node};
-  };
-  if (candidates <= 0 || static_cast<std::size_t>(candidates) >= n) return exhaustive();
-  q.resize(n);
-  float* qq = q.data();
-  const float q_min = ScreenColumn(column, static_cast<float>(lab[0]), static_cast<float>(lab[1]),
-                                   static_cast<float>(lab[2]), qq);
-  // Squared values: the exact ΔE00 within ≈ 1.14× of the screen's best.
-  // Measured on test_joint_fit's screen test (4500 pixels up to σ = 1.5 Lab
-  // units off the column, and anywhere): 1.0 misses the exact minimum on
-  // 2 % of them, 1.05 on 1 in 4500, 1.15 and above on none; 1.3 keeps a
-  // margin, with fewer exact evaluations per pixel than the former 1.5.
-  constexpr float kScreenRatio = 1.3f;
-  const float limit = q_min * kScreenRatio + 1e-6f;
-  std::array<std::uint32_t, kMaxScreenCandidates> pick;
-  std::size_t picked = SelectScreened(qq, n, limit, pick);
-  const bool overflow = picked > pick.size();
-  if (overflow) {  // rare: the smallest `candidates` by a partial sort of the indices
-    std::vector<std::uint32_t> all;
-    for (std::size_t j = 0; j < n; ++j)
-      if (qq[j] <= limit) all.push_back(static_cast<std::uint32_t>(j));
-    std::partial_sort(all.begin(), all.begin() + static_cast<long>(pick.size()), all.end(),
-                      [&](std::uint32_t x, std::uint32_t y) { return NanLastLess(qq[x], qq[y]); });
-    std::copy(all.begin(), all.begin() + static_cast<long>(pick.size()), pick.begin());
-    picked = pick.size();
-  }
-  const std::size_t keep = std::min<std::size_t>(picked, static_cast<std::size_t>(candidates));
-  if (keep < picked)
-    std::partial_sort(pick.begin(), pick.begin() + static_cast<long>(keep), pick.begin() + static_cast<long>(picked),
-                      [&](std::uint32_t x, std::uint32_t y) { return NanLastLess(qq[x], qq[y]); });
-  picked = keep;
-  for (std::size_t c = 0; c < picked; ++c) {
-    const double e = DeltaE2000(lab, column.lab[pick[c]]);
-    if (e < best) {
-      best = e;
-      best_node = pick[c];
-    }
-  }
-  // Far from every node the linearisation fails (tested: the screen is exact
-  // for colours within a few ΔE00 of the column, not for arbitrary ones):
-  // beyond kFarScreen (ΔE00 ≈ 3) every other node is checked against the
-  // best so far, skipped where the lightness term alone rules it out
-  // (ΔE00 ≥ |ΔL′|/S_L, Sharma eqs. 8, 15, 22, since the other terms are a
-  // positive semi-definite form for |RT| < 2), so the answer is exact.
-  // Then two bounds of common/colour/ciede2000_bound.h: nodes beyond the
-  // certified radius of the best so far (in its search space φ), and
-  // within it the bound from ΔL*, ΔC*ab and the hue chord with the weights
-  // valid there.  Measured on the study's row bimodal-d0-103-g1.2-sat (3 DN,
-  // 5 % saturated; 1.7 % of the pixel evaluations far, 211 nodes each): the
-  // lightness test alone evaluated 36 % of their nodes, and the fit's local
-  // and profile steps took 0.65 s against 0.42 s with the bounds (0.26 s
-  // without the fallback, which is not exact); the answers are identical.
-  constexpr float kFarScreen = 9.0f;
-  if (far_exhaustive && q_min > kFarScreen) {
-    Ciede2000LowerBound::Weights w;
-    const double radius = Ciede2000LowerBound(column.range).CertifiedRadius(lab, best, &w);
-    const double radius_sq = radius * radius * (1 + 1e-6) + 1e-9;
-    const Vec3 phi_q = LabToCiede2000SearchSpace(lab);
-    const double cq = std::hypot(lab[1], lab[2]);
-    const double uq_a = cq > 0 ? lab[1] / cq : 0.0, uq_b = cq > 0 ? lab[2] / cq : 0.0;
-    for (std::size_t j = 0; j < n; ++j) {
-      const double dL = column.lab[j][0] - lab[0];
-      const double Lm = 0.5 * (column.lab[j][0] + lab[0]) - 50.0;
-      const double SL = 1.0 + 0.015 * Lm * Lm / std::sqrt(20.0 + Lm * Lm);
-      if (std::abs(dL) >= best * SL) continue;
-      const Vec3& phi_p = column.phi[j];
-      const double d0 = phi_p[0] - phi_q[0], d1 = phi_p[1] - phi_q[1], d2 = phi_p[2] - phi_q[2];
-      if (d0 * d0 + d1 * d1 + d2 * d2 > radius_sq) continue;  // ΔE00 > best beyond the certified radius
-      const double du_a = column.hue_a[j] - uq_a, du_b = column.hue_b[j] - uq_b;
-      const double chord_sq = cq * column.chroma[j] * (du_a * du_a + du_b * du_b);
-      if (w.LowerBoundSq(dL, column.chroma[j] - cq, chord_sq) >= best * best * (1 + 1e-9)) continue;
-      const double e = DeltaE2000(lab, column.lab[j]);
-      if (e < best) {
-        best = e;
-        best_node = static_cast<std::uint32_t>(j);
-      }
-    }
-  }
-  return {best, best_node};
-}
 
 // Between the nodes: the column's colours joined by straight segments in
 // Lab (at the table's θm step the curve's sagitta is far below the
@@ -212,7 +49,7 @@ std::pair<double, std::uint32_t> BestNode(const Vec3& lab, const ColumnColours& 
 // evaluations more per pixel.
 double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates, bool far_exhaustive,
                       std::vector<float>& q) {
-  const auto [e_node, j] = BestNode(lab, column, candidates, far_exhaustive, q);
+  const auto [e_node, j] = ScreenedBestNode(lab, column, candidates, far_exhaustive, q);
   if (!std::isfinite(e_node)) return e_node;
   const Vec3& m = column.lab[j];
   const double wL = column.wL[j], qaa = column.qaa[j], qab = column.qab[j], qbb = column.qbb[j];
@@ -245,38 +82,9 @@ double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidat
   return best;
 }
 
-void AddNode(ColumnColours& c, const Vec3& lab, std::uint32_t theta_index, const ScreenMetric& m) {
-  const double chroma = std::hypot(lab[1], lab[2]);
-  c.chroma.push_back(chroma);
-  c.hue_a.push_back(chroma > 0 ? lab[1] / chroma : 0.0);
-  c.hue_b.push_back(chroma > 0 ? lab[2] / chroma : 0.0);
-  c.phi.push_back(LabToCiede2000SearchSpace(lab));
-  c.range.l_min = std::min(c.range.l_min, lab[0]);
-  c.range.l_max = std::max(c.range.l_max, lab[0]);
-  c.range.c_max = std::max(c.range.c_max, chroma);
-  c.wL.push_back(m.wL);
-  c.qaa.push_back(m.qaa);
-  c.qab.push_back(m.qab);
-  c.qbb.push_back(m.qbb);
-  c.lab.push_back(lab);
-  c.L.push_back(static_cast<float>(lab[0]));
-  c.a.push_back(static_cast<float>(lab[1]));
-  c.b.push_back(static_cast<float>(lab[2]));
-  c.theta_index.push_back(theta_index);
-}
 
 }  // namespace
 
-ColumnColours TableColumnColours(const Table& t, std::size_t id, std::size_t ia) {
-  ColumnColours c;
-  for (std::size_t it = 0; it < t.axes.nTheta(); ++it) {
-    const std::size_t node = t.NodeIndex(id, it, ia);
-    if (!t.valid[node]) continue;
-    const Vec3 lab{t.lab[node * 3], t.lab[node * 3 + 1], t.lab[node * 3 + 2]};
-    AddNode(c, lab, static_cast<std::uint32_t>(it), ScreenMetricAt(lab));
-  }
-  return c;
-}
 
 namespace {
 
@@ -338,7 +146,7 @@ class ColumnSource {
     {
       c = ColumnColours{};
       for (std::size_t it = 0; it < nT; ++it)
-        if (ok_[it]) AddNode(c, lab_[it], static_cast<std::uint32_t>(it), metric_[it]);
+        if (ok_[it]) AddColumnNode(c, lab_[it], static_cast<std::uint32_t>(it), metric_[it]);
     }
   }
 

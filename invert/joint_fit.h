@@ -186,6 +186,7 @@
 #include "common/colour/ciede2000_bound.h"
 #include "common/optics/facet_model.h"
 #include "common/table/table.h"
+#include "invert/column_search.h"
 #include "invert/film_index_fit.h"
 #include "invert/global_fit.h"
 
@@ -390,24 +391,7 @@ Table JointFitTable(const FacetFilmModel& model, const CieData& cie, const Joint
 
 // ---- Building blocks (exposed for tests) -----------------------------------
 
-// The valid model colours of one θm column at one (D0, α): Lab per node, as
-// double and as float structure-of-arrays for the screen, with the
-// CIEDE2000 metric linearised at the node (ΔE00² ≈ wL dL² + qaa da² + qab
-// da db + qbb db²).
-// Per node also C*ab and its unit hue vector (the far pixels' lower bound,
-// common/colour/ciede2000_bound.h), and the column's L* and C*ab range.
-struct ColumnColours {
-  std::vector<Vec3> lab;
-  std::vector<float> L, a, b, wL, qaa, qab, qbb;
-  std::vector<double> chroma, hue_a, hue_b;
-  std::vector<Vec3> phi;  // LabToCiede2000SearchSpace of each node
-  std::vector<std::uint32_t> theta_index;  // into the θm axis
-  LabRange range{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(), 0.0};
-  std::size_t size() const { return lab.size(); }
-};
-
-// The table's valid nodes of its (D0 index id, α index ia) column.
-ColumnColours TableColumnColours(const Table& table, std::size_t id, std::size_t ia);
+// ColumnColours and TableColumnColours: invert/column_search.h.
 
 // Per-pixel residuals of a sample against one column at gain g: best ΔE00
 // over the column (its best node, screened or exhaustive with candidates =

@@ -46,6 +46,7 @@ set(FILMCOLOR_TEST_LAYERS
   "test_scene_mixing:lutgen_lib"
   "test_lutgen_cli:lutgen_lib"
   "test_ambiguity:invert_lib"
+  "test_column_search:invert_lib"
   "test_camera:invert_lib"
   "test_grain:invert_lib"
   "test_height_analysis:invert_lib"
