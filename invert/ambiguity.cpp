@@ -44,7 +44,7 @@ void AlternativeFinder::NodeGeometry(std::uint32_t node, double& theta_m_deg, do
 }
 
 Alternative AlternativeFinder::Find(const Vec3& lab, double theta_m_deg, double thickness_nm,
-                                    const Neighbourhood& hood) const {
+                                    const Neighbourhood& hood, double limit_de00) const {
   Alternative best;
   if (exact_) {
     // Every node of the slice outside the neighbourhood, by the exact
@@ -53,10 +53,11 @@ Alternative AlternativeFinder::Find(const Vec3& lab, double theta_m_deg, double 
     const auto [e, k] = ExactBest(
         lab, colours_,
         [&](std::size_t k) { return OutsideOf(theta_deg_[k], thickness_nm_[k], theta_m_deg, thickness_nm, hood); },
-        scratch);
+        scratch, limit_de00);
     if (k != kNoNode) {
       best.node = colours_.node[k];
       best.delta_e00 = e;
+      best.proved = e <= limit_de00;
     }
   } else {
     // Candidates are sorted by ΔE00: the first node outside is the best of

@@ -25,6 +25,13 @@
 //     ambiguous), so on large slices the ambiguity fraction is a lower bound.
 // The gap is ΔE00(alternative node) − ΔE00(answer); the answer may be a
 // refined (continuous) one, the alternative is always a table node.
+//
+// The proof's limit: on a dense column the best outside is nearly always
+// the answer's own neighbour just beyond the θm window, several ΔE00 away,
+// with a run of near-ties behind it that the lower bounds cannot rule out
+// (about 120 exact evaluations a pixel on a 0.05° column).  A caller that
+// needs only small gaps exactly (the ambiguity margin) passes a limit: the
+// scan then proves every alternative within it and stops there.
 #pragma once
 
 #include <cstdint>
@@ -48,6 +55,9 @@ struct Alternative {
   std::uint32_t node = NodeMatch::kNone;  // table node, kNone = none found
   double delta_e00 = std::numeric_limits<double>::quiet_NaN();
   double theta_m_deg = std::numeric_limits<double>::quiet_NaN(), thickness_nm = theta_m_deg, d0_nm = theta_m_deg;
+  // The exact best outside (false: the exact scan's proof stopped at its
+  // limit and found none within it; the kd-tree candidates' method).
+  bool proved = false;
 };
 
 class AlternativeFinder {
@@ -58,8 +68,12 @@ class AlternativeFinder {
                     std::size_t exhaustive_limit = 4096);
   bool exact() const { return exact_; }
   // The best node outside `hood` of the answer (theta_m_deg, thickness_nm)
-  // for the colour `lab` (CIELAB of the pixel under the fitted gain).
-  Alternative Find(const Vec3& lab, double theta_m_deg, double thickness_nm, const Neighbourhood& hood) const;
+  // for the colour `lab` (CIELAB of the pixel under the fitted gain).  The
+  // exact scan proves alternatives up to `limit_de00`: beyond it the best
+  // found (proved = false), and no node outside the neighbourhood lies
+  // within the limit.
+  Alternative Find(const Vec3& lab, double theta_m_deg, double thickness_nm, const Neighbourhood& hood,
+                   double limit_de00 = std::numeric_limits<double>::infinity()) const;
 
  private:
   void NodeGeometry(std::uint32_t node, double& theta_m_deg, double& thickness_nm, double& d0_nm) const;

@@ -114,18 +114,28 @@ std::pair<double, std::size_t> ExactBest(const Vec3& lab, const ColumnColours& c
   q.resize(n);
   ScreenColumn(column, static_cast<float>(lab[0]), static_cast<float>(lab[1]), static_cast<float>(lab[2]),
                q.data());
-  // The start: the kept node the screen ranks first.
-  std::size_t start = kNoNode;
-  float q_start = std::numeric_limits<float>::infinity();
-  for (std::size_t j = 0; j < n; ++j)
-    if (keep(j) && (start == kNoNode || q[j] < q_start)) {
-      start = j;
-      q_start = q[j];
+  // The start: the kept node the screen ranks first, and with a finite
+  // limit its next three (the best found beyond the limit is then the
+  // exact minimum far more often: on a 0.05° column, outside a ±1° window,
+  // 99.9 % of pixels against 97.3 % from one start).
+  constexpr std::size_t kMaxStart = 4;
+  const std::size_t n_start = std::isfinite(limit) ? kMaxStart : 1;
+  std::array<std::size_t, kMaxStart> start;
+  std::array<float, kMaxStart> q_start;
+  std::size_t started = 0;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (!keep(j) || (started == n_start && !(q[j] < q_start[n_start - 1]))) continue;
+    std::size_t k = started < n_start ? started++ : n_start - 1;
+    for (; k > 0 && q[j] < q_start[k - 1]; --k) {
+      start[k] = start[k - 1];
+      q_start[k] = q_start[k - 1];
     }
-  if (start == kNoNode) return {kInf, kNoNode};
-  double best = DeltaE2000(lab, column.lab[start]);
-  std::size_t best_j = std::isnan(best) ? kNoNode : start;
-  if (best_j == kNoNode) best = kInf;
+    start[k] = j;
+    q_start[k] = q[j];
+  }
+  if (started == 0) return {kInf, kNoNode};
+  double best = kInf;
+  std::size_t best_j = kNoNode;
   const auto consider = [&](std::size_t j) {
     const double e = DeltaE2000(lab, column.lab[j]);
     if (e < best || (e == best && j < best_j)) {
@@ -133,14 +143,20 @@ std::pair<double, std::size_t> ExactBest(const Vec3& lab, const ColumnColours& c
       best_j = j;
     }
   };
+  for (std::size_t k = 0; k < started; ++k) consider(start[k]);
+  const auto started_at = [&](std::size_t j) {
+    for (std::size_t k = 0; k < started; ++k)
+      if (start[k] == j) return true;
+    return false;
+  };
   if (!std::isfinite(best)) {  // no bound to start from: every kept node
     for (std::size_t j = 0; j < n; ++j)
-      if (j != start && keep(j)) consider(j);
+      if (keep(j) && !started_at(j)) consider(j);
     return {best, best_j};
   }
   const ColumnBound bound(column, lab, std::min(best, limit));
   for (std::size_t j = 0; j < n; ++j)
-    if (j != start && keep(j) && bound.MayBeat(j, std::min(best, limit))) consider(j);
+    if (keep(j) && bound.MayBeat(j, std::min(best, limit)) && !started_at(j)) consider(j);
   return {best, best_j};
 }
 

@@ -145,6 +145,7 @@ class InversionRun {
   // The best answer outside the ambiguity neighbourhood of one query's answer.
   struct QueryAlternative {
     float gap_de00, theta_m_deg, thickness_nm, d0_nm;
+    bool proved;  // the exact best outside (Alternative::proved)
   };
 
   void CheckModeOptions();       // options that do not go with the mode
@@ -1363,22 +1364,29 @@ void InversionRun::BuildFinder() {
 void InversionRun::FindAlternatives() {
   const Neighbourhood order_hood{order_period_nm_ / 2, std::numeric_limits<double>::infinity()};
   query_order_gap_.assign(matches_.size(), kNan);
-  query_alternative_.assign(matches_.size(), QueryAlternative{kNan, kNan, kNan, kNan});
+  query_alternative_.assign(matches_.size(), QueryAlternative{kNan, kNan, kNan, kNan, true});
   if (!result_.order_check && !result_.ambiguity) return;
+  // Each check needs its gaps exactly up to its margin; the proof reaches
+  // at least that far (InversionOptions::alternative_proof_de).
+  const double order_proof = std::max(o_.alternative_proof_de, o_.order_de);
+  const double ambiguity_proof = std::max(o_.alternative_proof_de, o_.ambiguity_de);
+  if (result_.ambiguity) result_.ambiguity->proof_gap_de00 = ambiguity_proof;
   const auto find = [&](const AlternativeFinder& finder, std::size_t q) {
     const Answer& a = answers_[q];
     if (a.mask != kMaskValid) return;
     if (result_.order_check) {
-      const Alternative alt = finder.Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, order_hood);
+      const Alternative alt =
+          finder.Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, order_hood, a.delta_e00 + order_proof);
       if (alt.node != NodeMatch::kNone) query_order_gap_[q] = static_cast<float>(alt.delta_e00 - a.delta_e00);
     }
     if (result_.ambiguity) {
-      const Alternative alt = finder.Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, ambiguity_hood_);
+      const Alternative alt =
+          finder.Find(query_lab_[q], a.theta_m_deg, a.thickness_nm, ambiguity_hood_, a.delta_e00 + ambiguity_proof);
       if (alt.node != NodeMatch::kNone)
         query_alternative_[q] = QueryAlternative{static_cast<float>(alt.delta_e00 - a.delta_e00),
                                                  static_cast<float>(alt.theta_m_deg),
                                                  static_cast<float>(alt.thickness_nm),
-                                                 static_cast<float>(alt.d0_nm)};
+                                                 static_cast<float>(alt.d0_nm), alt.proved};
     }
   };
   if (query_column_.empty()) {
@@ -1386,17 +1394,21 @@ void InversionRun::FindAlternatives() {
     for (std::size_t q = 0; q < matches_.size(); ++q) find(*finder_, q);
   } else {
     // On a fitted D0 field each pixel's D0 is given: its alternatives are
-    // on its own column.
+    // on its own column (exact: a column is far below the exact scan's
+    // limit, and the whole field's slice far above it).
     const std::vector<std::vector<std::uint32_t>> by_column = QueriesByColumn();
+    bool exact = true;
     for (std::size_t id = 0; id < by_column.size(); ++id) {
       if (by_column[id].empty()) continue;
       const SliceNodes column = CollectValidNodes(table_, id, 0);
       const NodeSearch search(column.lab, column.nodes, o_.search);
       const AlternativeFinder finder(table_, column, search, o_.ambiguity_candidates);
+      exact = exact && finder.exact();
       const std::vector<std::uint32_t>& queries = by_column[id];
 #pragma omp parallel for schedule(dynamic, 64)
       for (std::size_t k = 0; k < queries.size(); ++k) find(finder, queries[k]);
     }
+    if (result_.ambiguity) result_.ambiguity->exact = exact;
   }
   timer_.Done("ambiguity");
 }
@@ -1516,11 +1528,12 @@ void InversionRun::FillAmbiguityMap() {
   amb.alternative_theta_m_deg.assign(n, kNan);
   amb.alternative_thickness_nm.assign(n, kNan);
   amb.alternative_d0_nm.assign(n, kNan);
-  std::size_t ambiguous = 0;
-#pragma omp parallel for schedule(static) reduction(+ : ambiguous)
+  std::size_t ambiguous = 0, beyond_proof = 0;
+#pragma omp parallel for schedule(static) reduction(+ : ambiguous, beyond_proof)
   for (std::size_t i = 0; i < n; ++i) {
     if (!PixelAnswered(i)) continue;
     const QueryAlternative& alt = query_alternative_[pixel_query_[i]];
+    beyond_proof += !alt.proved;
     amb.gap_de00[i] = alt.gap_de00;
     amb.alternative_theta_m_deg[i] = alt.theta_m_deg;
     amb.alternative_thickness_nm[i] = alt.thickness_nm;
@@ -1531,6 +1544,7 @@ void InversionRun::FillAmbiguityMap() {
     }
   }
   amb.ambiguous_pixels = ambiguous;
+  amb.beyond_proof_pixels = beyond_proof;
 }
 
 // Grain pixels: the grain's thickness, their own θm and α at it.  Their

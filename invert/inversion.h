@@ -124,6 +124,12 @@ struct InversionOptions {
   double ambiguity_de = 1.0;
   double ambiguity_theta_deg = 1.0;
   std::size_t ambiguity_candidates = 64;  // kd-tree candidates on slices above 4096 nodes
+  // The exact scans (slices up to 4096 nodes) prove each alternative, of
+  // the ambiguity and of the order check, when its gap is at most
+  // max(alternative_proof_de, the check's margin); a larger gap is the best
+  // found, an upper bound of the true gap, which exceeds the proof
+  // (ambiguity.h).  Infinity: every gap proved.
+  double alternative_proof_de = 2.0;
   // Paper mode: fit the film index (invert/film_index_fit.h) after the
   // global fit; the per-pixel solve then runs on the regenerated column.
   bool fit_film_index = false;
@@ -183,6 +189,8 @@ struct OrderCheckResult {
 struct AmbiguityResult {
   bool exact = false;  // every alternative from an exact search (not kd-tree candidates)
   Neighbourhood hood;
+  double proof_gap_de00 = 0;          // gaps up to this are exact (InversionOptions::alternative_proof_de)
+  std::size_t beyond_proof_pixels = 0;  // pixels whose gap is beyond it (an upper bound)
   std::size_t ambiguous_pixels = 0;
   std::vector<float> gap_de00, alternative_theta_m_deg, alternative_thickness_nm, alternative_d0_nm;
 };

@@ -158,7 +158,8 @@ struct CliSettings {
   int threads = 0;
   double max_memory_gib = 16.0;  // --max-memory: what one file read may hold (ReadLimits)
   std::string out_dir, mode = "paper", roi, gain = "auto", search = "certified", d0, roughness, max_de,
-              certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00);
+              certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00),
+              alternative_proof_de = FormatNumber(InversionOptions{}.alternative_proof_de);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
   std::string noise_bias = "widen", near_clip = "on", saturation_level = "0";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
@@ -422,6 +423,11 @@ void AddAnalysisOptions(CLI::App& app, CliSettings& c) {
                  "Neighbourhood half-width in theta_m (deg; at least the table's theta_m step)")
       ->check(FiniteIn(0, 90))
       ->capture_default_str();
+  app.add_option("--alternative-proof-de", c.alternative_proof_de,
+                 "The ambiguity's and the order check's alternatives are proved the best outside the neighbourhood "
+                 "when their gap is at most this dE00 (and at least up to the check's margin); a larger gap is the "
+                 "best found, an upper bound (inf: prove every gap)")
+      ->capture_default_str();
   app.add_option("--ambiguity-candidates", c.o.ambiguity_candidates,
                  "kd-tree candidates for the ambiguity search on slices above 4096 nodes")
       ->check(CountIn(1, 65536))
@@ -567,6 +573,13 @@ void ApplySettings(CliSettings& c) {
     c.o.search.certify_max_de00 = ParseNumber(c.certify_max_de, "--certify-max-de");
     if (!(c.o.search.certify_max_de00 > 0 && std::isfinite(c.o.search.certify_max_de00)))
       throw InputError("--certify-max-de: expected a dE00 > 0 or inf, got " + c.certify_max_de);
+  }
+  if (c.alternative_proof_de == "inf") {
+    c.o.alternative_proof_de = std::numeric_limits<double>::infinity();
+  } else {
+    c.o.alternative_proof_de = ParseNumber(c.alternative_proof_de, "--alternative-proof-de");
+    if (!(c.o.alternative_proof_de >= 0 && std::isfinite(c.o.alternative_proof_de)))
+      throw InputError("--alternative-proof-de: expected a dE00 >= 0 or inf, got " + c.alternative_proof_de);
   }
   c.o.search.knn_space =
       c.search == "kdtree-lab" ? SearchOptions::KnnSpace::kCielab : SearchOptions::KnnSpace::kCiede2000;

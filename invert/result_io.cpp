@@ -602,6 +602,11 @@ void AlternativesJson(nlohmann::json& j, const InversionResult& r, const Inversi
     j["ambiguity"]["neighbourhood_theta_m_deg"] = a->hood.theta_m_deg;
     j["ambiguity"]["neighbourhood_thickness_nm"] = a->hood.thickness_nm;
     j["ambiguity"]["exact"] = a->exact;
+    if (a->exact) {  // the exact scan's proof: gaps beyond it are upper bounds
+      const double proof = a->proof_gap_de00;
+      j["ambiguity"]["proof_gap_de00"] = std::isfinite(proof) ? nlohmann::json(proof) : nlohmann::json("inf");
+      j["ambiguity"]["gaps_beyond_proof_pixels"] = a->beyond_proof_pixels;
+    }
     j["ambiguity"]["ambiguous_pixels"] = a->ambiguous_pixels;
     j["ambiguity"]["ambiguous_fraction"] = fraction(a->ambiguous_pixels);
   }

@@ -79,8 +79,8 @@ TEST(AlternativeFinder, ExactScanEqualsTheDefinitionOnAPaperSlice) {
     }
   }
   EXPECT_GT(found, 600);
-  // Colours anywhere (dark, brighter than white, saturated): the L*-ordered
-  // scan with its lower-bound cut-off must still be the full scan.
+  // Colours anywhere (dark, brighter than white, saturated): the scan with
+  // its lower-bound cut-offs must still be the full scan.
   std::uniform_real_distribution<double> l(0, 110), ab(-60, 60);
   for (int q = 0; q < 300; ++q) {
     const Vec3 lab = {l(rng), ab(rng), ab(rng)};
@@ -94,6 +94,43 @@ TEST(AlternativeFinder, ExactScanEqualsTheDefinitionOnAPaperSlice) {
       }
     }
   }
+}
+
+TEST(AlternativeFinder, AProofLimitProvesEveryAlternativeWithinItAndBoundsTheOthers) {
+  // The inversion's use: the limit is the answer's ΔE00 plus the proof gap.
+  const Table& t = FixtureTable();
+  const SliceNodes slice = CollectValidNodes(t, t.axes.nD0() / 2, 3);
+  const NodeSearch search(slice.lab, slice.nodes, SearchOptions{});
+  const AlternativeFinder finder(t, slice, search, 64);
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> u(-2, 2);
+  const Neighbourhood hood{50.0, 1.0};
+  int proved = 0, bounded = 0;
+  for (int q = 0; q < 400; ++q) {
+    const std::size_t i = rng() % slice.nodes.size();
+    const Vec3 lab = {slice.lab[3 * i] + u(rng), slice.lab[3 * i + 1] + u(rng), slice.lab[3 * i + 2] + u(rng)};
+    const auto [th, d] = GeometryOf(t, slice.nodes[i]);
+    const Brute b = BruteForce(t, slice, lab, th, d, hood);
+    if (b.node == NodeMatch::kNone) continue;
+    for (const double limit : {1.0, 4.0, 10.0}) {
+      const Alternative a = finder.Find(lab, th, d, hood, limit);
+      ASSERT_NE(a.node, NodeMatch::kNone);
+      if (b.de <= limit) {
+        ASSERT_TRUE(a.proved);
+        ASSERT_EQ(a.node, b.node);
+        EXPECT_DOUBLE_EQ(a.delta_e00, b.de);
+        ++proved;
+      } else {
+        ASSERT_FALSE(a.proved);  // the best found: above the limit, at least the minimum
+        EXPECT_GT(a.delta_e00, limit);
+        EXPECT_GE(a.delta_e00, b.de);
+        EXPECT_TRUE(std::abs(a.thickness_nm - d) >= hood.thickness_nm || std::abs(a.theta_m_deg - th) > hood.theta_m_deg);
+        ++bounded;
+      }
+    }
+  }
+  EXPECT_GT(proved, 200);
+  EXPECT_GT(bounded, 100);
 }
 
 TEST(AlternativeFinder, KdCandidatesAreABoundAndExactWithEveryPoint) {

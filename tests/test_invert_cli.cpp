@@ -308,7 +308,8 @@ TEST_F(InvertCli, NonsenseOptionValuesAreRefusedBeforeAnyWork) {
       {"--fit-sample", "-1"}, {"--ambiguity-candidates", "-1"}, {"--max-de", "nan"},   {"--order-de", "nan"},
       {"--d0-refine-window", "nan"}, {"--gain", "1e-300"},       {"--gain", "inf"},     {"--pixel-size", "0"},
       {"--tilt-bin", "0"},       {"--grain-min-px", "-5"},       {"--ambiguity-theta", "nan"},
-      {"--certify-max-de", "0"}, {"--certify-max-de", "nan"}};
+      {"--certify-max-de", "0"}, {"--certify-max-de", "nan"}, {"--alternative-proof-de", "-1"},
+      {"--alternative-proof-de", "nan"}};
   for (const auto& [flag, value] : cases) {
     auto args = Base(dir_ / "img.png");
     args.insert(args.end(), {flag, value});
