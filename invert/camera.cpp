@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "common/core/errors.h"
+#include "common/core/key_index.h"
 
 namespace filmcolor {
 namespace {
@@ -77,55 +78,6 @@ Vec3 PixelToXyzImage(std::uint16_t r, std::uint16_t g, std::uint16_t b, int max_
   return CameraDecoder(camera, max_code).Xyz(r, g, b);
 }
 
-namespace {
-
-// Map from packed RGB keys to colour indices; values start as kNone.
-class ColourIndexTable {
- public:
-  ColourIndexTable() { Resize(12); }
-  std::uint32_t& FindOrInsert(std::uint64_t key) {
-    for (;;) {
-      std::size_t slot = Hash(key);
-      while (keys_[slot] != kEmpty && keys_[slot] != key) slot = (slot + 1) & mask_;
-      if (keys_[slot] == key) return values_[slot];
-      if (2 * (size_ + 1) > keys_.size()) {  // keep the load below one half
-        Resize(bits_ + 1);
-        continue;
-      }
-      keys_[slot] = key;
-      ++size_;
-      return values_[slot];
-    }
-  }
-
- private:
-  static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};  // not a 48-bit key
-  std::size_t Hash(std::uint64_t key) const {
-    return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits_));
-  }
-  void Resize(int bits) {
-    std::vector<std::uint64_t> old_keys = std::move(keys_);
-    std::vector<std::uint32_t> old_values = std::move(values_);
-    bits_ = bits;
-    keys_.assign(std::size_t{1} << bits, kEmpty);
-    values_.assign(std::size_t{1} << bits, DistinctColours::kNone);
-    mask_ = keys_.size() - 1;
-    for (std::size_t i = 0; i < old_keys.size(); ++i) {
-      if (old_keys[i] == kEmpty) continue;
-      std::size_t slot = Hash(old_keys[i]);
-      while (keys_[slot] != kEmpty) slot = (slot + 1) & mask_;
-      keys_[slot] = old_keys[i];
-      values_[slot] = old_values[i];
-    }
-  }
-  int bits_ = 0;
-  std::size_t mask_ = 0, size_ = 0;
-  std::vector<std::uint64_t> keys_;
-  std::vector<std::uint32_t> values_;
-};
-
-}  // namespace
-
 DistinctColours CompactColours(const RgbImage& image, const std::vector<std::uint8_t>& mask,
                                const CameraProfile& camera, const PixelCorrections& corrections) {
   CheckImage(image);
@@ -146,11 +98,8 @@ DistinctColours CompactColours(const RgbImage& image, const std::vector<std::uin
     out.count.push_back(0);
     return index;
   };
-  // Packed key R << 32 | G << 16 | B in an open-addressing hash table
-  // (linear probing, Fibonacci hashing, grown at half load).  It stays in
-  // cache for the tens of thousands of colours of a real image, unlike a
-  // direct 2^24 table (measured 3-5x slower per pixel from cache misses).
-  ColourIndexTable index_of;
+  // Packed key R << 32 | G << 16 | B (common/core/key_index.h).
+  KeyIndexTable index_of;
   const bool corrected = corrections.any();
   if (corrected) FILMCOLOR_CHECK_EQ(corrections.index->size(), n);
   // With corrections the key also holds the correction's index: above the
@@ -184,7 +133,7 @@ DistinctColours CompactColours(const RgbImage& image, const std::vector<std::uin
       }
       index = it->second;
     } else {
-      if (*slot == DistinctColours::kNone) {
+      if (*slot == KeyIndexTable::kUnset) {
         *slot = add_colour(i);
         if (corrected) out.correction_of.push_back((*corrections.index)[i]);
       }

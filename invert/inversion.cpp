@@ -7,9 +7,9 @@
 #include <memory>
 #include <sstream>
 #include <tuple>
-#include <unordered_map>
 
 #include "common/core/errors.h"
+#include "common/core/key_index.h"
 #include "common/core/nan_order.h"
 #include "common/core/text.h"
 #include "common/core/units.h"
@@ -1212,12 +1212,13 @@ void InversionRun::SolveOnFields() {
   const FieldFit& f = result_.field_fit;
   const std::size_t n = image_.pixel_count();
   const int W = image_.width, H = image_.height;
-  std::vector<double> pixel_d0(n), pixel_gain(n);
+  std::vector<double> pixel_d0(n), pixel_log_gain(n);
   double d0_lo = std::numeric_limits<double>::infinity(), d0_hi = -d0_lo;
+#pragma omp parallel for schedule(static) reduction(min : d0_lo) reduction(max : d0_hi)
   for (std::size_t i = 0; i < n; ++i) {
     const double x = static_cast<double>(i % static_cast<std::size_t>(W)), y = static_cast<double>(i / static_cast<std::size_t>(W));
     pixel_d0[i] = f.d0.At(x, y, W, H);
-    pixel_gain[i] = std::exp(f.log_gain.At(x, y, W, H));
+    pixel_log_gain[i] = f.log_gain.At(x, y, W, H);
     if (pixel_query_[i] != DistinctColours::kNone) {
       d0_lo = std::min(d0_lo, pixel_d0[i]);
       d0_hi = std::max(d0_hi, pixel_d0[i]);
@@ -1245,7 +1246,7 @@ void InversionRun::SolveOnFields() {
   // most (L* + 16)/3 · 5e-4 ≈ 0.02: about 0.012 ΔE00 RMS against pixel noise
   // of 0.3 and more): the colour cache's saving where the fields vary slowly.
   constexpr double kGainStep = 1e-3;
-  std::unordered_map<std::uint64_t, std::uint32_t> query_of;
+  KeyIndexTable query_of;  // (colour, column, gain step) → query
   pixel_query_.assign(n, DistinctColours::kNone);
   query_pixel_.clear();
   query_lab_.clear();
@@ -1253,15 +1254,18 @@ void InversionRun::SolveOnFields() {
   query_column_.clear();
   query_weight_.clear();
   const std::vector<std::uint32_t>& colour_of = colours_.pixel_colour;
+  FILMCOLOR_CHECK_LT(colours_.rgb.size(), std::size_t{1} << 30);
   for (std::size_t i = 0; i < n; ++i) {
     if (colour_of[i] == DistinctColours::kNone) continue;
     const auto column = static_cast<std::uint64_t>(
         std::clamp<long>(std::lround((pixel_d0[i] - first) / bin), 0, static_cast<long>(columns) - 1));
-    const long gain_step = std::lround(std::log(pixel_gain[i]) / kGainStep);
-    const std::uint64_t key = (static_cast<std::uint64_t>(colour_of[i]) << 34) ^ (column << 20) ^
+    const long gain_step = std::lround(pixel_log_gain[i] / kGainStep);
+    // Colour (< 2^30), column (< 2^14) and gain step (20 bits) side by side.
+    const std::uint64_t key = (static_cast<std::uint64_t>(colour_of[i]) << 34) | (column << 20) |
                               static_cast<std::uint64_t>(gain_step & 0xfffff);
-    const auto [it, inserted] = query_of.emplace(key, static_cast<std::uint32_t>(query_lab_.size()));
-    if (inserted) {
+    std::uint32_t& query = query_of.FindOrInsert(key);
+    if (query == KeyIndexTable::kUnset) {
+      query = static_cast<std::uint32_t>(query_lab_.size());
       const double g = std::exp(static_cast<double>(gain_step) * kGainStep);
       query_pixel_.push_back(i);
       query_gain_.push_back(g);
@@ -1269,8 +1273,8 @@ void InversionRun::SolveOnFields() {
       query_lab_.push_back(XyzImageToLab(colours_.xyz_image[colour_of[i]], g, white_));
       query_weight_.push_back(0.0);
     }
-    pixel_query_[i] = it->second;
-    query_weight_[it->second] += 1;
+    pixel_query_[i] = query;
+    query_weight_[query] += 1;
   }
   // The searched slice (for the ambiguity and order checks): every column.
   slice_ = CollectValidNodes(table_, std::nullopt, alpha_index_);
@@ -1281,7 +1285,7 @@ void InversionRun::SolveOnFields() {
   // The maps' gain per pixel; the globals at the field's centre.
   result_.gain_map.assign(n, kNan);
   for (std::size_t i = 0; i < n; ++i)
-    if (pixel_query_[i] != DistinctColours::kNone) result_.gain_map[i] = static_cast<float>(pixel_gain[i]);
+    if (pixel_query_[i] != DistinctColours::kNone) result_.gain_map[i] = static_cast<float>(std::exp(pixel_log_gain[i]));
   result_.d0_fit_nm = f.d0.coefficient[0];
   result_.gain_fit = gain_;
 }
