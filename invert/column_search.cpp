@@ -72,12 +72,41 @@ float ScreenColumn(const ColumnColours& column, float L, float a, float b, float
   return q_min;
 }
 
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void ScreenAndPhiDistance(const ColumnColours& column, const Vec3& lab, const Vec3& phi_q, float* q, float* d2) {
+  const std::size_t n = column.size();
+  const float L = static_cast<float>(lab[0]), a = static_cast<float>(lab[1]), b = static_cast<float>(lab[2]);
+  const float pl = static_cast<float>(phi_q[0]), pa = static_cast<float>(phi_q[1]), pb = static_cast<float>(phi_q[2]);
+  const float* cL = column.L.data();
+  const float* ca = column.a.data();
+  const float* cb = column.b.data();
+  const float* wL = column.wL.data();
+  const float* qaa = column.qaa.data();
+  const float* qab = column.qab.data();
+  const float* qbb = column.qbb.data();
+  const float* fl = column.phi_l.data();
+  const float* fa = column.phi_a.data();
+  const float* fb = column.phi_b.data();
+#pragma omp simd
+  for (std::size_t j = 0; j < n; ++j) {
+    const float dL = cL[j] - L, da = ca[j] - a, db = cb[j] - b;
+    q[j] = wL[j] * dL * dL + qaa[j] * da * da + qab[j] * da * db + qbb[j] * db * db;
+    const float el = fl[j] - pl, ea = fa[j] - pa, eb = fb[j] - pb;
+    d2[j] = el * el + ea * ea + eb * eb;
+  }
+}
+
 void AddColumnNode(ColumnColours& c, const Vec3& lab, std::uint32_t theta_index, const ScreenMetric& m) {
   const double chroma = std::hypot(lab[1], lab[2]);
   c.chroma.push_back(chroma);
   c.hue_a.push_back(chroma > 0 ? lab[1] / chroma : 0.0);
   c.hue_b.push_back(chroma > 0 ? lab[2] / chroma : 0.0);
   c.phi.push_back(LabToCiede2000SearchSpace(lab));
+  c.phi_l.push_back(static_cast<float>(c.phi.back()[0]));
+  c.phi_a.push_back(static_cast<float>(c.phi.back()[1]));
+  c.phi_b.push_back(static_cast<float>(c.phi.back()[2]));
   c.range.l_min = std::min(c.range.l_min, lab[0]);
   c.range.l_max = std::max(c.range.l_max, lab[0]);
   c.range.c_max = std::max(c.range.c_max, chroma);
@@ -133,7 +162,12 @@ NodeMatch ExactNearestNode(const Vec3& lab, const ColumnColours& column, std::ve
 
 ColumnBound::ColumnBound(const ColumnColours& column, const Vec3& lab, double limit)
     : c_(column), lab_(lab) {
-  const double radius = Ciede2000LowerBound(column.range).CertifiedRadius(lab, limit, &w_);
+  // The global bound's radius, without the fixed-point steps that shrink it
+  // (ciede2000_bound.h): behind the single-precision pre-test a larger
+  // radius costs little, and each step is an evaluation of the weights
+  // (measured on a 1600 x 1200 gradient frame: the field's solve 0.61 s
+  // with four steps, 0.44 s with none).
+  const double radius = Ciede2000LowerBound(column.range).CertifiedRadius(lab, limit, &w_, 0);
   radius_sq_ = radius * radius * (1 + 1e-6) + 1e-9;
   phi_q_ = LabToCiede2000SearchSpace(lab);
   cq_ = std::hypot(lab[1], lab[2]);

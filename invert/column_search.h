@@ -47,6 +47,7 @@ struct ColumnColours {
   std::vector<float> L, a, b, wL, qaa, qab, qbb;
   std::vector<double> chroma, hue_a, hue_b;
   std::vector<Vec3> phi;  // LabToCiede2000SearchSpace of each node
+  std::vector<float> phi_l, phi_a, phi_b;  // the same in single precision (the exact search's pre-test)
   std::vector<std::uint32_t> theta_index;  // into the θm axis
   std::vector<std::uint32_t> node;         // the table node (TableColumnColours, SliceColumnColours)
   LabRange range{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(), 0.0};
@@ -71,6 +72,10 @@ ColumnColours SliceColumnColours(const Table& table, const SliceNodes& slice);
 // returning the smallest.
 float ScreenColumn(const ColumnColours& column, float L, float a, float b, float* q);
 
+// The screen as ScreenColumn, and the squared single-precision distance in
+// φ from phi_q to every node into d2 (the exact search's pre-test).
+void ScreenAndPhiDistance(const ColumnColours& column, const Vec3& lab, const Vec3& phi_q, float* q, float* d2);
+
 // The joint fit's screened best node: the screen, then the exact ΔE00 at
 // its `candidates` best (every node when candidates = 0); with
 // far_exhaustive, a colour the screen puts beyond ≈ 3 ΔE00 from every node
@@ -87,6 +92,12 @@ class ColumnBound {
   ColumnBound(const ColumnColours& column, const Vec3& lab, double limit);
   // False only where ΔE00(lab, node j) > best for certain (best ≤ limit).
   bool MayBeat(std::size_t j, double best) const;
+  // A node whose single-precision φ distance² (ScreenAndPhiDistance) is
+  // above this is beyond the certified radius whatever the rounding (a
+  // margin of 1e-4 relative and 1e-3 absolute over the float error of
+  // coordinates below 10³).
+  float PhiPretestSq() const { return static_cast<float>(radius_sq_ * (1 + 1e-4) + 1e-3); }
+  const Vec3& phi_q() const { return phi_q_; }
 
  private:
   const ColumnColours& c_;
@@ -111,9 +122,11 @@ std::pair<double, std::size_t> ExactBest(const Vec3& lab, const ColumnColours& c
   constexpr double kInf = std::numeric_limits<double>::infinity();
   const std::size_t n = column.size();
   if (n == 0 || !std::isfinite(lab[0]) || !std::isfinite(lab[1]) || !std::isfinite(lab[2])) return {kInf, kNoNode};
-  q.resize(n);
-  ScreenColumn(column, static_cast<float>(lab[0]), static_cast<float>(lab[1]), static_cast<float>(lab[2]),
-               q.data());
+  // q holds the screen's values, then the φ distances² (the pre-test).
+  q.resize(2 * n);
+  const Vec3 phi_q = LabToCiede2000SearchSpace(lab);
+  float* d2 = q.data() + n;
+  ScreenAndPhiDistance(column, lab, phi_q, q.data(), d2);
   // The start: the kept node the screen ranks first, and with a finite
   // limit its next three (the best found beyond the limit is then the
   // exact minimum far more often: on a 0.05° column, outside a ±1° window,
@@ -155,8 +168,9 @@ std::pair<double, std::size_t> ExactBest(const Vec3& lab, const ColumnColours& c
     return {best, best_j};
   }
   const ColumnBound bound(column, lab, std::min(best, limit));
+  const float pretest = bound.PhiPretestSq();
   for (std::size_t j = 0; j < n; ++j)
-    if (keep(j) && bound.MayBeat(j, std::min(best, limit)) && !started_at(j)) consider(j);
+    if (d2[j] <= pretest && keep(j) && bound.MayBeat(j, std::min(best, limit)) && !started_at(j)) consider(j);
   return {best, best_j};
 }
 

@@ -191,9 +191,9 @@ Ciede2000LowerBound::Weights Ciede2000LowerBound::Local(const Vec3& q, double rh
   return w;
 }
 
-double Ciede2000LowerBound::CertifiedRadius(const Vec3& q, double delta_e00, Weights* weights) const {
+double Ciede2000LowerBound::CertifiedRadius(const Vec3& q, double delta_e00, Weights* weights, int max_steps) const {
   double radius = delta_e00 / Local(q, kInf).factor;
-  for (int step = 0; step < 4 && std::isfinite(radius); ++step) {
+  for (int step = 0; step < max_steps && std::isfinite(radius); ++step) {
     const double next = delta_e00 / Local(q, radius).factor;
     if (!(next < radius)) break;
     const bool converged = next > 0.98 * radius;

@@ -61,8 +61,9 @@ class Ciede2000LowerBound {
   // A radius R in the search space such that every p of the range with
   // ΔE00(q, p) ≤ delta_e00 has ‖φ(q) − φ(p)‖ ≤ R (a few fixed-point steps
   // R ← ΔE00 / c(q, R) from the global bound; each step is valid on its own).
-  // `weights`, if given, receives the weights valid within R.
-  double CertifiedRadius(const Vec3& q, double delta_e00, Weights* weights = nullptr) const;
+  // `weights`, if given, receives the weights valid within R.  Fewer
+  // steps give a larger R, as valid, for fewer evaluations of the weights.
+  double CertifiedRadius(const Vec3& q, double delta_e00, Weights* weights = nullptr, int max_steps = 4) const;
 
  private:
   LabRange range_;
