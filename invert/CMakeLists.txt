@@ -25,6 +25,7 @@ add_library(invert_lib
   field_fit.cpp
   flat_field.cpp
   model_check.cpp
+  model_columns.cpp
   outlier_growth.cpp
   noise_model.cpp
   pixel_uncertainty.cpp
