@@ -61,8 +61,17 @@ TileSample DrawTileSample(int width, int height, const std::vector<std::uint32_t
   return s;
 }
 
-TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
-                       const std::vector<double>& theta_m_deg, double min_lightness, const PreparedSample& sample,
+ColumnSource TileColumnSource(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
+                              const std::vector<double>& theta_m_deg, double min_lightness) {
+  return ColumnSource(model, cie, theta_m_deg, fit.film_model, min_lightness);
+}
+
+ColumnColours TileColumn(ColumnSource& columns, const JointFit& at) {
+  // Without a film-index model the parameter is unused (0: one preparation).
+  return columns.Column(at.film_model ? at.film_parameter : 0.0, at.d0_nm, at.roughness);
+}
+
+TileFit FitTileGlobals(ColumnSource& source, const JointFit& fit, const PreparedSample& sample,
                        const std::vector<std::uint32_t>& block, const FieldCheckOptions& o, int threads,
                        double start_d0_nm, double start_log_gain, int& columns, bool hold_gain) {
   TileFit out;
@@ -77,7 +86,7 @@ TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const Jo
       JointFit at = fit;
       at.d0_nm = d + (a - 1) * h;
       if (at.d0_nm < 0) return out;
-      ColumnColours column = TableColumnColours(JointFitColumn(model, cie, at, theta_m_deg, min_lightness), 0, 0);
+      ColumnColours column = TileColumn(source, at);
       ++columns;
       for (int b = 0; b < 3; ++b)
         if (!hold_gain || b == 1)
@@ -152,8 +161,7 @@ TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const Jo
           JointFit at = fit;
           at.d0_nm = d0;
           ++columns;
-          const ColumnColours column =
-              TableColumnColours(JointFitColumn(model, cie, at, theta_m_deg, min_lightness), 0, 0);
+          const ColumnColours column = TileColumn(source, at);
           const std::vector<double> ri = BestResiduals(sample, column, std::exp(u), 8, threads).delta_e00;
           double sum = 0;
           for (double v : ri) sum += v;
@@ -385,6 +393,7 @@ FieldCheck CheckFields(const FacetFilmModel& model, const CieData& cie, const Jo
   }
   out.ran = true;
   const int threads = omp_get_max_threads();
+  ColumnSource source = TileColumnSource(model, cie, fit, theta_m_deg, min_lightness);
   const double d0_lo = fit.d0_nm - o.d0_half_range_nm, d0_hi = fit.d0_nm + o.d0_half_range_nm;
   const double u_fit = std::log(fit.gain);
   for (std::size_t t = 0; t < s.tiles.size(); ++t) {
@@ -395,8 +404,8 @@ FieldCheck CheckFields(const FacetFilmModel& model, const CieData& cie, const Jo
     tile_sample.weight.assign(tile_sample.xyz_image.size(), 1.0);
     const std::vector<std::uint32_t> block(s.entry_block.begin() + static_cast<std::ptrdiff_t>(s.begin[t]),
                                            s.entry_block.begin() + static_cast<std::ptrdiff_t>(s.begin[t + 1]));
-    const TileFit tf = FitTileGlobals(model, cie, fit, theta_m_deg, min_lightness, PrepareSample(tile_sample, white),
-                                      block, o, threads, fit.d0_nm, std::log(fit.gain), out.model_columns, false);
+    const TileFit tf = FitTileGlobals(source, fit, PrepareSample(tile_sample, white), block, o, threads, fit.d0_nm,
+                                      std::log(fit.gain), out.model_columns, false);
     out.stencils += tf.stencils;
     out.residual_evaluations +=
         static_cast<std::size_t>(9 * tf.stencils + tf.line_search_evaluations) * tile_sample.xyz_image.size();

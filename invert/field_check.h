@@ -13,7 +13,9 @@
 //     min over θm of ΔE00 (joint_fit.h BestResiduals), by Newton's method
 //     in (D0, log g) from the joint fit's globals: each iteration
 //     evaluates a 3 × 3 stencil (D0 ± d0_step_nm, log g ± gain_step; three
-//     model columns) and takes the step of its quadratic model; it stops
+//     model columns, from the joint fit's interpolation lattice in D0,
+//     model_columns.h, shared by every tile) and takes the step of its
+//     quadratic model; it stops
 //     when the step stays inside the stencil.  Where the step would leave
 //     the stencil, the objective (a mean of distances, far from quadratic
 //     away from its minimum) would make Newton overshoot, so Brent's line
@@ -76,6 +78,7 @@
 #include "common/core/units.h"
 #include "common/optics/facet_model.h"
 #include "invert/joint_fit.h"
+#include "invert/model_columns.h"
 
 namespace filmcolor {
 
@@ -161,10 +164,16 @@ struct TileFit {
   double objective = std::numeric_limits<double>::quiet_NaN();
   std::vector<double> residual;
 };
-TileFit FitTileGlobals(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
-                       const std::vector<double>& theta_m_deg, double min_lightness, const PreparedSample& sample,
+// `columns` gives the model's column at each trial D0 (model_columns.h;
+// built for `fit`'s film index, if any); `column_count` counts them.
+TileFit FitTileGlobals(ColumnSource& columns, const JointFit& fit, const PreparedSample& sample,
                        const std::vector<std::uint32_t>& block, const FieldCheckOptions& o, int threads,
-                       double start_d0_nm, double start_log_gain, int& columns, bool hold_gain = false);
+                       double start_d0_nm, double start_log_gain, int& column_count, bool hold_gain = false);
+// The source FitTileGlobals takes for `fit` (its film index, if any) and
+// its column at (at.d0_nm, at.roughness).
+ColumnSource TileColumnSource(const FacetFilmModel& model, const CieData& cie, const JointFit& fit,
+                              const std::vector<double>& theta_m_deg, double min_lightness);
+ColumnColours TileColumn(ColumnSource& columns, const JointFit& at);
 
 // `model` the table's forward model (refine.h ModelFromTable) and `fit` the
 // joint fit whose globals are held; `theta_m_deg` the table's θm axis and

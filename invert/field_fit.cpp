@@ -164,6 +164,7 @@ FieldFit FitFields(const FacetFilmModel& model, const CieData& cie, const JointF
       start_d[t] = check.d0.tiles[t].value;
     if (std::isfinite(check.gain.tiles[t].value) && !check.gain.tiles[t].open) start_u[t] = std::log(check.gain.tiles[t].value);
   }
+  ColumnSource source = TileColumnSource(model, cie, fit, theta_m_deg, min_lightness);
   const auto evaluate = [&](double alpha) {
     TiledEvaluation e;
     if (alpha < 0) {  // beyond the lobe's domain (cos^α, α ≥ 0)
@@ -178,8 +179,8 @@ FieldFit FitFields(const FacetFilmModel& model, const CieData& cie, const JointF
     e.complete = true;
     for (std::size_t t = 0; t < T; ++t) {
       if (s.tiles[t].pixels == 0) continue;
-      e.tiles[t] = FitTileGlobals(model, cie, at, theta_m_deg, min_lightness, prepared[t], blocks[t], check_options,
-                                  threads, start_d[t], start_u[t], out.model_columns);
+      e.tiles[t] = FitTileGlobals(source, at, prepared[t], blocks[t], check_options, threads, start_d[t], start_u[t],
+                                  out.model_columns);
       out.stencils += e.tiles[t].stencils;
       const TileFit& tf = e.tiles[t];
       if (!tf.converged) {
@@ -300,8 +301,8 @@ FieldFit FitFields(const FacetFilmModel& model, const CieData& cie, const JointF
       JointFit at = fit;
       at.roughness = out.roughness;
       const double u_t = out.log_gain.At(tile.x + 0.5 * tile.w - 0.5, tile.y + 0.5 * tile.h - 0.5, width, height);
-      const TileFit tf = FitTileGlobals(model, cie, at, theta_m_deg, min_lightness, prepared[t], blocks[t],
-                                        check_options, threads, best.tiles[t].d0_nm, u_t, out.model_columns, true);
+      const TileFit tf = FitTileGlobals(source, at, prepared[t], blocks[t], check_options, threads,
+                                        best.tiles[t].d0_nm, u_t, out.model_columns, true);
       out.stencils += tf.stencils;
       if (!tf.converged || !tf.d0_identifiable) continue;
       out.d0_tiles[t].value = d0_values[t] = tf.d0_nm;
