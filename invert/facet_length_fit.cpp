@@ -48,6 +48,23 @@ FacetFilmModel WithFacetLength(const FacetFilmModel& model, const CieData& cie, 
   return FacetFilmModel(c, cie);
 }
 
+namespace {
+
+TableSpec SpecOf(const Table& table, double min_lightness) {
+  TableSpec spec;
+  spec.axes = table.axes;
+  const auto ml = table.number_attrs.find("min_lightness");
+  spec.min_lightness = ml != table.number_attrs.end() ? ml->second : min_lightness;
+  return spec;
+}
+
+}  // namespace
+
+Table TableAtFacetLength(const Table& table, const FacetFilmModel& model, const CieData& cie, double facet_length_nm,
+                         double min_lightness) {
+  return GenerateTable(WithFacetLength(model, cie, facet_length_nm), SpecOf(table, min_lightness));
+}
+
 FacetLengthFit FitFacetLength(const Table& table, const FacetFilmModel& model, const CieData& cie,
                               const FitSample& sample, const FitSample& coarse, const JointFitOptions& joint,
                               const FacetLengthFitOptions& options, std::optional<Table>* used_table) {
@@ -69,10 +86,7 @@ FacetLengthFit FitFacetLength(const Table& table, const FacetFilmModel& model, c
   const Vec3 white{table.white_xyz[0], table.white_xyz[1], table.white_xyz[2]};
   const PreparedSample prepared = PrepareSample(sample, white);
   const int threads = omp_get_max_threads();
-  TableSpec spec;
-  spec.axes = table.axes;
-  const auto ml = table.number_attrs.find("min_lightness");
-  spec.min_lightness = ml != table.number_attrs.end() ? ml->second : joint.min_lightness;
+  const TableSpec spec = SpecOf(table, joint.min_lightness);
 
   const auto evaluate = [&](double length_nm) {
     LengthPoint p;

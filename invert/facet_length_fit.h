@@ -93,4 +93,10 @@ FacetLengthFit FitFacetLength(const Table& table, const FacetFilmModel& model, c
 // The model with another facet length (everything else as `model`).
 FacetFilmModel WithFacetLength(const FacetFilmModel& model, const CieData& cie, double facet_length_nm);
 
+// `table` regenerated on its own axes by `model` (the table's forward
+// model) at another facet length; the table's lightness rule, or
+// `min_lightness` where it has none stored.
+Table TableAtFacetLength(const Table& table, const FacetFilmModel& model, const CieData& cie, double facet_length_nm,
+                         double min_lightness);
+
 }  // namespace filmcolor

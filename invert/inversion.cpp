@@ -351,6 +351,17 @@ void InversionRun::CheckModeOptions() {
   if (o_.fit_facet_length && !joint)
     throw QuantityError(kFacetLengthFitQuantity, "needs the paper mode and the joint D0 method (L is profiled "
                                                  "with the joint fit's globals re-optimised)");
+  if ((o_.facet_length_nm || o_.tilt_scale_from_height) && !joint)
+    throw QuantityError(o_.tilt_scale_from_height ? q::kTiltScaleFromHeight : q::kFacetLength,
+                        "needs the paper mode and the joint D0 method (alpha and D0 are refitted at the new L)");
+  if ((o_.facet_length_nm || o_.tilt_scale_from_height) && (o_.fit_facet_length || o_.given_globals))
+    throw QuantityError(o_.tilt_scale_from_height ? q::kTiltScaleFromHeight : q::kFacetLength,
+                        "not with --fit facet-length or given globals (one source of L at a time; alpha and D0 "
+                        "are refitted at the new L)");
+  if (o_.facet_length_nm && !(*o_.facet_length_nm > 0 && std::isfinite(*o_.facet_length_nm)))
+    throw QuantityError(q::kFacetLength, "expected a finite L > 0 nm");
+  if (o_.tilt_scale_from_height && !in_.heights)
+    throw QuantityError(q::kTiltScaleFromHeight, "needs a height map");
   if (o_.fit_facet_length && (o_.fit_film_index || o_.fit_white_balance || o_.given_globals))
     throw QuantityError(kFacetLengthFitQuantity, "not with --fit film-index, --fit white-balance or given globals "
                                                  "(one extra global at a time)");
@@ -449,7 +460,7 @@ void InversionRun::ReadTable() {
   table_ = in_.table.Read(sel);
   result_.table_text_attrs = table_.text_attrs;
   result_.table_number_attrs = table_.number_attrs;
-  result_.facet_length_nm = table_.facet_length_nm;
+  result_.facet_length_nm = result_.used_facet_length_nm = table_.facet_length_nm;
   result_.table_nodes_read = table_.axes.NodeCount();
   white_ = {table_.white_xyz[0], table_.white_xyz[1], table_.white_xyz[2]};
   if (o_.fit_facet_length) CheckFacetLengthFitOptions(o_.facet_length, table_.facet_length_nm);
@@ -661,8 +672,11 @@ void InversionRun::FitPaperJoint() {
         FitFacetLength(table_, model, cie, sample, coarse, jo, o_.facet_length, &facet_length_table_);
     timer_.Done("fit_facet_length");
   }
-  if (facet_length_table_) model = WithFacetLength(model, cie, result_.facet_length_fit->used_nm);
+  if (o_.facet_length_nm && !facet_length_table_)
+    facet_length_table_ = TableAtFacetLength(table_, model, cie, *o_.facet_length_nm, jo.min_lightness);
+  if (facet_length_table_) model = WithFacetLength(model, cie, facet_length_table_->facet_length_nm);
   const Table& fit_table = facet_length_table_ ? *facet_length_table_ : table_;
+  result_.used_facet_length_nm = fit_table.facet_length_nm;
   const FacetFilmModel& base = joint_model_.emplace(std::move(model));
   joint_min_lightness_ = jo.min_lightness;
   result_.joint_fit = FitJointGlobals(fit_table, base, cie, sample, coarse, jo);
@@ -1650,7 +1664,7 @@ void InversionRun::Statistics() {
     result_.specimen_tilt =
         CheckSpecimenTilt(result_.tilt_scale->specimen_tilt_deg, result_.tilt_scale->specimen_tilt_quantisation_sd_deg,
                           result_.tilt_scale->specimen_tilt_direction_deg,
-                          result_.facet_length_fit ? result_.facet_length_fit->used_nm : result_.facet_length_nm,
+                          result_.used_facet_length_nm,
                           d0 ? d0->lo : kNan, d0 ? d0->hi : kNan, d0 ? d0->resolution : kNan);
   }
   if (in_.truth)
@@ -1665,7 +1679,19 @@ void InversionRun::Statistics() {
 }  // namespace
 
 InversionResult Invert(const InversionInputs& inputs, const InversionOptions& options, const StageObserver& on_stage) {
-  return InversionRun(inputs, options, on_stage).Run();
+  if (!options.tilt_scale_from_height) return InversionRun(inputs, options, on_stage).Run();
+  // --tilt-scale-from-height: the first run at the table's L gives the
+  // ratio (tilt_scale.h), the second runs at the L it implies.
+  InversionOptions first = options;
+  first.tilt_scale_from_height = false;
+  const InversionResult at_table = InversionRun(inputs, first, on_stage).Run();
+  if (!at_table.tilt_scale)
+    throw QuantityError(inversion_quantity::kTiltScaleFromHeight, "needs the paper mode with a height map");
+  InversionOptions second = first;
+  second.facet_length_nm = FacetLengthFromTiltScale(*at_table.tilt_scale, at_table.facet_length_nm);
+  InversionResult r = InversionRun(inputs, second, on_stage).Run();
+  r.tilt_scale_first_pass = at_table.tilt_scale;
+  return r;
 }
 
 JointFitSamples DrawJointFitSamples(const InversionInputs& inputs, const InversionOptions& options,

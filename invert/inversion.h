@@ -138,6 +138,17 @@ struct InversionOptions {
   // the per-pixel solve uses the fitted L where it is identifiable.
   bool fit_facet_length = false;
   FacetLengthFitOptions facet_length;
+  // Paper mode, joint fit: the facet length L the run uses instead of the
+  // table's (the table regenerated on its own axes at this L); what
+  // tilt_scale_from_height sets.
+  std::optional<double> facet_length_nm;
+  // Paper mode, joint fit, with a height map (`--tilt-scale-from-height`):
+  // run once at the table's L, then again at L × the ratio of the colour's
+  // |θm| RMS to the map's tilt RMS (tilt_scale.h), which assumes that the
+  // colour and the map measure the same facets.  Refused where the map's
+  // tilt resolution exceeds a third of its RMS tilt, or the ratio is not
+  // within [kTiltScaleMinRatio, kTiltScaleMaxRatio].
+  bool tilt_scale_from_height = false;
   // Paper mode, joint fit: fit the white balance, the gains w_R and w_B of
   // `camera` with w_G = 1 (invert/joint_fit.h; its range and grid in
   // `joint`); `camera` must have gains 1.  The colours are then recomputed
@@ -261,8 +272,13 @@ struct InversionResult {
   std::map<std::string, std::string> table_text_attrs;
   std::map<std::string, double> table_number_attrs;
   double facet_length_nm = 0;  // the L the table assumes (paper eq. 1)
+  // The L the solve used: the table's, the fitted one (fit_facet_length) or
+  // the one given (InversionOptions::facet_length_nm).
+  double used_facet_length_nm = 0;
   // With fit_facet_length: the profile in L and the L the solve used.
   std::optional<FacetLengthFit> facet_length_fit;
+  // With tilt_scale_from_height: the first run's check, whose ratio set the L used.
+  std::optional<TiltScaleCheck> tilt_scale_first_pass;
   // Paper mode with a height map: the colour's |θm| RMS against the map's
   // tilt RMS over the same pixels (tilt_scale.h; information only).
   std::optional<TiltScaleCheck> tilt_scale;

@@ -53,6 +53,8 @@ const FlagsByQuantity kFlagsByQuantity = {
     {inversion_quantity::kFilmIndexRange, "--film-index-range"},
     {kWhiteBalanceFitQuantity, "--fit white-balance"},
     {kFacetLengthFitQuantity, "--fit facet-length"},
+    {inversion_quantity::kFacetLength, "--facet-length"},
+    {inversion_quantity::kTiltScaleFromHeight, "--tilt-scale-from-height"},
     {inversion_quantity::kD0Refinement, "--d0-refine"},
     {inversion_quantity::kFixedD0, "--d0"},
     {inversion_quantity::kFixedRoughness, "--roughness"},
@@ -459,6 +461,15 @@ void AddAnalysisOptions(CLI::App& app, CliSettings& c) {
                  "--fit facet-length: log-spaced values of L profiled (each a joint fit)")
       ->check(CLI::Range(5, 33))
       ->capture_default_str();
+  app.add_option("--facet-length", c.o.facet_length_nm,
+                 "Paper mode: use this facet length L (nm) instead of the table's; the table is regenerated on its "
+                 "axes at L and the globals fitted there")
+      ->check(FiniteIn(1e-3, 1e9));
+  app.add_flag("--tilt-scale-from-height", c.o.tilt_scale_from_height,
+               "Paper mode with --height: invert once at the table's L, then again at L times the ratio of the "
+               "colour's |theta_m| RMS to the height map's tilt RMS (its plane removed). Assumes both measure the "
+               "same facets (the paper's map works at a coarser scale); refused where the map's tilt resolution "
+               "exceeds a third of its RMS tilt");
   app.add_option("--white-balance-range", c.white_balance_range,
                  "LO:HI of each fitted channel gain (default 0.5:2; LO < 1 < HI)");
   app.add_flag("--white-balance-any-theta-step", c.o.white_balance_any_theta_step,

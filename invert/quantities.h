@@ -22,6 +22,8 @@ inline constexpr char kFlatRegion[] = "flat region";
 inline constexpr char kHeightMap[] = "height map";
 inline constexpr char kPixelSize[] = "pixel pitch";
 inline constexpr char kTruth[] = "truth";
+inline constexpr char kTiltScaleFromHeight[] = "tilt scale from the height map";
+inline constexpr char kFacetLength[] = "facet length";
 }  // namespace inversion_quantity
 
 }  // namespace filmcolor

@@ -453,10 +453,23 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
                                 "alone barely tells it (theta_m -> s theta_m, L -> L/s, alpha -> alpha/s^2 leaves the "
                                 "colours almost unchanged), so alpha and the scale of theta_m hold for this L; a table "
                                 "made for another L gives another alpha and theta_m scale with the same residual"}};
+  j["facet_length"]["used_nm"] = r.used_facet_length_nm;
+  if (const auto& t = r.tilt_scale_first_pass) {
+    j["facet_length"]["from_height_map"] = {
+        {"ratio", t->ratio},
+        {"colour_theta_m_rms_deg", t->colour_theta_rms_deg},
+        {"height_tilt_rms_deg", t->height_tilt_rms_deg},
+        {"height_tilt_resolution_deg", t->height_tilt_resolution_deg},
+        {"pixels", t->pixels},
+        {"rule",
+         "--tilt-scale-from-height: a first run at the table's L gave the colour's |theta_m| RMS over the height "
+         "map's tilt RMS (its plane removed) on the same pixels; this run used L = the table's L x that ratio "
+         "(tan theta_m' = (L_f / L) tan theta_m, paper eq. 1), assuming the colour and the map measure the same "
+         "facets"}};
+  }
   if (const auto& f = r.facet_length_fit) {
     nlohmann::json& fit = j["facet_length"]["fit"];
     j["facet_length"]["fitted"] = true;
-    j["facet_length"]["used_nm"] = f->used_nm;
     fit = {{"best_nm", f->best_nm},
            {"lo_nm", f->lo_nm},
            {"hi_nm", f->hi_nm},

@@ -9,7 +9,10 @@
 #include "common/core/dense_linear.h"
 #include "common/core/stencil.h"
 #include "common/core/units.h"
+#include "common/core/errors.h"
+#include "common/core/text.h"
 #include "invert/height_analysis.h"
+#include "invert/quantities.h"
 
 namespace filmcolor {
 
@@ -131,6 +134,24 @@ TiltScaleCheck CheckTiltScale(const HeightMap& heights, double pixel_size_nm, co
   c.map_resolves_tilts = std::isfinite(c.height_tilt_resolution_deg) &&
                          c.height_tilt_resolution_deg <= c.height_tilt_rms_deg / 3;
   return c;
+}
+
+double FacetLengthFromTiltScale(const TiltScaleCheck& c, double table_facet_length_nm) {
+  const char* q = inversion_quantity::kTiltScaleFromHeight;
+  if (!(table_facet_length_nm > 0)) throw QuantityError(q, "the table has no facet length (L = 0)");
+  if (c.pixels < kTiltScaleMinPixels)
+    throw QuantityError(q, "needs at least " + std::to_string(kTiltScaleMinPixels) +
+                               " answered pixels with a finite map tilt, got " + std::to_string(c.pixels));
+  if (!c.map_resolves_tilts)
+    throw QuantityError(q, "the height map's tilt resolution (" + FormatNumber(c.height_tilt_resolution_deg) +
+                               " deg, atan(height step / (2 x pixel pitch))) exceeds a third of its RMS tilt (" +
+                               FormatNumber(c.height_tilt_rms_deg) +
+                               " deg): its tilts are mostly its quantisation; expected a finer height step");
+  if (!(c.ratio >= kTiltScaleMinRatio && c.ratio <= kTiltScaleMaxRatio))
+    throw QuantityError(q, "the colour's theta_m RMS over the map's tilt RMS is " + FormatNumber(c.ratio) +
+                               "; expected " + FormatNumber(kTiltScaleMinRatio) + " to " +
+                               FormatNumber(kTiltScaleMaxRatio) + " (make a table for that facet length)");
+  return table_facet_length_nm * c.ratio;
 }
 
 }  // namespace filmcolor

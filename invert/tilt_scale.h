@@ -57,4 +57,19 @@ struct TiltScaleCheck {
 TiltScaleCheck CheckTiltScale(const HeightMap& heights, double pixel_size_nm, const std::vector<float>& theta_m_deg,
                               const std::vector<std::uint8_t>& answered);
 
+// `--tilt-scale-from-height` (opt-in): the facet length that makes the
+// colour's θm scale the map's.  A table made for L answers a frame of
+// facets L_f long with tan θm' = (L_f / L) tan θm (paper eq. 1: the colour
+// fixes D = D0 + L tan θm), so to first order ratio = θm'/θm = L_f / L and
+// L_f = L · ratio.  It assumes that the colour and the map measure the same
+// facets, which the paper's do not (its map works at the macro scale).
+// Throws a QuantityError (kTiltScaleFromHeight) where the map's tilts are
+// mostly its quantisation (map_resolves_tilts false), with fewer than
+// kTiltScaleMinPixels pixels, or where the ratio is outside
+// [kTiltScaleMinRatio, kTiltScaleMaxRatio] (α scales as L², so such an L
+// needs a table made for it).
+inline constexpr double kTiltScaleMinRatio = 0.25, kTiltScaleMaxRatio = 4.0;
+inline constexpr std::size_t kTiltScaleMinPixels = 1000;
+double FacetLengthFromTiltScale(const TiltScaleCheck& check, double table_facet_length_nm);
+
 }  // namespace filmcolor

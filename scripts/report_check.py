@@ -409,6 +409,10 @@ def check_frame_checks(c, d, rep, summ, text):
         want.update({"facet_length.used_nm": fl["used_nm"], "facet_length.fit.lo_nm": fl["fit"]["lo_nm"],
                      "facet_length.fit.hi_nm": fl["fit"]["hi_nm"],
                      "facet_length.fit.identifiable": fl["fit"]["identifiable"]})
+    elif fl.get("used_nm") is not None and fl.get("used_nm") != fl.get("assumed_nm"):
+        want["facet_length.used_nm"] = fl["used_nm"]
+    if fl.get("from_height_map"):
+        want["facet_length.from_height_map.ratio"] = fl["from_height_map"]["ratio"]
     if summ.get("specimen_tilt"):
         st = summ["specimen_tilt"]
         want.update({"specimen_tilt.tilt_deg": st["tilt_deg"],

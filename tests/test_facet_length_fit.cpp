@@ -4,7 +4,8 @@
 // model there), the interval holds the true L, the default identifiability
 // level flags L as not identifiable and keeps the table's L, and where L is
 // declared identifiable (a lower level) the solve uses it and the θm scale
-// comes out right.  The options' refusals.
+// comes out right.  The options' refusals.  --tilt-scale-from-height on a
+// frame whose height map sees the colour's facets, and its refusals.
 #include "invert/facet_length_fit.h"
 
 #include <gtest/gtest.h>
@@ -12,11 +13,16 @@
 
 #include <cmath>
 #include <filesystem>
+#include <algorithm>
 #include <functional>
+#include <random>
 #include <string>
 #include <vector>
 
+#include "common/colour/colour.h"
 #include "common/core/errors.h"
+#include "common/core/units.h"
+#include "common/io/image_io.h"
 #include "common/io/cie_files.h"
 #include "common/io/table_io.h"
 #include "common/optics/facet_model.h"
@@ -177,6 +183,122 @@ TEST_F(FacetLengthFrames, WhereTheLengthIsIdentifiableTheSolveUsesItAndTheTiltSc
   EXPECT_LT(ThetaRmsError(r), 0.25 * plain_error);
   EXPECT_NEAR(r.joint_fit->roughness, 30, 4);
   EXPECT_NEAR(r.joint_fit->d0_nm, 118, 0.3);
+}
+
+// A frame whose colour and height map see the same facets: θm varies along
+// x as the map's tilt does, θm(x) = atan(k (x − x_c)) on a cylinder of height
+// h = p k (x − x_c)² / 2 (its 5-point stencil gives exactly that tilt), the
+// colours rendered at L = 150 nm on 16 bits with 2 codes of noise.
+struct RampFrame {
+  std::string image, heights;
+  std::vector<double> theta_m_deg;  // per pixel, the truth
+};
+RampFrame WriteRampFrame(const TempDir& dir, double height_step_nm) {
+  constexpr int W = 160, H = 96;
+  constexpr double kPitchNm = 200, kGain = 0.8;
+  const double k = std::tan(DegToRad(8.0)) / (0.5 * W), xc = 0.5 * (W - 1);
+  TableSpec spec;
+  spec.axes.d0_nm = {118};
+  spec.axes.theta_m_deg = Range(-10, 10, 0.01);
+  spec.axes.roughness = {30};
+  const Table colours = GenerateTable(ModelAt(150), spec);
+  RampFrame f;
+  RgbImage img;
+  img.width = W;
+  img.height = H;
+  img.bits = 16;
+  std::vector<float> height_um(static_cast<std::size_t>(W) * H);
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> noise(0, 2.0);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double u = k * (x - xc), theta = RadToDeg(std::atan(u));
+      const std::size_t it = static_cast<std::size_t>(std::lround((theta + 10) / 0.01));
+      f.theta_m_deg.push_back(colours.axes.theta_m_deg[it]);
+      for (double v : filmcolor_test::ModelXyzToLinearRgb(filmcolor_test::NodeXyz(colours, it), kGain))
+        img.rgb.push_back(static_cast<std::uint16_t>(
+            std::clamp<double>(std::lround(SrgbEncode16(v) + noise(rng)), 0, 65535)));
+      double h = kPitchNm * 0.5 * k * (x - xc) * (x - xc);
+      if (height_step_nm > 0) h = height_step_nm * std::round(h / height_step_nm);
+      height_um[static_cast<std::size_t>(y) * W + x] = static_cast<float>(h / 1000);
+    }
+  f.image = dir / "ramp.png";
+  f.heights = dir / "ramp_height.tiff";
+  WriteRgbPng(f.image, img);
+  WriteFloatTiff(f.heights, W, H, height_um);
+  return f;
+}
+
+double RampThetaRmsError(const InversionResult& r, const RampFrame& f) {
+  double ss = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < r.mask.size(); ++i)
+    if (r.mask[i] == kMaskValid) {
+      const double e = r.theta_m_deg[i] - f.theta_m_deg[i];
+      ss += e * e;
+      ++n;
+    }
+  return n > 1000 ? std::sqrt(ss / static_cast<double>(n)) : NAN;
+}
+
+TEST_F(FacetLengthFrames, TheTiltScaleFromTheHeightMapSetsTheFacetLengthWhereTheMapSeesTheSameFacets) {
+  const RampFrame f = WriteRampFrame(tmp_, 0);
+  InversionFiles files;
+  files.image = f.image;
+  files.height = f.heights;
+  files.table = table_;
+  const InversionResult plain = InvertFiles(files, InversionOptions{});
+  ASSERT_TRUE(plain.tilt_scale.has_value());
+  EXPECT_TRUE(plain.tilt_scale->map_resolves_tilts);
+  EXPECT_NEAR(plain.tilt_scale->ratio, 0.75, 0.05);  // θm scaled by 150/200 at the table's L
+  EXPECT_EQ(plain.used_facet_length_nm, 200);
+  InversionOptions o;
+  o.tilt_scale_from_height = true;
+  const InversionResult r = InvertFiles(files, o);
+  ASSERT_TRUE(r.tilt_scale_first_pass.has_value());
+  EXPECT_DOUBLE_EQ(r.tilt_scale_first_pass->ratio, plain.tilt_scale->ratio);
+  EXPECT_DOUBLE_EQ(r.used_facet_length_nm, 200 * plain.tilt_scale->ratio);
+  EXPECT_NEAR(r.used_facet_length_nm, 150, 8);
+  EXPECT_EQ(r.facet_length_nm, 200);  // the table's, as stated
+  ASSERT_TRUE(r.tilt_scale.has_value());
+  EXPECT_NEAR(r.tilt_scale->ratio, 1.0, 0.05);  // at the new L the scales agree
+  const double plain_error = RampThetaRmsError(plain, f), error = RampThetaRmsError(r, f);
+  EXPECT_GT(plain_error, 0.5);
+  EXPECT_LT(error, 0.25 * plain_error);
+  EXPECT_GT(plain.joint_fit->roughness, 45);  // α ≈ 53 at the table's L, the scene's 30 at its own
+  EXPECT_NEAR(r.joint_fit->roughness, 30, 2);
+  EXPECT_NEAR(r.joint_fit->d0_nm, 118, 0.3);
+  // The same L given directly.
+  InversionOptions given;
+  given.facet_length_nm = r.used_facet_length_nm;
+  const InversionResult g = InvertFiles(files, given);
+  EXPECT_EQ(g.used_facet_length_nm, r.used_facet_length_nm);
+  EXPECT_EQ(g.theta_m_deg, r.theta_m_deg);
+}
+
+TEST_F(FacetLengthFrames, TheTiltScaleFromTheHeightMapIsRefusedWhereTheMapCannotTellTheTilts) {
+  // 0.1 µm steps at 200 nm: the map's smallest tilt is 14°, above its RMS.
+  const RampFrame f = WriteRampFrame(tmp_, 100);
+  InversionFiles files;
+  files.image = f.image;
+  files.height = f.heights;
+  files.table = table_;
+  InversionOptions o;
+  o.tilt_scale_from_height = true;
+  try {
+    InvertFiles(files, o);
+    ADD_FAILURE() << "expected a refusal";
+  } catch (const QuantityError& e) {
+    EXPECT_NE(std::string(e.what()).find("tilt resolution"), std::string::npos) << e.what();
+  }
+  files.height.clear();  // no map at all
+  EXPECT_THROW(InvertFiles(files, o), QuantityError);
+  files.height = f.heights;
+  o.fit_facet_length = true;  // one source of L at a time
+  EXPECT_THROW(InvertFiles(files, o), QuantityError);
+  InversionOptions bad;
+  bad.facet_length_nm = -5;
+  EXPECT_THROW(InvertFiles(files, bad), QuantityError);
 }
 
 TEST_F(FacetLengthFrames, TheFitNeedsThePaperModesJointFitAndNoOtherExtraGlobal) {

@@ -309,12 +309,16 @@ TEST_F(InvertCli, NonsenseOptionValuesAreRefusedBeforeAnyWork) {
       {"--d0-refine-window", "nan"}, {"--gain", "1e-300"},       {"--gain", "inf"},     {"--pixel-size", "0"},
       {"--tilt-bin", "0"},       {"--grain-min-px", "-5"},       {"--ambiguity-theta", "nan"},
       {"--certify-max-de", "0"}, {"--certify-max-de", "nan"}, {"--alternative-proof-de", "-1"},
-      {"--alternative-proof-de", "nan"}};
+      {"--alternative-proof-de", "nan"}, {"--facet-length", "-5"}, {"--facet-length", "nan"}};
   for (const auto& [flag, value] : cases) {
     auto args = Base(dir_ / "img.png");
     args.insert(args.end(), {flag, value});
     ExpectFailsCleanly(args, flag);
   }
+  // A flag that needs a height map, without one.
+  auto args = Base(dir_ / "img.png");
+  args.push_back("--tilt-scale-from-height");
+  ExpectFailsCleanly(args, "--tilt-scale-from-height");
 }
 
 // The default search (certified within --certify-max-de) against the

@@ -283,6 +283,10 @@ def frame_check_cells(summ):
         fit = fl.get("fit") or {}
         cells.update({"facet_length.used_nm": fl.get("used_nm"), "facet_length.fit.lo_nm": fit.get("lo_nm"),
                       "facet_length.fit.hi_nm": fit.get("hi_nm"), "facet_length.fit.identifiable": fit.get("identifiable")})
+    elif fl.get("used_nm") is not None and fl.get("used_nm") != fl.get("assumed_nm"):
+        cells["facet_length.used_nm"] = fl.get("used_nm")  # given (--facet-length) or from the height map
+    if fl.get("from_height_map"):
+        cells["facet_length.from_height_map.ratio"] = fl["from_height_map"].get("ratio")
     st = summ.get("specimen_tilt")
     if st:
         cells.update({"specimen_tilt.tilt_deg": st.get("tilt_deg"),
@@ -324,6 +328,8 @@ FRAME_CHECK_LABELS = {
     "flag.facet_length_not_identifiable": "flag facet_length_not_identifiable (--fit facet-length)",
     "model_check.grown_outlier_pixels": "… of them grown along mixed pixels (--outlier-grow-k)",
     "facet_length.used_nm": "facet length L the solve used (nm)",
+    "facet_length.from_height_map.ratio": "colour's |θm| RMS over the height map's tilt RMS at the table's L "
+                                          "(--tilt-scale-from-height: L = the table's L × this)",
     "facet_length.fit.lo_nm": "L interval from (nm)", "facet_length.fit.hi_nm": "… to (nm)",
     "facet_length.fit.identifiable": "L identifiable (else the table's L is kept)",
     "specimen_tilt.tilt_deg": "height map's plane: tilt (deg)",
