@@ -280,4 +280,15 @@ std::pair<double, std::uint32_t> ScreenedBestNode(const Vec3& lab, const ColumnC
   }
   return {best, best_node};
 }
+std::vector<NodeMatch> ExactNearestNodes(const ColumnColours& column, const std::vector<Vec3>& labs) {
+  std::vector<NodeMatch> out(labs.size());
+#pragma omp parallel
+  {
+    std::vector<float> scratch;
+#pragma omp for schedule(dynamic, 64)
+    for (std::size_t k = 0; k < labs.size(); ++k) out[k] = ExactNearestNode(labs[k], column, scratch);
+  }
+  return out;
+}
+
 }  // namespace filmcolor

@@ -177,5 +177,10 @@ std::pair<double, std::size_t> ExactBest(const Vec3& lab, const ColumnColours& c
 // The exact nearest node of the set as a NodeMatch (exact = true; node =
 // kNone on an empty set or a colour that is not finite).
 NodeMatch ExactNearestNode(const Vec3& lab, const ColumnColours& column, std::vector<float>& q);
+// The same for every colour, in parallel.
+std::vector<NodeMatch> ExactNearestNodes(const ColumnColours& column, const std::vector<Vec3>& labs);
+// The sets the inversion searches this way (the exact scan's limit of the
+// ambiguity and of NodeSearch's certify_every_query_up_to_points).
+inline constexpr std::size_t kColumnSearchMaxNodes = 4096;
 
 }  // namespace filmcolor

@@ -902,35 +902,29 @@ void InversionRun::BuildQueries() {
 
 // The nearest node of each query, and its Answer (masked beyond --max-de).
 void InversionRun::SolvePixels() {
+  // A θm column is a few hundred nodes: the exact column search
+  // (column_search.h) answers as the certified or exhaustive search does (the
+  // same node, ties to the lower one) at a fraction of the cost; the knn
+  // method keeps its kd-tree, and so does a larger slice.
+  const bool exact = o_.search.exhaustive || o_.search.certified;
   if (query_column_.empty()) {
-    matches_ = search_->Nearest(query_lab_);
+    if (exact && o_.mode == InversionMode::kPaper && slice_.nodes.size() <= kColumnSearchMaxNodes)
+      matches_ = ExactNearestNodes(SliceColumnColours(table_, slice_), query_lab_);
+    else
+      matches_ = search_->Nearest(query_lab_);
   } else {
     // Each query on its own D0 column of the field's table.
     matches_.assign(query_lab_.size(), NodeMatch{});
     const std::vector<std::vector<std::uint32_t>> by_column = QueriesByColumn();
-    // A column is a few hundred nodes: the exact column search
-    // (column_search.h) answers as the certified or exhaustive search does,
-    // at a fraction of the cost; the knn method keeps its kd-tree.
-    const bool exact = o_.search.exhaustive || o_.search.certified;
     for (std::size_t id = 0; id < by_column.size(); ++id) {
       const std::vector<std::uint32_t>& queries = by_column[id];
       if (queries.empty()) continue;
       const SliceNodes column = CollectValidNodes(table_, id, 0);
-      if (exact) {
-        const ColumnColours colours = SliceColumnColours(table_, column);
-#pragma omp parallel
-        {
-          std::vector<float> scratch;
-#pragma omp for schedule(dynamic, 64)
-          for (std::size_t k = 0; k < queries.size(); ++k)
-            matches_[queries[k]] = ExactNearestNode(query_lab_[queries[k]], colours, scratch);
-        }
-        continue;
-      }
-      const NodeSearch search(column.lab, column.nodes, o_.search);
       std::vector<Vec3> labs(queries.size());
       for (std::size_t k = 0; k < labs.size(); ++k) labs[k] = query_lab_[queries[k]];
-      const std::vector<NodeMatch> found = search.Nearest(labs);
+      const std::vector<NodeMatch> found = exact && column.nodes.size() <= kColumnSearchMaxNodes
+                                               ? ExactNearestNodes(SliceColumnColours(table_, column), labs)
+                                               : NodeSearch(column.lab, column.nodes, o_.search).Nearest(labs);
       for (std::size_t k = 0; k < labs.size(); ++k) matches_[queries[k]] = found[k];
     }
   }
