@@ -337,10 +337,9 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
     clipped_neutral = clipped_neutral || (clipped_patch[i] && i / static_cast<std::size_t>(chart.columns) ==
                                                                   static_cast<std::size_t>(chart.rows - 1));
   }
-  if (at_zero.size() > kChartMaxClippedPatches || clipped_neutral)
-    throw QuantityError(q::kImage, "patches with a channel at zero (clipped or under-exposed): " + PatchList(at_zero) +
-                                       "; expected at most " + std::to_string(kChartMaxClippedPatches) +
-                                       " such patches outside the neutral row (a longer exposure)");
+  // Refused below, once the corners' order is checked: corners in the wrong
+  // order put a clipped colour patch in the neutral row.
+  const bool too_clipped = at_zero.size() > kChartMaxClippedPatches || clipped_neutral;
   if (all_grey)
     throw QuantityError(q::kImage, "every patch has R = G = B: a grey (monochrome) image cannot be calibrated; "
                                    "expected a colour image of the chart");
@@ -396,6 +395,80 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
     double residual = 0;
     return FitMatrixLeastSquares(profile, sig, tgt, &residual);
   };
+  // The corners in another order read the same patches under another name:
+  // the chart mirrored left–right, top–bottom, or turned by 180° (the same
+  // samples, renamed), or — the corners taken counter-clockwise or from
+  // another corner — read across its other axis (sampled again at the
+  // corners so reordered).  Each such reading is fitted the same way; one
+  // that fits far better means the corners were given in the wrong order
+  // (measured: a mirrored or turned chart fitted as given leaves a mean
+  // ΔE00 of 21–24 and a profile that moves D0 by 12 nm; counter-clockwise
+  // corners 21.5).
+  // `given_mean`: the given reading's mean ΔE00 (infinity where it cannot
+  // be fitted).
+  const auto check_order = [&](double given_mean) {
+    const int rows = chart.rows, cols = chart.columns;
+    const auto refuse_if_better = [&](const std::vector<Vec3>& alt, const std::string& name) {
+      std::vector<char> drop(alt.size(), 0);
+      for (std::size_t i = 0; i < alt.size(); ++i) drop[i] = std::min({alt[i][0], alt[i][1], alt[i][2]}) * max_code < 0.5;
+      CameraProfile trial = p;
+      if (!least_squares(trial, kept(alt, drop), kept(target, drop))) return;
+      const double alt_mean = Mean(PatchDeltaE(trial, kept(alt, drop), kept(reference_lab, drop), white, o.chart_gain));
+      if (alt_mean < kChartOrderRatio * given_mean && alt_mean < kChartWarnDeltaE)
+        throw QuantityError(
+            q::kCorners, "the corners seem to be in the wrong order: the chart fits with a mean dE00 of " +
+                             FormatNumber(alt_mean, 3) + " read " + name + ", " +
+                             (std::isfinite(given_mean) ? FormatNumber(given_mean, 3) : std::string("no fit")) +
+                             " as given; expected the centres of dark skin, bluish green, black and white, in that "
+                             "order (clockwise from the top left of the upright chart)");
+    };
+    struct Renaming {
+      const char* name;
+      bool mirror_columns, mirror_rows;
+    };
+    for (const Renaming& reading : {Renaming{"mirrored left to right", true, false},
+                                    Renaming{"mirrored top to bottom", false, true},
+                                    Renaming{"turned by 180 degrees", true, true}}) {
+      std::vector<Vec3> alt(signal.size());
+      for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < cols; ++c) {
+          const int from_r = reading.mirror_rows ? rows - 1 - r : r, from_c = reading.mirror_columns ? cols - 1 - c : c;
+          alt[static_cast<std::size_t>(r * cols + c)] = signal[static_cast<std::size_t>(from_r * cols + from_c)];
+        }
+      refuse_if_better(alt, reading.name);
+    }
+    struct Reordering {
+      const char* name;
+      std::array<int, 4> corner;  // the given corner taken as dark skin, bluish green, black, white
+    };
+    for (const Reordering& reading : {Reordering{"with the corners taken counter-clockwise", {0, 3, 2, 1}},
+                                      Reordering{"with the corners taken counter-clockwise from the third", {2, 1, 0, 3}},
+                                      Reordering{"starting at the second corner given", {1, 2, 3, 0}},
+                                      Reordering{"starting at the fourth corner given", {3, 0, 1, 2}}}) {
+      CalibrationOptions reordered = o;
+      for (int k = 0; k < 4; ++k) reordered.corners[static_cast<std::size_t>(k)] = o.corners[static_cast<std::size_t>(reading.corner[static_cast<std::size_t>(k)])];
+      std::vector<PatchMeasurement> again;
+      try {
+        again = MeasureChartPatches(image, reordered, rows, cols);
+      } catch (const QuantityError&) {
+        continue;  // the reordered grid does not sample (e.g. not convex): not this reading
+      }
+      std::vector<Vec3> alt(again.size());
+      bool saturated_patch = false;
+      for (std::size_t i = 0; i < again.size(); ++i) {
+        for (int c = 0; c < 3; ++c) alt[i][c] = again[i].code_mean[c] / max_code;
+        saturated_patch = saturated_patch || again[i].saturated_pixels > 0;
+      }
+      if (!saturated_patch) refuse_if_better(alt, reading.name);
+    }
+  };
+
+  if (too_clipped) {
+    check_order(std::numeric_limits<double>::infinity());
+    throw QuantityError(q::kImage, "patches with a channel at zero (clipped or under-exposed): " + PatchList(at_zero) +
+                                       "; expected at most " + std::to_string(kChartMaxClippedPatches) +
+                                       " such patches outside the neutral row (a longer exposure)");
+  }
   if (!least_squares(p, fit_signal, fit_target))
     throw QuantityError(q::kImage, "the patches' colours do not determine the matrix (they do not span three "
                                    "independent channels); expected a colour image of the whole chart");
@@ -405,41 +478,7 @@ CalibrationResult CalibrateCamera(const RgbImage& image, const ColourChartRefere
     result.least_squares_mean_delta_e00 = Mean(fitted);
     result.least_squares_max_delta_e00 = *std::max_element(fitted.begin(), fitted.end(), NanLast{});
   }
-  // The corners in another order read the same patches under another name:
-  // the chart mirrored left–right, top–bottom, or turned by 180°.  Each such
-  // reading is fitted the same way; one that fits far better means the
-  // corners were given in the wrong order (measured: a mirrored or turned
-  // chart fitted as given leaves a mean ΔE00 of 21–24 and a profile that
-  // moves D0 by 12 nm).
-  {
-    const int rows = chart.rows, cols = chart.columns;
-    struct Reading {
-      const char* name;
-      bool mirror_columns, mirror_rows;
-    };
-    for (const Reading& reading : {Reading{"mirrored left to right", true, false},
-                                   Reading{"mirrored top to bottom", false, true},
-                                   Reading{"turned by 180 degrees", true, true}}) {
-      std::vector<Vec3> alt(signal.size());
-      for (int r = 0; r < rows; ++r)
-        for (int c = 0; c < cols; ++c) {
-          const int from_r = reading.mirror_rows ? rows - 1 - r : r, from_c = reading.mirror_columns ? cols - 1 - c : c;
-          alt[static_cast<std::size_t>(r * cols + c)] = signal[static_cast<std::size_t>(from_r * cols + from_c)];
-        }
-      std::vector<char> drop(alt.size(), 0);
-      for (std::size_t i = 0; i < alt.size(); ++i) drop[i] = std::min({alt[i][0], alt[i][1], alt[i][2]}) * max_code < 0.5;
-      CameraProfile trial = p;
-      if (!least_squares(trial, kept(alt, drop), kept(target, drop))) continue;
-      const double alt_mean = Mean(PatchDeltaE(trial, kept(alt, drop), kept(reference_lab, drop), white, o.chart_gain));
-      if (alt_mean < kChartOrderRatio * result.least_squares_mean_delta_e00 && alt_mean < kChartWarnDeltaE)
-        throw QuantityError(
-            q::kCorners, "the corners seem to be in the wrong order: the chart fits with a mean dE00 of " +
-                             FormatNumber(alt_mean, 3) + " read " + reading.name + ", " +
-                             FormatNumber(result.least_squares_mean_delta_e00, 3) +
-                             " as given; expected the centres of dark skin, bluish green, black and white, in that "
-                             "order (clockwise from the top left of the upright chart)");
-    }
-  }
+  check_order(result.least_squares_mean_delta_e00);
 
   // Refinement: Nelder–Mead on the mean CIEDE2000, restarted while it improves.
   double best = result.least_squares_mean_delta_e00;

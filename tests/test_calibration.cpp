@@ -312,6 +312,15 @@ TEST_F(CameraCli, TheDefaultSrgbChartCalibratesWithItsOutOfGamutCyanLeftOut) {
   const nlohmann::json cal = nlohmann::json::parse(nlohmann::json::parse(f)["provenance"].dump())["calibration"];
   EXPECT_EQ(cal["left_out"], nlohmann::json::array({"cyan"}));
   EXPECT_LT(cal["mean_delta_e00"].get<double>(), 1.0);
+  // Its corners counter-clockwise put the clipped cyan in the neutral row:
+  // the wrong order is named, not the clipping.
+  ASSERT_EQ(corners, "72,72,372,72,372,252,72,252");
+  EXPECT_NE(Invert({"calibrate", "--image", dir_ / "srgb/chart.png", "--corners", "72,72,72,252,372,252,372,72",
+                    "--out", dir_ / "ccw.json"}),
+            0);
+  EXPECT_NE(err_.str().find("the corners seem to be in the wrong order"), std::string::npos) << err_.str();
+  EXPECT_NE(err_.str().find("read with the corners taken counter-clockwise"), std::string::npos) << err_.str();
+  EXPECT_FALSE(fs::exists(dir_ / "ccw.json"));
 }
 
 TEST_F(CameraCli, BadProfilesAreRefusedInOneLine) {
@@ -374,6 +383,23 @@ TEST_F(CameraCli, BadChartInputsAreRefusedInOneLine) {
   ExpectOneLineError(calibrate(chart, "36,126,186,126,186,36,36,36"),
                      "--corners: the corners seem to be in the wrong order: the chart fits with a mean dE00 of");
   EXPECT_NE(err_.str().find("read mirrored top to bottom"), std::string::npos) << err_.str();
+  // Counter-clockwise, and clockwise from another patch: the chart is read
+  // across its other axis, sampled again at the corners reordered.
+  ExpectOneLineError(calibrate(chart, "36,36,36,126,186,126,186,36"),
+                     "--corners: the corners seem to be in the wrong order: the chart fits with a mean dE00 of");
+  EXPECT_NE(err_.str().find("read with the corners taken counter-clockwise"), std::string::npos) << err_.str();
+  ExpectOneLineError(calibrate(chart, "186,36,186,126,36,126,36,36"),
+                     "--corners: the corners seem to be in the wrong order: the chart fits with a mean dE00 of");
+  EXPECT_NE(err_.str().find("read starting at the fourth corner given"), std::string::npos) << err_.str();
+  // The chart twice as large with the corners of the small one: no reading
+  // fits, and the fit's mean dE00 refuses it.
+  fs::create_directories(dir_ / "big");
+  ASSERT_EQ(Lutgen({"scene", "--chart", "--out", dir_ / "big", "--camera", camera_, "--noise", "0", "--chart-patch",
+                    "48", "--quiet"}),
+            0)
+      << err_.str();
+  ExpectOneLineError(calibrate(dir_ / "big/chart.png", corners), "--image: the fitted profile leaves a mean dE00 of");
+  EXPECT_NE(err_.str().find("check the corners' order and positions"), std::string::npos) << err_.str();
   // A grey (one-channel) image file, and an RGB image with R = G = B.
   {
     RgbImage rgb = LoadRgbImage(chart);
