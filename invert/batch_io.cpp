@@ -173,10 +173,14 @@ nlohmann::json BatchSummaryJson(const BatchResult& r, const BatchOptions& o) {
                       {"seconds", {{"read_table", r.read_table_s}, {"total", r.total_s}}}};
   if (r.shared) {
     const SharedGlobalsFit& s = *r.shared;
+    // As each frame's (IntervalJson): the statistical interval, its standard
+    // error and the systematic resolution, which frames of one sample share
+    // and which the shared fit does not divide by √frames.
     const auto interval = [&](const char* parameter) -> nlohmann::json {
       for (const GlobalProfile& p : s.fit.profiles)
         if (p.parameter == parameter)
-          return {{"interval", {p.lo, p.hi}}, {"interval_open", {p.lo_open, p.hi_open}}};
+          return IntervalJson(GlobalInterval{p.lo, p.hi, p.lo_open, p.hi_open, p.standard_error, p.resolution,
+                                             p.noise_bias_error});
       return nullptr;
     };
     j["shared_globals"] = {
