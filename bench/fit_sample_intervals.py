@@ -8,7 +8,7 @@ the distinct colours the sample holds, each global's interval half-width and
 standard error, whether the interval holds the truth, the joint fit's time
 and the whole process's::
 
-    /usr/bin/python3 bench/fit_sample_intervals.py [--build build] [--samples 4096,16384,65536]
+    /usr/bin/python3 bench/fit_sample_intervals.py [--build build] [--samples 4096,9600,16384,65536]
 
 Writes bench/results/fit_sample_intervals.md.  Time it on a quiet machine.
 """
@@ -30,7 +30,7 @@ TRUTH = {"d0_nm": 118.0, "roughness": 30.0, "gain": 0.95}
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--build", default=os.path.join(ROOT, "build"))
-    ap.add_argument("--samples", default="4096,16384,65536")
+    ap.add_argument("--samples", default="4096,9600,16384,65536")
     ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "fit_sample_intervals.md"))
     a = ap.parse_args()
     lutgen, invert = f"{a.build}/lutgen/lutgen", f"{a.build}/invert/invert"

@@ -13,8 +13,9 @@
 // Globals: fitted per frame as a single run fits them, or (shared_globals)
 // fitted once by the joint fit (invert/joint_fit.h) over a sample drawn from
 // every frame — each frame contributes the sample a single run of it draws
-// (options.fit_sample_pixels pixels, the same seed; all its valid pixels when
-// it has fewer), so frames count equally whatever their size, and the coarse
+// (FitSamplePixels of its valid pixels, the same seed; all of them when it
+// has fewer), so frames up to the rule's floor count equally and a larger
+// frame in proportion to its sample — and the coarse
 // step's sample is split between the frames (coarse_pixels / frames each, at
 // least 16) so that its cost does not grow with the batch — and then every
 // frame is inverted with them fixed (InversionOptions::given_globals).

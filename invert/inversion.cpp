@@ -542,7 +542,7 @@ void InversionRun::FitGlobals() {
   d0_index_ = o_.d0_nm ? std::optional<std::size_t>(0) : std::nullopt;
   alpha_index_ = o_.roughness ? std::optional<std::size_t>(0) : std::nullopt;
   gain_ = o_.gain.value_or(1.0);
-  sample_ = MakeFitSample(colours_, o_.fit_sample_pixels, o_.seed);
+  sample_ = MakeFitSample(colours_, FitSamplePixels(o_.fit_sample_pixels, colours_.valid_pixels), o_.seed);
   if (o_.mode == InversionMode::kPaper) FitPaperGlobals();
   if (grain_mode_) FitGrainGain();
   BuildSearch();
@@ -768,7 +768,8 @@ JointFitSamples InversionRun::JointSamples(std::size_t coarse_pixels) const {
     clipped_pixels = 0;
   }
   JointFitSamples s;
-  s.sample = MakeFitSample(colours_, o_.fit_sample_pixels, o_.seed, clipped, image_.width);
+  s.sample = MakeFitSample(colours_, FitSamplePixels(o_.fit_sample_pixels, colours_.valid_pixels), o_.seed, clipped,
+                           image_.width);
   s.coarse = MakeFitSample(colours_, coarse_pixels, o_.seed + 1, clipped);
   s.valid_pixels = colours_.valid_pixels;
   s.clipped_pixels_left_out = clipped_pixels;
@@ -1671,6 +1672,12 @@ void InversionRun::Statistics() {
 }
 
 }  // namespace
+
+std::size_t FitSamplePixels(std::size_t requested, std::size_t valid_pixels) {
+  if (requested > 0) return requested;
+  const auto share = static_cast<std::size_t>(std::ceil(kFitSampleFraction * static_cast<double>(valid_pixels)));
+  return std::clamp(share, kFitSampleMinPixels, kFitSampleMaxPixels);
+}
 
 InversionResult Invert(const InversionInputs& inputs, const InversionOptions& options, const StageObserver& on_stage) {
   if (!options.tilt_scale_from_height) return InversionRun(inputs, options, on_stage).Run();

@@ -90,7 +90,9 @@ struct InversionOptions {
   bool colour_cache = true;     // invert each distinct colour once
   double flat_max_tilt_deg = 3.0;
   double tilt_bin_deg = 0.5;
-  std::size_t fit_sample_pixels = 4096;
+  // Pixels drawn for the global fits (merged by distinct colour); 0 = the
+  // rule FitSamplePixels (the sample grows with the frame).
+  std::size_t fit_sample_pixels = 0;
   std::uint64_t seed = 1;
   // Paper mode: how D0, α and g are fitted.  joint (default): all together
   // by the per-pixel objective (invert/joint_fit.h), continuous, with
@@ -353,6 +355,17 @@ using StageObserver = std::function<void(const std::string& stage, double second
 
 // Runs every stage; throws InputError for bad input (one line naming what
 // was wrong and what was expected).  Opens no file and prints nothing.
+// The fit sample's size for a frame of `valid_pixels`: `requested` when
+// given (> 0), else max(kFitSampleMinPixels, kFitSampleFraction of the valid
+// pixels), at most kFitSampleMaxPixels — so that a larger frame narrows its
+// intervals (as √ of the sample) at a bounded cost.  Measured on a 1600 ×
+// 1200 frame (bench/results/fit_sample_intervals.md): 4096 → 16384 pixels
+// halves the half-widths and adds 16 % to the whole process, 65536 pixels
+// 68 %; the rule gives it 9600.  Frames up to 905 × 905 keep 4096.
+inline constexpr std::size_t kFitSampleMinPixels = 4096, kFitSampleMaxPixels = 65536;
+inline constexpr double kFitSampleFraction = 0.005;
+std::size_t FitSamplePixels(std::size_t requested, std::size_t valid_pixels);
+
 InversionResult Invert(const InversionInputs& inputs, const InversionOptions& options,
                        const StageObserver& on_stage = {});
 

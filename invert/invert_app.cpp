@@ -163,7 +163,7 @@ struct CliSettings {
               certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00),
               alternative_proof_de = FormatNumber(InversionOptions{}.alternative_proof_de);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
-  std::string noise_bias = "widen", near_clip = "on", saturation_level = "0";
+  std::string noise_bias = "widen", near_clip = "on", saturation_level = "0", fit_sample = "auto";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
   std::string noise_sd;  // --noise-sd (empty: estimated from the frame)
   std::string outlier_grow_k = FormatNumber(ModelCheckOptions{}.outlier_grow_k);
@@ -280,7 +280,9 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
       ->capture_default_str();
   app.add_option("--tilt-bin", c.o.tilt_bin_deg, "Tilt histogram bin width (deg)")->check(FiniteIn(1e-3, 90))
       ->capture_default_str();
-  app.add_option("--fit-sample", c.o.fit_sample_pixels, "Pixels sampled for the global fits")->check(CountIn(1, 100000000))
+  app.add_option("--fit-sample", c.fit_sample,
+                 "Pixels sampled for the global fits, or auto: 0.5 % of the valid pixels, at least 4096 and at most "
+                 "65536 (the intervals narrow as the square root of the sample)")
       ->capture_default_str();
   app.add_option("--seed", c.o.seed, "Seed of the fit sample")->capture_default_str();
   app.add_option("--threads", c.threads, "OpenMP threads (0 = all cores)")->capture_default_str();
@@ -657,7 +659,13 @@ void ApplySettings(CliSettings& c) {
   if (!(c.o.ambiguity_theta_deg >= 0) || !std::isfinite(c.o.ambiguity_theta_deg))
     throw InputError("--ambiguity-theta: expected a finite angle >= 0 deg");
   if (c.o.ambiguity_candidates == 0) throw InputError("--ambiguity-candidates: expected at least 1");
-  if (c.o.fit_sample_pixels == 0) throw InputError("--fit-sample: expected at least 1 pixel");
+  if (c.fit_sample != "auto") {
+    const double n = ParseNumber(c.fit_sample, "--fit-sample");
+    if (!(n >= 1 && n <= 1e8 && n == std::floor(n)))
+      throw InputError("--fit-sample: expected auto or a whole number of pixels from 1 to 100000000, got " +
+                       c.fit_sample);
+    c.o.fit_sample_pixels = static_cast<std::size_t>(n);
+  }
 }
 
 // A batch: --images, or --image more than once.

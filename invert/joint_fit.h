@@ -62,9 +62,10 @@
 //     SE² = T/(T − 1) Σ_t S_t² / n², S_t = Σ_{i in tile t} (d_i − mean d),
 //     so that neighbouring pixels that share a grain's colour or demosaiced
 //     noise count as what they are; without tiles, the pixels are taken as
-//     independent.  The fit sample is every valid pixel up to fit_sample
-//     (4096 a frame by default) and, with --shared-globals, every frame's, so
-//     the intervals narrow as 1/√(frames).  An interval that reaches
+//     independent.  The fit sample is every valid pixel up to the frame's
+//     sample size (inversion.h FitSamplePixels: it grows with the frame) and,
+//     with --shared-globals, every frame's, so the intervals narrow as
+//     1/√(pixels) and 1/√(frames).  An interval that reaches
 //     the end of its profile is open there (the true interval is wider;
 //     the profile is extended by up to four doubling steps first); a global
 //     whose interval is open on both sides, or open on a side short of the

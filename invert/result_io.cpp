@@ -384,6 +384,10 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
   j["gain_at_search_bound"] = r.gain_at_search_bound;
   if (r.joint_fit) {
     j["global_fit"] = JointFitJson(*r.joint_fit, o.joint);
+    j["global_fit"]["fit_sample"] = {
+        {"requested", o.fit_sample_pixels > 0 ? nlohmann::json(o.fit_sample_pixels) : nlohmann::json("auto")},
+        {"rule", "auto: max(4096, 0.5 % of the valid pixels), at most 65536 pixels, drawn at random (--seed) and "
+                 "merged by distinct colour; the intervals narrow as the square root of the sample"}};
   } else if (r.mode_name == "paper") {
     j["global_fit"] = {{"method", "sweep"}};
   }

@@ -9,6 +9,7 @@
 #include "common/core/units.h"
 #include "common/core/mask_codes.h"
 #include "invert/global_fit.h"
+#include "invert/inversion.h"
 #include "tests/invert_test_util.h"
 
 namespace filmcolor {
@@ -69,6 +70,14 @@ TEST(FitGain, FindsTheMinimumOfAQuadraticInLogGain) {
   const GainFit edge = FitGain([](double g) { return g; }, 0.01, 100);  // decreasing towards lo
   EXPECT_TRUE(edge.at_bound);
   EXPECT_LT(edge.gain, 0.02);
+}
+
+TEST(FitSamplePixels, TheDefaultGrowsWithTheFrameBetweenItsBoundsAndAGivenSizeStands) {
+  EXPECT_EQ(FitSamplePixels(0, 100), kFitSampleMinPixels);        // fewer pixels than the sample: MakeFitSample takes all
+  EXPECT_EQ(FitSamplePixels(0, 512 * 512), kFitSampleMinPixels);  // 0.5 % of 262 144 is below 4096
+  EXPECT_EQ(FitSamplePixels(0, 1600 * 1200), 9600u);
+  EXPECT_EQ(FitSamplePixels(0, 100000000), kFitSampleMaxPixels);
+  EXPECT_EQ(FitSamplePixels(123, 1600 * 1200), 123u);
 }
 
 TEST(MakeFitSample, WeightsAreCountsOrSampledPixels) {

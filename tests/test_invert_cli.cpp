@@ -305,7 +305,7 @@ TEST_F(InvertCli, NonsenseOptionValuesAreRefusedBeforeAnyWork) {
   const Scene s = Render(8, 6, 118, 30, 0.8, 3);
   WriteRgbPng(dir_ / "img.png", s.image);
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {"--fit-sample", "-1"}, {"--ambiguity-candidates", "-1"}, {"--max-de", "nan"},   {"--order-de", "nan"},
+      {"--fit-sample", "-1"}, {"--fit-sample", "1.5"}, {"--fit-sample", "many"}, {"--ambiguity-candidates", "-1"}, {"--max-de", "nan"},   {"--order-de", "nan"},
       {"--d0-refine-window", "nan"}, {"--gain", "1e-300"},       {"--gain", "inf"},     {"--pixel-size", "0"},
       {"--tilt-bin", "0"},       {"--grain-min-px", "-5"},       {"--ambiguity-theta", "nan"},
       {"--certify-max-de", "0"}, {"--certify-max-de", "nan"}, {"--alternative-proof-de", "-1"},
