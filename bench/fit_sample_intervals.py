@@ -20,7 +20,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from process_timing import run, stage_seconds  # noqa: E402
+from process_timing import run, stage_seconds, write_report  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TABLE = ["--d0=100:180:0.5", "--theta=-12:12:0.05", "--roughness=0:78:2"]
@@ -63,9 +63,7 @@ def main():
              "half-width / its standard error / whether it holds the truth.", "",
              "| --fit-sample | sample colours | D0 (nm) | alpha | g | fit_joint (s) | whole process (s) |",
              "|---|---|---|---|---|---|---|", *rows]
-    with open(a.out + ".tmp", "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.replace(a.out + ".tmp", a.out)
+    write_report(a.out, lines)
     print("\n".join(lines))
 
 

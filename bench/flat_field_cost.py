@@ -21,7 +21,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from process_timing import run as run_timed, stage_seconds  # noqa: E402
+from process_timing import run as run_timed, stage_seconds, write_report  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TABLE = ["--d0=100:180:0.5", "--theta=-12:12:0.05", "--roughness=0:78:2"]
@@ -75,9 +75,7 @@ def main():
              "--d0 118 --gain 0.95 --dark-level 6 --flat-frames` and the vignetting). Without the correction the "
              "vignetted frame's gain field is fitted (the field check finds the light uneven).", "",
              "| frame | job | wall (s) | / no correction | largest stages (s) |", "|---|---|---|---|---|", *rows]
-    with open(a.out + ".tmp", "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.replace(a.out + ".tmp", a.out)
+    write_report(a.out, lines)
     print("\n".join(lines))
 
 

@@ -21,7 +21,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from process_timing import run as run_timed, stage_seconds  # noqa: E402
+from process_timing import run as run_timed, stage_seconds, write_report  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TABLE = ["--d0=100:180:0.5", "--theta=-12:12:0.05", "--roughness=0:78:2"]
@@ -68,9 +68,7 @@ def main():
              "--gain 0.95`).", "", "| job | wall (s) | / earlier commit | stages (s) |", "|---|---|---|---|"]
     for k, (t, err) in best.items():
         lines.append(f"| {k} | {t:.3f} | {t / base:.3f} | {stages(err)} |")
-    with open(a.out + ".tmp", "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.replace(a.out + ".tmp", a.out)
+    write_report(a.out, lines)
     print("\n".join(lines))
 
 

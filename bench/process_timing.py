@@ -1,4 +1,5 @@
 """Whole-process timing shared by the bench scripts: run a command and time it, and invert's stage lines."""
+import os
 import subprocess
 import sys
 import time
@@ -21,3 +22,10 @@ def stage_seconds(stderr):
         if len(parts) == 4 and parts[0] == "invert:" and parts[3] == "s":
             out[parts[1]] = out.get(parts[1], 0.0) + float(parts[2])
     return out
+
+
+def write_report(path, lines):
+    """Write the Markdown lines to ``path`` under a temporary name, renamed into place (a failed run keeps the old)."""
+    with open(path + ".tmp", "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.replace(path + ".tmp", path)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "common/colour/ciede2000_terms.h"
 #include "common/core/nan_order.h"
 
 namespace filmcolor {
@@ -75,24 +76,14 @@ float ScreenColumn(const ColumnColours& column, float L, float a, float b, float
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 __attribute__((target_clones("avx2", "default")))
 #endif
-void ScreenAndPhiDistance(const ColumnColours& column, const Vec3& lab, const Vec3& phi_q, float* q, float* d2) {
+void PhiDistanceSq(const ColumnColours& column, const Vec3& phi_q, float* d2) {
   const std::size_t n = column.size();
-  const float L = static_cast<float>(lab[0]), a = static_cast<float>(lab[1]), b = static_cast<float>(lab[2]);
   const float pl = static_cast<float>(phi_q[0]), pa = static_cast<float>(phi_q[1]), pb = static_cast<float>(phi_q[2]);
-  const float* cL = column.L.data();
-  const float* ca = column.a.data();
-  const float* cb = column.b.data();
-  const float* wL = column.wL.data();
-  const float* qaa = column.qaa.data();
-  const float* qab = column.qab.data();
-  const float* qbb = column.qbb.data();
   const float* fl = column.phi_l.data();
   const float* fa = column.phi_a.data();
   const float* fb = column.phi_b.data();
 #pragma omp simd
   for (std::size_t j = 0; j < n; ++j) {
-    const float dL = cL[j] - L, da = ca[j] - a, db = cb[j] - b;
-    q[j] = wL[j] * dL * dL + qaa[j] * da * da + qab[j] * da * db + qbb[j] * db * db;
     const float el = fl[j] - pl, ea = fa[j] - pa, eb = fb[j] - pb;
     d2[j] = el * el + ea * ea + eb * eb;
   }
@@ -193,9 +184,7 @@ bool ColumnBound::MayBeat(std::size_t j, double best) const {
   // The lightness term alone: ΔE00 ≥ |ΔL′|/S_L with the pair's own S_L
   // (Sharma, Wu & Dalal 2005 eqs. 8, 15, 22; the other terms form a positive
   // semi-definite form for |R_T| < 2), L′ = L*.
-  const double Lm = 0.5 * (c_.lab[j][0] + lab_[0]) - 50.0;
-  const double SL = 1.0 + 0.015 * Lm * Lm / std::sqrt(20.0 + Lm * Lm);
-  return std::abs(dL) <= best * SL * margin;
+  return std::abs(dL) <= best * ciede2000_terms::WeightSL(0.5 * (c_.lab[j][0] + lab_[0])) * margin;
 }
 
 // Best ΔE00 of one pixel over the column's nodes: screen, then exact at the

@@ -72,9 +72,9 @@ ColumnColours SliceColumnColours(const Table& table, const SliceNodes& slice);
 // returning the smallest.
 float ScreenColumn(const ColumnColours& column, float L, float a, float b, float* q);
 
-// The screen as ScreenColumn, and the squared single-precision distance in
-// φ from phi_q to every node into d2 (the exact search's pre-test).
-void ScreenAndPhiDistance(const ColumnColours& column, const Vec3& lab, const Vec3& phi_q, float* q, float* d2);
+// The squared single-precision distance in φ from phi_q to every node, into
+// d2 (the exact search's pre-test).
+void PhiDistanceSq(const ColumnColours& column, const Vec3& phi_q, float* d2);
 
 // The joint fit's screened best node: the screen, then the exact ΔE00 at
 // its `candidates` best (every node when candidates = 0); with
@@ -92,7 +92,7 @@ class ColumnBound {
   ColumnBound(const ColumnColours& column, const Vec3& lab, double limit);
   // False only where ΔE00(lab, node j) > best for certain (best ≤ limit).
   bool MayBeat(std::size_t j, double best) const;
-  // A node whose single-precision φ distance² (ScreenAndPhiDistance) is
+  // A node whose single-precision φ distance² (PhiDistanceSq) is
   // above this is beyond the certified radius whatever the rounding (a
   // margin of 1e-4 relative and 1e-3 absolute over the float error of
   // coordinates below 10³).
@@ -126,7 +126,8 @@ std::pair<double, std::size_t> ExactBest(const Vec3& lab, const ColumnColours& c
   q.resize(2 * n);
   const Vec3 phi_q = LabToCiede2000SearchSpace(lab);
   float* d2 = q.data() + n;
-  ScreenAndPhiDistance(column, lab, phi_q, q.data(), d2);
+  ScreenColumn(column, static_cast<float>(lab[0]), static_cast<float>(lab[1]), static_cast<float>(lab[2]), q.data());
+  PhiDistanceSq(column, phi_q, d2);
   // The start: the kept node the screen ranks first, and with a finite
   // limit its next three (the best found beyond the limit is then the
   // exact minimum far more often: on a 0.05° column, outside a ±1° window,

@@ -3,11 +3,12 @@
 #include <array>
 #include <cmath>
 
+#include "common/colour/ciede2000_terms.h"
 #include "common/core/units.h"
 
 namespace filmcolor {
 namespace {
-constexpr double k25Pow7 = 6103515625.0;  // 25^7, exact
+namespace terms = ciede2000_terms;
 
 // h' in degrees, 0 ≤ h' < 360; 0 for a′ = b = 0 (Sharma eq. 4).
 double HueAngleDeg(double b, double ap) {
@@ -21,8 +22,7 @@ double HueAngleDeg(double b, double ap) {
 // C′ of both colours (x^7 by multiplication, hypot → sqrt).
 std::array<double, 4> PrimedChroma(double a1, double b1, double a2, double b2) {
   const double Cab = 0.5 * (std::sqrt(a1 * a1 + b1 * b1) + std::sqrt(a2 * a2 + b2 * b2));
-  const double Cab2 = Cab * Cab, Cab7 = Cab2 * Cab2 * Cab2 * Cab;
-  const double G = 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));
+  const double G = terms::ChromaG(Cab);
   const double a1p = (1.0 + G) * a1, a2p = (1.0 + G) * a2;
   return {a1p, a2p, std::sqrt(a1p * a1p + b1 * b1), std::sqrt(a2p * a2p + b2 * b2)};
 }
@@ -45,12 +45,9 @@ Weights WeightsAt(double Lbarp, double Cbarp, double hbarp_deg, double c1, doubl
   const double T = 1.0 - 0.17 * (c1 * cos30 + s1 * sin30) + 0.24 * c2 + 0.32 * (c3 * cos6 - s3 * sin6) -
                    0.20 * (c4 * cos63 + s4 * sin63);
   const double u = (hbarp_deg - 275.0) / 25.0;
-  const double Cbarp2 = Cbarp * Cbarp, Cbarp7 = Cbarp2 * Cbarp2 * Cbarp2 * Cbarp;
-  const double RT = u * u < 36.0 ? -std::sin(DegToRad(60.0 * std::exp(-u * u))) * 2.0 *
-                                       std::sqrt(Cbarp7 / (Cbarp7 + k25Pow7))
-                                 : 0.0;
-  const double Lm50sq = (Lbarp - 50.0) * (Lbarp - 50.0);
-  return {1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq), 1.0 + 0.045 * Cbarp, 1.0 + 0.015 * Cbarp * T, RT};
+  const double RT =
+      u * u < 36.0 ? -std::sin(DegToRad(2.0 * terms::DeltaThetaDeg(hbarp_deg))) * terms::RotationRC(Cbarp) : 0.0;
+  return {terms::WeightSL(Lbarp), terms::WeightSC(Cbarp), terms::WeightSH(Cbarp, T), RT};
 }
 
 // Eq. 22 from the differences ΔL′, ΔC′, ΔH′ and the weights at the means.
@@ -68,8 +65,7 @@ DeltaE2000Terms DeltaE2000Detailed(const Vec3& lab1, const Vec3& lab2) {
   const double L2 = lab2[0], a2 = lab2[1], b2 = lab2[2];
   // Sharma eqs. 2–3: chroma correction G.
   const double Cab = 0.5 * (std::hypot(a1, b1) + std::hypot(a2, b2));
-  const double Cab7 = std::pow(Cab, 7.0);
-  t.G = 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));
+  t.G = terms::ChromaG(Cab);
   // Eqs. 4–7: a′, C′, h′.
   t.a1p = (1.0 + t.G) * a1;
   t.a2p = (1.0 + t.G) * a2;
@@ -116,17 +112,11 @@ DeltaE2000Terms DeltaE2000Detailed(const Vec3& lab1, const Vec3& lab2) {
   else
     t.hbarp_deg = 0.5 * (hsum - 360.0);
   // Eqs. 15–21: weighting functions and rotation.
-  const double hb = DegToRad(t.hbarp_deg);
-  t.T = 1.0 - 0.17 * std::cos(hb - DegToRad(30.0)) + 0.24 * std::cos(2.0 * hb) +
-        0.32 * std::cos(3.0 * hb + DegToRad(6.0)) - 0.20 * std::cos(4.0 * hb - DegToRad(63.0));
-  const double dTheta_deg = 30.0 * std::exp(-std::pow((t.hbarp_deg - 275.0) / 25.0, 2.0));
-  const double Cbarp7 = std::pow(Cbarp, 7.0);
-  const double RC = 2.0 * std::sqrt(Cbarp7 / (Cbarp7 + k25Pow7));
-  const double Lm50sq = (Lbarp - 50.0) * (Lbarp - 50.0);
-  t.SL = 1.0 + 0.015 * Lm50sq / std::sqrt(20.0 + Lm50sq);
-  t.SC = 1.0 + 0.045 * Cbarp;
-  t.SH = 1.0 + 0.015 * Cbarp * t.T;
-  t.RT = -std::sin(DegToRad(2.0 * dTheta_deg)) * RC;
+  t.T = terms::WeightT(t.hbarp_deg);
+  t.SL = terms::WeightSL(Lbarp);
+  t.SC = terms::WeightSC(Cbarp);
+  t.SH = terms::WeightSH(Cbarp, t.T);
+  t.RT = -std::sin(DegToRad(2.0 * terms::DeltaThetaDeg(t.hbarp_deg))) * terms::RotationRC(Cbarp);
   // Eq. 22.
   const double tL = dLp / t.SL, tC = dCp / t.SC, tH = dHp / t.SH;
   t.dE00 = std::sqrt(tL * tL + tC * tC + tH * tH + t.RT * tC * tH);
@@ -197,8 +187,7 @@ Ciede2000Quadratic LinearisedDeltaE2000(const Vec3& lab) {
   const double L = lab[0], a = lab[1], b = lab[2];
   // Eqs. 2–3 with both colours at lab: C̄*ab = C*ab, a′ = (1 + G) a.
   const double Cab = std::sqrt(a * a + b * b);
-  const double Cab2 = Cab * Cab, Cab7 = Cab2 * Cab2 * Cab2 * Cab;
-  const double u = 1.0 + 0.5 * (1.0 - std::sqrt(Cab7 / (Cab7 + k25Pow7)));  // 1 + G
+  const double u = 1.0 + terms::ChromaG(Cab);  // 1 + G
   const double ap = u * a, Cp = std::sqrt(ap * ap + b * b);
   const double c = Cp > 0 ? ap / Cp : 1.0, s = Cp > 0 ? b / Cp : 0.0;  // cos h′, sin h′
   const Weights w = WeightsAt(L, Cp, HueAngleDeg(b, ap), c, s);

@@ -38,41 +38,20 @@
 #include <cmath>
 #include <limits>
 
+#include "common/colour/ciede2000_terms.h"
+#include "common/core/units.h"
+
 namespace filmcolor {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using ciede2000_terms::ChromaG;
+using ciede2000_terms::WeightT;
 constexpr double kSlSlope = 0.015;  // S_L ≤ 1 + 0.015|L̄′ − 50| (eq. 19)
 constexpr double kScSlope = 0.045;  // S_C = 1 + 0.045 C̄′ (eq. 20)
-constexpr double kShSlope = 0.015;  // S_H = 1 + 0.015 C̄′ T (eq. 21)
-constexpr double k25Pow7 = 6103515625.0;  // 25^7, exact
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-double Pow7(double x) {
-  const double x2 = x * x;
-  return x2 * x2 * x2 * x;
-}
-// Eq. 3's G of the mean C*ab; decreasing in C̄*ab.
-double ChromaG(double cab_mean) {
-  const double c7 = Pow7(cab_mean);
-  return 0.5 * (1.0 - std::sqrt(c7 / (c7 + k25Pow7)));
-}
-// Eq. 19.
-double WeightSl(double l_mean) {
-  const double d2 = (l_mean - 50.0) * (l_mean - 50.0);
-  return 1.0 + 0.015 * d2 / std::sqrt(20.0 + d2);
-}
-// Eq. 15, h̄′ in degrees.
-double WeightT(double h_deg) {
-  const double h = h_deg * (kPi / 180.0), deg = kPi / 180.0;
-  return 1.0 - 0.17 * std::cos(h - 30.0 * deg) + 0.24 * std::cos(2.0 * h) + 0.32 * std::cos(3.0 * h + 6.0 * deg) -
-         0.20 * std::cos(4.0 * h - 63.0 * deg);
-}
-// sin(2Δθ) with Δθ = 30° exp(−((h̄′ − 275°)/25°)²) (eqs. 17–18), h̄′ in [0°, 360°).
-double SinTwiceDeltaTheta(double h_deg) {
-  const double u = (h_deg - 275.0) / 25.0;
-  return std::sin(2.0 * 30.0 * std::exp(-u * u) * (kPi / 180.0));
-}
+// sin(2Δθ) (eqs. 17–18), h̄′ in [0°, 360°).
+double SinTwiceDeltaTheta(double h_deg) { return std::sin(DegToRad(2.0 * ciede2000_terms::DeltaThetaDeg(h_deg))); }
 
 // Maxima of T and of sin(2Δθ) over each 1° bin [k°, k + 1°) of h̄′.  T is
 // sampled 64 times per bin and raised by its Lipschitz bound
@@ -136,7 +115,7 @@ Ciede2000LowerBound::Weights Ciede2000LowerBound::Local(const Vec3& q, double rh
   double L_lo = std::max(range_.l_min, SearchLightnessInverse(lq - rho));
   double L_hi = std::min(range_.l_max, SearchLightnessInverse(lq + rho));
   if (L_lo > L_hi) L_lo = L_hi = std::clamp(Lq, range_.l_min, range_.l_max);  // empty: any bound holds
-  const double sl_max = std::max(WeightSl(0.5 * (Lq + L_lo)), WeightSl(0.5 * (Lq + L_hi)));
+  const double sl_max = std::max(ciede2000_terms::WeightSL(0.5 * (Lq + L_lo)), ciede2000_terms::WeightSL(0.5 * (Lq + L_hi)));
   const double xi_lo = std::min(Lq, L_lo), xi_hi = std::max(Lq, L_hi);
   const double u_min =
       (xi_lo <= 50.0 && 50.0 <= xi_hi) ? 0.0 : std::min(std::abs(xi_lo - 50.0), std::abs(xi_hi - 50.0));
@@ -148,7 +127,7 @@ Ciede2000LowerBound::Weights Ciede2000LowerBound::Local(const Vec3& q, double rh
   C_hi = std::max(C_hi, C_lo);
   const double cab_lo = 0.5 * (Cq + C_lo), cab_hi = 0.5 * (Cq + C_hi);
   const double cbarp_max = (1.0 + ChromaG(cab_hi)) * cab_hi;
-  const double sc_max = 1.0 + kScSlope * cbarp_max;
+  const double sc_max = ciede2000_terms::WeightSC(cbarp_max);
 
   // Hue: the arc of h̄′, T_max and sin(2Δθ)_max over it.
   double t_max = tables.t_global, rt_sin_max = std::sin(kPi / 3.0), hue_cos2 = 0;
@@ -170,10 +149,9 @@ Ciede2000LowerBound::Weights Ciede2000LowerBound::Local(const Vec3& q, double rh
       }
     }
   }
-  const double sh_max = 1.0 + kShSlope * cbarp_max * std::max(t_max, 0.0);
+  const double sh_max = ciede2000_terms::WeightSH(cbarp_max, std::max(t_max, 0.0));
   const double s1 = std::max(sc_max, sh_max);
-  const double cbarp7 = Pow7(cbarp_max);
-  const double rt_abs_max = 2.0 * std::sqrt(cbarp7 / (cbarp7 + k25Pow7)) * rt_sin_max;
+  const double rt_abs_max = ciede2000_terms::RotationRC(cbarp_max) * rt_sin_max;
 
   Weights w;
   w.inv_sl_sq = 1.0 / (sl_max * sl_max);
