@@ -23,6 +23,7 @@
 #include "common/core/errors.h"
 #include "common/core/kill_point.h"
 #include "common/core/run_id.h"
+#include "common/core/run_lock.h"
 #include "common/core/text.h"
 #include "common/core/timing.h"
 #include "common/io/cie_files.h"
@@ -362,18 +363,26 @@ class BatchRun {
       if (fs::exists(status) && !fs::is_directory(status))
         throw InputError("'" + dir.string() + "' exists and is not a folder; expected the frame's output folder");
       if (!fs::exists(status)) {
-        if (!fs::create_directory(dir, ec) || ec)
+        created = fs::create_directory(dir, ec);
+        // false without an error: another process made it in between (its
+        // run lock, below, then decides).
+        if (ec || !fs::is_directory(dir))
           throw InputError("cannot create the folder '" + dir.string() + "'" + (ec ? ": " + ec.message() : ""));
-        created = true;
       }
-      const InversionFiles files = FilesOf(f.index);
-      InversionResult r = WithFlagNames(o_.flags, [&] {
-        return InvertFiles(files, *table_, cie_, frame_options_, {}, &indices_);
-      });
       const std::string run_id = NewRunId();
-      WriteInversionOutputs(r, recorded_options_, files, o_.command_line, dir.string(), o_.quicklooks, {},
-                            o_.exports, run_id);
-      Record(f, r);
+      {
+        // The frame's folder is held as a single run holds its --out: a run
+        // of `invert --out` into it meanwhile is refused, and a live one
+        // there fails this frame instead of mixing their files.
+        const RunLock lock(dir.string(), "frame folder", run_id);
+        const InversionFiles files = FilesOf(f.index);
+        InversionResult r = WithFlagNames(o_.flags, [&] {
+          return InvertFiles(files, *table_, cie_, frame_options_, {}, &indices_);
+        });
+        WriteInversionOutputs(r, recorded_options_, files, o_.command_line, dir.string(), o_.quicklooks, {},
+                              o_.exports, run_id);
+        Record(f, r);
+      }
       f.run_id = run_id;
       f.ok = true;
       f.finished = true;

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "common/core/run_lock.h"
 #include "common/core/errors.h"
 #include "common/io/cie_files.h"
 #include "common/io/image_io.h"
@@ -293,6 +294,32 @@ TEST_F(InvertBatch, ABrokenFrameIsReportedAndTheOthersSucceed) {
   const std::string e = err_.str();
   EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
   EXPECT_NE(e.find("3 of 5 frames failed"), std::string::npos) << e;
+}
+
+TEST_F(InvertBatch, AFrameFolderThatALiveRunHoldsFailsThatFrameAndTheOthersSucceed) {
+  // `invert --out batch/image_2` running while the batch reaches that frame:
+  // the frame fails with the holder named, its folder keeps the other run's
+  // lock, and the other frames are written.
+  fs::create_directories(dir_ / "batch/image_2");
+  std::vector<std::string> args = Base(dir_ / "batch");
+  args.push_back("--images");
+  args.push_back(List(ThreeFrames()));
+  {
+    const RunLock other(dir_ / "batch/image_2", "--out", "the-other-run");
+    EXPECT_EQ(Run(args), 4) << err_.str();
+    EXPECT_TRUE(fs::exists(dir_ / "batch/image_2/run.lock"));
+  }
+  const nlohmann::json j = ReadJson(dir_ / "batch/batch_summary.json");
+  ASSERT_EQ(j["frames"].size(), 3u);
+  EXPECT_EQ(j["frames"][0]["status"], "ok");
+  EXPECT_EQ(j["frames"][2]["status"], "ok");
+  ASSERT_EQ(j["frames"][1]["status"], "failed");
+  const std::string error = j["frames"][1]["error"];
+  EXPECT_NE(error.find("a run is writing there"), std::string::npos) << error;
+  EXPECT_NE(error.find("the-other-run"), std::string::npos) << error;
+  EXPECT_FALSE(fs::exists(dir_ / "batch/image_2/result.h5"));
+  EXPECT_FALSE(fs::exists(dir_ / "batch/image/run.lock"));  // a written frame's lock is gone
+  EXPECT_TRUE(fs::exists(dir_ / "batch/image/result.h5"));
 }
 
 TEST_F(InvertBatch, FramesOfAnotherSampleAreFlaggedByTheHomogeneityTest) {
