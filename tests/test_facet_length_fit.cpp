@@ -192,6 +192,13 @@ TEST_F(FacetLengthFrames, WhereTheLengthIsIdentifiableTheSolveUsesItAndTheTiltSc
 struct RampFrame {
   std::string image, heights;
   std::vector<double> theta_m_deg;  // per pixel, the truth
+  InversionFiles Files(const std::string& table) const {
+    InversionFiles files;
+    files.image = image;
+    files.height = heights;
+    files.table = table;
+    return files;
+  }
 };
 RampFrame WriteRampFrame(const TempDir& dir, double height_step_nm) {
   constexpr int W = 160, H = 96;
@@ -243,10 +250,7 @@ double RampThetaRmsError(const InversionResult& r, const RampFrame& f) {
 
 TEST_F(FacetLengthFrames, TheTiltScaleFromTheHeightMapSetsTheFacetLengthWhereTheMapSeesTheSameFacets) {
   const RampFrame f = WriteRampFrame(tmp_, 0);
-  InversionFiles files;
-  files.image = f.image;
-  files.height = f.heights;
-  files.table = table_;
+  const InversionFiles files = f.Files(table_);
   const InversionResult plain = InvertFiles(files, InversionOptions{});
   ASSERT_TRUE(plain.tilt_scale.has_value());
   EXPECT_TRUE(plain.tilt_scale->map_resolves_tilts);
@@ -279,10 +283,7 @@ TEST_F(FacetLengthFrames, TheTiltScaleFromTheHeightMapSetsTheFacetLengthWhereThe
 TEST_F(FacetLengthFrames, TheTiltScaleFromTheHeightMapIsRefusedWhereTheMapCannotTellTheTilts) {
   // 0.1 µm steps at 200 nm: the map's smallest tilt is 14°, above its RMS.
   const RampFrame f = WriteRampFrame(tmp_, 100);
-  InversionFiles files;
-  files.image = f.image;
-  files.height = f.heights;
-  files.table = table_;
+  InversionFiles files = f.Files(table_);
   InversionOptions o;
   o.tilt_scale_from_height = true;
   try {
