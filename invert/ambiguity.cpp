@@ -48,7 +48,8 @@ Alternative AlternativeFinder::Find(const Vec3& lab, double theta_m_deg, double 
   Alternative best;
   if (exact_) {
     // Every node of the slice outside the neighbourhood, by the exact
-    // column search (column_search.h): the full scan's answer.
+    // column search (column_search.h): the full scan's answer wherever it
+    // lies within limit_de00, the best found (proved = false) beyond.
     thread_local std::vector<float> scratch;
     const auto [e, k] = ExactBest(
         lab, colours_,
