@@ -1692,6 +1692,10 @@ InversionResult Invert(const InversionInputs& inputs, const InversionOptions& op
   second.facet_length_nm = FacetLengthFromTiltScale(*at_table.tilt_scale, at_table.facet_length_nm);
   InversionResult r = InversionRun(inputs, second, on_stage).Run();
   r.tilt_scale_first_pass = at_table.tilt_scale;
+  // The first run's time, as one stage ahead of the second run's.
+  double first_seconds = 0;
+  for (const auto& [stage, seconds] : at_table.timings_s) first_seconds += seconds;
+  r.timings_s.insert(r.timings_s.begin(), {"tilt_scale_first_pass", first_seconds});
   return r;
 }
 

@@ -260,6 +260,10 @@ TEST_F(FacetLengthFrames, TheTiltScaleFromTheHeightMapSetsTheFacetLengthWhereThe
   o.tilt_scale_from_height = true;
   const InversionResult r = InvertFiles(files, o);
   ASSERT_TRUE(r.tilt_scale_first_pass.has_value());
+  const auto first_pass = std::find_if(r.timings_s.begin(), r.timings_s.end(),
+                                       [](const auto& t) { return t.first == "tilt_scale_first_pass"; });
+  ASSERT_NE(first_pass, r.timings_s.end());  // the first run's time is accounted for
+  EXPECT_GT(first_pass->second, 0.0);
   EXPECT_DOUBLE_EQ(r.tilt_scale_first_pass->ratio, plain.tilt_scale->ratio);
   EXPECT_DOUBLE_EQ(r.used_facet_length_nm, 200 * plain.tilt_scale->ratio);
   EXPECT_NEAR(r.used_facet_length_nm, 150, 8);
