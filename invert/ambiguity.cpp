@@ -20,7 +20,7 @@ bool OutsideOf(double theta_deg, double thickness_nm, double theta_star_deg, dou
 
 AlternativeFinder::AlternativeFinder(const Table& table, const SliceNodes& slice, const NodeSearch& search,
                                      std::size_t candidates, std::size_t exhaustive_limit)
-    : table_(table), slice_(slice), search_(search), candidates_(candidates),
+    : table_(table), search_(search), candidates_(candidates),
       exact_(slice.nodes.size() <= exhaustive_limit) {
   if (!exact_) return;
   // The slice's finite nodes as a column (column_search.h), each with its
@@ -53,7 +53,7 @@ Alternative AlternativeFinder::Find(const Vec3& lab, double theta_m_deg, double 
     thread_local std::vector<float> scratch;
     const auto [e, k] = ExactBest(
         lab, colours_,
-        [&](std::size_t k) { return OutsideOf(theta_deg_[k], thickness_nm_[k], theta_m_deg, thickness_nm, hood); },
+        [&](std::size_t j) { return OutsideOf(theta_deg_[j], thickness_nm_[j], theta_m_deg, thickness_nm, hood); },
         scratch, limit_de00);
     if (k != kNoNode) {
       best.node = colours_.node[k];

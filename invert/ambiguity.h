@@ -78,7 +78,6 @@ class AlternativeFinder {
  private:
   void NodeGeometry(std::uint32_t node, double& theta_m_deg, double& thickness_nm, double& d0_nm) const;
   const Table& table_;
-  const SliceNodes& slice_;
   const NodeSearch& search_;
   std::size_t candidates_;
   bool exact_;

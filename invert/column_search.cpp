@@ -152,7 +152,10 @@ NodeMatch ExactNearestNode(const Vec3& lab, const ColumnColours& column, std::ve
 }
 
 ColumnBound::ColumnBound(const ColumnColours& column, const Vec3& lab, double limit)
-    : c_(column), lab_(lab) {
+    : ColumnBound(column, lab, LabToCiede2000SearchSpace(lab), limit) {}
+
+ColumnBound::ColumnBound(const ColumnColours& column, const Vec3& lab, const Vec3& phi_q, double limit)
+    : c_(column), lab_(lab), phi_q_(phi_q) {
   // The global bound's radius, without the fixed-point steps that shrink it
   // (ciede2000_bound.h): behind the single-precision pre-test a larger
   // radius costs little, and each step is an evaluation of the weights
@@ -160,7 +163,6 @@ ColumnBound::ColumnBound(const ColumnColours& column, const Vec3& lab, double li
   // with four steps, 0.44 s with none).
   const double radius = Ciede2000LowerBound(column.range).CertifiedRadius(lab, limit, &w_, 0);
   radius_sq_ = radius * radius * (1 + 1e-6) + 1e-9;
-  phi_q_ = LabToCiede2000SearchSpace(lab);
   cq_ = std::hypot(lab[1], lab[2]);
   uq_a_ = cq_ > 0 ? lab[1] / cq_ : 0.0;
   uq_b_ = cq_ > 0 ? lab[2] / cq_ : 0.0;

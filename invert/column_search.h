@@ -90,6 +90,8 @@ std::pair<double, std::uint32_t> ScreenedBestNode(const Vec3& lab, const ColumnC
 class ColumnBound {
  public:
   ColumnBound(const ColumnColours& column, const Vec3& lab, double limit);
+  // The same where φ(lab) (LabToCiede2000SearchSpace) is already known.
+  ColumnBound(const ColumnColours& column, const Vec3& lab, const Vec3& phi_q, double limit);
   // False only where ΔE00(lab, node j) > best for certain (best ≤ limit).
   bool MayBeat(std::size_t j, double best) const;
   // A node whose single-precision φ distance² (PhiDistanceSq) is
@@ -97,7 +99,6 @@ class ColumnBound {
   // margin of 1e-4 relative and 1e-3 absolute over the float error of
   // coordinates below 10³).
   float PhiPretestSq() const { return static_cast<float>(radius_sq_ * (1 + 1e-4) + 1e-3); }
-  const Vec3& phi_q() const { return phi_q_; }
 
  private:
   const ColumnColours& c_;
@@ -134,8 +135,8 @@ std::pair<double, std::size_t> ExactBest(const Vec3& lab, const ColumnColours& c
   // 99.9 % of pixels against 97.3 % from one start).
   constexpr std::size_t kMaxStart = 4;
   const std::size_t n_start = std::isfinite(limit) ? kMaxStart : 1;
-  std::array<std::size_t, kMaxStart> start;
-  std::array<float, kMaxStart> q_start;
+  std::array<std::size_t, kMaxStart> start{};
+  std::array<float, kMaxStart> q_start{};
   std::size_t started = 0;
   for (std::size_t j = 0; j < n; ++j) {
     if (!keep(j) || (started == n_start && !(q[j] < q_start[n_start - 1]))) continue;
@@ -168,7 +169,7 @@ std::pair<double, std::size_t> ExactBest(const Vec3& lab, const ColumnColours& c
       if (keep(j) && !started_at(j)) consider(j);
     return {best, best_j};
   }
-  const ColumnBound bound(column, lab, std::min(best, limit));
+  const ColumnBound bound(column, lab, phi_q, std::min(best, limit));
   const float pretest = bound.PhiPretestSq();
   for (std::size_t j = 0; j < n; ++j)
     if (d2[j] <= pretest && keep(j) && bound.MayBeat(j, std::min(best, limit)) && !started_at(j)) consider(j);

@@ -224,7 +224,7 @@ RampFrame WriteRampFrame(const TempDir& dir, double height_step_nm) {
       f.theta_m_deg.push_back(colours.axes.theta_m_deg[it]);
       for (double v : filmcolor_test::ModelXyzToLinearRgb(filmcolor_test::NodeXyz(colours, it), kGain))
         img.rgb.push_back(static_cast<std::uint16_t>(
-            std::clamp<double>(std::lround(SrgbEncode16(v) + noise(rng)), 0, 65535)));
+            std::clamp(std::round(SrgbEncode16(v) + noise(rng)), 0.0, 65535.0)));
       double h = kPitchNm * 0.5 * k * (x - xc) * (x - xc);
       if (height_step_nm > 0) h = height_step_nm * std::round(h / height_step_nm);
       height_um[static_cast<std::size_t>(y) * W + x] = static_cast<float>(h / 1000);
