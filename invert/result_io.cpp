@@ -461,6 +461,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
   if (const auto& t = r.tilt_scale_first_pass) {
     j["facet_length"]["from_height_map"] = {
         {"ratio", t->ratio},
+        {"correlation", t->correlation},
         {"colour_theta_m_rms_deg", t->colour_theta_rms_deg},
         {"height_tilt_rms_deg", t->height_tilt_rms_deg},
         {"height_tilt_resolution_deg", t->height_tilt_resolution_deg},
@@ -509,6 +510,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
         {"colour_theta_m_rms_deg", NumberOrNull(t->colour_theta_rms_deg)},
         {"height_tilt_rms_deg", NumberOrNull(t->height_tilt_rms_deg)},
         {"ratio", NumberOrNull(t->ratio)},
+        {"correlation", NumberOrNull(t->correlation)},
         {"height_tilt_resolution_deg", NumberOrNull(t->height_tilt_resolution_deg)},
         {"map_resolves_tilts", t->map_resolves_tilts},
         {"specimen_tilt_deg", t->specimen_tilt_deg},

@@ -116,18 +116,27 @@ TiltScaleCheck CheckTiltScale(const HeightMap& heights, double pixel_size_nm, co
       h = static_cast<float>(h - plane.At(x, y));
     }
   const NormalMap normals = ComputeNormals(detrended, pixel_size_nm);
-  double sum_theta = 0, sum_tilt = 0;
+  // Sums for the RMS values and for the Pearson correlation of |θm| with
+  // the map's tilt (two-pass free: the moments are of degrees, where
+  // cancellation is no concern).
+  double sum_theta = 0, sum_tilt = 0, sum_abs = 0, sum_t = 0, sum_abs_t = 0;
   for (std::size_t i = 0; i < normals.tilt_deg.size(); ++i) {
     const double tilt = normals.tilt_deg[i], theta = theta_m_deg[i];
     if (!answered[i] || !std::isfinite(tilt) || !std::isfinite(theta)) continue;
     sum_theta += theta * theta;
     sum_tilt += tilt * tilt;
+    sum_abs += std::abs(theta);
+    sum_t += tilt;
+    sum_abs_t += std::abs(theta) * tilt;
     ++c.pixels;
   }
   if (c.pixels == 0) return c;
   const double n = static_cast<double>(c.pixels);
   c.colour_theta_rms_deg = std::sqrt(sum_theta / n);
   c.height_tilt_rms_deg = std::sqrt(sum_tilt / n);
+  const double cov = sum_abs_t / n - (sum_abs / n) * (sum_t / n);
+  const double var_abs = sum_theta / n - (sum_abs / n) * (sum_abs / n), var_t = sum_tilt / n - (sum_t / n) * (sum_t / n);
+  if (var_abs > 0 && var_t > 0) c.correlation = cov / std::sqrt(var_abs * var_t);
   c.ratio = c.height_tilt_rms_deg > 0 ? c.colour_theta_rms_deg / c.height_tilt_rms_deg
                                       : std::numeric_limits<double>::quiet_NaN();
   if (std::isfinite(step)) c.height_tilt_resolution_deg = RadToDeg(std::atan(step / (2 * pixel_size_nm)));
@@ -147,6 +156,11 @@ double FacetLengthFromTiltScale(const TiltScaleCheck& c, double table_facet_leng
                                " deg, atan(height step / (2 x pixel pitch))) exceeds a third of its RMS tilt (" +
                                FormatNumber(c.height_tilt_rms_deg) +
                                " deg): its tilts are mostly its quantisation; expected a finer height step");
+  if (!(c.correlation >= kTiltScaleMinCorrelation))
+    throw QuantityError(q, "the colour's |theta_m| and the height map's tilt agree pixel by pixel with a correlation "
+                               "of " + FormatNumber(c.correlation, 3) + "; expected at least " +
+                               FormatNumber(kTiltScaleMinCorrelation) +
+                               " (the map must see the colour's own facets, which a map of the macro relief does not)");
   if (!(c.ratio >= kTiltScaleMinRatio && c.ratio <= kTiltScaleMaxRatio))
     throw QuantityError(q, "the colour's theta_m RMS over the map's tilt RMS is " + FormatNumber(c.ratio) +
                                "; expected " + FormatNumber(kTiltScaleMinRatio) + " to " +

@@ -43,6 +43,10 @@ struct TiltScaleCheck {
   double colour_theta_rms_deg = std::numeric_limits<double>::quiet_NaN();
   double height_tilt_rms_deg = std::numeric_limits<double>::quiet_NaN();
   double ratio = std::numeric_limits<double>::quiet_NaN();
+  // Pearson correlation of the colour's |θm| with the map's tilt over the
+  // same pixels: near 1 where both see the same facets, near 0 where the
+  // map sees the macro relief (the paper's case).
+  double correlation = std::numeric_limits<double>::quiet_NaN();
   double height_tilt_resolution_deg = std::numeric_limits<double>::quiet_NaN();
   double specimen_tilt_deg = 0;  // of the subtracted plane
   // The SD of specimen_tilt_deg that the map's quantisation leaves (below),
@@ -65,11 +69,15 @@ TiltScaleCheck CheckTiltScale(const HeightMap& heights, double pixel_size_nm, co
 // facets, which the paper's do not (its map works at the macro scale).
 // Throws a QuantityError (kTiltScaleFromHeight) where the map's tilts are
 // mostly its quantisation (map_resolves_tilts false), with fewer than
-// kTiltScaleMinPixels pixels, or where the ratio is outside
+// kTiltScaleMinPixels pixels, where |θm| and the map's tilt correlate below
+// kTiltScaleMinCorrelation pixel by pixel (the map does not see the
+// colour's facets: on a default lutgen scene with an unquantised map the
+// ratio alone gave L = 143 nm for 200 and α 15 for 30), or where the ratio is outside
 // [kTiltScaleMinRatio, kTiltScaleMaxRatio] (α scales as L², so such an L
 // needs a table made for it).
 inline constexpr double kTiltScaleMinRatio = 0.25, kTiltScaleMaxRatio = 4.0;
 inline constexpr std::size_t kTiltScaleMinPixels = 1000;
+inline constexpr double kTiltScaleMinCorrelation = 0.5;
 double FacetLengthFromTiltScale(const TiltScaleCheck& check, double table_facet_length_nm);
 
 }  // namespace filmcolor

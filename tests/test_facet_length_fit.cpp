@@ -200,7 +200,9 @@ struct RampFrame {
     return files;
   }
 };
-RampFrame WriteRampFrame(const TempDir& dir, double height_step_nm) {
+// With map_across, the cylinder runs the other way (its tilt varies in y):
+// a map that does not see the colour's facets.
+RampFrame WriteRampFrame(const TempDir& dir, double height_step_nm, bool map_across = false) {
   constexpr int W = 160, H = 96;
   constexpr double kPitchNm = 200, kGain = 0.8;
   const double k = std::tan(DegToRad(8.0)) / (0.5 * W), xc = 0.5 * (W - 1);
@@ -225,7 +227,8 @@ RampFrame WriteRampFrame(const TempDir& dir, double height_step_nm) {
       for (double v : filmcolor_test::ModelXyzToLinearRgb(filmcolor_test::NodeXyz(colours, it), kGain))
         img.rgb.push_back(static_cast<std::uint16_t>(
             std::clamp(std::round(SrgbEncode16(v) + noise(rng)), 0.0, 65535.0)));
-      double h = kPitchNm * 0.5 * k * (x - xc) * (x - xc);
+      const double r = map_across ? (y - 0.5 * (H - 1)) * W / H : x - xc;
+      double h = kPitchNm * 0.5 * k * r * r;
       if (height_step_nm > 0) h = height_step_nm * std::round(h / height_step_nm);
       height_um[static_cast<std::size_t>(y) * W + x] = static_cast<float>(h / 1000);
     }
@@ -255,6 +258,7 @@ TEST_F(FacetLengthFrames, TheTiltScaleFromTheHeightMapSetsTheFacetLengthWhereThe
   ASSERT_TRUE(plain.tilt_scale.has_value());
   EXPECT_TRUE(plain.tilt_scale->map_resolves_tilts);
   EXPECT_NEAR(plain.tilt_scale->ratio, 0.75, 0.05);  // θm scaled by 150/200 at the table's L
+  EXPECT_GT(plain.tilt_scale->correlation, 0.9);     // the map sees the colour's facets
   EXPECT_EQ(plain.used_facet_length_nm, 200);
   InversionOptions o;
   o.tilt_scale_from_height = true;
@@ -295,6 +299,15 @@ TEST_F(FacetLengthFrames, TheTiltScaleFromTheHeightMapIsRefusedWhereTheMapCannot
     ADD_FAILURE() << "expected a refusal";
   } catch (const QuantityError& e) {
     EXPECT_NE(std::string(e.what()).find("tilt resolution"), std::string::npos) << e.what();
+  }
+  // A map whose tilts do not follow the colour's (the cylinder across):
+  // the correlation says so, whatever the ratio.
+  const RampFrame across = WriteRampFrame(tmp_, 0, true);
+  try {
+    InvertFiles(across.Files(table_), o);
+    ADD_FAILURE() << "expected a refusal";
+  } catch (const QuantityError& e) {
+    EXPECT_NE(std::string(e.what()).find("correlation"), std::string::npos) << e.what();
   }
   files.height.clear();  // no map at all
   EXPECT_THROW(InvertFiles(files, o), QuantityError);
