@@ -163,7 +163,7 @@ struct CliSettings {
               certify_max_de = FormatNumber(SearchOptions{}.certify_max_de00),
               alternative_proof_de = FormatNumber(InversionOptions{}.alternative_proof_de);
   std::string d0_method = "joint", fit_objective = "trimmed", order_check = "auto", ambiguity = "auto";
-  std::string noise_bias = "widen", near_clip = "on", saturation_level = "0", fit_sample = "auto";
+  std::string noise_bias = "widen", simulated_bias = "on", near_clip = "on", saturation_level = "0", fit_sample = "auto";
   std::string outlier_k = FormatNumber(ModelCheckOptions{}.outlier_k);
   std::string noise_sd;  // --noise-sd (empty: estimated from the frame)
   std::string outlier_grow_k = FormatNumber(ModelCheckOptions{}.outlier_grow_k);
@@ -336,6 +336,13 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
                  "interval to also cover the corrected one; 'on' corrects D0, roughness and gain (on 8-bit frames "
                  "at 0.5-3 DN its own variance exceeded the bias it removes); 'off' neither")
       ->check(CLI::IsMember({"on", "off", "widen"}))
+      ->capture_default_str();
+  app.add_option("--simulated-bias", c.simulated_bias,
+                 "Joint fit, with --noise-bias widen: also widen each interval to cover the fit's bias at its own "
+                 "answer, simulated by taking each sampled colour's model answer through the camera with the "
+                 "frame's noise and rounding to whole codes (which SIMEX does not see: on noise-free 8-bit frames "
+                 "the rounding alone biased the gain by about 5 standard errors), or off")
+      ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
   app.add_option("--near-clip", c.near_clip,
                  "Joint fit: leave out the colours whose model code lies within --near-clip-margin noise SDs of 0 "
@@ -627,6 +634,7 @@ void ApplySettings(CliSettings& c) {
   c.o.joint.objective = c.fit_objective == "mean" ? FitObjective::kMean : FitObjective::kTrimmed;
   c.o.joint.noise_bias_correction = c.noise_bias == "on";
   c.o.joint.noise_bias_widen = c.noise_bias == "widen";
+  c.o.joint.simulated_bias = c.simulated_bias == "on";
   if (!c.noise_sd.empty()) {
     std::vector<double> v;
     std::string item;

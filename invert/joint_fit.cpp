@@ -48,10 +48,16 @@ using Clock = std::chrono::steady_clock;
 // θm continuous, so that the objective has no ripple at the θm step when
 // many pixels share a colour (every facet flat), at up to two ΔE00
 // evaluations more per pixel.
-double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates, bool far_exhaustive,
-                      std::vector<float>& q) {
+// The least distance and the column's point that has it (the node's
+// colour or a chord's).
+struct ColumnMatch {
+  double delta_e00 = kInf;
+  Vec3 lab{};
+};
+ColumnMatch BestMatchOverColumn(const Vec3& lab, const ColumnColours& column, int candidates, bool far_exhaustive,
+                                std::vector<float>& q) {
   const auto [e_node, j] = ScreenedBestNode(lab, column, candidates, far_exhaustive, q);
-  if (!std::isfinite(e_node)) return e_node;
+  if (!std::isfinite(e_node)) return {e_node, {}};
   const Vec3& m = column.lab[j];
   const double wL = column.wL[j], qaa = column.qaa[j], qab = column.qab[j], qbb = column.qbb[j];
   const auto bilinear = [&](const Vec3& u, const Vec3& v) {
@@ -66,7 +72,7 @@ double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidat
   // 0.4 ΔE00 off the column lay on it at some globals and not at others —
   // holes in the objective that the local search fell into, and fits of
   // one sample that spread 2–3 times their standard errors.)
-  double best = e_node;
+  ColumnMatch best{e_node, m};
   for (const long side : {-1L, 1L}) {
     const long k = static_cast<long>(j) + side;
     if (k < 0 || k >= static_cast<long>(column.size())) continue;
@@ -78,9 +84,15 @@ double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidat
     const double len2 = bilinear(seg, seg), b = bilinear(dp, seg);
     if (!(len2 > 0) || !(b > 0)) continue;  // the projection falls outside this segment
     const double t = std::min(1.0, b / len2);
-    best = std::min(best, DeltaE2000(lab, {m[0] + t * seg[0], m[1] + t * seg[1], m[2] + t * seg[2]}));
+    const Vec3 on_chord{m[0] + t * seg[0], m[1] + t * seg[1], m[2] + t * seg[2]};
+    const double e = DeltaE2000(lab, on_chord);
+    if (e < best.delta_e00) best = {e, on_chord};
   }
   return best;
+}
+double BestOverColumn(const Vec3& lab, const ColumnColours& column, int candidates, bool far_exhaustive,
+                      std::vector<float>& q) {
+  return BestMatchOverColumn(lab, column, candidates, far_exhaustive, q).delta_e00;
 }
 
 
@@ -339,6 +351,7 @@ class JointFitRun {
     QuadraticModel();
     for (int k = 0; k < kNewtonSteps && NewtonStep(); ++k) QuadraticModel();
     NoiseBias();
+    SimulatedBias();
     const double z = IntervalZ(o_.interval_level);
     std::vector<ProfileAxis> axes;
     if (fitted_.d0) axes.push_back({"d0_nm", 0.25, d0_lo_, d0_hi_, &Globals::d0_nm, false});
@@ -364,7 +377,9 @@ class JointFitRun {
       p->lo = p->best - z * p->standard_error;
       p->hi = p->best + z * p->standard_error;
     }
+    const std::vector<std::pair<double, double>> statistical = Intervals();
     ApplyNoiseBias();
+    ApplySimulatedBias(statistical);
     fit_.profile_s = SecondsSince(t0);
     return fit_;
   }
@@ -443,7 +458,9 @@ class JointFitRun {
       fit_.profiles.clear();
       Profiles();
     }
+    const std::vector<std::pair<double, double>> statistical = Intervals();
     ApplyNoiseBias();
+    ApplySimulatedBias(statistical);
     fit_.profile_s = SecondsSince(t0);
     return fit_;
   }
@@ -867,6 +884,7 @@ class JointFitRun {
     // errors' spread 1.4–3.6 standard errors before these steps).
     for (int k = 0; k < kNewtonSteps && NewtonStep(); ++k) QuadraticModel();
     NoiseBias();
+    SimulatedBias();
     const SampleResiduals at_best = ResidualsAt(best_);
     const double cap = o_.objective == FitObjective::kTrimmed
                            ? TrimThreshold(at_best.delta_e00, sample_.weight, o_.trim_fraction)
@@ -1121,6 +1139,12 @@ class JointFitRun {
   // ∇F on `sample` at the optimum less ∇F₀ (central differences of the
   // quadratic model's steps); empty where a difference is not finite.
   std::vector<double> GradientChangeOn(const FitSample& sample) {
+    std::vector<double> grad = GradientOn(sample);
+    for (std::size_t i = 0; i < grad.size(); ++i) grad[i] -= grad_[i];
+    return grad;
+  }
+  // ∇F on `sample` at the optimum, by the quadratic model's central differences.
+  std::vector<double> GradientOn(const FitSample& sample) {
     const std::size_t nx = x_best_.size();
     const PreparedSample prepared = Prepare(sample, table_, o_);
     const PreparedSample* saved = active_;
@@ -1133,7 +1157,7 @@ class JointFitRun {
       const double fp = ObjectiveAt(Decode(x, best_, all_));
       x[i] -= 2 * hx_[i];
       const double fm = ObjectiveAt(Decode(x, best_, all_));
-      grad[i] = (fp - fm) / (2 * hx_[i]) - grad_[i];
+      grad[i] = (fp - fm) / (2 * hx_[i]);
       finite = std::isfinite(grad[i]);
     }
     active_ = saved;
@@ -1157,35 +1181,138 @@ class JointFitRun {
     bias_delta_.clear();
     bias_sd_.clear();
     bias_curvature_.clear();
-    const std::size_t nx = x_best_.size();
-    if (bias_gradient_change_.empty() || solved.size() != nx) return;
-    std::vector<std::size_t> s;
-    for (std::size_t i = 0; i < nx; ++i)
-      if (solved[i]) s.push_back(i);
-    if (s.empty()) return;
-    const std::size_t ns = s.size();
-    std::vector<double> h(ns * ns);
-    for (std::size_t a = 0; a < ns; ++a)
-      for (std::size_t b = 0; b < ns; ++b) h[a * ns + b] = hess_[s[a] * nx + s[b]];
-    const std::vector<double> inv = InverseSpd(h, ns);
-    if (inv.empty()) return;
-    const auto step = [&](const std::vector<double>& change) {
-      std::vector<double> d(nx, 0.0);
-      for (std::size_t a = 0; a < ns; ++a)
-        for (std::size_t b = 0; b < ns; ++b) d[s[a]] -= inv[a * ns + b] * change[s[b]];
-      return d;
-    };
+    const std::function<std::vector<double>(const std::vector<double>&)> step = SolvedNewtonStep(solved);
+    if (bias_gradient_change_.empty() || !step) return;
     std::vector<std::vector<double>> deltas, curvatures;
     for (std::size_t r = 0; r < bias_gradient_change_.size(); ++r) {
       std::vector<double> d1 = step(bias_gradient_change_[r]), d2 = step(bias_gradient_change2_[r]);
-      std::vector<double> c(nx);
-      for (std::size_t i = 0; i < nx; ++i) c[i] = d2[i] - 2 * d1[i];
+      std::vector<double> c(d1.size());
+      for (std::size_t i = 0; i < c.size(); ++i) c[i] = d2[i] - 2 * d1[i];
       deltas.push_back(std::move(d1));
       curvatures.push_back(std::move(c));
     }
     MeanAndSdOfMean(deltas, bias_delta_, bias_sd_);
     std::vector<double> curvature_sd;
     MeanAndSdOfMean(curvatures, bias_curvature_, curvature_sd);
+  }
+
+  // The Newton step of a gradient change on the `solved` block,
+  // −(H_SS)⁻¹ change_S, 0 elsewhere; empty (no function) when no coordinate
+  // is solved or H_SS has no inverse.
+  std::function<std::vector<double>(const std::vector<double>&)> SolvedNewtonStep(const std::vector<bool>& solved) {
+    const std::size_t nx = x_best_.size();
+    if (solved.size() != nx) return {};
+    std::vector<std::size_t> s;
+    for (std::size_t i = 0; i < nx; ++i)
+      if (solved[i]) s.push_back(i);
+    if (s.empty()) return {};
+    const std::size_t ns = s.size();
+    std::vector<double> h(ns * ns);
+    for (std::size_t a = 0; a < ns; ++a)
+      for (std::size_t b = 0; b < ns; ++b) h[a * ns + b] = hess_[s[a] * nx + s[b]];
+    std::vector<double> inv = InverseSpd(h, ns);
+    if (inv.empty()) return {};
+    return [nx, s, inv = std::move(inv)](const std::vector<double>& change) {
+      const std::size_t count = s.size();
+      std::vector<double> d(nx, 0.0);
+      for (std::size_t a = 0; a < count; ++a)
+        for (std::size_t b = 0; b < count; ++b) d[s[a]] -= inv[a * count + b] * change[s[b]];
+      return d;
+    };
+  }
+
+  // The fit's bias at its own answer, by simulation (joint_fit.h step 3,
+  // "Simulated bias"; the parametric bootstrap's bias estimate, Efron &
+  // Tibshirani 1993 §10.2): each sampled colour is replaced by the model's
+  // colour that answers it at the optimum (its node's or chord's point),
+  // taken back through the camera to its codes, given the frame's noise
+  // and rounded to whole codes as the camera's were; the fit on that sample,
+  // whose truth is the optimum, moves by one Newton step
+  // δ_s = −H⁻¹ (∇F_s − ∇F_m), with ∇F_m the gradient on the model's colours
+  // themselves (no noise, no rounding: what the differences alone give at
+  // an exact fit).  Per replicate the gradient change (sim_gradient_change_).
+  // Nothing without the noise, the codes or a positive definite Hessian,
+  // with the white-balance fit (the colours' gains are fitted), or where a
+  // colour has no answer.
+  void SimulatedBias() {
+    sim_gradient_change_.clear();
+    const std::array<double, 3>& sigma = o_.noise_sigma_dn;
+    const bool noise_known = std::all_of(sigma.begin(), sigma.end(), [](double v) { return v > 0 && std::isfinite(v); });
+    if (!o_.simulated_bias || o_.noise_bias_correction || !o_.noise_bias_widen || !noise_known ||
+        o_.fit_white_balance || o_.noise_bias_replicates < 1 || sample_.max_code <= 0 ||
+        sample_.codes.size() != sample_.xyz_image.size())
+      return;
+    const std::size_t nx = x_best_.size();
+    if (InverseHessian().empty() || nx == 0) return;
+    for (std::size_t i = 0; i < nx; ++i)
+      if (score_plus_[i].empty()) return;
+    // The answering colour of every sampled colour at the optimum.
+    const std::size_t n = prepared_.xyz.size();
+    std::vector<ColumnMatch> match(n);
+    source_.SetThickness(best_.p, best_.d0_nm);
+    const double gain = best_.gain, cbrt_gain = std::cbrt(gain);
+    ColumnColours column;
+#pragma omp parallel num_threads(threads_) if (threads_ > 1)
+    {
+      source_.ColumnAt(best_.alpha, column);
+      std::vector<float> q;
+#pragma omp for schedule(static)
+      for (std::size_t i = 0; i < n; ++i)
+        match[i] = BestMatchOverColumn(ScaledXyzToLab(prepared_.xyz[i], gain, cbrt_gain), column,
+                                       o_.screen_candidates, true, q);
+    }
+    const Vec3 white = TableWhite(table_);
+    const CameraEncoder encoder(o_.camera);
+    const CameraDecoder decoder(o_.camera, sample_.max_code);
+    const double max_code = sample_.max_code;
+    FitSample model;  // the answering colours as XYZ_image, and their codes before the noise
+    std::vector<std::array<double, 3>> code;
+    std::vector<std::size_t> origin;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!std::isfinite(match[i].delta_e00)) return;
+      // Lab of XYZ_model = 100 g · XYZ_image (ScaledXyzToLab), back.
+      const Vec3 xyz_model = LabToXyz(match[i].lab, white);
+      const Vec3 xyz_image{xyz_model[0] / (100 * gain), xyz_model[1] / (100 * gain), xyz_model[2] / (100 * gain)};
+      const Vec3 linear = encoder.Linear(xyz_image);
+      std::array<double, 3> k{};
+      for (int ch = 0; ch < 3; ++ch) {
+        const double v = sample_.corrections.empty() ? encoder.Signal(ch, linear[ch])
+                                                     : encoder.Signal(ch, linear[ch], sample_.corrections[i]);
+        k[ch] = v * max_code;
+      }
+      if (!std::all_of(k.begin(), k.end(), [](double v) { return std::isfinite(v); })) return;
+      model.xyz_image.push_back(xyz_image);
+      model.weight.push_back(sample_.weight[i]);
+      code.push_back(k);
+      origin.push_back(i);
+    }
+    const std::vector<double> at_model = GradientOn(model);
+    if (at_model.empty()) return;
+    std::mt19937_64 rng(o_.noise_bias_seed ^ 0x73696d756c617465ull);
+    std::normal_distribution<double> unit(0.0, 1.0);
+    for (int r = 0; r < o_.noise_bias_replicates; ++r) {
+      FitSample simulated;
+      for (std::size_t c = 0; c < code.size(); ++c) {
+        const double w = model.weight[c];
+        const int copies = std::clamp(static_cast<int>(std::lround(w)), 1, kMaxNoisyCopies);
+        for (int m = 0; m < copies; ++m) {
+          std::array<double, 3> v{};
+          for (int ch = 0; ch < 3; ++ch)
+            v[ch] = std::clamp(std::round(code[c][ch] + sigma[ch] * unit(rng)), 0.0, max_code);
+          simulated.xyz_image.push_back(sample_.corrections.empty()
+                                            ? decoder.XyzAt(v[0], v[1], v[2])
+                                            : decoder.XyzAt(v[0], v[1], v[2], sample_.corrections[origin[c]]));
+          simulated.weight.push_back(w / copies);
+        }
+      }
+      std::vector<double> change = GradientOn(simulated);
+      if (change.empty()) {
+        sim_gradient_change_.clear();
+        return;
+      }
+      for (std::size_t i = 0; i < nx; ++i) change[i] -= at_model[i];
+      sim_gradient_change_.push_back(std::move(change));
+    }
   }
 
   // Per coordinate, the mean of `draws` and the SD of that mean (0 with one draw).
@@ -1276,6 +1403,53 @@ class JointFitRun {
     fit_.roughness_at_edge = fit_.roughness_at_edge || alpha_edge;
     fit_.film_at_bound = fit_.film_at_bound || film_bound;
     fit_.white_balance_at_bound = fit_.white_balance_at_bound || wb_bound;
+  }
+
+  // Every profile's interval as it stands (before the biases widen it);
+  // Also recorded in each profile (statistical_lo, statistical_hi).
+  std::vector<std::pair<double, double>> Intervals() {
+    std::vector<std::pair<double, double>> v;
+    for (GlobalProfile& p : fit_.profiles) {
+      p.statistical_lo = p.lo;
+      p.statistical_hi = p.hi;
+      v.emplace_back(p.lo, p.hi);
+    }
+    return v;
+  }
+
+  // The simulated bias (SimulatedBias; joint_fit.h step 3): per identifiable
+  // global its mean δ_s over the replicates and that mean's SD; the interval
+  // becomes the hull of itself and of the statistical one (`statistical`,
+  // per profile) moved by −δ_s and widened in quadrature by z · SD, as the
+  // noise bias's with --noise-bias widen.  The optimum does not move.
+  void ApplySimulatedBias(const std::vector<std::pair<double, double>>& statistical) {
+    if (sim_gradient_change_.empty() || statistical.size() != fit_.profiles.size()) return;
+    std::vector<bool> solved(x_best_.size(), true);
+    for (const GlobalProfile& p : fit_.profiles)
+      if (!p.identifiable)
+        if (const std::optional<std::size_t> j = CarrierIndex(FieldOf(p.parameter))) solved[*j] = false;
+    const std::function<std::vector<double>(const std::vector<double>&)> step = SolvedNewtonStep(solved);
+    if (!step) return;
+    std::vector<std::vector<double>> deltas;
+    for (const std::vector<double>& change : sim_gradient_change_) deltas.push_back(step(change));
+    std::vector<double> mean, sd;
+    MeanAndSdOfMean(deltas, mean, sd);
+    const double z = IntervalZ(o_.interval_level);
+    for (std::size_t k = 0; k < fit_.profiles.size(); ++k) {
+      GlobalProfile& p = fit_.profiles[k];
+      double Globals::*field = FieldOf(p.parameter);
+      const std::optional<std::size_t> j = CarrierIndex(field);
+      if (!j || !solved[*j] || p.interval_is_identifiability_range) continue;
+      const bool log_axis = field == &Globals::gain || field == &Globals::wr || field == &Globals::wb;
+      const double best = p.best, moved = log_axis ? best * std::exp(-mean[*j]) : best - mean[*j];
+      p.simulated_bias = best - moved;
+      p.simulated_bias_sd = InGlobalUnit(field, sd[*j]);
+      const double widen = z * p.simulated_bias_sd;
+      const auto [lo, hi] = statistical[k];
+      p.lo = std::min(p.lo, moved - std::hypot(best - lo, widen));
+      p.hi = std::max(p.hi, moved + std::hypot(hi - best, widen));
+      p.simulated_bias_widened = true;
+    }
   }
 
   // The search coordinates' names (JointFit::covariance_coordinates).
@@ -1811,6 +1985,7 @@ class JointFitRun {
   std::vector<double> fine_theta_;  // Resolution's θm axis (a ColumnSource keeps a reference)
   // NoiseBias: ∇F₁ − ∇F₀ and ∇F₂ − ∇F₀ per replicate (noise variance σ², 2σ² added).
   std::vector<std::vector<double>> bias_gradient_change_, bias_gradient_change2_;
+  std::vector<std::vector<double>> sim_gradient_change_;  // SimulatedBias: per replicate ∇F_s − ∇F_m
   std::vector<double> bias_delta_, bias_sd_;  // BiasStep: δ₁ and the SD of its mean, search coordinates
   std::vector<double> bias_curvature_;         // BiasStep: the mean of δ₂ − 2δ₁, search coordinates
 };

@@ -113,6 +113,27 @@
 //     evaluated.  A global whose |b| exceeds noise_bias_identifiable_ratio
 //     times its half-width is flagged not identifiable: the noise, not the
 //     data, sets it (a flat valley: every facet flat).
+//     Simulated bias (with noise_bias_widen, not with the correction):
+//     SIMEX adds noise to codes the camera has already rounded, so it cannot
+//     see what rounding to whole codes does when the noise barely dithers
+//     it (8-bit frames at 0–1 DN), and where the bias does not grow as σ²
+//     its one step from σ² to 2σ² misses part of it (measured, 8-bit at
+//     0.5 DN: the gain's mean error −1.6e-4 relative, SIMEX's estimate
+//     +5e-5).  So the fit's bias at its own answer is also simulated (the
+//     parametric bootstrap's bias estimate, Efron & Tibshirani 1993 §10.2):
+//     every sampled colour is replaced by the model's colour that answers it
+//     at the optimum (its node's or chord's point, so the table's chord
+//     error, which `resolution` carries, is not counted twice), taken back
+//     through the camera to codes, given the frame's noise and rounded to
+//     whole codes; that sample's truth is the optimum, and one Newton step
+//     δ_s = −H⁻¹ (∇F_s − ∇F_m) (∇F_m: on the answering colours themselves,
+//     what the differences give at an exact fit) is the fit's bias there.
+//     The mean over noise_bias_replicates draws and its SD: each
+//     identifiable global's interval becomes the hull of itself and of the
+//     statistical interval moved by −δ_s and widened in quadrature by z·SD
+//     (simulated_bias, simulated_bias_sd, simulated_bias_widened; the
+//     statistical interval before either bias is statistical_lo/hi).  The
+//     answer does not move.  Not with the white-balance fit.
 //     interval_min_de (0 by default) adds an optional fixed floor: a value is
 //     also inside while mean(d) ≤ interval_min_de.
 //     Identifiability is a separate test of the model, not of the data: the
@@ -260,6 +281,10 @@ struct JointFitOptions {
   // correction.  The default (invert --noise-bias widen): measured over 200
   // random 8-bit frames it brought g's coverage from 84 % to 93.5 %.
   bool noise_bias_widen = true;
+  // With noise_bias_widen (not with the correction): the fit's bias at its
+  // own answer, by simulation through the camera (step 3, "Simulated
+  // bias"), also widens each interval (invert --simulated-bias).
+  bool simulated_bias = true;
   int noise_bias_replicates = 4;
   double noise_bias_identifiable_ratio = 3.0;
   std::uint64_t noise_bias_seed = 1;
@@ -303,6 +328,17 @@ struct GlobalProfile {
   // whether `best`, `lo`, `hi` were corrected by it.
   double noise_bias = std::numeric_limits<double>::quiet_NaN();
   double noise_bias_sd = std::numeric_limits<double>::quiet_NaN();
+  // The simulated bias (step 3): the fit's bias at its own answer (the
+  // answer less the answer moved by −δ_s, in the global's unit), the SD of
+  // that estimate over the replicates' mean, and whether it widened the
+  // interval (NaN / false where not estimated).
+  // The statistical interval before the noise bias and the simulated bias
+  // widened it (lo, hi above are the interval at its level, after them).
+  double statistical_lo = std::numeric_limits<double>::quiet_NaN();
+  double statistical_hi = std::numeric_limits<double>::quiet_NaN();
+  double simulated_bias = std::numeric_limits<double>::quiet_NaN();
+  double simulated_bias_sd = std::numeric_limits<double>::quiet_NaN();
+  bool simulated_bias_widened = false;
   // |δ₂ − 2δ₁|: the quadratic extrapolant through noise variances σ², 2σ²,
   // 3σ² less the linear one, the correction's model error (step 3).
   double noise_bias_nonlinearity = std::numeric_limits<double>::quiet_NaN();

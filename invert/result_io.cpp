@@ -73,6 +73,10 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                              {"noise_bias_nonlinearity", NumberOrNull(p.noise_bias_nonlinearity)},
                              {"noise_bias_corrected", p.noise_bias_corrected},
                              {"noise_bias_widened", p.noise_bias_widened},
+                             {"statistical_interval", {NumberOrNull(p.statistical_lo), NumberOrNull(p.statistical_hi)}},
+                             {"simulated_bias", NumberOrNull(p.simulated_bias)},
+                             {"simulated_bias_sd", NumberOrNull(p.simulated_bias_sd)},
+                             {"simulated_bias_widened", p.simulated_bias_widened},
                              {"identifiable", p.identifiable},
                              {"identifiable_range", {p.identifiable_lo, p.identifiable_hi}},
                              {"interval_kind", p.interval_is_identifiability_range ? "identifiability range"
@@ -144,6 +148,7 @@ nlohmann::json JointFitJson(const JointFit& f, const JointFitOptions& o) {
                         {"sigma_dn", {o.noise_sigma_dn[0], o.noise_sigma_dn[1], o.noise_sigma_dn[2]}},
                         {"replicates", o.noise_bias_replicates},
                         {"identifiable_ratio", o.noise_bias_identifiable_ratio},
+                        {"simulated", o.simulated_bias && o.noise_bias_widen && !o.noise_bias_correction},
                         {"method",
                          "first-order SIMEX: the frame's noise added once more to the sample's codes; the Newton "
                          "step on that sample is the bias, subtracted from best, lo and hi (widened by z times its "

@@ -515,7 +515,8 @@ def expected_global_cells(gf):
                      f"{k}.identifiable": None if p is None else p["identifiable"],
                      f"{k}.standard_error": None if p is None else p.get("standard_error"),
                      f"{k}.resolution": None if p is None else p.get("resolution"),
-                     f"{k}.noise_bias": None if p is None else p.get("noise_bias")})
+                     f"{k}.noise_bias": None if p is None else p.get("noise_bias"),
+                     f"{k}.simulated_bias": None if p is None else p.get("simulated_bias")})
     want.update({"objective.kind": gf.get("objective"), "objective.trim_fraction": gf.get("trim_fraction"),
                  "objective.value": gf.get("objective_value"), "model_mismatch": flags.get("model_mismatch"),
                  "mismatch_de": gf.get("mismatch_de"), "identifiable": flags.get("identifiable"),

@@ -931,7 +931,8 @@ TEST_F(JointFitMatrix, NoiseBiasCorrectionHoldsAGlobalTheDataDoNotIdentify) {
 TEST_F(JointFitMatrix, NoiseBiasWidenKeepsTheAnswerAndTakesTheHullOfBothIntervals) {
   // --noise-bias widen: the same estimate as --noise-bias on, the answer
   // of --noise-bias off, and each identifiable global's interval the hull
-  // of the off and the on intervals (three independent runs of one frame).
+  // of the off and the on intervals (three independent runs of one frame;
+  // the simulated bias, which widens them too, is off here and tested below).
   SceneOptions so = joint::Base(118, 30, 0.8);
   so.noise_dn = 2;
   so.seed = 11;
@@ -939,6 +940,7 @@ TEST_F(JointFitMatrix, NoiseBiasWidenKeepsTheAnswerAndTakesTheHullOfBothInterval
     return RenderAndInvert(dir_, matrix_table_, so, [&](InversionOptions& o) {
       o.joint.noise_bias_correction = correct;
       o.joint.noise_bias_widen = widen;
+      o.joint.simulated_bias = false;
     });
   };
   const SceneRun off = run(false, false), on = run(true, false), widen = run(false, true);
@@ -961,10 +963,81 @@ TEST_F(JointFitMatrix, NoiseBiasWidenKeepsTheAnswerAndTakesTheHullOfBothInterval
     EXPECT_NEAR(pw.lo, std::min(pa.lo, pb.lo), tol) << pw.parameter;
     EXPECT_NEAR(pw.hi, std::max(pa.hi, pb.hi), tol) << pw.parameter;
     // Wider than the off interval on the side the correction points to.
-    if (pb.noise_bias > 0) EXPECT_LT(pw.lo, pa.lo) << pw.parameter;
-    if (pb.noise_bias < 0) EXPECT_GT(pw.hi, pa.hi) << pw.parameter;
+    if (pb.noise_bias > 0) {
+      EXPECT_LT(pw.lo, pa.lo) << pw.parameter;
+    }
+    if (pb.noise_bias < 0) {
+      EXPECT_GT(pw.hi, pa.hi) << pw.parameter;
+    }
   }
   EXPECT_EQ(widened, 3);
+}
+
+TEST_F(JointFitMatrix, SimulatedBiasAgreesWithTheMeanErrorOfLowNoiseEightBitFrames) {
+  // 8-bit frames at 0.5 DN: the codes are rounded with little noise to
+  // dither them, and the fit is biased (here the gain low, D0 and alpha
+  // high, each about four standard errors of the mean over twelve frames);
+  // SIMEX, which adds noise to codes already rounded, gave the wrong sign.
+  // Over twelve frames of one sample (other seeds) the mean simulated bias
+  // must agree with the mean error within three combined standard errors
+  // of the two means, with the same sign.  On the first frame the answer
+  // and the statistical interval are those of a run without the
+  // simulation, and the interval is the hull of the statistical one moved
+  // by the bias (widened by z times its SD) and of the interval without it.
+  const double truth[3] = {118, 30, 0.85};
+  const int frames = 12;
+  std::vector<double> error[3], simulated[3];
+  for (int k = 0; k < frames; ++k) {
+    SceneOptions so = joint::Base(truth[0], truth[1], truth[2]);
+    so.width = so.height = 256;
+    so.noise_dn = 0.5;
+    so.seed = 1 + static_cast<std::uint64_t>(k);
+    const SceneRun with = RenderAndInvert(dir_, matrix_table_, so);
+    ASSERT_TRUE(with.result.joint_fit);
+    const JointFit& w = *with.result.joint_fit;
+    ASSERT_EQ(w.profiles.size(), 3u);
+    for (std::size_t i = 0; i < 3; ++i) {
+      const GlobalProfile& p = w.profiles[i];
+      ASSERT_TRUE(p.simulated_bias_widened) << p.parameter;
+      error[i].push_back(p.best - truth[i]);
+      simulated[i].push_back(p.simulated_bias);
+    }
+    if (k > 0) continue;
+    const SceneRun without = RenderAndInvert(dir_, matrix_table_, so, [](InversionOptions& o) {
+      o.joint.simulated_bias = false;
+    });
+    ASSERT_TRUE(without.result.joint_fit);
+    const JointFit& n = *without.result.joint_fit;
+    EXPECT_EQ(w.gain, n.gain);
+    EXPECT_EQ(w.d0_nm, n.d0_nm);
+    for (std::size_t i = 0; i < 3; ++i) {
+      const GlobalProfile &p = w.profiles[i], &q = n.profiles[i];
+      EXPECT_FALSE(q.simulated_bias_widened) << p.parameter;
+      EXPECT_TRUE(std::isnan(q.simulated_bias)) << p.parameter;
+      EXPECT_EQ(p.statistical_lo, q.statistical_lo) << p.parameter;
+      EXPECT_EQ(p.statistical_hi, q.statistical_hi) << p.parameter;
+      const double widen = IntervalZ(0.95) * p.simulated_bias_sd, moved = p.best - p.simulated_bias;
+      EXPECT_NEAR(p.lo, std::min(q.lo, moved - std::hypot(p.best - p.statistical_lo, widen)), 1e-12 * p.best)
+          << p.parameter;
+      EXPECT_NEAR(p.hi, std::max(q.hi, moved + std::hypot(p.statistical_hi - p.best, widen)), 1e-12 * p.best)
+          << p.parameter;
+    }
+  }
+  const auto mean_and_sem = [](const std::vector<double>& v) {
+    double m = 0, ss = 0;
+    for (double x : v) m += x / static_cast<double>(v.size());
+    for (double x : v) ss += (x - m) * (x - m);
+    return std::make_pair(m, std::sqrt(ss / static_cast<double>(v.size() - 1) / static_cast<double>(v.size())));
+  };
+  for (int i = 0; i < 3; ++i) {
+    const auto [e, e_sem] = mean_and_sem(error[i]);
+    const auto [b, b_sem] = mean_and_sem(simulated[i]);
+    std::cout << "  global " << i << ": mean error " << e << " (SE " << e_sem << "), mean simulated bias " << b
+              << " (SE " << b_sem << ")\n";
+    EXPECT_GT(std::abs(e), 2.5 * e_sem) << i;  // a bias to find
+    EXPECT_GT(e * b, 0) << i;
+    EXPECT_LT(std::abs(e - b), 3 * std::hypot(e_sem, b_sem)) << i;
+  }
 }
 
 TEST_F(JointFitMatrix, TrimmedObjectiveIsNotDraggedByOutlierPixels) {

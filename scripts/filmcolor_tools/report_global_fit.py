@@ -105,6 +105,7 @@ def global_fit_table(gf):
         t[f"{k}.standard_error"] = None if p is None else p.get("standard_error")
         t[f"{k}.resolution"] = None if p is None else p.get("resolution")
         t[f"{k}.noise_bias"] = None if p is None else p.get("noise_bias")
+        t[f"{k}.simulated_bias"] = None if p is None else p.get("simulated_bias")
     sec = gf.get("seconds") or {}
     t.update({"objective.kind": gf.get("objective"), "objective.trim_fraction": gf.get("trim_fraction"),
               "objective.value": gf.get("objective_value"), "model_mismatch": flags.get("model_mismatch"),
@@ -138,11 +139,11 @@ def global_fit_table_html(gf, t, names):
     head = "".join(f"<td><b>{html.escape(c)}</b></td>" for c in (
         "global", "fitted", "value", "interval low", "interval high", "interval ends",
         "at table edge / search bound", "identifiable", "standard error", "resolution (systematic)",
-        "noise bias corrected"))
+        "noise bias (SIMEX)", "simulated bias"))
     rows = "".join(
         f"<tr><td>{html.escape(global_label(k, gf)[1])}</td>" + "".join(
             td(f"{k}.{c}") for c in ("fitted", "value", "lo", "hi", "open", "at_edge", "identifiable",
-                                     "standard_error", "resolution", "noise_bias")) + "</tr>"
+                                     "standard_error", "resolution", "noise_bias", "simulated_bias")) + "</tr>"
         for k in names)
     fit_rows = (("objective", "objective.kind"), ("trimmed share", "objective.trim_fraction"),
                 ("objective value (ΔE00)", "objective.value"), ("model mismatch", "model_mismatch"),
