@@ -16,6 +16,7 @@
 #include "common/colour/cie_data.h"
 #include "common/core/atomic_file.h"
 #include "common/core/errors.h"
+#include "common/core/run_id.h"
 #include "common/core/text.h"
 #include "common/io/camera_profile_io.h"
 #include "common/io/cie_files.h"
@@ -168,6 +169,7 @@ int Run(const CalibrateCli& c, const std::vector<std::string>& args, std::ostrea
   nlohmann::json provenance = {
       {"created_by", std::string("invert calibrate ") + FILMCOLOR_VERSION},
       {"created_utc", UtcNowIso8601()},
+      {"run_id", NewRunId()},  // which run wrote the profile (common/core/run_id.h)
       {"command_line", JoinArgs(args)},
       {"chart", chart.name},
       {"reference", {{"id", chart.source_id}, {"hash", chart.source_hash}}},

@@ -283,6 +283,7 @@ void AddTableProvenance(const TableOptions& o, const CieData& cie, const StepChe
   table.text_attrs["cie_cmf_file"] = cie.cmf_path;
   table.text_attrs["cie_illuminant_file"] = cie.illuminant_path;
   table.text_attrs["created_utc"] = UtcNowIso8601();
+  table.text_attrs["run_id"] = NewRunId();  // which run wrote the file (common/core/run_id.h)
   table.number_attrs["min_lightness"] = o.min_lightness;
   table.number_attrs["step_check_max_delta_e00"] = check.max_delta_e00;
   table.number_attrs["step_check_mean_delta_e00"] = check.mean_delta_e00;

@@ -312,6 +312,9 @@ TEST_F(CameraCli, TheDefaultSrgbChartCalibratesWithItsOutOfGamutCyanLeftOut) {
   const nlohmann::json cal = nlohmann::json::parse(nlohmann::json::parse(f)["provenance"].dump())["calibration"];
   EXPECT_EQ(cal["left_out"], nlohmann::json::array({"cyan"}));
   EXPECT_LT(cal["mean_delta_e00"].get<double>(), 1.0);
+  std::ifstream again(profile);
+  const std::string run_id = nlohmann::json::parse(again)["provenance"]["run_id"].get<std::string>();
+  EXPECT_EQ(run_id.size(), 17u + 32u) << run_id;  // common/core/run_id.h
   // Its corners counter-clockwise put the clipped cyan in the neutral row:
   // the wrong order is named, not the clipping.
   ASSERT_EQ(corners, "72,72,372,72,372,252,72,252");

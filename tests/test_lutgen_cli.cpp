@@ -71,6 +71,15 @@ TEST_F(LutgenCli, WritesTheTableWithTheRequestedAxes) {
   EXPECT_LT(t.number_attrs.at("step_check_max_delta_e00"), 0.1);
   EXPECT_NE(out_.str().find("spectra_per_s:"), std::string::npos);
   EXPECT_EQ(FileCount(), 1u);
+  // The run that wrote it: a run id of its own (a second run, another id).
+  const std::string id = t.text_attrs.at("run_id");
+  EXPECT_EQ(id.size(), 17u + 32u) << id;
+  EXPECT_EQ(id[16], '-') << id;
+  ASSERT_EQ(Run({"table", "--out", Path("t2.h5"), "--d0", "110:130:5", "--theta", "-10:10:1", "--roughness", "0",
+                 "--quiet", "--step-check-pairs", "8"}),
+            0)
+      << err_.str();
+  EXPECT_NE(ReadTableHdf5(Path("t2.h5")).text_attrs.at("run_id"), id);
 }
 
 TEST_F(LutgenCli, ATableTheDiskCannotHoldIsRefusedBeforeTheTabulation) {
