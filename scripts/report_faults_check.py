@@ -91,6 +91,9 @@ def cases(tmp):
         '"mode"', '"mode" ', 1))], [str(tmp / "edited" / "summary.json"), "bytes, run.json says"])
     yield ("a file of another run", [edited_copy(tmp, "mixed", "summary.json", lambda t: t.replace(
         '"run_id": "', '"run_id": "0', 1))], [str(tmp / "mixed"), "of different runs"])
+    yield ("a run.json nested 100 000 deep", [edited_copy(tmp, "deep", "run.json", lambda t: '{"a": ' + "[" * 100000 +
+                                                           "]" * 100000 + "}")],
+           [str(tmp / "deep" / "run.json"), "nested too deeply"])
     yield ("an uncommitted folder", [edited_copy(tmp, "uncommitted", "run.json", None)],
            [str(tmp / "uncommitted"), "no run.json", "did not finish committing"])
     yield ("a string gain", ["--batch", batch_copy(tmp)],

@@ -18,13 +18,13 @@ Python without it.
 
 import csv
 import hashlib
-import json
 import math
 import os
 import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from .run_folder import load_json_file
 
 # The datasets every invert result.h5 has (a file without them is not an invert result).
 RESULT_DATASETS = ("mask", "theta_m_deg", "pixel_xy", "thickness_nm", "delta_e00")
@@ -73,10 +73,9 @@ def _decoded(attrs):
 def read_json(path):
     """A JSON file, or a one-line :func:`fail` naming the file."""
     try:
-        with Path(path).open(encoding="utf-8") as f:
-            return json.load(f)
-    except (OSError, ValueError) as e:
-        fail(f"{path}: unreadable ({e})")
+        return load_json_file(path)
+    except ValueError as e:
+        fail(str(e))
 
 
 @dataclass

@@ -34,15 +34,22 @@ def file_crc32(path):
     return f"{crc & 0xffffffff:08x}"
 
 
+def load_json_file(path):
+    """A JSON file's value; ValueError (a sentence naming the file) when it cannot be read or parsed."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{path}: unreadable ({e})")
+    except RecursionError:  # Python's parser recurses once per level of nesting
+        raise ValueError(f"{path}: unreadable (nested too deeply for a filmcolor JSON file)")
+
+
 def read_manifest(folder):
     """``FOLDER/run.json`` as a dict, None when absent; ValueError (a sentence) when it is not a manifest."""
     path = Path(folder) / MANIFEST
     if not path.exists():
         return None
-    try:
-        m = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{path}: unreadable ({e})")
+    m = load_json_file(path)
     if not isinstance(m, dict) or (m.get("format"), m.get("format_version")) != (MANIFEST_FORMAT, MANIFEST_VERSION):
         raise ValueError(f"{path}: not a {MANIFEST_FORMAT} version {MANIFEST_VERSION} file")
     if not isinstance(m.get("run_id"), str) or not isinstance(m.get("files"), list):
