@@ -512,13 +512,20 @@ void RequireUtf8List(const std::string& text, const std::string& name) {
                      " lines" + expected);
 }
 
-// Refuses a line holding a NUL or another control character (a tab is a blank).
+// Refuses a line holding a NUL or another control character (a tab is a
+// blank; C1 controls too, which terminals obey) or bytes that are not UTF-8.
 void RequirePrintableLine(const std::string& line, const std::string& where) {
-  for (const char ch : line) {
-    const auto byte = static_cast<unsigned char>(ch);
-    if ((byte < 0x20 && ch != '\t') || byte == 0x7f)
-      throw InputError(where + "the line holds the control character " + PrintableText(std::string(1, ch)) + " in '" +
+  for (std::size_t i = 0; i < line.size();) {
+    char32_t cp = 0;
+    const std::size_t n = Utf8SequenceAt(line, i, &cp);
+    if (n == 0)
+      throw InputError(where + "the line is not UTF-8 text (the byte " + PrintableText(line.substr(i, 1)) +
+                       " at byte " + std::to_string(i + 1) + ") in '" + PrintableText(line) +
+                       "'; expected the list as UTF-8 text, one image[,height-map] per line");
+    if ((cp < 0x20 && cp != '\t') || (cp >= 0x7f && cp < 0xa0))
+      throw InputError(where + "the line holds the control character " + PrintableText(line.substr(i, n)) + " in '" +
                        PrintableText(line) + "'; expected printable text");
+    i += n;
   }
 }
 

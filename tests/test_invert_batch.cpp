@@ -478,12 +478,20 @@ TEST(ImageList, ParsesFramesAndNamesTheLineOfAnError) {
 TEST(ImageList, RefusesControlCharactersAndUtf16InOnePrintableLine) {
   const auto error_of = ListError;
   const auto printable = [](const std::string& m) {
-    return std::all_of(m.begin(), m.end(), [](char c) { return static_cast<unsigned char>(c) >= 0x20 && c != 0x7f; });
+    return std::all_of(m.begin(), m.end(), [](char c) {
+      const auto b = static_cast<unsigned char>(c);
+      return b >= 0x20 && b < 0x7f;  // these messages are ASCII: every other byte escaped
+    });
   };
   const std::vector<std::pair<std::string, std::string>> cases = {
       {std::string("a.png\nb\0.png\n", 12), "L.txt:2: the line holds the control character \\x00 in 'b\\x00.png'"},
       {"a.png\n\x1b[31mred.png\n", "L.txt:2: the line holds the control character \\x1b in '\\x1b[31mred.png'"},
       {"a.png\x7f\n", "L.txt:1: the line holds the control character \\x7f"},
+      // A C1 control (U+009B, a terminal's control-sequence introducer) and a
+      // Latin-1 byte that is not UTF-8.
+      {"a.png\n\xc2\x9b" "31mred.png\n",
+       "L.txt:2: the line holds the control character \\xc2\\x9b in '\\xc2\\x9b31mred.png'"},
+      {"caf\xe9.png\n", "L.txt:1: the line is not UTF-8 text (the byte \\xe9 at byte 4) in 'caf\\xe9.png'"},
       {"\xff\xfe" + std::string("a\0.\0p\0n\0g\0\n\0", 12),
        "L.txt: the list is UTF-16 text (byte-order mark FF FE); expected the list as UTF-8 text"},
       {"\xfe\xff" + std::string("\0a\0.\0p\0n\0g\0\n", 12), "L.txt: the list is UTF-16 text (byte-order mark FE FF)"},
@@ -494,10 +502,11 @@ TEST(ImageList, RefusesControlCharactersAndUtf16InOnePrintableLine) {
     EXPECT_EQ(message.rfind(c.second, 0), 0u) << message;
     EXPECT_TRUE(printable(message)) << message;
   }
-  std::istringstream bom("\xef\xbb\xbf" "a.png\tb.png\n");  // a tab is a blank
+  std::istringstream bom("\xef\xbb\xbf" "a.png\tb.png\ncaf\xc3\xa9.png\n");  // a tab is a blank; UTF-8 names
   const std::vector<BatchFrame> f = ParseImageList(bom, "L.txt", "");
-  ASSERT_EQ(f.size(), 1u);
+  ASSERT_EQ(f.size(), 2u);
   EXPECT_EQ(f[0].image, "a.png\tb.png");
+  EXPECT_EQ(f[1].image, "caf\xc3\xa9.png");
 }
 
 TEST(FrameFolders, StemsDeDuplicatedInListOrder) {

@@ -71,5 +71,26 @@ TEST(UtcNowIso8601, IsTheCurrentUtcTimeInIso8601) {
   EXPECT_LE(t, after) << s;
 }
 
+TEST(PrintableText, EscapesControlsC1ControlsAndBytesThatAreNotUtf8) {
+  // RFC 3629's boundaries: what is valid UTF-8 passes, the rest is \xNN.
+  EXPECT_EQ(PrintableText("plain a.png"), "plain a.png");
+  EXPECT_EQ(PrintableText("caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\x94\xac"), "caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\x94\xac");
+  EXPECT_EQ(PrintableText(std::string("a\0b", 3)), "a\\x00b");
+  EXPECT_EQ(PrintableText("\x1b[31m"), "\\x1b[31m");
+  EXPECT_EQ(PrintableText("\x7f"), "\\x7f");
+  EXPECT_EQ(PrintableText("\xc2\x9b" "31m"), "\\xc2\\x9b31m");  // U+009B, a control-sequence introducer
+  EXPECT_EQ(PrintableText("\xc2\xa0"), "\xc2\xa0");              // U+00A0, the first after the C1 block
+  EXPECT_EQ(PrintableText("caf\xe9"), "caf\\xe9");                // Latin-1, not UTF-8
+  EXPECT_EQ(PrintableText("\xc0\xaf"), "\\xc0\\xaf");             // an overlong '/'
+  EXPECT_EQ(PrintableText("\xed\xa0\x80"), "\\xed\\xa0\\x80");    // a surrogate
+  EXPECT_EQ(PrintableText("\xf4\x90\x80\x80"), "\\xf4\\x90\\x80\\x80");  // above U+10FFFF
+  EXPECT_EQ(PrintableText("\xe2\x82"), "\\xe2\\x82");             // cut short
+  EXPECT_EQ(PrintableText("\x80x"), "\\x80x");                    // a stray continuation byte
+  char32_t cp = 0;
+  EXPECT_EQ(Utf8SequenceAt("\xe2\x82\xac", 0, &cp), 3u);
+  EXPECT_EQ(cp, U'\u20ac');
+  EXPECT_EQ(Utf8SequenceAt("\xff", 0), 0u);
+}
+
 }  // namespace
 }  // namespace filmcolor

@@ -113,19 +113,54 @@ std::string UtcNowIso8601() {
   return os.str();
 }
 
+std::size_t Utf8SequenceAt(const std::string& bytes, std::size_t i, char32_t* code_point) {
+  // RFC 3629 §4: the well-formed sequences, by their first byte.
+  const auto at = [&](std::size_t k) { return static_cast<unsigned char>(bytes[k]); };
+  const unsigned char b0 = at(i);
+  std::size_t n = 0;
+  char32_t cp = 0, min = 0;
+  if (b0 < 0x80) {
+    n = 1, cp = b0;
+  } else if (b0 >= 0xc2 && b0 <= 0xdf) {
+    n = 2, cp = b0 & 0x1f, min = 0x80;
+  } else if (b0 >= 0xe0 && b0 <= 0xef) {
+    n = 3, cp = b0 & 0x0f, min = 0x800;
+  } else if (b0 >= 0xf0 && b0 <= 0xf4) {
+    n = 4, cp = b0 & 0x07, min = 0x10000;
+  } else {
+    return 0;
+  }
+  if (i + n > bytes.size()) return 0;
+  for (std::size_t k = 1; k < n; ++k) {
+    if ((at(i + k) & 0xc0) != 0x80) return 0;
+    cp = (cp << 6) | (at(i + k) & 0x3f);
+  }
+  if (cp < min || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) return 0;
+  if (code_point) *code_point = cp;
+  return n;
+}
+
 std::string PrintableText(const std::string& bytes) {
   static const char kHex[] = "0123456789abcdef";
   std::string out;
   out.reserve(bytes.size());
-  for (const char ch : bytes) {
-    const auto byte = static_cast<unsigned char>(ch);
-    if (byte >= 0x20 && byte != 0x7f) {
-      out += ch;
-    } else {
-      out += "\\x";
-      out += kHex[byte >> 4];
-      out += kHex[byte & 0xf];
+  const auto escape = [&](unsigned char byte) {
+    out += "\\x";
+    out += kHex[byte >> 4];
+    out += kHex[byte & 0xf];
+  };
+  for (std::size_t i = 0; i < bytes.size();) {
+    char32_t cp = 0;
+    const std::size_t n = Utf8SequenceAt(bytes, i, &cp);
+    const bool control = cp < 0x20 || (cp >= 0x7f && cp < 0xa0);
+    if (n == 0 || control) {
+      // An invalid byte alone; a control character byte by byte.
+      for (std::size_t k = 0; k < std::max<std::size_t>(n, 1); ++k) escape(static_cast<unsigned char>(bytes[i + k]));
+      i += std::max<std::size_t>(n, 1);
+      continue;
     }
+    out.append(bytes, i, n);
+    i += n;
   }
   return out;
 }

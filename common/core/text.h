@@ -39,9 +39,17 @@ NumberParse ParseNumber(const std::string& token, double* value);
 // caller says which values it accepts.
 std::optional<double> ParseWholeNumber(const std::string& text);
 
-// `bytes` safe to print in a one-line message: control characters (below
-// 0x20, and 0x7f) as \xNN ("\x1b"), everything else as it is.
+// `bytes` safe to print in a one-line message on a terminal: control
+// characters (below 0x20, 0x7f, and the C1 controls U+0080–U+009F, which
+// terminals also obey: U+009B starts a control sequence) and every byte
+// that is not part of valid UTF-8 as \xNN ("\x1b", "\xc2\x9b", "\xff");
+// other UTF-8 text as it is.
 std::string PrintableText(const std::string& bytes);
+
+// The length (1–4) of the valid UTF-8 sequence at bytes[i] and its code
+// point, or 0 where bytes[i] does not start one (a stray continuation byte,
+// an overlong form, a surrogate, a value above U+10FFFF, a cut sequence).
+std::size_t Utf8SequenceAt(const std::string& bytes, std::size_t i, char32_t* code_point = nullptr);
 
 // FNV-1a 64-bit hash of a byte string, as 16 lowercase hex digits.
 std::string Fnv1a64Hex(const std::string& bytes);
