@@ -21,6 +21,7 @@
 #include "common/cli/run_paths.h"
 #include "common/core/atomic_file.h"
 #include "common/core/free_space.h"
+#include "common/core/input_file.h"
 #include "common/core/run_id.h"
 #include "common/core/run_lock.h"
 #include "common/cli/cli_validators.h"
@@ -879,7 +880,35 @@ CLI::App* AddChartOptions(CLI::App& app, ChartOptionsCli& c) {
 // Parses `args` (argv[0] first); an exit code when the run ends here (help,
 // version, or a parse error reported on `err`), nothing to go on.
 using ParseOutcome = std::optional<int>;
+// A recipe is a few hundred bytes of TOML; CLI11 reads the --config file
+// itself, without a limit, so it is checked first: a regular file within
+// this size (a device or an endless pipe would be read without end).
+constexpr std::uintmax_t kMaxRecipeBytes = std::uintmax_t{1} << 20;
+void CheckRecipeFiles(const std::vector<std::string>& args) {
+  for (std::size_t i = 1; i < args.size(); ++i) {
+    std::string path;
+    if (args[i] == "--config" && i + 1 < args.size()) path = args[i + 1];
+    else if (args[i].rfind("--config=", 0) == 0) path = args[i].substr(9);
+    else continue;
+    if (const std::string problem = InputFileProblem(path); !problem.empty())
+      throw InputError("--config: '" + path + "' " + problem + "; expected a TOML recipe file (see tables/)");
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+      throw InputError("--config: '" + path + "' is not a regular file (a device or a pipe); expected a TOML "
+                       "recipe file (see tables/)");
+    const std::uintmax_t bytes = std::filesystem::file_size(path, ec);
+    if (ec || bytes > kMaxRecipeBytes)
+      throw InputError("--config: '" + path + "' holds " + (ec ? std::string("an unknown number of") : std::to_string(bytes)) +
+                       " bytes; expected a TOML recipe of at most " + std::to_string(kMaxRecipeBytes) + " bytes");
+  }
+}
 ParseOutcome Parse(CLI::App& app, const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+  try {
+    CheckRecipeFiles(args);
+  } catch (const InputError& e) {
+    err << "lutgen: error: " << e.what() << "\n";
+    return ParseOutcome{kExitBadInput};
+  }
   try {
     std::vector<std::string> reversed(args.rbegin(), args.rend() - 1);  // CLI11 wants reverse order, no argv[0]
     app.parse(reversed);

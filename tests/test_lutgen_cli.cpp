@@ -146,6 +146,34 @@ TEST_F(LutgenCli, ConfigRecipeIsReadAndRecorded) {
   EXPECT_NE(t.text_attrs.at("config").find("150"), std::string::npos);
 }
 
+TEST_F(LutgenCli, ARecipeOrACieFileThatIsADeviceIsRefusedNotReadWithoutEnd) {
+  // CLI11 reads a --config file itself, without a limit, and the CIE reader
+  // read line by line: /dev/zero as either was read into memory without end.
+  for (const std::string& config : {std::string("--config=/dev/zero"), std::string("--config")}) {
+    std::vector<std::string> args = {"table", "--out", Path("t.h5"), "--quiet"};
+    args.push_back(config);
+    if (config == "--config") args.push_back("/dev/zero");
+    EXPECT_EQ(Run(args), 1);
+    EXPECT_NE(err_.str().find("--config: '/dev/zero' is not a regular file"), std::string::npos) << err_.str();
+    const std::string e = err_.str();
+    EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << e;
+  }
+  {
+    std::ofstream big(Path("big.toml"));
+    big << "[table]\n# " << std::string(std::size_t{1} << 20, 'x') << "\n";
+  }
+  EXPECT_EQ(Run({"table", "--out", Path("t.h5"), "--quiet", "--config", Path("big.toml")}), 1);
+  EXPECT_NE(err_.str().find("expected a TOML recipe of at most 1048576 bytes"), std::string::npos) << err_.str();
+  // A CIE folder whose colour-matching functions are a device.
+  fs::create_directories(dir_ / "cie" / "cmf");
+  fs::create_symlink("/dev/zero", dir_ / "cie" / "cmf" / "CIE1931-2deg-XYZ.cmf");
+  EXPECT_EQ(Run({"table", "--out", Path("t.h5"), "--quiet", "--colord-dir", Path("cie"), "--d0", "118", "--theta",
+                 "0", "--roughness", "30"}),
+            1);
+  EXPECT_NE(err_.str().find("the size limit of a CIE data file"), std::string::npos) << err_.str();
+  EXPECT_FALSE(fs::exists(Path("t.h5")));
+}
+
 TEST_F(LutgenCli, MistypedRecipesAreRefusedNotDefaulted) {
   for (const auto& [text, key] : {std::pair<std::string, std::string>{"[table]\nd0s = \"110:120:1\"\n", "table.d0s"},
                                   {"[tabel]\nd0 = \"110:120:1\"\n", "tabel"},

@@ -1,15 +1,20 @@
 #include "common/io/cgats.h"
 
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
 #include "common/cli/cli_util.h"
 #include "common/core/errors.h"
+#include "common/core/input_file.h"
 #include "common/core/text.h"
+#include "common/io/whole_file.h"
 
 namespace filmcolor {
 namespace {
+
+// A CIE table at 1 nm over 300–830 nm is about 30 kB; 16 MiB is far above
+// any spectral file this reader is meant for.
+constexpr std::uint64_t kMaxCieFileBytes = std::uint64_t{16} << 20;
 
 double ParseNumber(const std::string& token, const std::string& path, std::size_t line_no) {
   const std::optional<double> v = ParseWholeNumber(token);
@@ -21,8 +26,12 @@ double ParseNumber(const std::string& token, const std::string& path, std::size_
 }  // namespace
 
 CgatsSpectralFile ReadCgatsSpectral(const std::string& path, const std::string& missing_hint) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open CIE data file (" + missing_hint + ")");
+  // Read whole within a size limit: a device or an endless pipe named as a
+  // CIE file is refused at the limit, not read into memory without end.
+  if (const std::string problem = InputFileProblem(path); !problem.empty())
+    throw InputError(path + ": cannot open CIE data file: it " + problem + " (" + missing_hint + ")");
+  std::istringstream in(
+      ReadWholeFile(path, "the CIE data file", kMaxCieFileBytes, "the size limit of a CIE data file"));
   CgatsSpectralFile out;
   out.path = path;
   enum class Section { kHeader, kFormat, kData } section = Section::kHeader;
