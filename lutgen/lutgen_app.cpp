@@ -699,6 +699,8 @@ void CheckScenePaths(const SceneCli& c) {
   paths.Check();
 }
 
+constexpr std::uint64_t kSceneFileBytesPerPixel = 48;  // RunScene's free-space check, an upper bound
+
 int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::string& resolved_config,
              std::ostream& out, std::ostream& err) {
   const auto t_start = Clock::now();
@@ -740,6 +742,12 @@ int RunScene(SceneCli& c, const std::vector<std::string>& args, const std::strin
     throw InputError("scene too large: " + std::to_string(s.width) + " x " + std::to_string(s.height) + " needs " +
                      MiB(mem_bytes) + " of memory, above --max-memory " + MiB(max_bytes) +
                      "; make it smaller or raise --max-memory");
+  // The files take at most this before compression (truth.h5 ~33 bytes a
+  // pixel in its seven maps, the image up to 6, height.tiff 4): refused now,
+  // not after the render, when the folder cannot hold them.
+  RequireFreeSpace(c.out, kSceneFileBytesPerPixel * static_cast<std::uint64_t>(s.width) *
+                              static_cast<std::uint64_t>(s.height),
+                   "--out " + c.out);
 
   const CieData cie = LoadCieData(c.model.colord_dir);
   const FacetFilmModel model = c.model.Model(config, cie);

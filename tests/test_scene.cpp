@@ -21,6 +21,8 @@
 #include "common/io/cie_files.h"
 #include "common/colour/colour.h"
 #include "common/core/errors.h"
+#include "common/core/free_space.h"
+#include "common/core/run_lock.h"
 #include "common/optics/facet_model.h"
 #include "common/io/image_io.h"
 #include "common/io/material_file.h"
@@ -776,6 +778,34 @@ TEST_F(SceneCli, OutCreatesItsFolderAndAFailedRunLeavesTheEarlierScene) {
   EXPECT_NE(RunLutgen(args, out_, err_), 0);
   EXPECT_EQ(FileCount("new"), 4u);
   ExpectSameTruth(before, Truth("new"));
+}
+
+TEST_F(SceneCli, ALiveRunsFolderAndAFullDiskAreRefusedAndTheUsersOwnFilesKept) {
+  const std::vector<std::string> small = {"lutgen", "scene", "--quiet", "--width", "24", "--height", "16", "--out",
+                                          Path("s")};
+  fs::create_directories(Path("s"));
+  { std::ofstream(Path("s/notes.txt")) << "the user's own\n"; }
+  ASSERT_EQ(RunLutgen(small, out_, err_), 0) << err_.str();
+  EXPECT_TRUE(fs::exists(Path("s/notes.txt")));  // a run replaces its own files only
+  const SceneTruth before = Truth("s");
+  {
+    const RunLock live(Path("s"), "--out", "the-other-run");  // as a run in another process would hold it
+    std::vector<std::string> again = small;
+    again.insert(again.end(), {"--seed", "9"});
+    EXPECT_EQ(RunLutgen(again, out_, err_), 1);
+    EXPECT_NE(err_.str().find("a run is writing there"), std::string::npos) << err_.str();
+    EXPECT_NE(err_.str().find("run id the-other-run"), std::string::npos) << err_.str();
+  }
+  ExpectSameTruth(before, Truth("s"));
+  // No room for the files: refused before the render, the folder not created.
+  free_space_faults::SetAvailableBytes(4096);
+  std::vector<std::string> full = small;
+  full.back() = Path("full");
+  EXPECT_EQ(RunLutgen(full, out_, err_), 1);
+  free_space_faults::SetAvailableBytes(std::nullopt);
+  EXPECT_NE(err_.str().find("has 4096 bytes free"), std::string::npos) << err_.str();
+  EXPECT_FALSE(fs::exists(Path("full")));
+  EXPECT_TRUE(fs::exists(Path("s/notes.txt")));
 }
 
 // ---- Building blocks -------------------------------------------------------
