@@ -20,7 +20,9 @@ maps), lists them with relative paths, a comment and a blank line, and:
 4. checks that ``merge_batch_summaries.py`` refuses, with one line, a
    non-zero exit and nothing written: a chunk given twice (duplicated
    frames), a chunk left out (missing frames, named ``LIST:LINE``), a list
-   without the chunks' frames, a chunk folder without a summary; and that
+   without the chunks' frames, a chunk folder without a summary, an
+   interrupted chunk (a pending row), a chunk whose frame folder holds
+   another run than its row names; and that
    ``parallel_invert.sh`` refuses ``--shared-globals``;
 5. runs ``scripts/report --batch`` on the merged folder (one row per frame).
 
@@ -141,10 +143,31 @@ def check_refusals(errors, a, tmp, listing, par):
     other_list = tmp / "frames" / "other.txt"
     other_list.write_text("s1/image.png, s1/height.tiff\n")
     (tmp / "empty_chunk").mkdir()
+
+    def edited_chunk(name, edit):
+        """A copy of chunk_001 whose batch_summary.json is edited by ``edit(summary)``."""
+        chunk = tmp / name
+        shutil.copytree(par / "chunk_001", chunk)
+        summary = json.loads((chunk / "batch_summary.json").read_text())
+        edit(summary)
+        (chunk / "batch_summary.json").write_text(json.dumps(summary))
+        return chunk
+
+    def pending(summary):  # an interrupted chunk: its last frame not yet done
+        summary["complete"] = False
+        summary["frames"][-1]["status"] = "pending"
+
+    def other_run(summary):  # a frame folder that another run has since written
+        summary["frames"][0]["run_id"] = "0" + summary["frames"][0]["run_id"]
+
     cases = (("a chunk given twice", listing, [par / "chunk_000", par / "chunk_000", par / "chunk_001"], "duplicated"),
              ("a chunk left out", listing, [par / "chunk_000"], f"{listing}:"),
              ("another list", other_list, [par / "chunk_000", par / "chunk_001"], "is not in"),
-             ("a chunk without a summary", listing, [par / "chunk_000", tmp / "empty_chunk"], "did not finish"))
+             ("a chunk without a summary", listing, [par / "chunk_000", tmp / "empty_chunk"], "did not finish"),
+             ("an interrupted chunk", listing, [par / "chunk_000", edited_chunk("pending_chunk", pending)],
+              "the batch is incomplete"),
+             ("a chunk whose frame folder holds another run", listing,
+              [par / "chunk_000", edited_chunk("mixed_chunk", other_run)], "(the folder holds another run)"))
     for k, (what, lst, chunks, expect) in enumerate(cases):
         out = tmp / f"refused_{k}"
         out.mkdir()
