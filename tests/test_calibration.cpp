@@ -347,6 +347,16 @@ TEST_F(CameraCli, BadProfilesAreRefusedInOneLine) {
       {WriteText("nan.json", text.substr(0, text.find("2.2")) + "NaN" + text.substr(text.find("2.2") + 3)),
        "is not valid JSON"},
       {dir_ / "missing.json", "camera profile does not exist"},
+      // A negated row and a matrix scaled by 1e200: the white's XYZ is named, not the table or the mask.
+      {WriteText("negated.json", R"({"format": "filmcolor-camera-profile", "version": 1, "illuminant": "D65",
+        "linearisation": {"curve": "srgb"},
+        "matrix": [[-0.4124, -0.3576, -0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]})"),
+       "white (signal 1 in every channel) maps to XYZ (-0.9505"},
+      {WriteText("huge.json", R"({"format": "filmcolor-camera-profile", "version": 1, "illuminant": "D65",
+        "linearisation": {"curve": "srgb"},
+        "matrix": [[0.4124e200, 0.3576e200, 0.1805e200], [0.2126e200, 0.7152e200, 0.0722e200],
+                   [0.0193e200, 0.1192e200, 0.9505e200]]})"),
+       "the matrix entry [0][0] is 4.124e+199; expected a value within -1000 .. 1000"},
   };
   for (const auto& [path, needle] : cases) {
     const std::string out = dir_ / "r";
