@@ -338,10 +338,10 @@ void AddFitOptions(CLI::App& app, CliSettings& c) {
       ->check(CLI::IsMember({"on", "off", "widen"}))
       ->capture_default_str();
   app.add_option("--simulated-bias", c.simulated_bias,
-                 "Joint fit, with --noise-bias widen: also widen each interval to cover the fit's bias at its own "
+                 "Joint fit, with --noise-bias widen: widen each interval to cover the fit's bias at its own "
                  "answer, simulated by taking each sampled colour's model answer through the camera with the "
-                 "frame's noise and rounding to whole codes (which SIMEX does not see: on noise-free 8-bit frames "
-                 "the rounding alone biased the gain by about 5 standard errors), or off")
+                 "frame's noise and rounding to whole codes, in place of SIMEX's estimate (which cannot see the "
+                 "rounding: on 8-bit frames at 0.5 DN it had the wrong sign), or off (SIMEX's widening)")
       ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
   app.add_option("--near-clip", c.near_clip,

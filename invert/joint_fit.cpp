@@ -1419,9 +1419,14 @@ class JointFitRun {
 
   // The simulated bias (SimulatedBias; joint_fit.h step 3): per identifiable
   // global its mean δ_s over the replicates and that mean's SD; the interval
-  // becomes the hull of itself and of the statistical one (`statistical`,
-  // per profile) moved by −δ_s and widened in quadrature by z · SD, as the
-  // noise bias's with --noise-bias widen.  The optimum does not move.
+  // becomes the hull of the statistical one (`statistical`, per profile) and
+  // of that one moved by −δ_s and widened in quadrature by z · SD.  It
+  // stands in for SIMEX's hull (--noise-bias widen), which it replaces: it
+  // estimates the same noise bias and the rounding's, and where the two
+  // differ it agreed with the errors and SIMEX did not (8-bit frames at
+  // 0.5–1 DN; with both hulls α's intervals were wider than its errors
+  // warrant: median |error| / half-width 0.25, 0.27 with this one alone,
+  // scripts/interval_coverage).  The optimum does not move.
   void ApplySimulatedBias(const std::vector<std::pair<double, double>>& statistical) {
     if (sim_gradient_change_.empty() || statistical.size() != fit_.profiles.size()) return;
     std::vector<bool> solved(x_best_.size(), true);
@@ -1446,9 +1451,10 @@ class JointFitRun {
       p.simulated_bias_sd = InGlobalUnit(field, sd[*j]);
       const double widen = z * p.simulated_bias_sd;
       const auto [lo, hi] = statistical[k];
-      p.lo = std::min(p.lo, moved - std::hypot(best - lo, widen));
-      p.hi = std::max(p.hi, moved + std::hypot(hi - best, widen));
+      p.lo = std::min(lo, moved - std::hypot(best - lo, widen));
+      p.hi = std::max(hi, moved + std::hypot(hi - best, widen));
       p.simulated_bias_widened = true;
+      p.noise_bias_widened = false;  // SIMEX's hull replaced (above)
     }
   }
 

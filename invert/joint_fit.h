@@ -129,11 +129,15 @@
 //     δ_s = −H⁻¹ (∇F_s − ∇F_m) (∇F_m: on the answering colours themselves,
 //     what the differences give at an exact fit) is the fit's bias there.
 //     The mean over noise_bias_replicates draws and its SD: each
-//     identifiable global's interval becomes the hull of itself and of the
-//     statistical interval moved by −δ_s and widened in quadrature by z·SD
-//     (simulated_bias, simulated_bias_sd, simulated_bias_widened; the
-//     statistical interval before either bias is statistical_lo/hi).  The
-//     answer does not move.  Not with the white-balance fit.
+//     identifiable global's interval becomes the hull of the statistical
+//     interval and of that one moved by −δ_s and widened in quadrature by
+//     z·SD (simulated_bias, simulated_bias_sd, simulated_bias_widened; the
+//     statistical interval is kept as statistical_lo/hi).  It replaces
+//     SIMEX's hull (noise_bias is still estimated and reported, and still
+//     flags a global not identifiable): it estimates the same noise bias and
+//     the rounding's, and with both hulls α's intervals came out wider than
+//     its errors warrant.  The answer does not move.  Not with the
+//     white-balance fit.
 //     interval_min_de (0 by default) adds an optional fixed floor: a value is
 //     also inside while mean(d) ≤ interval_min_de.
 //     Identifiability is a separate test of the model, not of the data: the
@@ -283,7 +287,8 @@ struct JointFitOptions {
   bool noise_bias_widen = true;
   // With noise_bias_widen (not with the correction): the fit's bias at its
   // own answer, by simulation through the camera (step 3, "Simulated
-  // bias"), also widens each interval (invert --simulated-bias).
+  // bias"), widens each interval in place of SIMEX's estimate
+  // (invert --simulated-bias).
   bool simulated_bias = true;
   int noise_bias_replicates = 4;
   double noise_bias_identifiable_ratio = 3.0;

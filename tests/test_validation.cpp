@@ -983,7 +983,7 @@ TEST_F(JointFitMatrix, SimulatedBiasAgreesWithTheMeanErrorOfLowNoiseEightBitFram
   // of the two means, with the same sign.  On the first frame the answer
   // and the statistical interval are those of a run without the
   // simulation, and the interval is the hull of the statistical one moved
-  // by the bias (widened by z times its SD) and of the interval without it.
+  // by the bias (widened by z times its SD), which replaces SIMEX's hull.
   const double truth[3] = {118, 30, 0.85};
   const int frames = 12;
   std::vector<double> error[3], simulated[3];
@@ -1016,10 +1016,15 @@ TEST_F(JointFitMatrix, SimulatedBiasAgreesWithTheMeanErrorOfLowNoiseEightBitFram
       EXPECT_TRUE(std::isnan(q.simulated_bias)) << p.parameter;
       EXPECT_EQ(p.statistical_lo, q.statistical_lo) << p.parameter;
       EXPECT_EQ(p.statistical_hi, q.statistical_hi) << p.parameter;
+      EXPECT_TRUE(q.noise_bias_widened) << p.parameter;
+      EXPECT_FALSE(p.noise_bias_widened) << p.parameter;
+      EXPECT_EQ(p.noise_bias, q.noise_bias) << p.parameter;  // still estimated and reported
       const double widen = IntervalZ(0.95) * p.simulated_bias_sd, moved = p.best - p.simulated_bias;
-      EXPECT_NEAR(p.lo, std::min(q.lo, moved - std::hypot(p.best - p.statistical_lo, widen)), 1e-12 * p.best)
+      EXPECT_NEAR(p.lo, std::min(p.statistical_lo, moved - std::hypot(p.best - p.statistical_lo, widen)),
+                  1e-12 * p.best)
           << p.parameter;
-      EXPECT_NEAR(p.hi, std::max(q.hi, moved + std::hypot(p.statistical_hi - p.best, widen)), 1e-12 * p.best)
+      EXPECT_NEAR(p.hi, std::max(p.statistical_hi, moved + std::hypot(p.statistical_hi - p.best, widen)),
+                  1e-12 * p.best)
           << p.parameter;
     }
   }
