@@ -11,7 +11,8 @@ a stated level and the noise model was added):
         && cmake --build /tmp/base/build -j2 --target invert invert-core
     /usr/bin/python3 bench/interval_cost.py --base-invert /tmp/base/build/invert/invert [--repeat 5]
 
-and against this build with ``--noise-bias off``.  Writes a Markdown file
+and against this build with ``--simulated-bias off`` (SIMEX's widening alone)
+and with ``--noise-bias off`` (neither bias in the intervals).  Writes a Markdown file
 (default bench/results/interval_cost.md) with the stages of each.
 """
 import argparse
@@ -52,6 +53,7 @@ def main():
         jobs = {
             "earlier commit (`--base-invert`)": [a.base_invert],
             "this build, defaults": [invert],
+            "this build, `--simulated-bias off`": [invert, "--simulated-bias", "off"],
             "this build, `--noise-bias off`": [invert, "--noise-bias", "off"],
         }
         best = {k: (float("inf"), "") for k in jobs}

@@ -1231,9 +1231,9 @@ class JointFitRun {
   // δ_s = −H⁻¹ (∇F_s − ∇F_m), with ∇F_m the gradient on the model's colours
   // themselves (no noise, no rounding: what the differences alone give at
   // an exact fit).  Per replicate the gradient change (sim_gradient_change_).
-  // Nothing without the noise, the codes or a positive definite Hessian,
-  // with the white-balance fit (the colours' gains are fitted), or where a
-  // colour has no answer.
+  // Nothing without the noise, the codes or a positive definite Hessian, or
+  // with the white-balance fit (the colours' gains are fitted); a colour
+  // without an answer is left out.
   void SimulatedBias() {
     sim_gradient_change_.clear();
     const std::array<double, 3>& sigma = o_.noise_sigma_dn;
@@ -1269,7 +1269,7 @@ class JointFitRun {
     std::vector<std::array<double, 3>> code;
     std::vector<std::size_t> origin;
     for (std::size_t i = 0; i < n; ++i) {
-      if (!std::isfinite(match[i].delta_e00)) return;
+      if (!std::isfinite(match[i].delta_e00)) continue;  // no answer: not simulated
       // Lab of XYZ_model = 100 g · XYZ_image (ScaledXyzToLab), back.
       const Vec3 xyz_model = LabToXyz(match[i].lab, white);
       const Vec3 xyz_image{xyz_model[0] / (100 * gain), xyz_model[1] / (100 * gain), xyz_model[2] / (100 * gain)};
@@ -1405,8 +1405,8 @@ class JointFitRun {
     fit_.white_balance_at_bound = fit_.white_balance_at_bound || wb_bound;
   }
 
-  // Every profile's interval as it stands (before the biases widen it);
-  // Also recorded in each profile (statistical_lo, statistical_hi).
+  // Every profile's interval as it stands (before the biases widen it),
+  // also recorded in each profile (statistical_lo, statistical_hi).
   std::vector<std::pair<double, double>> Intervals() {
     std::vector<std::pair<double, double>> v;
     for (GlobalProfile& p : fit_.profiles) {
