@@ -1067,6 +1067,21 @@ class JointFitRun {
     return true;
   }
 
+  // What NoiseBias and SimulatedBias both need: the frame's noise in every
+  // channel, each sampled colour's codes, at least one replicate, a positive
+  // definite Hessian and two-sided differences (comparable gradients).
+  bool NoiseCanBeSimulated() {
+    const std::array<double, 3>& sigma = o_.noise_sigma_dn;
+    if (!std::all_of(sigma.begin(), sigma.end(), [](double v) { return v > 0 && std::isfinite(v); }) ||
+        o_.noise_bias_replicates < 1 || sample_.max_code <= 0 || sample_.codes.size() != sample_.xyz_image.size())
+      return false;
+    const std::size_t nx = x_best_.size();
+    if (nx == 0 || InverseHessian().empty()) return false;
+    for (std::size_t i = 0; i < nx; ++i)
+      if (score_plus_[i].empty()) return false;
+    return true;
+  }
+
   // The noise bias (joint_fit.h, step 3): per replicate of added noise the
   // gradient's change ∇F₁ − ∇F₀ (bias_gradient_change_), from which
   // BiasStep solves δ₁ = −H⁻¹ (∇F₁ − ∇F₀) once the profiles have said which
@@ -1078,21 +1093,12 @@ class JointFitRun {
     bias_delta_.clear();
     bias_sd_.clear();
     bias_curvature_.clear();
+    if (!(o_.noise_bias_correction || o_.noise_bias_widen) || !NoiseCanBeSimulated()) return;
     const std::array<double, 3>& sigma = o_.noise_sigma_dn;
-    const bool noise_known = std::all_of(sigma.begin(), sigma.end(), [](double v) { return v > 0 && std::isfinite(v); });
-    if (!(o_.noise_bias_correction || o_.noise_bias_widen) || !noise_known || o_.noise_bias_replicates < 1 ||
-        sample_.max_code <= 0 ||
-        sample_.codes.size() != sample_.xyz_image.size())
-      return;
-    const std::size_t nx = x_best_.size();
-    if (InverseHessian().empty() || nx == 0) return;
-    for (std::size_t i = 0; i < nx; ++i)
-      if (score_plus_[i].empty()) return;
     const CameraDecoder decoder(o_.camera, sample_.max_code);
     std::mt19937_64 rng(o_.noise_bias_seed);
     std::normal_distribution<double> unit(0.0, 1.0);
     const auto replicates = static_cast<std::size_t>(o_.noise_bias_replicates);
-    std::vector<std::vector<double>> deltas;
     for (std::size_t r = 0; r < replicates; ++r) {
       // Noise per pixel, not per colour: a colour of weight w (w sampled
       // pixels, in a batch often many) becomes min(w, kMaxNoisyCopies)
@@ -1236,16 +1242,11 @@ class JointFitRun {
   // without an answer is left out.
   void SimulatedBias() {
     sim_gradient_change_.clear();
-    const std::array<double, 3>& sigma = o_.noise_sigma_dn;
-    const bool noise_known = std::all_of(sigma.begin(), sigma.end(), [](double v) { return v > 0 && std::isfinite(v); });
-    if (!o_.simulated_bias || o_.noise_bias_correction || !o_.noise_bias_widen || !noise_known ||
-        o_.fit_white_balance || o_.noise_bias_replicates < 1 || sample_.max_code <= 0 ||
-        sample_.codes.size() != sample_.xyz_image.size())
+    if (!o_.simulated_bias || o_.noise_bias_correction || !o_.noise_bias_widen || o_.fit_white_balance ||
+        !NoiseCanBeSimulated())
       return;
+    const std::array<double, 3>& sigma = o_.noise_sigma_dn;
     const std::size_t nx = x_best_.size();
-    if (InverseHessian().empty() || nx == 0) return;
-    for (std::size_t i = 0; i < nx; ++i)
-      if (score_plus_[i].empty()) return;
     // The answering colour of every sampled colour at the optimum.
     const std::size_t n = prepared_.xyz.size();
     std::vector<ColumnMatch> match(n);
