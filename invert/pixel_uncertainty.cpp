@@ -7,11 +7,6 @@
 #include "invert/camera.h"
 
 namespace filmcolor {
-namespace {
-
-Vec3 Add(const Vec3& a, const Vec3& b, double s) { return {a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]}; }
-
-}  // namespace
 
 PixelUncertainty PixelThetaUncertainty(const Vec3& node_lab, const Vec3& tangent_lab_per_deg,
                                        const std::array<std::uint16_t, 3>& codes,
