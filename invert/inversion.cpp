@@ -1711,7 +1711,8 @@ bool SearchIndexCache::Key::operator<(const Key& o) const {
   const auto tie = [](const Key& k) {
     const SearchOptions& s = k.search;
     return std::tie(k.d0_first, k.d0_count, k.alpha_first, k.alpha_count, k.d0_index, k.alpha_index, s.knn,
-                    s.knn_space, s.certified, s.exhaustive, s.certify_max_de00, s.certify_every_query_up_to_points);
+                    s.knn_space, s.certified, s.exhaustive, s.certify_max_de00, s.certify_every_query_up_to_points,
+                    s.certify_tolerance_de00);
   };
   return tie(*this) < tie(o);
 }

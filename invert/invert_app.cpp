@@ -275,6 +275,12 @@ void AddInputOptions(CLI::App& app, CliSettings& c) {
                      "with no node that close keeps the best found within it, reported as not proved. The "
                      "search's work grows as the cube of this")
       ->capture_default_str();
+  app.add_option("--certify-tolerance", c.o.search.certify_tolerance_de00,
+                 "certified, free mode's nearest node: prove each answer within this dE00 of the exact minimum "
+                 "instead of the minimum itself (0: exact); near-ties closer than this are not told apart, and "
+                 "the search's work falls with it")
+      ->check(FiniteIn(0, 100))
+      ->capture_default_str();
   app.add_flag("--no-colour-cache", c.no_cache, "Invert every pixel, not every distinct colour once (for timing)");
   app.add_option("--flat-max-tilt", c.o.flat_max_tilt_deg, "Largest tilt in the flat region (deg)")->check(FiniteIn(0, 89))
       ->capture_default_str();

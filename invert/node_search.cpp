@@ -449,10 +449,10 @@ struct NodeSearch::Impl {
 // cannot change the best.
 class NodeSearch::Impl::CertifiedBall : public flann::ResultSet<float> {
  public:
-  CertifiedBall(const Impl& impl, const Vec3& q, BestMatch& best, double limit,
+  CertifiedBall(const Impl& impl, const Vec3& q, BestMatch& best, double limit, double tolerance,
                 const Ciede2000LowerBound::Weights& w, AxisWeightScope& scope)
-      : impl_(impl), q_(q), qp_(Polar(q)), best_(best), limit_(limit), w_(w), scope_(scope), c_l_(w.c_l),
-        c_ab_(w.c_ab) {
+      : impl_(impl), q_(q), qp_(Polar(q)), best_(best), limit_(limit), tolerance_(tolerance), w_(w), scope_(scope),
+        c_l_(w.c_l), c_ab_(w.c_ab) {
     Shrink();
   }
   bool full() const override { return true; }
@@ -474,8 +474,10 @@ class NodeSearch::Impl::CertifiedBall : public flann::ResultSet<float> {
   }
 
  private:
-  // The ΔE00 the region is for: the current best, capped at the limit.
-  double Target() const { return std::min(best_.delta_e00(), limit_); }
+  // The ΔE00 the region is for: the current best less the tolerance
+  // (SearchOptions::certify_tolerance_de00), capped at the limit (so that
+  // every minimum within the limit is found to within the tolerance).
+  double Target() const { return std::max(0.0, std::min(best_.delta_e00() - tolerance_, limit_)); }
   // The region of the current target and weights.
   void Shrink() {
     scope_.Set(c_l_, c_ab_);
@@ -486,7 +488,7 @@ class NodeSearch::Impl::CertifiedBall : public flann::ResultSet<float> {
   Vec3 q_;
   PointPolar qp_;
   BestMatch& best_;
-  double limit_;
+  double limit_, tolerance_;
   Ciede2000LowerBound::Weights w_;  // the per-pair bound's, of the current target
   AxisWeightScope& scope_;
   double c_l_, c_ab_;               // the tree walk's weights
@@ -510,23 +512,29 @@ NodeMatch NodeSearch::Impl::CertifiedNearest(const Vec3& q) const {
     if (c != kNoCandidate) best.Offer(c);
   NodeMatch m = best.Result();
   const double limit = CertifyLimit();
+  // With a tolerance only a node closer than the best by more than it must be
+  // found: the ball of min(d* − tolerance, limit) (none when that is ≤ 0).
+  // An answer within limit + tolerance is then proved within the tolerance:
+  // any node closer by more lies within the limit and so in the ball.
+  const double tolerance = options.exhaustive ? 0.0 : options.certify_tolerance_de00;
   Ciede2000LowerBound::Weights w;
-  const double radius = m.node == NodeMatch::kNone ? 0.0 : SearchRadius(q, std::min(m.delta_e00, limit), w);
+  const double target = m.node == NodeMatch::kNone ? 0.0 : std::min(m.delta_e00 - tolerance, limit);
+  const double radius = m.node == NodeMatch::kNone || target <= 0 ? 0.0 : SearchRadius(q, target, w);
   // No candidate (FLANN's float distance overflowed) or no finite bound: scan.
   if (m.node == NodeMatch::kNone || !std::isfinite(radius))
     return ScanNearest(lab.data(), node.data(), point_count(), q);
-  if (k == point_count()) {  // every point was a candidate
-    m.exact = true;
+  if (k == point_count() || target <= 0) {  // every point was a candidate, or none can be closer by the tolerance
+    m.exact = k == point_count() || m.delta_e00 <= limit + tolerance;
     return m;
   }
   if (static_cast<double>(dist[k - 1]) <= radius * radius) {  // the knn do not cover the ball: walk it
     AxisWeightScope scope;
-    CertifiedBall region(*this, q, best, limit, w, scope);
+    CertifiedBall region(*this, q, best, limit, tolerance, w, scope);
     const std::array<float, 3> x = IndexQuery(q);
     index->findNeighbors(region, x.data(), Params(1));
     m = best.Result();
   }
-  m.exact = m.delta_e00 <= limit;
+  m.exact = m.delta_e00 <= limit + tolerance;
   return m;
 }
 

@@ -78,6 +78,13 @@ struct SearchOptions {
   // mode's D0 slices; on paper-mode frames the solve took the same time with
   // the limit and without it).
   std::size_t certify_every_query_up_to_points = 4096;
+  // Certified, the nearest node (not the k nearest): prove the answer within
+  // this ΔE00 of the minimum instead of the minimum itself (0: exact).  The
+  // region shrinks to that of d* − tolerance, so a node closer than the
+  // answer by less than the tolerance may be missed; an answer at most the
+  // tolerance away from every possible node is taken as it is.  A proved
+  // answer's NodeMatch::exact then means "within the tolerance".
+  double certify_tolerance_de00 = 0.0;
   bool exhaustive = false;  // exact by a scan of every point (the reference; overrides `certified`)
   int cores = 0;            // FLANN / OpenMP threads for batch queries (0 = all)
 };

@@ -587,6 +587,7 @@ void RunJson(nlohmann::json& j, const InversionResult& r, const InversionOptions
     const double limit = o.search.certify_max_de00;
     j["search"]["certify_max_de00"] = std::isfinite(limit) ? nlohmann::json(limit) : nlohmann::json("inf");
     j["search"]["certify_every_query_up_to_points"] = o.search.certify_every_query_up_to_points;
+    j["search"]["certify_tolerance_de00"] = o.search.certify_tolerance_de00;
   }
   nlohmann::json timings = nlohmann::json::object();
   double total = 0;

@@ -483,6 +483,62 @@ TEST(NodeSearch, CertifiedEqualsExhaustiveOnEveryQuery) {
   }
 }
 
+// With a tolerance E (SearchOptions::certify_tolerance_de00, invert
+// --certify-tolerance): every answer is within E of the exhaustive minimum,
+// marked proved; at a tolerance wide enough some near-ties are given up
+// (another node than the exhaustive one), and the work falls.
+TEST(NodeSearch, CertifiedWithAToleranceIsWithinItOfTheMinimum) {
+  const PointSet s = TableLikeSet(12, 41, 10);
+  std::vector<Vec3> queries;
+  for (const double sigma : {0.3, 1.0, 3.0}) {
+    const auto q = NearQueries(s, 500, sigma, 70 + static_cast<std::uint64_t>(sigma * 10));
+    queries.insert(queries.end(), q.begin(), q.end());
+  }
+  std::vector<NodeMatch> ref(queries.size());
+  for (std::size_t q = 0; q < queries.size(); ++q) ref[q] = ExhaustiveNearest(s.lab, s.nodes, queries[q]);
+  std::size_t given_up_at_widest = 0;
+  for (const double tolerance : {0.0, 0.01, 0.1, 0.5}) {
+    for (const int k : {1, 8}) {
+      SearchOptions o = Certified(k);
+      o.certify_tolerance_de00 = tolerance;
+      const NodeSearch ns(s.lab, s.nodes, o);
+      const auto batch = ns.Nearest(queries);
+      std::size_t other = 0;
+      for (std::size_t q = 0; q < queries.size(); ++q) {
+        const NodeMatch got = ns.Nearest(queries[q]);
+        EXPECT_EQ(batch[q].node, got.node) << "tolerance " << tolerance << " query " << q;
+        EXPECT_TRUE(got.exact) << "tolerance " << tolerance << " query " << q;
+        EXPECT_GE(got.delta_e00, ref[q].delta_e00) << "tolerance " << tolerance << " query " << q;
+        EXPECT_LE(got.delta_e00, ref[q].delta_e00 + tolerance * (1 + 1e-9)) << "tolerance " << tolerance
+                                                                            << " query " << q;
+        other += got.node != ref[q].node;
+      }
+      if (tolerance == 0.0) {
+        EXPECT_EQ(other, 0u) << "knn " << k;
+      }
+      if (tolerance == 0.5 && k == 1) given_up_at_widest = other;
+    }
+  }
+  EXPECT_GT(given_up_at_widest, 0u);  // the tolerance is used, not ignored
+  // With a limit as well: a query whose minimum is within the limit is proved
+  // within the tolerance, also when the minimum lies within the tolerance
+  // of the limit.
+  std::size_t near_the_limit = 0;
+  for (const int k : {1, 8}) {
+    SearchOptions o = Certified(k, 0, 1.0);
+    o.certify_tolerance_de00 = 0.3;
+    const NodeSearch ns(s.lab, s.nodes, o);
+    for (std::size_t q = 0; q < queries.size(); ++q) {
+      if (!(ref[q].delta_e00 <= 1.0)) continue;
+      near_the_limit += ref[q].delta_e00 > 0.7;
+      const NodeMatch got = ns.Nearest(queries[q]);
+      EXPECT_TRUE(got.exact) << "limited, query " << q;
+      EXPECT_LE(got.delta_e00, ref[q].delta_e00 + 0.3 * (1 + 1e-9)) << "limited, query " << q;
+    }
+  }
+  EXPECT_GT(near_the_limit, 20u);  // minima within the tolerance of the limit occur
+}
+
 // With a limit (invert's default, SearchOptions::certify_max_de00): a query
 // whose exhaustive minimum is within it gets that node, marked exact; one
 // beyond it gets a node no better than the exhaustive one, marked not exact.
