@@ -377,7 +377,7 @@ class JointFitRun {
       p->lo = p->best - z * p->standard_error;
       p->hi = p->best + z * p->standard_error;
     }
-    const std::vector<std::pair<double, double>> statistical = Intervals();
+    const std::vector<std::pair<double, double>> statistical = RecordStatisticalIntervals();
     ApplyNoiseBias();
     ApplySimulatedBias(statistical);
     fit_.profile_s = SecondsSince(t0);
@@ -458,7 +458,7 @@ class JointFitRun {
       fit_.profiles.clear();
       Profiles();
     }
-    const std::vector<std::pair<double, double>> statistical = Intervals();
+    const std::vector<std::pair<double, double>> statistical = RecordStatisticalIntervals();
     ApplyNoiseBias();
     ApplySimulatedBias(statistical);
     fit_.profile_s = SecondsSince(t0);
@@ -1408,7 +1408,7 @@ class JointFitRun {
 
   // Every profile's interval as it stands (before the biases widen it),
   // also recorded in each profile (statistical_lo, statistical_hi).
-  std::vector<std::pair<double, double>> Intervals() {
+  std::vector<std::pair<double, double>> RecordStatisticalIntervals() {
     std::vector<std::pair<double, double>> v;
     for (GlobalProfile& p : fit_.profiles) {
       p.statistical_lo = p.lo;
